@@ -1,0 +1,130 @@
+//! The plain data of a constrained Delaunay pyramid: what the builder produces, what the
+//! store writes and reads back, what the checks inspect. No behaviour lives here.
+//!
+//! Ids are indices: point `i` is `points[i]`, triangle `t` is `triangles[t]`, and so on.
+//! Levels are numbered from 0 (coarsest, ε_0 largest) to `levels.len() - 1` (finest).
+
+use serde::{Deserialize, Serialize};
+
+/// A data point of S with its height. Its index in [`Pyramid::points`] is its stable id
+/// (the paper's tuple identifier).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Point3 {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+/// Per-level figures, as `cdp info` prints them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LevelInfo {
+    /// The tolerance ε_i of the level, in height units.
+    pub epsilon: f64,
+    /// E(CDT_i): the largest vertical error over all data points.
+    pub max_error: f64,
+    /// Root mean square vertical error over all data points.
+    pub rmse: f64,
+    pub vertices: u64,
+    pub triangles: u64,
+    pub real_constraints: u64,
+    pub generalized_constraints: u64,
+}
+
+/// A triangle stored once for all the levels it lives through: it belongs to level k iff
+/// `first_level <= k <= last_level`. Vertices are point ids, counter-clockwise.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Triangle {
+    pub v: [u32; 3],
+    pub first_level: u32,
+    pub last_level: u32,
+}
+
+/// What a constraint edge stands for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EdgeKind {
+    /// A segment of a breakline, both endpoints in S_i (paper §2.1).
+    Real,
+    /// An edge between vertices of S_i standing for a chain of not-yet-inserted breakline
+    /// segments (paper §2.2).
+    Generalized,
+}
+
+impl EdgeKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EdgeKind::Real => "real",
+            EdgeKind::Generalized => "generalized",
+        }
+    }
+}
+
+/// A constraint edge between two point ids with its lifetime.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ConstraintEdge {
+    pub a: u32,
+    pub b: u32,
+    pub kind: EdgeKind,
+    pub first_level: u32,
+    pub last_level: u32,
+    /// The ids of the breaklines this edge belongs to (one for a real edge; one or more for
+    /// a generalized edge).
+    pub line_ids: Vec<i64>,
+}
+
+/// A conceptual link (paper §2.1, pyramid property 3): triangle `parent`, replaced after
+/// level `parent.last_level`, overlaps `child`, born at level `parent.last_level + 1`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct Link {
+    pub parent: u32,
+    pub child: u32,
+}
+
+/// Axis-aligned bounds of the data points.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Bounds {
+    pub min_x: f64,
+    pub min_y: f64,
+    pub min_z: f64,
+    pub max_x: f64,
+    pub max_y: f64,
+    pub max_z: f64,
+}
+
+/// Everything that is not geometry: where the data came from and how it was built.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Meta {
+    /// The CRS of the input, as found (WKT, EPSG code or URN), if any.
+    pub crs: Option<String>,
+    /// The input files, as given on the command line.
+    pub sources: Vec<String>,
+    /// The build parameters (levels as asked, duplicates policy, ...), as JSON.
+    pub build_params: serde_json::Value,
+}
+
+/// A whole constrained Delaunay pyramid in memory.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Pyramid {
+    pub levels: Vec<LevelInfo>,
+    pub bounds: Bounds,
+    pub meta: Meta,
+    /// All data points of S, vertices or not.
+    pub points: Vec<Point3>,
+    /// For each point, the first level it is a vertex of, or `None` if it never is.
+    pub point_first_level: Vec<Option<u32>>,
+    pub triangles: Vec<Triangle>,
+    pub edges: Vec<ConstraintEdge>,
+    /// Sorted by (parent, child).
+    pub links: Vec<Link>,
+}
+
+impl Pyramid {
+    /// The ids of the triangles of level `k`.
+    pub fn level_triangles(&self, k: u32) -> impl Iterator<Item = u32> + '_ {
+        self.triangles
+            .iter()
+            .enumerate()
+            .filter(move |(_, t)| t.first_level <= k && k <= t.last_level)
+            .map(|(i, _)| i as u32)
+    }
+}
