@@ -1,1 +1,485 @@
+//! Elevation-data readers for cdp.
+//!
+//! [`read_points`] turns a terrain file into a [`PointCloud`]: a list of `[x, y, z]` points in
+//! file order, without duplicates, checked to hold at least three points that are not all on
+//! one line (the minimum for a triangulation).
+//!
+//! Formats, detected by the file extension (case-insensitive):
+//!
+//! | extension | format |
+//! |---|---|
+//! | `.tif`, `.tiff` | single-band GeoTIFF (strips or tiles; uncompressed, LZW, Deflate, PackBits) |
+//! | `.asc` | ESRI ASCII grid (with an optional sibling `.prj` file for the CRS) |
+//! | `.xyz`, `.csv`, `.txt` | text, one point `x y z` per line (whitespace or commas) |
+//! | `.las`, `.laz` | LAS / LAZ point cloud |
+//!
+//! Grids give one point per cell that is not nodata, row 0 (north) first and west to east
+//! within a row. For a pixel-is-area grid (the default) a cell's point is its centre,
+//! `x = x0 + (col + 0.5) * dx`, `y = y0 + (row + 0.5) * dy`, with `(x0, dx, 0, y0, 0, dy)` the
+//! geotransform, evaluated in exactly this order so that the coordinates are bit for bit those
+//! GDAL prints (`gdal_translate -of XYZ`). For a pixel-is-point grid the geotransform's origin
+//! is the first cell's point: `x = x0 + col * dx`.
+//!
+//! Points with the same `(x, y)` (compared by their exact `f64` bits, with `-0.0` taken as
+//! `0.0`) are merged: silently when their `z` are equal too, and by the [`Duplicates`] policy
+//! when they are not.
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+mod asc;
+mod finish;
+mod geotiff;
+mod lidar;
+mod xyz;
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+/// The points read from one file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PointCloud {
+    /// The points `[x, y, z]`, in file order (for grids: row 0 first, west to east), each
+    /// `(x, y)` once.
+    pub points: Vec<[f64; 3]>,
+    /// The coordinate reference system, if the file names one: `"EPSG:NNNN"` from GeoTIFF geo
+    /// keys, or WKT text (from an ESRI `.prj` sibling file or a LAS WKT VLR).
+    pub crs: Option<String>,
+    /// The grid layout, for raster inputs (GeoTIFF, ESRI ASCII grid).
+    pub grid: Option<GridInfo>,
+    /// The file the points were read from, as given.
+    pub source: String,
+    /// The format the points were read as.
+    pub format: InputFormat,
+    /// How many input points were dropped because an earlier point had the same `x`, `y` and
+    /// `z` (merged silently under every [`Duplicates`] policy).
+    pub merged_duplicates: usize,
+    /// How many input points were merged into an earlier point with the same `(x, y)` but a
+    /// different `z`, by the [`Duplicates`] policy (always 0 under [`Duplicates::Error`]).
+    pub merged_conflicts: usize,
+}
+
+/// The layout of a raster input.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridInfo {
+    /// Number of columns (west to east for a north-up grid).
+    pub cols: usize,
+    /// Number of rows; row 0 is the northern row for a north-up grid (`geotransform[5] < 0`).
+    pub rows: usize,
+    /// GDAL-style geotransform `(x0, dx, rx, y0, ry, dy)`: the point of cell `(col, row)` is
+    /// `x = x0 + (col + o) * dx + (row + o) * rx`, `y = y0 + (col + o) * ry + (row + o) * dy`
+    /// with `o = 0.5` for pixel-is-area and `o = 0` for pixel-is-point.
+    pub geotransform: [f64; 6],
+    /// Whether the grid is pixel-is-point (`x0, y0` is the first cell's point) rather than
+    /// pixel-is-area (`x0, y0` is the outer corner of the first cell).
+    pub pixel_is_point: bool,
+}
+
+impl GridInfo {
+    /// The point of cell `(col, row)` (before any nodata test), as the readers compute it.
+    pub fn cell_point(&self, col: usize, row: usize) -> [f64; 2] {
+        let o = if self.pixel_is_point { 0.0 } else { 0.5 };
+        let g = &self.geotransform;
+        let c = col as f64 + o;
+        let r = row as f64 + o;
+        [g[0] + c * g[1] + r * g[2], g[3] + c * g[4] + r * g[5]]
+    }
+}
+
+/// Input formats, chosen by file extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum InputFormat {
+    /// GeoTIFF (`.tif`, `.tiff`).
+    GeoTiff,
+    /// ESRI ASCII grid (`.asc`).
+    AsciiGrid,
+    /// XYZ / CSV text (`.xyz`, `.csv`, `.txt`).
+    Xyz,
+    /// LAS or LAZ (`.las`, `.laz`).
+    Las,
+}
+
+impl InputFormat {
+    /// The format for a file name's extension (case-insensitive), if it is one of ours.
+    pub fn from_path(path: &Path) -> Option<InputFormat> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        Some(match ext.as_str() {
+            "tif" | "tiff" => InputFormat::GeoTiff,
+            "asc" => InputFormat::AsciiGrid,
+            "xyz" | "csv" | "txt" => InputFormat::Xyz,
+            "las" | "laz" => InputFormat::Las,
+            _ => return None,
+        })
+    }
+
+    /// A short human-readable name ("GeoTIFF", "ESRI ASCII grid", "XYZ text", "LAS/LAZ").
+    pub fn name(self) -> &'static str {
+        match self {
+            InputFormat::GeoTiff => "GeoTIFF",
+            InputFormat::AsciiGrid => "ESRI ASCII grid",
+            InputFormat::Xyz => "XYZ text",
+            InputFormat::Las => "LAS/LAZ",
+        }
+    }
+}
+
+impl fmt::Display for InputFormat {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What to do with points that share `(x, y)` but differ in `z`.
+///
+/// Parses from (and displays as) `error`, `first`, `mean`, `min`, `max`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Duplicates {
+    /// Fail with [`ReadError::Duplicate`], naming both points.
+    #[default]
+    Error,
+    /// Keep the first point's `z`.
+    First,
+    /// Use the mean `z` of all the points at that `(x, y)`.
+    Mean,
+    /// Use the lowest `z`.
+    Min,
+    /// Use the highest `z`.
+    Max,
+}
+
+impl Duplicates {
+    /// All policies, in the order of their names in [`Duplicates::NAMES`].
+    pub const ALL: [Duplicates; 5] = [
+        Duplicates::Error,
+        Duplicates::First,
+        Duplicates::Mean,
+        Duplicates::Min,
+        Duplicates::Max,
+    ];
+    /// The names that [`FromStr`] accepts.
+    pub const NAMES: [&'static str; 5] = ["error", "first", "mean", "min", "max"];
+
+    /// The policy's name (`"error"`, `"first"`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            Duplicates::Error => "error",
+            Duplicates::First => "first",
+            Duplicates::Mean => "mean",
+            Duplicates::Min => "min",
+            Duplicates::Max => "max",
+        }
+    }
+}
+
+impl fmt::Display for Duplicates {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The error of parsing a [`Duplicates`] policy name.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown duplicate policy {0:?} (expected one of: error, first, mean, min, max)")]
+pub struct ParseDuplicatesError(pub String);
+
+impl FromStr for Duplicates {
+    type Err = ParseDuplicatesError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let t = s.trim();
+        Duplicates::ALL
+            .into_iter()
+            .find(|d| d.name().eq_ignore_ascii_case(t))
+            .ok_or_else(|| ParseDuplicatesError(s.to_string()))
+    }
+}
+
+/// Options for [`read_points`].
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ReadOptions {
+    /// LAS/LAZ only: keep only the points of these classification codes (e.g. `vec![2]` for
+    /// ground). `None` keeps all points. Ignored by the other formats.
+    pub classes: Option<Vec<u8>>,
+    /// What to do with points at the same `(x, y)` with different `z`.
+    pub duplicates: Duplicates,
+}
+
+/// Where in a file something was found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Location {
+    /// A text line (1-based), with the 1-based character column if known.
+    Line {
+        /// Line number, from 1.
+        line: u64,
+        /// Column (byte offset in the line plus one), if known.
+        column: Option<u64>,
+    },
+    /// A raster cell (0-based column and row; row 0 is the first row of the file).
+    Pixel {
+        /// Column, from 0.
+        col: u64,
+        /// Row, from 0.
+        row: u64,
+    },
+    /// A point of a point-cloud file (0-based index in the file).
+    Index(u64),
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Location::Line { line, column: None } => write!(f, "line {line}"),
+            Location::Line {
+                line,
+                column: Some(c),
+            } => write!(f, "line {line}, column {c}"),
+            Location::Pixel { col, row } => write!(f, "pixel (col {col}, row {row})"),
+            Location::Index(i) => write!(f, "point index {i}"),
+        }
+    }
+}
+
+/// Errors of [`read_points`]. Every message names the file, and the place in it where there is
+/// one.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReadError {
+    /// The file (or its `.prj` sibling) could not be opened or read.
+    #[error("cannot read {}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file name has no extension we read.
+    #[error(
+        "{}: unsupported file extension {ext:?} (expected .tif, .tiff, .asc, .xyz, .csv, .txt, .las or .laz)",
+        path.display()
+    )]
+    UnsupportedExtension {
+        /// The file.
+        path: PathBuf,
+        /// The extension found (empty when there is none).
+        ext: String,
+    },
+    /// The file is of a known format but uses a feature we do not read (multi-band TIFF, an
+    /// unsupported sample format or compression, ...).
+    #[error("{}: unsupported {what}: {found}", path.display())]
+    Unsupported {
+        /// The file.
+        path: PathBuf,
+        /// What kind of thing is unsupported ("TIFF layout", "TIFF sample format", ...).
+        what: &'static str,
+        /// What was found.
+        found: String,
+    },
+    /// The file is malformed (bad header, missing tags, wrong number of values, ...).
+    #[error("{}: {}{message}", path.display(), location.map(|l| format!("{l}: ")).unwrap_or_default())]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// Where, if known.
+        location: Option<Location>,
+        /// What is wrong.
+        message: String,
+    },
+    /// A token of a text file is not a number.
+    #[error("{}: {location}: cannot parse {token:?} as a number ({what})", path.display())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// Line and column of the token.
+        location: Location,
+        /// The token (shortened if long).
+        token: String,
+        /// What the token should have been (`"x"`, `"z"`, `"ncols"`, ...).
+        what: &'static str,
+    },
+    /// A coordinate or height is NaN or infinite.
+    #[error("{}: {location}: {what} is {value}, not a finite number", path.display())]
+    NonFinite {
+        /// The file.
+        path: PathBuf,
+        /// Where.
+        location: Location,
+        /// Which value (`"x"`, `"y"`, `"z"`, `"height"`).
+        what: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// The input has fewer than three distinct points, or all of them lie on one line.
+    #[error(
+        "{}: {}; a surface needs at least three points that are not all on one line",
+        path.display(),
+        if *collinear { format!("all {distinct} points are collinear") } else { format!("only {distinct} distinct points") }
+    )]
+    TooFewPoints {
+        /// The file.
+        path: PathBuf,
+        /// Number of distinct `(x, y)` positions read.
+        distinct: usize,
+        /// `true` when there are at least three, all collinear.
+        collinear: bool,
+    },
+    /// Two points share `(x, y)` but not `z`, under [`Duplicates::Error`].
+    #[error(
+        "{}: duplicate point at x = {x}, y = {y} with different heights: z = {first_z} at {first} and z = {second_z} at {second} (choose a duplicate policy first, mean, min or max to merge them)",
+        path.display()
+    )]
+    Duplicate {
+        /// The file.
+        path: PathBuf,
+        /// The shared x.
+        x: f64,
+        /// The shared y.
+        y: f64,
+        /// Where the first point is.
+        first: Location,
+        /// Its height.
+        first_z: f64,
+        /// Where the second point is.
+        second: Location,
+        /// Its height.
+        second_z: f64,
+    },
+    /// The TIFF decoder failed.
+    #[error("{}: cannot decode TIFF: {source}", path.display())]
+    Tiff {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's error.
+        #[source]
+        source: tiff::TiffError,
+    },
+    /// The LAS/LAZ reader failed.
+    #[error("{}: cannot read LAS/LAZ{}: {source}", path.display(), index.map(|i| format!(" at point index {i}")).unwrap_or_default())]
+    Las {
+        /// The file.
+        path: PathBuf,
+        /// The index of the first point of the chunk being read, if reading points.
+        index: Option<u64>,
+        /// The reader's error.
+        #[source]
+        source: las::Error,
+    },
+}
+
+impl ReadError {
+    /// The file the error is about.
+    pub fn path(&self) -> &Path {
+        match self {
+            ReadError::Io { path, .. }
+            | ReadError::UnsupportedExtension { path, .. }
+            | ReadError::Unsupported { path, .. }
+            | ReadError::Invalid { path, .. }
+            | ReadError::Parse { path, .. }
+            | ReadError::NonFinite { path, .. }
+            | ReadError::TooFewPoints { path, .. }
+            | ReadError::Duplicate { path, .. }
+            | ReadError::Tiff { path, .. }
+            | ReadError::Las { path, .. } => path,
+        }
+    }
+}
+
+/// Reads the points of a terrain file; the format is chosen by the extension (see the crate
+/// documentation).
+pub fn read_points(path: &Path, opts: &ReadOptions) -> Result<PointCloud, ReadError> {
+    read_points_with_progress(path, opts, &mut |_, _| {})
+}
+
+/// Like [`read_points`], calling `progress(done, total)` now and then while reading (units
+/// depend on the format: bytes for text, cells for grids, points for LAS; `done` reaches
+/// `total` at the end of reading, before duplicates are merged and the result is checked).
+pub fn read_points_with_progress(
+    path: &Path,
+    opts: &ReadOptions,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<PointCloud, ReadError> {
+    let format = InputFormat::from_path(path).ok_or_else(|| ReadError::UnsupportedExtension {
+        path: path.to_path_buf(),
+        ext: path
+            .extension()
+            .map(|e| e.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+    })?;
+    let raw = match format {
+        InputFormat::GeoTiff => geotiff::read(path, progress)?,
+        InputFormat::AsciiGrid => asc::read(path, progress)?,
+        InputFormat::Xyz => xyz::read(path, progress)?,
+        InputFormat::Las => lidar::read(path, opts.classes.as_deref(), progress)?,
+    };
+    finish::finish(path, format, raw, opts.duplicates)
+}
+
+/// Where the points of a reader came from, to name them in error messages.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum OriginKind {
+    /// Origins are 1-based line numbers.
+    Line,
+    /// Origins are `row * cols + col`.
+    Pixel { cols: u64 },
+    /// Origins are point indices.
+    Index,
+}
+
+impl OriginKind {
+    pub(crate) fn location(self, origin: u64) -> Location {
+        match self {
+            OriginKind::Line => Location::Line {
+                line: origin,
+                column: None,
+            },
+            OriginKind::Pixel { cols } => Location::Pixel {
+                col: origin % cols.max(1),
+                row: origin / cols.max(1),
+            },
+            OriginKind::Index => Location::Index(origin),
+        }
+    }
+}
+
+/// What a format reader hands to [`finish::finish`].
+pub(crate) struct Raw {
+    pub points: Vec<[f64; 3]>,
+    /// One origin per point (see [`OriginKind`]).
+    pub origins: Vec<u64>,
+    pub kind: OriginKind,
+    pub crs: Option<String>,
+    pub grid: Option<GridInfo>,
+    /// The reader knows that no two points share `(x, y)` (a regular grid).
+    pub distinct_xy: bool,
+}
+
+pub(crate) fn io_err(path: &Path, source: std::io::Error) -> ReadError {
+    ReadError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+pub(crate) fn invalid(
+    path: &Path,
+    location: Option<Location>,
+    message: impl Into<String>,
+) -> ReadError {
+    ReadError::Invalid {
+        path: path.to_path_buf(),
+        location,
+        message: message.into(),
+    }
+}
+
+/// A token for an error message: lossy UTF-8, at most 40 characters.
+pub(crate) fn show_token(bytes: &[u8]) -> String {
+    let s = String::from_utf8_lossy(bytes);
+    if s.chars().count() > 40 {
+        let mut t: String = s.chars().take(40).collect();
+        t.push('…');
+        t
+    } else {
+        s.into_owned()
+    }
+}
