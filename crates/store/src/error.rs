@@ -1,0 +1,50 @@
+use std::path::PathBuf;
+
+/// Everything that can go wrong writing or reading a pyramid file.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    /// The destination exists and `force` was not given.
+    #[error("{} already exists (overwrite it with force)", .0.display())]
+    Exists(PathBuf),
+    /// The pyramid to write is inconsistent (a dangling id, a bad lifetime, ...).
+    #[error("invalid pyramid: {0}")]
+    Invalid(String),
+    /// The file is not a (complete) cdp pyramid.
+    #[error("{} is not a cdp pyramid: {reason}", .path.display())]
+    NotAPyramid { path: PathBuf, reason: String },
+    /// The file is a cdp pyramid of a format version this build does not read.
+    #[error("{} is a cdp pyramid of format version {found}; this build reads version {supported}", .path.display())]
+    UnsupportedVersion {
+        path: PathBuf,
+        found: i64,
+        supported: u32,
+    },
+    /// The file opened as a pyramid but its content is inconsistent.
+    #[error("corrupt pyramid file: {0}")]
+    Corrupt(String),
+    #[error("no level {level}: the pyramid has {levels} level(s)")]
+    NoSuchLevel { level: u32, levels: usize },
+    #[error("no triangle {id}: the pyramid has {count} triangle(s)")]
+    NoSuchTriangle { id: u32, count: u64 },
+    /// A window that is not `[min_x, min_y, max_x, max_y]` with finite coordinates and
+    /// `min <= max`.
+    #[error("invalid window {0:?}: expected finite [min_x, min_y, max_x, max_y] with min <= max")]
+    InvalidWindow([f64; 4]),
+    #[error("{}: {source}", .path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("sqlite: {0}")]
+    Sqlite(#[from] rusqlite::Error),
+}
+
+impl StoreError {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        StoreError::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

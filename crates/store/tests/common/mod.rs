@@ -1,0 +1,339 @@
+//! Hand-built and generated pyramids, and a brute-force window filter independent of the
+//! crate's (separating axes with exact orientations).
+#![allow(dead_code)]
+
+use cdp_store::{
+    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Triangle,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
+
+pub fn pt(x: f64, y: f64, z: f64) -> Point3 {
+    Point3 { x, y, z }
+}
+
+fn level(epsilon: f64, max_error: f64, vertices: u64, triangles: u64) -> LevelInfo {
+    LevelInfo {
+        epsilon,
+        max_error,
+        rmse: max_error / 3.0,
+        vertices,
+        triangles,
+        real_constraints: 1,
+        generalized_constraints: 1,
+    }
+}
+
+pub fn bounds_of(points: &[Point3]) -> Bounds {
+    let mut b = Bounds {
+        min_x: f64::INFINITY,
+        min_y: f64::INFINITY,
+        min_z: f64::INFINITY,
+        max_x: f64::NEG_INFINITY,
+        max_y: f64::NEG_INFINITY,
+        max_z: f64::NEG_INFINITY,
+    };
+    for p in points {
+        b.min_x = b.min_x.min(p.x);
+        b.min_y = b.min_y.min(p.y);
+        b.min_z = b.min_z.min(p.z);
+        b.max_x = b.max_x.max(p.x);
+        b.max_y = b.max_y.max(p.y);
+        b.max_z = b.max_z.max(p.z);
+    }
+    b
+}
+
+/// A 2-level pyramid over the square [0,10]²: level 0 two triangles split by the diagonal
+/// (0,0)-(10,10), level 1 four triangles around the centre (5,5). Point 5 is never a
+/// vertex. Edges: the bottom side is real on both levels; the diagonal is generalized on
+/// level 0 and two real halves on level 1.
+pub fn square() -> Pyramid {
+    let points = vec![
+        pt(0.0, 0.0, 1.0),
+        pt(10.0, 0.0, 2.0),
+        pt(10.0, 10.0, 3.0),
+        pt(0.0, 10.0, 4.0),
+        pt(5.0, 5.0, 9.5),
+        pt(3.0, 1.0, 1.25),
+    ];
+    let tri = |a, b, c, f, l| Triangle {
+        v: [a, b, c],
+        first_level: f,
+        last_level: l,
+    };
+    let edge = |a, b, kind, f, l, line_ids: Vec<i64>| ConstraintEdge {
+        a,
+        b,
+        kind,
+        first_level: f,
+        last_level: l,
+        line_ids,
+    };
+    Pyramid {
+        levels: vec![level(4.0, 3.75, 4, 2), level(0.5, 0.0, 5, 4)],
+        bounds: bounds_of(&points),
+        meta: Meta {
+            crs: Some("EPSG:2056".into()),
+            sources: vec!["a.xyz".into(), "lines.geojson".into()],
+            build_params: serde_json::json!({"levels": [4.0, 0.5], "duplicates": "first", "x": 0.1}),
+        },
+        point_first_level: vec![Some(0), Some(0), Some(0), Some(0), Some(1), None],
+        points,
+        triangles: vec![
+            tri(0, 1, 2, 0, 0),
+            tri(0, 2, 3, 0, 0),
+            tri(0, 1, 4, 1, 1),
+            tri(1, 2, 4, 1, 1),
+            tri(2, 3, 4, 1, 1),
+            tri(3, 0, 4, 1, 1),
+        ],
+        edges: vec![
+            edge(0, 1, EdgeKind::Real, 0, 1, vec![7]),
+            edge(0, 2, EdgeKind::Generalized, 0, 0, vec![8, 9]),
+            edge(0, 4, EdgeKind::Real, 1, 1, vec![8]),
+            edge(4, 2, EdgeKind::Real, 1, 1, vec![9]),
+        ],
+        links: vec![
+            Link {
+                parent: 0,
+                child: 2,
+            },
+            Link {
+                parent: 0,
+                child: 3,
+            },
+            Link {
+                parent: 1,
+                child: 4,
+            },
+            Link {
+                parent: 1,
+                child: 5,
+            },
+        ],
+    }
+}
+
+/// A quadtree pyramid: `nb`×`nb` square cells at level 0, each cell of every next level
+/// split in 4 with probability `split`; each cell is two triangles along its SW-NE
+/// diagonal; unsplit cells' triangles live on. Coordinates are jittered around a large
+/// offset, so the float32 R*Tree boxes are much coarser than the data.
+pub fn quadtree(seed: u64, nb: u32, levels: u32, split: f64) -> Pyramid {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let unit = 0.37;
+    let (ox, oy) = (2_600_000.0, 1_200_000.0);
+    let mut points: Vec<Point3> = Vec::new();
+    let mut pfl: Vec<Option<u32>> = Vec::new();
+    let mut ids: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut vid = |gx: u32, gy: u32, lvl: u32, rng: &mut ChaCha8Rng| -> u32 {
+        let id = *ids.entry((gx, gy)).or_insert_with(|| {
+            points.push(pt(
+                ox + gx as f64 * unit + rng.gen_range(-0.05..0.05) * unit,
+                oy + gy as f64 * unit + rng.gen_range(-0.05..0.05) * unit,
+                rng.gen_range(400.0..900.0),
+            ));
+            pfl.push(Some(lvl));
+            (points.len() - 1) as u32
+        });
+        id
+    };
+    let mut triangles: Vec<Triangle> = Vec::new();
+    let mut links: Vec<Link> = Vec::new();
+    // alive cells: (x0, y0, size, lower triangle id, upper triangle id)
+    let mut alive: Vec<(u32, u32, u32, u32, u32)> = Vec::new();
+    let size0 = 1u32 << (levels - 1);
+    let mut make_cell = |x0: u32,
+                         y0: u32,
+                         s: u32,
+                         lvl: u32,
+                         triangles: &mut Vec<Triangle>,
+                         rng: &mut ChaCha8Rng| {
+        let a = vid(x0, y0, lvl, rng);
+        let b = vid(x0 + s, y0, lvl, rng);
+        let c = vid(x0 + s, y0 + s, lvl, rng);
+        let d = vid(x0, y0 + s, lvl, rng);
+        triangles.push(Triangle {
+            v: [a, b, c],
+            first_level: lvl,
+            last_level: lvl,
+        });
+        triangles.push(Triangle {
+            v: [a, c, d],
+            first_level: lvl,
+            last_level: lvl,
+        });
+        let n = triangles.len() as u32;
+        (x0, y0, s, n - 2, n - 1)
+    };
+    for i in 0..nb {
+        for j in 0..nb {
+            let c = make_cell(i * size0, j * size0, size0, 0, &mut triangles, &mut rng);
+            alive.push(c);
+        }
+    }
+    for lvl in 1..levels {
+        let mut next = Vec::new();
+        for &(x0, y0, s, lo, up) in &alive {
+            if s > 1 && rng.gen_bool(split) {
+                let h = s / 2;
+                let sw = make_cell(x0, y0, h, lvl, &mut triangles, &mut rng);
+                let se = make_cell(x0 + h, y0, h, lvl, &mut triangles, &mut rng);
+                let ne = make_cell(x0 + h, y0 + h, h, lvl, &mut triangles, &mut rng);
+                let nw = make_cell(x0, y0 + h, h, lvl, &mut triangles, &mut rng);
+                for child in [sw.3, ne.3, se.3, se.4] {
+                    links.push(Link { parent: lo, child });
+                }
+                for child in [sw.4, ne.4, nw.3, nw.4] {
+                    links.push(Link { parent: up, child });
+                }
+                next.extend([sw, se, ne, nw]);
+            } else {
+                triangles[lo as usize].last_level = lvl;
+                triangles[up as usize].last_level = lvl;
+                next.push((x0, y0, s, lo, up));
+            }
+        }
+        alive = next;
+    }
+    links.sort();
+    // A few points that are never vertices.
+    for _ in 0..(nb * nb) {
+        let gx = rng.gen_range(0.0..(nb * size0) as f64);
+        let gy = rng.gen_range(0.0..(nb * size0) as f64);
+        points.push(pt(ox + gx * unit, oy + gy * unit, 500.0));
+        pfl.push(None);
+    }
+    // Constraint edges: some triangle sides, with the triangle's lifetime.
+    let mut edges = Vec::new();
+    for t in triangles.iter().step_by(7) {
+        let k = rng.gen_range(0..3);
+        let kind = if rng.gen_bool(0.5) {
+            EdgeKind::Real
+        } else {
+            EdgeKind::Generalized
+        };
+        edges.push(ConstraintEdge {
+            a: t.v[k],
+            b: t.v[(k + 1) % 3],
+            kind,
+            first_level: t.first_level,
+            last_level: t.last_level,
+            line_ids: (0..rng.gen_range(1..4))
+                .map(|_| rng.gen_range(0..1000))
+                .collect(),
+        });
+    }
+    let levels_info = (0..levels)
+        .map(|l| {
+            let tris = triangles
+                .iter()
+                .filter(|t| t.first_level <= l && l <= t.last_level)
+                .count() as u64;
+            level(10.0 / (1 << l) as f64, 7.0 / (1 << l) as f64 + 0.1, 0, tris)
+        })
+        .collect();
+    Pyramid {
+        levels: levels_info,
+        bounds: bounds_of(&points),
+        meta: Meta {
+            crs: None,
+            sources: vec![],
+            build_params: serde_json::json!({"seed": seed}),
+        },
+        points,
+        point_first_level: pfl,
+        triangles,
+        edges,
+        links,
+    }
+}
+
+// ---- brute force, by separating axes ----
+
+fn sign(a: Point3, b: Point3, x: f64, y: f64) -> i32 {
+    let d = robust::orient2d(
+        robust::Coord { x: a.x, y: a.y },
+        robust::Coord { x: b.x, y: b.y },
+        robust::Coord { x, y },
+    );
+    (d > 0.0) as i32 - (d < 0.0) as i32
+}
+
+fn axis_separated(pts: &[Point3], b: [f64; 4]) -> bool {
+    pts.iter().all(|p| p.x < b[0])
+        || pts.iter().all(|p| p.x > b[2])
+        || pts.iter().all(|p| p.y < b[1])
+        || pts.iter().all(|p| p.y > b[3])
+}
+
+fn corners(b: [f64; 4]) -> [(f64, f64); 4] {
+    [(b[0], b[1]), (b[2], b[1]), (b[2], b[3]), (b[0], b[3])]
+}
+
+/// The box lies strictly on one side of line ab, the side opposite `other` (or either side
+/// if `other` is on the line).
+fn line_separates(a: Point3, b: Point3, other: i32, bx: [f64; 4]) -> bool {
+    if a.x == b.x && a.y == b.y {
+        return false;
+    }
+    let s: Vec<i32> = corners(bx).iter().map(|&(x, y)| sign(a, b, x, y)).collect();
+    let all = |v: i32| s.iter().all(|&x| x == v);
+    match other {
+        0 => all(1) || all(-1),
+        o => all(-o),
+    }
+}
+
+pub fn brute_triangle(t: [Point3; 3], b: [f64; 4]) -> bool {
+    if axis_separated(&t, b) {
+        return false;
+    }
+    for i in 0..3 {
+        let (p, q, r) = (t[i], t[(i + 1) % 3], t[(i + 2) % 3]);
+        if line_separates(p, q, sign(p, q, r.x, r.y), b) {
+            return false;
+        }
+    }
+    true
+}
+
+pub fn brute_segment(p: Point3, q: Point3, b: [f64; 4]) -> bool {
+    !axis_separated(&[p, q], b) && !line_separates(p, q, 0, b)
+}
+
+/// What `level_window` should return, computed over the pyramid in memory:
+/// (triangle ids with vertices, vertex ids, constraints).
+pub type Expected = (Vec<(u32, [u32; 3])>, Vec<u32>, Vec<(u32, u32, EdgeKind)>);
+
+fn keep(b: Option<[f64; 4]>, f: impl Fn([f64; 4]) -> bool) -> bool {
+    match b {
+        None => true,
+        Some(b) => f(b),
+    }
+}
+
+pub fn brute_window(p: &Pyramid, k: u32, b: Option<[f64; 4]>) -> Expected {
+    let at = |v: u32| p.points[v as usize];
+    let tris: Vec<(u32, [u32; 3])> = p
+        .level_triangles(k)
+        .map(|t| (t, p.triangles[t as usize].v))
+        .filter(|(_, v)| keep(b, |b| brute_triangle(v.map(at), b)))
+        .collect();
+    let edges: Vec<(u32, u32, EdgeKind)> = p
+        .edges
+        .iter()
+        .filter(|e| e.first_level <= k && k <= e.last_level)
+        .filter(|e| keep(b, |b| brute_segment(at(e.a), at(e.b), b)))
+        .map(|e| (e.a, e.b, e.kind))
+        .collect();
+    let mut verts: Vec<u32> = tris
+        .iter()
+        .flat_map(|t| t.1)
+        .chain(edges.iter().flat_map(|e| [e.0, e.1]))
+        .collect();
+    verts.sort_unstable();
+    verts.dedup();
+    (tris, verts, edges)
+}

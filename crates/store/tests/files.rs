@@ -1,0 +1,252 @@
+mod common;
+
+use cdp_store::{temp_path, write_pyramid, Pyramid, Store, StoreError, WriteOptions, WriteStage};
+use common::{quadtree, square};
+use std::path::Path;
+
+fn write(path: &Path, p: &Pyramid, force: bool) -> Result<(), StoreError> {
+    write_pyramid(path, p, &WriteOptions { force }, &mut |_, _, _| {})
+}
+
+fn entries(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+fn not_a_pyramid(r: Result<Store, StoreError>) -> String {
+    match r {
+        Err(e @ StoreError::NotAPyramid { .. }) => e.to_string(),
+        other => panic!("expected NotAPyramid, got {other:?}"),
+    }
+}
+
+#[test]
+fn refuses_to_overwrite_without_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("p.cdp");
+    write(&path, &square(), false).unwrap();
+    let before = std::fs::read(&path).unwrap();
+    let q = quadtree(1, 3, 3, 0.5);
+    let mut called = false;
+    let r = write_pyramid(&path, &q, &WriteOptions { force: false }, &mut |_, _, _| {
+        called = true
+    });
+    assert!(
+        matches!(r, Err(StoreError::Exists(ref p)) if p == &path),
+        "{r:?}"
+    );
+    assert!(!called, "no work before the existence check");
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+    assert_eq!(entries(dir.path()), vec!["p.cdp"]);
+
+    write(&path, &q, true).unwrap();
+    assert_eq!(Store::open(&path).unwrap().read_pyramid().unwrap(), q);
+    assert_eq!(entries(dir.path()), vec!["p.cdp"]);
+}
+
+#[test]
+fn invalid_data_leaves_destination_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("p.cdp");
+    write(&path, &square(), false).unwrap();
+    let before = std::fs::read(&path).unwrap();
+
+    let mut bad: Vec<(&str, Pyramid)> = Vec::new();
+    let mut p = quadtree(2, 3, 3, 0.5);
+    p.triangles[5].v[1] = p.points.len() as u32;
+    bad.push(("triangle 5 refers to point", p));
+    let mut p = square();
+    p.edges[1].b = 99;
+    bad.push(("edge 1 refers to point 99", p));
+    let mut p = square();
+    p.links[2].child = 6;
+    bad.push(("link 2", p));
+    let mut p = square();
+    p.links.swap(0, 1);
+    bad.push(("not sorted", p));
+    let mut p = square();
+    p.triangles[2].last_level = 2;
+    bad.push(("triangle 2: lifetime [1, 2]", p));
+    let mut p = square();
+    p.edges[0].first_level = 1;
+    p.edges[0].last_level = 0;
+    bad.push(("edge 0: lifetime [1, 0]", p));
+    let mut p = square();
+    p.point_first_level.pop();
+    bad.push(("point_first_level", p));
+    let mut p = square();
+    p.points[3].z = f64::NAN;
+    bad.push(("point 3 has a non-finite", p));
+
+    for (msg, p) in bad {
+        let e = write(&path, &p, true).unwrap_err();
+        assert!(matches!(e, StoreError::Invalid(_)), "{e:?}");
+        assert!(e.to_string().contains(msg), "{e} should mention {msg:?}");
+        assert_eq!(std::fs::read(&path).unwrap(), before);
+        assert_eq!(entries(dir.path()), vec!["p.cdp"]);
+    }
+    // And a failed first write leaves nothing at all.
+    let fresh = dir.path().join("fresh.cdp");
+    let mut p = square();
+    p.triangles[0].v[0] = 100;
+    assert!(write(&fresh, &p, false).is_err());
+    assert_eq!(entries(dir.path()), vec!["p.cdp"]);
+}
+
+#[test]
+fn a_write_dying_midway_leaves_no_temp_and_the_old_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("p.cdp");
+    write(&path, &square(), false).unwrap();
+    let before = std::fs::read(&path).unwrap();
+    let q = quadtree(5, 4, 3, 0.5);
+    let tmp = temp_path(&path);
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        write_pyramid(&path, &q, &WriteOptions { force: true }, &mut |s, _, _| {
+            if s == WriteStage::Edges {
+                assert!(tmp.exists(), "writing to the temporary file");
+                panic!("killed");
+            }
+        })
+    }));
+    assert!(r.is_err());
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+    assert_eq!(entries(dir.path()), vec!["p.cdp"]);
+}
+
+#[test]
+fn open_refuses_what_is_not_a_complete_pyramid() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+
+    // Not SQLite at all.
+    let text = d.join("text.cdp");
+    std::fs::write(&text, "x y z\n1 2 3\n".repeat(100)).unwrap();
+    let e = not_a_pyramid(Store::open(&text));
+    assert!(e.contains("not an SQLite database"), "{e}");
+
+    // An empty file.
+    let empty = d.join("empty.cdp");
+    std::fs::write(&empty, "").unwrap();
+    not_a_pyramid(Store::open(&empty));
+
+    // Some other SQLite file.
+    let other = d.join("other.sqlite");
+    {
+        let c = rusqlite::Connection::open(&other).unwrap();
+        c.execute_batch("CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT); INSERT INTO meta VALUES ('format_version', '1');")
+            .unwrap();
+    }
+    let e = not_a_pyramid(Store::open(&other));
+    assert!(e.contains("application_id is 0x0"), "{e}");
+
+    // Missing files and directories.
+    assert!(matches!(
+        Store::open(&d.join("nope.cdp")),
+        Err(StoreError::Io { .. })
+    ));
+    not_a_pyramid(Store::open(d));
+
+    // The temporary file of a write killed before the end: snapshot it midway.
+    let path = d.join("p.cdp");
+    let snap = d.join("snapshot.cdp");
+    let q = quadtree(6, 4, 3, 0.5);
+    write_pyramid(&path, &q, &WriteOptions::default(), &mut |s, done, _| {
+        if s == WriteStage::Links && done == 0 {
+            std::fs::copy(temp_path(&path), &snap).unwrap();
+        }
+    })
+    .unwrap();
+    not_a_pyramid(Store::open(&snap));
+
+    // A complete file whose meta is then emptied, or lacks one key.
+    for (name, sql) in [
+        ("nometa.cdp", "DELETE FROM meta"),
+        ("nocounts.cdp", "DELETE FROM meta WHERE key = 'counts'"),
+        ("nolevels.cdp", "DELETE FROM meta WHERE key = 'levels'"),
+        ("nolinks.cdp", "DROP TABLE links"),
+    ] {
+        let f = d.join(name);
+        std::fs::copy(&path, &f).unwrap();
+        rusqlite::Connection::open(&f)
+            .unwrap()
+            .execute_batch(sql)
+            .unwrap();
+        let e = not_a_pyramid(Store::open(&f));
+        assert!(e.contains("incomplete"), "{e}");
+    }
+
+    // Another format version.
+    let f = d.join("v2.cdp");
+    std::fs::copy(&path, &f).unwrap();
+    rusqlite::Connection::open(&f)
+        .unwrap()
+        .execute_batch("PRAGMA user_version = 2")
+        .unwrap();
+    assert!(matches!(
+        Store::open(&f),
+        Err(StoreError::UnsupportedVersion {
+            found: 2,
+            supported: 1,
+            ..
+        })
+    ));
+    let f = d.join("fv2.cdp");
+    std::fs::copy(&path, &f).unwrap();
+    rusqlite::Connection::open(&f)
+        .unwrap()
+        .execute_batch("UPDATE meta SET value = '2' WHERE key = 'format_version'")
+        .unwrap();
+    assert!(matches!(
+        Store::open(&f),
+        Err(StoreError::UnsupportedVersion { found: 2, .. })
+    ));
+
+    // Counts that do not match the tables.
+    let f = d.join("badcounts.cdp");
+    std::fs::copy(&path, &f).unwrap();
+    rusqlite::Connection::open(&f)
+        .unwrap()
+        .execute_batch(
+            "PRAGMA foreign_keys = OFF; DELETE FROM triangles WHERE id = (SELECT max(id) FROM triangles)",
+        )
+        .unwrap();
+    assert!(matches!(Store::open(&f), Err(StoreError::Corrupt(_))));
+
+    // The complete file still opens.
+    assert_eq!(Store::open(&path).unwrap().read_pyramid().unwrap(), q);
+}
+
+#[cfg(unix)]
+#[test]
+fn opens_a_read_only_file() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ro.cdp");
+    let p = quadtree(8, 4, 3, 0.5);
+    write(&path, &p, false).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o444)).unwrap();
+    let s = Store::open(&path).unwrap();
+    assert_eq!(s.read_pyramid().unwrap(), p);
+    let b = p.bounds;
+    let m = s
+        .level_window(
+            1,
+            Some([b.min_x, b.min_y, (b.min_x + b.max_x) / 2.0, b.max_y]),
+        )
+        .unwrap();
+    assert!(!m.triangles.is_empty());
+    drop(s);
+    // Also in a read-only directory.
+    std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o555)).unwrap();
+    let s = Store::open(&path).unwrap();
+    assert_eq!(
+        s.level_window(2, None).unwrap().triangles.len() as u64,
+        p.levels[2].triangles
+    );
+    std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
+}

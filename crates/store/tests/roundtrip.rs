@@ -1,0 +1,263 @@
+mod common;
+
+use cdp_store::{
+    write_pyramid, Bounds, Counts, EdgeKind, Meta, Pyramid, Store, StoreError, WriteOptions,
+    WriteStage,
+};
+use common::{quadtree, square};
+use std::path::Path;
+
+fn write(path: &Path, p: &Pyramid) {
+    write_pyramid(path, p, &WriteOptions::default(), &mut |_, _, _| {}).unwrap();
+}
+
+#[test]
+fn square_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("square.cdp");
+    let p = square();
+    write(&path, &p);
+    let s = Store::open(&path).unwrap();
+    assert_eq!(s.read_pyramid().unwrap(), p);
+    let info = s.info();
+    assert_eq!(info.levels, p.levels);
+    assert_eq!(info.bounds, p.bounds);
+    assert_eq!(info.meta, p.meta);
+    assert_eq!(
+        info.counts,
+        Counts {
+            points: 6,
+            triangles: 6,
+            edges: 4,
+            links: 4
+        }
+    );
+    assert_eq!(info.format_version, 1);
+    assert_eq!(info.file_size, std::fs::metadata(&path).unwrap().len());
+    assert_eq!(info.created_at.len(), "2026-01-01T00:00:00Z".len());
+    assert!(info.generator.as_deref().unwrap().starts_with("cdp-store"));
+}
+
+#[test]
+fn quadtree_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("q.cdp");
+    let p = quadtree(1, 6, 4, 0.5);
+    assert!(p.triangles.len() > 200 && !p.links.is_empty());
+    write(&path, &p);
+    let s = Store::open(&path).unwrap();
+    assert_eq!(s.read_pyramid().unwrap(), p);
+}
+
+#[test]
+fn empty_pyramid_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("empty.cdp");
+    let p = Pyramid {
+        levels: vec![],
+        bounds: common::bounds_of(&[]),
+        meta: Meta::default(),
+        points: vec![],
+        point_first_level: vec![],
+        triangles: vec![],
+        edges: vec![],
+        links: vec![],
+    };
+    assert_eq!(p.bounds.min_x, f64::INFINITY);
+    write(&path, &p);
+    let s = Store::open(&path).unwrap();
+    assert_eq!(s.read_pyramid().unwrap(), p);
+    assert!(matches!(
+        s.level_window(0, None),
+        Err(StoreError::NoSuchLevel {
+            level: 0,
+            levels: 0
+        })
+    ));
+}
+
+#[test]
+fn awkward_floats_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("f.cdp");
+    let mut p = square();
+    p.points[0].x = 0.1 + 0.2;
+    p.points[1].z = -0.0;
+    p.points[2].y = 1e-300;
+    p.levels[0].rmse = f64::INFINITY;
+    p.levels[1].epsilon = 1.0 / 3.0;
+    p.bounds = Bounds {
+        max_z: f64::NEG_INFINITY,
+        ..p.bounds
+    };
+    p.meta.build_params = serde_json::json!({"e": [0.1, 1e-7, 12345.678901234567], "n": u64::MAX});
+    p.meta.crs = Some(String::new());
+    write(&path, &p);
+    let back = Store::open(&path).unwrap().read_pyramid().unwrap();
+    assert_eq!(back, p);
+    // SQLite stores integral REALs as integers: -0.0 reads back as +0.0 (== holds).
+    assert_eq!(back.points[1].z.to_bits(), 0.0f64.to_bits());
+}
+
+#[test]
+fn children_and_triangle() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("square.cdp");
+    let p = square();
+    write(&path, &p);
+    let s = Store::open(&path).unwrap();
+    assert_eq!(s.children(0).unwrap(), vec![2, 3]);
+    assert_eq!(s.children(1).unwrap(), vec![4, 5]);
+    assert_eq!(s.children(4).unwrap(), Vec::<u32>::new());
+    assert!(matches!(
+        s.children(6),
+        Err(StoreError::NoSuchTriangle { id: 6, count: 6 })
+    ));
+    let (t, v) = s.triangle(3).unwrap().unwrap();
+    assert_eq!(t, p.triangles[3]);
+    assert_eq!(v, [p.points[1], p.points[2], p.points[4]]);
+    assert_eq!(s.triangle(6).unwrap(), None);
+
+    let q = quadtree(3, 4, 4, 0.6);
+    let path = dir.path().join("q.cdp");
+    write(&path, &q);
+    let s = Store::open(&path).unwrap();
+    for t in 0..q.triangles.len() as u32 {
+        let want: Vec<u32> = q
+            .links
+            .iter()
+            .filter(|l| l.parent == t)
+            .map(|l| l.child)
+            .collect();
+        assert_eq!(s.children(t).unwrap(), want);
+        assert_eq!(s.triangle(t).unwrap().unwrap().0, q.triangles[t as usize]);
+    }
+}
+
+#[test]
+fn square_level_windows() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("square.cdp");
+    write(&path, &square());
+    let s = Store::open(&path).unwrap();
+
+    let m = s.level_window(0, None).unwrap();
+    assert_eq!((m.level, m.epsilon, m.max_error), (0, 4.0, 3.75));
+    assert_eq!(m.triangles, vec![(0, [0, 1, 2]), (1, [0, 2, 3])]);
+    assert_eq!(
+        m.vertices.iter().map(|v| v.0).collect::<Vec<_>>(),
+        vec![0, 1, 2, 3]
+    );
+    assert_eq!(m.vertices[2].1, common::pt(10.0, 10.0, 3.0));
+    assert_eq!(
+        m.constraints,
+        vec![(0, 1, EdgeKind::Real), (0, 2, EdgeKind::Generalized)]
+    );
+
+    let m = s.level_window(1, None).unwrap();
+    assert_eq!(
+        m.triangles.iter().map(|t| t.0).collect::<Vec<_>>(),
+        vec![2, 3, 4, 5]
+    );
+    assert_eq!(m.vertices.len(), 5);
+    assert_eq!(m.constraints.len(), 3);
+
+    // A window in the lower-right corner only meets triangle 3 on level 1 ...
+    let m = s.level_window(1, Some([8.0, 4.0, 9.0, 6.0])).unwrap();
+    assert_eq!(m.triangles, vec![(3, [1, 2, 4])]);
+    assert_eq!(
+        m.vertices.iter().map(|v| v.0).collect::<Vec<_>>(),
+        vec![1, 2, 4]
+    );
+    assert!(m.constraints.is_empty());
+    // ... and triangle 0 on level 0.
+    let m = s.level_window(0, Some([8.0, 4.0, 9.0, 6.0])).unwrap();
+    assert_eq!(m.triangles, vec![(0, [0, 1, 2])]);
+    // Touching the centre point: all four level-1 triangles (closed).
+    let m = s.level_window(1, Some([5.0, 5.0, 5.0, 5.0])).unwrap();
+    assert_eq!(m.triangles.len(), 4);
+    assert_eq!(m.constraints.len(), 2);
+    // Outside.
+    let m = s.level_window(1, Some([10.5, 0.0, 11.0, 1.0])).unwrap();
+    assert!(m.triangles.is_empty() && m.vertices.is_empty() && m.constraints.is_empty());
+    // Box containing the whole square.
+    let m = s.level_window(0, Some([-1.0, -1.0, 11.0, 11.0])).unwrap();
+    assert_eq!(m, s.level_window(0, None).unwrap());
+
+    assert!(s.count_window(1, [8.0, 4.0, 9.0, 6.0]).unwrap() >= 1);
+    assert!(matches!(
+        s.level_window(2, None),
+        Err(StoreError::NoSuchLevel {
+            level: 2,
+            levels: 2
+        })
+    ));
+    for bad in [
+        [1.0, 0.0, 0.0, 1.0],
+        [0.0, 0.0, f64::NAN, 1.0],
+        [0.0, 0.0, f64::INFINITY, 1.0],
+    ] {
+        assert!(matches!(
+            s.level_window(0, Some(bad)),
+            Err(StoreError::InvalidWindow(_))
+        ));
+        assert!(matches!(
+            s.count_window(0, bad),
+            Err(StoreError::InvalidWindow(_))
+        ));
+    }
+}
+
+#[test]
+fn progress_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("q.cdp");
+    let p = quadtree(2, 4, 3, 0.5);
+    let mut seen: Vec<(WriteStage, u64, u64)> = Vec::new();
+    write_pyramid(&path, &p, &WriteOptions::default(), &mut |s, d, t| {
+        seen.push((s, d, t))
+    })
+    .unwrap();
+    let stages = [
+        (WriteStage::Points, p.points.len()),
+        (WriteStage::Triangles, p.triangles.len()),
+        (WriteStage::Edges, p.edges.len()),
+        (WriteStage::Links, p.links.len()),
+        (WriteStage::Finish, 1),
+    ];
+    for (st, n) in stages {
+        let n = n as u64;
+        assert!(seen.contains(&(st, 0, n)), "{st:?} start");
+        assert!(seen.contains(&(st, n, n)), "{st:?} end");
+    }
+    assert_eq!(seen.last(), Some(&(WriteStage::Finish, 1, 1)));
+}
+
+#[test]
+fn stores_are_send_and_work_from_threads() {
+    fn assert_send<T: Send>() {}
+    assert_send::<Store>();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("q.cdp");
+    let p = quadtree(4, 5, 4, 0.5);
+    write(&path, &p);
+    let want = Store::open(&path).unwrap().level_window(3, None).unwrap();
+    let handed = Store::open(&path).unwrap();
+    std::thread::scope(|sc| {
+        let hs: Vec<_> = (0..4)
+            .map(|_| {
+                sc.spawn(|| {
+                    let s = Store::open(&path).unwrap();
+                    for _ in 0..5 {
+                        assert_eq!(s.level_window(3, None).unwrap(), want);
+                    }
+                })
+            })
+            .collect();
+        let h = sc.spawn(move || handed.read_pyramid().unwrap());
+        assert_eq!(h.join().unwrap(), p);
+        for h in hs {
+            h.join().unwrap();
+        }
+    });
+}
