@@ -267,6 +267,19 @@ pub(crate) fn parse(
             ))
         }
     };
+    // Each value takes at least two bytes (a digit and a separator): refuse a header that
+    // promises more values than the file can hold before allocating for them.
+    let promised = cols as u64 * rows as u64;
+    if promised > (bytes.len() as u64).div_ceil(2) {
+        return Err(invalid(
+            path,
+            header_line,
+            format!(
+                "the header promises {promised} values ({cols} columns x {rows} rows) but the file has only {} bytes",
+                bytes.len()
+            ),
+        ));
+    }
     let pixel_is_point = x_center;
     // Top edge (corner) or top cell centre (centre): the same float formula as GDAL's.
     let y0 = if pixel_is_point {

@@ -1,15 +1,9 @@
 //! Shared last steps: merge duplicates, check that the points span a surface.
 
 use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
 use std::path::Path;
 
-use crate::{Duplicates, InputFormat, PointCloud, Raw, ReadError};
-
-/// A fast hasher for `(x bits, y bits)` keys with a full 64-bit avalanche (grid coordinates
-/// such as 500010.0 have many zero low bits, so a plain multiplicative hash would collide).
-#[derive(Default)]
-pub(crate) struct XyHasher(u64);
+use crate::{invalid, Duplicates, InputFormat, PointCloud, Raw, ReadError};
 
 fn fmix64(mut k: u64) -> u64 {
     k ^= k >> 33;
@@ -20,36 +14,64 @@ fn fmix64(mut k: u64) -> u64 {
     k
 }
 
-impl Hasher for XyHasher {
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-
-    fn write_u64(&mut self, v: u64) {
-        self.0 = fmix64(self.0.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ v);
-    }
-
-    fn finish(&self) -> u64 {
-        self.0
-    }
+/// A hash of a position key with a full avalanche (grid coordinates such as 500010.0 have
+/// many zero low bits, so a plain multiplicative hash would collide).
+fn hash(k: (u64, u64)) -> u64 {
+    fmix64(fmix64(k.0) ^ k.1.rotate_left(29))
 }
-
-type XyMap<V> = HashMap<(u64, u64), V, BuildHasherDefault<XyHasher>>;
 
 /// The key of a position: exact bits, with -0.0 taken as 0.0.
 fn key(p: &[f64; 3]) -> (u64, u64) {
     ((p[0] + 0.0).to_bits(), (p[1] + 0.0).to_bits())
 }
 
+/// The heights seen at one position that occurs more than once.
 struct Group {
     first_z: f64,
     sum: f64,
+    /// The sum of z * 2^-40, for the rare case where `sum` overflows.
+    sum_scaled: f64,
     count: u64,
     min: f64,
     max: f64,
 }
+
+const SCALE_DOWN: f64 = 1.0 / (1u64 << 40) as f64;
+const SCALE_UP: f64 = (1u64 << 40) as f64;
+
+impl Group {
+    fn new(z: f64) -> Self {
+        Group {
+            first_z: z,
+            sum: z,
+            sum_scaled: z * SCALE_DOWN,
+            count: 1,
+            min: z,
+            max: z,
+        }
+    }
+
+    fn add(&mut self, z: f64) {
+        self.sum += z;
+        self.sum_scaled += z * SCALE_DOWN;
+        self.count += 1;
+        self.min = self.min.min(z);
+        self.max = self.max.max(z);
+    }
+
+    fn mean(&self) -> f64 {
+        let c = self.count as f64;
+        let m = self.sum / c;
+        if m.is_finite() {
+            m
+        } else {
+            (self.sum_scaled / c) * SCALE_UP
+        }
+    }
+}
+
+/// Sentinel of an empty slot of the position table.
+const EMPTY: u32 = u32::MAX;
 
 pub(crate) fn finish(
     path: &Path,
@@ -58,80 +80,84 @@ pub(crate) fn finish(
     policy: Duplicates,
 ) -> Result<PointCloud, ReadError> {
     let Raw {
-        points,
-        origins,
+        mut points,
+        mut origins,
         kind,
         crs,
         grid,
         distinct_xy,
     } = raw;
     debug_assert_eq!(points.len(), origins.len());
+    let n = points.len();
+    let mut merged_duplicates = 0;
+    let mut merged_conflicts = 0;
 
-    let (points, merged_duplicates, merged_conflicts) = if distinct_xy {
-        (points, 0, 0)
-    } else {
-        let mut map: XyMap<usize> = XyMap::default();
-        map.reserve(points.len());
-        let mut out: Vec<[f64; 3]> = Vec::with_capacity(points.len());
-        let mut out_origin: Vec<u64> = Vec::with_capacity(points.len());
-        // Only positions that occur more than once get a group.
+    if !distinct_xy && n > 1 {
+        if n >= EMPTY as usize {
+            return Err(invalid(path, None, format!("too many points ({n})")));
+        }
+        // Open addressing, linear probing; slots hold indices of kept points. The kept points
+        // are compacted in place to the front, in input order.
+        let slots = (2 * n).next_power_of_two();
+        let mask = slots - 1;
+        let mut table = vec![EMPTY; slots];
         let mut groups: HashMap<usize, Group> = HashMap::new();
-        let mut exact = 0usize;
-        let mut conflicts = 0usize;
-        for (p, &origin) in points.iter().zip(&origins) {
-            match map.entry(key(p)) {
-                std::collections::hash_map::Entry::Vacant(v) => {
-                    v.insert(out.len());
-                    out.push(*p);
-                    out_origin.push(origin);
+        let mut kept = 0usize;
+        for i in 0..n {
+            let p = points[i];
+            let k = key(&p);
+            let mut h = hash(k) as usize & mask;
+            loop {
+                let s = table[h];
+                if s == EMPTY {
+                    table[h] = kept as u32;
+                    points[kept] = p;
+                    origins[kept] = origins[i];
+                    kept += 1;
+                    break;
                 }
-                std::collections::hash_map::Entry::Occupied(o) => {
-                    let j = *o.get();
-                    let first_z = out[j][2];
-                    let z = p[2];
-                    if z == first_z {
-                        exact += 1;
-                    } else if policy == Duplicates::Error {
-                        return Err(ReadError::Duplicate {
-                            path: path.to_path_buf(),
-                            x: out[j][0],
-                            y: out[j][1],
-                            first: kind.location(out_origin[j]),
-                            first_z,
-                            second: kind.location(origin),
-                            second_z: z,
-                        });
-                    } else {
-                        conflicts += 1;
-                    }
-                    let g = groups.entry(j).or_insert(Group {
+                let j = s as usize;
+                if key(&points[j]) != k {
+                    h = (h + 1) & mask;
+                    continue;
+                }
+                // A duplicate of kept point j.
+                let first_z = points[j][2];
+                let z = p[2];
+                if z == first_z {
+                    merged_duplicates += 1;
+                } else if policy == Duplicates::Error {
+                    return Err(ReadError::Duplicate {
+                        path: path.to_path_buf(),
+                        x: points[j][0],
+                        y: points[j][1],
+                        first: kind.location(origins[j]),
                         first_z,
-                        sum: first_z,
-                        count: 1,
-                        min: first_z,
-                        max: first_z,
+                        second: kind.location(origins[i]),
+                        second_z: z,
                     });
-                    g.sum += z;
-                    g.count += 1;
-                    g.min = g.min.min(z);
-                    g.max = g.max.max(z);
+                } else {
+                    merged_conflicts += 1;
                 }
+                groups
+                    .entry(j)
+                    .or_insert_with(|| Group::new(first_z))
+                    .add(z);
+                break;
             }
         }
-        drop(map);
-        if policy != Duplicates::Error && policy != Duplicates::First {
-            // Group order does not matter: each group writes its own point.
-            for (j, g) in &groups {
-                out[*j][2] = match policy {
-                    Duplicates::Mean => mean(g, &points, key(&out[*j])),
-                    Duplicates::Min => g.min,
-                    Duplicates::Max => g.max,
-                    Duplicates::Error | Duplicates::First => g.first_z,
-                };
-            }
+        drop(table);
+        points.truncate(kept);
+        for (j, g) in &groups {
+            points[*j][2] = match policy {
+                Duplicates::Mean => g.mean(),
+                Duplicates::Min => g.min,
+                Duplicates::Max => g.max,
+                Duplicates::Error | Duplicates::First => g.first_z,
+            };
         }
-        (out, exact, conflicts)
-    };
+    }
+    drop(origins);
 
     check_spans_surface(path, &points)?;
 
@@ -144,20 +170,6 @@ pub(crate) fn finish(
         merged_duplicates,
         merged_conflicts,
     })
-}
-
-/// The mean z of a group; if the plain sum overflowed, the mean is recomputed without
-/// overflow from the input points (rare, so the scan of the input is acceptable).
-fn mean(g: &Group, points: &[[f64; 3]], k: (u64, u64)) -> f64 {
-    let m = g.sum / g.count as f64;
-    if m.is_finite() {
-        return m;
-    }
-    let c = g.count as f64;
-    points
-        .iter()
-        .filter(|p| key(p) == k)
-        .fold(0.0, |acc, p| acc + p[2] / c)
 }
 
 /// At least three distinct points, not all collinear (exact test with `orient2d`).

@@ -20,9 +20,12 @@
 //! GDAL prints (`gdal_translate -of XYZ`). For a pixel-is-point grid the geotransform's origin
 //! is the first cell's point: `x = x0 + col * dx`.
 //!
+//! ESRI grids with `xllcenter`/`yllcenter` are reported as pixel-is-point grids.
+//!
 //! Points with the same `(x, y)` (compared by their exact `f64` bits, with `-0.0` taken as
-//! `0.0`) are merged: silently when their `z` are equal too, and by the [`Duplicates`] policy
-//! when they are not.
+//! `0.0`) are merged into the first of them, which keeps its place in the order: silently when
+//! a later point's `z` equals the first one's, and by the [`Duplicates`] policy when it does
+//! not. [`ReadOptions::classes`] applies to LAS/LAZ only.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
@@ -51,8 +54,8 @@ pub struct PointCloud {
     pub source: String,
     /// The format the points were read as.
     pub format: InputFormat,
-    /// How many input points were dropped because an earlier point had the same `x`, `y` and
-    /// `z` (merged silently under every [`Duplicates`] policy).
+    /// How many input points were dropped because the first point at their `(x, y)` had the
+    /// same `z` (merged silently under every [`Duplicates`] policy).
     pub merged_duplicates: usize,
     /// How many input points were merged into an earlier point with the same `(x, y)` but a
     /// different `z`, by the [`Duplicates`] policy (always 0 under [`Duplicates::Error`]).
@@ -139,7 +142,8 @@ pub enum Duplicates {
     Error,
     /// Keep the first point's `z`.
     First,
-    /// Use the mean `z` of all the points at that `(x, y)`.
+    /// Use the mean `z` of all the points at that `(x, y)` (each input point counts once,
+    /// exact duplicates included).
     Mean,
     /// Use the lowest `z`.
     Min,
@@ -313,7 +317,7 @@ pub enum ReadError {
     #[error(
         "{}: {}; a surface needs at least three points that are not all on one line",
         path.display(),
-        if *collinear { format!("all {distinct} points are collinear") } else { format!("only {distinct} distinct points") }
+        if *collinear { format!("all {distinct} points are collinear") } else if *distinct == 1 { "only 1 distinct point".to_string() } else { format!("only {distinct} distinct points") }
     )]
     TooFewPoints {
         /// The file.

@@ -47,7 +47,7 @@ pub(crate) fn read(
     let cap = if classes.is_some() {
         0
     } else {
-        total.min(1 << 28) as usize
+        total.min(1 << 24) as usize
     };
     let mut points: Vec<[f64; 3]> = Vec::with_capacity(cap);
     let mut origins: Vec<u64> = Vec::with_capacity(cap);
