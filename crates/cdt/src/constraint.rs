@@ -75,6 +75,7 @@ impl Cdt {
         let mut made = Vec::new();
         let mut work = vec![(a.0, b.0)];
         let mut registered = false;
+        let mut rounds = 0usize;
         while let Some((u, w)) = work.pop() {
             match self.plan(VertexId(u), VertexId(w), id) {
                 Ok(pieces) => {
@@ -90,13 +91,28 @@ impl Cdt {
                     total.merge(&self.report);
                 }
                 Err(Stop::Crossing { edge }) => {
-                    let x = self.split_crossed_constraint(u, w, edge)?;
-                    total.merge(&self.report);
-                    made.push(VertexId(x));
+                    rounds += 1;
+                    if rounds > 4 * self.constraints.len() + 64 {
+                        unreachable!("each split adds a vertex on the segment's way");
+                    }
+                    let x = match self.split_crossed_constraint(u, w, edge) {
+                        Split::New(x) => {
+                            total.merge(&self.report);
+                            made.push(VertexId(x));
+                            x
+                        }
+                        Split::Existing(x) => x,
+                    };
                     work.push((x, w));
                     work.push((u, x));
                 }
-                Err(stop) => return Err(self.stop_error(stop, VertexId(u), VertexId(w))),
+                Err(stop) => {
+                    let err = self.stop_error(stop, VertexId(u), VertexId(w));
+                    if registered {
+                        self.abandon_constraint(id);
+                    }
+                    return Err(err);
+                }
             }
         }
         self.report = total.clone();
@@ -125,6 +141,21 @@ impl Cdt {
         self.restore_delaunay(stack);
         self.end_op();
         Ok(&self.report)
+    }
+
+    /// Takes back the pieces of a constraint whose insertion failed half-way.
+    fn abandon_constraint(&mut self, id: u32) {
+        self.begin_op();
+        let mut stack = Vec::new();
+        for e in 0..self.constraint_ids.len() as u32 {
+            if self.constraint_ids[e as usize] == id {
+                self.constraint_ids[e as usize] = NONE;
+                stack.push(e);
+            }
+        }
+        self.constraints[id as usize].alive = false;
+        self.restore_delaunay(stack);
+        self.end_op();
     }
 
     /// The number of constraints alive.
@@ -324,11 +355,92 @@ impl Cdt {
             }
         }
         right.reverse();
+        // A vertex very close to the segment can have every triangle around it crossed but
+        // one edge, or a few such vertices can enclose uncrossed triangles (a pocket): the
+        // chains then loop (... s, v, ..., s ...). The loops are cut off, the pockets join
+        // the cavity, and the vertices left inside are inserted again afterwards, together
+        // with the constraint edges that lay inside.
+        let (left, _) = without_spikes(left);
+        let (right, _) = without_spikes(right);
+        let mut dangling = Vec::new();
+        let mut hanging = Vec::new();
+        let polygon_len = left.len() + right.len() + 2;
+        let mut on_polygon: Vec<u32> = Vec::with_capacity(polygon_len);
+        on_polygon.extend([from, to]);
+        on_polygon.extend(&left);
+        on_polygon.extend(&right);
+        let dead_vertices = dead.iter().flat_map(|&t| (0..3).map(move |k| 3 * t + k)).map(|e| self.org(e));
+        if dead_vertices.clone().any(|v| !on_polygon.contains(&v)) {
+            let mut sides: Vec<(u32, u32)> = Vec::with_capacity(polygon_len);
+            // `left` runs from `from` to `to`, `right` (reversed above) from `to` to `from`.
+            for (start, chain, end) in [(from, &left, to), (to, &right, from)] {
+                let mut prev = start;
+                for &v in chain.iter().chain(std::iter::once(&end)) {
+                    sides.push((prev.min(v), prev.max(v)));
+                    prev = v;
+                }
+            }
+            let mut stack: Vec<u32> = Vec::new();
+            for &t in &dead {
+                for e in 3 * t..3 * t + 3 {
+                    let f = self.twin(e);
+                    let (u, w) = (self.org(e), self.dest(e));
+                    if f != NONE && !dead.contains(&(f / 3)) && !sides.contains(&(u.min(w), u.max(w))) {
+                        stack.push(f / 3);
+                    }
+                }
+            }
+            while let Some(t) = stack.pop() {
+                if dead.contains(&t) {
+                    continue;
+                }
+                dead.push(t);
+                for e in 3 * t..3 * t + 3 {
+                    let f = self.twin(e);
+                    debug_assert!(f != NONE, "a pocket is enclosed by the cavity");
+                    if f != NONE && !dead.contains(&(f / 3)) {
+                        stack.push(f / 3);
+                    }
+                }
+            }
+            for &t in &dead {
+                for e in 3 * t..3 * t + 3 {
+                    let v = self.org(e);
+                    if !on_polygon.contains(&v) && !dangling.contains(&v) {
+                        dangling.push(v);
+                    }
+                    let f = self.twin(e);
+                    if f != NONE && e < f && dead.contains(&(f / 3)) && !crossed.contains(&e) && !crossed.contains(&f) {
+                        if let Some(k) = self.constraint_of(e) {
+                            hanging.push((self.org(e), self.dest(e), k));
+                        }
+                    }
+                }
+            }
+        }
         self.retriangulate(&dead, &[(from, to, left), (to, from, right)]);
         let h = self.edges_at(from).into_iter().find(|&(_, w)| w == to).map(|(h, _)| h).expect("inserted edge");
         self.set_constraint(h, id);
         let t = self.twin(h);
         self.set_constraint(t, id);
+        for &v in &dangling {
+            self.vertex_edge[v as usize] = NONE;
+            self.mesh_vertices -= 1;
+        }
+        for &v in &dangling {
+            let loc = self.locate(self.pt(v), None);
+            self.insert_located_within_op(v, loc);
+        }
+        for (u, w, k) in hanging {
+            match self.plan(VertexId(u), VertexId(w), k) {
+                Ok(pieces) => {
+                    for piece in pieces {
+                        self.apply_piece(piece, k);
+                    }
+                }
+                Err(_) => debug_assert!(false, "a hanging constraint edge {u}-{w} cannot return"),
+            }
+        }
     }
 
     /// Replaces the triangles `dead` by the triangulations of the pseudo-polygons given as
@@ -393,8 +505,10 @@ impl Cdt {
     }
 
     /// Splits the constraint edge `edge` where the segment `u -> w` crosses it, and returns
-    /// the new vertex (change report in `self.report`).
-    fn split_crossed_constraint(&mut self, u: u32, w: u32, edge: u32) -> Result<u32, CdtError> {
+    /// the new vertex (change report in `self.report`). When rounding puts the crossing
+    /// point onto, or too close to, an end of the edge for a valid split, the new constraint
+    /// is routed through that end instead.
+    fn split_crossed_constraint(&mut self, u: u32, w: u32, edge: u32) -> Split {
         let (c, d) = (self.org(edge), self.dest(edge));
         let (pu, pw, pc, pd) = (self.pt(u), self.pt(w), self.pt(c), self.pt(d));
         let cross = |ax: f64, ay: f64, bx: f64, by: f64| ax * by - ay * bx;
@@ -402,28 +516,54 @@ impl Cdt {
         let denom = cross(rx, ry, sx, sy);
         let t = (cross(pc.x - pu.x, pc.y - pu.y, rx, ry) / denom).clamp(0.0, 1.0);
         let x = Point::new(pc.x + t * sx, pc.y + t * sy);
+        let nearest_end = if (x.x - pc.x).powi(2) + (x.y - pc.y).powi(2) <= (x.x - pd.x).powi(2) + (x.y - pd.y).powi(2) {
+            c
+        } else {
+            d
+        };
+        if x == pc || x == pd || !t.is_finite() {
+            return Split::Existing(nearest_end);
+        }
         let z = self.heights[c as usize] + t * (self.heights[d as usize] - self.heights[c as usize]);
         let v = self.points.len() as u32;
         self.points.push(x);
         self.heights.push(z);
         self.vertex_edge.push(NONE);
         if self.can_split_at(edge, x) {
-            self.insert_located(v, Location::OnEdge(crate::EdgeId(edge)));
-            return Ok(v);
+            self.split_near_edge(v, edge);
+            return Split::New(v);
         }
         // Rounding put x off the edge's lens: insert it where it is, if that is on the edge.
-        match self.locate(x, Some(TriangleId(edge / 3))) {
-            Location::OnEdge(e) if self.constraint_of(e.0) == self.constraint_of(edge) => {
-                self.insert_located(v, Location::OnEdge(e));
-                Ok(v)
-            }
-            _ => {
-                self.points.pop();
-                self.heights.pop();
-                self.vertex_edge.pop();
-                Err(CdtError::SplitOffEdge { a: VertexId(c), b: VertexId(d), x: x.x, y: x.y })
+        let found = self.locate(x, Some(TriangleId(edge / 3)));
+        if let Location::OnEdge(e) = found {
+            if self.constraint_of(e.0) == self.constraint_of(edge) {
+                self.split_near_edge(v, e.0);
+                return Split::New(v);
             }
         }
+        self.points.pop();
+        self.heights.pop();
+        self.vertex_edge.pop();
+        match found {
+            Location::OnVertex(x) if x.0 != u && x.0 != w => Split::Existing(x.0),
+            _ => Split::Existing(nearest_end),
+        }
+    }
+
+    /// Splits edge `e` at vertex `v`, which may lie off the edge by rounding. Then the
+    /// edges at `v` may be illegal too (they are not when `v` is exactly on `e`), so
+    /// Lawson's flips start from every edge of the new triangles.
+    fn split_near_edge(&mut self, v: u32, e: u32) {
+        self.begin_op();
+        self.insert_located_within_op(v, Location::OnEdge(crate::EdgeId(e)));
+        let around: Vec<u32> = self
+            .report
+            .created
+            .iter()
+            .flat_map(|t| 3 * t.0..3 * t.0 + 3)
+            .collect();
+        self.restore_delaunay(around);
+        self.end_op();
     }
 
     /// Whether splitting the edge of `e` at `x` keeps all four new triangles
@@ -439,6 +579,28 @@ impl Cdt {
         }
         ok
     }
+}
+
+/// Removes the loops `s, ..., s` from a chain; returns the chain and the vertices removed.
+fn without_spikes(chain: Vec<u32>) -> (Vec<u32>, Vec<u32>) {
+    let mut out: Vec<u32> = Vec::with_capacity(chain.len());
+    let mut removed = Vec::new();
+    for v in chain {
+        if let Some(i) = out.iter().position(|&x| x == v) {
+            removed.extend(out.drain(i + 1..));
+        } else {
+            out.push(v);
+        }
+    }
+    removed.sort_unstable();
+    removed.dedup();
+    removed.retain(|v| !out.contains(v));
+    (out, removed)
+}
+
+enum Split {
+    New(u32),
+    Existing(u32),
 }
 
 enum FirstStep {

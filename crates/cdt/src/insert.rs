@@ -76,6 +76,12 @@ impl Cdt {
     /// Inserts stored vertex `v` at a location already found (not `OnVertex`).
     pub(crate) fn insert_located(&mut self, v: u32, loc: Location) {
         self.begin_op();
+        self.insert_located_within_op(v, loc);
+        self.end_op();
+    }
+
+    /// [`Cdt::insert_located`] as part of a larger operation (no report reset).
+    pub(crate) fn insert_located_within_op(&mut self, v: u32, loc: Location) {
         let mut stack = Vec::new();
         match loc {
             Location::InTriangle(t) => self.split_triangle(t.0, v, &mut stack),
@@ -89,7 +95,6 @@ impl Cdt {
             self.note_vertex(v);
         }
         self.legalize_around(v, &mut stack);
-        self.end_op();
     }
 
     /// Splits triangle `t = (a, b, c)` at `p` into `(a, b, p)`, `(b, c, p)`, `(c, a, p)`.

@@ -169,8 +169,6 @@ pub enum CdtError {
     NotEmpty,
     #[error("the polygon is not convex and counter-clockwise at vertex {0}")]
     NotConvex(VertexId),
-    #[error("cannot split constraint edge {a}-{b} at ({x}, {y}): the point is not on it")]
-    SplitOffEdge { a: VertexId, b: VertexId, x: f64, y: f64 },
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -620,6 +618,9 @@ impl Cdt {
     fn kill(&mut self, t: u32) {
         let e = 3 * t as usize;
         self.tri_vertices[e..e + 3].copy_from_slice(&[NONE; 3]);
+        if !self.constraint_ids.is_empty() {
+            self.constraint_ids[e..e + 3].copy_from_slice(&[NONE; 3]);
+        }
         self.live_triangles -= 1;
         match self.report.created.iter().rposition(|&c| c.0 == t) {
             Some(i) => {
