@@ -8,6 +8,13 @@ fn transform(points: &[Point], scale: f64, shift: f64) -> Vec<Point> {
     points.iter().map(|p| Point::new(p.x * scale + shift, p.y * scale + shift)).collect()
 }
 
+/// Collapsed points can make two segments one: that overlap is refused, nothing else is.
+fn overlap_is_the_only_refusal<T: std::fmt::Debug>(r: Result<T, cdp_cdt::CdtError>) {
+    if let Err(e) = r {
+        assert!(matches!(e, cdp_cdt::CdtError::ConstraintOverlap { .. }), "{e}");
+    }
+}
+
 #[test]
 fn scaled_and_shifted_inputs() {
     let random = uniform(3000, 11);
@@ -19,17 +26,24 @@ fn scaled_and_shifted_inputs() {
             // Power-of-two scales keep the combinatorics exactly; others may round, so
             // compare exactly only where exact, and always check.
             let pts = transform(&random, scale, shift);
-            let (cdt, _) = Cdt::bulk_with_constraints(pts.clone(), &segs).unwrap();
+            // Far from the origin, tiny scales collapse points onto the float grid: duplicates
+            // and near-collinear constraints appear, so constraints go in with splitting.
+            let mut cdt = Cdt::bulk(pts.clone()).unwrap();
             assert_valid(&cdt, &format!("random scale {scale} shift {shift}"));
+            for &(a, b) in &segs {
+                let (a, b) = (cdt.mesh_vertex_at(vid(a)).unwrap(), cdt.mesh_vertex_at(vid(b)).unwrap());
+                if a != b {
+                    overlap_is_the_only_refusal(cdt.insert_constraint_splitting(a, b));
+                }
+            }
+            assert_valid(&cdt, &format!("random + constraints scale {scale} shift {shift}"));
             assert_eq!(cdt.num_vertices(), pts.iter().map(|p| (p.x.to_bits(), p.y.to_bits())).collect::<std::collections::HashSet<_>>().len());
             let mut inc = Cdt::new();
-            for p in &pts {
-                inc.insert(*p, 0.0, None).unwrap();
-            }
+            let ids: Vec<_> = pts.iter().map(|p| inc.insert(*p, 0.0, None).unwrap().vertex).collect();
             for &(a, b) in &segs {
-                let (a, b) = (inc.mesh_vertex_at(vid(a)).unwrap(), inc.mesh_vertex_at(vid(b)).unwrap());
+                let (a, b) = (ids[a as usize], ids[b as usize]);
                 if a != b {
-                    let _ = inc.insert_constraint_splitting(a, b).unwrap();
+                    overlap_is_the_only_refusal(inc.insert_constraint_splitting(a, b));
                 }
             }
             assert_valid(&inc, &format!("incremental scale {scale} shift {shift}"));
