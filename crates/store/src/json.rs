@@ -124,7 +124,7 @@ mod tests {
             2.0f64.sqrt(),
             f64::INFINITY,
             f64::NEG_INFINITY,
-            123456789.123456789,
+            123_456_789.123_456_79,
         ];
         for &x in &vals {
             let b = Bounds {

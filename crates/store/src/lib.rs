@@ -7,6 +7,7 @@ mod error;
 pub mod geom;
 mod json;
 mod read;
+mod rtree;
 mod write;
 
 pub use cdp_pyramid::{

@@ -349,7 +349,7 @@ impl Store {
             return Ok(Vec::new());
         };
         let mut out = Vec::with_capacity(ids.len());
-        if (hi - lo) as u64 + 1 <= 4 * ids.len() as u64 {
+        if ((hi - lo) as u64) < 4 * ids.len() as u64 {
             // Dense: one range scan in id order.
             let mut st = self
                 .conn

@@ -1,7 +1,7 @@
 //! Writing a pyramid file atomically.
 
 use crate::json::{bounds_to_json, levels_to_json};
-use crate::{StoreError, APPLICATION_ID, FORMAT_VERSION, SCHEMA_SQL};
+use crate::{rtree, StoreError, APPLICATION_ID, FORMAT_VERSION, SCHEMA_SQL};
 use cdp_pyramid::{Point3, Pyramid};
 use rusqlite::{params, Connection, OpenFlags};
 use std::path::{Path, PathBuf};
@@ -18,17 +18,21 @@ pub struct WriteOptions {
 pub enum WriteStage {
     /// Inserting the points (`done`/`total` count points).
     Points,
-    /// Inserting the triangles and their R*Tree entries.
+    /// Inserting the triangles.
     Triangles,
-    /// Inserting the constraint edges and their R*Tree entries.
+    /// Building the triangles' R*Tree (`done`/`total` count triangles).
+    TriangleIndex,
+    /// Inserting the constraint edges.
     Edges,
+    /// Building the edges' R*Tree.
+    EdgeIndex,
     /// Inserting the links.
     Links,
     /// Writing meta, committing, syncing and renaming into place (0/1, then 1/1).
     Finish,
 }
 
-/// How many rows between two progress reports.
+/// How many rows between two progress reports (a power of 2).
 const PROGRESS_EVERY: u64 = 1 << 16;
 
 /// The temporary file [`write_pyramid`] writes before renaming it to `dest`:
@@ -197,7 +201,8 @@ fn validate(p: &Pyramid) -> Result<(), StoreError> {
     Ok(())
 }
 
-fn bbox<const N: usize>(pts: [Point3; N]) -> [f64; 4] {
+/// `[min_x, min_y, max_x, max_y]` of the points (an empty box if there are none).
+fn bbox(pts: impl IntoIterator<Item = Point3>) -> [f64; 4] {
     let mut b = [
         f64::INFINITY,
         f64::INFINITY,
@@ -256,24 +261,29 @@ fn write_file(
         let mut st = tx.prepare(
             "INSERT INTO triangles(id, a, b, c, first_level, last_level) VALUES (?,?,?,?,?,?)",
         )?;
-        let mut rt = tx.prepare("INSERT INTO triangles_rtree VALUES (?,?,?,?,?,?,?)")?;
         for (i, t) in p.triangles.iter().enumerate() {
             let [a, b, c] = t.v;
             st.execute(params![i as i64, a, b, c, t.first_level, t.last_level])?;
-            let bb = bbox([a, b, c].map(|v| p.points[v as usize]));
-            rt.execute(params![
-                i as i64,
-                bb[0],
-                bb[2],
-                bb[1],
-                bb[3],
-                t.first_level as f64,
-                t.last_level as f64
-            ])?;
             tick(progress, WriteStage::Triangles, i as u64 + 1, total);
         }
     }
     progress(WriteStage::Triangles, total, total);
+
+    let data_box = bbox(p.points.iter().copied());
+    progress(WriteStage::TriangleIndex, 0, total);
+    let entries = p
+        .triangles
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let bb = bbox(t.v.map(|v| p.points[v as usize]));
+            rtree::entry(i as i64, bb, t.first_level, t.last_level)
+        })
+        .collect();
+    rtree::bulk_load(&tx, "triangles_rtree", entries, data_box, &mut |d, n| {
+        progress(WriteStage::TriangleIndex, d, n)
+    })?;
+    progress(WriteStage::TriangleIndex, total, total);
 
     let total = p.edges.len() as u64;
     progress(WriteStage::Edges, 0, total);
@@ -282,7 +292,6 @@ fn write_file(
             "INSERT INTO edges(id, a, b, kind, first_level, last_level, line_ids)
              VALUES (?,?,?,?,?,?,?)",
         )?;
-        let mut rt = tx.prepare("INSERT INTO edges_rtree VALUES (?,?,?,?,?,?,?)")?;
         for (i, e) in p.edges.iter().enumerate() {
             let line_ids = serde_json::to_string(&e.line_ids).expect("a list of integers");
             st.execute(params![
@@ -294,20 +303,25 @@ fn write_file(
                 e.last_level,
                 line_ids
             ])?;
-            let bb = bbox([p.points[e.a as usize], p.points[e.b as usize]]);
-            rt.execute(params![
-                i as i64,
-                bb[0],
-                bb[2],
-                bb[1],
-                bb[3],
-                e.first_level as f64,
-                e.last_level as f64
-            ])?;
             tick(progress, WriteStage::Edges, i as u64 + 1, total);
         }
     }
     progress(WriteStage::Edges, total, total);
+
+    progress(WriteStage::EdgeIndex, 0, total);
+    let entries = p
+        .edges
+        .iter()
+        .enumerate()
+        .map(|(i, e)| {
+            let bb = bbox([p.points[e.a as usize], p.points[e.b as usize]]);
+            rtree::entry(i as i64, bb, e.first_level, e.last_level)
+        })
+        .collect();
+    rtree::bulk_load(&tx, "edges_rtree", entries, data_box, &mut |d, n| {
+        progress(WriteStage::EdgeIndex, d, n)
+    })?;
+    progress(WriteStage::EdgeIndex, total, total);
 
     let total = p.links.len() as u64;
     progress(WriteStage::Links, 0, total);
@@ -364,7 +378,7 @@ fn write_file(
 
 #[inline]
 fn tick(progress: &mut dyn FnMut(WriteStage, u64, u64), stage: WriteStage, done: u64, total: u64) {
-    if done % PROGRESS_EVERY == 0 && done != total {
+    if done & (PROGRESS_EVERY - 1) == 0 && done != total {
         progress(stage, done, total);
     }
 }

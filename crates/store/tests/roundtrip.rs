@@ -221,7 +221,9 @@ fn progress_is_reported() {
     let stages = [
         (WriteStage::Points, p.points.len()),
         (WriteStage::Triangles, p.triangles.len()),
+        (WriteStage::TriangleIndex, p.triangles.len()),
         (WriteStage::Edges, p.edges.len()),
+        (WriteStage::EdgeIndex, p.edges.len()),
         (WriteStage::Links, p.links.len()),
         (WriteStage::Finish, 1),
     ];
@@ -260,4 +262,54 @@ fn stores_are_send_and_work_from_threads() {
             h.join().unwrap();
         }
     });
+}
+
+#[test]
+fn bulk_loaded_rtrees_are_valid_sqlite_rtrees() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut max_depth = 0;
+    for (name, p) in [
+        ("square", square()),
+        ("small", quadtree(2, 2, 2, 0.5)),
+        ("two_levels", quadtree(3, 12, 3, 0.5)),
+        ("deep", quadtree(4, 24, 4, 0.7)),
+    ] {
+        let path = dir.path().join(format!("{name}.cdp"));
+        write(&path, &p);
+        let c = rusqlite::Connection::open(&path).unwrap();
+        let root: Vec<u8> = c
+            .query_row(
+                "SELECT data FROM triangles_rtree_node WHERE nodeno = 1",
+                [],
+                |r| r.get(0),
+            )
+            .unwrap();
+        max_depth = max_depth.max(u16::from_be_bytes([root[0], root[1]]));
+        for t in ["triangles_rtree", "edges_rtree"] {
+            let check: String = c
+                .query_row(&format!("SELECT rtreecheck('{t}')"), [], |r| r.get(0))
+                .unwrap();
+            assert_eq!(check, "ok", "{name} {t}");
+            let n: i64 = c
+                .query_row(&format!("SELECT count(*) FROM {t}"), [], |r| r.get(0))
+                .unwrap();
+            let want = if t == "triangles_rtree" {
+                p.triangles.len()
+            } else {
+                p.edges.len()
+            };
+            assert_eq!(n as usize, want, "{name} {t}");
+        }
+        // SQLite's rtree module can go on modifying the packed tree.
+        c.execute_batch(
+            "DELETE FROM triangles_rtree WHERE id % 3 = 0;
+             INSERT INTO triangles_rtree VALUES (10000000, 0, 1, 0, 1, 0, 0);",
+        )
+        .unwrap();
+        let check: String = c
+            .query_row("SELECT rtreecheck('triangles_rtree')", [], |r| r.get(0))
+            .unwrap();
+        assert_eq!(check, "ok", "{name} after changes");
+    }
+    assert!(max_depth >= 2, "a tree of 3 levels or more was tested");
 }

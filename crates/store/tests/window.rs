@@ -54,8 +54,8 @@ fn square_windows_match_brute_force() {
 fn random_windows_match_brute_force() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("q.cdp");
-    let p = quadtree(7, 12, 5, 0.45);
-    assert!(p.triangles.len() > 2000, "{}", p.triangles.len());
+    let p = quadtree(7, 16, 5, 0.45);
+    assert!(p.triangles.len() > 5000, "{}", p.triangles.len());
     write_pyramid(&path, &p, &WriteOptions::default(), &mut |_, _, _| {}).unwrap();
     let s = Store::open(&path).unwrap();
     let b = p.bounds;

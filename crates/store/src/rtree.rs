@@ -1,0 +1,273 @@
+//! Bulk loading of an SQLite R*Tree virtual table with 3 dimensions (x, y, level).
+//!
+//! Inserting a million entries one by one through the virtual table costs seconds (each
+//! insert walks and rewrites nodes through SQL). Instead the tree is packed in memory and
+//! its shadow tables (`NAME_node`, `NAME_parent`, `NAME_rowid`) are written directly, in
+//! the layout of SQLite's rtree module: node 1 is the root, whose first 2 bytes hold the
+//! depth; every node blob is `[depth or 0: u16][cell count: u16]` then cells of
+//! `[rowid or child node: i64][min_x max_x min_y max_y min_level max_level: f32]`, all
+//! big-endian, zero-padded to the node size the module chose at CREATE time. Such a
+//! tree is an ordinary R-tree to SQLite (`rtreecheck()` accepts it, later inserts work).
+//!
+//! Packing: entries sorted by lifetime (first, last level), then along a Hilbert curve
+//! through their box centres; leaves filled in that order, upper levels likewise. Leaves
+//! thus hold one lifetime each (mostly) and a level query prunes the other lifetimes.
+
+use rusqlite::{params, Transaction};
+
+/// One entry: its id and box, already rounded outward to f32.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Entry {
+    pub id: i64,
+    /// min_x, max_x, min_y, max_y, min_level, max_level.
+    pub b: [f32; 6],
+}
+
+const CELL_BYTES: usize = 8 + 6 * 4;
+
+/// The largest f32 `<= d`.
+pub(crate) fn f32_down(d: f64) -> f32 {
+    let f = d as f32;
+    if (f as f64) > d {
+        next_down(f)
+    } else {
+        f
+    }
+}
+
+/// The smallest f32 `>= d`.
+pub(crate) fn f32_up(d: f64) -> f32 {
+    let f = d as f32;
+    if (f as f64) < d {
+        -next_down(-f)
+    } else {
+        f
+    }
+}
+
+fn next_down(f: f32) -> f32 {
+    if f.is_nan() || f == f32::NEG_INFINITY {
+        f
+    } else if f == 0.0 {
+        -f32::from_bits(1)
+    } else if f > 0.0 {
+        f32::from_bits(f.to_bits() - 1)
+    } else {
+        f32::from_bits(f.to_bits() + 1)
+    }
+}
+
+/// An entry from an f64 box `[min_x, min_y, max_x, max_y]` and a lifetime.
+pub(crate) fn entry(id: i64, bb: [f64; 4], first: u32, last: u32) -> Entry {
+    Entry {
+        id,
+        b: [
+            f32_down(bb[0]),
+            f32_up(bb[2]),
+            f32_down(bb[1]),
+            f32_up(bb[3]),
+            first as f32,
+            last as f32,
+        ],
+    }
+}
+
+fn union(cells: &[Entry]) -> [f32; 6] {
+    let mut u = cells[0].b;
+    for c in &cells[1..] {
+        for d in 0..3 {
+            u[2 * d] = u[2 * d].min(c.b[2 * d]);
+            u[2 * d + 1] = u[2 * d + 1].max(c.b[2 * d + 1]);
+        }
+    }
+    u
+}
+
+/// Sorts entries by (min_level, max_level, Hilbert index of the centre).
+fn pack_order(entries: &mut [Entry], bounds: [f64; 4]) {
+    let (x0, y0) = (bounds[0], bounds[1]);
+    let (w, h) = (bounds[2] - bounds[0], bounds[3] - bounds[1]);
+    let scale = |v: f64, lo: f64, len: f64| -> u32 {
+        if len > 0.0 && len.is_finite() {
+            (((v - lo) / len).clamp(0.0, 1.0) * 65535.0) as u32
+        } else {
+            0
+        }
+    };
+    let key = |e: &Entry| {
+        let cx = scale(0.5 * (e.b[0] as f64 + e.b[1] as f64), x0, w);
+        let cy = scale(0.5 * (e.b[2] as f64 + e.b[3] as f64), y0, h);
+        ((e.b[4] as u64) << 48) | ((e.b[5] as u64) << 32) | hilbert_d(cx, cy) as u64
+    };
+    entries.sort_by_cached_key(key);
+}
+
+/// The distance along the order-16 Hilbert curve of the cell (x, y), both < 2^16.
+fn hilbert_d(mut x: u32, mut y: u32) -> u32 {
+    let mut d: u32 = 0;
+    let mut s: u32 = 1 << 15;
+    while s > 0 {
+        let rx = u32::from(x & s != 0);
+        let ry = u32::from(y & s != 0);
+        d += s * s * ((3 * rx) ^ ry);
+        if ry == 0 {
+            if rx == 1 {
+                x = 0xffff - x;
+                y = 0xffff - y;
+            }
+            std::mem::swap(&mut x, &mut y);
+        }
+        s >>= 1;
+    }
+    d
+}
+
+fn node_blob(size: usize, depth: u16, cells: &[Entry]) -> Vec<u8> {
+    let mut z = Vec::with_capacity(size);
+    z.extend_from_slice(&depth.to_be_bytes());
+    z.extend_from_slice(&(cells.len() as u16).to_be_bytes());
+    for c in cells {
+        z.extend_from_slice(&c.id.to_be_bytes());
+        for v in c.b {
+            z.extend_from_slice(&v.to_bits().to_be_bytes());
+        }
+    }
+    z.resize(size, 0);
+    z
+}
+
+/// Fills the empty, just created R*Tree `table` with `entries` (whose ids must be unique).
+/// `bounds` (`[min_x, min_y, max_x, max_y]` of the data) scales the Hilbert curve.
+/// `progress(done, total)` is called every 65536 entries written.
+pub(crate) fn bulk_load(
+    tx: &Transaction,
+    table: &str,
+    mut entries: Vec<Entry>,
+    bounds: [f64; 4],
+    progress: &mut dyn FnMut(u64, u64),
+) -> rusqlite::Result<()> {
+    let total = entries.len() as u64;
+    if entries.is_empty() {
+        return Ok(());
+    }
+    let size: i64 = tx.query_row(
+        &format!("SELECT length(data) FROM \"{table}_node\" WHERE nodeno = 1"),
+        [],
+        |r| r.get(0),
+    )?;
+    let size = size as usize;
+    let cap = (size - 4) / CELL_BYTES;
+    assert!(cap >= 3, "R*Tree node of {size} bytes");
+    pack_order(&mut entries, bounds);
+
+    // Tree levels bottom-up; a node is a range of the level below. Upper levels' cells
+    // refer to nodes by their index in the level below until numbers are assigned.
+    let mut levels: Vec<Vec<Entry>> = vec![entries];
+    while levels.last().expect("a level").len() > cap {
+        let below = levels.last().expect("a level");
+        let up: Vec<Entry> = below
+            .chunks(cap)
+            .enumerate()
+            .map(|(i, ch)| Entry {
+                id: i as i64,
+                b: union(ch),
+            })
+            .collect();
+        levels.push(up);
+    }
+    // Node numbers, top-down: the root is 1, then each level's nodes in order.
+    let depth = levels.len() - 1;
+    let mut first_no = vec![0i64; levels.len()]; // number of the first node of the level's nodes
+    let mut next = 2i64;
+    for l in (0..depth).rev() {
+        first_no[l] = next;
+        next += levels[l].len().div_ceil(cap) as i64;
+    }
+    first_no[depth] = 1; // unused: the root's cells are the top level
+                         // Node numbers of the nodes holding level l's cells: level l = depth holds the root.
+    let node_no = |l: usize, chunk: usize| -> i64 {
+        if l == depth {
+            1
+        } else {
+            first_no[l] + chunk as i64
+        }
+    };
+
+    let mut put_node = tx.prepare(&format!(
+        "INSERT OR REPLACE INTO \"{table}_node\"(nodeno, data) VALUES (?1, ?2)"
+    ))?;
+    let mut put_parent = tx.prepare(&format!(
+        "INSERT INTO \"{table}_parent\"(nodeno, parentnode) VALUES (?1, ?2)"
+    ))?;
+    let mut put_rowid = tx.prepare(&format!(
+        "INSERT INTO \"{table}_rowid\"(rowid, nodeno) VALUES (?1, ?2)"
+    ))?;
+    let mut done = 0u64;
+    for l in (0..=depth).rev() {
+        let cells = &levels[l];
+        let chunks: Vec<&[Entry]> = if l == depth {
+            vec![&cells[..]]
+        } else {
+            cells.chunks(cap).collect()
+        };
+        for (ci, ch) in chunks.into_iter().enumerate() {
+            let no = node_no(l, ci);
+            let mut cells: Vec<Entry> = ch.to_vec();
+            if l > 0 {
+                // Child references: level l's cell i is node i of level l - 1.
+                for c in &mut cells {
+                    let child = node_no(l - 1, c.id as usize);
+                    c.id = child;
+                }
+                for c in &cells {
+                    put_parent.execute(params![c.id, no])?;
+                }
+            } else {
+                for c in &cells {
+                    put_rowid.execute(params![c.id, no])?;
+                    done += 1;
+                    if done & 0xffff == 0 {
+                        progress(done, total);
+                    }
+                }
+            }
+            let d = if l == depth { depth as u16 } else { 0 };
+            put_node.execute(params![no, node_blob(size, d, &cells)])?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outward_rounding() {
+        for d in [
+            0.1,
+            -0.1,
+            2_600_000.37,
+            -1e-50,
+            1e-50,
+            0.0,
+            3.0,
+            1e39,
+            -1e39,
+        ] {
+            let (lo, hi) = (f32_down(d), f32_up(d));
+            assert!((lo as f64) <= d && d <= hi as f64, "{d}");
+            assert!(lo == hi || next_down(hi) == lo, "{d}: tight");
+        }
+    }
+
+    #[test]
+    fn hilbert_is_a_bijection_on_a_small_grid() {
+        // On the order-16 curve, the 4x4 corner block maps onto 16 consecutive indices.
+        let mut ds: Vec<u32> = (0..4)
+            .flat_map(|x| (0..4).map(move |y| hilbert_d(x, y)))
+            .collect();
+        ds.sort();
+        assert_eq!(ds, (0..16).collect::<Vec<_>>());
+    }
+}
