@@ -1,2 +1,68 @@
 #![forbid(unsafe_code)]
-fn main() {}
+//! `cdp-bench`: cdp against its peers, in the same run, as ratios.
+//!
+//! Every measurement runs in a fresh child process (this binary, hidden subcommand
+//! `one`), so that each peak RSS belongs to one run of one implementation.
+
+mod kernel;
+mod measure;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "cdp-bench", about = "Benchmarks of cdp against its peers")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The CDT kernel against spade: bulk, incremental, constrained, grid.
+    Kernel {
+        /// Points per case.
+        #[arg(long, default_value_t = 1_000_000)]
+        points: usize,
+        /// Constraints in the constrained case.
+        #[arg(long, default_value_t = 10_000)]
+        constraints: usize,
+        /// Runs per implementation; the median is reported.
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// Only the cases whose name contains this.
+        #[arg(long)]
+        case: Option<String>,
+    },
+    /// One measurement in this process (used by the other commands).
+    #[command(hide = true)]
+    One {
+        case: String,
+        implementation: String,
+        #[arg(long)]
+        points: usize,
+        #[arg(long, default_value_t = 0)]
+        constraints: usize,
+    },
+}
+
+fn main() -> Result<()> {
+    match Cli::parse().command {
+        Command::Kernel {
+            points,
+            constraints,
+            runs,
+            case,
+        } => kernel::run(points, constraints, runs, case.as_deref()),
+        Command::One {
+            case,
+            implementation,
+            points,
+            constraints,
+        } => {
+            let m = kernel::one(&case, &implementation, points, constraints)?;
+            println!("{}", serde_json::to_string(&m)?);
+            Ok(())
+        }
+    }
+}

@@ -33,135 +33,63 @@ impl Cdt {
         self.begin_op();
         let m = ids.len();
         let center = circumcenter(self.pt(ids[i0]), self.pt(ids[i1]), self.pt(ids[i2]));
-        let mut order: Vec<u32> = (0..m as u32).collect();
-        let dists: Vec<f64> = ids
+        // Sweep order: by distance from the seed's circumcentre, the seed first. The sweep
+        // works on a local copy of the coordinates in that order (local index = rank), which
+        // keeps its memory accesses close together; ids are mapped back at the end.
+        let mut keyed: Vec<(u64, u32)> = ids
             .iter()
-            .map(|&v| {
+            .enumerate()
+            .map(|(i, &v)| {
                 let p = self.pt(v);
-                (p.x - center.x).powi(2) + (p.y - center.y).powi(2)
+                let d = (p.x - center.x).powi(2) + (p.y - center.y).powi(2);
+                (d.to_bits(), i as u32)
             })
             .collect();
-        order.sort_unstable_by(|&a, &b| dists[a as usize].total_cmp(&dists[b as usize]));
-        drop(dists);
-
-        self.tri_vertices.reserve(6 * m);
-        self.twins.reserve(6 * m);
-        let hash_size = (m as f64).sqrt().ceil().max(1.0) as usize;
-        let mut hull = Hull {
-            next: vec![NONE; m],
-            prev: vec![NONE; m],
-            hash: vec![NONE; hash_size],
-            center,
-        };
-        let (g0, g1, g2) = (ids[i0], ids[i1], ids[i2]);
-        self.bulk_triangle(g0, g1, g2);
-        for (a, b) in [(i0, i1), (i1, i2), (i2, i0)] {
-            hull.next[a] = b as u32;
-            hull.prev[b] = a as u32;
-        }
+        keyed.sort_unstable();
+        let mut global: Vec<u32> = Vec::with_capacity(m);
         for &i in &[i0, i1, i2] {
-            let k = hull.key(self.pt(ids[i]));
-            hull.hash[k] = i as u32;
+            global.push(ids[i]);
         }
+        global.extend(
+            keyed
+                .iter()
+                .map(|&(_, i)| i as usize)
+                .filter(|&i| i != i0 && i != i1 && i != i2)
+                .map(|i| ids[i]),
+        );
+        drop(keyed);
+        let coords: Vec<Point> = global.iter().map(|&v| self.pt(v)).collect();
 
-        let mut deferred = Vec::new();
-        let mut stack = Vec::new();
-        let mut last = Point::new(f64::NAN, f64::NAN);
-        for &li in &order {
-            let li = li as usize;
-            if li == i0 || li == i1 || li == i2 {
-                continue;
-            }
-            let g = ids[li];
-            let p = self.pt(g);
-            if p == last {
-                deferred.push(g);
-                continue;
-            }
-            last = p;
-            // A hull vertex near p's angle, then the first hull edge that sees p.
-            let key = hull.key(p);
-            let mut start = NONE;
-            for j in 0..hash_size {
-                start = hull.hash[(key + j) % hash_size];
-                if start != NONE && hull.next[start as usize] != start {
-                    break;
-                }
-            }
-            let start = hull.prev[start as usize] as usize;
-            let mut e = start;
-            let sees = |cdt: &Cdt, a: usize, b: usize| {
-                orient(cdt.pt(ids[a]), cdt.pt(ids[b]), p) == Orientation::Clockwise
-            };
-            let mut found = false;
-            loop {
-                let q = hull.next[e] as usize;
-                if sees(self, e, q) {
-                    found = true;
-                    break;
-                }
-                e = q;
-                if e == start {
-                    break;
-                }
-            }
-            if !found {
-                deferred.push(g); // inside or on the hull after rounding: insert later
-                continue;
-            }
-            // Triangles on the visible hull edge e -> q, then forward.
-            let q = hull.next[e] as usize;
-            let h = self.bulk_hull_edge(ids[e]);
-            let t = self.bulk_triangle(ids[q], ids[e], g);
-            self.link(3 * t, h);
-            self.bulk_legalize(3 * t, &mut stack);
-            let mut n = q;
-            loop {
-                let r = hull.next[n] as usize;
-                if !sees(self, n, r) {
-                    break;
-                }
-                let h = self.bulk_hull_edge(ids[n]);
-                let pn = self.bulk_hull_edge(g); // g -> n
-                let t = self.bulk_triangle(ids[r], ids[n], g);
-                self.link(3 * t, h);
-                self.link(3 * t + 1, pn);
-                self.bulk_legalize(3 * t, &mut stack);
-                hull.next[n] = n as u32; // removed from the hull
-                n = r;
-            }
-            // Backward from e.
-            let mut e = e;
-            if e == start {
-                loop {
-                    let x = hull.prev[e] as usize;
-                    if !sees(self, x, e) {
-                        break;
-                    }
-                    let h = self.bulk_hull_edge(ids[x]);
-                    let ep = self.bulk_hull_edge(ids[e]); // e -> g
-                    let t = self.bulk_triangle(ids[e], ids[x], g);
-                    self.link(3 * t, h);
-                    self.link(3 * t + 2, ep);
-                    self.bulk_legalize(3 * t, &mut stack);
-                    hull.next[e] = e as u32;
-                    e = x;
-                }
-            }
-            hull.prev[li] = e as u32;
-            hull.next[li] = n as u32;
-            hull.prev[n] = li as u32;
-            hull.next[e] = li as u32;
-            let k = hull.key(p);
-            hull.hash[k] = li as u32;
-            let k = hull.key(self.pt(ids[e]));
-            hull.hash[k] = e as u32;
+        let mut sweep = Sweep {
+            coords: &coords,
+            tri: Vec::with_capacity(6 * m),
+            twins: Vec::with_capacity(6 * m),
+            hull_next: vec![NONE; m],
+            hull_prev: vec![NONE; m],
+            hull_tri: vec![NONE; m],
+            hash: vec![NONE; (m as f64).sqrt().ceil().max(1.0) as usize],
+            center,
+            stack: Vec::with_capacity(64),
+        };
+        let deferred_local = sweep.run();
+        let Sweep { tri, twins, .. } = sweep;
+        drop(coords);
+
+        // Back to store ids.
+        self.tri_vertices = tri.into_iter().map(|l| global[l as usize]).collect();
+        self.twins = twins;
+        for (e, &v) in self.tri_vertices.iter().enumerate() {
+            self.vertex_edge[v as usize] = e as u32;
         }
-        self.report.created.clear(); // bulk construction reports nothing
-        self.mesh_vertices = (0..m).filter(|&i| self.vertex_edge[ids[i] as usize] != NONE).count();
+        self.live_triangles = self.tri_vertices.len() / 3;
+        self.mesh_vertices = global
+            .iter()
+            .filter(|&&v| self.vertex_edge[v as usize] != NONE)
+            .count();
         self.last_triangle = 0;
         self.end_op();
-        for g in deferred {
+        for l in deferred_local {
+            let g = global[l as usize];
             if self.vertex_edge[g as usize] == NONE {
                 self.insert_vertex(crate::VertexId(g), None)?;
             }
@@ -178,8 +106,12 @@ impl Cdt {
         if ids.len() < 3 {
             return None;
         }
-        let (mut min_x, mut min_y, mut max_x, mut max_y) =
-            (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        let (mut min_x, mut min_y, mut max_x, mut max_y) = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        );
         for &v in ids {
             let p = self.pt(v);
             min_x = min_x.min(p.x);
@@ -189,15 +121,16 @@ impl Cdt {
         }
         let c = Point::new(min_x + (max_x - min_x) / 2.0, min_y + (max_y - min_y) / 2.0);
         let d2 = |a: Point, b: Point| (a.x - b.x).powi(2) + (a.y - b.y).powi(2);
-        let i0 = (0..ids.len()).min_by(|&a, &b| d2(self.pt(ids[a]), c).total_cmp(&d2(self.pt(ids[b]), c)))?;
+        let i0 = (0..ids.len())
+            .min_by(|&a, &b| d2(self.pt(ids[a]), c).total_cmp(&d2(self.pt(ids[b]), c)))?;
         let p0 = self.pt(ids[i0]);
         let i1 = (0..ids.len())
             .filter(|&i| self.pt(ids[i]) != p0)
             .min_by(|&a, &b| d2(self.pt(ids[a]), p0).total_cmp(&d2(self.pt(ids[b]), p0)))?;
         let p1 = self.pt(ids[i1]);
         let mut best: Option<(usize, f64)> = None;
-        for i in 0..ids.len() {
-            let p = self.pt(ids[i]);
+        for (i, &v) in ids.iter().enumerate() {
+            let p = self.pt(v);
             if orient(p0, p1, p) == Orientation::Collinear {
                 continue;
             }
@@ -217,16 +150,46 @@ impl Cdt {
             Some([i0, i1, i2])
         }
     }
+}
 
-    /// Appends triangle `(a, b, c)` during bulk construction.
-    fn bulk_triangle(&mut self, a: u32, b: u32, c: u32) -> u32 {
-        let t = (self.tri_vertices.len() / 3) as u32;
-        self.tri_vertices.extend_from_slice(&[a, b, c]);
+/// The state of one sweep, over local vertex indices `0..m` (0, 1, 2 are the seed).
+struct Sweep<'a> {
+    coords: &'a [Point],
+    /// `tri[e]`: the local origin of half-edge `e`.
+    tri: Vec<u32>,
+    /// `twins[e]`: the opposite half-edge or `NONE`.
+    twins: Vec<u32>,
+    /// `hull_next[i]`: the next hull vertex (counter-clockwise); `i` itself once `i` left
+    /// the hull; `NONE` before it joined.
+    hull_next: Vec<u32>,
+    hull_prev: Vec<u32>,
+    /// `hull_tri[i]`: the hull half-edge leaving hull vertex `i`.
+    hull_tri: Vec<u32>,
+    /// Hull vertices by pseudo-angle around `center`.
+    hash: Vec<u32>,
+    center: Point,
+    stack: Vec<u32>,
+}
+
+impl Sweep<'_> {
+    #[inline]
+    fn sees(&self, a: u32, b: u32, p: Point) -> bool {
+        orient(self.coords[a as usize], self.coords[b as usize], p) == Orientation::Clockwise
+    }
+
+    fn key(&self, p: Point) -> usize {
+        let (dx, dy) = (p.x - self.center.x, p.y - self.center.y);
+        let s = dx.abs() + dy.abs();
+        let q = if s > 0.0 { dx / s } else { 0.0 };
+        let angle = if dy > 0.0 { 3.0 - q } else { 1.0 + q } / 4.0; // in [0, 1]
+        let n = self.hash.len();
+        ((angle * n as f64) as usize) % n
+    }
+
+    fn triangle(&mut self, a: u32, b: u32, c: u32) -> u32 {
+        let t = (self.tri.len() / 3) as u32;
+        self.tri.extend_from_slice(&[a, b, c]);
         self.twins.extend_from_slice(&[NONE; 3]);
-        self.vertex_edge[a as usize] = 3 * t;
-        self.vertex_edge[b as usize] = 3 * t + 1;
-        self.vertex_edge[c as usize] = 3 * t + 2;
-        self.live_triangles += 1;
         t
     }
 
@@ -238,20 +201,102 @@ impl Cdt {
         }
     }
 
-    /// The outgoing hull half-edge of hull vertex `v`.
-    fn bulk_hull_edge(&self, v: u32) -> u32 {
-        let mut e = self.vertex_edge[v as usize];
-        for _ in 0..self.twins.len() {
-            let t = self.twins[e as usize];
-            if t == NONE {
-                return e;
-            }
-            e = Self::next(t);
+    /// Runs the sweep; returns the local vertices set aside (inside or on the hull by the
+    /// time their turn came, or duplicates).
+    fn run(&mut self) -> Vec<u32> {
+        let m = self.coords.len() as u32;
+        let t = self.triangle(0, 1, 2);
+        for (a, b) in [(0u32, 1u32), (1, 2), (2, 0)] {
+            self.hull_next[a as usize] = b;
+            self.hull_prev[b as usize] = a;
         }
-        unreachable!("vertex {v} is not on the hull")
+        for i in 0..3u32 {
+            self.hull_tri[i as usize] = 3 * t + i;
+            let k = self.key(self.coords[i as usize]);
+            self.hash[k] = i;
+        }
+        let hash_size = self.hash.len();
+        let mut deferred = Vec::new();
+        for i in 3..m {
+            let p = self.coords[i as usize];
+            if p == self.coords[i as usize - 1] {
+                deferred.push(i);
+                continue;
+            }
+            // A hull vertex near p's angle, then the first hull edge that sees p.
+            let key = self.key(p);
+            let mut start = NONE;
+            for j in 0..hash_size {
+                start = self.hash[(key + j) % hash_size];
+                if start != NONE && self.hull_next[start as usize] != start {
+                    break;
+                }
+            }
+            let start = self.hull_prev[start as usize];
+            let mut e = start;
+            let found = loop {
+                let q = self.hull_next[e as usize];
+                if self.sees(e, q, p) {
+                    break true;
+                }
+                e = q;
+                if e == start {
+                    break false;
+                }
+            };
+            if !found {
+                deferred.push(i);
+                continue;
+            }
+            // The visible edge e -> q gets the triangle (q, e, p); then forward and backward.
+            let q = self.hull_next[e as usize];
+            let t = self.triangle(q, e, i);
+            self.link(3 * t, self.hull_tri[e as usize]);
+            self.hull_tri[e as usize] = 3 * t + 1;
+            self.hull_tri[i as usize] = 3 * t + 2;
+            self.legalize(3 * t);
+            let mut n = q;
+            loop {
+                let r = self.hull_next[n as usize];
+                if !self.sees(n, r, p) {
+                    break;
+                }
+                let t = self.triangle(r, n, i);
+                self.link(3 * t, self.hull_tri[n as usize]);
+                self.link(3 * t + 1, self.hull_tri[i as usize]);
+                self.hull_tri[i as usize] = 3 * t + 2;
+                self.hull_next[n as usize] = n; // n left the hull
+                self.legalize(3 * t);
+                n = r;
+            }
+            if e == start {
+                loop {
+                    let x = self.hull_prev[e as usize];
+                    if !self.sees(x, e, p) {
+                        break;
+                    }
+                    let t = self.triangle(e, x, i);
+                    self.link(3 * t, self.hull_tri[x as usize]);
+                    self.link(3 * t + 2, self.hull_tri[e as usize]);
+                    self.hull_tri[x as usize] = 3 * t + 1;
+                    self.hull_next[e as usize] = e;
+                    self.legalize(3 * t);
+                    e = x;
+                }
+            }
+            self.hull_prev[i as usize] = e;
+            self.hull_next[i as usize] = n;
+            self.hull_prev[n as usize] = i;
+            self.hull_next[e as usize] = i;
+            let k = self.key(p);
+            self.hash[k] = i;
+            let k = self.key(self.coords[e as usize]);
+            self.hash[k] = e;
+        }
+        deferred
     }
 
-    /// In-place Lawson flips from half-edge `a`, whose apex is the point just added.
+    /// In-place Lawson flips from half-edge `a`, whose apex `p0` is the point just added.
     ///
     /// ```text
     ///            pl                    pl
@@ -264,55 +309,49 @@ impl Cdt {
     ///           \||/                  \  /
     ///            pr                    pr
     /// ```
-    fn bulk_legalize(&mut self, a: u32, stack: &mut Vec<u32>) {
+    /// A hull edge among the outer four moves with its neighbour: `bl` to `a`, `ar` to
+    /// `b`; `hull_tri` of its origin follows.
+    fn legalize(&mut self, a: u32) {
         let mut a = a;
         loop {
             let b = self.twins[a as usize];
             if b != NONE {
-                let (al, ar) = (Self::next(a), Self::prev(a));
-                let (br, bl) = (Self::next(b), Self::prev(b));
-                let (p0, pr, pl, p1) = (self.org(ar), self.org(a), self.org(al), self.org(bl));
-                if in_circle(self.pt(pr), self.pt(pl), self.pt(p0), self.pt(p1)) {
-                    self.tri_vertices[a as usize] = p1;
-                    self.tri_vertices[b as usize] = p0;
+                let (al, ar) = (Cdt::next(a), Cdt::prev(a));
+                let (br, bl) = (Cdt::next(b), Cdt::prev(b));
+                let (p0, pr, pl, p1) = (
+                    self.tri[ar as usize],
+                    self.tri[a as usize],
+                    self.tri[al as usize],
+                    self.tri[bl as usize],
+                );
+                let c = self.coords;
+                if in_circle(
+                    c[pr as usize],
+                    c[pl as usize],
+                    c[p0 as usize],
+                    c[p1 as usize],
+                ) {
+                    self.tri[a as usize] = p1;
+                    self.tri[b as usize] = p0;
                     let (hbl, har) = (self.twins[bl as usize], self.twins[ar as usize]);
+                    if hbl == NONE {
+                        self.hull_tri[p1 as usize] = a;
+                    }
+                    if har == NONE {
+                        self.hull_tri[p0 as usize] = b;
+                    }
                     self.link(a, hbl);
                     self.link(b, har);
                     self.link(ar, bl);
-                    self.vertex_edge[p0 as usize] = ar;
-                    self.vertex_edge[p1 as usize] = bl;
-                    self.vertex_edge[pr as usize] = br;
-                    self.vertex_edge[pl as usize] = al;
-                    stack.push(br);
+                    self.stack.push(br);
                     continue;
                 }
             }
-            match stack.pop() {
+            match self.stack.pop() {
                 Some(x) => a = x,
                 None => break,
             }
         }
-    }
-}
-
-struct Hull {
-    /// `next[i]`: the next hull vertex (counter-clockwise) of local vertex `i`; `i` itself
-    /// once `i` has left the hull; `NONE` before it joins.
-    next: Vec<u32>,
-    prev: Vec<u32>,
-    /// Hull vertices by pseudo-angle around `center`.
-    hash: Vec<u32>,
-    center: Point,
-}
-
-impl Hull {
-    fn key(&self, p: Point) -> usize {
-        let (dx, dy) = (p.x - self.center.x, p.y - self.center.y);
-        let s = dx.abs() + dy.abs();
-        let q = if s > 0.0 { dx / s } else { 0.0 };
-        let angle = if dy > 0.0 { 3.0 - q } else { 1.0 + q } / 4.0; // in [0, 1]
-        let n = self.hash.len();
-        ((angle * n as f64).floor() as usize) % n
     }
 }
 

@@ -23,12 +23,19 @@ pub enum Violation {
     /// A vertex that should be in the mesh is in no triangle.
     MissingVertex { vertex: VertexId },
     /// V - E + F != 1 for the triangulated disc.
-    Euler { vertices: usize, edges: usize, faces: usize },
+    Euler {
+        vertices: usize,
+        edges: usize,
+        faces: usize,
+    },
     /// The hull is not one closed convex counter-clockwise cycle.
     Hull { at: VertexId, what: &'static str },
     /// A non-constraint interior edge is not locally Delaunay: `opposite` is strictly inside
     /// the circumcircle of `triangle`.
-    NotDelaunay { triangle: TriangleId, opposite: VertexId },
+    NotDelaunay {
+        triangle: TriangleId,
+        opposite: VertexId,
+    },
     /// A live constraint is not a chain of constraint edges from one end to the other.
     ConstraintMissing { constraint: ConstraintId },
     /// An edge carries the id of a constraint that does not exist or was removed.
@@ -64,14 +71,19 @@ impl Cdt {
             live += 1;
             let [a, b, c] = self.triangle(TriangleId(t));
             if [a, b, c].iter().any(|v| v.0 >= n_points) || a == b || b == c || a == c {
-                out.push(Violation::BadVertex { triangle: TriangleId(t) });
+                out.push(Violation::BadVertex {
+                    triangle: TriangleId(t),
+                });
                 continue;
             }
             for v in [a, b, c] {
                 in_tri[v.index()] = true;
             }
-            if orient(self.point(a), self.point(b), self.point(c)) != Orientation::CounterClockwise {
-                out.push(Violation::NotCounterClockwise { triangle: TriangleId(t) });
+            if orient(self.point(a), self.point(b), self.point(c)) != Orientation::CounterClockwise
+            {
+                out.push(Violation::NotCounterClockwise {
+                    triangle: TriangleId(t),
+                });
             }
             for e in 3 * t..3 * t + 3 {
                 half_edges += 1;
@@ -81,7 +93,10 @@ impl Cdt {
                 } else if f as usize >= self.twins.len() || self.tri_vertices[f as usize] == NONE {
                     out.push(Violation::DeadTwin { edge: e });
                     continue;
-                } else if self.twin(f) != e || self.org(f) != self.dest(e) || self.dest(f) != self.org(e) {
+                } else if self.twin(f) != e
+                    || self.org(f) != self.dest(e)
+                    || self.dest(f) != self.org(e)
+                {
                     out.push(Violation::TwinMismatch { edge: e });
                     continue;
                 }
@@ -95,38 +110,57 @@ impl Cdt {
                 }
                 // Local Delaunay test, once per interior edge.
                 if f != NONE && e < f && self.constraint_of(e).is_none() {
-                    let (pa, pb, pc) = (self.pt(self.org(e)), self.pt(self.dest(e)), self.pt(self.apex(e)));
+                    let (pa, pb, pc) = (
+                        self.pt(self.org(e)),
+                        self.pt(self.dest(e)),
+                        self.pt(self.apex(e)),
+                    );
                     let d = self.apex(f);
                     if in_circle(pa, pb, pc, self.pt(d)) {
-                        out.push(Violation::NotDelaunay { triangle: TriangleId(t), opposite: VertexId(d) });
+                        out.push(Violation::NotDelaunay {
+                            triangle: TriangleId(t),
+                            opposite: VertexId(d),
+                        });
                     }
                 }
             }
         }
         if live != self.live_triangles {
-            out.push(Violation::Counters { what: "live triangles" });
+            out.push(Violation::Counters {
+                what: "live triangles",
+            });
         }
         let mut mesh_vertices = 0usize;
-        for v in 0..self.points.len() {
+        for (v, &inside) in in_tri.iter().enumerate() {
             let e = self.vertex_edge[v];
             if e == NONE {
-                if in_tri[v] {
-                    out.push(Violation::VertexEdge { vertex: VertexId(v as u32) });
+                if inside {
+                    out.push(Violation::VertexEdge {
+                        vertex: VertexId(v as u32),
+                    });
                 }
                 continue;
             }
             mesh_vertices += 1;
             if e as usize >= self.tri_vertices.len() || self.tri_vertices[e as usize] != v as u32 {
-                out.push(Violation::VertexEdge { vertex: VertexId(v as u32) });
+                out.push(Violation::VertexEdge {
+                    vertex: VertexId(v as u32),
+                });
             }
         }
         if live > 0 && mesh_vertices != self.mesh_vertices {
-            out.push(Violation::Counters { what: "mesh vertices" });
+            out.push(Violation::Counters {
+                what: "mesh vertices",
+            });
         }
         if live > 0 {
             let edges = (half_edges + hull_edges) / 2;
             if mesh_vertices as i64 - edges as i64 + live as i64 != 1 {
-                out.push(Violation::Euler { vertices: mesh_vertices, edges, faces: live });
+                out.push(Violation::Euler {
+                    vertices: mesh_vertices,
+                    edges,
+                    faces: live,
+                });
             }
             self.check_hull(hull_edges, &mut out);
         }
@@ -144,7 +178,9 @@ impl Cdt {
                 }
             });
             if end != Some(r.b.0) {
-                out.push(Violation::ConstraintMissing { constraint: ConstraintId(i as u32) });
+                out.push(Violation::ConstraintMissing {
+                    constraint: ConstraintId(i as u32),
+                });
             }
         }
         out
@@ -152,24 +188,40 @@ impl Cdt {
 
     fn check_hull(&self, hull_edges: usize, out: &mut Vec<Violation>) {
         let Some(start) = self.any_hull_edge() else {
-            out.push(Violation::Hull { at: VertexId(NONE), what: "no hull edge" });
+            out.push(Violation::Hull {
+                at: VertexId(NONE),
+                what: "no hull edge",
+            });
             return;
         };
         let mut seen = HashSet::new();
         let mut e = start;
         loop {
             if !seen.insert(e) {
-                out.push(Violation::Hull { at: VertexId(self.org(e)), what: "hull cycle revisits an edge" });
+                out.push(Violation::Hull {
+                    at: VertexId(self.org(e)),
+                    what: "hull cycle revisits an edge",
+                });
                 return;
             }
             let n = self.hull_next(e);
-            let (a, b, c) = (self.pt(self.org(e)), self.pt(self.dest(e)), self.pt(self.dest(n)));
+            let (a, b, c) = (
+                self.pt(self.org(e)),
+                self.pt(self.dest(e)),
+                self.pt(self.dest(n)),
+            );
             if self.org(n) != self.dest(e) {
-                out.push(Violation::Hull { at: VertexId(self.dest(e)), what: "hull edges do not chain" });
+                out.push(Violation::Hull {
+                    at: VertexId(self.dest(e)),
+                    what: "hull edges do not chain",
+                });
                 return;
             }
             if orient(a, b, c) == Orientation::Clockwise {
-                out.push(Violation::Hull { at: VertexId(self.dest(e)), what: "hull turns clockwise (not convex)" });
+                out.push(Violation::Hull {
+                    at: VertexId(self.dest(e)),
+                    what: "hull turns clockwise (not convex)",
+                });
             }
             e = n;
             if e == start || seen.len() > hull_edges {
@@ -177,7 +229,10 @@ impl Cdt {
             }
         }
         if seen.len() != hull_edges {
-            out.push(Violation::Hull { at: VertexId(self.org(start)), what: "more than one hull cycle" });
+            out.push(Violation::Hull {
+                at: VertexId(self.org(start)),
+                what: "more than one hull cycle",
+            });
         }
     }
 }

@@ -37,11 +37,16 @@ impl Cdt {
     /// Nothing is changed on error: [`CdtError::ConstraintCrossing`] names the constraint the
     /// segment would cross, [`CdtError::ConstraintOverlap`] the one it would run along;
     /// [`CdtError::ZeroLengthConstraint`], [`CdtError::VertexNotInMesh`].
-    pub fn insert_constraint(&mut self, a: VertexId, b: VertexId) -> Result<(ConstraintId, &ChangeReport), CdtError> {
+    pub fn insert_constraint(
+        &mut self,
+        a: VertexId,
+        b: VertexId,
+    ) -> Result<(ConstraintId, &ChangeReport), CdtError> {
         let id = self.constraints.len() as u32;
         let pieces = self.plan(a, b, id).map_err(|s| self.stop_error(s, a, b))?;
         self.begin_op();
-        self.constraints.push(ConstraintRecord { a, b, alive: true });
+        self.constraints
+            .push(ConstraintRecord { a, b, alive: true });
         for piece in pieces {
             self.apply_piece(piece, id);
         }
@@ -52,7 +57,9 @@ impl Cdt {
     /// Whether [`Cdt::insert_constraint`] would succeed, and if not, why.
     pub fn can_insert_constraint(&self, a: VertexId, b: VertexId) -> Result<(), CdtError> {
         let id = self.constraints.len() as u32;
-        self.plan(a, b, id).map(|_| ()).map_err(|s| self.stop_error(s, a, b))
+        self.plan(a, b, id)
+            .map(|_| ())
+            .map_err(|s| self.stop_error(s, a, b))
     }
 
     /// Inserts the constraint `a-b`, splitting every constraint it crosses at the crossing:
@@ -81,7 +88,8 @@ impl Cdt {
                 Ok(pieces) => {
                     self.begin_op();
                     if !registered {
-                        self.constraints.push(ConstraintRecord { a, b, alive: true });
+                        self.constraints
+                            .push(ConstraintRecord { a, b, alive: true });
                         registered = true;
                     }
                     for piece in pieces {
@@ -253,7 +261,11 @@ impl Cdt {
                             }));
                         }
                     }
-                    pieces.push(Piece { from, to: v, crossed: Vec::new() });
+                    pieces.push(Piece {
+                        from,
+                        to: v,
+                        crossed: Vec::new(),
+                    });
                     from = v;
                 }
                 FirstStep::Across(e0) => {
@@ -266,16 +278,27 @@ impl Cdt {
                         }
                         crossed.push(e);
                         let f = self.twin(e);
-                        debug_assert!(f != NONE, "a segment between mesh vertices stays inside the hull");
+                        debug_assert!(
+                            f != NONE,
+                            "a segment between mesh vertices stays inside the hull"
+                        );
                         let v = self.apex(f);
                         if v == b {
-                            pieces.push(Piece { from, to: b, crossed });
+                            pieces.push(Piece {
+                                from,
+                                to: b,
+                                crossed,
+                            });
                             from = b;
                             break;
                         }
                         match orient(pf, pb, self.pt(v)) {
                             Orientation::Collinear => {
-                                pieces.push(Piece { from, to: v, crossed });
+                                pieces.push(Piece {
+                                    from,
+                                    to: v,
+                                    crossed,
+                                });
                                 from = v;
                                 break;
                             }
@@ -369,7 +392,10 @@ impl Cdt {
         on_polygon.extend([from, to]);
         on_polygon.extend(&left);
         on_polygon.extend(&right);
-        let dead_vertices = dead.iter().flat_map(|&t| (0..3).map(move |k| 3 * t + k)).map(|e| self.org(e));
+        let dead_vertices = dead
+            .iter()
+            .flat_map(|&t| (0..3).map(move |k| 3 * t + k))
+            .map(|e| self.org(e));
         if dead_vertices.clone().any(|v| !on_polygon.contains(&v)) {
             let mut sides: Vec<(u32, u32)> = Vec::with_capacity(polygon_len);
             // `left` runs from `from` to `to`, `right` (reversed above) from `to` to `from`.
@@ -385,7 +411,10 @@ impl Cdt {
                 for e in 3 * t..3 * t + 3 {
                     let f = self.twin(e);
                     let (u, w) = (self.org(e), self.dest(e));
-                    if f != NONE && !dead.contains(&(f / 3)) && !sides.contains(&(u.min(w), u.max(w))) {
+                    if f != NONE
+                        && !dead.contains(&(f / 3))
+                        && !sides.contains(&(u.min(w), u.max(w)))
+                    {
                         stack.push(f / 3);
                     }
                 }
@@ -410,7 +439,12 @@ impl Cdt {
                         dangling.push(v);
                     }
                     let f = self.twin(e);
-                    if f != NONE && e < f && dead.contains(&(f / 3)) && !crossed.contains(&e) && !crossed.contains(&f) {
+                    if f != NONE
+                        && e < f
+                        && dead.contains(&(f / 3))
+                        && !crossed.contains(&e)
+                        && !crossed.contains(&f)
+                    {
                         if let Some(k) = self.constraint_of(e) {
                             hanging.push((self.org(e), self.dest(e), k));
                         }
@@ -419,7 +453,12 @@ impl Cdt {
             }
         }
         self.retriangulate(&dead, &[(from, to, left), (to, from, right)]);
-        let h = self.edges_at(from).into_iter().find(|&(_, w)| w == to).map(|(h, _)| h).expect("inserted edge");
+        let h = self
+            .edges_at(from)
+            .into_iter()
+            .find(|&(_, w)| w == to)
+            .map(|(h, _)| h)
+            .expect("inserted edge");
         self.set_constraint(h, id);
         let t = self.twin(h);
         self.set_constraint(t, id);
@@ -469,7 +508,12 @@ impl Cdt {
                 // The Delaunay vertex of base u-w: no other chain vertex in its circle.
                 let mut ci = lo;
                 for i in lo + 1..hi {
-                    if in_circle(self.pt(u), self.pt(w), self.pt(chain[ci]), self.pt(chain[i])) {
+                    if in_circle(
+                        self.pt(u),
+                        self.pt(w),
+                        self.pt(chain[ci]),
+                        self.pt(chain[i]),
+                    ) {
                         ci = i;
                     }
                 }
@@ -516,7 +560,9 @@ impl Cdt {
         let denom = cross(rx, ry, sx, sy);
         let t = (cross(pc.x - pu.x, pc.y - pu.y, rx, ry) / denom).clamp(0.0, 1.0);
         let x = Point::new(pc.x + t * sx, pc.y + t * sy);
-        let nearest_end = if (x.x - pc.x).powi(2) + (x.y - pc.y).powi(2) <= (x.x - pd.x).powi(2) + (x.y - pd.y).powi(2) {
+        let nearest_end = if (x.x - pc.x).powi(2) + (x.y - pc.y).powi(2)
+            <= (x.x - pd.x).powi(2) + (x.y - pd.y).powi(2)
+        {
             c
         } else {
             d
@@ -524,7 +570,8 @@ impl Cdt {
         if x == pc || x == pd || !t.is_finite() {
             return Split::Existing(nearest_end);
         }
-        let z = self.heights[c as usize] + t * (self.heights[d as usize] - self.heights[c as usize]);
+        let z =
+            self.heights[c as usize] + t * (self.heights[d as usize] - self.heights[c as usize]);
         let v = self.points.len() as u32;
         self.points.push(x);
         self.heights.push(z);
@@ -570,7 +617,11 @@ impl Cdt {
     /// counter-clockwise (true for `x` on the edge, and for `x` within rounding of it).
     fn can_split_at(&self, e: u32, x: Point) -> bool {
         let f = self.twin(e);
-        let (a, b, c) = (self.pt(self.org(e)), self.pt(self.dest(e)), self.pt(self.apex(e)));
+        let (a, b, c) = (
+            self.pt(self.org(e)),
+            self.pt(self.dest(e)),
+            self.pt(self.apex(e)),
+        );
         let ccw = |p: Point, q: Point, r: Point| orient(p, q, r) == Orientation::CounterClockwise;
         let mut ok = ccw(c, a, x) && ccw(b, c, x);
         if f != NONE {

@@ -58,7 +58,10 @@ impl Cdt {
             }
         }
         let n = self.mesh_vertices;
-        let (w, h) = ((max_x - min_x).max(f64::MIN_POSITIVE), (max_y - min_y).max(f64::MIN_POSITIVE));
+        let (w, h) = (
+            (max_x - min_x).max(f64::MIN_POSITIVE),
+            (max_y - min_y).max(f64::MIN_POSITIVE),
+        );
         let target = (n / 4).max(1) as f64;
         let aspect = (w / h).clamp(1.0 / target, target);
         let cols = ((target * aspect).sqrt().round() as usize).max(1);

@@ -21,21 +21,38 @@ impl Cdt {
     ///
     /// # Errors
     /// [`CdtError::NonFinite`] for a NaN or infinite coordinate; nothing is changed.
-    pub fn insert(&mut self, p: Point, z: f64, hint: Option<TriangleId>) -> Result<Insertion<'_>, CdtError> {
+    pub fn insert(
+        &mut self,
+        p: Point,
+        z: f64,
+        hint: Option<TriangleId>,
+    ) -> Result<Insertion<'_>, CdtError> {
         if !p.is_finite() {
-            return Err(CdtError::NonFinite { index: self.points.len(), x: p.x, y: p.y });
+            return Err(CdtError::NonFinite {
+                index: self.points.len(),
+                x: p.x,
+                y: p.y,
+            });
         }
         let loc = self.locate(p, hint);
         if let Location::OnVertex(v) = loc {
             self.begin_op();
             self.end_op();
-            return Ok(Insertion { vertex: v, existed: true, change: &self.report });
+            return Ok(Insertion {
+                vertex: v,
+                existed: true,
+                change: &self.report,
+            });
         }
         if loc == Location::NoTriangle {
             if let Some(v) = self.pending.iter().copied().find(|&v| self.pt(v) == p) {
                 self.begin_op();
                 self.end_op();
-                return Ok(Insertion { vertex: VertexId(v), existed: true, change: &self.report });
+                return Ok(Insertion {
+                    vertex: VertexId(v),
+                    existed: true,
+                    change: &self.report,
+                });
             }
         }
         let v = self.points.len() as u32;
@@ -43,7 +60,11 @@ impl Cdt {
         self.heights.push(z);
         self.vertex_edge.push(NONE);
         self.insert_located(v, loc);
-        Ok(Insertion { vertex: VertexId(v), existed: false, change: &self.report })
+        Ok(Insertion {
+            vertex: VertexId(v),
+            existed: false,
+            change: &self.report,
+        })
     }
 
     /// Inserts stored point `v` (see [`Cdt::with_points`]) into the mesh, with the same
@@ -53,7 +74,11 @@ impl Cdt {
     ///
     /// # Errors
     /// [`CdtError::NoSuchVertex`] if `v` is not in the store.
-    pub fn insert_vertex(&mut self, v: VertexId, hint: Option<TriangleId>) -> Result<Insertion<'_>, CdtError> {
+    pub fn insert_vertex(
+        &mut self,
+        v: VertexId,
+        hint: Option<TriangleId>,
+    ) -> Result<Insertion<'_>, CdtError> {
         if v.index() >= self.points.len() {
             return Err(CdtError::NoSuchVertex(v));
         }
@@ -61,16 +86,29 @@ impl Cdt {
         let loc = self.locate(p, hint);
         let existing = match loc {
             Location::OnVertex(w) => Some(w),
-            Location::NoTriangle => self.pending.iter().copied().find(|&w| self.pt(w) == p).map(VertexId),
+            Location::NoTriangle => self
+                .pending
+                .iter()
+                .copied()
+                .find(|&w| self.pt(w) == p)
+                .map(VertexId),
             _ => None,
         };
         if let Some(w) = existing {
             self.begin_op();
             self.end_op();
-            return Ok(Insertion { vertex: w, existed: true, change: &self.report });
+            return Ok(Insertion {
+                vertex: w,
+                existed: true,
+                change: &self.report,
+            });
         }
         self.insert_located(v.0, loc);
-        Ok(Insertion { vertex: v, existed: false, change: &self.report })
+        Ok(Insertion {
+            vertex: v,
+            existed: false,
+            change: &self.report,
+        })
     }
 
     /// Inserts stored vertex `v` at a location already found (not `OnVertex`).
@@ -102,7 +140,11 @@ impl Cdt {
         let e = 3 * t;
         let [a, b, c] = [self.org(e), self.org(e + 1), self.org(e + 2)];
         let outer = [self.twin(e), self.twin(e + 1), self.twin(e + 2)];
-        let cons = [self.raw_constraint(e), self.raw_constraint(e + 1), self.raw_constraint(e + 2)];
+        let cons = [
+            self.raw_constraint(e),
+            self.raw_constraint(e + 1),
+            self.raw_constraint(e + 2),
+        ];
         self.kill(t);
         let t0 = self.alloc(a, b, p);
         let t1 = self.alloc(b, c, p);
@@ -138,7 +180,11 @@ impl Cdt {
         let outer_ca = (self.twin(ca), self.raw_constraint(ca));
         let other = if f != NONE {
             let (ad, db) = (Self::next(f), Self::prev(f));
-            Some((self.apex(f), (self.twin(ad), self.raw_constraint(ad)), (self.twin(db), self.raw_constraint(db))))
+            Some((
+                self.apex(f),
+                (self.twin(ad), self.raw_constraint(ad)),
+                (self.twin(db), self.raw_constraint(db)),
+            ))
         } else {
             None
         };
@@ -172,7 +218,9 @@ impl Cdt {
     /// `e` is one of them.
     fn add_outside(&mut self, e: u32, p: u32, stack: &mut Vec<u32>) {
         let pp = self.pt(p);
-        let sees = |cdt: &Cdt, h: u32| orient(cdt.pt(cdt.org(h)), cdt.pt(cdt.dest(h)), pp) == Orientation::Clockwise;
+        let sees = |cdt: &Cdt, h: u32| {
+            orient(cdt.pt(cdt.org(h)), cdt.pt(cdt.dest(h)), pp) == Orientation::Clockwise
+        };
         let mut first = e;
         loop {
             let h = self.hull_prev(first);
@@ -209,7 +257,8 @@ impl Cdt {
     fn add_pending(&mut self, v: u32) {
         let p = self.pt(v);
         let off_line = self.pending.len() >= 2
-            && orient(self.pt(self.pending[0]), self.pt(self.pending[1]), p) != Orientation::Collinear;
+            && orient(self.pt(self.pending[0]), self.pt(self.pending[1]), p)
+                != Orientation::Collinear;
         if !off_line {
             if !self.pending.iter().any(|&w| self.pt(w) == p) {
                 self.pending.push(v);

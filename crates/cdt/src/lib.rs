@@ -145,9 +145,7 @@ pub enum CdtError {
     NoSuchConstraint(ConstraintId),
     #[error("a constraint needs two distinct vertices, got {0} twice")]
     ZeroLengthConstraint(VertexId),
-    #[error(
-        "constraint {a}-{b} crosses constraint {existing} (its edge {edge_a}-{edge_b})"
-    )]
+    #[error("constraint {a}-{b} crosses constraint {existing} (its edge {edge_a}-{edge_b})")]
     ConstraintCrossing {
         a: VertexId,
         b: VertexId,
@@ -249,10 +247,18 @@ impl Cdt {
     pub fn with_points(points: Vec<Point>, heights: Vec<f64>) -> Result<Self, CdtError> {
         if let Some(index) = points.iter().position(|p| !p.is_finite()) {
             let p = points[index];
-            return Err(CdtError::NonFinite { index, x: p.x, y: p.y });
+            return Err(CdtError::NonFinite {
+                index,
+                x: p.x,
+                y: p.y,
+            });
         }
         let n = points.len();
-        let heights = if heights.is_empty() { vec![0.0; n] } else { heights };
+        let heights = if heights.is_empty() {
+            vec![0.0; n]
+        } else {
+            heights
+        };
         assert_eq!(heights.len(), n, "one height per point");
         let mut cdt = Cdt::new();
         cdt.points = points;
@@ -283,7 +289,10 @@ impl Cdt {
         let mut cdt = Cdt::bulk(points)?;
         let mut ids = Vec::with_capacity(segments.len());
         for &(a, b) in segments {
-            let (a, b) = (cdt.mesh_vertex_at(VertexId(a))?, cdt.mesh_vertex_at(VertexId(b))?);
+            let (a, b) = (
+                cdt.mesh_vertex_at(VertexId(a))?,
+                cdt.mesh_vertex_at(VertexId(b))?,
+            );
             ids.push(cdt.insert_constraint(a, b)?.0);
         }
         Ok((cdt, ids))
@@ -356,7 +365,9 @@ impl Cdt {
     }
     /// Whether triangle slot `t` holds a live triangle.
     pub fn is_live(&self, t: TriangleId) -> bool {
-        self.tri_vertices.get(3 * t.index()).is_some_and(|&v| v != NONE)
+        self.tri_vertices
+            .get(3 * t.index())
+            .is_some_and(|&v| v != NONE)
     }
     /// The vertices of a live triangle, counter-clockwise.
     pub fn triangle(&self, t: TriangleId) -> [VertexId; 3] {
@@ -391,14 +402,20 @@ impl Cdt {
             .map(|r| (r.a, r.b))
     }
     /// Every constraint edge of the mesh, once, with its constraint id.
-    pub fn constraint_edges(&self) -> impl Iterator<Item = (VertexId, VertexId, ConstraintId)> + '_ {
+    pub fn constraint_edges(
+        &self,
+    ) -> impl Iterator<Item = (VertexId, VertexId, ConstraintId)> + '_ {
         (0..self.constraint_ids.len() as u32).filter_map(move |e| {
             let c = self.constraint_of(e)?;
             let f = self.twins[e as usize];
             if f != NONE && f < e {
                 return None;
             }
-            Some((VertexId(self.org(e)), VertexId(self.dest(e)), ConstraintId(c)))
+            Some((
+                VertexId(self.org(e)),
+                VertexId(self.dest(e)),
+                ConstraintId(c),
+            ))
         })
     }
     /// A live triangle with vertex `v`, if `v` is in the mesh.
@@ -460,7 +477,7 @@ impl Cdt {
     }
     #[inline]
     fn prev(e: u32) -> u32 {
-        if e % 3 == 0 {
+        if e.is_multiple_of(3) {
             e + 2
         } else {
             e - 1

@@ -111,8 +111,12 @@ impl Cdt {
             [false, true, false] => Location::OnEdge(EdgeId(3 * t + 1)),
             [false, false, true] => Location::OnEdge(EdgeId(3 * t + 2)),
             // On the lines of two edges: their common vertex.
-            [true, true, false] => Location::OnVertex(VertexId(self.tri_vertices[3 * t as usize + 1])),
-            [false, true, true] => Location::OnVertex(VertexId(self.tri_vertices[3 * t as usize + 2])),
+            [true, true, false] => {
+                Location::OnVertex(VertexId(self.tri_vertices[3 * t as usize + 1]))
+            }
+            [false, true, true] => {
+                Location::OnVertex(VertexId(self.tri_vertices[3 * t as usize + 2]))
+            }
             [true, false, true] => Location::OnVertex(VertexId(self.tri_vertices[3 * t as usize])),
             [true, true, true] => unreachable!("live triangles have positive area"),
         }

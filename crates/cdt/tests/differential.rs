@@ -11,14 +11,22 @@ fn compare_dt(n: usize, seed: u64) {
     let ours = Cdt::bulk(pts.clone()).unwrap();
     assert_valid(&ours, "bulk");
     let spade = DelaunayTriangulation::<spade::Point2<f64>>::bulk_load(to_spade(&pts)).unwrap();
-    assert_eq!(our_triangles(&ours), spade_triangles(&spade, &pts), "bulk n={n} seed={seed}");
+    assert_eq!(
+        our_triangles(&ours),
+        spade_triangles(&spade, &pts),
+        "bulk n={n} seed={seed}"
+    );
 
     let mut inc = Cdt::new();
     for p in &pts {
         inc.insert(*p, 0.0, None).unwrap();
     }
     assert_valid(&inc, "incremental");
-    assert_eq!(our_triangles(&inc), spade_triangles(&spade, &pts), "incremental n={n} seed={seed}");
+    assert_eq!(
+        our_triangles(&inc),
+        spade_triangles(&spade, &pts),
+        "incremental n={n} seed={seed}"
+    );
 }
 
 fn compare_cdt(n: usize, constraints: usize, seed: u64) {
@@ -27,11 +35,20 @@ fn compare_cdt(n: usize, constraints: usize, seed: u64) {
     let (ours, ids) = Cdt::bulk_with_constraints(pts.clone(), &segs).unwrap();
     assert_eq!(ids.len(), segs.len());
     assert_valid(&ours, "cdt bulk");
-    let edges: Vec<[usize; 2]> = segs.iter().map(|&(a, b)| [a as usize, b as usize]).collect();
-    let spade =
-        ConstrainedDelaunayTriangulation::<spade::Point2<f64>>::bulk_load_cdt(to_spade(&pts), edges)
-            .unwrap();
-    assert_eq!(our_triangles(&ours), spade_triangles(&spade, &pts), "cdt n={n} seed={seed}");
+    let edges: Vec<[usize; 2]> = segs
+        .iter()
+        .map(|&(a, b)| [a as usize, b as usize])
+        .collect();
+    let spade = ConstrainedDelaunayTriangulation::<spade::Point2<f64>>::bulk_load_cdt(
+        to_spade(&pts),
+        edges,
+    )
+    .unwrap();
+    assert_eq!(
+        our_triangles(&ours),
+        spade_triangles(&spade, &pts),
+        "cdt n={n} seed={seed}"
+    );
     let mut our_edges: Vec<(u32, u32)> = ours
         .constraint_edges()
         .map(|(a, b, _)| (a.0.min(b.0), a.0.max(b.0)))
@@ -73,7 +90,12 @@ fn dt_equals_spade_small_to_large() {
 
 #[test]
 fn cdt_equals_spade_small_to_large() {
-    for (n, c, seeds) in [(100, 20, 20), (1000, 100, 5), (10_000, 1000, 2), (100_000, 5000, 1)] {
+    for (n, c, seeds) in [
+        (100, 20, 20),
+        (1000, 100, 5),
+        (10_000, 1000, 2),
+        (100_000, 5000, 1),
+    ] {
         for s in 0..seeds {
             compare_cdt(n, c, s);
         }
@@ -109,14 +131,20 @@ fn degenerate_inputs_pass_the_check() {
     assert_valid(&cdt, "duplicates");
     assert_eq!(cdt.num_vertices(), 500);
     // Collinear rows then one point off the line.
-    let mut line: Vec<cdp_cdt::Point> = (0..50).map(|i| cdp_cdt::Point::new(i as f64, 2.0 * i as f64)).collect();
-    assert_eq!(Cdt::bulk(line.clone()).unwrap_err(), cdp_cdt::CdtError::Degenerate);
+    let mut line: Vec<cdp_cdt::Point> = (0..50)
+        .map(|i| cdp_cdt::Point::new(i as f64, 2.0 * i as f64))
+        .collect();
+    assert_eq!(
+        Cdt::bulk(line.clone()).unwrap_err(),
+        cdp_cdt::CdtError::Degenerate
+    );
     let mut inc = Cdt::new();
     for p in &line {
         inc.insert(*p, 0.0, None).unwrap();
     }
     assert_eq!(inc.num_triangles(), 0);
-    inc.insert(cdp_cdt::Point::new(10.0, 0.0), 0.0, None).unwrap();
+    inc.insert(cdp_cdt::Point::new(10.0, 0.0), 0.0, None)
+        .unwrap();
     assert_valid(&inc, "fan");
     assert_eq!(inc.num_triangles(), 49);
     line.push(cdp_cdt::Point::new(10.0, 0.0));
@@ -143,5 +171,8 @@ fn grid_with_constraints_passes_the_check() {
     cdt.insert_constraint(at(30, 2), at(37, 5)).unwrap();
     assert_valid(&cdt, "grid constraints");
     let err = cdt.insert_constraint(at(0, 39), at(39, 0)).unwrap_err();
-    assert!(matches!(err, cdp_cdt::CdtError::ConstraintCrossing { .. }), "{err}");
+    assert!(
+        matches!(err, cdp_cdt::CdtError::ConstraintCrossing { .. }),
+        "{err}"
+    );
 }

@@ -5,13 +5,19 @@ use cdp_cdt::{Cdt, Point};
 use common::*;
 
 fn transform(points: &[Point], scale: f64, shift: f64) -> Vec<Point> {
-    points.iter().map(|p| Point::new(p.x * scale + shift, p.y * scale + shift)).collect()
+    points
+        .iter()
+        .map(|p| Point::new(p.x * scale + shift, p.y * scale + shift))
+        .collect()
 }
 
 /// Collapsed points can make two segments one: that overlap is refused, nothing else is.
 fn overlap_is_the_only_refusal<T: std::fmt::Debug>(r: Result<T, cdp_cdt::CdtError>) {
     if let Err(e) = r {
-        assert!(matches!(e, cdp_cdt::CdtError::ConstraintOverlap { .. }), "{e}");
+        assert!(
+            matches!(e, cdp_cdt::CdtError::ConstraintOverlap { .. }),
+            "{e}"
+        );
     }
 }
 
@@ -31,15 +37,30 @@ fn scaled_and_shifted_inputs() {
             let mut cdt = Cdt::bulk(pts.clone()).unwrap();
             assert_valid(&cdt, &format!("random scale {scale} shift {shift}"));
             for &(a, b) in &segs {
-                let (a, b) = (cdt.mesh_vertex_at(vid(a)).unwrap(), cdt.mesh_vertex_at(vid(b)).unwrap());
+                let (a, b) = (
+                    cdt.mesh_vertex_at(vid(a)).unwrap(),
+                    cdt.mesh_vertex_at(vid(b)).unwrap(),
+                );
                 if a != b {
                     overlap_is_the_only_refusal(cdt.insert_constraint_splitting(a, b));
                 }
             }
-            assert_valid(&cdt, &format!("random + constraints scale {scale} shift {shift}"));
-            assert_eq!(cdt.num_vertices(), pts.iter().map(|p| (p.x.to_bits(), p.y.to_bits())).collect::<std::collections::HashSet<_>>().len());
+            assert_valid(
+                &cdt,
+                &format!("random + constraints scale {scale} shift {shift}"),
+            );
+            assert_eq!(
+                cdt.num_vertices(),
+                pts.iter()
+                    .map(|p| (p.x.to_bits(), p.y.to_bits()))
+                    .collect::<std::collections::HashSet<_>>()
+                    .len()
+            );
             let mut inc = Cdt::new();
-            let ids: Vec<_> = pts.iter().map(|p| inc.insert(*p, 0.0, None).unwrap().vertex).collect();
+            let ids: Vec<_> = pts
+                .iter()
+                .map(|p| inc.insert(*p, 0.0, None).unwrap().vertex)
+                .collect();
             for &(a, b) in &segs {
                 let (a, b) = (ids[a as usize], ids[b as usize]);
                 if a != b {
@@ -66,7 +87,10 @@ fn projected_coordinates_like_utm() {
     let mut pts = Vec::new();
     for j in 0..200 {
         for i in 0..200 {
-            pts.push(Point::new(600_000.0 + 10.0 * i as f64, 5_000_000.0 + 10.0 * j as f64));
+            pts.push(Point::new(
+                600_000.0 + 10.0 * i as f64,
+                5_000_000.0 + 10.0 * j as f64,
+            ));
         }
     }
     let cdt = Cdt::bulk(pts.clone()).unwrap();
@@ -76,7 +100,10 @@ fn projected_coordinates_like_utm() {
     use rand::Rng;
     let mut inc = cdt.clone();
     for _ in 0..5000 {
-        let p = Point::new(600_000.0 + r.gen::<f64>() * 1990.0, 5_000_000.0 + r.gen::<f64>() * 1990.0);
+        let p = Point::new(
+            600_000.0 + r.gen::<f64>() * 1990.0,
+            5_000_000.0 + r.gen::<f64>() * 1990.0,
+        );
         inc.insert(p, 0.0, None).unwrap();
     }
     assert_valid(&inc, "utm jitter");

@@ -13,7 +13,9 @@ pub fn rng(seed: u64) -> ChaCha8Rng {
 
 pub fn uniform(n: usize, seed: u64) -> Vec<Point> {
     let mut r = rng(seed);
-    (0..n).map(|_| Point::new(r.gen::<f64>(), r.gen::<f64>())).collect()
+    (0..n)
+        .map(|_| Point::new(r.gen::<f64>(), r.gen::<f64>()))
+        .collect()
 }
 
 pub fn grid(cols: usize, rows: usize) -> Vec<Point> {
@@ -33,7 +35,9 @@ pub fn canonical(t: [u32; 3]) -> [u32; 3] {
 }
 
 pub fn our_triangles(cdt: &Cdt) -> BTreeSet<[u32; 3]> {
-    cdt.triangles().map(|(_, [a, b, c])| canonical([a.0, b.0, c.0])).collect()
+    cdt.triangles()
+        .map(|(_, [a, b, c])| canonical([a.0, b.0, c.0]))
+        .collect()
 }
 
 fn key(x: f64, y: f64) -> (u64, u64) {
@@ -41,7 +45,11 @@ fn key(x: f64, y: f64) -> (u64, u64) {
 }
 
 pub fn index_of(points: &[Point]) -> HashMap<(u64, u64), u32> {
-    points.iter().enumerate().map(|(i, p)| (key(p.x, p.y), i as u32)).collect()
+    points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (key(p.x, p.y), i as u32))
+        .collect()
 }
 
 /// Spade's triangles, mapped back to input indices by position.
@@ -62,7 +70,10 @@ where
 }
 
 pub fn to_spade(points: &[Point]) -> Vec<spade::Point2<f64>> {
-    points.iter().map(|p| spade::Point2::new(p.x, p.y)).collect()
+    points
+        .iter()
+        .map(|p| spade::Point2::new(p.x, p.y))
+        .collect()
 }
 
 /// Random non-crossing segments: edges of the Delaunay triangulation of a random subset,
@@ -99,7 +110,12 @@ pub fn noncrossing_segments(points: &[Point], count: usize, seed: u64) -> Vec<(u
 
 pub fn assert_valid(cdt: &Cdt, what: &str) {
     let v = cdt.check();
-    assert!(v.is_empty(), "{what}: {} violations, first: {:?}", v.len(), &v[..v.len().min(5)]);
+    assert!(
+        v.is_empty(),
+        "{what}: {} violations, first: {:?}",
+        v.len(),
+        &v[..v.len().min(5)]
+    );
 }
 
 pub fn vid(i: u32) -> VertexId {
