@@ -1,6 +1,12 @@
 #![forbid(unsafe_code)]
 //! The constrained Delaunay pyramid: levels, lifetimes, links, queries.
 
+pub mod build;
+pub mod check;
+pub mod levels;
 pub mod model;
 
+pub use build::{build, BuildError, BuildOptions, Progress};
+pub use check::{check, Violation};
+pub use levels::{LevelError, LevelSpec, Tolerance};
 pub use model::*;
