@@ -30,6 +30,9 @@ pub enum StoreError {
     /// `min <= max`.
     #[error("invalid window {0:?}: expected finite [min_x, min_y, max_x, max_y] with min <= max")]
     InvalidWindow([f64; 4]),
+    /// A query point with a coordinate that is NaN or infinite.
+    #[error("invalid point ({x}, {y}): expected finite coordinates")]
+    InvalidPoint { x: f64, y: f64 },
     #[error("{}: {source}", .path.display())]
     Io {
         path: PathBuf,

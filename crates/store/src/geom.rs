@@ -114,6 +114,32 @@ pub fn triangle_intersects_box(t: [Point3; 3], bbox: [f64; 4]) -> bool {
     (0..3).any(|i| segment_crosses_boundary(t[i], t[(i + 1) % 3], &k))
 }
 
+/// The height at `(x, y)` of the plane through the triangle `t` (either orientation), if
+/// the closed triangle contains `(x, y)`; `None` if it does not or if `t` is degenerate.
+///
+/// Containment is exact ([`robust::orient2d`]). The height is the barycentric
+/// combination of the vertex heights with weights `orient(edge, p) / sum`, so it is exactly
+/// a vertex's `z` at that vertex and a combination of the two endpoints on an edge.
+pub fn triangle_height(t: [Point3; 3], x: f64, y: f64) -> Option<f64> {
+    let [a, b, q] = [c(t[0]), c(t[1]), c(t[2])];
+    let p = Coord { x, y };
+    let s = orient(a, b, q);
+    if s == Ordering::Equal {
+        return None;
+    }
+    let sign = if s == Ordering::Greater { 1.0 } else { -1.0 };
+    // Opposite each vertex: the orientation of its opposite edge with p.
+    let da = sign * orient2d(b, q, p);
+    let db = sign * orient2d(q, a, p);
+    let dc = sign * orient2d(a, b, p);
+    if da < 0.0 || db < 0.0 || dc < 0.0 {
+        return None;
+    }
+    let sum = da + db + dc;
+    // sum > 0: p cannot lie on the lines of all three edges of a proper triangle.
+    Some((da / sum) * t[0].z + (db / sum) * t[1].z + (dc / sum) * t[2].z)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -144,6 +170,40 @@ mod tests {
         let d = [p(0.0, 0.0), p(2.0, 2.0), p(4.0, 4.0)];
         assert!(triangle_intersects_box(d, [1.0, 0.0, 3.0, 1.0]));
         assert!(!triangle_intersects_box(d, [2.0, 0.0, 3.0, 1.0]));
+    }
+
+    #[test]
+    fn heights() {
+        let t = [
+            Point3 {
+                x: 0.0,
+                y: 0.0,
+                z: 1.0,
+            },
+            Point3 {
+                x: 4.0,
+                y: 0.0,
+                z: 5.0,
+            },
+            Point3 {
+                x: 0.0,
+                y: 4.0,
+                z: 9.0,
+            },
+        ];
+        let tc = [t[0], t[2], t[1]];
+        for t in [t, tc] {
+            for v in t {
+                assert_eq!(triangle_height(t, v.x, v.y), Some(v.z));
+            }
+            assert_eq!(triangle_height(t, 2.0, 0.0), Some(3.0));
+            assert_eq!(triangle_height(t, 1.0, 1.0), Some(1.0 + 1.0 + 2.0));
+            assert_eq!(triangle_height(t, 2.0, 2.0), Some(7.0)); // on the hypotenuse
+            assert_eq!(triangle_height(t, 2.0, 2.0 + 1e-12), None);
+            assert_eq!(triangle_height(t, -1e-300, 1.0), None);
+        }
+        let d = [p(0.0, 0.0), p(2.0, 2.0), p(4.0, 4.0)];
+        assert_eq!(triangle_height(d, 1.0, 1.0), None);
     }
 
     #[test]

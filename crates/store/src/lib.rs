@@ -6,6 +6,7 @@
 mod error;
 pub mod geom;
 mod json;
+mod query;
 mod read;
 mod rtree;
 mod write;

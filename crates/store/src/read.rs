@@ -57,7 +57,7 @@ pub struct LevelMesh {
 /// A pyramid file opened read-only. `Send`: each thread may open (or be handed) its own.
 #[derive(Debug)]
 pub struct Store {
-    conn: Connection,
+    pub(crate) conn: Connection,
     info: StoredInfo,
 }
 
@@ -102,7 +102,7 @@ fn parse_kind(s: &str) -> Result<EdgeKind, StoreError> {
     }
 }
 
-const TRI_RTREE_SQL: &str = "SELECT t.id, t.a, t.b, t.c
+pub(crate) const TRI_RTREE_SQL: &str = "SELECT t.id, t.a, t.b, t.c
      FROM triangles_rtree AS r CROSS JOIN triangles AS t ON t.id = r.id
      WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
        AND r.min_level <= ?5 AND r.max_level >= ?5
@@ -249,7 +249,7 @@ impl Store {
         &self.info
     }
 
-    fn level_info(&self, level: u32) -> Result<&LevelInfo, StoreError> {
+    pub(crate) fn level_info(&self, level: u32) -> Result<&LevelInfo, StoreError> {
         self.info
             .levels
             .get(level as usize)
@@ -378,7 +378,7 @@ impl Store {
         Ok(out)
     }
 
-    fn point(&self, id: u32) -> Result<Point3, StoreError> {
+    pub(crate) fn point(&self, id: u32) -> Result<Point3, StoreError> {
         let mut st = self
             .conn
             .prepare_cached("SELECT x, y, z FROM points WHERE id = ?1")?;
