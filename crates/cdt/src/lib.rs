@@ -423,6 +423,85 @@ impl Cdt {
         let e = *self.vertex_edge.get(v.index())?;
         (e != NONE).then_some(TriangleId(e / 3))
     }
+    /// The live triangles with vertex `v`, counter-clockwise around it.
+    pub fn triangles_around(&self, v: VertexId) -> Vec<TriangleId> {
+        if !self.is_in_mesh(v) {
+            return Vec::new();
+        }
+        self.outgoing(v.0)
+            .into_iter()
+            .map(|e| TriangleId(e / 3))
+            .collect()
+    }
+
+    /// A mesh rebuilt from a list of counter-clockwise triangles over the store `points`
+    /// (ids index it) and the constraint edges (pairs of ids), for checking a
+    /// triangulation made elsewhere with [`Cdt::check`]. Every constraint edge becomes a
+    /// constraint of its own.
+    ///
+    /// # Errors
+    /// A description of the first structural defect that prevents building the half-edge
+    /// structure at all (a vertex id out of range, a directed edge used twice, a constraint
+    /// that is not an edge); everything else is for [`Cdt::check`] to report.
+    pub fn from_triangles(
+        points: Vec<Point>,
+        heights: Vec<f64>,
+        triangles: &[[u32; 3]],
+        constraints: &[(u32, u32)],
+    ) -> Result<Self, String> {
+        let mut cdt = Cdt::with_points(points, heights).map_err(|e| e.to_string())?;
+        let n = cdt.points.len() as u32;
+        let mut directed: std::collections::HashMap<(u32, u32), u32> =
+            std::collections::HashMap::with_capacity(3 * triangles.len());
+        for (t, tri) in triangles.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                if a >= n || b >= n {
+                    return Err(format!(
+                        "triangle {t} refers to vertex {} beyond the {n} points",
+                        a.max(b)
+                    ));
+                }
+                if directed.insert((a, b), (3 * t + k) as u32).is_some() {
+                    return Err(format!(
+                        "the directed edge {a}->{b} belongs to two triangles (the second is {t})"
+                    ));
+                }
+            }
+            cdt.tri_vertices.extend_from_slice(tri);
+        }
+        cdt.twins = vec![NONE; cdt.tri_vertices.len()];
+        for (&(a, b), &e) in &directed {
+            if let Some(&f) = directed.get(&(b, a)) {
+                cdt.twins[e as usize] = f;
+            }
+        }
+        for (e, &v) in cdt.tri_vertices.iter().enumerate() {
+            cdt.vertex_edge[v as usize] = e as u32;
+        }
+        cdt.live_triangles = triangles.len();
+        cdt.mesh_vertices = cdt.vertex_edge.iter().filter(|&&e| e != NONE).count();
+        for (i, &(a, b)) in constraints.iter().enumerate() {
+            let e = directed
+                .get(&(a, b))
+                .or_else(|| directed.get(&(b, a)))
+                .copied()
+                .ok_or_else(|| format!("constraint {a}-{b} is not an edge of the triangles"))?;
+            let id = i as u32;
+            cdt.constraints.push(ConstraintRecord {
+                a: VertexId(a),
+                b: VertexId(b),
+                alive: true,
+            });
+            cdt.set_constraint(e, id);
+            let f = cdt.twins[e as usize];
+            if f != NONE {
+                cdt.set_constraint(f, id);
+            }
+        }
+        Ok(cdt)
+    }
+
     /// The change report of the last mutation.
     pub fn last_change(&self) -> &ChangeReport {
         &self.report

@@ -1,7 +1,35 @@
 //! Building a constrained Delaunay pyramid (paper §2.1) by greedy insertion.
+//!
+//! # Terminology
+//! * *bucket* of a triangle: the data points not yet inserted that lie in it;
+//! * *candidate* of a triangle: its bucket's point of largest vertical error;
+//! * a *record* is a stored triangle with a lifetime; a live mesh triangle gets one when
+//!   the first level containing it is sealed.
+//!
+//! # The level loop
+//! ```text
+//! CDT_0 := CDT(convex hull of S)
+//! for each ε_i:  while the worst candidate's error > ε_i: insert it
+//!                seal level i: records for new triangles, links from the replaced ones
+//! ```
+//! After the Garland & Heckbert (1995) greedy insertion, generalized to scattered points:
+//! the kernel's change reports say which buckets to redistribute, a max-heap of candidate
+//! errors (lazily invalidated by generation counters) says which point is next. No pass
+//! over all points happens inside a level.
+//!
+//! # Complexity
+//! Expected O(n log n) for n data points on terrain-like input; O(n) memory.
 
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use cdp_cdt::{Cdt, Point, TriangleId, VertexId};
+
+use crate::geom::{convex_hull, in_closed_triangle, overlap, Plane};
 use crate::levels::{LevelError, LevelSpec};
-use crate::model::{Meta, Pyramid};
+use crate::model::{Bounds, LevelInfo, Link, Meta, Point3, Pyramid, Triangle};
+
+const NONE: u32 = u32::MAX;
 
 /// How to build.
 #[derive(Clone, Debug, Default)]
@@ -15,9 +43,20 @@ pub struct BuildOptions {
 #[derive(Clone, Debug)]
 pub enum Progress {
     /// Refinement of `level` goes on: `vertices` so far, current worst error.
-    Refining { level: usize, epsilon: f64, vertices: usize, max_error: f64 },
+    Refining {
+        level: usize,
+        epsilon: f64,
+        vertices: usize,
+        max_error: f64,
+    },
     /// `level` is sealed.
-    LevelDone { level: usize, epsilon: f64, vertices: usize, triangles: usize, max_error: f64 },
+    LevelDone {
+        level: usize,
+        epsilon: f64,
+        vertices: usize,
+        triangles: usize,
+        max_error: f64,
+    },
     /// Links between `level - 1` and `level` being computed.
     Linking { level: usize },
 }
@@ -30,10 +69,482 @@ pub enum BuildError {
     NonFinite { index: usize },
     #[error("the points do not span an area: {0}")]
     Degenerate(String),
+    #[error("points {first} and {second} share the position ({x}, {y}); merge duplicates first")]
+    Duplicate {
+        first: u32,
+        second: u32,
+        x: f64,
+        y: f64,
+    },
 }
 
 /// Builds the pyramid of `points` (x, y, z; the index is the point id).
-pub fn build(points: &[[f64; 3]], opts: &BuildOptions, progress: &mut dyn FnMut(&Progress)) -> Result<Pyramid, BuildError> {
-    let _ = (points, opts, progress);
-    todo!("being written")
+///
+/// # Errors
+/// Non-finite input, points that do not span an area, duplicate positions, bad levels.
+pub fn build(
+    points: &[[f64; 3]],
+    opts: &BuildOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Pyramid, BuildError> {
+    if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+        return Err(BuildError::NonFinite { index });
+    }
+    let bounds = bounds_of(points);
+    let eps = opts.levels.resolve(bounds.max_z - bounds.min_z)?;
+    let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
+    let hull = convex_hull(&xy);
+    if hull.len() < 3 {
+        return Err(BuildError::Degenerate(format!(
+            "all {} points lie on one line (or there are fewer than three)",
+            points.len()
+        )));
+    }
+    let z: Vec<f64> = points.iter().map(|p| p[2]).collect();
+    let hull_ids: Vec<VertexId> = hull.iter().map(|&i| VertexId(i)).collect();
+    let cdt = Cdt::from_convex_polygon(xy, z, &hull_ids)
+        .map_err(|e| BuildError::Degenerate(e.to_string()))?;
+    let mut r = Refiner::new(cdt, points.len());
+    for &v in &hull {
+        r.first_level[v as usize] = 0;
+    }
+    r.bucket_everything()?;
+    let mut levels = Vec::with_capacity(eps.len());
+    for (i, &e) in eps.iter().enumerate() {
+        r.refine(i as u32, e, progress)?;
+        progress(&Progress::Linking { level: i });
+        levels.push(r.seal(i as u32, e));
+        let l = levels.last().unwrap();
+        progress(&Progress::LevelDone {
+            level: i,
+            epsilon: e,
+            vertices: l.vertices as usize,
+            triangles: l.triangles as usize,
+            max_error: l.max_error,
+        });
+    }
+    Ok(r.finish(levels, bounds, opts.meta.clone()))
+}
+
+fn bounds_of(points: &[[f64; 3]]) -> Bounds {
+    let mut b = Bounds {
+        min_x: f64::INFINITY,
+        min_y: f64::INFINITY,
+        min_z: f64::INFINITY,
+        max_x: f64::NEG_INFINITY,
+        max_y: f64::NEG_INFINITY,
+        max_z: f64::NEG_INFINITY,
+    };
+    for p in points {
+        b.min_x = b.min_x.min(p[0]);
+        b.min_y = b.min_y.min(p[1]);
+        b.min_z = b.min_z.min(p[2]);
+        b.max_x = b.max_x.max(p[0]);
+        b.max_y = b.max_y.max(p[1]);
+        b.max_z = b.max_z.max(p[2]);
+    }
+    b
+}
+
+/// A heap entry: triangle `t` (of generation `gen`) has a candidate of error `err`.
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    err: f64,
+    t: u32,
+    gen: u32,
+}
+impl PartialEq for Entry {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Entry {}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Entry {
+    fn cmp(&self, o: &Self) -> Ordering {
+        // Largest error first; ties to the smaller triangle id, for determinism.
+        self.err.total_cmp(&o.err).then(o.t.cmp(&self.t))
+    }
+}
+
+struct Refiner {
+    cdt: Cdt,
+    /// `first_level[p]`: the level point p became a vertex at, or `NONE`.
+    first_level: Vec<u32>,
+    /// `next_in_bucket[p]`: the next point in p's bucket, or `NONE`.
+    next_in_bucket: Vec<u32>,
+    // Per triangle slot:
+    /// The first point of the bucket, or `NONE`.
+    head: Vec<u32>,
+    /// The candidate point and its error.
+    cand: Vec<u32>,
+    cand_err: Vec<f64>,
+    /// Bumped whenever the slot is destroyed or created: heap entries of older
+    /// generations are stale.
+    gen: Vec<u32>,
+    /// The level the slot's triangle was created in.
+    birth: Vec<u32>,
+    /// The record of the slot's triangle, once a sealed level contains it.
+    record: Vec<u32>,
+    heap: BinaryHeap<Entry>,
+    records: Vec<Triangle>,
+    links: Vec<Link>,
+    /// Records replaced during the level being refined.
+    replaced: Vec<u32>,
+    // Scratch buffers.
+    destroyed: Vec<TriangleId>,
+    created: Vec<TriangleId>,
+    moving: Vec<u32>,
+}
+
+impl Refiner {
+    fn new(cdt: Cdt, n: usize) -> Self {
+        let mut r = Refiner {
+            cdt,
+            first_level: vec![NONE; n],
+            next_in_bucket: vec![NONE; n],
+            head: Vec::new(),
+            cand: Vec::new(),
+            cand_err: Vec::new(),
+            gen: Vec::new(),
+            birth: Vec::new(),
+            record: Vec::new(),
+            heap: BinaryHeap::new(),
+            records: Vec::new(),
+            links: Vec::new(),
+            replaced: Vec::new(),
+            destroyed: Vec::new(),
+            created: Vec::new(),
+            moving: Vec::new(),
+        };
+        r.grow();
+        r
+    }
+
+    fn grow(&mut self) {
+        let n = self.cdt.triangle_slots();
+        if self.head.len() < n {
+            self.head.resize(n, NONE);
+            self.cand.resize(n, NONE);
+            self.cand_err.resize(n, -1.0);
+            self.gen.resize(n, 0);
+            self.birth.resize(n, 0);
+            self.record.resize(n, NONE);
+        }
+    }
+
+    #[inline]
+    fn corners(&self, t: TriangleId) -> [[f64; 3]; 3] {
+        self.cdt.triangle(t).map(|v| {
+            let p = self.cdt.point(v);
+            [p.x, p.y, self.cdt.height(v)]
+        })
+    }
+
+    /// Puts every point that is not a vertex into the bucket of the initial triangle that
+    /// contains it.
+    fn bucket_everything(&mut self) -> Result<(), BuildError> {
+        self.created = self.cdt.triangles().map(|(t, _)| t).collect();
+        for &t in &self.created {
+            self.birth[t.index()] = 0;
+        }
+        self.moving = (0..self.first_level.len() as u32)
+            .filter(|&p| self.first_level[p as usize] == NONE)
+            .collect();
+        self.distribute()
+    }
+
+    /// Moves the points in `self.moving` into the buckets of `self.created` and pushes the
+    /// new candidates.
+    fn distribute(&mut self) -> Result<(), BuildError> {
+        let created = std::mem::take(&mut self.created);
+        let planes: Vec<(Plane, [Point; 3])> = created
+            .iter()
+            .map(|&t| {
+                let c = self.corners(t);
+                (
+                    Plane::new(c[0], c[1], c[2]),
+                    c.map(|q| Point::new(q[0], q[1])),
+                )
+            })
+            .collect();
+        for &t in &created {
+            let i = t.index();
+            self.head[i] = NONE;
+            self.cand[i] = NONE;
+            self.cand_err[i] = -1.0;
+        }
+        let moving = std::mem::take(&mut self.moving);
+        let mut hint = created.first().copied();
+        for &p in &moving {
+            if self.first_level[p as usize] != NONE {
+                continue;
+            }
+            let q = self.cdt.point(VertexId(p));
+            let found = if created.len() <= 16 {
+                created
+                    .iter()
+                    .zip(&planes)
+                    .position(|(_, (_, tri))| in_closed_triangle(*tri, q))
+            } else {
+                None
+            };
+            let (t, plane) = match found {
+                Some(k) => (created[k], planes[k].0),
+                None => {
+                    let t = match self.cdt.locate(q, hint) {
+                        cdp_cdt::Location::InTriangle(t) => t,
+                        cdp_cdt::Location::OnEdge(e) => TriangleId(e.0 / 3),
+                        cdp_cdt::Location::OnVertex(v) => {
+                            return Err(BuildError::Duplicate {
+                                first: v.0,
+                                second: p,
+                                x: q.x,
+                                y: q.y,
+                            })
+                        }
+                        other => unreachable!("data points lie inside their hull, got {other:?}"),
+                    };
+                    hint = Some(t);
+                    let c = self.corners(t);
+                    (t, Plane::new(c[0], c[1], c[2]))
+                }
+            };
+            let i = t.index();
+            self.next_in_bucket[p as usize] = self.head[i];
+            self.head[i] = p;
+            let err = (self.cdt.height(VertexId(p)) - plane.at(q.x, q.y)).abs();
+            if err > self.cand_err[i] {
+                self.cand_err[i] = err;
+                self.cand[i] = p;
+            }
+        }
+        for &t in &created {
+            let i = t.index();
+            if self.cand[i] != NONE {
+                self.heap.push(Entry {
+                    err: self.cand_err[i],
+                    t: t.0,
+                    gen: self.gen[i],
+                });
+            }
+        }
+        self.moving = moving;
+        self.moving.clear();
+        self.created = created;
+        Ok(())
+    }
+
+    /// The worst candidate error now (0 when every point is a vertex).
+    fn worst(&mut self) -> f64 {
+        while let Some(top) = self.heap.peek() {
+            if top.gen == self.gen[top.t as usize] && self.cdt.is_live(TriangleId(top.t)) {
+                return top.err;
+            }
+            self.heap.pop();
+        }
+        0.0
+    }
+
+    /// Inserts worst points until the worst error is at most `eps` (level `level`).
+    fn refine(
+        &mut self,
+        level: u32,
+        eps: f64,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<(), BuildError> {
+        let mut since_report = 0u32;
+        while self.worst() > eps {
+            let top = self.heap.pop().expect("worst() left a valid top");
+            let t = TriangleId(top.t);
+            let p = self.cand[t.index()];
+            let q = self.cdt.point(VertexId(p));
+            let ins = self
+                .cdt
+                .insert_vertex(VertexId(p), Some(t))
+                .expect("stored point");
+            if ins.existed {
+                return Err(BuildError::Duplicate {
+                    first: ins.vertex.0,
+                    second: p,
+                    x: q.x,
+                    y: q.y,
+                });
+            }
+            self.destroyed.clear();
+            self.destroyed.extend_from_slice(&ins.change.destroyed);
+            self.created.clear();
+            self.created.extend_from_slice(&ins.change.created);
+            self.first_level[p as usize] = level;
+            self.apply_change(level)?;
+            since_report += 1;
+            if since_report == 1 << 14 {
+                since_report = 0;
+                progress(&Progress::Refining {
+                    level: level as usize,
+                    epsilon: eps,
+                    vertices: self.cdt.num_vertices(),
+                    max_error: top.err,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Follows a change report (in `self.destroyed` / `self.created`): ends the lifetimes of
+    /// recorded triangles, empties destroyed buckets into the created triangles.
+    fn apply_change(&mut self, level: u32) -> Result<(), BuildError> {
+        self.grow();
+        for k in 0..self.destroyed.len() {
+            let i = self.destroyed[k].index();
+            let rec = self.record[i];
+            if rec != NONE {
+                self.records[rec as usize].last_level = level - 1;
+                self.replaced.push(rec);
+                self.record[i] = NONE;
+            }
+            let mut p = self.head[i];
+            while p != NONE {
+                self.moving.push(p);
+                p = self.next_in_bucket[p as usize];
+            }
+            self.head[i] = NONE;
+            self.gen[i] = self.gen[i].wrapping_add(1);
+        }
+        for k in 0..self.created.len() {
+            let i = self.created[k].index();
+            self.birth[i] = level;
+            self.record[i] = NONE;
+            self.gen[i] = self.gen[i].wrapping_add(1);
+        }
+        self.distribute()
+    }
+
+    /// Seals level `level`: records for its new triangles, links from the triangles it
+    /// replaced, and its figures.
+    fn seal(&mut self, level: u32, eps: f64) -> LevelInfo {
+        self.grow();
+        let live: Vec<TriangleId> = self.cdt.triangles().map(|(t, _)| t).collect();
+        for &t in &live {
+            if self.record[t.index()] == NONE {
+                let v = self.cdt.triangle(t).map(|v| v.0);
+                self.record[t.index()] = self.records.len() as u32;
+                self.records.push(Triangle {
+                    v,
+                    first_level: level,
+                    last_level: NONE,
+                });
+            }
+        }
+        self.link_replaced(level);
+        // Figures over all data points: vertices have no error.
+        let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
+        for &t in &live {
+            let mut p = self.head[t.index()];
+            if p == NONE {
+                continue;
+            }
+            let c = self.corners(t);
+            let plane = Plane::new(c[0], c[1], c[2]);
+            while p != NONE {
+                let q = self.cdt.point(VertexId(p));
+                let e = (self.cdt.height(VertexId(p)) - plane.at(q.x, q.y)).abs();
+                max_error = max_error.max(e);
+                sum_sq += e * e;
+                p = self.next_in_bucket[p as usize];
+            }
+        }
+        let n = self.first_level.len().max(1) as f64;
+        LevelInfo {
+            epsilon: eps,
+            max_error,
+            rmse: (sum_sq / n).sqrt(),
+            vertices: self.cdt.num_vertices() as u64,
+            triangles: live.len() as u64,
+            real_constraints: 0,
+            generalized_constraints: 0,
+        }
+    }
+
+    /// Links each record replaced during `level` to the new triangles overlapping it
+    /// (paper §2.1, pyramid property 3), found by a walk over the mesh from one of its
+    /// vertices, with exact overlap tests.
+    fn link_replaced(&mut self, level: u32) {
+        let replaced = std::mem::take(&mut self.replaced);
+        let mut stack: Vec<TriangleId> = Vec::new();
+        let mut seen: Vec<TriangleId> = Vec::new();
+        for &rec in &replaced {
+            let parent = self.records[rec as usize]
+                .v
+                .map(|v| self.cdt.point(VertexId(v)));
+            stack.clear();
+            seen.clear();
+            let start = self.records[rec as usize].v[0];
+            for t in self.cdt.triangles_around(VertexId(start)) {
+                if !seen.contains(&t) {
+                    seen.push(t);
+                    stack.push(t);
+                }
+            }
+            while let Some(t) = stack.pop() {
+                let tri = self.cdt.triangle(t).map(|v| self.cdt.point(v));
+                if !overlap(parent, tri) {
+                    continue;
+                }
+                debug_assert_eq!(self.birth[t.index()], level, "a child is new at its level");
+                self.links.push(Link {
+                    parent: rec,
+                    child: self.record[t.index()],
+                });
+                for k in 0..3 {
+                    if let Some(n) = self.cdt.neighbor(t, k) {
+                        if !seen.contains(&n) {
+                            seen.push(n);
+                            stack.push(n);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn finish(mut self, levels: Vec<LevelInfo>, bounds: Bounds, meta: Meta) -> Pyramid {
+        let last = levels.len() as u32 - 1;
+        for r in &mut self.records {
+            if r.last_level == NONE {
+                r.last_level = last;
+            }
+        }
+        self.links.sort_unstable();
+        self.links.dedup();
+        let points = (0..self.first_level.len() as u32)
+            .map(|p| {
+                let q = self.cdt.point(VertexId(p));
+                Point3 {
+                    x: q.x,
+                    y: q.y,
+                    z: self.cdt.height(VertexId(p)),
+                }
+            })
+            .collect();
+        let point_first_level = self
+            .first_level
+            .iter()
+            .map(|&l| (l != NONE).then_some(l))
+            .collect();
+        Pyramid {
+            levels,
+            bounds,
+            meta,
+            points,
+            point_first_level,
+            triangles: self.records,
+            edges: Vec::new(),
+            links: self.links,
+        }
+    }
 }

@@ -1,5 +1,22 @@
-//! The pyramid's self-check.
+//! The pyramid's self-check: every violation, with exact predicates for all topology.
+//!
+//! Per level k: the level's triangles rebuilt as a mesh pass the kernel's check (twins,
+//! orientation, Euler, convex hull, locally Delaunay except across constraints, all
+//! constraints present); the mesh's corners are the corners of the data's convex hull
+//! (the level tiles the hull); its vertices are the points with `first_level <= k`
+//! (so levels nest); E(CDT_k), recomputed by locating every data point afresh, is at most
+//! ε_k, matches the stored figures, and does not grow from level to level. Across levels:
+//! lifetimes are consistent, identical triangles are stored once, and each replaced
+//! triangle is linked to exactly the triangles of the next level that overlap it.
+//!
+//! Vertical errors are floating-point quantities; they are compared with a relative
+//! tolerance of 1e-9 (a point on a shared edge may be interpolated from either triangle).
 
+use std::collections::{HashMap, HashSet};
+
+use cdp_cdt::{Cdt, Point};
+
+use crate::geom::{convex_hull, in_closed_triangle, overlap, Plane};
 use crate::model::Pyramid;
 
 /// One violation found by [`check`].
@@ -19,8 +36,527 @@ impl std::fmt::Display for Violation {
     }
 }
 
-/// Checks everything a pyramid promises and returns every violation found.
+/// Report at most this many violations of one kind per level, then a count.
+const PER_KIND: usize = 20;
+
+struct Out {
+    list: Vec<Violation>,
+    counts: HashMap<(Option<u32>, &'static str), usize>,
+}
+
+impl Out {
+    fn push(&mut self, level: Option<u32>, kind: &'static str, message: String) {
+        let c = self.counts.entry((level, kind)).or_insert(0);
+        *c += 1;
+        if *c <= PER_KIND {
+            self.list.push(Violation { level, message });
+        }
+    }
+    fn finish(mut self) -> Vec<Violation> {
+        let mut extra: Vec<_> = self
+            .counts
+            .iter()
+            .filter(|(_, &c)| c > PER_KIND)
+            .map(|(k, &c)| (*k, c))
+            .collect();
+        extra.sort_by_key(|((l, k), _)| (*l, *k));
+        for ((level, kind), c) in extra {
+            self.list.push(Violation {
+                level,
+                message: format!("{} more violations of kind '{kind}'", c - PER_KIND),
+            });
+        }
+        self.list
+    }
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0)
+}
+
+/// Checks everything a pyramid promises and returns every violation found (empty when
+/// the pyramid is valid). Long lists are cut at 20 per kind and level, with a count.
 pub fn check(p: &Pyramid) -> Vec<Violation> {
-    let _ = p;
-    todo!("being written")
+    let mut out = Out {
+        list: Vec::new(),
+        counts: HashMap::new(),
+    };
+    let m = p.levels.len() as u32;
+    let n = p.points.len();
+    if m == 0 {
+        out.push(None, "levels", "the pyramid has no levels".into());
+        return out.finish();
+    }
+    if p.point_first_level.len() != n {
+        out.push(
+            None,
+            "points",
+            format!(
+                "{} points but {} first levels",
+                n,
+                p.point_first_level.len()
+            ),
+        );
+        return out.finish();
+    }
+    let mut sound = true;
+    for (i, t) in p.triangles.iter().enumerate() {
+        if t.v.iter().any(|&v| v as usize >= n) {
+            out.push(
+                None,
+                "triangle ids",
+                format!("triangle {i} refers to a point beyond the {n} points"),
+            );
+            sound = false;
+        }
+        if t.first_level > t.last_level || t.last_level >= m {
+            out.push(
+                None,
+                "lifetimes",
+                format!(
+                    "triangle {i} has the lifetime [{}, {}] outside [0, {}]",
+                    t.first_level,
+                    t.last_level,
+                    m - 1
+                ),
+            );
+            sound = false;
+        }
+    }
+    for (i, e) in p.edges.iter().enumerate() {
+        if e.a as usize >= n
+            || e.b as usize >= n
+            || e.first_level > e.last_level
+            || e.last_level >= m
+        {
+            out.push(
+                None,
+                "edges",
+                format!("constraint edge {i} refers to missing points or has a bad lifetime"),
+            );
+            sound = false;
+        }
+    }
+    for l in &p.links {
+        if l.parent as usize >= p.triangles.len() || l.child as usize >= p.triangles.len() {
+            out.push(
+                None,
+                "links",
+                format!(
+                    "link {}->{} refers to a missing triangle",
+                    l.parent, l.child
+                ),
+            );
+            sound = false;
+        }
+    }
+    if !sound {
+        return out.finish();
+    }
+    let xy: Vec<Point> = p.points.iter().map(|q| Point::new(q.x, q.y)).collect();
+    let z: Vec<f64> = p.points.iter().map(|q| q.z).collect();
+    let hull: HashSet<u32> = convex_hull(&xy).into_iter().collect();
+
+    // Identical triangles are stored once.
+    let mut by_shape: HashMap<[u32; 3], Vec<usize>> = HashMap::new();
+    for (i, t) in p.triangles.iter().enumerate() {
+        let k = (0..3).min_by_key(|&j| t.v[j]).unwrap();
+        by_shape
+            .entry([t.v[k], t.v[(k + 1) % 3], t.v[(k + 2) % 3]])
+            .or_default()
+            .push(i);
+    }
+    for (shape, ids) in &by_shape {
+        for a in 0..ids.len() {
+            for b in a + 1..ids.len() {
+                let (s, t) = (&p.triangles[ids[a]], &p.triangles[ids[b]]);
+                if s.first_level <= t.last_level + 1 && t.first_level <= s.last_level + 1 {
+                    out.push(None, "stored twice", format!("triangle {shape:?} is stored twice ({} and {}) for adjacent or overlapping lifetimes", ids[a], ids[b]));
+                }
+            }
+        }
+    }
+
+    let mut previous_error = f64::INFINITY;
+    let mut grids: Vec<Option<TriangleGrid>> = (0..m).map(|_| None).collect();
+    for k in 0..m {
+        let ids: Vec<usize> = (0..p.triangles.len())
+            .filter(|&i| p.triangles[i].first_level <= k && k <= p.triangles[i].last_level)
+            .collect();
+        let tris: Vec<[u32; 3]> = ids.iter().map(|&i| p.triangles[i].v).collect();
+        let cons: Vec<(u32, u32)> = p
+            .edges
+            .iter()
+            .filter(|e| e.first_level <= k && k <= e.last_level)
+            .map(|e| (e.a, e.b))
+            .collect();
+        let info = &p.levels[k as usize];
+        if info.triangles != tris.len() as u64 {
+            out.push(
+                Some(k),
+                "counts",
+                format!(
+                    "{} triangles stored but the level info says {}",
+                    tris.len(),
+                    info.triangles
+                ),
+            );
+        }
+        // Vertices: exactly the points with first_level <= k.
+        let mut is_vertex = vec![false; n];
+        for t in &tris {
+            for &v in t {
+                is_vertex[v as usize] = true;
+            }
+        }
+        let vertices = is_vertex.iter().filter(|&&b| b).count();
+        if info.vertices != vertices as u64 {
+            out.push(
+                Some(k),
+                "counts",
+                format!(
+                    "{vertices} vertices in the triangles but the level info says {}",
+                    info.vertices
+                ),
+            );
+        }
+        for v in 0..n {
+            let fl = p.point_first_level[v];
+            let should = fl.is_some_and(|f| f <= k);
+            if should != is_vertex[v] {
+                out.push(
+                    Some(k),
+                    "nesting",
+                    if should {
+                        format!(
+                            "point {v} became a vertex at level {} but is not in level {k}",
+                            fl.unwrap()
+                        )
+                    } else {
+                        format!("point {v} is a vertex of level {k} but its first level is {fl:?}")
+                    },
+                );
+            }
+        }
+        // The kernel's check on the rebuilt mesh.
+        match Cdt::from_triangles(xy.clone(), z.clone(), &tris, &cons) {
+            Err(e) => out.push(Some(k), "mesh", e),
+            Ok(mesh) => {
+                for v in mesh.check() {
+                    out.push(Some(k), "mesh", format!("{v}"));
+                }
+                // The level tiles the data's hull: its convex corners are the hull's.
+                let ring = mesh.hull();
+                let corners: HashSet<u32> = (0..ring.len())
+                    .filter(|&i| {
+                        let (a, b, c) = (
+                            ring[(i + ring.len() - 1) % ring.len()],
+                            ring[i],
+                            ring[(i + 1) % ring.len()],
+                        );
+                        cdp_cdt::predicates::orient(xy[a.index()], xy[b.index()], xy[c.index()])
+                            == cdp_cdt::predicates::Orientation::CounterClockwise
+                    })
+                    .map(|i| ring[i].0)
+                    .collect();
+                if corners != hull {
+                    out.push(Some(k), "hull", format!("the level's boundary has {} corners, the data's convex hull {}: the level does not tile the hull", corners.len(), hull.len()));
+                }
+            }
+        }
+        // Vertical error, located afresh.
+        let grid = TriangleGrid::new(&xy, &tris);
+        let (mut max_error, mut sum_sq, mut uncovered, mut doubly) =
+            (0.0f64, 0.0f64, 0usize, 0usize);
+        for (v, &vertex) in is_vertex.iter().enumerate() {
+            if vertex {
+                continue;
+            }
+            let q = xy[v];
+            let mut found = None;
+            let mut strictly = 0;
+            for &t in grid.candidates(q) {
+                let tri = tris[t as usize].map(|i| xy[i as usize]);
+                if in_closed_triangle(tri, q) {
+                    if found.is_none() {
+                        found = Some(t);
+                    }
+                    if strictly_inside(tri, q) {
+                        strictly += 1;
+                    }
+                }
+            }
+            if strictly > 1 {
+                doubly += 1;
+            }
+            match found {
+                None => uncovered += 1,
+                Some(t) => {
+                    let c = tris[t as usize]
+                        .map(|i| [xy[i as usize].x, xy[i as usize].y, z[i as usize]]);
+                    let e = (z[v] - Plane::new(c[0], c[1], c[2]).at(q.x, q.y)).abs();
+                    max_error = max_error.max(e);
+                    sum_sq += e * e;
+                }
+            }
+        }
+        if uncovered > 0 {
+            out.push(
+                Some(k),
+                "coverage",
+                format!("{uncovered} data points lie in no triangle of the level"),
+            );
+        }
+        if doubly > 0 {
+            out.push(
+                Some(k),
+                "coverage",
+                format!(
+                    "{doubly} data points lie strictly inside two triangles: triangles overlap"
+                ),
+            );
+        }
+        let rmse = (sum_sq / n.max(1) as f64).sqrt();
+        if max_error > info.epsilon && !close(max_error, info.epsilon) {
+            out.push(
+                Some(k),
+                "error",
+                format!("E = {max_error} exceeds ε = {}", info.epsilon),
+            );
+        }
+        if !close(max_error, info.max_error) {
+            out.push(
+                Some(k),
+                "error",
+                format!("E recomputed is {max_error}, stored {}", info.max_error),
+            );
+        }
+        if !close(rmse, info.rmse) {
+            out.push(
+                Some(k),
+                "error",
+                format!("RMSE recomputed is {rmse}, stored {}", info.rmse),
+            );
+        }
+        if max_error > previous_error && !close(max_error, previous_error) {
+            out.push(
+                Some(k),
+                "error",
+                format!("E = {max_error} is larger than the previous level's {previous_error}"),
+            );
+        }
+        previous_error = max_error;
+        if k + 1 < m {
+            if let Some(next) = p.levels.get(k as usize + 1) {
+                if next.epsilon >= info.epsilon {
+                    out.push(
+                        Some(k + 1),
+                        "levels",
+                        format!(
+                            "ε = {} is not below the previous level's {}",
+                            next.epsilon, info.epsilon
+                        ),
+                    );
+                }
+            }
+        }
+        grids[k as usize] = Some(TriangleGrid {
+            ids: ids.iter().map(|&i| i as u32).collect(),
+            ..grid
+        });
+    }
+
+    // Links: each replaced triangle linked to exactly the next level's triangles that
+    // overlap it; nothing else is linked.
+    let mut children: HashMap<u32, Vec<u32>> = HashMap::new();
+    for l in &p.links {
+        let (par, ch) = (
+            &p.triangles[l.parent as usize],
+            &p.triangles[l.child as usize],
+        );
+        if par.last_level + 1 != ch.first_level {
+            out.push(
+                None,
+                "links",
+                format!(
+                    "link {}->{}: the parent ends at level {} but the child starts at {}",
+                    l.parent, l.child, par.last_level, ch.first_level
+                ),
+            );
+        }
+        children.entry(l.parent).or_default().push(l.child);
+    }
+    for (i, t) in p.triangles.iter().enumerate() {
+        let linked = children.remove(&(i as u32)).unwrap_or_default();
+        if t.last_level + 1 >= m {
+            if !linked.is_empty() {
+                out.push(
+                    None,
+                    "links",
+                    format!("triangle {i} lives to the finest level but has children"),
+                );
+            }
+            continue;
+        }
+        let k = t.last_level + 1;
+        let grid = grids[k as usize].as_ref().expect("every level has a grid");
+        let tri = t.v.map(|v| xy[v as usize]);
+        let mut want: Vec<u32> = grid
+            .candidates_in_box(bbox(tri))
+            .filter(|&local| overlap(tri, grid_tri(p, &xy, grid, local)))
+            .map(|local| grid.ids[local as usize])
+            .collect();
+        want.sort_unstable();
+        want.dedup();
+        let mut got = linked;
+        got.sort_unstable();
+        if want != got {
+            out.push(None, "links", format!("triangle {i} (replaced after level {}) is linked to {got:?} but overlaps {want:?} at level {k}", t.last_level));
+        }
+    }
+    out.finish()
+}
+
+fn strictly_inside(t: [Point; 3], p: Point) -> bool {
+    use cdp_cdt::predicates::{orient, Orientation::CounterClockwise};
+    orient(t[0], t[1], p) == CounterClockwise
+        && orient(t[1], t[2], p) == CounterClockwise
+        && orient(t[2], t[0], p) == CounterClockwise
+}
+
+fn bbox(t: [Point; 3]) -> [f64; 4] {
+    [
+        t[0].x.min(t[1].x).min(t[2].x),
+        t[0].y.min(t[1].y).min(t[2].y),
+        t[0].x.max(t[1].x).max(t[2].x),
+        t[0].y.max(t[1].y).max(t[2].y),
+    ]
+}
+
+fn grid_tri(p: &Pyramid, xy: &[Point], grid: &TriangleGrid, local: u32) -> [Point; 3] {
+    p.triangles[grid.ids[local as usize] as usize]
+        .v
+        .map(|v| xy[v as usize])
+}
+
+/// A uniform grid of buckets over the triangles of one level (their bounding boxes), for
+/// locating points independently of the builder's structures.
+struct TriangleGrid {
+    min_x: f64,
+    min_y: f64,
+    sx: f64,
+    sy: f64,
+    cols: usize,
+    rows: usize,
+    /// Bucket `c` holds `items[start[c]..start[c + 1]]`, local triangle indices.
+    start: Vec<u32>,
+    items: Vec<u32>,
+    /// Local index -> stored triangle id (filled after the error pass).
+    ids: Vec<u32>,
+}
+
+impl TriangleGrid {
+    fn new(xy: &[Point], tris: &[[u32; 3]]) -> Self {
+        let boxes: Vec<[f64; 4]> = tris
+            .iter()
+            .map(|t| bbox(t.map(|v| xy[v as usize])))
+            .collect();
+        let (mut min_x, mut min_y, mut max_x, mut max_y) = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for b in &boxes {
+            min_x = min_x.min(b[0]);
+            min_y = min_y.min(b[1]);
+            max_x = max_x.max(b[2]);
+            max_y = max_y.max(b[3]);
+        }
+        let cells = (tris.len() / 2).max(1) as f64;
+        let (w, h) = (
+            (max_x - min_x).max(f64::MIN_POSITIVE),
+            (max_y - min_y).max(f64::MIN_POSITIVE),
+        );
+        let cols = ((cells * w / h).sqrt().ceil() as usize).clamp(1, 4096);
+        let rows = ((cells / cols as f64).ceil() as usize).clamp(1, 4096);
+        let mut g = TriangleGrid {
+            min_x,
+            min_y,
+            sx: cols as f64 / w,
+            sy: rows as f64 / h,
+            cols,
+            rows,
+            start: vec![0; cols * rows + 1],
+            items: Vec::new(),
+            ids: Vec::new(),
+        };
+        if tris.is_empty() {
+            return g;
+        }
+        for b in &boxes {
+            let (c0, r0, c1, r1) = g.span(*b);
+            for r in r0..=r1 {
+                for c in c0..=c1 {
+                    g.start[r * cols + c + 1] += 1;
+                }
+            }
+        }
+        for i in 1..g.start.len() {
+            g.start[i] += g.start[i - 1];
+        }
+        let mut fill = g.start.clone();
+        g.items = vec![0; *g.start.last().unwrap() as usize];
+        for (t, b) in boxes.iter().enumerate() {
+            let (c0, r0, c1, r1) = g.span(*b);
+            for r in r0..=r1 {
+                for c in c0..=c1 {
+                    let cell = r * cols + c;
+                    g.items[fill[cell] as usize] = t as u32;
+                    fill[cell] += 1;
+                }
+            }
+        }
+        g
+    }
+
+    fn cell_of(&self, x: f64, y: f64) -> (usize, usize) {
+        let c = ((x - self.min_x) * self.sx)
+            .floor()
+            .clamp(0.0, (self.cols - 1) as f64) as usize;
+        let r = ((y - self.min_y) * self.sy)
+            .floor()
+            .clamp(0.0, (self.rows - 1) as f64) as usize;
+        (c, r)
+    }
+
+    fn span(&self, b: [f64; 4]) -> (usize, usize, usize, usize) {
+        let (c0, r0) = self.cell_of(b[0], b[1]);
+        let (c1, r1) = self.cell_of(b[2], b[3]);
+        (c0, r0, c1, r1)
+    }
+
+    fn candidates(&self, p: Point) -> &[u32] {
+        if self.items.is_empty() {
+            return &[];
+        }
+        let (c, r) = self.cell_of(p.x, p.y);
+        let cell = r * self.cols + c;
+        &self.items[self.start[cell] as usize..self.start[cell + 1] as usize]
+    }
+
+    fn candidates_in_box(&self, b: [f64; 4]) -> impl Iterator<Item = u32> + '_ {
+        let (c0, r0, c1, r1) = if self.items.is_empty() {
+            (1, 1, 0, 0)
+        } else {
+            self.span(b)
+        };
+        (r0..=r1)
+            .flat_map(move |r| (c0..=c1).map(move |c| r * self.cols + c))
+            .flat_map(move |cell| {
+                self.items[self.start[cell] as usize..self.start[cell + 1] as usize]
+                    .iter()
+                    .copied()
+            })
+    }
 }

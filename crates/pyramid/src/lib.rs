@@ -3,6 +3,7 @@
 
 pub mod build;
 pub mod check;
+pub mod geom;
 pub mod levels;
 pub mod model;
 

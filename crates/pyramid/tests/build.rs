@@ -1,0 +1,64 @@
+//! The pyramid built from synthetic and real inputs passes its check.
+
+use cdp_pyramid::{build, check, BuildOptions, LevelSpec};
+use rand::{Rng, SeedableRng};
+
+fn data(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../data")
+        .join(name)
+}
+
+fn opts(levels: &str) -> BuildOptions {
+    BuildOptions {
+        levels: levels.parse::<LevelSpec>().unwrap(),
+        ..Default::default()
+    }
+}
+
+fn assert_checks(p: &cdp_pyramid::Pyramid, what: &str) {
+    let v = check(p);
+    assert!(
+        v.is_empty(),
+        "{what}: {} violations: {:#?}",
+        v.len(),
+        &v[..v.len().min(10)]
+    );
+}
+
+#[test]
+fn jacksboro_levels_pass_the_check() {
+    let cloud = cdp_io::read_points(&data("jacksboro.tif"), &Default::default()).unwrap();
+    let t = std::time::Instant::now();
+    let p = build(&cloud.points, &opts("5%,2%,1%,0.5%,0.2%,0.1%"), &mut |_| {}).unwrap();
+    eprintln!("build {:?}", t.elapsed());
+    for (i, l) in p.levels.iter().enumerate() {
+        eprintln!(
+            "level {i}: eps {:.3} vertices {} triangles {} max {:.3} rmse {:.3}",
+            l.epsilon, l.vertices, l.triangles, l.max_error, l.rmse
+        );
+    }
+    eprintln!("records {} links {}", p.triangles.len(), p.links.len());
+    let t = std::time::Instant::now();
+    assert_checks(&p, "jacksboro");
+    eprintln!("check {:?}", t.elapsed());
+}
+
+#[test]
+fn scattered_points_pass_the_check() {
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let pts: Vec<[f64; 3]> = (0..20_000)
+        .map(|_| {
+            let (x, y) = (
+                r.gen::<f64>() * 1000.0 + 6.0e5,
+                r.gen::<f64>() * 1000.0 + 5.0e6,
+            );
+            let z =
+                100.0 * ((x - 6.0e5) / 150.0).sin() * ((y - 5.0e6) / 90.0).cos() + r.gen::<f64>();
+            [x, y, z]
+        })
+        .collect();
+    let p = build(&pts, &opts("20,10,5,2,1"), &mut |_| {}).unwrap();
+    assert_checks(&p, "scattered");
+    assert!(p.levels.windows(2).all(|w| w[0].vertices < w[1].vertices));
+}
