@@ -220,10 +220,9 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
                 ),
             );
         }
-        for v in 0..n {
-            let fl = p.point_first_level[v];
+        for (v, (&fl, &vertex)) in p.point_first_level.iter().zip(&is_vertex).enumerate() {
             let should = fl.is_some_and(|f| f <= k);
-            if should != is_vertex[v] {
+            if should != vertex {
                 out.push(
                     Some(k),
                     "nesting",
