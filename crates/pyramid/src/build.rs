@@ -545,6 +545,7 @@ impl Refiner {
             triangles: self.records,
             edges: Vec::new(),
             links: self.links,
+            segments: Vec::new(),
         }
     }
 }

@@ -1,6 +1,7 @@
 #![forbid(unsafe_code)]
 //! The constrained Delaunay pyramid: levels, lifetimes, links, queries.
 
+pub mod breaklines;
 pub mod build;
 pub mod check;
 pub mod geom;

@@ -72,6 +72,15 @@ pub struct ConstraintEdge {
     pub line_ids: Vec<i64>,
 }
 
+/// A segment of the breaklines L: two point ids and the breakline it belongs to. L is
+/// stored in full, whether or not both its end points ever become vertices.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Segment {
+    pub a: u32,
+    pub b: u32,
+    pub line_id: i64,
+}
+
 /// A conceptual link (paper §2.1, pyramid property 3): triangle `parent`, replaced after
 /// level `parent.last_level`, overlaps `child`, born at level `parent.last_level + 1`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -116,6 +125,9 @@ pub struct Pyramid {
     pub edges: Vec<ConstraintEdge>,
     /// Sorted by (parent, child).
     pub links: Vec<Link>,
+    /// The breakline segments L (after splitting at points of S and at crossings).
+    #[serde(default)]
+    pub segments: Vec<Segment>,
 }
 
 impl Pyramid {

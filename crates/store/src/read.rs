@@ -546,6 +546,7 @@ impl Store {
             triangles,
             edges,
             links,
+            segments: Vec::new(),
         })
     }
 }

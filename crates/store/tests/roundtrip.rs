@@ -62,6 +62,7 @@ fn empty_pyramid_round_trip() {
         triangles: vec![],
         edges: vec![],
         links: vec![],
+        segments: vec![],
     };
     assert_eq!(p.bounds.min_x, f64::INFINITY);
     write(&path, &p);

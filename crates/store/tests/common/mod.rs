@@ -113,6 +113,7 @@ pub fn square() -> Pyramid {
                 child: 5,
             },
         ],
+        segments: vec![],
     }
 }
 
@@ -247,6 +248,7 @@ pub fn quadtree(seed: u64, nb: u32, levels: u32, split: f64) -> Pyramid {
         triangles,
         edges,
         links,
+        segments: vec![],
     }
 }
 

@@ -1,0 +1,605 @@
+//! Breaklines into the point set S and the segment set L (paper §2.1).
+//!
+//! The paper assumes that breakline endpoints are data points and that no data point lies
+//! in a segment's relative interior. [`prepare`] makes it so: every breakline vertex becomes
+//! a point of S (shared with a data point at the same position), heights of 2D vertices
+//! come from the full-resolution surface, and a point of S exactly inside a segment splits
+//! it. Bad breaklines are refused with the feature and the place: non-finite coordinates,
+//! zero-length segments, vertices outside the data's hull, crossing or overlapping lines.
+
+use std::collections::HashMap;
+
+use cdp_cdt::predicates::{orient, Orientation};
+use cdp_cdt::{Cdt, Location, Point};
+
+use crate::geom::{convex_hull, Plane};
+use crate::model::Segment;
+
+/// A breakline as read: its feature id, vertices (z NaN when unknown) and whether it is
+/// a ring (its last vertex joins its first; the first is not repeated).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Line {
+    pub id: i64,
+    pub vertices: Vec<[f64; 3]>,
+    pub closed: bool,
+}
+
+/// Where breakline heights come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BreaklineZ {
+    /// 3D vertices keep their z; 2D ones (z NaN) are interpolated from the surface.
+    #[default]
+    AsGiven,
+    /// Every vertex is interpolated from the full-resolution surface of the data points.
+    Surface,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct BreaklineOptions {
+    pub z: BreaklineZ,
+    /// Split two crossing lines at their crossing (one new vertex, z from the first line)
+    /// instead of refusing them.
+    pub split_crossings: bool,
+}
+
+/// What [`prepare`] did, for the build summary.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PrepareReport {
+    pub lines: usize,
+    /// Breakline vertices that became new points of S.
+    pub added_points: usize,
+    /// Breakline vertices that coincide with a data point (they use the data point).
+    pub shared_points: usize,
+    /// Of those, how many had a z different from the data point's (the data point's z is kept).
+    pub z_conflicts: usize,
+    /// Heights interpolated from the surface.
+    pub interpolated_z: usize,
+    /// Segments split because a point of S lies exactly inside them.
+    pub split_at_points: usize,
+    /// Crossings split (with `split_crossings`), with the z difference between the lines there.
+    pub crossings: Vec<Crossing>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Crossing {
+    pub lines: (i64, i64),
+    pub x: f64,
+    pub y: f64,
+    /// z of the second line minus z of the first at the crossing.
+    pub z_conflict: f64,
+}
+
+/// A place in the breakline input: line index in the input, its feature id, vertex index.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct At {
+    pub line: usize,
+    pub id: i64,
+    pub vertex: usize,
+}
+
+impl std::fmt::Display for At {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "line {} (feature id {}), vertex {}",
+            self.line, self.id, self.vertex
+        )
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BreaklineError {
+    #[error("breakline {0}: non-finite coordinate")]
+    NonFinite(At),
+    #[error("breakline {0}: zero-length segment (the next vertex is at the same position)")]
+    ZeroLength(At),
+    #[error(
+        "breakline {at}: the vertex ({x}, {y}) lies outside the convex hull of the data points"
+    )]
+    Outside { at: At, x: f64, y: f64 },
+    #[error("breaklines cross: {a} (segment from that vertex) and {b} at ({x}, {y}){more}")]
+    Crossing {
+        a: At,
+        b: At,
+        x: f64,
+        y: f64,
+        more: String,
+    },
+    #[error("breaklines overlap along a segment: {a} and {b}")]
+    Overlap { a: At, b: At },
+    #[error(
+        "crossing of {a} and {b} could not be split exactly: rounding leaves the pieces crossing"
+    )]
+    Unsplittable { a: At, b: At },
+}
+
+/// S and L, ready for the builder.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    /// The data points followed by the breakline vertices that are not data points.
+    pub points: Vec<[f64; 3]>,
+    pub segments: Vec<Segment>,
+    pub report: PrepareReport,
+}
+
+/// A segment during preparation, with where it came from.
+#[derive(Clone, Copy, Debug)]
+struct Seg {
+    a: u32,
+    b: u32,
+    at: At,
+}
+
+fn key(x: f64, y: f64) -> (u64, u64) {
+    ((x + 0.0).to_bits(), (y + 0.0).to_bits())
+}
+
+/// Merges the breaklines into the point set and cuts them into the segments L.
+pub fn prepare(
+    data: &[[f64; 3]],
+    lines: &[Line],
+    opts: &BreaklineOptions,
+) -> Result<Prepared, BreaklineError> {
+    let mut report = PrepareReport {
+        lines: lines.len(),
+        ..Default::default()
+    };
+    let xy: Vec<Point> = data.iter().map(|p| Point::new(p[0], p[1])).collect();
+    let hull: Vec<Point> = convex_hull(&xy)
+        .into_iter()
+        .map(|i| xy[i as usize])
+        .collect();
+
+    // 1. Validate each vertex and segment on its own.
+    for (li, line) in lines.iter().enumerate() {
+        let n = line.vertices.len();
+        for (vi, v) in line.vertices.iter().enumerate() {
+            let at = At {
+                line: li,
+                id: line.id,
+                vertex: vi,
+            };
+            if !(v[0].is_finite() && v[1].is_finite()) || v[2].is_infinite() {
+                return Err(BreaklineError::NonFinite(at));
+            }
+            let p = Point::new(v[0], v[1]);
+            if hull.len() >= 3
+                && (0..hull.len()).any(|k| {
+                    orient(hull[k], hull[(k + 1) % hull.len()], p) == Orientation::Clockwise
+                })
+            {
+                return Err(BreaklineError::Outside {
+                    at,
+                    x: v[0],
+                    y: v[1],
+                });
+            }
+            let next = if vi + 1 < n {
+                Some(vi + 1)
+            } else if line.closed && n > 2 {
+                Some(0)
+            } else {
+                None
+            };
+            if let Some(w) = next {
+                let u = line.vertices[w];
+                if u[0] == v[0] && u[1] == v[1] {
+                    return Err(BreaklineError::ZeroLength(at));
+                }
+            }
+        }
+    }
+
+    // 2. Breakline vertices become points of S.
+    let mut points = data.to_vec();
+    let mut index: HashMap<(u64, u64), u32> = HashMap::new();
+    let mut wanted: HashMap<(u64, u64), ()> = HashMap::new();
+    for line in lines {
+        for v in &line.vertices {
+            wanted.insert(key(v[0], v[1]), ());
+        }
+    }
+    for (i, p) in data.iter().enumerate() {
+        let k = key(p[0], p[1]);
+        if wanted.contains_key(&k) {
+            index.entry(k).or_insert(i as u32);
+        }
+    }
+    let needs_surface = lines.iter().flat_map(|l| &l.vertices).any(|v| {
+        (opts.z == BreaklineZ::Surface || v[2].is_nan()) && !index.contains_key(&key(v[0], v[1]))
+    });
+    let surface = if needs_surface {
+        Cdt::bulk(xy.clone()).ok()
+    } else {
+        None
+    };
+    let mut segs: Vec<Seg> = Vec::new();
+    for (li, line) in lines.iter().enumerate() {
+        let mut ids = Vec::with_capacity(line.vertices.len());
+        for v in &line.vertices {
+            let k = key(v[0], v[1]);
+            let id = match index.get(&k) {
+                Some(&i) if (i as usize) < data.len() => {
+                    report.shared_points += 1;
+                    if v[2].is_finite()
+                        && opts.z == BreaklineZ::AsGiven
+                        && v[2] != data[i as usize][2]
+                    {
+                        report.z_conflicts += 1;
+                    }
+                    i
+                }
+                Some(&i) => i, // a vertex shared by two lines (a confluence, a ring's start)
+                None => {
+                    let z = if v[2].is_nan() || opts.z == BreaklineZ::Surface {
+                        report.interpolated_z += 1;
+                        surface
+                            .as_ref()
+                            .map_or(f64::NAN, |s| interpolate(s, Point::new(v[0], v[1])))
+                    } else {
+                        v[2]
+                    };
+                    let i = points.len() as u32;
+                    points.push([v[0], v[1], z]);
+                    index.insert(k, i);
+                    report.added_points += 1;
+                    i
+                }
+            };
+            ids.push(id);
+        }
+        let n = ids.len();
+        let count = if line.closed && n > 2 {
+            n
+        } else {
+            n.saturating_sub(1)
+        };
+        for s in 0..count {
+            segs.push(Seg {
+                a: ids[s],
+                b: ids[(s + 1) % n],
+                at: At {
+                    line: li,
+                    id: line.id,
+                    vertex: s,
+                },
+            });
+        }
+    }
+
+    // 3. Crossings and overlaps between segments.
+    let grid = SegmentGrid::new(&segs, &points);
+    let pts = |i: u32| Point::new(points[i as usize][0], points[i as usize][1]);
+    let mut crossings: Vec<(usize, usize)> = Vec::new();
+    for (i, j) in grid.candidate_pairs() {
+        let (s, t) = (segs[i], segs[j]);
+        match relate(
+            pts(s.a),
+            pts(s.b),
+            pts(t.a),
+            pts(t.b),
+            [s.a, s.b],
+            [t.a, t.b],
+        ) {
+            Relation::Disjoint | Relation::Touch => {}
+            Relation::Overlap => return Err(BreaklineError::Overlap { a: s.at, b: t.at }),
+            Relation::Cross => crossings.push((i, j)),
+        }
+    }
+    if !crossings.is_empty() && !opts.split_crossings {
+        let (i, j) = crossings[0];
+        let x = intersection(
+            pts(segs[i].a),
+            pts(segs[i].b),
+            pts(segs[j].a),
+            pts(segs[j].b),
+        );
+        let more = if crossings.len() > 1 {
+            format!(
+                " (and {} more crossings; --split-crossings splits them)",
+                crossings.len() - 1
+            )
+        } else {
+            " (--split-crossings splits it)".to_string()
+        };
+        return Err(BreaklineError::Crossing {
+            a: segs[i].at,
+            b: segs[j].at,
+            x: x.0.x,
+            y: x.0.y,
+            more,
+        });
+    }
+    // Split crossings: a new point on both segments (z from the first line).
+    let mut cuts: Vec<Vec<(f64, u32)>> = vec![Vec::new(); segs.len()];
+    for &(i, j) in &crossings {
+        let (s, t) = (segs[i], segs[j]);
+        let pt = |i: u32| Point::new(points[i as usize][0], points[i as usize][1]);
+        let (p, u, w) = intersection(pt(s.a), pt(s.b), pt(t.a), pt(t.b));
+        let z_s = lerp(points[s.a as usize][2], points[s.b as usize][2], u);
+        let z_t = lerp(points[t.a as usize][2], points[t.b as usize][2], w);
+        let id = points.len() as u32;
+        points.push([p.x, p.y, z_s]);
+        report.crossings.push(Crossing {
+            lines: (s.at.id, t.at.id),
+            x: p.x,
+            y: p.y,
+            z_conflict: z_t - z_s,
+        });
+        cuts[i].push((u, id));
+        cuts[j].push((w, id));
+    }
+
+    // 4. Points of S exactly inside a segment split it.
+    let grid = SegmentGrid::new(&segs, &points);
+    let pts = |i: u32| Point::new(points[i as usize][0], points[i as usize][1]);
+    for (pi, p) in points.iter().enumerate() {
+        let q = Point::new(p[0], p[1]);
+        for &si in grid.at_point(q) {
+            let s = segs[si as usize];
+            if s.a == pi as u32 || s.b == pi as u32 {
+                continue;
+            }
+            let (a, b) = (pts(s.a), pts(s.b));
+            if orient(a, b, q) == Orientation::Collinear && strictly_between(a, b, q) {
+                let t = param(a, b, q);
+                if !cuts[si as usize].iter().any(|&(_, id)| id == pi as u32) {
+                    cuts[si as usize].push((t, pi as u32));
+                    report.split_at_points += 1;
+                }
+            }
+        }
+    }
+    let mut out = Vec::with_capacity(segs.len());
+    for (si, s) in segs.iter().enumerate() {
+        let mut c = std::mem::take(&mut cuts[si]);
+        c.sort_by(|x, y| x.0.total_cmp(&y.0));
+        let mut prev = s.a;
+        for (_, id) in c.into_iter().chain(std::iter::once((1.0, s.b))) {
+            if id != prev {
+                out.push(Segment {
+                    a: prev,
+                    b: id,
+                    line_id: s.at.id,
+                });
+            }
+            prev = id;
+        }
+    }
+    // Rounding at split crossings can leave the pieces crossing: refuse rather than guess.
+    if !crossings.is_empty() {
+        let pieces: Vec<Seg> = out
+            .iter()
+            .map(|s| Seg {
+                a: s.a,
+                b: s.b,
+                at: At {
+                    line: 0,
+                    id: s.line_id,
+                    vertex: 0,
+                },
+            })
+            .collect();
+        let grid = SegmentGrid::new(&pieces, &points);
+        for (i, j) in grid.candidate_pairs() {
+            let (s, t) = (pieces[i], pieces[j]);
+            if matches!(
+                relate(
+                    pts(s.a),
+                    pts(s.b),
+                    pts(t.a),
+                    pts(t.b),
+                    [s.a, s.b],
+                    [t.a, t.b]
+                ),
+                Relation::Cross | Relation::Overlap
+            ) {
+                return Err(BreaklineError::Unsplittable { a: s.at, b: t.at });
+            }
+        }
+    }
+    Ok(Prepared {
+        points,
+        segments: out,
+        report,
+    })
+}
+
+fn lerp(a: f64, b: f64, t: f64) -> f64 {
+    a + t * (b - a)
+}
+
+fn interpolate(surface: &Cdt, p: Point) -> f64 {
+    let t = match surface.locate(p, None) {
+        Location::InTriangle(t) => t,
+        Location::OnEdge(e) => cdp_cdt::TriangleId(e.0 / 3),
+        Location::OnVertex(v) => return surface.height(v),
+        _ => return f64::NAN,
+    };
+    let c = surface.triangle(t).map(|v| {
+        let q = surface.point(v);
+        [q.x, q.y, surface.height(v)]
+    });
+    Plane::new(c[0], c[1], c[2]).at(p.x, p.y)
+}
+
+fn strictly_between(a: Point, b: Point, q: Point) -> bool {
+    // q is collinear with a-b: compare along the dominant axis (exact comparisons).
+    if a.x != b.x {
+        (a.x < q.x && q.x < b.x) || (b.x < q.x && q.x < a.x)
+    } else {
+        (a.y < q.y && q.y < b.y) || (b.y < q.y && q.y < a.y)
+    }
+}
+
+fn param(a: Point, b: Point, q: Point) -> f64 {
+    if (b.x - a.x).abs() >= (b.y - a.y).abs() {
+        (q.x - a.x) / (b.x - a.x)
+    } else {
+        (q.y - a.y) / (b.y - a.y)
+    }
+}
+
+/// The crossing point of two properly crossing segments and its parameters on each.
+fn intersection(a: Point, b: Point, c: Point, d: Point) -> (Point, f64, f64) {
+    let (rx, ry, sx, sy) = (b.x - a.x, b.y - a.y, d.x - c.x, d.y - c.y);
+    let den = rx * sy - ry * sx;
+    let u = (((c.x - a.x) * sy - (c.y - a.y) * sx) / den).clamp(0.0, 1.0);
+    let w = (((c.x - a.x) * ry - (c.y - a.y) * rx) / den).clamp(0.0, 1.0);
+    (Point::new(a.x + u * rx, a.y + u * ry), u, w)
+}
+
+enum Relation {
+    Disjoint,
+    /// Meeting at a shared endpoint, or an endpoint on the other's interior (a T: the
+    /// split step cuts it).
+    Touch,
+    Overlap,
+    Cross,
+}
+
+fn relate(a: Point, b: Point, c: Point, d: Point, s: [u32; 2], t: [u32; 2]) -> Relation {
+    use Orientation::*;
+    let (o1, o2) = (orient(a, b, c), orient(a, b, d));
+    let (o3, o4) = (orient(c, d, a), orient(c, d, b));
+    if o1 == Collinear && o2 == Collinear {
+        // Collinear: they overlap if their interiors share more than a point.
+        let shared = s.iter().filter(|v| t.contains(v)).count();
+        if shared == 2 {
+            return Relation::Overlap;
+        }
+        let inside = |p: Point, q: Point, r: Point| strictly_between(p, q, r);
+        if inside(a, b, c) || inside(a, b, d) || inside(c, d, a) || inside(c, d, b) {
+            return Relation::Overlap;
+        }
+        return Relation::Disjoint;
+    }
+    let proper = o1 != Collinear
+        && o2 != Collinear
+        && o1 != o2
+        && o3 != Collinear
+        && o4 != Collinear
+        && o3 != o4;
+    if proper {
+        return Relation::Cross;
+    }
+    if (o1 != o2 || o1 == Collinear || o2 == Collinear)
+        && (o3 != o4 || o3 == Collinear || o4 == Collinear)
+    {
+        return Relation::Touch;
+    }
+    Relation::Disjoint
+}
+
+/// A uniform grid over segment bounding boxes.
+struct SegmentGrid {
+    min_x: f64,
+    min_y: f64,
+    sx: f64,
+    sy: f64,
+    cols: usize,
+    rows: usize,
+    cells: Vec<Vec<u32>>,
+    boxes: Vec<[f64; 4]>,
+}
+
+impl SegmentGrid {
+    fn new(segs: &[Seg], points: &[[f64; 3]]) -> Self {
+        let boxes: Vec<[f64; 4]> = segs
+            .iter()
+            .map(|s| {
+                let (p, q) = (points[s.a as usize], points[s.b as usize]);
+                [
+                    p[0].min(q[0]),
+                    p[1].min(q[1]),
+                    p[0].max(q[0]),
+                    p[1].max(q[1]),
+                ]
+            })
+            .collect();
+        let (mut min_x, mut min_y, mut max_x, mut max_y) = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for b in &boxes {
+            min_x = min_x.min(b[0]);
+            min_y = min_y.min(b[1]);
+            max_x = max_x.max(b[2]);
+            max_y = max_y.max(b[3]);
+        }
+        let n = segs.len().max(1) as f64;
+        let (w, h) = ((max_x - min_x).max(1e-300), (max_y - min_y).max(1e-300));
+        let cols = ((n * w / h).sqrt().ceil() as usize).clamp(1, 2048);
+        let rows = ((n / cols as f64).ceil() as usize).clamp(1, 2048);
+        let mut g = SegmentGrid {
+            min_x,
+            min_y,
+            sx: cols as f64 / w,
+            sy: rows as f64 / h,
+            cols,
+            rows,
+            cells: vec![Vec::new(); cols * rows],
+            boxes,
+        };
+        for i in 0..segs.len() {
+            let (c0, r0, c1, r1) = g.span(g.boxes[i]);
+            for r in r0..=r1 {
+                for c in c0..=c1 {
+                    g.cells[r * cols + c].push(i as u32);
+                }
+            }
+        }
+        g
+    }
+
+    fn cell(&self, x: f64, y: f64) -> (usize, usize) {
+        let c = ((x - self.min_x) * self.sx)
+            .floor()
+            .clamp(0.0, (self.cols - 1) as f64) as usize;
+        let r = ((y - self.min_y) * self.sy)
+            .floor()
+            .clamp(0.0, (self.rows - 1) as f64) as usize;
+        (c, r)
+    }
+
+    fn span(&self, b: [f64; 4]) -> (usize, usize, usize, usize) {
+        let (c0, r0) = self.cell(b[0], b[1]);
+        let (c1, r1) = self.cell(b[2], b[3]);
+        (c0, r0, c1, r1)
+    }
+
+    fn candidate_pairs(&self) -> Vec<(usize, usize)> {
+        let mut pairs = Vec::new();
+        for cell in &self.cells {
+            for (k, &i) in cell.iter().enumerate() {
+                for &j in &cell[k + 1..] {
+                    let (a, b) = (&self.boxes[i as usize], &self.boxes[j as usize]);
+                    if a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3] {
+                        pairs.push((i.min(j) as usize, i.max(j) as usize));
+                    }
+                }
+            }
+        }
+        pairs.sort_unstable();
+        pairs.dedup();
+        pairs
+    }
+
+    /// Segments whose box contains `p`.
+    fn at_point(&self, p: Point) -> impl Iterator<Item = &u32> + '_ {
+        let inside = p.x >= self.min_x && p.y >= self.min_y && !self.cells.is_empty();
+        let cell = if inside {
+            Some(self.cell(p.x, p.y))
+        } else {
+            None
+        };
+        cell.into_iter()
+            .flat_map(move |(c, r)| self.cells[r * self.cols + c].iter())
+            .filter(move |&&i| {
+                let b = &self.boxes[i as usize];
+                b[0] <= p.x && p.x <= b[2] && b[1] <= p.y && p.y <= b[3]
+            })
+    }
+}
