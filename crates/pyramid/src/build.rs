@@ -25,9 +25,12 @@ use std::collections::BinaryHeap;
 
 use cdp_cdt::{Cdt, Point, TriangleId, VertexId};
 
+use crate::breaklines::{prepare, BreaklineError, BreaklineOptions, Line, PrepareReport};
 use crate::geom::{convex_hull, in_closed_triangle, overlap, Plane};
 use crate::levels::{LevelError, LevelSpec};
-use crate::model::{Bounds, LevelInfo, Link, Meta, Point3, Pyramid, Triangle};
+use crate::model::{
+    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Segment, Triangle,
+};
 
 const NONE: u32 = u32::MAX;
 
@@ -37,11 +40,16 @@ pub struct BuildOptions {
     pub levels: LevelSpec,
     /// Copied into the pyramid (CRS, sources, build parameters).
     pub meta: Meta,
+    /// Breaklines: each segment enters a level as soon as both its ends are vertices.
+    pub breaklines: Vec<Line>,
+    pub breakline_options: BreaklineOptions,
 }
 
 /// Progress reports of a build, for progress bars.
 #[derive(Clone, Debug)]
 pub enum Progress {
+    /// The breaklines were merged into the points.
+    Breaklines(PrepareReport),
     /// Refinement of `level` goes on: `vertices` so far, current worst error.
     Refining {
         level: usize,
@@ -76,6 +84,15 @@ pub enum BuildError {
         x: f64,
         y: f64,
     },
+    #[error(transparent)]
+    Breakline(#[from] BreaklineError),
+    #[error("breakline segment {a}-{b} (line {line}) cannot enter the triangulation: {reason}")]
+    Constraint {
+        a: u32,
+        b: u32,
+        line: i64,
+        reason: String,
+    },
 }
 
 /// Builds the pyramid of `points` (x, y, z; the index is the point id).
@@ -90,6 +107,14 @@ pub fn build(
     if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
         return Err(BuildError::NonFinite { index });
     }
+    let prepared;
+    let (points, segments): (&[[f64; 3]], Vec<Segment>) = if opts.breaklines.is_empty() {
+        (points, Vec::new())
+    } else {
+        prepared = prepare(points, &opts.breaklines, &opts.breakline_options)?;
+        progress(&Progress::Breaklines(prepared.report.clone()));
+        (&prepared.points, prepared.segments.clone())
+    };
     let bounds = bounds_of(points);
     let eps = opts.levels.resolve(bounds.max_z - bounds.min_z)?;
     let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
@@ -104,11 +129,14 @@ pub fn build(
     let hull_ids: Vec<VertexId> = hull.iter().map(|&i| VertexId(i)).collect();
     let cdt = Cdt::from_convex_polygon(xy, z, &hull_ids)
         .map_err(|e| BuildError::Degenerate(e.to_string()))?;
-    let mut r = Refiner::new(cdt, points.len());
+    let mut r = Refiner::new(cdt, points.len(), segments);
     for &v in &hull {
         r.first_level[v as usize] = 0;
     }
     r.bucket_everything()?;
+    for &v in &hull {
+        r.connect(v, 0)?;
+    }
     let mut levels = Vec::with_capacity(eps.len());
     for (i, &e) in eps.iter().enumerate() {
         r.refine(i as u32, e, progress)?;
@@ -199,11 +227,41 @@ struct Refiner {
     destroyed: Vec<TriangleId>,
     created: Vec<TriangleId>,
     moving: Vec<u32>,
+    /// The breakline segments L, and for each point the segments at it
+    /// (`seg_adj[seg_start[p]..seg_start[p + 1]]`).
+    segments: Vec<Segment>,
+    seg_start: Vec<u32>,
+    seg_adj: Vec<u32>,
+    /// `seg_edge[s]`: the constraint edge record of segment s once it is in.
+    seg_edge: Vec<u32>,
+    edges: Vec<ConstraintEdge>,
 }
 
 impl Refiner {
-    fn new(cdt: Cdt, n: usize) -> Self {
+    fn new(cdt: Cdt, n: usize, segments: Vec<Segment>) -> Self {
+        let mut seg_start = vec![0u32; n + 1];
+        for s in &segments {
+            seg_start[s.a as usize + 1] += 1;
+            seg_start[s.b as usize + 1] += 1;
+        }
+        for i in 1..=n {
+            seg_start[i] += seg_start[i - 1];
+        }
+        let mut fill = seg_start.clone();
+        let mut seg_adj = vec![0u32; 2 * segments.len()];
+        for (i, s) in segments.iter().enumerate() {
+            for v in [s.a, s.b] {
+                seg_adj[fill[v as usize] as usize] = i as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        let seg_edge = vec![NONE; segments.len()];
         let mut r = Refiner {
+            segments,
+            seg_start,
+            seg_adj,
+            seg_edge,
+            edges: Vec::new(),
             cdt,
             first_level: vec![NONE; n],
             next_in_bucket: vec![NONE; n],
@@ -381,6 +439,7 @@ impl Refiner {
             self.created.extend_from_slice(&ins.change.created);
             self.first_level[p as usize] = level;
             self.apply_change(level)?;
+            self.connect(p, level)?;
             since_report += 1;
             if since_report == 1 << 14 {
                 since_report = 0;
@@ -391,6 +450,47 @@ impl Refiner {
                     max_error: top.err,
                 });
             }
+        }
+        Ok(())
+    }
+
+    /// Inserts the breakline segments at the new vertex `p` whose other end is a vertex
+    /// already (paper §2.1: a constraint enters as soon as both its end points are in).
+    fn connect(&mut self, p: u32, level: u32) -> Result<(), BuildError> {
+        let (lo, hi) = (
+            self.seg_start[p as usize] as usize,
+            self.seg_start[p as usize + 1] as usize,
+        );
+        for k in lo..hi {
+            let s = self.seg_adj[k] as usize;
+            let seg = self.segments[s];
+            let q = if seg.a == p { seg.b } else { seg.a };
+            if self.first_level[q as usize] == NONE || self.seg_edge[s] != NONE {
+                continue;
+            }
+            let (_, change) = self
+                .cdt
+                .insert_constraint(VertexId(seg.a), VertexId(seg.b))
+                .map_err(|e| BuildError::Constraint {
+                    a: seg.a,
+                    b: seg.b,
+                    line: seg.line_id,
+                    reason: e.to_string(),
+                })?;
+            self.destroyed.clear();
+            self.destroyed.extend_from_slice(&change.destroyed);
+            self.created.clear();
+            self.created.extend_from_slice(&change.created);
+            self.apply_change(level)?;
+            self.seg_edge[s] = self.edges.len() as u32;
+            self.edges.push(ConstraintEdge {
+                a: seg.a,
+                b: seg.b,
+                kind: EdgeKind::Real,
+                first_level: level,
+                last_level: NONE,
+                line_ids: vec![seg.line_id],
+            });
         }
         Ok(())
     }
@@ -465,7 +565,11 @@ impl Refiner {
             rmse: (sum_sq / n).sqrt(),
             vertices: self.cdt.num_vertices() as u64,
             triangles: live.len() as u64,
-            real_constraints: 0,
+            real_constraints: self
+                .edges
+                .iter()
+                .filter(|e| e.kind == EdgeKind::Real)
+                .count() as u64,
             generalized_constraints: 0,
         }
     }
@@ -521,6 +625,11 @@ impl Refiner {
         }
         self.links.sort_unstable();
         self.links.dedup();
+        for e in &mut self.edges {
+            if e.last_level == NONE {
+                e.last_level = last;
+            }
+        }
         let points = (0..self.first_level.len() as u32)
             .map(|p| {
                 let q = self.cdt.point(VertexId(p));
@@ -543,9 +652,9 @@ impl Refiner {
             points,
             point_first_level,
             triangles: self.records,
-            edges: Vec::new(),
+            edges: self.edges,
             links: self.links,
-            segments: Vec::new(),
+            segments: self.segments,
         }
     }
 }

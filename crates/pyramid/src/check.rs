@@ -17,7 +17,7 @@ use std::collections::{HashMap, HashSet};
 use cdp_cdt::{Cdt, Point};
 
 use crate::geom::{convex_hull, in_closed_triangle, overlap, Plane};
-use crate::model::Pyramid;
+use crate::model::{EdgeKind, Pyramid};
 
 /// One violation found by [`check`].
 #[derive(Clone, Debug, PartialEq)]
@@ -177,6 +177,33 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
         }
     }
 
+    let segments: HashSet<(u32, u32)> = p
+        .segments
+        .iter()
+        .map(|s| (s.a.min(s.b), s.a.max(s.b)))
+        .collect();
+    for (i, e) in p.edges.iter().enumerate() {
+        if e.kind != EdgeKind::Real {
+            continue;
+        }
+        if !segments.contains(&(e.a.min(e.b), e.a.max(e.b))) {
+            out.push(
+                None,
+                "breaklines",
+                format!(
+                    "real constraint edge {i} ({}-{}) is not a breakline segment",
+                    e.a, e.b
+                ),
+            );
+        }
+        let born = p.point_first_level[e.a as usize].max(p.point_first_level[e.b as usize]);
+        if p.point_first_level[e.a as usize].is_none()
+            || p.point_first_level[e.b as usize].is_none()
+            || born != Some(e.first_level)
+        {
+            out.push(None, "breaklines", format!("real constraint edge {i} ({}-{}) starts at level {} but its ends are in from level {born:?}", e.a, e.b, e.first_level));
+        }
+    }
     let mut previous_error = f64::INFINITY;
     let mut grids: Vec<Option<TriangleGrid>> = (0..m).map(|_| None).collect();
     for k in 0..m {
@@ -235,6 +262,25 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
                         format!("point {v} is a vertex of level {k} but its first level is {fl:?}")
                     },
                 );
+            }
+        }
+        // L_k: every segment with both ends in S_k is a real constraint edge of level k.
+        let real: HashSet<(u32, u32)> = p
+            .edges
+            .iter()
+            .filter(|e| e.kind == EdgeKind::Real && e.first_level <= k && k <= e.last_level)
+            .map(|e| (e.a.min(e.b), e.a.max(e.b)))
+            .collect();
+        for s in &p.segments {
+            let both = [s.a, s.b].iter().all(|&v| {
+                p.point_first_level
+                    .get(v as usize)
+                    .copied()
+                    .flatten()
+                    .is_some_and(|f| f <= k)
+            });
+            if both && !real.contains(&(s.a.min(s.b), s.a.max(s.b))) {
+                out.push(Some(k), "breaklines", format!("segment {}-{} of line {} has both ends in the level but is not a real constraint edge of it", s.a, s.b, s.line_id));
             }
         }
         // The kernel's check on the rebuilt mesh.

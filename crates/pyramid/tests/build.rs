@@ -62,3 +62,59 @@ fn scattered_points_pass_the_check() {
     assert_checks(&p, "scattered");
     assert!(p.levels.windows(2).all(|w| w[0].vertices < w[1].vertices));
 }
+
+/// A synthetic valley: a V-shaped channel along a meandering line that the grid cannot
+/// resolve, given as a 3D breakline, and a closed ring.
+fn valley() -> (Vec<[f64; 3]>, Vec<cdp_pyramid::breaklines::Line>) {
+    let centre = |x: f64| 50.0 + 12.0 * (x / 17.0).sin();
+    let mut pts = Vec::new();
+    for j in 0..101 {
+        for i in 0..101 {
+            let (x, y) = (i as f64, j as f64);
+            let d = (y - centre(x)).abs();
+            pts.push([
+                x,
+                y,
+                100.0 - 0.2 * x + 0.5 * d.min(20.0) + 3.0 * ((x + y) / 9.0).sin(),
+            ]);
+        }
+    }
+    let river: Vec<[f64; 3]> = (0..=200)
+        .map(|k| {
+            let x = k as f64 * 0.5;
+            [x, centre(x) + 0.25, 100.0 - 0.2 * x - 4.0]
+        })
+        .collect();
+    let ring: Vec<[f64; 3]> = (0..40)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::TAU / 40.0;
+            [20.0 + 6.3 * a.cos(), 85.0 + 6.3 * a.sin(), f64::NAN]
+        })
+        .collect();
+    let lines = vec![
+        cdp_pyramid::breaklines::Line {
+            id: 1,
+            vertices: river,
+            closed: false,
+        },
+        cdp_pyramid::breaklines::Line {
+            id: 2,
+            vertices: ring,
+            closed: true,
+        },
+    ];
+    (pts, lines)
+}
+
+#[test]
+fn breaklines_enter_every_level_and_pass_the_check() {
+    let (pts, lines) = valley();
+    let mut o = opts("5%,2%,1%,0.5%");
+    o.breaklines = lines;
+    let p = build(&pts, &o, &mut |_| {}).unwrap();
+    assert_checks(&p, "valley with breaklines");
+    assert_eq!(p.segments.len(), 200 + 40);
+    assert!(p.levels.last().unwrap().real_constraints > 0);
+    // The river is higher than its surroundings in nothing: its vertices are points of S.
+    assert_eq!(p.points.len(), pts.len() + 201 + 40);
+}
