@@ -115,7 +115,7 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
 }
 
 /// The WKT of a sibling `.prj` file, if there is one.
-fn read_prj(path: &Path) -> Result<Option<String>, ReadError> {
+pub(crate) fn read_prj(path: &Path) -> Result<Option<String>, ReadError> {
     for ext in ["prj", "PRJ"] {
         let prj = path.with_extension(ext);
         match std::fs::read(&prj) {

@@ -26,14 +26,21 @@
 //! `0.0`) are merged into the first of them, which keeps its place in the order: silently when
 //! a later point's `z` equals the first one's, and by the [`Duplicates`] policy when it does
 //! not. [`ReadOptions::classes`] applies to LAS/LAZ only.
+//!
+//! [`read_breaklines`] reads breaklines (lines the surface must follow) from GeoJSON
+//! (`.geojson`, `.json`) or an ESRI shapefile (`.shp`) into a [`BreaklineSet`]; see
+//! [`read_breaklines`] for what it reads and checks.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 mod asc;
+mod breaklines;
 mod finish;
 mod geotiff;
 mod lidar;
 mod xyz;
+
+pub use breaklines::{read_breaklines, Breakline, BreaklineFormat, BreaklineSet, FeaturePlace};
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -243,8 +250,8 @@ impl fmt::Display for Location {
     }
 }
 
-/// Errors of [`read_points`]. Every message names the file, and the place in it where there is
-/// one.
+/// Errors of [`read_points`] and [`read_breaklines`]. Every message names the file, and the
+/// place in it where there is one.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ReadError {
@@ -368,6 +375,28 @@ pub enum ReadError {
         #[source]
         source: las::Error,
     },
+    /// A breakline feature cannot be used: not a line, too few distinct vertices, a non-finite
+    /// or missing coordinate, mixed 2D and 3D positions, ...
+    #[error("{}: {place}: {message}", path.display())]
+    Breakline {
+        /// The file.
+        path: PathBuf,
+        /// The feature, and the part and vertex where known.
+        place: FeaturePlace,
+        /// What is wrong.
+        message: String,
+    },
+    /// The shapefile reader failed (on the `.shp`, `.shx` or `.dbf` file named by `path`).
+    #[error("{}: cannot read shapefile{}: {source}", path.display(), index.map(|i| format!(" at feature {i}")).unwrap_or_default())]
+    Shapefile {
+        /// The file.
+        path: PathBuf,
+        /// The 0-based index of the record being read, if reading records.
+        index: Option<usize>,
+        /// The reader's error.
+        #[source]
+        source: Box<shapefile::Error>,
+    },
 }
 
 impl ReadError {
@@ -383,7 +412,9 @@ impl ReadError {
             | ReadError::TooFewPoints { path, .. }
             | ReadError::Duplicate { path, .. }
             | ReadError::Tiff { path, .. }
-            | ReadError::Las { path, .. } => path,
+            | ReadError::Las { path, .. }
+            | ReadError::Breakline { path, .. }
+            | ReadError::Shapefile { path, .. } => path,
         }
     }
 }
