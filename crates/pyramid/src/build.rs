@@ -25,7 +25,10 @@ use std::collections::BinaryHeap;
 
 use cdp_cdt::{Cdt, Point, TriangleId, VertexId};
 
+use std::collections::HashMap;
+
 use crate::breaklines::{prepare, BreaklineError, BreaklineOptions, Line, PrepareReport};
+use crate::generalize::{self, GeneralizeOptions};
 use crate::geom::{convex_hull, in_closed_triangle, overlap, Plane};
 use crate::levels::{LevelError, LevelSpec};
 use crate::model::{
@@ -43,7 +46,12 @@ pub struct BuildOptions {
     /// Breaklines: each segment enters a level as soon as both its ends are vertices.
     pub breaklines: Vec<Line>,
     pub breakline_options: BreaklineOptions,
+    /// Constraint generalization (paper §2.2).
+    pub generalize: GeneralizeOptions,
 }
+
+/// Rounds of "refine, generalize" per level before the final refinement.
+const GENERALIZE_ROUNDS: usize = 3;
 
 /// Progress reports of a build, for progress bars.
 #[derive(Clone, Debug)]
@@ -139,9 +147,27 @@ pub fn build(
     }
     let mut levels = Vec::with_capacity(eps.len());
     for (i, &e) in eps.iter().enumerate() {
-        r.refine(i as u32, e, progress)?;
+        let level = i as u32;
+        r.refine(level, e, progress)?;
+        let (mut radius, mut gamma) = (0.0, 0.0);
+        if opts.generalize.enabled && !r.segments.is_empty() {
+            // Refine and generalize until generalization changes nothing (or a few rounds):
+            // generalized edges change the surface, so the error is measured with them in.
+            for _ in 0..GENERALIZE_ROUNDS {
+                let h = generalize::typical_edge_length(&r.cdt);
+                radius = opts.generalize.radius * h;
+                gamma = opts.generalize.gamma * h;
+                if !r.generalize(level, radius, gamma)? {
+                    break;
+                }
+                r.refine(level, e, progress)?;
+            }
+        }
         progress(&Progress::Linking { level: i });
-        levels.push(r.seal(i as u32, e));
+        let mut info = r.seal(level, e);
+        info.radius = radius;
+        info.gamma = gamma;
+        levels.push(info);
         let l = levels.last().unwrap();
         progress(&Progress::LevelDone {
             level: i,
@@ -232,9 +258,24 @@ struct Refiner {
     segments: Vec<Segment>,
     seg_start: Vec<u32>,
     seg_adj: Vec<u32>,
-    /// `seg_edge[s]`: the constraint edge record of segment s once it is in.
-    seg_edge: Vec<u32>,
+    /// `seg_in[s]`: whether segment s is a constraint of the mesh.
+    seg_in: Vec<bool>,
+    /// What each kernel constraint stands for.
+    kinds: HashMap<u32, Kind>,
+    /// The generalized constraints in the mesh, by their ends (smaller id first).
+    generalized: HashMap<(u32, u32), u32>,
+    /// Constraint edge records, and the open ones (alive at the last seal) by
+    /// (smaller end, larger end, kind).
     edges: Vec<ConstraintEdge>,
+    open_edges: HashMap<(u32, u32, EdgeKind), u32>,
+}
+
+/// What a kernel constraint stands for.
+#[derive(Clone, Debug)]
+struct Kind {
+    kind: EdgeKind,
+    line_ids: Vec<i64>,
+    path: Vec<u32>,
 }
 
 impl Refiner {
@@ -255,13 +296,16 @@ impl Refiner {
                 fill[v as usize] += 1;
             }
         }
-        let seg_edge = vec![NONE; segments.len()];
+        let seg_in = vec![false; segments.len()];
         let mut r = Refiner {
             segments,
             seg_start,
             seg_adj,
-            seg_edge,
+            seg_in,
+            kinds: HashMap::new(),
+            generalized: HashMap::new(),
             edges: Vec::new(),
+            open_edges: HashMap::new(),
             cdt,
             first_level: vec![NONE; n],
             next_in_bucket: vec![NONE; n],
@@ -439,6 +483,7 @@ impl Refiner {
             self.created.extend_from_slice(&ins.change.created);
             self.first_level[p as usize] = level;
             self.apply_change(level)?;
+            self.unsplit_generalized(p, level)?;
             self.connect(p, level)?;
             since_report += 1;
             if since_report == 1 << 14 {
@@ -456,6 +501,7 @@ impl Refiner {
 
     /// Inserts the breakline segments at the new vertex `p` whose other end is a vertex
     /// already (paper §2.1: a constraint enters as soon as both its end points are in).
+    /// A generalized constraint in the way is removed (paper §2.2).
     fn connect(&mut self, p: u32, level: u32) -> Result<(), BuildError> {
         let (lo, hi) = (
             self.seg_start[p as usize] as usize,
@@ -465,34 +511,178 @@ impl Refiner {
             let s = self.seg_adj[k] as usize;
             let seg = self.segments[s];
             let q = if seg.a == p { seg.b } else { seg.a };
-            if self.first_level[q as usize] == NONE || self.seg_edge[s] != NONE {
+            if self.first_level[q as usize] == NONE || self.seg_in[s] {
                 continue;
             }
-            let (_, change) = self
-                .cdt
-                .insert_constraint(VertexId(seg.a), VertexId(seg.b))
-                .map_err(|e| BuildError::Constraint {
-                    a: seg.a,
-                    b: seg.b,
-                    line: seg.line_id,
-                    reason: e.to_string(),
-                })?;
-            self.destroyed.clear();
-            self.destroyed.extend_from_slice(&change.destroyed);
-            self.created.clear();
-            self.created.extend_from_slice(&change.created);
-            self.apply_change(level)?;
-            self.seg_edge[s] = self.edges.len() as u32;
-            self.edges.push(ConstraintEdge {
-                a: seg.a,
-                b: seg.b,
+            let kind = Kind {
                 kind: EdgeKind::Real,
-                first_level: level,
-                last_level: NONE,
                 line_ids: vec![seg.line_id],
-            });
+                path: Vec::new(),
+            };
+            match self.insert_constraint(seg.a, seg.b, kind, level, true)? {
+                true => self.seg_in[s] = true,
+                false => unreachable!("a real constraint is never dropped"),
+            }
         }
         Ok(())
+    }
+
+    /// Inserts the constraint a-b standing for `kind`. A generalized constraint it would
+    /// cross is removed first. A generalized constraint that would cross a real one is
+    /// dropped (returns false); a real one that would is an error (L does not cross itself).
+    fn insert_constraint(
+        &mut self,
+        a: u32,
+        b: u32,
+        kind: Kind,
+        level: u32,
+        real: bool,
+    ) -> Result<bool, BuildError> {
+        for _ in 0..1024 {
+            match self.cdt.insert_constraint(VertexId(a), VertexId(b)) {
+                Ok((id, change)) => {
+                    self.destroyed.clear();
+                    self.destroyed.extend_from_slice(&change.destroyed);
+                    self.created.clear();
+                    self.created.extend_from_slice(&change.created);
+                    if !real {
+                        self.generalized.insert((a.min(b), a.max(b)), id.0);
+                    }
+                    self.kinds.insert(id.0, kind);
+                    self.apply_change(level)?;
+                    return Ok(true);
+                }
+                Err(cdp_cdt::CdtError::ConstraintCrossing { existing, .. })
+                    if self
+                        .kinds
+                        .get(&existing.0)
+                        .is_some_and(|k| k.kind == EdgeKind::Generalized) =>
+                {
+                    self.remove_generalized(existing.0, level)?;
+                }
+                Err(e) if !real => {
+                    let _ = e;
+                    return Ok(false);
+                }
+                Err(e) => {
+                    let line = kind.line_ids.first().copied().unwrap_or(-1);
+                    return Err(BuildError::Constraint {
+                        a,
+                        b,
+                        line,
+                        reason: e.to_string(),
+                    });
+                }
+            }
+        }
+        Ok(false)
+    }
+
+    fn remove_generalized(&mut self, id: u32, level: u32) -> Result<(), BuildError> {
+        let (a, b) = self
+            .cdt
+            .constraint_ends(cdp_cdt::ConstraintId(id))
+            .expect("live constraint");
+        let change = self
+            .cdt
+            .remove_constraint(cdp_cdt::ConstraintId(id))
+            .expect("live constraint");
+        self.destroyed.clear();
+        self.destroyed.extend_from_slice(&change.destroyed);
+        self.created.clear();
+        self.created.extend_from_slice(&change.created);
+        self.generalized.remove(&(a.0.min(b.0), a.0.max(b.0)));
+        self.kinds.remove(&id);
+        self.apply_change(level)
+    }
+
+    /// A point inserted on a generalized edge splits it; the edge no longer stands for its
+    /// path, so it is removed (the next generalization may find better ones).
+    fn unsplit_generalized(&mut self, p: u32, level: u32) -> Result<(), BuildError> {
+        if self.generalized.is_empty() {
+            return Ok(());
+        }
+        let mut hit = Vec::new();
+        for t in self.cdt.triangles_around(VertexId(p)) {
+            for k in 0..3 {
+                if let Some(c) = self.cdt.edge_constraint(t, k) {
+                    if self
+                        .kinds
+                        .get(&c.0)
+                        .is_some_and(|k| k.kind == EdgeKind::Generalized)
+                        && !hit.contains(&c.0)
+                    {
+                        hit.push(c.0);
+                    }
+                }
+            }
+        }
+        for c in hit {
+            let (a, b) = self
+                .cdt
+                .constraint_ends(cdp_cdt::ConstraintId(c))
+                .expect("live");
+            if a.0 != p && b.0 != p {
+                self.remove_generalized(c, level)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// One generalization of level `level` (paper §2.2): the generalized constraints found
+    /// now replace those of before (those found again stay). Returns whether anything changed.
+    fn generalize(&mut self, level: u32, radius: f64, gamma: f64) -> Result<bool, BuildError> {
+        let first_level = &self.first_level;
+        let found = generalize::find(
+            &self.cdt,
+            &self.segments,
+            &|v| first_level[v as usize] != NONE,
+            radius,
+            gamma,
+        );
+        let wanted: HashMap<(u32, u32), usize> = found
+            .iter()
+            .enumerate()
+            .map(|(i, c)| ((c.p.min(c.q), c.p.max(c.q)), i))
+            .collect();
+        let mut changed = false;
+        let stale: Vec<u32> = self
+            .generalized
+            .iter()
+            .filter(|(k, _)| !wanted.contains_key(k))
+            .map(|(_, &id)| id)
+            .collect();
+        for id in stale {
+            self.remove_generalized(id, level)?;
+            changed = true;
+        }
+        for c in found {
+            let key = (c.p.min(c.q), c.p.max(c.q));
+            if self.generalized.contains_key(&key) {
+                continue;
+            }
+            // Not where a real constraint already is.
+            if let Some((t, k)) = self.cdt.find_edge(VertexId(c.p), VertexId(c.q)) {
+                if self.cdt.edge_constraint(t, k).is_some() {
+                    continue;
+                }
+            }
+            let kind = Kind {
+                kind: EdgeKind::Generalized,
+                line_ids: c.line_ids,
+                path: c.path,
+            };
+            if self.insert_constraint(c.p, c.q, kind, level, false)? {
+                changed = true;
+                // Through another vertex it would be several edges: not one straight edge
+                // standing for the path, so it goes again.
+                if self.cdt.find_edge(VertexId(c.p), VertexId(c.q)).is_none() {
+                    let id = self.generalized[&key];
+                    self.remove_generalized(id, level)?;
+                }
+            }
+        }
+        Ok(changed)
     }
 
     /// Follows a change report (in `self.destroyed` / `self.created`): ends the lifetimes of
@@ -541,6 +731,7 @@ impl Refiner {
             }
         }
         self.link_replaced(level);
+        self.record_edges(level);
         // Figures over all data points: vertices have no error.
         let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
         for &t in &live {
@@ -566,12 +757,57 @@ impl Refiner {
             vertices: self.cdt.num_vertices() as u64,
             triangles: live.len() as u64,
             real_constraints: self
-                .edges
-                .iter()
-                .filter(|e| e.kind == EdgeKind::Real)
+                .open_edges
+                .keys()
+                .filter(|k| k.2 == EdgeKind::Real)
                 .count() as u64,
-            generalized_constraints: 0,
+            generalized_constraints: self
+                .open_edges
+                .keys()
+                .filter(|k| k.2 == EdgeKind::Generalized)
+                .count() as u64,
+            radius: 0.0,
+            gamma: 0.0,
         }
+    }
+
+    /// The constraint edges of the sealed level, as records with lifetimes: an edge found
+    /// again continues its record, a new one opens a record, a missing one is closed.
+    fn record_edges(&mut self, level: u32) {
+        let mut now: HashMap<(u32, u32, EdgeKind), u32> = HashMap::new();
+        let current: Vec<(u32, u32, u32)> = self
+            .cdt
+            .constraint_edges()
+            .map(|(a, b, c)| (a.0, b.0, c.0))
+            .collect();
+        for (a, b, c) in current {
+            let kind = self.kinds.get(&c).cloned().unwrap_or(Kind {
+                kind: EdgeKind::Real,
+                line_ids: Vec::new(),
+                path: Vec::new(),
+            });
+            let key = (a.min(b), a.max(b), kind.kind);
+            let rec = match self.open_edges.remove(&key) {
+                Some(r) => r,
+                None => {
+                    self.edges.push(ConstraintEdge {
+                        a,
+                        b,
+                        kind: kind.kind,
+                        first_level: level,
+                        last_level: NONE,
+                        line_ids: kind.line_ids.clone(),
+                        path: kind.path.clone(),
+                    });
+                    (self.edges.len() - 1) as u32
+                }
+            };
+            now.insert(key, rec);
+        }
+        for (_, rec) in self.open_edges.drain() {
+            self.edges[rec as usize].last_level = level - 1;
+        }
+        self.open_edges = now;
     }
 
     /// Links each record replaced during `level` to the new triangles overlapping it

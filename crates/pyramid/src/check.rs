@@ -204,6 +204,30 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
             out.push(None, "breaklines", format!("real constraint edge {i} ({}-{}) starts at level {} but its ends are in from level {born:?}", e.a, e.b, e.first_level));
         }
     }
+    // §2.2, property 3: a generalized edge's path stays within γ of it (γ of the level it
+    // was found at).
+    for (i, e) in p.edges.iter().enumerate() {
+        if e.kind != EdgeKind::Generalized {
+            continue;
+        }
+        let gamma = p.levels[e.first_level as usize].gamma;
+        let (a, b) = (p.points[e.a as usize], p.points[e.b as usize]);
+        let (a, b) = (Point::new(a.x, a.y), Point::new(b.x, b.y));
+        for &c in &e.path {
+            let Some(q) = p.points.get(c as usize) else {
+                out.push(
+                    None,
+                    "generalized",
+                    format!("generalized edge {i}: path vertex {c} does not exist"),
+                );
+                continue;
+            };
+            let d = crate::generalize::dist_to_segment(Point::new(q.x, q.y), a, b);
+            if d > gamma && !close(d, gamma) {
+                out.push(Some(e.first_level), "generalized", format!("generalized edge {i} ({}-{}): path vertex {c} is {d} from it, beyond γ = {gamma}", e.a, e.b));
+            }
+        }
+    }
     let mut previous_error = f64::INFINITY;
     let mut grids: Vec<Option<TriangleGrid>> = (0..m).map(|_| None).collect();
     for k in 0..m {

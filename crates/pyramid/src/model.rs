@@ -28,6 +28,13 @@ pub struct LevelInfo {
     pub triangles: u64,
     pub real_constraints: u64,
     pub generalized_constraints: u64,
+    /// The radius of the neighbourhoods U(·) used to generalize breaklines at this level
+    /// (paper §2.2), in x/y units; 0 when generalization is off.
+    #[serde(default)]
+    pub radius: f64,
+    /// The tolerance γ(ε_i): how far the path a generalized edge stands for may stray from it.
+    #[serde(default)]
+    pub gamma: f64,
 }
 
 /// A triangle stored once for all the levels it lives through: it belongs to level k iff
@@ -70,6 +77,10 @@ pub struct ConstraintEdge {
     /// The ids of the breaklines this edge belongs to (one for a real edge; one or more for
     /// a generalized edge).
     pub line_ids: Vec<i64>,
+    /// For a generalized edge: the breakline vertices (point ids) of the path it stands
+    /// for, strictly between its ends, in order from `a` to `b`. Empty for a real edge.
+    #[serde(default)]
+    pub path: Vec<u32>,
 }
 
 /// A segment of the breaklines L: two point ids and the breakline it belongs to. L is

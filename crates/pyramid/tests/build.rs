@@ -118,3 +118,32 @@ fn breaklines_enter_every_level_and_pass_the_check() {
     // The river is higher than its surroundings in nothing: its vertices are points of S.
     assert_eq!(p.points.len(), pts.len() + 201 + 40);
 }
+
+#[test]
+fn generalized_constraints_at_coarse_levels_pass_the_check() {
+    let (pts, lines) = valley();
+    let mut o = opts("10%,5%,2%,1%,0.5%");
+    o.breaklines = lines;
+    let with = build(&pts, &o, &mut |_| {}).unwrap();
+    assert_checks(&with, "generalization on");
+    let g: Vec<u64> = with
+        .levels
+        .iter()
+        .map(|l| l.generalized_constraints)
+        .collect();
+    eprintln!(
+        "generalized per level {g:?}; real {:?}",
+        with.levels
+            .iter()
+            .map(|l| l.real_constraints)
+            .collect::<Vec<_>>()
+    );
+    assert!(g[0] > 0, "coarse levels get generalized edges: {g:?}");
+    o.generalize.enabled = false;
+    let without = build(&pts, &o, &mut |_| {}).unwrap();
+    assert_checks(&without, "generalization off");
+    assert!(without
+        .levels
+        .iter()
+        .all(|l| l.generalized_constraints == 0));
+}

@@ -79,6 +79,8 @@ pub(crate) fn levels_from_json(s: &str) -> Result<Vec<LevelInfo>, String> {
                 triangles: u("triangles")?,
                 real_constraints: u("real_constraints")?,
                 generalized_constraints: u("generalized_constraints")?,
+                radius: get_f64(o, "radius").unwrap_or(0.0),
+                gamma: get_f64(o, "gamma").unwrap_or(0.0),
             })
         })
         .collect()
