@@ -12,7 +12,7 @@ mod rtree;
 mod write;
 
 pub use cdp_pyramid::{
-    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Triangle,
+    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Segment, Triangle,
 };
 pub use error::StoreError;
 pub use read::{Counts, LevelMesh, Store, StoredInfo};

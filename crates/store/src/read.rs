@@ -4,7 +4,7 @@ use crate::geom::{segment_intersects_box, triangle_intersects_box};
 use crate::json::{bounds_from_json, levels_from_json};
 use crate::{StoreError, APPLICATION_ID, FORMAT_VERSION};
 use cdp_pyramid::{
-    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Triangle,
+    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Segment, Triangle,
 };
 use rusqlite::{params, Connection, OpenFlags, OptionalExtension};
 use std::collections::HashMap;
@@ -17,6 +17,7 @@ pub struct Counts {
     pub triangles: u64,
     pub edges: u64,
     pub links: u64,
+    pub segments: u64,
 }
 
 /// What [`Store::open`] read from the meta table, plus the file's size.
@@ -61,7 +62,7 @@ pub struct Store {
     info: StoredInfo,
 }
 
-const TABLES: [&str; 7] = [
+const TABLES: [&str; 8] = [
     "meta",
     "points",
     "triangles",
@@ -69,6 +70,7 @@ const TABLES: [&str; 7] = [
     "edges",
     "edges_rtree",
     "links",
+    "segments",
 ];
 
 const REQUIRED_META: [&str; 8] = [
@@ -116,6 +118,37 @@ const EDGE_RTREE_SQL: &str = "SELECT e.id, e.a, e.b, e.kind
        AND e.first_level <= ?5 AND e.last_level >= ?5";
 const EDGE_LEVEL_SQL: &str = "SELECT id, a, b, kind FROM edges
      WHERE first_level <= ?1 AND last_level >= ?1 ORDER BY id";
+/// The columns of a whole edge row, as [`edge_from_row`] reads them.
+const EDGE_COLUMNS: &str = "id, a, b, kind, first_level, last_level, line_ids";
+
+/// An edge row selected with [`EDGE_COLUMNS`]: its id and the edge.
+fn edge_from_row(r: &rusqlite::Row) -> Result<(i64, ConstraintEdge), StoreError> {
+    let id: i64 = r.get(0)?;
+    let kind: String = r.get(3)?;
+    let line_ids: String = r.get(6)?;
+    Ok((
+        id,
+        ConstraintEdge {
+            a: r.get(1)?,
+            b: r.get(2)?,
+            kind: parse_kind(&kind)?,
+            first_level: r.get(4)?,
+            last_level: r.get(5)?,
+            line_ids: serde_json::from_str(&line_ids)
+                .map_err(|e| corrupt(format!("edge {id}: line_ids: {e}")))?,
+            path: Vec::new(),
+        },
+    ))
+}
+
+/// Checks that the `i`-th row of `table` read in id order has id `i`.
+fn dense(table: &str, i: usize, id: i64) -> Result<(), StoreError> {
+    if id == i as i64 {
+        Ok(())
+    } else {
+        Err(corrupt(format!("{table}: id {id} where {i} was expected")))
+    }
+}
 
 impl Store {
     /// Opens a pyramid file read-only (a file without write permission is fine).
@@ -208,12 +241,14 @@ impl Store {
             triangles: count("triangles")?,
             edges: count("edges")?,
             links: count("links")?,
+            segments: count("segments")?,
         };
         // Ids are dense from 0: the largest id tells the row count (cheaply, no scan).
         for (table, n) in [
             ("points", counts.points),
             ("triangles", counts.triangles),
             ("edges", counts.edges),
+            ("segments", counts.segments),
         ] {
             let next: i64 = conn.query_row(
                 &format!("SELECT coalesce(max(id) + 1, 0) FROM {table}"),
@@ -457,13 +492,6 @@ impl Store {
     /// The whole pyramid, equal to the one written.
     pub fn read_pyramid(&self) -> Result<Pyramid, StoreError> {
         let c = self.info.counts;
-        let dense = |table: &str, i: usize, id: i64| {
-            if id == i as i64 {
-                Ok(())
-            } else {
-                Err(corrupt(format!("{table}: id {id} where {i} was expected")))
-            }
-        };
         let mut points = Vec::with_capacity(c.points as usize);
         let mut point_first_level = Vec::with_capacity(c.points as usize);
         {
@@ -498,23 +526,14 @@ impl Store {
         }
         let mut edges = Vec::with_capacity(c.edges as usize);
         {
-            let mut st = self.conn.prepare(
-                "SELECT id, a, b, kind, first_level, last_level, line_ids FROM edges ORDER BY id",
-            )?;
+            let mut st = self
+                .conn
+                .prepare(&format!("SELECT {EDGE_COLUMNS} FROM edges ORDER BY id"))?;
             let mut rows = st.query([])?;
             while let Some(r) = rows.next()? {
-                dense("edges", edges.len(), r.get(0)?)?;
-                let kind: String = r.get(3)?;
-                let line_ids: String = r.get(6)?;
-                edges.push(ConstraintEdge {
-                    a: r.get(1)?,
-                    b: r.get(2)?,
-                    kind: parse_kind(&kind)?,
-                    first_level: r.get(4)?,
-                    last_level: r.get(5)?,
-                    line_ids: serde_json::from_str(&line_ids)
-                        .map_err(|e| corrupt(format!("edge {}: line_ids: {e}", edges.len())))?,
-                });
+                let (id, e) = edge_from_row(r)?;
+                dense("edges", edges.len(), id)?;
+                edges.push(e);
             }
         }
         let mut links = Vec::with_capacity(c.links as usize);
@@ -546,7 +565,43 @@ impl Store {
             triangles,
             edges,
             links,
-            segments: Vec::new(),
+            segments: self.segments()?,
         })
+    }
+
+    /// The breakline segments L, in id order (all of them, whether or not their end points
+    /// are vertices of some level).
+    pub fn segments(&self) -> Result<Vec<Segment>, StoreError> {
+        let mut out = Vec::with_capacity(self.info.counts.segments as usize);
+        let mut st = self
+            .conn
+            .prepare_cached("SELECT id, a, b, line_id FROM segments ORDER BY id")?;
+        let mut rows = st.query([])?;
+        while let Some(r) = rows.next()? {
+            dense("segments", out.len(), r.get(0)?)?;
+            out.push(Segment {
+                a: r.get(1)?,
+                b: r.get(2)?,
+                line_id: r.get(3)?,
+            });
+        }
+        Ok(out)
+    }
+
+    /// All the constraint edges alive at level `level` (`first_level <= level <=
+    /// last_level`), with their kind and line ids, sorted by edge id. Fails with
+    /// [`StoreError::NoSuchLevel`] for a level that is not in the file.
+    pub fn edges_of_level(&self, level: u32) -> Result<Vec<ConstraintEdge>, StoreError> {
+        self.level_info(level)?;
+        let mut st = self.conn.prepare_cached(&format!(
+            "SELECT {EDGE_COLUMNS} FROM edges
+             WHERE first_level <= ?1 AND last_level >= ?1 ORDER BY id"
+        ))?;
+        let mut rows = st.query(params![level as i64])?;
+        let mut out = Vec::new();
+        while let Some(r) = rows.next()? {
+            out.push(edge_from_row(r)?.1);
+        }
+        Ok(out)
     }
 }

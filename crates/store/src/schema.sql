@@ -1,5 +1,6 @@
 -- cdp pyramid file, format version 1. See docs/FORMAT.md.
--- Ids are 0-based and dense: point i is row id i, triangle t is row id t, edge e is row id e.
+-- Ids are 0-based and dense: point i is row id i, triangle t is row id t, edge e is row id e,
+-- segment s is row id s.
 
 CREATE TABLE meta(
     key   TEXT PRIMARY KEY NOT NULL,
@@ -55,3 +56,12 @@ CREATE TABLE links(
     child  INTEGER NOT NULL REFERENCES triangles(id),
     PRIMARY KEY (parent, child)
 ) WITHOUT ROWID;
+
+-- The breakline segments L (after splitting at points of S and at crossings), all of them,
+-- whether or not their end points ever become vertices. line_id: the breakline's id.
+CREATE TABLE segments(
+    id      INTEGER PRIMARY KEY,
+    a       INTEGER NOT NULL REFERENCES points(id),
+    b       INTEGER NOT NULL REFERENCES points(id),
+    line_id INTEGER NOT NULL
+);

@@ -66,14 +66,16 @@ impl Drop for TempGuard {
 /// Writes `p` to `path` as a cdp pyramid file.
 ///
 /// The pyramid is validated first (every id it refers to exists, lifetimes are within the
-/// levels, links sorted); then it is written in one transaction to a temporary file in the
-/// same directory ([`temp_path`]), meta last, synced and renamed over `path`. On any error
-/// the temporary file is removed and `path` is left as it was; a process killed midway
-/// leaves at most the temporary file, which [`crate::Store::open`] refuses.
+/// levels, links sorted, each segment has two distinct end points); then it is written in
+/// one transaction to a temporary file in the same directory ([`temp_path`]), meta last,
+/// synced and renamed over `path`. On any error the temporary file is removed and `path`
+/// is left as it was; a process killed midway leaves at most the temporary file, which
+/// [`crate::Store::open`] refuses.
 ///
 /// If `path` exists and `opts.force` is false, fails with [`StoreError::Exists`] before
 /// doing any work. `progress(stage, done, total)` is called at the start and end of each
-/// stage and every 65536 rows in between.
+/// stage and every 65536 rows in between (the segments, written after the links, have no
+/// stage of their own).
 pub fn write_pyramid(
     path: &Path,
     p: &Pyramid,
@@ -184,6 +186,19 @@ fn validate(p: &Pyramid) -> Result<(), StoreError> {
             )));
         }
         lifetime("edge", i, e.first_level, e.last_level)?;
+    }
+    for (i, s) in p.segments.iter().enumerate() {
+        if let Some(v) = [s.a, s.b].iter().find(|&&v| v as u64 >= n) {
+            return Err(invalid(format!(
+                "segment {i} refers to point {v}, there are {n} points"
+            )));
+        }
+        if s.a == s.b {
+            return Err(invalid(format!(
+                "segment {i} has both end points {} (line {})",
+                s.a, s.line_id
+            )));
+        }
     }
     for (i, l) in p.links.iter().enumerate() {
         if l.parent as u64 >= nt || l.child as u64 >= nt {
@@ -334,6 +349,14 @@ fn write_file(
     }
     progress(WriteStage::Links, total, total);
 
+    // The breakline segments (no stage of their own: they are few next to the points).
+    {
+        let mut st = tx.prepare("INSERT INTO segments(id, a, b, line_id) VALUES (?,?,?,?)")?;
+        for (i, s) in p.segments.iter().enumerate() {
+            st.execute(params![i as i64, s.a, s.b, s.line_id])?;
+        }
+    }
+
     // Meta last: a file without it is not a pyramid.
     {
         let counts = serde_json::json!({
@@ -341,6 +364,7 @@ fn write_file(
             "triangles": p.triangles.len(),
             "edges": p.edges.len(),
             "links": p.links.len(),
+            "segments": p.segments.len(),
         })
         .to_string();
         let mut st = tx.prepare("INSERT INTO meta(key, value) VALUES (?, ?)")?;

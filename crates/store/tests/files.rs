@@ -81,6 +81,15 @@ fn invalid_data_leaves_destination_untouched() {
     let mut p = square();
     p.points[3].z = f64::NAN;
     bad.push(("point 3 has a non-finite", p));
+    let mut p = square();
+    p.segments[1].b = 6;
+    bad.push(("segment 1 refers to point 6", p));
+    let mut p = quadtree(2, 3, 3, 0.5);
+    p.segments[4].a = u32::MAX;
+    bad.push(("segment 4 refers to point 4294967295", p));
+    let mut p = square();
+    p.segments[0].b = p.segments[0].a;
+    bad.push(("segment 0 has both end points 0", p));
 
     for (msg, p) in bad {
         let e = write(&path, &p, true).unwrap_err();
@@ -169,6 +178,7 @@ fn open_refuses_what_is_not_a_complete_pyramid() {
         ("nocounts.cdp", "DELETE FROM meta WHERE key = 'counts'"),
         ("nolevels.cdp", "DELETE FROM meta WHERE key = 'levels'"),
         ("nolinks.cdp", "DROP TABLE links"),
+        ("nosegments.cdp", "DROP TABLE segments"),
     ] {
         let f = d.join(name);
         std::fs::copy(&path, &f).unwrap();
@@ -216,6 +226,41 @@ fn open_refuses_what_is_not_a_complete_pyramid() {
         )
         .unwrap();
     assert!(matches!(Store::open(&f), Err(StoreError::Corrupt(_))));
+    for (name, sql, msg) in [
+        (
+            "badsegments.cdp",
+            "DELETE FROM segments WHERE id = (SELECT max(id) FROM segments)",
+            "segments",
+        ),
+        (
+            "nosegmentcount.cdp",
+            "UPDATE meta SET value = json_remove(value, '$.segments') WHERE key = 'counts'",
+            "no integer \"segments\"",
+        ),
+    ] {
+        let f = d.join(name);
+        std::fs::copy(&path, &f).unwrap();
+        rusqlite::Connection::open(&f)
+            .unwrap()
+            .execute_batch(sql)
+            .unwrap();
+        match Store::open(&f) {
+            Err(e @ StoreError::Corrupt(_)) => assert!(e.to_string().contains(msg), "{e}"),
+            other => panic!("{name}: expected Corrupt, got {other:?}"),
+        }
+    }
+    // Segment ids that are not dense (the count and the largest id still agree).
+    let f = d.join("sparsesegments.cdp");
+    std::fs::copy(&path, &f).unwrap();
+    rusqlite::Connection::open(&f)
+        .unwrap()
+        .execute_batch("DELETE FROM segments WHERE id = 1")
+        .unwrap();
+    let s = Store::open(&f).unwrap();
+    for e in [s.segments().unwrap_err(), s.read_pyramid().unwrap_err()] {
+        assert!(matches!(e, StoreError::Corrupt(_)), "{e:?}");
+        assert!(e.to_string().contains("segments: id 2 where 1"), "{e}");
+    }
 
     // The complete file still opens.
     assert_eq!(Store::open(&path).unwrap().read_pyramid().unwrap(), q);

@@ -1,8 +1,8 @@
 mod common;
 
 use cdp_store::{
-    write_pyramid, Bounds, Counts, EdgeKind, Meta, Pyramid, Store, StoreError, WriteOptions,
-    WriteStage,
+    write_pyramid, Bounds, ConstraintEdge, Counts, EdgeKind, Meta, Pyramid, Store, StoreError,
+    WriteOptions, WriteStage,
 };
 use common::{quadtree, square};
 use std::path::Path;
@@ -29,7 +29,8 @@ fn square_round_trip() {
             points: 6,
             triangles: 6,
             edges: 4,
-            links: 4
+            links: 4,
+            segments: 2,
         }
     );
     assert_eq!(info.format_version, 1);
@@ -47,6 +48,65 @@ fn quadtree_round_trip() {
     write(&path, &p);
     let s = Store::open(&path).unwrap();
     assert_eq!(s.read_pyramid().unwrap(), p);
+    assert!(p.segments.len() > 10);
+    assert_eq!(s.segments().unwrap(), p.segments);
+    assert_eq!(s.info().counts.segments, p.segments.len() as u64);
+}
+
+#[test]
+fn segments_and_edges_of_level() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("square.cdp");
+    let p = square();
+    write(&path, &p);
+    let s = Store::open(&path).unwrap();
+    assert_eq!(s.segments().unwrap(), p.segments);
+    assert_eq!(
+        s.edges_of_level(0).unwrap(),
+        vec![p.edges[0].clone(), p.edges[1].clone()]
+    );
+    assert_eq!(s.edges_of_level(0).unwrap()[1].line_ids, vec![8, 9]);
+    assert_eq!(
+        s.edges_of_level(1).unwrap(),
+        vec![p.edges[0].clone(), p.edges[2].clone(), p.edges[3].clone()]
+    );
+    assert!(matches!(
+        s.edges_of_level(2),
+        Err(StoreError::NoSuchLevel {
+            level: 2,
+            levels: 2
+        })
+    ));
+
+    // No segments at all.
+    let path = dir.path().join("nosegments.cdp");
+    let mut p = square();
+    p.segments.clear();
+    write(&path, &p);
+    let s = Store::open(&path).unwrap();
+    assert_eq!(s.segments().unwrap(), vec![]);
+    assert_eq!(s.info().counts.segments, 0);
+    assert_eq!(s.read_pyramid().unwrap(), p);
+
+    let q = quadtree(7, 5, 4, 0.6);
+    let path = dir.path().join("q.cdp");
+    write(&path, &q);
+    let s = Store::open(&path).unwrap();
+    for k in 0..q.levels.len() as u32 {
+        let want: Vec<ConstraintEdge> = q
+            .edges
+            .iter()
+            .filter(|e| e.first_level <= k && k <= e.last_level)
+            .cloned()
+            .collect();
+        assert!(!want.is_empty());
+        let got = s.edges_of_level(k).unwrap();
+        assert_eq!(got, want, "level {k}");
+        // The same edges as the level's mesh, in the same order.
+        let m = s.level_window(k, None).unwrap();
+        let abk: Vec<_> = got.iter().map(|e| (e.a, e.b, e.kind)).collect();
+        assert_eq!(abk, m.constraints, "level {k}");
+    }
 }
 
 #[test]

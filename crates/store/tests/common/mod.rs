@@ -3,7 +3,7 @@
 #![allow(dead_code)]
 
 use cdp_store::{
-    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Triangle,
+    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Segment, Triangle,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -48,7 +48,8 @@ pub fn bounds_of(points: &[Point3]) -> Bounds {
 /// A 2-level pyramid over the square [0,10]²: level 0 two triangles split by the diagonal
 /// (0,0)-(10,10), level 1 four triangles around the centre (5,5). Point 5 is never a
 /// vertex. Edges: the bottom side is real on both levels; the diagonal is generalized on
-/// level 0 and two real halves on level 1.
+/// level 0 and two real halves on level 1. Segments (L): the two halves of the diagonal,
+/// lines 8 and 9.
 pub fn square() -> Pyramid {
     let points = vec![
         pt(0.0, 0.0, 1.0),
@@ -113,7 +114,18 @@ pub fn square() -> Pyramid {
                 child: 5,
             },
         ],
-        segments: vec![],
+        segments: vec![
+            Segment {
+                a: 0,
+                b: 4,
+                line_id: 8,
+            },
+            Segment {
+                a: 4,
+                b: 2,
+                line_id: 9,
+            },
+        ],
     }
 }
 
@@ -226,6 +238,18 @@ pub fn quadtree(seed: u64, nb: u32, levels: u32, split: f64) -> Pyramid {
                 .collect(),
         });
     }
+    // Segments: random pairs of distinct points, vertices or not (drawn last, so that the
+    // rest of the pyramid does not depend on them).
+    let mut segments = Vec::new();
+    for _ in 0..(nb * nb + 3) {
+        let a = rng.gen_range(0..points.len() as u32);
+        let b = (a + rng.gen_range(1..points.len() as u32)) % points.len() as u32;
+        segments.push(Segment {
+            a,
+            b,
+            line_id: rng.gen_range(-5..1_000_000_000_000),
+        });
+    }
     let levels_info = (0..levels)
         .map(|l| {
             let tris = triangles
@@ -248,7 +272,7 @@ pub fn quadtree(seed: u64, nb: u32, levels: u32, split: f64) -> Pyramid {
         triangles,
         edges,
         links,
-        segments: vec![],
+        segments,
     }
 }
 
