@@ -8,8 +8,10 @@ pub mod generalize;
 pub mod geom;
 pub mod levels;
 pub mod model;
+pub mod query;
 
 pub use build::{build, BuildError, BuildOptions, Progress};
 pub use check::{check, Violation};
 pub use levels::{LevelError, LevelSpec, Tolerance};
 pub use model::*;
+pub use query::Index;

@@ -147,3 +147,57 @@ fn generalized_constraints_at_coarse_levels_pass_the_check() {
         .iter()
         .all(|l| l.generalized_constraints == 0));
 }
+
+#[test]
+fn height_by_descent_agrees_with_direct_location() {
+    let cloud = cdp_io::read_points(&data("valley.tif"), &Default::default()).unwrap();
+    let p = build(&cloud.points, &opts("5%,2%,1%,0.5%"), &mut |_| {}).unwrap();
+    let index = cdp_pyramid::Index::new(&p);
+    let b = p.bounds;
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    for _ in 0..2000 {
+        let (x, y) = (
+            b.min_x + r.gen::<f64>() * (b.max_x - b.min_x),
+            b.min_y + r.gen::<f64>() * (b.max_y - b.min_y),
+        );
+        for k in 0..p.levels.len() as u32 {
+            let d = index.height(k, x, y, true).expect("inside");
+            let l = index.height(k, x, y, false).expect("inside");
+            assert!(
+                (d - l).abs() <= 1e-9 * d.abs().max(1.0),
+                "level {k} at ({x}, {y}): descent {d}, direct {l}"
+            );
+            // A triangle containing the point either way (on shared edges they may differ).
+            let (td, tl) = (
+                index.descend(k, x, y).unwrap(),
+                index.locate(k, x, y).unwrap(),
+            );
+            let t = &p.triangles[td as usize];
+            assert!(
+                t.first_level <= k
+                    && k <= t.last_level
+                    && p.triangles[tl as usize].first_level <= k
+            );
+        }
+    }
+    // Window: brute force over the level's triangles.
+    for k in 0..p.levels.len() as u32 {
+        let bb = [
+            b.min_x + 300.0,
+            b.min_y + 500.0,
+            b.min_x + 900.0,
+            b.min_y + 800.0,
+        ];
+        let got = index.window(k, bb);
+        assert!(!got.is_empty());
+        for t in p.level_triangles(k) {
+            let c = p.triangles[t as usize]
+                .v
+                .map(|v| cdp_cdt::Point::new(p.points[v as usize].x, p.points[v as usize].y));
+            assert_eq!(
+                got.binary_search(&t).is_ok(),
+                cdp_pyramid::geom::triangle_meets_box(c, bb)
+            );
+        }
+    }
+}
