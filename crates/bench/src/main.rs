@@ -4,8 +4,10 @@
 //! Every measurement runs in a fresh child process (this binary, hidden subcommand
 //! `one`), so that each peak RSS belongs to one run of one implementation.
 
+mod fractal;
 mod kernel;
 mod measure;
+mod peers;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -34,6 +36,21 @@ enum Command {
         #[arg(long)]
         case: Option<String>,
     },
+    /// Writes a seeded fractal DEM as STEM.tif (GeoTIFF, EPSG:32633) and STEM.f32 (raw).
+    #[command(hide = true)]
+    Fractal {
+        /// The grid is 2^SIZE_EXP + 1 cells square.
+        #[arg(long, default_value_t = 11)]
+        size_exp: u32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Cell size in metres.
+        #[arg(long, default_value_t = 10.0)]
+        cell: f64,
+        /// Output path without extension.
+        #[arg(long, default_value = "bench-out/fractal")]
+        out: std::path::PathBuf,
+    },
     /// One measurement in this process (used by the other commands).
     #[command(hide = true)]
     One {
@@ -54,6 +71,12 @@ fn main() -> Result<()> {
             runs,
             case,
         } => kernel::run(points, constraints, runs, case.as_deref()),
+        Command::Fractal {
+            size_exp,
+            seed,
+            cell,
+            out,
+        } => fractal::run(size_exp, seed, cell, &out),
         Command::One {
             case,
             implementation,
