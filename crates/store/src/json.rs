@@ -54,6 +54,8 @@ pub(crate) fn levels_to_json(levels: &[LevelInfo]) -> String {
                 "triangles": l.triangles,
                 "real_constraints": l.real_constraints,
                 "generalized_constraints": l.generalized_constraints,
+                "radius": f64_to_json(l.radius),
+                "gamma": f64_to_json(l.gamma),
             })
         })
         .collect();
@@ -71,6 +73,11 @@ pub(crate) fn levels_from_json(s: &str) -> Result<Vec<LevelInfo>, String> {
                 .ok_or_else(|| format!("level {i}: not an object"))?;
             let f = |k| get_f64(o, k).map_err(|e| format!("level {i}: {e}"));
             let u = |k| get_u64(o, k).map_err(|e| format!("level {i}: {e}"));
+            // Optional (0 when absent), but not malformed.
+            let opt = |k| match o.get(k) {
+                None => Ok(0.0),
+                Some(_) => f(k),
+            };
             Ok(LevelInfo {
                 epsilon: f("epsilon")?,
                 max_error: f("max_error")?,
@@ -79,8 +86,8 @@ pub(crate) fn levels_from_json(s: &str) -> Result<Vec<LevelInfo>, String> {
                 triangles: u("triangles")?,
                 real_constraints: u("real_constraints")?,
                 generalized_constraints: u("generalized_constraints")?,
-                radius: get_f64(o, "radius").unwrap_or(0.0),
-                gamma: get_f64(o, "gamma").unwrap_or(0.0),
+                radius: opt("radius")?,
+                gamma: opt("gamma")?,
             })
         })
         .collect()
@@ -114,6 +121,20 @@ pub(crate) fn bounds_from_json(s: &str) -> Result<Bounds, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn level_radius_and_gamma_are_optional_but_checked() {
+        let base = r#""epsilon": 1, "max_error": 0.5, "rmse": 0.25, "vertices": 3,
+            "triangles": 1, "real_constraints": 0, "generalized_constraints": 0"#;
+        let l = levels_from_json(&format!("[{{{base}}}]")).unwrap();
+        assert_eq!((l[0].radius, l[0].gamma), (0.0, 0.0));
+        let l = levels_from_json(&format!(r#"[{{{base}, "radius": 2.5, "gamma": 0.1}}]"#)).unwrap();
+        assert_eq!((l[0].radius, l[0].gamma), (2.5, 0.1));
+        let e = levels_from_json(&format!(r#"[{{{base}, "radius": "wide"}}]"#)).unwrap_err();
+        assert!(e.contains("level 0") && e.contains("radius"), "{e}");
+        let back = levels_from_json(&levels_to_json(&l)).unwrap();
+        assert_eq!(back, l);
+    }
 
     #[test]
     fn floats_round_trip() {

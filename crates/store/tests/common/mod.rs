@@ -22,6 +22,8 @@ fn level(epsilon: f64, max_error: f64, vertices: u64, triangles: u64) -> LevelIn
         triangles,
         real_constraints: 1,
         generalized_constraints: 1,
+        radius: epsilon * 2.5,
+        gamma: epsilon / 3.0,
     }
 }
 
@@ -71,6 +73,7 @@ pub fn square() -> Pyramid {
         first_level: f,
         last_level: l,
         line_ids,
+        path: vec![],
     };
     Pyramid {
         levels: vec![level(4.0, 3.75, 4, 2), level(0.5, 0.0, 5, 4)],
@@ -236,6 +239,7 @@ pub fn quadtree(seed: u64, nb: u32, levels: u32, split: f64) -> Pyramid {
             line_ids: (0..rng.gen_range(1..4))
                 .map(|_| rng.gen_range(0..1000))
                 .collect(),
+            path: vec![],
         });
     }
     // Segments: random pairs of distinct points, vertices or not (drawn last, so that the
