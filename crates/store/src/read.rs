@@ -119,13 +119,14 @@ const EDGE_RTREE_SQL: &str = "SELECT e.id, e.a, e.b, e.kind
 const EDGE_LEVEL_SQL: &str = "SELECT id, a, b, kind FROM edges
      WHERE first_level <= ?1 AND last_level >= ?1 ORDER BY id";
 /// The columns of a whole edge row, as [`edge_from_row`] reads them.
-const EDGE_COLUMNS: &str = "id, a, b, kind, first_level, last_level, line_ids";
+const EDGE_COLUMNS: &str = "id, a, b, kind, first_level, last_level, line_ids, path";
 
 /// An edge row selected with [`EDGE_COLUMNS`]: its id and the edge.
 fn edge_from_row(r: &rusqlite::Row) -> Result<(i64, ConstraintEdge), StoreError> {
     let id: i64 = r.get(0)?;
     let kind: String = r.get(3)?;
     let line_ids: String = r.get(6)?;
+    let path: String = r.get(7)?;
     Ok((
         id,
         ConstraintEdge {
@@ -136,7 +137,8 @@ fn edge_from_row(r: &rusqlite::Row) -> Result<(i64, ConstraintEdge), StoreError>
             last_level: r.get(5)?,
             line_ids: serde_json::from_str(&line_ids)
                 .map_err(|e| corrupt(format!("edge {id}: line_ids: {e}")))?,
-            path: Vec::new(),
+            path: serde_json::from_str(&path)
+                .map_err(|e| corrupt(format!("edge {id}: path: {e}")))?,
         },
     ))
 }

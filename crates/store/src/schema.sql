@@ -34,7 +34,9 @@ CREATE VIRTUAL TABLE triangles_rtree USING rtree(
     id, min_x, max_x, min_y, max_y, min_level, max_level
 );
 
--- Constraint edges with their lifetimes. line_ids: JSON array of breakline ids.
+-- Constraint edges with their lifetimes. line_ids: JSON array of breakline ids. path: for a
+-- generalized edge, JSON array of the breakline vertices (point ids) it stands for, strictly
+-- between a and b; [] for a real edge.
 CREATE TABLE edges(
     id          INTEGER PRIMARY KEY,
     a           INTEGER NOT NULL REFERENCES points(id),
@@ -42,7 +44,8 @@ CREATE TABLE edges(
     kind        TEXT NOT NULL CHECK (kind IN ('real', 'generalized')),
     first_level INTEGER NOT NULL,
     last_level  INTEGER NOT NULL,
-    line_ids    TEXT NOT NULL
+    line_ids    TEXT NOT NULL,
+    path        TEXT NOT NULL DEFAULT '[]'
 );
 
 CREATE VIRTUAL TABLE edges_rtree USING rtree(

@@ -304,11 +304,12 @@ fn write_file(
     progress(WriteStage::Edges, 0, total);
     {
         let mut st = tx.prepare(
-            "INSERT INTO edges(id, a, b, kind, first_level, last_level, line_ids)
-             VALUES (?,?,?,?,?,?,?)",
+            "INSERT INTO edges(id, a, b, kind, first_level, last_level, line_ids, path)
+             VALUES (?,?,?,?,?,?,?,?)",
         )?;
         for (i, e) in p.edges.iter().enumerate() {
             let line_ids = serde_json::to_string(&e.line_ids).expect("a list of integers");
+            let path = serde_json::to_string(&e.path).expect("a list of integers");
             st.execute(params![
                 i as i64,
                 e.a,
@@ -316,7 +317,8 @@ fn write_file(
                 e.kind.as_str(),
                 e.first_level,
                 e.last_level,
-                line_ids
+                line_ids,
+                path
             ])?;
             tick(progress, WriteStage::Edges, i as u64 + 1, total);
         }

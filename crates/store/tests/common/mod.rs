@@ -239,7 +239,11 @@ pub fn quadtree(seed: u64, nb: u32, levels: u32, split: f64) -> Pyramid {
             line_ids: (0..rng.gen_range(1..4))
                 .map(|_| rng.gen_range(0..1000))
                 .collect(),
-            path: vec![],
+            path: if kind == EdgeKind::Generalized {
+                vec![t.v[(k + 2) % 3]]
+            } else {
+                vec![]
+            },
         });
     }
     // Segments: random pairs of distinct points, vertices or not (drawn last, so that the
