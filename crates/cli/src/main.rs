@@ -1,2 +1,118 @@
 #![forbid(unsafe_code)]
-fn main() {}
+//! `cdp`: build, inspect, extract, query and validate constrained Delaunay pyramids.
+//!
+//! Thin: argument parsing, progress bars and output formatting. The work is done by
+//! `cdp-io` (reading terrain files), `cdp-pyramid` (building and checking) and `cdp-store`
+//! (the SQLite pyramid file).
+
+mod build;
+mod extract;
+mod format;
+mod height;
+mod info;
+mod validate;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+const ABOUT: &str = "Constrained Delaunay pyramids: multi-resolution terrain TINs";
+
+const LONG_ABOUT: &str = "\
+Constrained Delaunay pyramids: multi-resolution terrain TINs.
+
+A pyramid holds several triangulations (levels) of one terrain, from coarse to fine:
+level k approximates every data point within its tolerance ε_k (ε_0 > ε_1 > ...), and
+each triangle is stored once for all the levels it lives through. `cdp build` makes a
+pyramid file (SQLite) from a terrain file; the other commands read it.";
+
+const AFTER_HELP: &str = "\
+Examples:
+  cdp build data/jacksboro.tif                    # writes jacksboro.cdp
+  cdp build dem.asc --levels 10,5,2,1 -o dem.cdp  # tolerances in height units
+  cdp info jacksboro.cdp
+  cdp extract jacksboro.cdp --level 2 --format obj -o level2.obj
+  cdp height jacksboro.cdp --level 5 -84.2 36.35
+  cdp validate jacksboro.cdp
+
+Exit status: 0 on success, 1 on an error (or, for validate, on a violation), 2 on a
+command-line usage error.";
+
+#[derive(Parser, Debug)]
+#[command(name = "cdp", version, about = ABOUT, long_about = LONG_ABOUT, after_help = AFTER_HELP)]
+#[command(propagate_version = true, arg_required_else_help = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    Build(build::BuildArgs),
+    Info(info::InfoArgs),
+    Extract(extract::ExtractArgs),
+    Height(height::HeightArgs),
+    Validate(validate::ValidateArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Build(a) => build::run(a),
+        Command::Info(a) => info::run(a),
+        Command::Extract(a) => extract::run(a),
+        Command::Height(a) => height::run(a),
+        Command::Validate(a) => validate::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", cause_chain(&e));
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The error and all its causes, `: `-separated, leaving out a cause whose text the
+/// message already contains (many library errors include their source in their text).
+fn cause_chain(e: &anyhow::Error) -> String {
+    let mut msg = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !msg.contains(&c) {
+            msg.push_str(": ");
+            msg.push_str(&c);
+        }
+    }
+    msg
+}
+
+/// Whether the error is a write to a closed pipe (`cdp extract ... | head`): not worth a
+/// message.
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use anyhow::Context;
+    use clap::CommandFactory;
+
+    #[test]
+    fn cli_is_well_formed() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn chain_skips_repeated_causes() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "gone");
+        let e = anyhow::Error::new(io).context("cannot read x: gone");
+        assert_eq!(cause_chain(&e), "cannot read x: gone");
+        let e: anyhow::Result<()> = Err(anyhow::anyhow!("inner")).context("outer");
+        assert_eq!(cause_chain(&e.unwrap_err()), "outer: inner");
+    }
+}

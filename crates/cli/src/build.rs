@@ -1,0 +1,409 @@
+//! `cdp build`: read a terrain file, build its pyramid, write the pyramid file.
+
+use crate::format::{self, bytes, int, num, secs};
+use anyhow::{bail, Context, Result};
+use cdp_io::{Duplicates, ReadOptions};
+use cdp_pyramid::{BuildOptions, LevelSpec, Meta, Progress, Tolerance};
+use cdp_store::{write_pyramid, WriteOptions, WriteStage};
+use clap::{Args, ValueEnum};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// Build a pyramid file from a terrain file.
+///
+/// Reads the points of INPUT, builds the levels by greedy insertion (each level adds points
+/// until every data point is within the level's tolerance of the surface), and writes the
+/// pyramid file atomically: on any error no output file is left behind. Then prints a
+/// summary table (or, with --json, the same JSON as `cdp info --json`).
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Examples:
+  cdp build data/jacksboro.tif
+  cdp build data/jacksboro.xyz --levels 5%,1%,0.2% -o jb.cdp --force
+  cdp build data/autzen_trim.laz --classes 2 --duplicates mean")]
+pub struct BuildArgs {
+    /// The terrain file. Format by extension: GeoTIFF (.tif, .tiff), ESRI ASCII grid
+    /// (.asc, with an optional .prj beside it), XYZ text (.xyz, .csv, .txt: one `x y z`
+    /// per line, whitespace or commas), LAS/LAZ (.las, .laz).
+    #[arg(value_name = "INPUT")]
+    pub input: PathBuf,
+
+    /// The level tolerances, coarsest first, comma-separated and strictly decreasing:
+    /// heights in the data's units (`40,20,10`) or percentages of the data's z range
+    /// (`5%,2%,1%`). [default: six levels geometric from 5% to 0.1% of the z range:
+    /// 5%, 2.29%, 1.05%, 0.48%, 0.22%, 0.1%]
+    #[arg(long, value_name = "EPS,...", allow_hyphen_values = true)]
+    pub levels: Option<LevelSpec>,
+
+    /// The pyramid file to write. [default: INPUT's file stem + `.cdp`, in the current
+    /// directory]
+    #[arg(short, long, value_name = "OUT")]
+    pub output: Option<PathBuf>,
+
+    /// Replace OUT if it exists (atomically, once the new file is complete). Without it, an
+    /// existing OUT is an error, reported before anything is read.
+    #[arg(long)]
+    pub force: bool,
+
+    /// What to do with points that share x and y but differ in z. Exact duplicates (same
+    /// z) are always merged silently.
+    #[arg(long, value_enum, default_value_t = DupPolicy::Error, value_name = "POLICY")]
+    pub duplicates: DupPolicy,
+
+    /// LAS/LAZ only: keep only the points of these classification codes, comma-separated
+    /// (e.g. `2` for ground, `2,9` for ground and water). [default: all points]
+    #[arg(long, value_name = "CODE,...", value_delimiter = ',')]
+    pub classes: Option<Vec<u8>>,
+
+    /// Show no progress bars and no warnings (progress bars are also hidden when stderr is
+    /// not a terminal).
+    #[arg(short, long)]
+    pub quiet: bool,
+
+    /// Print the summary as JSON, the same as `cdp info --json` on the new file.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `--duplicates` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DupPolicy {
+    /// Fail, naming both points and where they are in the file.
+    Error,
+    /// Keep the first point's z.
+    First,
+    /// Use the mean z.
+    Mean,
+    /// Use the lowest z.
+    Min,
+    /// Use the highest z.
+    Max,
+}
+
+impl From<DupPolicy> for Duplicates {
+    fn from(d: DupPolicy) -> Self {
+        match d {
+            DupPolicy::Error => Duplicates::Error,
+            DupPolicy::First => Duplicates::First,
+            DupPolicy::Mean => Duplicates::Mean,
+            DupPolicy::Min => Duplicates::Min,
+            DupPolicy::Max => Duplicates::Max,
+        }
+    }
+}
+
+/// The default output: INPUT's stem + `.cdp` in the current directory.
+fn default_output(input: &Path) -> Result<PathBuf> {
+    let stem = input
+        .file_stem()
+        .filter(|s| !s.is_empty())
+        .with_context(|| {
+            format!(
+                "cannot name the output after {}: give -o OUT",
+                input.display()
+            )
+        })?;
+    let mut name = stem.to_os_string();
+    name.push(".cdp");
+    Ok(PathBuf::from(name))
+}
+
+/// Tolerances of one kind can be checked before reading: their order does not depend on
+/// the z range.
+fn check_levels_early(spec: &LevelSpec) -> Result<()> {
+    let all_abs = spec.0.iter().all(|t| matches!(t, Tolerance::Absolute(_)));
+    let all_pct = spec.0.iter().all(|t| matches!(t, Tolerance::Percent(_)));
+    if all_abs || all_pct {
+        spec.resolve(100.0).context("invalid --levels")?;
+    }
+    Ok(())
+}
+
+fn bar_style(template: &str) -> ProgressStyle {
+    ProgressStyle::with_template(template)
+        .expect("a valid template")
+        .progress_chars("=> ")
+}
+
+pub fn run(a: BuildArgs) -> Result<ExitCode> {
+    let start = Instant::now();
+    let out = match &a.output {
+        Some(o) => o.clone(),
+        None => default_output(&a.input)?,
+    };
+    if !a.force && std::fs::symlink_metadata(&out).is_ok() {
+        bail!(
+            "{} already exists (use --force to overwrite it, or -o to write elsewhere)",
+            out.display()
+        );
+    }
+    let spec = a.levels.clone().unwrap_or_default();
+    check_levels_early(&spec)?;
+    let mp = format::progress(a.quiet);
+
+    // Read.
+    let t0 = Instant::now();
+    let ropts = ReadOptions {
+        classes: a.classes.clone(),
+        duplicates: a.duplicates.into(),
+    };
+    let read_bar = mp.add(ProgressBar::new(0));
+    read_bar.set_style(bar_style(
+        "{prefix:>9} [{bar:30}] {percent:>3}% {msg} ({elapsed})",
+    ));
+    read_bar.set_prefix("reading");
+    read_bar.set_message(a.input.display().to_string());
+    let cloud = cdp_io::read_points_with_progress(&a.input, &ropts, &mut |done, total| {
+        read_bar.set_length(total);
+        read_bar.set_position(done);
+    });
+    read_bar.finish_and_clear();
+    let cloud = cloud?;
+    let t_read = t0.elapsed();
+    if !a.quiet {
+        let _ = mp.println(format!(
+            "read {} points from {} ({}) in {}",
+            int(cloud.points.len() as u64),
+            a.input.display(),
+            cloud.format,
+            secs(t_read)
+        ));
+        if cloud.merged_conflicts > 0 {
+            let _ = mp.println(format!(
+                "warning: merged {} points with the same x, y but another z (--duplicates {})",
+                int(cloud.merged_conflicts as u64),
+                ropts.duplicates
+            ));
+        }
+    }
+
+    // Build.
+    let t1 = Instant::now();
+    let build_params = serde_json::json!({
+        "levels": spec.to_string(),
+        "duplicates": ropts.duplicates.name(),
+        "classes": a.classes,
+        "input_format": cloud.format.name(),
+        "generator": format!("cdp {}", env!("CARGO_PKG_VERSION")),
+    });
+    let opts = BuildOptions {
+        levels: spec,
+        meta: Meta {
+            crs: cloud.crs.clone(),
+            sources: vec![a.input.display().to_string()],
+            build_params,
+        },
+        ..BuildOptions::default()
+    };
+    let pyramid = {
+        let mut bars = LevelBars::new(&mp);
+        let r = cdp_pyramid::build(&cloud.points, &opts, &mut |p| bars.report(p));
+        bars.finish();
+        r
+    }
+    .with_context(|| format!("cannot build the pyramid of {}", a.input.display()))?;
+    drop(cloud);
+    let t_build = t1.elapsed();
+
+    // Write.
+    let t2 = Instant::now();
+    let write_bar = mp.add(ProgressBar::new(0));
+    write_bar.set_style(bar_style(
+        "{prefix:>9} [{bar:30}] {pos}/{len} {msg} ({elapsed})",
+    ));
+    write_bar.set_prefix("writing");
+    let mut stage = None;
+    let written = write_pyramid(
+        &out,
+        &pyramid,
+        &WriteOptions { force: a.force },
+        &mut |s, done, total| {
+            if stage != Some(s) {
+                stage = Some(s);
+                write_bar.set_message(stage_name(s));
+                write_bar.set_length(total);
+            }
+            write_bar.set_position(done);
+        },
+    );
+    write_bar.finish_and_clear();
+    written.with_context(|| format!("cannot write {}", out.display()))?;
+    drop(pyramid);
+    let t_write = t2.elapsed();
+
+    let store = format::open_store(&out)?;
+    let info = store.info();
+    let mut w = std::io::stdout().lock();
+    if a.json {
+        writeln!(w, "{}", format::info_json(info))?;
+    } else {
+        writeln!(
+            w,
+            "wrote {}, {}: {} level(s) from {}",
+            out.display(),
+            bytes(info.file_size),
+            info.levels.len(),
+            a.input.display()
+        )?;
+        write!(w, "{}", format::levels_table(info))?;
+        writeln!(
+            w,
+            "time: read {}, build {}, write {}, total {}",
+            secs(t_read),
+            secs(t_build),
+            secs(t_write),
+            secs(start.elapsed())
+        )?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn stage_name(s: WriteStage) -> &'static str {
+    match s {
+        WriteStage::Points => "points",
+        WriteStage::Triangles => "triangles",
+        WriteStage::TriangleIndex => "triangle index",
+        WriteStage::Edges => "constraint edges",
+        WriteStage::EdgeIndex => "constraint index",
+        WriteStage::Links => "links",
+        WriteStage::Finish => "finishing",
+    }
+}
+
+/// One spinner per level while it is refined, then its figures; one for the links.
+struct LevelBars<'a> {
+    mp: &'a MultiProgress,
+    levels: BTreeMap<usize, ProgressBar>,
+    links: Option<ProgressBar>,
+    last_draw: Instant,
+}
+
+impl<'a> LevelBars<'a> {
+    fn new(mp: &'a MultiProgress) -> Self {
+        LevelBars {
+            mp,
+            levels: BTreeMap::new(),
+            links: None,
+            last_draw: Instant::now() - Duration::from_secs(1),
+        }
+    }
+
+    fn spinner(&mut self, level: usize) -> &ProgressBar {
+        let mp = self.mp;
+        self.levels.entry(level).or_insert_with(|| {
+            let b = mp.add(ProgressBar::new_spinner());
+            b.set_style(
+                ProgressStyle::with_template("{spinner} {prefix:>9} {msg} ({elapsed})")
+                    .expect("a valid template"),
+            );
+            b.set_prefix(format!("level {level}"));
+            b.enable_steady_tick(Duration::from_millis(120));
+            b
+        })
+    }
+
+    fn report(&mut self, p: &Progress) {
+        match *p {
+            Progress::Breaklines(ref r) => {
+                let _ = self.mp.println(format!(
+                    "breaklines: {} line(s), {} point(s) added",
+                    r.lines, r.added_points
+                ));
+            }
+            Progress::Refining {
+                level,
+                epsilon,
+                vertices,
+                max_error,
+            } => {
+                // Reports may come for every insertion: format at most 20 times a second.
+                let now = Instant::now();
+                if now.duration_since(self.last_draw) < Duration::from_millis(50)
+                    && self.levels.contains_key(&level)
+                {
+                    return;
+                }
+                self.last_draw = now;
+                self.spinner(level).set_message(format!(
+                    "ε {}: {} vertices, max error {}",
+                    num(epsilon),
+                    int(vertices as u64),
+                    num(max_error)
+                ));
+            }
+            Progress::LevelDone {
+                level,
+                epsilon,
+                vertices,
+                triangles,
+                max_error,
+            } => {
+                let b = self.spinner(level).clone();
+                b.set_style(
+                    ProgressStyle::with_template("  {prefix:>9} {msg}").expect("a valid template"),
+                );
+                b.finish_with_message(format!(
+                    "ε {}: {} vertices, {} triangles, max error {}",
+                    num(epsilon),
+                    int(vertices as u64),
+                    int(triangles as u64),
+                    num(max_error)
+                ));
+            }
+            Progress::Linking { level } => {
+                let mp = self.mp;
+                let b = self.links.get_or_insert_with(|| {
+                    let b = mp.add(ProgressBar::new_spinner());
+                    b.set_style(
+                        ProgressStyle::with_template("{spinner} {prefix:>9} {msg} ({elapsed})")
+                            .expect("a valid template"),
+                    );
+                    b.set_prefix("links");
+                    b.enable_steady_tick(Duration::from_millis(120));
+                    b
+                });
+                b.set_message(format!("levels {} → {level}", level.saturating_sub(1)));
+            }
+        }
+    }
+
+    fn finish(self) {
+        for b in self.levels.values() {
+            if !b.is_finished() {
+                b.finish_and_clear();
+            }
+        }
+        if let Some(b) = self.links {
+            b.finish_and_clear();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_output_is_the_stem_in_the_current_directory() {
+        assert_eq!(
+            default_output(Path::new("../data/jacksboro.tif")).unwrap(),
+            PathBuf::from("jacksboro.cdp")
+        );
+        assert_eq!(
+            default_output(Path::new("a.b.xyz")).unwrap(),
+            PathBuf::from("a.b.cdp")
+        );
+        assert!(default_output(Path::new("/")).is_err());
+    }
+
+    #[test]
+    fn early_level_check() {
+        assert!(check_levels_early(&"4,5".parse().unwrap()).is_err());
+        assert!(check_levels_early(&"5%,1%".parse().unwrap()).is_ok());
+        assert!(check_levels_early(&"5%,1".parse().unwrap()).is_ok());
+    }
+}

@@ -1,0 +1,53 @@
+//! `cdp info`: what a pyramid file holds.
+
+use crate::format;
+use anyhow::Result;
+use clap::Args;
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Show what a pyramid file holds.
+///
+/// Per level: the tolerance ε, vertices, triangles, constraint edges (real and
+/// generalized), the largest vertical error and the RMSE over all data points; then the
+/// stored totals (each triangle and constraint edge is stored once for all the levels it
+/// lives through), the bounds, the CRS and the file size.
+#[derive(Args, Debug)]
+#[command(after_help = "\
+JSON (--json):
+  {\"file\", \"levels\": [{\"level\", \"epsilon\", \"vertices\", \"triangles\", \"constraints\",
+  \"real_constraints\", \"generalized_constraints\", \"max_error\", \"rmse\"}, ...],
+  \"totals\": {\"levels\", \"points\", \"vertices\", \"triangles\", \"level_triangles\",
+  \"constraints\", \"links\"}, \"bounds\": {\"min_x\", \"min_y\", \"min_z\", \"max_x\", \"max_y\",
+  \"max_z\"}, \"crs\", \"file_size\", \"format_version\", \"generator\", \"created_at\",
+  \"sources\", \"build_params\"}
+  constraints = real_constraints + generalized_constraints. In totals, triangles and
+  constraints count stored rows, level_triangles the sum over the levels, vertices the
+  vertices of the finest level, points all data points (vertices or not).")]
+pub struct InfoArgs {
+    /// The pyramid file (written by `cdp build`).
+    #[arg(value_name = "FILE")]
+    pub file: PathBuf,
+
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(a: InfoArgs) -> Result<ExitCode> {
+    let store = format::open_store(&a.file)?;
+    let info = store.info();
+    let mut out = std::io::stdout().lock();
+    if a.json {
+        writeln!(out, "{}", format::info_json(info))?;
+    } else {
+        write!(
+            out,
+            "{}\n{}",
+            format::info_header(info),
+            format::levels_table(info)
+        )?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
