@@ -173,11 +173,17 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             secs(t_read)
         ));
         if cloud.merged_conflicts > 0 {
-            let _ = mp.println(format!(
+            // A warning goes to stderr even when the progress display is hidden.
+            let w = format!(
                 "warning: merged {} points with the same x, y but another z (--duplicates {})",
                 int(cloud.merged_conflicts as u64),
                 ropts.duplicates
-            ));
+            );
+            if mp.is_hidden() {
+                eprintln!("{w}");
+            } else {
+                let _ = mp.println(w);
+            }
         }
     }
 

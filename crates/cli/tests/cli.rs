@@ -755,7 +755,7 @@ fn build_of_bad_input_fails_cleanly() {
     only(d, &["dem.foo", "dup.xyz", "junk.xyz", "nan.xyz"]);
 
     // The duplicates policy merges them.
-    let j = json(&cdp(&[
+    let o = cdp(&[
         "build",
         s(&dup),
         "-o",
@@ -765,7 +765,13 @@ fn build_of_bad_input_fails_cleanly() {
         "--levels",
         "0.5",
         "--json",
-    ]));
+    ]);
+    let j = json(&o);
+    assert!(
+        stderr(&o).contains("warning: merged 1 points"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(j["totals"]["points"], 3);
     assert_eq!(j["bounds"]["max_z"], 5.0);
     assert_eq!(j["build_params"]["duplicates"], "max");
