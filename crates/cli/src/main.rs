@@ -1,5 +1,6 @@
 #![forbid(unsafe_code)]
-//! `cdp`: build, inspect, extract, query and validate constrained Delaunay pyramids.
+//! `cdp`: build, inspect, extract, query and validate constrained Delaunay pyramids, and
+//! measure how closely their levels follow breaklines.
 //!
 //! Thin: argument parsing, progress bars and output formatting. The work is done by
 //! `cdp-io` (reading terrain files), `cdp-pyramid` (building and checking) and `cdp-store`
@@ -7,6 +8,7 @@
 
 mod build;
 mod extract;
+mod fidelity;
 mod format;
 mod height;
 mod info;
@@ -33,6 +35,7 @@ Examples:
   cdp extract jacksboro.cdp --level 2 --format obj -o level2.obj
   cdp height jacksboro.cdp --level 5 -84.2 36.35
   cdp validate jacksboro.cdp
+  cdp fidelity valley.cdp --breaklines data/valley-breaklines.geojson
 
 Exit status: 0 on success, 1 on an error (or, for validate, on a violation), 2 on a
 command-line usage error.";
@@ -52,6 +55,7 @@ enum Command {
     Extract(extract::ExtractArgs),
     Height(height::HeightArgs),
     Validate(validate::ValidateArgs),
+    Fidelity(fidelity::FidelityArgs),
 }
 
 fn main() -> ExitCode {
@@ -62,6 +66,7 @@ fn main() -> ExitCode {
         Command::Extract(a) => extract::run(a),
         Command::Height(a) => height::run(a),
         Command::Validate(a) => validate::run(a),
+        Command::Fidelity(a) => fidelity::run(a),
     };
     match result {
         Ok(code) => code,

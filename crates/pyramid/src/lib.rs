@@ -4,6 +4,7 @@
 pub mod breaklines;
 pub mod build;
 pub mod check;
+pub mod fidelity;
 pub mod generalize;
 pub mod geom;
 pub mod levels;
