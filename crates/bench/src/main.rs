@@ -8,6 +8,7 @@ mod fractal;
 mod kernel;
 mod measure;
 mod peers;
+mod pyramid;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -51,6 +52,35 @@ enum Command {
         #[arg(long, default_value = "bench-out/fractal")]
         out: std::path::PathBuf,
     },
+    /// The whole pyramid (read, build, write) against pydelatin's finest level; scattered
+    /// points and LAZ throughput; window queries through the file.
+    Pyramid {
+        /// Runs per implementation; the median is reported.
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// Only the cases whose name contains this (fractal_2049, jacksboro, scattered_1m,
+        /// laz_autzen, window_query).
+        #[arg(long)]
+        case: Option<String>,
+        /// Hurst exponent of the fractal (lower is rougher). 0.75 makes pydelatin take about
+        /// the 6.5 s the issue quotes for its 0.2% level on this machine.
+        #[arg(long, default_value_t = 0.75)]
+        hurst: f64,
+        /// Where the inputs and outputs go.
+        #[arg(long, default_value = "bench-out")]
+        out: std::path::PathBuf,
+    },
+    /// One pyramid run in this process (used by `pyramid`).
+    #[command(hide = true)]
+    OnePyramid {
+        input: String,
+        #[arg(long)]
+        levels: String,
+        #[arg(long)]
+        out: std::path::PathBuf,
+        #[arg(long)]
+        no_grid: bool,
+    },
     /// One measurement in this process (used by the other commands).
     #[command(hide = true)]
     One {
@@ -77,6 +107,12 @@ fn main() -> Result<()> {
             cell,
             out,
         } => fractal::run(size_exp, seed, cell, &out),
+        Command::Pyramid { runs, case, hurst, out } => pyramid::run(&pyramid::Args { runs, case, hurst, out }),
+        Command::OnePyramid { input, levels, out, no_grid } => {
+            let m = pyramid::one(&input, &levels, &out, !no_grid)?;
+            println!("{}", serde_json::to_string(&m)?);
+            Ok(())
+        }
         Command::One {
             case,
             implementation,

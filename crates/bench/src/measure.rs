@@ -17,9 +17,14 @@ pub fn peak_rss_mib() -> f64 {
 
 /// Runs `cdp-bench one ARGS...` in a child process and parses its JSON line.
 pub fn child(args: &[String]) -> Result<Value> {
+    child_with("one", args)
+}
+
+/// Runs `cdp-bench SUBCOMMAND ARGS...` in a child process and parses its JSON line.
+pub fn child_with(sub: &str, args: &[String]) -> Result<Value> {
     let exe = std::env::current_exe()?;
     let out = Command::new(exe)
-        .arg("one")
+        .arg(sub)
         .args(args)
         .output()
         .context("starting a child run")?;

@@ -48,6 +48,21 @@ pub struct BuildOptions {
     pub breakline_options: BreaklineOptions,
     /// Constraint generalization (paper §2.2).
     pub generalize: GeneralizeOptions,
+    /// When the first `cols * rows` points are the nodes of a grid in row-major order, its
+    /// layout: a triangle's bucket of grid nodes is then enumerated by rasterizing the
+    /// triangle over the grid (the grid is its own spatial index) instead of kept as a list.
+    pub grid: Option<GridLayout>,
+}
+
+/// The layout of a grid of points: point `row * cols + col` is the node (col, row) at
+/// `x = x0 + (col + o) * dx`, `y = y0 + (row + o) * dy` with `(x0, dx, 0, y0, 0, dy)` the
+/// geotransform and `o` 0.5 (pixel-is-area) or 0 (pixel-is-point).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridLayout {
+    pub cols: usize,
+    pub rows: usize,
+    pub geotransform: [f64; 6],
+    pub pixel_is_point: bool,
 }
 
 /// Rounds of "refine, generalize" per level before the final refinement.
@@ -137,7 +152,10 @@ pub fn build(
     let hull_ids: Vec<VertexId> = hull.iter().map(|&i| VertexId(i)).collect();
     let cdt = Cdt::from_convex_polygon(xy, z, &hull_ids)
         .map_err(|e| BuildError::Degenerate(e.to_string()))?;
+    let t_init = std::time::Instant::now();
     let mut r = Refiner::new(cdt, points.len(), segments);
+    r.raster = opts.grid.and_then(|g| Raster::new(g, points));
+    r.floor = *eps.last().expect("levels are not empty");
     for &v in &hull {
         r.first_level[v as usize] = 0;
     }
@@ -145,10 +163,15 @@ pub fn build(
     for &v in &hull {
         r.connect(v, 0)?;
     }
+    if std::env::var_os("CDP_PROFILE").is_some() {
+        eprintln!("init {:?}", t_init.elapsed());
+    }
     let mut levels = Vec::with_capacity(eps.len());
     for (i, &e) in eps.iter().enumerate() {
         let level = i as u32;
+        let t_refine = std::time::Instant::now();
         r.refine(level, e, progress)?;
+        let t_refine = t_refine.elapsed();
         let (mut radius, mut gamma) = (0.0, 0.0);
         if opts.generalize.enabled && !r.segments.is_empty() {
             // Refine and generalize until generalization changes nothing (or a few rounds):
@@ -164,7 +187,11 @@ pub fn build(
             }
         }
         progress(&Progress::Linking { level: i });
+        let t_seal = std::time::Instant::now();
         let mut info = r.seal(level, e);
+        if std::env::var_os("CDP_PROFILE").is_some() {
+            eprintln!("level {i}: refine {t_refine:?} seal {:?}", t_seal.elapsed());
+        }
         info.radius = radius;
         info.gamma = gamma;
         levels.push(info);
@@ -268,6 +295,155 @@ struct Refiner {
     /// (smaller end, larger end, kind).
     edges: Vec<ConstraintEdge>,
     open_edges: HashMap<(u32, u32, EdgeKind), u32>,
+    /// The grid the first points form, if they do.
+    raster: Option<Raster>,
+    /// The finest level's tolerance.
+    floor: f64,
+}
+
+/// A grid of points (see [`GridLayout`]) in pixel coordinates: node (col, row) is at
+/// (col, row); other points map through the inverse geotransform.
+#[derive(Clone, Copy, Debug)]
+struct Raster {
+    cols: usize,
+    rows: usize,
+    /// Points `0..nodes` are the grid nodes.
+    nodes: u32,
+    x0: f64,
+    y0: f64,
+    dx: f64,
+    dy: f64,
+}
+
+/// Slack of the raster inside test, in pixel units squared: a node this close outside an
+/// edge is taken as inside, so that rounding never leaves a node out of every triangle
+/// (counting a node near an edge in both triangles is harmless for maximum errors).
+const RASTER_SLACK: f64 = 1e-4;
+
+impl Raster {
+    /// The raster of `layout` if the points really start with its nodes (checked on a
+    /// sample against the geotransform, bit for bit).
+    fn new(layout: GridLayout, points: &[[f64; 3]]) -> Option<Raster> {
+        let [x0, dx, rx, y0, ry, dy] = layout.geotransform;
+        let nodes = layout.cols.checked_mul(layout.rows)?;
+        if rx != 0.0 || ry != 0.0 || nodes > points.len() || nodes == 0 || nodes > u32::MAX as usize
+        {
+            return None;
+        }
+        let o = if layout.pixel_is_point { 0.0 } else { 0.5 };
+        let step = (nodes / 997).max(1);
+        for id in (0..nodes).step_by(step).chain([nodes - 1]) {
+            let (c, r) = ((id % layout.cols) as f64, (id / layout.cols) as f64);
+            if points[id][0] != x0 + (c + o) * dx || points[id][1] != y0 + (r + o) * dy {
+                return None;
+            }
+        }
+        Some(Raster {
+            cols: layout.cols,
+            rows: layout.rows,
+            nodes: nodes as u32,
+            x0: x0 + o * dx,
+            y0: y0 + o * dy,
+            dx,
+            dy,
+        })
+    }
+
+    /// The node of largest vertical error in the triangle (not one of `corners`), and it.
+    fn worst_in(&self, pix: [(f64, f64); 3], zc: [f64; 3], corners: [u32; 3], z: &[f64]) -> (u32, f64) {
+        let p = Plane::new([pix[0].0, pix[0].1, zc[0]], [pix[1].0, pix[1].1, zc[1]], [pix[2].0, pix[2].1, zc[2]]);
+        let (mut best, mut best_err) = (NONE, -1.0f64);
+        self.scan(pix, |first, count, i0, j| {
+            let mut zp = p.at(i0 as f64, j as f64);
+            let gi = p.at(i0 as f64 + 1.0, j as f64) - zp;
+            let run = &z[first as usize..(first + count) as usize];
+            let (mut k_best, mut e_best) = (usize::MAX, best_err);
+            for (k, &zz) in run.iter().enumerate() {
+                let e = (zz - zp).abs();
+                if e > e_best {
+                    e_best = e;
+                    k_best = k;
+                }
+                zp += gi;
+            }
+            if k_best != usize::MAX {
+                let id = first + k_best as u32;
+                if !corners.contains(&id) {
+                    best = id;
+                    best_err = e_best;
+                } else {
+                    // A corner (error ~0) won: look again without it.
+                    let mut zp = p.at(i0 as f64, j as f64);
+                    for (k, &zz) in run.iter().enumerate() {
+                        let id = first + k as u32;
+                        let e = (zz - zp).abs();
+                        if e > best_err && !corners.contains(&id) {
+                            best_err = e;
+                            best = id;
+                        }
+                        zp += gi;
+                    }
+                }
+            }
+        });
+        (best, best_err)
+    }
+
+    #[inline]
+    fn pixel(&self, id: u32, p: Point) -> (f64, f64) {
+        if id < self.nodes {
+            (
+                (id as usize % self.cols) as f64,
+                (id as usize / self.cols) as f64,
+            )
+        } else {
+            ((p.x - self.x0) / self.dx, (p.y - self.y0) / self.dy)
+        }
+    }
+
+    /// Calls `f(first id, count, column, row)` for every run of grid nodes of one row in the
+    /// triangle (pixel coordinates `pix`), row by row, west to east.
+    fn scan(&self, pix: [(f64, f64); 3], mut f: impl FnMut(u32, u32, usize, usize)) {
+        let area = (pix[1].0 - pix[0].0) * (pix[2].1 - pix[0].1)
+            - (pix[2].0 - pix[0].0) * (pix[1].1 - pix[0].1);
+        if area == 0.0 {
+            return;
+        }
+        let s = area.signum();
+        let ymin = pix[0].1.min(pix[1].1).min(pix[2].1);
+        let ymax = pix[0].1.max(pix[1].1).max(pix[2].1);
+        let xmin = pix[0].0.min(pix[1].0).min(pix[2].0);
+        let xmax = pix[0].0.max(pix[1].0).max(pix[2].0);
+        let j0 = (ymin - 1e-6).ceil().max(0.0) as usize;
+        let j1 = ((ymax + 1e-6).floor() as i64).min(self.rows as i64 - 1);
+        if j1 < j0 as i64 {
+            return;
+        }
+        for j in j0..=j1 as usize {
+            let y = j as f64;
+            let (mut lo, mut hi) = (xmin - 1e-6, xmax + 1e-6);
+            for k in 0..3 {
+                let (a, b) = (pix[k], pix[(k + 1) % 3]);
+                // s * E(x) >= -slack with E(x) = (b.x - a.x)(y - a.y) - (b.y - a.y)(x - a.x).
+                let aa = -s * (b.1 - a.1);
+                let bb = s * ((b.0 - a.0) * (y - a.1) + (b.1 - a.1) * a.0);
+                if aa > 0.0 {
+                    lo = lo.max((-RASTER_SLACK - bb) / aa);
+                } else if aa < 0.0 {
+                    hi = hi.min((-RASTER_SLACK - bb) / aa);
+                } else if bb < -RASTER_SLACK {
+                    hi = lo - 1.0;
+                }
+            }
+            let i0 = lo.ceil().max(0.0);
+            let i1 = hi.floor().min(self.cols as f64 - 1.0);
+            if i1 < i0 {
+                continue;
+            }
+            let (i0, i1) = (i0 as usize, i1 as usize);
+            f((j * self.cols + i0) as u32, (i1 - i0 + 1) as u32, i0, j);
+        }
+    }
 }
 
 /// What a kernel constraint stands for.
@@ -306,6 +482,8 @@ impl Refiner {
             generalized: HashMap::new(),
             edges: Vec::new(),
             open_edges: HashMap::new(),
+            raster: None,
+            floor: 0.0,
             cdt,
             first_level: vec![NONE; n],
             next_in_bucket: vec![NONE; n],
@@ -354,7 +532,8 @@ impl Refiner {
         for &t in &self.created {
             self.birth[t.index()] = 0;
         }
-        self.moving = (0..self.first_level.len() as u32)
+        let first = self.raster.map_or(0, |r| r.nodes);
+        self.moving = (first..self.first_level.len() as u32)
             .filter(|&p| self.first_level[p as usize] == NONE)
             .collect();
         self.distribute()
@@ -374,11 +553,20 @@ impl Refiner {
                 )
             })
             .collect();
-        for &t in &created {
+        for (k, &t) in created.iter().enumerate() {
             let i = t.index();
             self.head[i] = NONE;
             self.cand[i] = NONE;
             self.cand_err[i] = -1.0;
+            if let Some(r) = self.raster {
+                let _ = k;
+                let corners = self.cdt.triangle(t).map(|v| v.0);
+                let pix = corners.map(|v| r.pixel(v, self.cdt.point(VertexId(v))));
+                let zc = corners.map(|v| self.cdt.height(VertexId(v)));
+                let (best, best_err) = r.worst_in(pix, zc, corners, self.cdt.heights());
+                self.cand[i] = best;
+                self.cand_err[i] = best_err;
+            }
         }
         let moving = std::mem::take(&mut self.moving);
         let mut hint = created.first().copied();
@@ -427,7 +615,8 @@ impl Refiner {
         }
         for &t in &created {
             let i = t.index();
-            if self.cand[i] != NONE {
+            // A candidate within the finest tolerance is never inserted: keep it off the heap.
+            if self.cand[i] != NONE && self.cand_err[i] > self.floor {
                 self.heap.push(Entry {
                     err: self.cand_err[i],
                     t: t.0,
@@ -604,14 +793,14 @@ impl Refiner {
         }
         let mut hit = Vec::new();
         for t in self.cdt.triangles_around(VertexId(p)) {
+            let v = self.cdt.triangle(t);
             for k in 0..3 {
+                // Only the edges at p: a constraint through p was split by it.
+                if v[k].0 != p && v[(k + 1) % 3].0 != p {
+                    continue;
+                }
                 if let Some(c) = self.cdt.edge_constraint(t, k) {
-                    if self
-                        .kinds
-                        .get(&c.0)
-                        .is_some_and(|k| k.kind == EdgeKind::Generalized)
-                        && !hit.contains(&c.0)
-                    {
+                    if self.kinds.get(&c.0).is_some_and(|k| k.kind == EdgeKind::Generalized) && !hit.contains(&c.0) {
                         hit.push(c.0);
                     }
                 }
@@ -730,10 +919,39 @@ impl Refiner {
                 });
             }
         }
+        let t = std::time::Instant::now();
         self.link_replaced(level);
         self.record_edges(level);
+        if std::env::var_os("CDP_PROFILE").is_some() {
+            eprintln!("  links+edges {:?}", t.elapsed());
+        }
         // Figures over all data points: vertices have no error.
         let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
+        if let Some(r) = self.raster {
+            // Each grid node once: the first triangle that covers it counts it.
+            let mut seen = vec![false; r.nodes as usize];
+            let z = self.cdt.heights();
+            for &t in &live {
+                let corners = self.cdt.triangle(t).map(|v| v.0);
+                let pix = corners.map(|v| r.pixel(v, self.cdt.point(VertexId(v))));
+                let zc = corners.map(|v| self.cdt.height(VertexId(v)));
+                let p = Plane::new([pix[0].0, pix[0].1, zc[0]], [pix[1].0, pix[1].1, zc[1]], [pix[2].0, pix[2].1, zc[2]]);
+                r.scan(pix, |first, count, i0, j| {
+                    let mut zp = p.at(i0 as f64, j as f64);
+                    let gi = p.at(i0 as f64 + 1.0, j as f64) - zp;
+                    for id in first as usize..(first + count) as usize {
+                        if !seen[id] {
+                            seen[id] = true;
+                            // Vertices have no error (their own plane passes through them).
+                            let e = if self.first_level[id] == NONE { (z[id] - zp).abs() } else { 0.0 };
+                            max_error = max_error.max(e);
+                            sum_sq += e * e;
+                        }
+                        zp += gi;
+                    }
+                });
+            }
+        }
         for &t in &live {
             let mut p = self.head[t.index()];
             if p == NONE {

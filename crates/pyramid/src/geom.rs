@@ -54,6 +54,11 @@ pub fn in_closed_triangle(t: [Point; 3], p: Point) -> bool {
 /// Two convex polygons have disjoint interiors exactly when one of their edges has the
 /// other polygon entirely in its closed outer half-plane (the separating axis theorem).
 pub fn overlap(a: [Point; 3], b: [Point; 3]) -> bool {
+    // Boxes that at most touch: interiors are disjoint (float comparisons are exact).
+    let (ba, bb) = (bbox(a), bbox(b));
+    if ba[2] <= bb[0] || bb[2] <= ba[0] || ba[3] <= bb[1] || bb[3] <= ba[1] {
+        return false;
+    }
     !separates(a, b) && !separates(b, a)
 }
 

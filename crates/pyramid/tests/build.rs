@@ -44,6 +44,34 @@ fn jacksboro_levels_pass_the_check() {
     eprintln!("check {:?}", t.elapsed());
 }
 
+fn grid_of(cloud: &cdp_io::PointCloud) -> Option<cdp_pyramid::build::GridLayout> {
+    cloud.grid.map(|g| cdp_pyramid::build::GridLayout {
+        cols: g.cols,
+        rows: g.rows,
+        geotransform: g.geotransform,
+        pixel_is_point: g.pixel_is_point,
+    })
+}
+
+#[test]
+fn grid_raster_path_passes_the_check_and_matches_buckets() {
+    let cloud = cdp_io::read_points(&data("jacksboro.tif"), &Default::default()).unwrap();
+    let mut o = opts("5%,2%,1%,0.5%,0.2%,0.1%");
+    o.grid = grid_of(&cloud);
+    assert!(o.grid.is_some());
+    let t = std::time::Instant::now();
+    let p = build(&cloud.points, &o, &mut |_| {}).unwrap();
+    eprintln!("raster build {:?}", t.elapsed());
+    assert_checks(&p, "jacksboro raster");
+    let b = build(&cloud.points, &opts("5%,2%,1%,0.5%,0.2%,0.1%"), &mut |_| {}).unwrap();
+    for (r, l) in p.levels.iter().zip(&b.levels) {
+        eprintln!("raster {} buckets {}", r.vertices, l.vertices);
+        let d = (r.vertices as f64 - l.vertices as f64).abs() / l.vertices as f64;
+        assert!(d < 0.01, "raster and bucket paths differ by {d}");
+        assert!((r.rmse - l.rmse).abs() < 0.05 * l.rmse.max(1e-9));
+    }
+}
+
 #[test]
 fn scattered_points_pass_the_check() {
     let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(5);
