@@ -107,8 +107,23 @@ fn main() -> Result<()> {
             cell,
             out,
         } => fractal::run(size_exp, seed, cell, &out),
-        Command::Pyramid { runs, case, hurst, out } => pyramid::run(&pyramid::Args { runs, case, hurst, out }),
-        Command::OnePyramid { input, levels, out, no_grid } => {
+        Command::Pyramid {
+            runs,
+            case,
+            hurst,
+            out,
+        } => pyramid::run(&pyramid::Args {
+            runs,
+            case,
+            hurst,
+            out,
+        }),
+        Command::OnePyramid {
+            input,
+            levels,
+            out,
+            no_grid,
+        } => {
             let m = pyramid::one(&input, &levels, &out, !no_grid)?;
             println!("{}", serde_json::to_string(&m)?);
             Ok(())

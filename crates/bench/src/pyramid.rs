@@ -34,7 +34,13 @@ fn child(args: &[String]) -> Result<Value> {
 
 /// One timed run of ours, in a fresh process.
 fn ours(input: &str, levels: &str, out: &Path, grid: bool) -> Result<Value> {
-    let mut args = vec![input.to_string(), "--levels".into(), levels.to_string(), "--out".into(), out.display().to_string()];
+    let mut args = vec![
+        input.to_string(),
+        "--levels".into(),
+        levels.to_string(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
     if !grid {
         args.push("--no-grid".into());
     }
@@ -49,7 +55,10 @@ pub fn run(a: &Args) -> Result<()> {
     std::fs::create_dir_all(&a.out)?;
     let want = |c: &str| a.case.as_deref().is_none_or(|w| c.contains(w));
 
-    for (case, levels) in [("fractal_2049", FRACTAL_LEVELS), ("jacksboro", JACKSBORO_LEVELS)] {
+    for (case, levels) in [
+        ("fractal_2049", FRACTAL_LEVELS),
+        ("jacksboro", JACKSBORO_LEVELS),
+    ] {
         if !want(case) {
             continue;
         }
@@ -60,7 +69,14 @@ pub fn run(a: &Args) -> Result<()> {
             let n = fractal::fractal_side(11);
             let z = fractal::fractal_dem_hurst(11, 1, a.hurst);
             let tif = a.out.join("fractal.tif");
-            fractal::write_geotiff(&tif, n, n, &z, fractal::default_geotransform(n, 10.0), Some(32633))?;
+            fractal::write_geotiff(
+                &tif,
+                n,
+                n,
+                &z,
+                fractal::default_geotransform(n, 10.0),
+                Some(32633),
+            )?;
             let raw = peers::grid_raw(&tif, &a.out.join("fractal.f32"))?;
             (tif, raw)
         };
@@ -123,7 +139,16 @@ pub fn run(a: &Args) -> Result<()> {
         }
     }
 
-    for (case, input) in [("scattered_1m", "scattered:1000000".to_string()), ("laz_autzen", peers::repo_root().join("data/autzen_trim.laz").display().to_string())] {
+    for (case, input) in [
+        ("scattered_1m", "scattered:1000000".to_string()),
+        (
+            "laz_autzen",
+            peers::repo_root()
+                .join("data/autzen_trim.laz")
+                .display()
+                .to_string(),
+        ),
+    ] {
         if !want(case) {
             continue;
         }
@@ -164,7 +189,10 @@ pub fn run(a: &Args) -> Result<()> {
 fn window_queries(a: &Args) -> Result<()> {
     let cdp = a.out.join("fractal_2049.cdp");
     if !cdp.exists() {
-        bail!("{} is missing: run the fractal_2049 case first", cdp.display());
+        bail!(
+            "{} is missing: run the fractal_2049 case first",
+            cdp.display()
+        );
     }
     let store = cdp_store::Store::open(&cdp)?;
     let info = store.info().clone();
@@ -209,19 +237,40 @@ pub fn one(input: &str, levels: &str, out: &Path, grid: bool) -> Result<Value> {
         let n: usize = n.parse()?;
         (scattered(n), None, input.to_string())
     } else {
-        let opts = cdp_io::ReadOptions { duplicates: cdp_io::Duplicates::Mean, ..Default::default() };
+        let opts = cdp_io::ReadOptions {
+            duplicates: cdp_io::Duplicates::Mean,
+            ..Default::default()
+        };
         let pc = cdp_io::read_points(Path::new(input), &opts)?;
-        let layout = pc.grid.filter(|_| grid).map(|g| GridLayout { cols: g.cols, rows: g.rows, geotransform: g.geotransform, pixel_is_point: g.pixel_is_point });
+        let layout = pc.grid.filter(|_| grid).map(|g| GridLayout {
+            cols: g.cols,
+            rows: g.rows,
+            geotransform: g.geotransform,
+            pixel_is_point: g.pixel_is_point,
+        });
         (pc.points, layout, input.to_string())
     };
     let read_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let opts = BuildOptions { levels: levels.parse()?, grid: layout, meta: cdp_pyramid::Meta { sources: vec![source], ..Default::default() }, ..Default::default() };
+    let opts = BuildOptions {
+        levels: levels.parse()?,
+        grid: layout,
+        meta: cdp_pyramid::Meta {
+            sources: vec![source],
+            ..Default::default()
+        },
+        ..Default::default()
+    };
     let p = build(&points, &opts, &mut |_| {})?;
     let build_s = t1.elapsed().as_secs_f64();
     drop(points);
     let t2 = Instant::now();
-    cdp_store::write_pyramid(out, &p, &cdp_store::WriteOptions { force: true }, &mut |_, _, _| {})?;
+    cdp_store::write_pyramid(
+        out,
+        &p,
+        &cdp_store::WriteOptions { force: true },
+        &mut |_, _, _| {},
+    )?;
     let write_s = t2.elapsed().as_secs_f64();
     Ok(json!({
         "points": p.points.len(),
@@ -244,11 +293,17 @@ fn scattered(n: usize) -> Vec<[f64; 3]> {
     let cell = 10_000.0 / (side - 1) as f64;
     (0..n)
         .map(|_| {
-            let (u, v) = (r.gen::<f64>() * (side - 1) as f64, r.gen::<f64>() * (side - 1) as f64);
+            let (u, v) = (
+                r.gen::<f64>() * (side - 1) as f64,
+                r.gen::<f64>() * (side - 1) as f64,
+            );
             let (i, j) = ((u as usize).min(side - 2), (v as usize).min(side - 2));
             let (fu, fv) = (u - i as f64, v - j as f64);
             let at = |a: usize, b: usize| f64::from(z[b * side + a]);
-            let h = at(i, j) * (1.0 - fu) * (1.0 - fv) + at(i + 1, j) * fu * (1.0 - fv) + at(i, j + 1) * (1.0 - fu) * fv + at(i + 1, j + 1) * fu * fv;
+            let h = at(i, j) * (1.0 - fu) * (1.0 - fv)
+                + at(i + 1, j) * fu * (1.0 - fv)
+                + at(i, j + 1) * (1.0 - fu) * fv
+                + at(i + 1, j + 1) * fu * fv;
             [500_000.0 + u * cell, 5_000_000.0 + v * cell, h]
         })
         .collect()

@@ -67,6 +67,56 @@ pub struct BuildArgs {
     /// Print the summary as JSON, the same as `cdp info --json` on the new file.
     #[arg(long)]
     pub json: bool,
+
+    /// Breaklines (rivers, ridges, shores) to keep at every level: GeoJSON (LineString,
+    /// MultiLineString; Polygon and MultiPolygon rings as closed lines) or ESRI Shapefile,
+    /// 2D or 3D. Repeatable. Every breakline vertex becomes a data point; each segment
+    /// enters a level as soon as both its ends are vertices of it.
+    #[arg(long, value_name = "FILE")]
+    pub breaklines: Vec<PathBuf>,
+
+    /// Where breakline heights come from: `given` uses 3D coordinates as they are (2D
+    /// vertices are interpolated from the surface); `surface` interpolates every vertex from
+    /// the full-resolution surface of the data points.
+    #[arg(long, value_enum, default_value_t = BreaklineZArg::Given, value_name = "FROM")]
+    pub breakline_z: BreaklineZArg,
+
+    /// Split two crossing breaklines at their crossing (one new vertex, z from the first
+    /// line; the z conflict is reported) instead of refusing them.
+    #[arg(long)]
+    pub split_crossings: bool,
+
+    /// Generalize breaklines at coarse levels (paper §2.2): chains of breakline segments not
+    /// yet in a level are represented by edges between vertices already in it.
+    #[arg(long, value_enum, default_value_t = OnOff::On, value_name = "on|off")]
+    pub generalize: OnOff,
+
+    /// The radius of the neighbourhoods U(·) used by generalization, as a multiple of the
+    /// level's typical edge length h (the side of an equilateral triangle of the level's
+    /// mean triangle area).
+    #[arg(long, default_value_t = cdp_pyramid::generalize::DEFAULT_RADIUS, value_name = "FACTOR")]
+    pub radius: f64,
+
+    /// γ: how far (as a multiple of h) the breakline path that a generalized edge stands for
+    /// may stray from it (paper §2.2, property 3).
+    #[arg(long, default_value_t = cdp_pyramid::generalize::DEFAULT_GAMMA, value_name = "FACTOR")]
+    pub gamma: f64,
+}
+
+/// `--breakline-z` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum BreaklineZArg {
+    /// 3D vertices keep their z; 2D ones are interpolated from the surface.
+    Given,
+    /// Every vertex is interpolated from the surface of the data points.
+    Surface,
+}
+
+/// `on` / `off`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum OnOff {
+    On,
+    Off,
 }
 
 /// `--duplicates` values.
@@ -187,23 +237,74 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         }
     }
 
+    // Breaklines.
+    let mut lines = Vec::new();
+    for path in &a.breaklines {
+        let set = cdp_io::read_breaklines(path)?;
+        if !a.quiet {
+            let _ = mp.println(format!(
+                "read {} breakline(s) from {}",
+                int(set.lines.len() as u64),
+                path.display()
+            ));
+        }
+        lines.extend(
+            set.lines
+                .into_iter()
+                .map(|l| cdp_pyramid::breaklines::Line {
+                    id: l.id,
+                    vertices: l.vertices,
+                    closed: l.closed,
+                }),
+        );
+    }
+
     // Build.
     let t1 = Instant::now();
+    let mut sources = vec![a.input.display().to_string()];
+    sources.extend(a.breaklines.iter().map(|p| p.display().to_string()));
     let build_params = serde_json::json!({
         "levels": spec.to_string(),
         "duplicates": ropts.duplicates.name(),
         "classes": a.classes,
         "input_format": cloud.format.name(),
+        "breaklines": a.breaklines.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "breakline_z": format!("{:?}", a.breakline_z).to_lowercase(),
+        "split_crossings": a.split_crossings,
+        "generalize": a.generalize == OnOff::On,
+        "radius": a.radius,
+        "gamma": a.gamma,
         "generator": format!("cdp {}", env!("CARGO_PKG_VERSION")),
     });
+    if !(a.radius.is_finite() && a.radius >= 0.0 && a.gamma.is_finite() && a.gamma >= 0.0) {
+        anyhow::bail!("--radius and --gamma must be finite and not negative");
+    }
     let opts = BuildOptions {
         levels: spec,
         meta: Meta {
             crs: cloud.crs.clone(),
-            sources: vec![a.input.display().to_string()],
+            sources,
             build_params,
         },
-        ..BuildOptions::default()
+        breaklines: lines,
+        breakline_options: cdp_pyramid::breaklines::BreaklineOptions {
+            z: match a.breakline_z {
+                BreaklineZArg::Given => cdp_pyramid::breaklines::BreaklineZ::AsGiven,
+                BreaklineZArg::Surface => cdp_pyramid::breaklines::BreaklineZ::Surface,
+            },
+            split_crossings: a.split_crossings,
+        },
+        generalize: cdp_pyramid::generalize::GeneralizeOptions {
+            enabled: a.generalize == OnOff::On,
+            radius: a.radius,
+            gamma: a.gamma,
+        },
+        grid: cloud.grid.map(|g| cdp_pyramid::build::GridLayout {
+            cols: g.cols,
+            rows: g.rows,
+            geotransform: g.geotransform,
+            pixel_is_point: g.pixel_is_point,
+        }),
     };
     let pyramid = {
         let mut bars = LevelBars::new(&mp);

@@ -207,6 +207,12 @@ pub fn build(
     Ok(r.finish(levels, bounds, opts.meta.clone()))
 }
 
+/// A triangle's vertices rotated so that the smallest id comes first (orientation kept).
+fn canonical(v: [u32; 3]) -> [u32; 3] {
+    let k = (0..3).min_by_key(|&i| v[i]).unwrap_or(0);
+    [v[k], v[(k + 1) % 3], v[(k + 2) % 3]]
+}
+
 fn bounds_of(points: &[[f64; 3]]) -> Bounds {
     let mut b = Bounds {
         min_x: f64::INFINITY,
@@ -274,8 +280,10 @@ struct Refiner {
     heap: BinaryHeap<Entry>,
     records: Vec<Triangle>,
     links: Vec<Link>,
-    /// Records replaced during the level being refined.
+    /// Records replaced during the level being refined, and by their vertices (a triangle
+    /// destroyed and made again identical within a level keeps its record).
     replaced: Vec<u32>,
+    replaced_shapes: HashMap<[u32; 3], u32>,
     // Scratch buffers.
     destroyed: Vec<TriangleId>,
     created: Vec<TriangleId>,
@@ -349,9 +357,23 @@ impl Raster {
         })
     }
 
-    /// The node of largest vertical error in the triangle (not one of `corners`), and it.
-    fn worst_in(&self, pix: [(f64, f64); 3], zc: [f64; 3], corners: [u32; 3], z: &[f64]) -> (u32, f64) {
-        let p = Plane::new([pix[0].0, pix[0].1, zc[0]], [pix[1].0, pix[1].1, zc[1]], [pix[2].0, pix[2].1, zc[2]]);
+    /// The node of largest vertical error in the triangle that is not a vertex (not one of
+    /// `corners`, and `first_level[id] == NONE`: rounding of world coordinates can put a
+    /// vertex of a neighbour exactly on this triangle's edge in pixel space), and its error.
+    fn worst_in(
+        &self,
+        pix: [(f64, f64); 3],
+        zc: [f64; 3],
+        corners: [u32; 3],
+        z: &[f64],
+        first_level: &[u32],
+    ) -> (u32, f64) {
+        let excluded = |id: u32| corners.contains(&id) || first_level[id as usize] != NONE;
+        let p = Plane::new(
+            [pix[0].0, pix[0].1, zc[0]],
+            [pix[1].0, pix[1].1, zc[1]],
+            [pix[2].0, pix[2].1, zc[2]],
+        );
         let (mut best, mut best_err) = (NONE, -1.0f64);
         self.scan(pix, |first, count, i0, j| {
             let mut zp = p.at(i0 as f64, j as f64);
@@ -368,16 +390,16 @@ impl Raster {
             }
             if k_best != usize::MAX {
                 let id = first + k_best as u32;
-                if !corners.contains(&id) {
+                if !excluded(id) {
                     best = id;
                     best_err = e_best;
                 } else {
-                    // A corner (error ~0) won: look again without it.
+                    // A vertex won: look again without the vertices.
                     let mut zp = p.at(i0 as f64, j as f64);
                     for (k, &zz) in run.iter().enumerate() {
                         let id = first + k as u32;
                         let e = (zz - zp).abs();
-                        if e > best_err && !corners.contains(&id) {
+                        if e > best_err && !excluded(id) {
                             best_err = e;
                             best = id;
                         }
@@ -497,6 +519,7 @@ impl Refiner {
             records: Vec::new(),
             links: Vec::new(),
             replaced: Vec::new(),
+            replaced_shapes: HashMap::new(),
             destroyed: Vec::new(),
             created: Vec::new(),
             moving: Vec::new(),
@@ -563,7 +586,8 @@ impl Refiner {
                 let corners = self.cdt.triangle(t).map(|v| v.0);
                 let pix = corners.map(|v| r.pixel(v, self.cdt.point(VertexId(v))));
                 let zc = corners.map(|v| self.cdt.height(VertexId(v)));
-                let (best, best_err) = r.worst_in(pix, zc, corners, self.cdt.heights());
+                let (best, best_err) =
+                    r.worst_in(pix, zc, corners, self.cdt.heights(), &self.first_level);
                 self.cand[i] = best;
                 self.cand_err[i] = best_err;
             }
@@ -653,6 +677,12 @@ impl Refiner {
             let top = self.heap.pop().expect("worst() left a valid top");
             let t = TriangleId(top.t);
             let p = self.cand[t.index()];
+            if self.first_level[p as usize] != NONE {
+                // A grid node within rounding of the edge this triangle shares with its
+                // neighbour was inserted from there: look at this triangle again.
+                self.rescan(t)?;
+                continue;
+            }
             let q = self.cdt.point(VertexId(p));
             let ins = self
                 .cdt
@@ -800,7 +830,12 @@ impl Refiner {
                     continue;
                 }
                 if let Some(c) = self.cdt.edge_constraint(t, k) {
-                    if self.kinds.get(&c.0).is_some_and(|k| k.kind == EdgeKind::Generalized) && !hit.contains(&c.0) {
+                    if self
+                        .kinds
+                        .get(&c.0)
+                        .is_some_and(|k| k.kind == EdgeKind::Generalized)
+                        && !hit.contains(&c.0)
+                    {
                         hit.push(c.0);
                     }
                 }
@@ -874,6 +909,21 @@ impl Refiner {
         Ok(changed)
     }
 
+    /// Recomputes the candidate of live triangle `t` (its bucket and raster).
+    fn rescan(&mut self, t: TriangleId) -> Result<(), BuildError> {
+        let i = t.index();
+        let mut p = self.head[i];
+        while p != NONE {
+            self.moving.push(p);
+            p = self.next_in_bucket[p as usize];
+        }
+        self.head[i] = NONE;
+        self.gen[i] = self.gen[i].wrapping_add(1);
+        self.created.clear();
+        self.created.push(t);
+        self.distribute()
+    }
+
     /// Follows a change report (in `self.destroyed` / `self.created`): ends the lifetimes of
     /// recorded triangles, empties destroyed buckets into the created triangles.
     fn apply_change(&mut self, level: u32) -> Result<(), BuildError> {
@@ -884,6 +934,8 @@ impl Refiner {
             if rec != NONE {
                 self.records[rec as usize].last_level = level - 1;
                 self.replaced.push(rec);
+                self.replaced_shapes
+                    .insert(canonical(self.records[rec as usize].v), rec);
                 self.record[i] = NONE;
             }
             let mut p = self.head[i];
@@ -911,6 +963,12 @@ impl Refiner {
         for &t in &live {
             if self.record[t.index()] == NONE {
                 let v = self.cdt.triangle(t).map(|v| v.0);
+                if let Some(rec) = self.replaced_shapes.remove(&canonical(v)) {
+                    // Destroyed and made again within the level: the same triangle lives on.
+                    self.record[t.index()] = rec;
+                    self.records[rec as usize].last_level = NONE;
+                    continue;
+                }
                 self.record[t.index()] = self.records.len() as u32;
                 self.records.push(Triangle {
                     v,
@@ -935,7 +993,11 @@ impl Refiner {
                 let corners = self.cdt.triangle(t).map(|v| v.0);
                 let pix = corners.map(|v| r.pixel(v, self.cdt.point(VertexId(v))));
                 let zc = corners.map(|v| self.cdt.height(VertexId(v)));
-                let p = Plane::new([pix[0].0, pix[0].1, zc[0]], [pix[1].0, pix[1].1, zc[1]], [pix[2].0, pix[2].1, zc[2]]);
+                let p = Plane::new(
+                    [pix[0].0, pix[0].1, zc[0]],
+                    [pix[1].0, pix[1].1, zc[1]],
+                    [pix[2].0, pix[2].1, zc[2]],
+                );
                 r.scan(pix, |first, count, i0, j| {
                     let mut zp = p.at(i0 as f64, j as f64);
                     let gi = p.at(i0 as f64 + 1.0, j as f64) - zp;
@@ -943,7 +1005,11 @@ impl Refiner {
                         if !seen[id] {
                             seen[id] = true;
                             // Vertices have no error (their own plane passes through them).
-                            let e = if self.first_level[id] == NONE { (z[id] - zp).abs() } else { 0.0 };
+                            let e = if self.first_level[id] == NONE {
+                                (z[id] - zp).abs()
+                            } else {
+                                0.0
+                            };
                             max_error = max_error.max(e);
                             sum_sq += e * e;
                         }
@@ -1032,7 +1098,9 @@ impl Refiner {
     /// (paper §2.1, pyramid property 3), found by a walk over the mesh from one of its
     /// vertices, with exact overlap tests.
     fn link_replaced(&mut self, level: u32) {
-        let replaced = std::mem::take(&mut self.replaced);
+        self.replaced_shapes.clear();
+        let mut replaced = std::mem::take(&mut self.replaced);
+        replaced.retain(|&rec| self.records[rec as usize].last_level != NONE);
         let mut stack: Vec<TriangleId> = Vec::new();
         let mut seen: Vec<TriangleId> = Vec::new();
         for &rec in &replaced {
