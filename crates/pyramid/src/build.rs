@@ -1180,3 +1180,80 @@ impl Refiner {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// §2.2: a constraint inserted across an earlier generalized one removes it.
+    #[test]
+    fn a_real_constraint_across_a_generalized_one_removes_it() {
+        // A square of four corners, a wiggly line a-b-c-d, and a segment e-f that crosses
+        // the chord a-d but not the line.
+        let pts = vec![
+            [0.0, 0.0, 0.0],
+            [10.0, 0.0, 0.0],
+            [10.0, 10.0, 0.0],
+            [0.0, 10.0, 0.0],
+            [2.0, 5.0, 1.0], // 4 a
+            [4.0, 6.0, 1.0], // 5 b
+            [6.0, 6.0, 1.0], // 6 c
+            [8.0, 5.0, 1.0], // 7 d
+            [5.0, 2.0, 1.0], // 8 e
+            [5.0, 5.5, 1.0], // 9 f: above the chord a-d (y = 5), below the line (y = 6)
+        ];
+        let segs = vec![
+            Segment {
+                a: 4,
+                b: 5,
+                line_id: 1,
+            },
+            Segment {
+                a: 5,
+                b: 6,
+                line_id: 1,
+            },
+            Segment {
+                a: 6,
+                b: 7,
+                line_id: 1,
+            },
+            Segment {
+                a: 8,
+                b: 9,
+                line_id: 2,
+            },
+        ];
+        let xy: Vec<Point> = pts.iter().map(|p| Point::new(p[0], p[1])).collect();
+        let z: Vec<f64> = pts.iter().map(|p| p[2]).collect();
+        let hull = [0, 1, 2, 3].map(VertexId);
+        let cdt = Cdt::from_convex_polygon(xy, z, &hull).unwrap();
+        let mut r = Refiner::new(cdt, pts.len(), segs);
+        for v in 0..4 {
+            r.first_level[v] = 0;
+        }
+        r.bucket_everything().unwrap();
+        for v in [4u32, 7] {
+            r.cdt.insert_vertex(VertexId(v), None).unwrap();
+            r.first_level[v as usize] = 0;
+        }
+        // Generalize with a large radius and γ: the path a-b-c-d becomes the edge a-d.
+        assert!(r.generalize(0, 0.5, 2.0).unwrap());
+        assert!(r.generalized.contains_key(&(4, 7)), "{:?}", r.generalized);
+        // e and f come in; the real segment e-f crosses a-d and removes it.
+        for v in [8u32, 9] {
+            r.cdt.insert_vertex(VertexId(v), None).unwrap();
+            r.first_level[v as usize] = 1;
+        }
+        r.connect(9, 1).unwrap();
+        assert!(
+            r.generalized.is_empty(),
+            "the crossed generalized edge is gone"
+        );
+        assert!(r.cdt.find_edge(VertexId(8), VertexId(9)).is_some());
+        assert!(r.cdt.check().is_empty());
+        // A generalized edge that would cross a real one is dropped.
+        assert!(!r.generalize(1, 0.5, 2.0).unwrap() || !r.generalized.contains_key(&(4, 7)));
+        assert!(r.cdt.check().is_empty());
+    }
+}
