@@ -149,7 +149,7 @@ fn touching_closed_and_collinear_lines_build_and_check() {
     ];
     let prep = prepare(&grid(), &lines, &opts()).unwrap();
     // The T: line 4 is split at (15.5, 18.0); line 6 runs through grid nodes 3..11 on y = 36.
-    assert!(prep.report.split_at_points >= 1 + 9, "{:?}", prep.report);
+    assert!(prep.report.split_at_points >= 10, "{:?}", prep.report);
     let p = build_with(lines, "2,1,0.5,0.2");
     let finest = p.levels.len() as u32 - 1;
     let real: Vec<_> = p
