@@ -308,3 +308,50 @@ fn scattered(n: usize) -> Vec<[f64; 3]> {
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 3: per level, our vertex count on jacksboro is within ±3% of pydelatin's at the
+    /// same ε (Garland–Heckbert greedy insertion on the same grid, run fresh at each ε).
+    /// Needs the Python peer: `scripts/setup-python.sh` (the test command runs it).
+    #[test]
+    fn jacksboro_vertex_counts_match_pydelatin() {
+        let dir = tempfile::tempdir().unwrap();
+        let raw = peers::jacksboro_raw(&dir.path().join("j.f32")).unwrap();
+        let eps: Vec<f64> = JACKSBORO_LEVELS
+            .parse::<LevelSpec>()
+            .unwrap()
+            .resolve(raw.z_max - raw.z_min)
+            .unwrap();
+        let m = one(
+            &peers::jacksboro_tif().display().to_string(),
+            JACKSBORO_LEVELS,
+            &dir.path().join("j.cdp"),
+            true,
+        )
+        .unwrap();
+        let ours: Vec<f64> = m["vertices"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let theirs = peers::pydelatin(&raw.path, raw.width, raw.height, &eps).unwrap();
+        for (k, (o, t)) in ours.iter().zip(&theirs).enumerate() {
+            let d = (o - t.vertices as f64) / t.vertices as f64;
+            eprintln!(
+                "level {k}: ε {:.3} ours {o} pydelatin {} ({:+.2}%)",
+                eps[k],
+                t.vertices,
+                100.0 * d
+            );
+            assert!(d.abs() <= 0.03, "level {k}: {o} vs {} vertices", t.vertices);
+        }
+        // And the stored file passes the full check.
+        let store = cdp_store::Store::open(&dir.path().join("j.cdp")).unwrap();
+        let v = cdp_pyramid::check(&store.read_pyramid().unwrap());
+        assert!(v.is_empty(), "{v:?}");
+    }
+}

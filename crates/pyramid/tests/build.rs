@@ -229,3 +229,24 @@ fn height_by_descent_agrees_with_direct_location() {
         }
     }
 }
+
+/// Golden figures on the sample DEM (levels 5%..0.1% of the z range, grid path): exact
+/// counts, RMSE within 1e-6. A change here is a change of the algorithm: say why in the
+/// commit.
+#[test]
+fn golden_jacksboro() {
+    let cloud = cdp_io::read_points(&data("jacksboro.tif"), &Default::default()).unwrap();
+    let mut o = opts("5%,2%,1%,0.5%,0.2%,0.1%");
+    o.grid = grid_of(&cloud);
+    let p = build(&cloud.points, &o, &mut |_| {}).unwrap();
+    let vertices: Vec<u64> = p.levels.iter().map(|l| l.vertices).collect();
+    let triangles: Vec<u64> = p.levels.iter().map(|l| l.triangles).collect();
+    assert_eq!(vertices, [4303, 15390, 35596, 67606, 105261, 124344]);
+    assert_eq!(triangles, [8470, 30482, 70685, 134442, 209435, 247400]);
+    assert_eq!((p.triangles.len(), p.links.len()), (419955, 686023));
+    let rmse = [13.663327782827782, 6.101617103430031, 3.224277453421317, 1.51879539797541, 0.4693035159412888, 0.1296123757727541];
+    for (l, r) in p.levels.iter().zip(rmse) {
+        assert!((l.rmse - r).abs() < 1e-6, "rmse {} vs {r}", l.rmse);
+        assert!(l.max_error <= l.epsilon);
+    }
+}
