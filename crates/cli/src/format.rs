@@ -1,10 +1,8 @@
 //! Output formatting shared by the commands: numbers, tables, the info summary (text and
 //! JSON), progress bars.
 
-use cdp_store::{Bounds, Store, StoredInfo};
+use cdp_store::{Store, StoredInfo};
 use indicatif::{MultiProgress, ProgressDrawTarget};
-use serde::Serialize;
-use serde_json::Value;
 use std::fmt::Write as _;
 use std::io::IsTerminal;
 
@@ -112,93 +110,15 @@ impl Table {
     }
 }
 
-/// One level of `cdp info --json`.
-#[derive(Serialize)]
-struct LevelJson {
-    level: usize,
-    epsilon: f64,
-    vertices: u64,
-    triangles: u64,
-    constraints: u64,
-    real_constraints: u64,
-    generalized_constraints: u64,
-    max_error: f64,
-    rmse: f64,
-}
-
-/// The totals of `cdp info --json`.
-#[derive(Serialize)]
-struct TotalsJson {
-    levels: usize,
-    points: u64,
-    vertices: u64,
-    triangles: u64,
-    level_triangles: u64,
-    constraints: u64,
-    links: u64,
-}
-
-/// `cdp info --json`, in this key order.
-#[derive(Serialize)]
-struct InfoJson<'a> {
-    file: String,
-    levels: Vec<LevelJson>,
-    totals: TotalsJson,
-    bounds: &'a Bounds,
-    crs: &'a Option<String>,
-    file_size: u64,
-    format_version: u32,
-    generator: &'a Option<String>,
-    created_at: &'a str,
-    sources: &'a [String],
-    build_params: &'a Value,
-}
-
-/// The JSON of `cdp info --json` (and `cdp build --json`).
+/// The JSON of `cdp info --json` (and `cdp build --json`): the server's
+/// `GET /api/pyramids/{name}` answers the same.
 pub fn info_json(info: &StoredInfo) -> String {
-    let c = info.counts;
-    let j = InfoJson {
-        file: info.path.display().to_string(),
-        levels: info
-            .levels
-            .iter()
-            .enumerate()
-            .map(|(k, l)| LevelJson {
-                level: k,
-                epsilon: l.epsilon,
-                vertices: l.vertices,
-                triangles: l.triangles,
-                constraints: l.real_constraints + l.generalized_constraints,
-                real_constraints: l.real_constraints,
-                generalized_constraints: l.generalized_constraints,
-                max_error: l.max_error,
-                rmse: l.rmse,
-            })
-            .collect(),
-        totals: TotalsJson {
-            levels: info.levels.len(),
-            points: c.points,
-            vertices: finest_vertices(info),
-            triangles: c.triangles,
-            level_triangles: info.levels.iter().map(|l| l.triangles).sum(),
-            constraints: c.edges,
-            links: c.links,
-        },
-        bounds: &info.bounds,
-        crs: &info.meta.crs,
-        file_size: info.file_size,
-        format_version: info.format_version,
-        generator: &info.generator,
-        created_at: &info.created_at,
-        sources: &info.meta.sources,
-        build_params: &info.meta.build_params,
-    };
-    serde_json::to_string_pretty(&j).expect("serializable")
+    cdp_server::info_json(info)
 }
 
 /// The vertices of the finest level: every point that is a vertex of some level.
 fn finest_vertices(info: &StoredInfo) -> u64 {
-    info.levels.iter().map(|l| l.vertices).max().unwrap_or(0)
+    cdp_server::info::finest_vertices(info)
 }
 
 /// The per-level table with its totals row, as `cdp info` and `cdp build` print it.

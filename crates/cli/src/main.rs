@@ -12,6 +12,7 @@ mod fidelity;
 mod format;
 mod height;
 mod info;
+mod serve;
 mod validate;
 
 use clap::{Parser, Subcommand};
@@ -36,6 +37,7 @@ Examples:
   cdp height jacksboro.cdp --level 5 -84.2 36.35
   cdp validate jacksboro.cdp
   cdp fidelity valley.cdp --breaklines data/valley-breaklines.geojson
+  cdp serve valley.cdp                            # HTTP API and viewer on 127.0.0.1:8080
 
 Exit status: 0 on success, 1 on an error (or, for validate, on a violation), 2 on a
 command-line usage error.";
@@ -56,6 +58,7 @@ enum Command {
     Height(height::HeightArgs),
     Validate(validate::ValidateArgs),
     Fidelity(fidelity::FidelityArgs),
+    Serve(serve::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -67,6 +70,7 @@ fn main() -> ExitCode {
         Command::Height(a) => height::run(a),
         Command::Validate(a) => validate::run(a),
         Command::Fidelity(a) => fidelity::run(a),
+        Command::Serve(a) => serve::run(a),
     };
     match result {
         Ok(code) => code,

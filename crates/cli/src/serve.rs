@@ -1,0 +1,84 @@
+//! `cdp serve`: the HTTP server of pyramid files (`cdp-server`).
+
+use anyhow::{Context, Result};
+use clap::Args;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Serve pyramid files over HTTP, read-only: windows of levels (JSON or binary), heights,
+/// the level for a screen resolution, a triangle's children, and the web viewer.
+///
+/// Each file is served under its file stem (`valley.cdp` as `valley`). Answers come from
+/// the file through its R*Trees; a file replaced on disk (rebuilt with `cdp build --force`)
+/// is served anew from the next request on, without a restart. Stop with Ctrl-C.
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Routes (docs/API.md; the OpenAPI description at /openapi.json):
+  GET /api/pyramids
+  GET /api/pyramids/{name}                                   as `cdp info --json`
+  GET /api/pyramids/{name}/levels/{k}/triangles?bbox=MINX,MINY,MAXX,MAXY[&format=json|bin]
+  GET /api/pyramids/{name}/height?x=X&y=Y&level=K
+  GET /api/pyramids/{name}/level-for?bbox=...&width=PIXELS[&tolerance=PIXELS]
+  GET /api/pyramids/{name}/triangles/{id}/children
+  GET /  and  /static/*                                      the web viewer
+
+Examples:
+  cdp serve valley.cdp
+  cdp serve valley.cdp jacksboro.cdp --addr 127.0.0.1:9000 --web web/")]
+pub struct ServeArgs {
+    /// The pyramid files to serve (two files with the same stem are an error).
+    #[arg(value_name = "FILE", required = true)]
+    pub files: Vec<PathBuf>,
+
+    /// The address to listen on. The default is loopback only; give e.g. 0.0.0.0:8080 to
+    /// listen on every interface.
+    #[arg(long, default_value = cdp_server::DEFAULT_ADDR, value_name = "IP:PORT")]
+    pub addr: SocketAddr,
+
+    /// The largest window answered, in triangles (R*Tree entries meeting the window); a
+    /// larger one is refused with 413.
+    #[arg(long, default_value_t = cdp_server::DEFAULT_MAX_TRIANGLES, value_name = "N")]
+    pub max_triangles: u64,
+
+    /// The web viewer's directory (index.html and its files). [default: web/ in the
+    /// current directory if there is one, else a page saying the viewer is not installed]
+    #[arg(long, value_name = "DIR")]
+    pub web: Option<PathBuf>,
+}
+
+pub fn run(a: ServeArgs) -> Result<ExitCode> {
+    let mut config = cdp_server::Config::new(a.files.clone());
+    config.max_triangles = a.max_triangles;
+    config.web_dir = a.web.clone().or_else(cdp_server::web::default_web_dir);
+    let app = cdp_server::App::new(&config)?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the server's runtime")?;
+    rt.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(a.addr)
+            .await
+            .with_context(|| format!("cannot listen on {}", a.addr))?;
+        let addr = listener.local_addr()?;
+        for (name, path, levels) in app.served() {
+            eprintln!(
+                "serving {name} ({}, {levels} level(s)) at http://{addr}/api/pyramids/{name}",
+                path.display()
+            );
+        }
+        match &config.web_dir {
+            Some(d) => eprintln!("web viewer from {} at http://{addr}/", d.display()),
+            None => eprintln!(
+                "no web viewer installed (--web DIR); the API is at http://{addr}/api/pyramids"
+            ),
+        }
+        app.serve(listener, async {
+            let _ = tokio::signal::ctrl_c().await;
+            eprintln!("stopping");
+        })
+        .await
+        .context("the server failed")
+    })?;
+    Ok(ExitCode::SUCCESS)
+}
