@@ -4,6 +4,7 @@
 //! Every measurement runs in a fresh child process (this binary, hidden subcommand
 //! `one`), so that each peak RSS belongs to one run of one implementation.
 
+mod breaklines;
 mod fractal;
 mod kernel;
 mod measure;
@@ -70,6 +71,22 @@ enum Command {
         #[arg(long, default_value = "bench-out")]
         out: std::path::PathBuf,
     },
+    /// Breaklines in one process: build and write times with generalization on, off and
+    /// without breaklines; fidelity per level; a radius × γ sweep; SVG pictures in docs/.
+    Breaklines {
+        /// Runs per timed build; the median is reported.
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// Where the temporary pyramid files go.
+        #[arg(long, default_value = "bench-out")]
+        out: std::path::PathBuf,
+        /// Write the Markdown summary to this file instead of stderr.
+        #[arg(long)]
+        markdown: Option<std::path::PathBuf>,
+        /// Where the SVG pictures go. [default: the repository's docs/]
+        #[arg(long)]
+        docs: Option<std::path::PathBuf>,
+    },
     /// One pyramid run in this process (used by `pyramid`).
     #[command(hide = true)]
     OnePyramid {
@@ -117,6 +134,17 @@ fn main() -> Result<()> {
             case,
             hurst,
             out,
+        }),
+        Command::Breaklines {
+            runs,
+            out,
+            markdown,
+            docs,
+        } => breaklines::run(&breaklines::Args {
+            runs,
+            out,
+            markdown,
+            docs,
         }),
         Command::OnePyramid {
             input,

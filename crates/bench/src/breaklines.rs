@@ -1,0 +1,1091 @@
+//! `cdp-bench breaklines`: what breaklines and their generalization (paper §2.2) cost and
+//! what they buy, on the two samples with breaklines (valley, jacksboro), in this process.
+//!
+//! 1. Build and write times (median of `runs`) with breaklines and generalization on, with
+//!    breaklines and generalization off, and without breaklines, as ratios to the last.
+//! 2. The breakline fidelity of every level ([`cdp_pyramid::fidelity::fidelity`], default
+//!    options) with generalization on (the code's defaults) against off.
+//! 3. A sweep of [`GeneralizeOptions`] `radius` × `gamma` at the two coarsest levels, with
+//!    the combination of least mean RMS_on / RMS_off among those adding at most 5%
+//!    triangles at levels 0 and 1: the recommended defaults.
+//! 4. SVG pictures of one coarse level per sample, generalized (recommended parameters) and
+//!    plain, in `docs/`.
+//!
+//! JSON lines go to stdout; the Markdown summary goes to stderr or to `--markdown FILE`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use cdp_pyramid::breaklines::Line;
+use cdp_pyramid::build::GridLayout;
+use cdp_pyramid::fidelity::{fidelity, FidelityOptions, LevelFidelity};
+use cdp_pyramid::generalize::{GeneralizeOptions, DEFAULT_GAMMA, DEFAULT_RADIUS};
+use cdp_pyramid::{build, BuildOptions, EdgeKind, LevelSpec, Meta, Pyramid};
+use serde_json::json;
+
+use crate::measure::{median, round};
+use crate::peers::repo_root;
+
+/// The levels of every build here (those of `cdp build`'s default, rounded).
+pub const LEVELS: &str = "5%,2%,1%,0.5%,0.2%,0.1%";
+/// The sweep's values of `radius` and `gamma` (multiples of the level's typical edge length).
+pub const SWEEP: [f64; 4] = [0.25, 0.5, 1.0, 2.0];
+/// The sweep's levels, and the tolerances built for it: the first two of [`LEVELS`] (the
+/// greedy insertion makes a level without looking at the finer ones, so levels 0 and 1 come
+/// out the same; the run checks this on the defaults).
+const SWEEP_LEVELS: [usize; 2] = [0, 1];
+const SWEEP_BUILD_LEVELS: &str = "5%,2%";
+/// The most triangles the recommended parameters may add at the sweep's levels, over off.
+const MAX_EXTRA_TRIANGLES: f64 = 0.05;
+
+pub struct Args {
+    pub runs: usize,
+    pub out: PathBuf,
+    pub markdown: Option<PathBuf>,
+    pub docs: Option<PathBuf>,
+}
+
+/// A terrain sample with its breaklines, read as `cdp build` reads them.
+struct Sample {
+    name: &'static str,
+    points: Vec<[f64; 3]>,
+    grid: Option<GridLayout>,
+    crs: Option<String>,
+    lines: Vec<Line>,
+    sources: Vec<String>,
+    /// The level pictured in `docs/`.
+    picture_level: usize,
+}
+
+fn read_sample(name: &'static str, tif: &str, lines: &str, picture_level: usize) -> Result<Sample> {
+    let root = repo_root();
+    let (tif, bl) = (root.join(tif), root.join(lines));
+    let cloud = cdp_io::read_points(&tif, &cdp_io::ReadOptions::default())
+        .with_context(|| format!("reading {}", tif.display()))?;
+    let set = cdp_io::read_breaklines(&bl).with_context(|| format!("reading {}", bl.display()))?;
+    Ok(Sample {
+        name,
+        grid: cloud.grid.map(|g| GridLayout {
+            cols: g.cols,
+            rows: g.rows,
+            geotransform: g.geotransform,
+            pixel_is_point: g.pixel_is_point,
+        }),
+        points: cloud.points,
+        crs: cloud.crs,
+        lines: set
+            .lines
+            .into_iter()
+            .map(|l| Line {
+                id: l.id,
+                vertices: l.vertices,
+                closed: l.closed,
+            })
+            .collect(),
+        sources: vec![tif.display().to_string(), bl.display().to_string()],
+        picture_level,
+    })
+}
+
+/// The three builds compared.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Config {
+    /// Breaklines, generalization with the given parameters.
+    On { radius: f64, gamma: f64 },
+    /// Breaklines, no generalization.
+    Off,
+    /// No breaklines.
+    None,
+}
+
+impl Config {
+    const DEFAULT_ON: Config = Config::On {
+        radius: DEFAULT_RADIUS,
+        gamma: DEFAULT_GAMMA,
+    };
+
+    fn name(self) -> String {
+        match self {
+            Config::On { radius, gamma } => {
+                format!("breaklines, generalization on (radius {radius}, γ {gamma})")
+            }
+            Config::Off => "breaklines, generalization off".into(),
+            Config::None => "no breaklines".into(),
+        }
+    }
+
+    fn key(self) -> &'static str {
+        match self {
+            Config::On { .. } => "generalize_on",
+            Config::Off => "generalize_off",
+            Config::None => "no_breaklines",
+        }
+    }
+}
+
+fn options(s: &Sample, c: Config, levels: &str) -> Result<BuildOptions> {
+    let spec: LevelSpec = levels.parse()?;
+    let generalize = match c {
+        Config::On { radius, gamma } => GeneralizeOptions {
+            enabled: true,
+            radius,
+            gamma,
+        },
+        _ => GeneralizeOptions {
+            enabled: false,
+            ..Default::default()
+        },
+    };
+    Ok(BuildOptions {
+        levels: spec,
+        meta: Meta {
+            crs: s.crs.clone(),
+            sources: s.sources.clone(),
+            build_params: json!({ "levels": levels, "config": c.key() }),
+        },
+        breaklines: if c == Config::None {
+            Vec::new()
+        } else {
+            s.lines.clone()
+        },
+        breakline_options: Default::default(),
+        generalize,
+        grid: s.grid,
+    })
+}
+
+fn build_one(s: &Sample, c: Config, levels: &str) -> Result<Pyramid> {
+    let opts = options(s, c, levels)?;
+    build(&s.points, &opts, &mut |_| {}).with_context(|| format!("{}: {}", s.name, c.name()))
+}
+
+/// Median times of one sample and configuration, and the pyramid of the first run.
+struct Timed {
+    config: Config,
+    build_s: f64,
+    write_s: f64,
+    file_bytes: u64,
+    /// Whether every run gave the same pyramid (by [`fingerprint`]).
+    identical: bool,
+    pyramid: Pyramid,
+}
+
+fn time_builds(s: &Sample, runs: usize, dir: &Path) -> Result<Vec<Timed>> {
+    let configs = [Config::DEFAULT_ON, Config::Off, Config::None];
+    let mut builds = vec![Vec::new(); configs.len()];
+    let mut writes = vec![Vec::new(); configs.len()];
+    let mut sizes = vec![0u64; configs.len()];
+    let mut kept: Vec<Option<Pyramid>> = vec![None; configs.len()];
+    let mut prints: Vec<Vec<Vec<u64>>> = vec![Vec::new(); configs.len()];
+    // Runs outermost: a drift of the machine spreads over the configurations alike.
+    for _ in 0..runs.max(1) {
+        for (i, &c) in configs.iter().enumerate() {
+            let opts = options(s, c, LEVELS)?;
+            let t = Instant::now();
+            let p = build(&s.points, &opts, &mut |_| {})
+                .with_context(|| format!("{}: {}", s.name, c.name()))?;
+            builds[i].push(t.elapsed().as_secs_f64());
+            let file = dir.join(format!("{}-{}.cdp", s.name, c.key()));
+            let t = Instant::now();
+            cdp_store::write_pyramid(
+                &file,
+                &p,
+                &cdp_store::WriteOptions { force: true },
+                &mut |_, _, _| {},
+            )
+            .with_context(|| format!("writing {}", file.display()))?;
+            writes[i].push(t.elapsed().as_secs_f64());
+            sizes[i] = std::fs::metadata(&file).map_or(0, |m| m.len());
+            std::fs::remove_file(&file).ok();
+            prints[i].push(fingerprint(&p));
+            if kept[i].is_none() {
+                kept[i] = Some(p);
+            }
+        }
+    }
+    Ok(configs
+        .iter()
+        .enumerate()
+        .map(|(i, &config)| Timed {
+            config,
+            build_s: median(builds[i].clone()),
+            write_s: median(writes[i].clone()),
+            file_bytes: sizes[i],
+            identical: prints[i].windows(2).all(|w| w[0] == w[1]),
+            pyramid: kept[i].take().expect("at least one run"),
+        })
+        .collect())
+}
+
+/// One cell of the sweep: a sample built with one (radius, gamma), at the sweep's levels.
+#[derive(Clone, Debug)]
+struct SweepCell {
+    sample: usize,
+    radius: f64,
+    gamma: f64,
+    levels: Vec<LevelFidelity>,
+}
+
+/// The sweep's verdict on one (radius, gamma).
+#[derive(Clone, Debug)]
+struct Verdict {
+    radius: f64,
+    gamma: f64,
+    /// Mean over samples and sweep levels of RMS_on / RMS_off.
+    score: f64,
+    /// The largest and the mean triangle increase over off at the sweep levels (fractions).
+    max_extra: f64,
+    mean_extra: f64,
+    feasible: bool,
+}
+
+fn pct(x: f64) -> String {
+    format!("{:+.1}%", 100.0 * x)
+}
+
+fn ratio(a: f64, b: f64) -> f64 {
+    if b == 0.0 {
+        if a == 0.0 {
+            1.0
+        } else {
+            f64::INFINITY
+        }
+    } else {
+        a / b
+    }
+}
+
+/// A number with about four significant digits.
+fn g4(x: f64) -> String {
+    if !x.is_finite() {
+        return format!("{x}");
+    }
+    let a = x.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if a >= 1000.0 {
+        format!("{x:.0}")
+    } else if a >= 100.0 {
+        format!("{x:.1}")
+    } else if a >= 10.0 {
+        format!("{x:.2}")
+    } else if a >= 1.0 {
+        format!("{x:.3}")
+    } else {
+        let digits = (3 - a.log10().floor() as i32).clamp(3, 12) as usize;
+        format!("{x:.digits$}")
+    }
+}
+
+fn lf_json(f: &LevelFidelity) -> serde_json::Value {
+    json!({
+        "triangles": f.triangles,
+        "real_constraints": f.real_constraints,
+        "generalized_constraints": f.generalized_constraints,
+        "max_deviation": f.max_deviation,
+        "rms_deviation": f.rms_deviation,
+        "covered_share": round(f.covered_share, 4),
+        "gamma": f.gamma,
+        "uphill_steps": f.uphill_steps,
+        "line_uphill_steps": f.line_uphill_steps,
+    })
+}
+
+pub fn run(a: &Args) -> Result<()> {
+    let t_all = Instant::now();
+    std::fs::create_dir_all(&a.out)?;
+    let docs = a.docs.clone().unwrap_or_else(|| repo_root().join("docs"));
+    std::fs::create_dir_all(&docs)?;
+    let tmp = tempfile::Builder::new()
+        .prefix("breaklines-")
+        .tempdir_in(&a.out)?;
+    let samples = [
+        read_sample(
+            "valley",
+            "data/valley.tif",
+            "data/valley-breaklines.geojson",
+            1,
+        )?,
+        read_sample(
+            "jacksboro",
+            "data/jacksboro.tif",
+            "data/jacksboro-streams.geojson",
+            0,
+        )?,
+    ];
+    let fopts = FidelityOptions::default();
+    let mut md = String::new();
+    writeln!(
+        md,
+        "## Breaklines\n\n`cargo run --release -p cdp-bench -- breaklines` (levels {LEVELS}, \
+         grid layout from the reader as `cdp build` does; times are medians of {} runs in one \
+         process; write = `cdp_store::write_pyramid` to a temporary file).\n",
+        a.runs
+    )?;
+
+    // 1. Times.
+    writeln!(md, "### Build and write times\n")?;
+    writeln!(
+        md,
+        "| sample | build | build s | × no breaklines | write s | × no breaklines | \
+         build + write s | × no breaklines | stored triangles | constraint edges | file MiB | \
+         runs identical |"
+    )?;
+    writeln!(
+        md,
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---:|"
+    )?;
+    let mut timed = Vec::new();
+    for s in &samples {
+        let t = time_builds(s, a.runs, tmp.path())?;
+        let base = t
+            .iter()
+            .find(|x| x.config == Config::None)
+            .expect("baseline");
+        let (bb, bw) = (base.build_s, base.write_s);
+        for x in &t {
+            let total = x.build_s + x.write_s;
+            println!(
+                "{}",
+                json!({
+                    "case": "breaklines_time",
+                    "sample": s.name,
+                    "config": x.config.key(),
+                    "points": s.points.len(),
+                    "lines": s.lines.len(),
+                    "levels": LEVELS,
+                    "build_s": round(x.build_s, 4),
+                    "write_s": round(x.write_s, 4),
+                    "total_s": round(total, 4),
+                    "build_ratio": round(x.build_s / bb, 3),
+                    "write_ratio": round(x.write_s / bw, 3),
+                    "total_ratio": round(total / (bb + bw), 3),
+                    "stored_triangles": x.pyramid.triangles.len(),
+                    "constraint_edges": x.pyramid.edges.len(),
+                    "file_bytes": x.file_bytes,
+                    "runs_identical": x.identical,
+                    "runs": a.runs,
+                })
+            );
+            writeln!(
+                md,
+                "| {} | {} | {:.3} | {:.2} | {:.3} | {:.2} | {:.3} | {:.2} | {} | {} | {:.1} | {} |",
+                s.name,
+                x.config.name(),
+                x.build_s,
+                x.build_s / bb,
+                x.write_s,
+                x.write_s / bw,
+                total,
+                total / (bb + bw),
+                x.pyramid.triangles.len(),
+                x.pyramid.edges.len(),
+                x.file_bytes as f64 / (1024.0 * 1024.0),
+                if x.identical { "yes" } else { "no" },
+            )?;
+        }
+        timed.push(t);
+    }
+    let unstable: Vec<String> = samples
+        .iter()
+        .zip(&timed)
+        .flat_map(|(s, t)| {
+            t.iter()
+                .filter(|x| !x.identical)
+                .map(move |x| format!("{} ({})", s.name, x.config.name()))
+        })
+        .collect();
+    if !unstable.is_empty() {
+        writeln!(
+            md,
+            "\nNot reproducible: the {} runs of {} gave different pyramids (triangle, edge or \
+             link counts), so figures of these builds can move slightly from one invocation \
+             to the next.",
+            a.runs,
+            unstable.join(", ")
+        )?;
+    }
+
+    // 2. Fidelity, defaults on against off.
+    writeln!(
+        md,
+        "\n### Breakline fidelity per level, generalization on (radius {DEFAULT_RADIUS}, \
+         γ {DEFAULT_GAMMA}: the defaults) / off\n\n\
+         Deviations are of the level's surface from the lines' own heights along densely \
+         sampled lines; covered = share of the lines' length within γ of a constraint edge \
+         (γ as stored with generalization on, {} h without); uphill = uphill steps larger \
+         than ε/10 along falling lines (the lines' own steps in brackets).\n",
+        fopts.gamma_factor
+    )?;
+    let mut off_fid: Vec<Vec<LevelFidelity>> = Vec::new();
+    let mut on_fid: Vec<Vec<LevelFidelity>> = Vec::new();
+    for (s, t) in samples.iter().zip(&timed) {
+        let on = fidelity(&t[0].pyramid, &s.lines, &fopts);
+        let off = fidelity(&t[1].pyramid, &s.lines, &fopts);
+        writeln!(md, "**{}** ({} lines)\n", s.name, s.lines.len())?;
+        writeln!(
+            md,
+            "| level | ε | triangles on / off | real + generalized edges on | max dev on / off | \
+             RMS dev on / off | covered on / off | uphill on / off (lines') |"
+        )?;
+        writeln!(md, "|---:|---:|---:|---:|---:|---:|---:|---:|")?;
+        for (n, f) in on.iter().zip(&off) {
+            println!(
+                "{}",
+                json!({
+                    "case": "breaklines_fidelity",
+                    "sample": s.name,
+                    "level": n.level,
+                    "epsilon": n.epsilon,
+                    "on": lf_json(n),
+                    "off": lf_json(f),
+                    "radius": DEFAULT_RADIUS,
+                    "gamma": DEFAULT_GAMMA,
+                })
+            );
+            writeln!(
+                md,
+                "| {} | {} | {} / {} | {} + {} | {} / {} | {} / {} | {:.1}% / {:.1}% | {} / {} ({}) |",
+                n.level,
+                g4(n.epsilon),
+                n.triangles,
+                f.triangles,
+                n.real_constraints,
+                n.generalized_constraints,
+                g4(n.max_deviation),
+                g4(f.max_deviation),
+                g4(n.rms_deviation),
+                g4(f.rms_deviation),
+                100.0 * n.covered_share,
+                100.0 * f.covered_share,
+                n.uphill_steps,
+                f.uphill_steps,
+                n.line_uphill_steps,
+            )?;
+        }
+        writeln!(
+            md,
+            "\nOn / off at the two coarsest levels:\n\n\
+             | level | max dev | RMS dev | uphill steps | triangles |\n|---:|---:|---:|---:|---:|"
+        )?;
+        for k in SWEEP_LEVELS {
+            let (n, f) = (&on[k], &off[k]);
+            let tri = n.triangles as f64 / f.triangles as f64;
+            println!(
+                "{}",
+                json!({
+                    "case": "breaklines_fidelity_ratio",
+                    "sample": s.name,
+                    "level": k,
+                    "max_deviation_ratio": round(ratio(n.max_deviation, f.max_deviation), 4),
+                    "rms_deviation_ratio": round(ratio(n.rms_deviation, f.rms_deviation), 4),
+                    "uphill_steps_ratio": round(ratio(n.uphill_steps as f64, f.uphill_steps as f64), 4),
+                    "triangles_ratio": round(tri, 4),
+                })
+            );
+            writeln!(
+                md,
+                "| {k} | {:.3} | {:.3} | {:.3} | {:.3} ({}) |",
+                ratio(n.max_deviation, f.max_deviation),
+                ratio(n.rms_deviation, f.rms_deviation),
+                ratio(n.uphill_steps as f64, f.uphill_steps as f64),
+                tri,
+                pct(tri - 1.0),
+            )?;
+        }
+        writeln!(md)?;
+        off_fid.push(off);
+        on_fid.push(on);
+    }
+    drop(timed);
+
+    // 3. The sweep.
+    let t_sweep = Instant::now();
+    let jobs: Vec<(usize, f64, f64)> = (0..samples.len())
+        .flat_map(|i| {
+            SWEEP
+                .iter()
+                .flat_map(move |&r| SWEEP.iter().map(move |&g| (i, r, g)))
+        })
+        .collect();
+    let cells = sweep(&samples, &jobs, &fopts)?;
+    let sweep_s = t_sweep.elapsed().as_secs_f64();
+    let cell = |i: usize, r: f64, g: f64| {
+        cells
+            .iter()
+            .find(|c| c.sample == i && c.radius == r && c.gamma == g)
+            .expect("every job ran")
+    };
+    // The sweep builds only the first levels: check that they are those of the full build.
+    if SWEEP.contains(&DEFAULT_RADIUS) && SWEEP.contains(&DEFAULT_GAMMA) {
+        for (i, s) in samples.iter().enumerate() {
+            let c = cell(i, DEFAULT_RADIUS, DEFAULT_GAMMA);
+            let same = SWEEP_LEVELS
+                .iter()
+                .enumerate()
+                .all(|(j, &k)| same_fidelity(&c.levels[j], &on_fid[i][k]));
+            println!(
+                "{}",
+                json!({ "case": "breaklines_sweep_check", "sample": s.name, "same": same })
+            );
+            if !same {
+                eprintln!(
+                    "warning: {}: levels 0, 1 of the {SWEEP_BUILD_LEVELS} build differ from the full build's (builds with generalization are not reproducible run to run)",
+                    s.name
+                );
+                writeln!(
+                    md,
+                    "**Warning**: on {}, levels 0 and 1 built alone ({SWEEP_BUILD_LEVELS}) differ from those of the full build (builds with generalization are not reproducible run to run).\n",
+                    s.name
+                )?;
+            }
+        }
+    }
+    let mut verdicts = Vec::new();
+    for &r in &SWEEP {
+        for &g in &SWEEP {
+            let (mut sum, mut n, mut max_extra, mut sum_extra) = (0.0, 0, f64::NEG_INFINITY, 0.0);
+            for (i, offs) in off_fid.iter().enumerate() {
+                let c = cell(i, r, g);
+                for (j, &k) in SWEEP_LEVELS.iter().enumerate() {
+                    let (on, off) = (&c.levels[j], &offs[k]);
+                    sum += ratio(on.rms_deviation, off.rms_deviation);
+                    let extra = on.triangles as f64 / off.triangles as f64 - 1.0;
+                    max_extra = max_extra.max(extra);
+                    sum_extra += extra;
+                    n += 1;
+                }
+            }
+            verdicts.push(Verdict {
+                radius: r,
+                gamma: g,
+                score: sum / n as f64,
+                max_extra,
+                mean_extra: sum_extra / n as f64,
+                feasible: max_extra <= MAX_EXTRA_TRIANGLES + 1e-12,
+            });
+        }
+    }
+    // Least score; ties (within 1e-9) to fewer extra triangles, then to the smaller radius
+    // and γ.
+    let best = verdicts
+        .iter()
+        .filter(|v| v.feasible)
+        .min_by(|a, b| {
+            let s = if (a.score - b.score).abs() <= 1e-9 {
+                std::cmp::Ordering::Equal
+            } else {
+                a.score.total_cmp(&b.score)
+            };
+            s.then(a.mean_extra.total_cmp(&b.mean_extra))
+                .then(a.radius.total_cmp(&b.radius))
+                .then(a.gamma.total_cmp(&b.gamma))
+        })
+        .cloned();
+    let is_best = |r: f64, g: f64| best.as_ref().is_some_and(|b| b.radius == r && b.gamma == g);
+
+    writeln!(
+        md,
+        "### Generalization parameters: radius × γ (multiples of the level's typical edge \
+         length h)\n\nAt levels 0 and 1; off = generalization off. Triangles: count and change \
+         against off. ★ = recommended: least mean RMS_on / RMS_off over both samples and both \
+         levels among the combinations adding at most {:.0}% triangles at levels 0 and 1 on \
+         both samples. Note that covered share is measured within each build's own γ, so it \
+         grows with γ by definition.\n",
+        100.0 * MAX_EXTRA_TRIANGLES
+    )?;
+    for (i, s) in samples.iter().enumerate() {
+        writeln!(md, "**{}**\n", s.name)?;
+        let mut head = String::from("| radius | γ |");
+        let mut rule = String::from("|---:|---:|");
+        for k in SWEEP_LEVELS {
+            write!(
+                head,
+                " L{k} RMS | L{k} max | L{k} uphill | L{k} triangles | L{k} covered |"
+            )?;
+            rule.push_str("---:|---:|---:|---:|---:|");
+        }
+        writeln!(md, "{head}\n{rule}")?;
+        let mut row = String::from("| off | – |");
+        for k in SWEEP_LEVELS {
+            let f = &off_fid[i][k];
+            write!(
+                row,
+                " {} | {} | {} | {} | {:.1}% |",
+                g4(f.rms_deviation),
+                g4(f.max_deviation),
+                f.uphill_steps,
+                f.triangles,
+                100.0 * f.covered_share
+            )?;
+        }
+        writeln!(md, "{row}")?;
+        for &r in &SWEEP {
+            for &g in &SWEEP {
+                let c = cell(i, r, g);
+                let mark = if is_best(r, g) { " ★" } else { "" };
+                let mut row = format!("| {r}{mark} | {g} |");
+                for (j, &k) in SWEEP_LEVELS.iter().enumerate() {
+                    let (on, off) = (&c.levels[j], &off_fid[i][k]);
+                    let extra = on.triangles as f64 / off.triangles as f64 - 1.0;
+                    println!(
+                        "{}",
+                        json!({
+                            "case": "breaklines_sweep",
+                            "sample": s.name,
+                            "radius": r,
+                            "gamma": g,
+                            "level": k,
+                            "on": lf_json(on),
+                            "off_rms_deviation": off.rms_deviation,
+                            "off_triangles": off.triangles,
+                            "rms_ratio": round(ratio(on.rms_deviation, off.rms_deviation), 4),
+                            "triangles_extra": round(extra, 4),
+                        })
+                    );
+                    write!(
+                        row,
+                        " {} | {} | {} | {} ({}) | {:.1}% |",
+                        g4(on.rms_deviation),
+                        g4(on.max_deviation),
+                        on.uphill_steps,
+                        on.triangles,
+                        pct(extra),
+                        100.0 * on.covered_share
+                    )?;
+                }
+                writeln!(md, "{row}")?;
+            }
+        }
+        writeln!(md)?;
+    }
+    writeln!(
+        md,
+        "**Both samples**: mean RMS_on / RMS_off over the two samples and levels 0, 1; the \
+         largest triangle change against off.\n\n\
+         | radius | γ | mean RMS on/off | max triangles | within {:.0}% |\n|---:|---:|---:|---:|:---:|",
+        100.0 * MAX_EXTRA_TRIANGLES
+    )?;
+    for v in &verdicts {
+        let mark = if is_best(v.radius, v.gamma) {
+            " ★"
+        } else {
+            ""
+        };
+        writeln!(
+            md,
+            "| {}{mark} | {} | {:.4} | {} | {} |",
+            v.radius,
+            v.gamma,
+            v.score,
+            pct(v.max_extra),
+            if v.feasible { "yes" } else { "no" }
+        )?;
+        println!(
+            "{}",
+            json!({
+                "case": "breaklines_sweep_score",
+                "radius": v.radius,
+                "gamma": v.gamma,
+                "mean_rms_ratio": round(v.score, 5),
+                "max_triangles_extra": round(v.max_extra, 4),
+                "mean_triangles_extra": round(v.mean_extra, 4),
+                "feasible": v.feasible,
+                "recommended": is_best(v.radius, v.gamma),
+            })
+        );
+    }
+    let (rec_r, rec_g) = match &best {
+        Some(b) => {
+            writeln!(
+                md,
+                "\nRecommended defaults: **radius {}, γ {}** (mean RMS on/off {:.4}, at most {} \
+                 triangles). The code's defaults now: radius {DEFAULT_RADIUS}, γ {DEFAULT_GAMMA}{}.\n",
+                b.radius,
+                b.gamma,
+                b.score,
+                pct(b.max_extra),
+                if b.radius == DEFAULT_RADIUS && b.gamma == DEFAULT_GAMMA {
+                    " (the same)"
+                } else {
+                    " (not changed here)"
+                }
+            )?;
+            (b.radius, b.gamma)
+        }
+        None => {
+            writeln!(
+                md,
+                "\nNo combination stays within {:.0}% more triangles; the pictures use the \
+                 code's defaults (radius {DEFAULT_RADIUS}, γ {DEFAULT_GAMMA}).\n",
+                100.0 * MAX_EXTRA_TRIANGLES
+            )?;
+            (DEFAULT_RADIUS, DEFAULT_GAMMA)
+        }
+    };
+    println!(
+        "{}",
+        json!({
+            "case": "breaklines_recommended",
+            "radius": rec_r,
+            "gamma": rec_g,
+            "found": best.is_some(),
+            "current_radius": DEFAULT_RADIUS,
+            "current_gamma": DEFAULT_GAMMA,
+            "sweep_s": round(sweep_s, 2),
+        })
+    );
+
+    // 4. Pictures.
+    writeln!(md, "### Pictures\n")?;
+    for s in &samples {
+        let k = s.picture_level;
+        for (tag, c) in [
+            (
+                "generalized",
+                Config::On {
+                    radius: rec_r,
+                    gamma: rec_g,
+                },
+            ),
+            ("plain", Config::Off),
+        ] {
+            let p = build_one(s, c, LEVELS)?;
+            let f = fidelity(&p, &s.lines, &fopts);
+            let name = format!("{}-level{k}-{tag}.svg", s.name);
+            let path = docs.join(&name);
+            let svg = svg(s, &p, k, c, &f[k]);
+            std::fs::write(&path, &svg).with_context(|| format!("writing {}", path.display()))?;
+            writeln!(
+                md,
+                "- `docs/{name}`: {}, level {k} (ε {}), {} triangles, {} real + {} generalized \
+                 edges, RMS dev {}, max dev {}",
+                c.name(),
+                g4(f[k].epsilon),
+                f[k].triangles,
+                f[k].real_constraints,
+                f[k].generalized_constraints,
+                g4(f[k].rms_deviation),
+                g4(f[k].max_deviation),
+            )?;
+            println!(
+                "{}",
+                json!({
+                    "case": "breaklines_svg",
+                    "file": path.display().to_string(),
+                    "bytes": svg.len(),
+                    "sample": s.name,
+                    "level": k,
+                    "config": c.key(),
+                })
+            );
+        }
+    }
+    writeln!(
+        md,
+        "\nTotal time of the benchmark: {:.1} s.",
+        t_all.elapsed().as_secs_f64()
+    )?;
+    match &a.markdown {
+        Some(path) => {
+            std::fs::write(path, &md).with_context(|| format!("writing {}", path.display()))?
+        }
+        None => eprint!("{md}"),
+    }
+    Ok(())
+}
+
+/// Builds every job (sample, radius, gamma) on all cores and measures the sweep levels.
+fn sweep(
+    samples: &[Sample],
+    jobs: &[(usize, f64, f64)],
+    fopts: &FidelityOptions,
+) -> Result<Vec<SweepCell>> {
+    let next = AtomicUsize::new(0);
+    let out = Mutex::new(Vec::with_capacity(jobs.len()));
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(jobs.len())
+        .max(1);
+    std::thread::scope(|scope| -> Result<()> {
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| -> Result<()> {
+                    loop {
+                        let j = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(&(i, radius, gamma)) = jobs.get(j) else {
+                            return Ok(());
+                        };
+                        let s = &samples[i];
+                        let p = build_one(s, Config::On { radius, gamma }, SWEEP_BUILD_LEVELS)?;
+                        let f = fidelity(&p, &s.lines, fopts);
+                        let levels = SWEEP_LEVELS.iter().map(|&k| f[k].clone()).collect();
+                        out.lock().expect("no panics").push(SweepCell {
+                            sample: i,
+                            radius,
+                            gamma,
+                            levels,
+                        });
+                    }
+                })
+            })
+            .collect();
+        for w in workers {
+            w.join().expect("a sweep worker panicked")?;
+        }
+        Ok(())
+    })?;
+    Ok(out.into_inner().expect("no panics"))
+}
+
+/// Whether two measurements agree: counts exactly, figures to 1e-9 relative (the typical
+/// edge length is a sum over the triangles in slot order, which may differ in the last bits).
+fn same_fidelity(a: &LevelFidelity, b: &LevelFidelity) -> bool {
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1e-300);
+    a.triangles == b.triangles
+        && a.real_constraints == b.real_constraints
+        && a.generalized_constraints == b.generalized_constraints
+        && a.uphill_steps == b.uphill_steps
+        && close(a.max_deviation, b.max_deviation)
+        && close(a.rms_deviation, b.rms_deviation)
+        && close(a.covered_share, b.covered_share)
+        && close(a.gamma, b.gamma)
+}
+
+/// What identifies a build's result, to tell whether repeated runs agree.
+fn fingerprint(p: &Pyramid) -> Vec<u64> {
+    let mut f = vec![
+        p.triangles.len() as u64,
+        p.edges.len() as u64,
+        p.links.len() as u64,
+    ];
+    f.extend(p.levels.iter().map(|l| l.triangles));
+    f
+}
+
+/// Escapes text for XML.
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// A picture of level `k` of `p`: the triangles shaded by height with thin grey edges, the
+/// input breaklines in blue, real constraint edges in black, generalized ones in red; a title
+/// with the level's figures. About 900 px wide, y up.
+fn svg(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFidelity) -> String {
+    const WIDTH: f64 = 900.0;
+    const MARGIN: f64 = 10.0;
+    const HEADER: f64 = 96.0;
+    const SHADES: usize = 16;
+    let b = p.bounds;
+    let (w, h) = (b.max_x - b.min_x, b.max_y - b.min_y);
+    // Longitude and latitude: x drawn shortened by cos(latitude), so that shapes are right.
+    let geographic = s
+        .crs
+        .as_deref()
+        .is_some_and(|c| c == "EPSG:4326" || c.contains("CRS84") || c.starts_with("GEOGCS"))
+        && b.min_x >= -180.0
+        && b.max_x <= 180.0
+        && b.min_y >= -90.0
+        && b.max_y <= 90.0;
+    let mid_lat = (b.min_y + b.max_y) / 2.0;
+    let kx = if geographic {
+        mid_lat.to_radians().cos()
+    } else {
+        1.0
+    };
+    let scale = (WIDTH - 2.0 * MARGIN) / (w * kx);
+    let height = (HEADER + h * scale + MARGIN).ceil();
+    let px = |x: f64| MARGIN + (x - b.min_x) * kx * scale;
+    let py = |y: f64| HEADER + (b.max_y - y) * scale;
+    let xy = |v: u32| {
+        let q = p.points[v as usize];
+        (px(q.x), py(q.y))
+    };
+    let k32 = k as u32;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{WIDTH}\" height=\"{height}\" \
+         viewBox=\"0 0 {WIDTH} {height}\" font-family=\"sans-serif\">"
+    );
+    let _ = writeln!(
+        out,
+        "<rect width=\"{WIDTH}\" height=\"{height}\" fill=\"white\"/>"
+    );
+
+    // Triangles, grouped by shade of their mean height.
+    let mut groups = vec![String::new(); SHADES];
+    let zr = (b.max_z - b.min_z).max(f64::MIN_POSITIVE);
+    for t in p.level_triangles(k32) {
+        let v = p.triangles[t as usize].v;
+        let z = v.iter().map(|&i| p.points[i as usize].z).sum::<f64>() / 3.0;
+        let shade = (((z - b.min_z) / zr) * SHADES as f64).floor() as usize;
+        let g = &mut groups[shade.min(SHADES - 1)];
+        let [(x0, y0), (x1, y1), (x2, y2)] = v.map(xy);
+        let _ = write!(g, "M{x0:.1} {y0:.1}L{x1:.1} {y1:.1}L{x2:.1} {y2:.1}Z");
+    }
+    // Thinner edges where the triangles are small on the page.
+    let triangles = p.levels[k].triangles.max(1) as f64;
+    let side = ((WIDTH - 2.0 * MARGIN) * h * scale / triangles).sqrt();
+    let stroke = if side < 20.0 { 0.25 } else { 0.4 };
+    let _ = writeln!(
+        out,
+        "<g stroke=\"#8c8c8c\" stroke-width=\"{stroke}\" stroke-linejoin=\"round\">"
+    );
+    for (i, d) in groups.iter().enumerate() {
+        if d.is_empty() {
+            continue;
+        }
+        // Light hypsometric tints: pale green (low), pale yellow, pale brown (high).
+        let u = (i as f64 + 0.5) / SHADES as f64;
+        const STOPS: [[f64; 3]; 3] = [
+            [196.0, 226.0, 186.0],
+            [240.0, 236.0, 196.0],
+            [226.0, 204.0, 176.0],
+        ];
+        let (a, c, t) = if u < 0.5 {
+            (STOPS[0], STOPS[1], 2.0 * u)
+        } else {
+            (STOPS[1], STOPS[2], 2.0 * u - 1.0)
+        };
+        let mix = |j: usize| (a[j] + (c[j] - a[j]) * t).round() as u8;
+        let _ = writeln!(
+            out,
+            "<path fill=\"#{:02x}{:02x}{:02x}\" d=\"{d}\"/>",
+            mix(0),
+            mix(1),
+            mix(2)
+        );
+    }
+    let _ = writeln!(out, "</g>");
+
+    let edges = |kind: EdgeKind| {
+        let mut d = String::new();
+        for e in p
+            .edges
+            .iter()
+            .filter(|e| e.kind == kind && e.first_level <= k32 && k32 <= e.last_level)
+        {
+            let ((x0, y0), (x1, y1)) = (xy(e.a), xy(e.b));
+            let _ = write!(d, "M{x0:.1} {y0:.1}L{x1:.1} {y1:.1}");
+        }
+        d
+    };
+    // Generalized edges (red, thick) under the input lines (blue) under real edges (black).
+    let gen = edges(EdgeKind::Generalized);
+    if !gen.is_empty() {
+        let _ = writeln!(
+            out,
+            "<path fill=\"none\" stroke=\"#d62728\" stroke-width=\"2.6\" \
+             stroke-linecap=\"round\" stroke-opacity=\"0.9\" d=\"{gen}\"/>"
+        );
+    }
+    let mut d = String::new();
+    for l in &s.lines {
+        for (j, v) in l.vertices.iter().enumerate() {
+            let _ = write!(
+                d,
+                "{}{:.1} {:.1}",
+                if j == 0 { 'M' } else { 'L' },
+                px(v[0]),
+                py(v[1])
+            );
+        }
+        if l.closed {
+            d.push('Z');
+        }
+    }
+    let _ = writeln!(
+        out,
+        "<path fill=\"none\" stroke=\"#1f6fd0\" stroke-width=\"1.1\" \
+         stroke-linejoin=\"round\" d=\"{d}\"/>"
+    );
+    let real = edges(EdgeKind::Real);
+    if !real.is_empty() {
+        let _ = writeln!(
+            out,
+            "<path fill=\"none\" stroke=\"black\" stroke-width=\"1.5\" \
+             stroke-linecap=\"round\" d=\"{real}\"/>"
+        );
+    }
+
+    // Title and legend.
+    let info = &p.levels[k];
+    let pct_of = 100.0 * info.epsilon / zr;
+    let gen_text = match c {
+        Config::On { radius, gamma } => format!(
+            "generalization on (radius {radius} h = {}, γ {gamma} h = {})",
+            g4(info.radius),
+            g4(info.gamma)
+        ),
+        _ => "generalization off".into(),
+    };
+    let lines = [
+        format!(
+            "{} — level {k}, ε = {} ({pct_of:.2}% of the z range), {gen_text}",
+            s.name,
+            g4(info.epsilon)
+        ),
+        format!(
+            "{} triangles, {} vertices; constraint edges: {} real, {} generalized{}",
+            info.triangles,
+            info.vertices,
+            f.real_constraints,
+            f.generalized_constraints,
+            if geographic {
+                format!("; x (degrees) drawn × cos {mid_lat:.1}°")
+            } else {
+                String::new()
+            }
+        ),
+        format!(
+            "breakline fidelity: max deviation {}, RMS {}, covered {:.1}% (within γ = {}), \
+             uphill steps {} (lines' own {})",
+            g4(f.max_deviation),
+            g4(f.rms_deviation),
+            100.0 * f.covered_share,
+            g4(f.gamma),
+            f.uphill_steps,
+            f.line_uphill_steps
+        ),
+    ];
+    for (i, t) in lines.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "<text x=\"{MARGIN}\" y=\"{}\" font-size=\"{}\"{}>{}</text>",
+            18 + 18 * i,
+            if i == 0 { 14 } else { 12 },
+            if i == 0 { " font-weight=\"bold\"" } else { "" },
+            esc(t)
+        );
+    }
+    let key = [
+        ("#8c8c8c", 0.8, "triangles (fill: height)"),
+        ("#1f6fd0", 1.5, "input breaklines"),
+        ("black", 1.8, "real constraint edges"),
+        ("#d62728", 3.0, "generalized edges"),
+    ];
+    let mut x = MARGIN;
+    let y = 18.0 + 18.0 * 3.0 + 4.0;
+    for (color, width, label) in key {
+        let _ = writeln!(
+            out,
+            "<line x1=\"{x}\" y1=\"{:.1}\" x2=\"{}\" y2=\"{:.1}\" stroke=\"{color}\" \
+             stroke-width=\"{width}\"/><text x=\"{}\" y=\"{y}\" font-size=\"12\">{}</text>",
+            y - 4.0,
+            x + 24.0,
+            y - 4.0,
+            x + 30.0,
+            esc(label)
+        );
+        x += 30.0 + 7.0 * label.len() as f64 + 18.0;
+    }
+    out.push_str("</svg>\n");
+    out
+}
