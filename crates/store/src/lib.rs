@@ -3,6 +3,7 @@
 //! [`Pyramid`] atomically, [`Store`] opens a written file read-only and answers level and
 //! window queries through its R*Trees. The file format is described in `docs/FORMAT.md`.
 
+mod bulk;
 mod error;
 pub mod geom;
 mod json;

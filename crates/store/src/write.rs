@@ -1,9 +1,9 @@
 //! Writing a pyramid file atomically.
 
 use crate::json::{bounds_to_json, levels_to_json};
-use crate::{rtree, StoreError, APPLICATION_ID, FORMAT_VERSION, SCHEMA_SQL};
+use crate::{bulk, rtree, StoreError, APPLICATION_ID, FORMAT_VERSION, SCHEMA_SQL};
 use cdp_pyramid::{Point3, Pyramid};
-use rusqlite::{params, Connection, OpenFlags};
+use rusqlite::{params, Connection, OpenFlags, Transaction};
 use std::path::{Path, PathBuf};
 
 /// How [`write_pyramid`] treats an existing destination.
@@ -98,7 +98,6 @@ pub fn write_pyramid(
         armed: true,
     };
     write_file(&tmp, p, progress)?;
-    progress(WriteStage::Finish, 0, 1);
     std::fs::File::open(&tmp)
         .and_then(|f| f.sync_all())
         .map_err(|e| StoreError::io(&tmp, e))?;
@@ -257,109 +256,188 @@ fn write_file(
     ))?;
     let tx = conn.transaction()?;
     tx.execute_batch(SCHEMA_SQL)?;
+    // The R*Trees are packed on other threads (no SQLite there) while the tables are
+    // written on this one.
+    let node_sizes = (
+        rtree::node_size(&tx, "triangles_rtree")?,
+        rtree::node_size(&tx, "edges_rtree")?,
+    );
+    std::thread::scope(|sc| {
+        let data_box = bbox(p.points.iter().copied());
+        let triangles_tree = sc.spawn(move || {
+            let entries = p
+                .triangles
+                .iter()
+                .enumerate()
+                .map(|(i, t)| {
+                    let bb = bbox(t.v.map(|v| p.points[v as usize]));
+                    rtree::entry(i as i64, bb, t.first_level, t.last_level)
+                })
+                .collect();
+            rtree::pack(entries, data_box, node_sizes.0)
+        });
+        let edges_tree = sc.spawn(move || {
+            let entries = p
+                .edges
+                .iter()
+                .enumerate()
+                .map(|(i, e)| {
+                    let bb = bbox([p.points[e.a as usize], p.points[e.b as usize]]);
+                    rtree::entry(i as i64, bb, e.first_level, e.last_level)
+                })
+                .collect();
+            rtree::pack(entries, data_box, node_sizes.1)
+        });
+        write_rows(
+            &tx,
+            p,
+            progress,
+            || joined(triangles_tree),
+            || joined(edges_tree),
+        )
+    })?;
+    tx.commit()?;
+    conn.close().map_err(|(_, e)| e)?;
+    Ok(())
+}
 
+#[inline]
+fn tick(progress: &mut dyn FnMut(WriteStage, u64, u64), stage: WriteStage, done: u64, total: u64) {
+    if done & (PROGRESS_EVERY - 1) == 0 && done != total {
+        progress(stage, done, total);
+    }
+}
+
+/// The result of a thread, or its panic resumed.
+fn joined<T>(h: std::thread::ScopedJoinHandle<'_, T>) -> T {
+    h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))
+}
+
+/// Writes the rows of every table, meta last; the R*Trees come packed from
+/// `triangles_tree` and `edges_tree`, called when their stage begins.
+fn write_rows(
+    tx: &Transaction,
+    p: &Pyramid,
+    progress: &mut dyn FnMut(WriteStage, u64, u64),
+    triangles_tree: impl FnOnce() -> rtree::Packed,
+    edges_tree: impl FnOnce() -> rtree::Packed,
+) -> Result<(), StoreError> {
     let total = p.points.len() as u64;
     progress(WriteStage::Points, 0, total);
-    {
-        let mut st =
-            tx.prepare("INSERT INTO points(id, x, y, z, first_level) VALUES (?,?,?,?,?)")?;
-        for (i, (q, l)) in p.points.iter().zip(&p.point_first_level).enumerate() {
-            st.execute(params![i as i64, q.x, q.y, q.z, l])?;
-            tick(progress, WriteStage::Points, i as u64 + 1, total);
-        }
-    }
+    bulk::insert(
+        tx,
+        "points",
+        &["x", "y", "z", "first_level"],
+        bulk::Ids::Dense("id"),
+        p.points.len(),
+        |r, i| {
+            let q = p.points[i];
+            r.bind(q.x)?;
+            r.bind(q.y)?;
+            r.bind(q.z)?;
+            r.bind(p.point_first_level[i])
+        },
+        |done| tick(progress, WriteStage::Points, done, total),
+    )?;
     progress(WriteStage::Points, total, total);
 
     let total = p.triangles.len() as u64;
     progress(WriteStage::Triangles, 0, total);
-    {
-        let mut st = tx.prepare(
-            "INSERT INTO triangles(id, a, b, c, first_level, last_level) VALUES (?,?,?,?,?,?)",
-        )?;
-        for (i, t) in p.triangles.iter().enumerate() {
-            let [a, b, c] = t.v;
-            st.execute(params![i as i64, a, b, c, t.first_level, t.last_level])?;
-            tick(progress, WriteStage::Triangles, i as u64 + 1, total);
-        }
-    }
+    bulk::insert(
+        tx,
+        "triangles",
+        &["a", "b", "c", "first_level", "last_level"],
+        bulk::Ids::Dense("id"),
+        p.triangles.len(),
+        |r, i| {
+            let t = &p.triangles[i];
+            for v in t.v {
+                r.bind(v)?;
+            }
+            r.bind(t.first_level)?;
+            r.bind(t.last_level)
+        },
+        |done| tick(progress, WriteStage::Triangles, done, total),
+    )?;
     progress(WriteStage::Triangles, total, total);
 
-    let data_box = bbox(p.points.iter().copied());
     progress(WriteStage::TriangleIndex, 0, total);
-    let entries = p
-        .triangles
-        .iter()
-        .enumerate()
-        .map(|(i, t)| {
-            let bb = bbox(t.v.map(|v| p.points[v as usize]));
-            rtree::entry(i as i64, bb, t.first_level, t.last_level)
-        })
-        .collect();
-    rtree::bulk_load(&tx, "triangles_rtree", entries, data_box, &mut |d, n| {
+    rtree::write(tx, "triangles_rtree", &triangles_tree(), &mut |d, n| {
         progress(WriteStage::TriangleIndex, d, n)
     })?;
     progress(WriteStage::TriangleIndex, total, total);
 
     let total = p.edges.len() as u64;
     progress(WriteStage::Edges, 0, total);
-    {
-        let mut st = tx.prepare(
-            "INSERT INTO edges(id, a, b, kind, first_level, last_level, line_ids, path)
-             VALUES (?,?,?,?,?,?,?,?)",
-        )?;
-        for (i, e) in p.edges.iter().enumerate() {
-            let line_ids = serde_json::to_string(&e.line_ids).expect("a list of integers");
-            let path = serde_json::to_string(&e.path).expect("a list of integers");
-            st.execute(params![
-                i as i64,
-                e.a,
-                e.b,
-                e.kind.as_str(),
-                e.first_level,
-                e.last_level,
-                line_ids,
-                path
-            ])?;
-            tick(progress, WriteStage::Edges, i as u64 + 1, total);
-        }
-    }
+    bulk::insert(
+        tx,
+        "edges",
+        &[
+            "a",
+            "b",
+            "kind",
+            "first_level",
+            "last_level",
+            "line_ids",
+            "path",
+        ],
+        bulk::Ids::Dense("id"),
+        p.edges.len(),
+        |r, i| {
+            let e = &p.edges[i];
+            r.bind(e.a)?;
+            r.bind(e.b)?;
+            r.bind(e.kind.as_str())?;
+            r.bind(e.first_level)?;
+            r.bind(e.last_level)?;
+            r.bind(serde_json::to_string(&e.line_ids).expect("a list of integers"))?;
+            r.bind(serde_json::to_string(&e.path).expect("a list of integers"))
+        },
+        |done| tick(progress, WriteStage::Edges, done, total),
+    )?;
     progress(WriteStage::Edges, total, total);
 
     progress(WriteStage::EdgeIndex, 0, total);
-    let entries = p
-        .edges
-        .iter()
-        .enumerate()
-        .map(|(i, e)| {
-            let bb = bbox([p.points[e.a as usize], p.points[e.b as usize]]);
-            rtree::entry(i as i64, bb, e.first_level, e.last_level)
-        })
-        .collect();
-    rtree::bulk_load(&tx, "edges_rtree", entries, data_box, &mut |d, n| {
+    rtree::write(tx, "edges_rtree", &edges_tree(), &mut |d, n| {
         progress(WriteStage::EdgeIndex, d, n)
     })?;
     progress(WriteStage::EdgeIndex, total, total);
 
     let total = p.links.len() as u64;
     progress(WriteStage::Links, 0, total);
-    {
-        let mut st = tx.prepare("INSERT INTO links(parent, child) VALUES (?,?)")?;
-        for (i, l) in p.links.iter().enumerate() {
-            st.execute(params![l.parent, l.child])?;
-            tick(progress, WriteStage::Links, i as u64 + 1, total);
-        }
-    }
+    // In key order (validated sorted), so the WITHOUT ROWID b-tree is appended to.
+    bulk::insert(
+        tx,
+        "links",
+        &["parent", "child"],
+        bulk::Ids::Bound,
+        p.links.len(),
+        |r, i| {
+            r.bind(p.links[i].parent)?;
+            r.bind(p.links[i].child)
+        },
+        |done| tick(progress, WriteStage::Links, done, total),
+    )?;
     progress(WriteStage::Links, total, total);
 
     // The breakline segments (no stage of their own: they are few next to the points).
-    {
-        let mut st = tx.prepare("INSERT INTO segments(id, a, b, line_id) VALUES (?,?,?,?)")?;
-        for (i, s) in p.segments.iter().enumerate() {
-            st.execute(params![i as i64, s.a, s.b, s.line_id])?;
-        }
-    }
+    bulk::insert(
+        tx,
+        "segments",
+        &["a", "b", "line_id"],
+        bulk::Ids::Dense("id"),
+        p.segments.len(),
+        |r, i| {
+            let sg = &p.segments[i];
+            r.bind(sg.a)?;
+            r.bind(sg.b)?;
+            r.bind(sg.line_id)
+        },
+        |_| {},
+    )?;
 
     // Meta last: a file without it is not a pyramid.
+    progress(WriteStage::Finish, 0, 1);
     {
         let counts = serde_json::json!({
             "points": p.points.len(),
@@ -397,14 +475,5 @@ fn write_file(
             [],
         )?;
     }
-    tx.commit()?;
-    conn.close().map_err(|(_, e)| e)?;
     Ok(())
-}
-
-#[inline]
-fn tick(progress: &mut dyn FnMut(WriteStage, u64, u64), stage: WriteStage, done: u64, total: u64) {
-    if done & (PROGRESS_EVERY - 1) == 0 && done != total {
-        progress(stage, done, total);
-    }
 }

@@ -297,6 +297,49 @@ fn progress_is_reported() {
 }
 
 #[test]
+fn progress_every_65536_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("q.cdp");
+    let mut p = quadtree(5, 20, 4, 1.0);
+    while p.points.len() < 140_000 {
+        let q = p.points[p.points.len() % 1000];
+        p.points.push(q);
+        p.point_first_level.push(None);
+    }
+    let mut seen: Vec<(WriteStage, u64, u64)> = Vec::new();
+    write_pyramid(&path, &p, &WriteOptions::default(), &mut |s, d, t| {
+        seen.push((s, d, t))
+    })
+    .unwrap();
+    // Start, every 65536 rows, end; the R*Trees report a multiple of 65536 equal to the
+    // total as well.
+    let stage = |st: WriteStage, n: usize, index: bool| {
+        let n = n as u64;
+        let mut v = vec![(st, 0, n)];
+        let mut k = 65536;
+        while k < n || (index && k == n) {
+            v.push((st, k, n));
+            k += 65536;
+        }
+        v.push((st, n, n));
+        v
+    };
+    let want: Vec<(WriteStage, u64, u64)> = [
+        stage(WriteStage::Points, p.points.len(), false),
+        stage(WriteStage::Triangles, p.triangles.len(), false),
+        stage(WriteStage::TriangleIndex, p.triangles.len(), true),
+        stage(WriteStage::Edges, p.edges.len(), false),
+        stage(WriteStage::EdgeIndex, p.edges.len(), true),
+        stage(WriteStage::Links, p.links.len(), false),
+        vec![(WriteStage::Finish, 0, 1), (WriteStage::Finish, 1, 1)],
+    ]
+    .concat();
+    assert!(p.triangles.len() > 65536 && p.links.len() > 65536);
+    assert_eq!(seen, want);
+    assert_eq!(Store::open(&path).unwrap().read_pyramid().unwrap(), p);
+}
+
+#[test]
 fn stores_are_send_and_work_from_threads() {
     fn assert_send<T: Send>() {}
     assert_send::<Store>();
