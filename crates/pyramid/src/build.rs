@@ -870,12 +870,15 @@ impl Refiner {
             .map(|(i, c)| ((c.p.min(c.q), c.p.max(c.q)), i))
             .collect();
         let mut changed = false;
-        let stale: Vec<u32> = self
+        let mut stale: Vec<u32> = self
             .generalized
             .iter()
             .filter(|(k, _)| !wanted.contains_key(k))
             .map(|(_, &id)| id)
             .collect();
+        // In id order: the order of removals changes the mesh where points are cocircular,
+        // and a build must not depend on hash order.
+        stale.sort_unstable();
         for id in stale {
             self.remove_generalized(id, level)?;
             changed = true;

@@ -48,9 +48,13 @@ impl Default for GeneralizeOptions {
     }
 }
 
-/// Defaults chosen from the measurements in BENCHMARKS.md ("Generalization parameters").
+/// Defaults chosen from the sweep in BENCHMARKS.md ("Generalization parameters"): radius
+/// 0.25 h and γ = 1 h gave the second-best mean RMS deviation at the two coarsest levels of
+/// both samples (0.947 of off) for at most 1.1% more triangles; γ = 2 h scored slightly
+/// better on the mean but straightened a whole meandering river into one edge and did
+/// worse than off at the valley's level 1.
 pub const DEFAULT_RADIUS: f64 = 0.25;
-pub const DEFAULT_GAMMA: f64 = 0.25;
+pub const DEFAULT_GAMMA: f64 = 1.0;
 
 /// A generalized constraint found: its ends (level vertices), the breakline vertices of
 /// the path strictly between them, and the lines the path follows.
