@@ -50,6 +50,35 @@ const surfaceMaterial = new THREE.MeshLambertMaterial({
   polygonOffsetFactor: 1,
   polygonOffsetUnits: 1,
 });
+// The coarse whole-pyramid surface shown around a window in zoom mode: pushed further back
+// in depth, and clipped inside the window (the intersection of four vertical planes).
+const baseMaterial = surfaceMaterial.clone();
+baseMaterial.polygonOffsetFactor = 4;
+baseMaterial.polygonOffsetUnits = 4;
+baseMaterial.clipIntersection = true;
+baseMaterial.clippingPlanes = [0, 1, 2, 3].map(() => new THREE.Plane());
+/**
+ * Hides the base surface inside the scene rectangle [x0, y0, x1, y1] (null: nowhere). The
+ * renderer needs localClippingEnabled.
+ */
+export function setBaseHole(rect) {
+  const [px0, px1, py0, py1] = baseMaterial.clippingPlanes;
+  if (!rect) {
+    // An empty hole: no point is inside all four.
+    px0.set(new THREE.Vector3(-1, 0, 0), -1e30);
+    px1.set(new THREE.Vector3(1, 0, 0), -1e30);
+    py0.set(new THREE.Vector3(0, -1, 0), -1e30);
+    py1.set(new THREE.Vector3(0, 1, 0), -1e30);
+    return;
+  }
+  const [x0, y0, x1, y1] = rect;
+  px0.set(new THREE.Vector3(-1, 0, 0), x0); // negative (clipped) where x > x0
+  px1.set(new THREE.Vector3(1, 0, 0), -x1); // where x < x1
+  py0.set(new THREE.Vector3(0, -1, 0), y0);
+  py1.set(new THREE.Vector3(0, 1, 0), -y1);
+}
+setBaseHole(null);
+
 const wireMaterial = new THREE.MeshBasicMaterial({
   color: COLORS.wire,
   wireframe: true,
@@ -73,9 +102,11 @@ export function setLineWidth(px) {
  * @param data {vertices: [[id,x,y,z]...], triangles: [[a,b,c]...], constraints: [[a,b,kind]...]}
  * @param origin {x,y,z,sx,sy}: scene = ((x - origin.x) * sx, (y - origin.y) * sy, z - origin.z)
  * @param zRange [minZ, maxZ] of the colour ramp
+ * @param base the coarse surface around zoom mode's windows: the base material, no wireframe
+ *   and no constraint edges
  * @returns {group, surface, wire, lines: {real, generalized}, counts}
  */
-export function buildLevel(data, origin, zRange) {
+export function buildLevel(data, origin, zRange, { base = false } = {}) {
   const verts = data.vertices;
   const n = verts.length;
   const index = new Map();
@@ -119,8 +150,8 @@ export function buildLevel(data, origin, zRange) {
 
   const group = new THREE.Group();
   group.name = 'level';
-  const surface = new THREE.Mesh(geom, surfaceMaterial);
-  surface.name = 'surface';
+  const surface = new THREE.Mesh(geom, base ? baseMaterial : surfaceMaterial);
+  surface.name = base ? 'base' : 'surface';
   const wire = new THREE.Mesh(geom, wireMaterial);
   wire.name = 'wireframe';
   wire.visible = false;
@@ -130,7 +161,7 @@ export function buildLevel(data, origin, zRange) {
   const lines = {};
   const counts = { triangles: m / 3, vertices: n, real: 0, generalized: 0 };
   for (const kind of ['real', 'generalized']) {
-    const edges = (data.constraints || []).filter((e) => e[2] === kind);
+    const edges = base ? [] : (data.constraints || []).filter((e) => e[2] === kind);
     const lp = new Float32Array(edges.length * 6);
     let k = 0;
     for (const [a, b] of edges) {

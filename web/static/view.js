@@ -10,23 +10,21 @@ const hit = new THREE.Vector3();
 /**
  * The ground window (data coordinates, [minx, miny, maxx, maxy]) that the camera sees: the
  * rays through a grid of points of the viewport are cast on the surface on screen (mesh, by
- * its height grid);
+ * its height grid; then on the base surface around it);
  * a ray that misses it is cut with the horizontal plane at its lowest z (without a mesh: the
  * planes at the lowest and highest z of the data), and a ray that passes over the horizon
  * counts as reaching far away in its direction. The result is clipped to the data's bounds;
  * null if the camera sees none of it.
  */
-export function visibleBbox(camera, bounds, origin, exaggeration, { mesh = null, samples = 6 } = {}) {
+export function visibleBbox(camera, bounds, origin, exaggeration, { mesh = null, base = null, samples = 6 } = {}) {
   const ext = Math.max((bounds.max_x - bounds.min_x) * origin.sx, (bounds.max_y - bounds.min_y) * origin.sy, 1);
   let zs = [bounds.min_z, bounds.max_z];
-  let grid = null;
-  const inverse = new THREE.Matrix4();
-  if (mesh) {
-    mesh.updateMatrixWorld();
-    inverse.copy(mesh.matrixWorld).invert();
-    grid = heightGrid(mesh.geometry);
-    zs = [grid.zmin + origin.z];
-  }
+  // The surfaces to cast on: the mesh on screen first, then the base around it.
+  const surfaces = [mesh, base].filter(Boolean).map((m) => {
+    m.updateMatrixWorld();
+    return { grid: heightGrid(m.geometry), world: m.matrixWorld, inverse: m.matrixWorld.clone().invert() };
+  });
+  if (surfaces.length) zs = [Math.min(...surfaces.map((s) => s.grid.zmin)) + origin.z];
   const planes = zs.map((z) => new THREE.Plane(new THREE.Vector3(0, 0, 1), -(z - origin.z) * exaggeration));
   let minx = Infinity;
   let miny = Infinity;
@@ -43,13 +41,16 @@ export function visibleBbox(camera, bounds, origin, exaggeration, { mesh = null,
       ndc.set((2 * i) / (samples - 1) - 1, (2 * j) / (samples - 1) - 1);
       raycaster.setFromCamera(ndc, camera);
       const ray = raycaster.ray;
-      if (grid) {
-        const p = marchGrid(grid, ray, mesh.matrixWorld, inverse);
+      let found = false;
+      for (const s of surfaces) {
+        const p = marchGrid(s.grid, ray, s.world, s.inverse);
         if (p) {
           add(p.x, p.y);
-          continue;
+          found = true;
+          break;
         }
       }
+      if (found) continue;
       let any = false;
       for (const p of planes) {
         if (ray.intersectPlane(p, hit)) {

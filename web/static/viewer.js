@@ -3,7 +3,7 @@
 import * as THREE from './vendor/three.module.min.js';
 import { OrbitControls } from './vendor/OrbitControls.js';
 import { api } from './api.js';
-import { buildLevel, disposeLevel, rampCss, setLineWidth, COLORS } from './terrain.js';
+import { buildLevel, disposeLevel, rampCss, setLineWidth, setBaseHole, COLORS } from './terrain.js';
 import { visibleBbox, bboxContains, padBbox, frameBbox, updateClipping, surfaceHeight } from './view.js';
 
 /** Tolerance of the zoom mode: the level's ε may span this many pixels of the view. */
@@ -12,6 +12,8 @@ const TOLERANCE_PX = 1.5;
 const ZOOM_DEBOUNCE_MS = 300;
 /** What is fetched around the visible window, so small pans need no new fetch. */
 const ZOOM_PAD = 0.15;
+/** The base surface around zoom mode's windows: the coarsest level, if it has at most this many triangles. */
+const BASE_MAX_TRIANGLES = 50000;
 
 const $ = (id) => document.getElementById(id);
 const el = {
@@ -75,6 +77,7 @@ const state = {
 
 const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
 renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+renderer.localClippingEnabled = true; // the base surface has a hole where the window is
 setLineWidth(2.5 * renderer.getPixelRatio());
 el.view.appendChild(renderer.domElement);
 const canvas = renderer.domElement;
@@ -99,6 +102,9 @@ controls.maxPolarAngle = THREE.MathUtils.degToRad(88);
 controls.zoomToCursor = true;
 
 let current = null; // what buildLevel made, on screen
+// The coarsest level, whole, shown around the window in zoom mode so that what lies outside
+// it is not empty while the camera moves: {name, level, built}.
+let base = null;
 
 let renderQueued = false;
 function requestRender() {
@@ -193,6 +199,7 @@ async function showLevel(k, bbox, { keepError = false } = {}) {
     state.counts = built.counts;
     state.fetches += 1;
     state.fetchLog.push({ level: k, bbox: state.loadedBbox.slice(), whole: !bbox, triangles: built.counts.triangles });
+    updateBase();
     if (!keepError) clearError();
     updateLevelUi();
     requestRender();
@@ -212,6 +219,33 @@ async function showLevel(k, bbox, { keepError = false } = {}) {
 function boundsBbox() {
   const b = state.bounds;
   return [b.min_x, b.min_y, b.max_x, b.max_y];
+}
+
+/** Fetches the base surface of the pyramid on screen (no error if it cannot be had). */
+async function loadBase(name) {
+  const l0 = state.info.levels[0];
+  if (!l0 || l0.triangles > BASE_MAX_TRIANGLES) return;
+  try {
+    const data = await api.triangles(name, 0, boundsBbox());
+    if (name !== state.name) return;
+    disposeLevel(base && base.built);
+    base = { name, level: 0, built: buildLevel(data, state.origin, [state.bounds.min_z, state.bounds.max_z], { base: true }) };
+    terrainRoot.add(base.built.group);
+    updateBase();
+  } catch (e) {
+    console.warn('cdp viewer: no base surface:', e.message);
+  }
+}
+
+/** Shows the base around the window in zoom mode, when the window is not all of the pyramid. */
+function updateBase() {
+  if (!base) return;
+  const b = state.loadedBbox;
+  const o = state.origin;
+  const show = state.mode === 'zoom' && !!current && !!b && !bboxContains(b, boundsBbox()) && state.level > base.level;
+  base.built.group.visible = show;
+  setBaseHole(show ? [(b[0] - o.x) * o.sx, (b[1] - o.y) * o.sy, (b[2] - o.x) * o.sx, (b[3] - o.y) * o.sy] : null);
+  requestRender();
 }
 
 function applyDisplayOptions() {
@@ -251,7 +285,10 @@ function onLoadError(e) {
 async function updateZoom() {
   const seq = ++zoomSeq;
   const name = state.name;
-  const vis = visibleBbox(camera, state.bounds, state.origin, state.exaggeration, { mesh: current && current.surface });
+  const vis = visibleBbox(camera, state.bounds, state.origin, state.exaggeration, {
+    mesh: current && current.surface,
+    base: base && base.built.group.visible ? base.built.surface : null,
+  });
   if (!vis) {
     setPageState('ready');
     return 'nothing visible';
@@ -312,6 +349,7 @@ function setMode(mode) {
   state.mode = mode;
   el.zoomMode.checked = mode === 'zoom';
   updateLevelUi();
+  updateBase();
   if (mode === 'zoom') scheduleZoom();
 }
 
@@ -465,19 +503,34 @@ function hover(e) {
   const r = canvas.getBoundingClientRect();
   pointer.set(((e.clientX - r.left) / r.width) * 2 - 1, -((e.clientY - r.top) / r.height) * 2 + 1);
   raycaster.setFromCamera(pointer, camera);
-  const hits = raycaster.intersectObject(current.surface, false);
   clearTimeout(heightTimer);
-  if (!hits.length) {
+  const o = state.origin;
+  const toData = (mesh, point) => {
+    const p = mesh.worldToLocal(point.clone());
+    return { x: p.x / o.sx + o.x, y: p.y / o.sy + o.y, z: p.z + o.z };
+  };
+  let found = null;
+  let level = state.level;
+  const hits = raycaster.intersectObject(current.surface, false);
+  if (hits.length) found = toData(current.surface, hits[0].point);
+  else if (base && base.built.group.visible) {
+    // The base, outside the window (inside it, it is clipped away).
+    const b = state.loadedBbox;
+    for (const h of raycaster.intersectObject(base.built.surface, false)) {
+      const p = toData(base.built.surface, h.point);
+      if (p.x < b[0] || p.x > b[2] || p.y < b[1] || p.y > b[3]) {
+        found = p;
+        level = base.level;
+        break;
+      }
+    }
+  }
+  if (!found) {
     state.cursor = null;
     el.statusCursor.textContent = 'outside the surface';
     return;
   }
-  const p = current.surface.worldToLocal(hits[0].point.clone());
-  const o = state.origin;
-  const x = p.x / o.sx + o.x;
-  const y = p.y / o.sy + o.y;
-  const z = p.z + o.z;
-  const level = state.level;
+  const { x, y, z } = found;
   const d = o.sx === 1 ? 2 : 6;
   state.cursor = { x, y, z, level, apiZ: null };
   const base = `x ${x.toFixed(d)}  y ${y.toFixed(d)}  z ${z.toFixed(2)}`;
@@ -536,6 +589,8 @@ async function loadPyramid(name, { level = null } = {}) {
   state.counts = null;
   disposeLevel(current);
   current = null;
+  disposeLevel(base && base.built);
+  base = null;
   el.pyramid.value = name;
   el.level.max = info.levels.length - 1;
   const b = state.bounds;
@@ -546,6 +601,7 @@ async function loadPyramid(name, { level = null } = {}) {
   el.zMax.textContent = fmt(b.max_z, 0);
   fillLevelsTable();
   resetView();
+  loadBase(name);
   if (level != null) {
     state.mode = 'level';
     el.zoomMode.checked = false;
@@ -604,6 +660,7 @@ function snapshot() {
     constraints: state.showConstraints,
     error: state.error ? state.error.message : null,
     cursor: state.cursor,
+    base: base ? { level: base.level, triangles: base.built.counts.triangles, visible: base.built.group.visible } : null,
     pageState: document.body.dataset.state,
   };
 }
@@ -642,5 +699,5 @@ window.cdpViewer = {
   selectPyramid: (name) => loadPyramid(name).then(snapshot),
   resetView,
   /** For debugging and measuring: the scene's objects. */
-  _internals: () => ({ THREE, scene, camera, controls, renderer, mesh: current && current.surface, bounds: state.bounds, origin: state.origin }),
+  _internals: () => ({ THREE, scene, camera, controls, renderer, mesh: current && current.surface, base: base && base.built.surface, bounds: state.bounds, origin: state.origin }),
 };

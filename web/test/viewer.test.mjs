@@ -1,6 +1,7 @@
 // The browser test of the web viewer: builds a sample pyramid, runs the real `cdp serve` on
 // it, opens the viewer in headless Debian Chromium (playwright-core, no browser download)
-// and checks what a person would see. Saves docs/viewer-level1.png and docs/viewer-level4.png.
+// and checks what a person would see. Saves docs/viewer-level1.png, docs/viewer-level4.png
+// and docs/viewer-zoom.png.
 //
 //   node web/test/viewer.test.mjs        (scripts/browser-test.sh installs what it needs)
 //
@@ -20,8 +21,8 @@ const here = path.dirname(fileURLToPath(import.meta.url));
 const repo = path.resolve(here, '../..');
 const tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'cdp-web-test-'));
 const executablePath = process.env.CHROMIUM || '/usr/bin/chromium';
-// A limit low enough that the whole finest level (8,961 triangles) is refused with a 413,
-// and high enough for the whole of level 4 (4,372).
+// A limit low enough that the whole finest level (about 9,000 triangles) is refused with a
+// 413, and high enough for the whole of level 4 (about 4,400).
 const MAX_TRIANGLES = 6000;
 
 let server = null;
@@ -102,6 +103,11 @@ function canvasStats() {
   });
 }
 
+// As the viewer writes them.
+const fmtInt = (n) => Number(n).toLocaleString('en-US');
+const fmtEps = (v) => (v >= 10 ? v.toFixed(1) : v >= 1 ? v.toFixed(2) : v.toPrecision(3));
+const escape = (s) => s.replace(/[.*+?^${}()|[\]\\]/g, '\\$&');
+
 const viewerState = () => page.evaluate(() => window.cdpViewer.state());
 
 /** Waits until the viewer shows a mesh and `pred(state)` holds. */
@@ -142,8 +148,10 @@ before(async () => {
   const valley = path.join(tmp, 'valley.cdp');
   const valley3 = path.join(tmp, 'valley-3.cdp');
   const build = ['build', 'data/valley.tif', '--breaklines', 'data/valley-breaklines.geojson'];
-  runChecked(...cargoCdp([...build, '-o', valley, '--force']));
-  runChecked(...cargoCdp([...build, '--levels', '20,5,1', '-o', valley3, '--force'], { stdio: ['ignore', 'ignore', 'inherit'] }));
+  const quiet = { stdio: ['ignore', 'ignore', 'inherit'] };
+  runChecked(...cargoCdp([...build, '-o', valley, '--force'], quiet));
+  runChecked(...cargoCdp([...build, '--levels', '20,5,1', '-o', valley3, '--force'], quiet));
+  console.log(`# built ${valley} and ${valley3}`);
 
   const port = await freePort();
   base = `http://127.0.0.1:${port}`;
@@ -158,6 +166,10 @@ before(async () => {
   await waitForServer(180000);
   info = await getJson('/api/pyramids/valley');
   assert.equal(info.levels.length, 6);
+  assert.ok(
+    info.levels[4].triangles <= MAX_TRIANGLES && info.levels[5].triangles > MAX_TRIANGLES,
+    `MAX_TRIANGLES (${MAX_TRIANGLES}) must lie between the triangles of levels 4 and 5: ${info.levels.map((l) => l.triangles)}`,
+  );
 
   const userDataDir = fs.mkdtempSync(path.join(tmp, 'chromium-'));
   context = await chromium.launchPersistentContext(userDataDir, {
@@ -230,8 +242,7 @@ test('the level slider changes the level on screen', async () => {
   const s1 = await waitForViewer((s) => s.level === 1 && s.mode === 'level', 'level 1');
   assert.equal(s1.triangles, info.levels[1].triangles, 'all of level 1 is shown');
   const text1 = await page.locator('#level-info').innerText();
-  assert.match(text1, /ε = 5\.98/);
-  assert.match(text1, new RegExp(`${info.levels[1].triangles} triangles on screen`));
+  assert.match(text1, new RegExp(escape(`ε = ${fmtEps(info.levels[1].epsilon)} · ${fmtInt(info.levels[1].triangles)} triangles on screen`)));
   assert.match(await page.locator('#level-value').innerText(), /^1 of 0–5$/);
   await page.evaluate(() => window.cdpViewer.setWireframe(true));
   await page.waitForTimeout(200);
@@ -245,8 +256,7 @@ test('the level slider changes the level on screen', async () => {
   assert.notEqual(s4.triangles, s1.triangles, 'the triangle count changed');
   assert.ok(s4.fetches > s1.fetches);
   const text4 = await page.locator('#level-info').innerText();
-  assert.match(text4, /ε = 0\.572/);
-  assert.match(text4, /4,372 triangles on screen/);
+  assert.match(text4, new RegExp(escape(`ε = ${fmtEps(info.levels[4].epsilon)} · ${fmtInt(info.levels[4].triangles)} triangles on screen`)));
   await page.waitForTimeout(200);
   const px4 = await canvasStats();
   assert.notEqual(px4.hash, px1.hash, 'the picture changed');
@@ -255,7 +265,11 @@ test('the level slider changes the level on screen', async () => {
 });
 
 test('wireframe, constraint edges and vertical exaggeration change the picture', async () => {
-  await page.waitForTimeout(100);
+  await page.evaluate(() => {
+    window.cdpViewer.setWireframe(false);
+    window.cdpViewer.setConstraints(true);
+  });
+  await page.waitForTimeout(200);
   const a = await canvasStats();
   await page.locator('#wireframe').check();
   await page.waitForTimeout(200);
@@ -296,6 +310,7 @@ test('zoom mode loads a finer level for the visible part only', async () => {
   assert.ok(s.level > l0, `a finer level (${s.level}) than for the whole view (${l0})`);
   assert.ok(s.fetches > f0, 'a fetch');
   assert.ok(s.triangles < info.levels[s.level].triangles / 2, 'only part of the level is shown');
+  assert.deepEqual(s.base, { level: 0, triangles: info.levels[0].triangles, visible: true }, 'level 0 around the window');
   const req = trianglesRequests().slice(before);
   assert.ok(req.length >= 1, 'the page asked the server for triangles');
   const last = req[req.length - 1];
@@ -307,6 +322,10 @@ test('zoom mode loads a finer level for the visible part only', async () => {
   const cy = (bbox[1] + bbox[3]) / 2;
   assert.ok(w[0] < cx && cx < w[2] && w[1] < cy && cy < w[3], `the window ${w} holds the zoomed place`);
   assert.ok(apiRequests.slice(-5).some((r) => r.url.includes('/level-for?') && r.status === 200), 'level-for was asked');
+  await page.evaluate(() => window.cdpViewer.setWireframe(true));
+  await page.waitForTimeout(200);
+  await page.screenshot({ path: path.join(repo, 'docs/viewer-zoom.png') });
+  await page.evaluate(() => window.cdpViewer.setWireframe(false));
 
   // The wheel (as a person zooms out) goes back to a coarser level, after the debounce.
   await page.mouse.move(800, 400);
