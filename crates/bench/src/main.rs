@@ -10,6 +10,7 @@ mod kernel;
 mod measure;
 mod peers;
 mod pyramid;
+mod serve;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -87,6 +88,8 @@ enum Command {
         #[arg(long)]
         docs: Option<std::path::PathBuf>,
     },
+    /// The HTTP server under load: ~10,000-triangle windows at 1, 16 and 64 clients against the same queries on the store.
+    Serve(serve::ServeArgs),
     /// One pyramid run in this process (used by `pyramid`).
     #[command(hide = true)]
     OnePyramid {
@@ -146,6 +149,7 @@ fn main() -> Result<()> {
             markdown,
             docs,
         }),
+        Command::Serve(a) => serve::run(&a),
         Command::OnePyramid {
             input,
             levels,

@@ -311,7 +311,13 @@ async fn level_triangles(
         let lease = checkout(&file)?;
         check_level(&file.name, lease.info(), level)?;
         let store = lease.store();
-        let count = store.count_window(level, bbox).map_err(store_error)?;
+        // The window cannot meet more triangles than the level has: count only when the
+        // level is larger than the limit.
+        let count = if lease.info().levels[level as usize].triangles > max {
+            store.count_window(level, bbox).map_err(store_error)?
+        } else {
+            0
+        };
         if count > max {
             return Err(ApiError::new(
                 StatusCode::PAYLOAD_TOO_LARGE,

@@ -31,8 +31,18 @@ fn windows(store: &Store) -> Vec<[f64; 4]> {
             b.min_x + w / 2.0,
             b.min_y + h / 2.0,
         ],
-        [b.min_x - 10.0, b.min_y - 10.0, b.max_x + 10.0, b.max_y + 10.0],
-        [b.max_x + 100.0, b.max_y + 100.0, b.max_x + 200.0, b.max_y + 200.0],
+        [
+            b.min_x - 10.0,
+            b.min_y - 10.0,
+            b.max_x + 10.0,
+            b.max_y + 10.0,
+        ],
+        [
+            b.max_x + 100.0,
+            b.max_y + 100.0,
+            b.max_x + 200.0,
+            b.max_y + 200.0,
+        ],
     ]
 }
 
@@ -96,9 +106,7 @@ async fn triangles_are_the_stores_window_in_json_and_binary() {
             let bin = s.get(&format!("{q}&format=bin")).await;
             assert_eq!(bin.status, 200);
             assert_eq!(bin.content_type(), "application/octet-stream");
-            let by_accept = s
-                .request("GET", &q, Some("application/octet-stream"))
-                .await;
+            let by_accept = s.request("GET", &q, Some("application/octet-stream")).await;
             assert_eq!(by_accept.body, bin.body);
             let d = decode_mesh_bin(&bin.body).unwrap();
             assert_eq!(d.level, level);
@@ -118,13 +126,7 @@ async fn triangles_are_the_stores_window_in_json_and_binary() {
             let cons: Vec<(u32, u32, u8)> = d
                 .constraints
                 .iter()
-                .map(|c| {
-                    (
-                        d.vertices[c.0 as usize].0,
-                        d.vertices[c.1 as usize].0,
-                        c.2,
-                    )
-                })
+                .map(|c| (d.vertices[c.0 as usize].0, d.vertices[c.1 as usize].0, c.2))
                 .collect();
             let want_cons: Vec<(u32, u32, u8)> = want
                 .constraints
@@ -196,7 +198,13 @@ async fn heights_levels_and_children() {
     let eps: Vec<f64> = store.info().levels.iter().map(|l| l.epsilon).collect();
     let bb = bbox_query([b.min_x, b.min_y, b.max_x, b.max_y]);
     let w = b.max_x - b.min_x;
-    for (width, tol) in [(100.0, 1.0), (800.0, 1.0), (800.0, 0.5), (5000.0, 2.0), (1e7, 1.0)] {
+    for (width, tol) in [
+        (100.0, 1.0),
+        (800.0, 1.0),
+        (800.0, 0.5),
+        (5000.0, 2.0),
+        (1e7, 1.0),
+    ] {
         let upp: f64 = w / width;
         let want = eps
             .iter()
@@ -344,7 +352,10 @@ async fn serves_the_viewer_files_and_nothing_else() {
     assert_eq!((a.status.as_u16(), &a.body[..]), (200, &b"body{}"[..]));
     // Edited files are served as they are now (no restart, no embedding).
     std::fs::write(web.join("js/app.js"), "console.log(2)").unwrap();
-    assert_eq!(&s.get("/static/js/app.js").await.body[..], b"console.log(2)");
+    assert_eq!(
+        &s.get("/static/js/app.js").await.body[..],
+        b"console.log(2)"
+    );
 
     for bad in [
         "/static/../secret.txt",
@@ -369,7 +380,10 @@ async fn serves_the_viewer_files_and_nothing_else() {
             a.status,
             String::from_utf8_lossy(&a.body)
         );
-        assert!(!String::from_utf8_lossy(&a.body).contains("SECRET"), "{bad}");
+        assert!(
+            !String::from_utf8_lossy(&a.body).contains("SECRET"),
+            "{bad}"
+        );
         a.json();
     }
 
@@ -406,7 +420,10 @@ async fn bad_requests_get_json_errors() {
     // Level out of range: 400 with the valid range.
     let e = s.get(&t("6", &format!("bbox={whole}"))).await.error(400);
     assert!(e["error"].as_str().unwrap().contains("0 to 5"), "{e}");
-    assert_eq!((e["level"].clone(), e["levels"].clone()), (json!(6), json!(6)));
+    assert_eq!(
+        (e["level"].clone(), e["levels"].clone()),
+        (json!(6), json!(6))
+    );
     let e = s
         .get("/api/pyramids/valley/height?x=500100&y=5200100&level=99")
         .await
@@ -447,7 +464,10 @@ async fn bad_requests_get_json_errors() {
         .count_window(5, [b.min_x, b.min_y, b.max_x, b.max_y])
         .unwrap();
     assert!(count > 500);
-    assert_eq!((e["count"].clone(), e["max"].clone()), (json!(count), json!(500)));
+    assert_eq!(
+        (e["count"].clone(), e["max"].clone()),
+        (json!(count), json!(500))
+    );
     // ... but a coarse level of the same window is fine.
     s.get_json(&t("0", &format!("bbox={whole}"))).await;
 
@@ -527,7 +547,10 @@ fn duplicate_stems_and_bad_files_are_refused_at_start() {
 
     let junk = d.path().join("junk.cdp");
     std::fs::write(&junk, "not a pyramid").unwrap();
-    let err = App::new(&Config::new(vec![junk])).err().unwrap().to_string();
+    let err = App::new(&Config::new(vec![junk]))
+        .err()
+        .unwrap()
+        .to_string();
     assert!(err.contains("not a cdp pyramid"), "{err}");
     assert!(App::new(&Config::new(vec![d.path().join("missing.cdp")])).is_err());
     assert!(App::new(&Config::new(vec![])).is_err());

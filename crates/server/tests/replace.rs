@@ -37,7 +37,12 @@ async fn replaced_file_under_concurrent_reads() {
     let (w, h) = (b.max_x - b.min_x, b.max_y - b.min_y);
     let mut questions = Vec::new();
     for level in 0..3u32 {
-        for (fx, fy, fs) in [(0.0, 0.0, 1.0), (0.2, 0.3, 0.4), (0.5, 0.1, 0.25), (0.6, 0.6, 0.4)] {
+        for (fx, fy, fs) in [
+            (0.0, 0.0, 1.0),
+            (0.2, 0.3, 0.4),
+            (0.5, 0.1, 0.25),
+            (0.6, 0.6, 0.4),
+        ] {
             let bb = [
                 b.min_x + fx * w,
                 b.min_y + fy * h,
@@ -76,14 +81,22 @@ async fn replaced_file_under_concurrent_reads() {
                 let (path, old, new) = &q[i % q.len()];
                 let started = Instant::now();
                 let a = s.get(path).await;
-                assert_eq!(a.status, 200, "{path}: {}", String::from_utf8_lossy(&a.body));
+                assert_eq!(
+                    a.status,
+                    200,
+                    "{path}: {}",
+                    String::from_utf8_lossy(&a.body)
+                );
                 let got: Value = a.json();
                 let which = if &got == old {
                     Which::Old
                 } else if &got == new {
                     Which::New
                 } else {
-                    panic!("{path}: an answer from neither file (a mix?): epsilon {}", got["epsilon"]);
+                    panic!(
+                        "{path}: an answer from neither file (a mix?): epsilon {}",
+                        got["epsilon"]
+                    );
                 };
                 log.lock().unwrap().push((started, which));
                 i += 1;
@@ -116,7 +129,7 @@ async fn replaced_file_under_concurrent_reads() {
         r.await.unwrap();
     }
 
-    let log = log.lock().unwrap();
+    let log = log.lock().unwrap().clone();
     let old = log.iter().filter(|e| e.1 == Which::Old).count();
     let new = log.iter().filter(|e| e.1 == Which::New).count();
     eprintln!("{old} answers from the old file, {new} from the new one");

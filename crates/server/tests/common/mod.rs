@@ -30,7 +30,10 @@ pub fn valley(levels: &str) -> Pyramid {
         levels: levels.parse().expect("levels"),
         meta: cdp_pyramid::Meta {
             crs: cloud.crs.clone(),
-            sources: vec!["data/valley.tif".into(), "data/valley-breaklines.geojson".into()],
+            sources: vec![
+                "data/valley.tif".into(),
+                "data/valley-breaklines.geojson".into(),
+            ],
             build_params: serde_json::json!({"levels": levels}),
         },
         breaklines: set

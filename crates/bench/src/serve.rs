@@ -1,0 +1,372 @@
+//! `cdp-bench serve`: the HTTP server under load. Window queries returning about 10,000
+//! triangles, at 1, 16 and 64 concurrent clients on loopback, against the same queries
+//! made directly on a `Store` in the same run.
+
+use crate::measure::round;
+use anyhow::{bail, Context, Result};
+use bytes::Bytes;
+use cdp_store::Store;
+use http_body_util::{BodyExt, Empty};
+use hyper_util::client::legacy::Client;
+use hyper_util::rt::TokioExecutor;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct ServeArgs {
+    /// The pyramid to serve. [default: OUT/fractal_2049.cdp if present, else
+    /// OUT/serve_valley.cdp, built from data/valley.tif and its breaklines if missing]
+    #[arg(long)]
+    pub file: Option<PathBuf>,
+    /// Where the pyramid is looked for and built.
+    #[arg(long, default_value = "bench-out")]
+    pub out: PathBuf,
+    /// The triangles a window should return.
+    #[arg(long, default_value_t = 10_000)]
+    pub triangles: usize,
+    /// The longest a setting runs, in seconds.
+    #[arg(long, default_value_t = 5.0)]
+    pub seconds: f64,
+    /// The most requests a setting makes.
+    #[arg(long, default_value_t = 2_000)]
+    pub requests: usize,
+    /// The numbers of concurrent clients, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,16,64")]
+    pub clients: Vec<usize>,
+}
+
+/// The valley sample with levels fine enough for 10,000-triangle windows (the finest
+/// level has about 52,000 triangles).
+const VALLEY_LEVELS: &str = "1%,0.1%,0.03%,0.01%";
+
+fn pick_file(a: &ServeArgs) -> Result<PathBuf> {
+    if let Some(f) = &a.file {
+        return Ok(f.clone());
+    }
+    let fractal = a.out.join("fractal_2049.cdp");
+    if fractal.exists() {
+        return Ok(fractal);
+    }
+    let valley = a.out.join("serve_valley.cdp");
+    if Store::open(&valley).is_ok() {
+        return Ok(valley);
+    }
+    std::fs::create_dir_all(&a.out)?;
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let tif = repo.join("data/valley.tif");
+    let bl = repo.join("data/valley-breaklines.geojson");
+    eprintln!(
+        "building {} from {} ({VALLEY_LEVELS})",
+        valley.display(),
+        tif.display()
+    );
+    let cloud = cdp_io::read_points(&tif, &cdp_io::ReadOptions::default())?;
+    let lines = cdp_io::read_breaklines(&bl)?;
+    let opts = cdp_pyramid::BuildOptions {
+        levels: VALLEY_LEVELS.parse()?,
+        meta: cdp_pyramid::Meta {
+            crs: cloud.crs.clone(),
+            sources: vec![tif.display().to_string(), bl.display().to_string()],
+            build_params: json!({"levels": VALLEY_LEVELS}),
+        },
+        breaklines: lines
+            .lines
+            .into_iter()
+            .map(|l| cdp_pyramid::breaklines::Line {
+                id: l.id,
+                vertices: l.vertices,
+                closed: l.closed,
+            })
+            .collect(),
+        grid: cloud.grid.map(|g| cdp_pyramid::build::GridLayout {
+            cols: g.cols,
+            rows: g.rows,
+            geotransform: g.geotransform,
+            pixel_is_point: g.pixel_is_point,
+        }),
+        ..Default::default()
+    };
+    let p = cdp_pyramid::build(&cloud.points, &opts, &mut |_| {})?;
+    cdp_store::write_pyramid(
+        &valley,
+        &p,
+        &cdp_store::WriteOptions { force: true },
+        &mut |_, _, _| {},
+    )?;
+    Ok(valley)
+}
+
+/// The finest level with at least three times `want` triangles (else the finest), and
+/// 64 seeded windows returning about `want` triangles each.
+fn windows(store: &Store, want: usize) -> Result<(u32, Vec<[f64; 4]>)> {
+    let info = store.info();
+    let levels = &info.levels;
+    if levels.is_empty() {
+        bail!("the pyramid has no levels");
+    }
+    let level = (0..levels.len())
+        .rev()
+        .find(|&k| levels[k].triangles as usize >= 3 * want)
+        .unwrap_or(levels.len() - 1) as u32;
+    let b = info.bounds;
+    let (w, h) = (b.max_x - b.min_x, b.max_y - b.min_y);
+    let total = levels[level as usize].triangles as f64;
+    let mut side = (w * h * want as f64 / total).sqrt().min(w.min(h));
+    let make = |side: f64| {
+        let mut r = ChaCha8Rng::seed_from_u64(7);
+        (0..64)
+            .map(|_| {
+                let x = b.min_x + r.gen::<f64>() * (w - side).max(0.0);
+                let y = b.min_y + r.gen::<f64>() * (h - side).max(0.0);
+                [x, y, x + side, y + side]
+            })
+            .collect::<Vec<_>>()
+    };
+    // Calibrate the side once on the median count (the density is not uniform).
+    for _ in 0..2 {
+        let mut counts: Vec<usize> = make(side)
+            .iter()
+            .map(|bb| {
+                store
+                    .level_window(level, Some(*bb))
+                    .map(|m| m.triangles.len())
+            })
+            .collect::<Result<_, _>>()?;
+        counts.sort_unstable();
+        let median = counts[counts.len() / 2].max(1);
+        side = (side * (want as f64 / median as f64).sqrt()).min(w.min(h));
+    }
+    Ok((level, make(side)))
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted.len() as f64 * p).ceil() as usize).clamp(1, sorted.len()) - 1;
+    sorted[i]
+}
+
+struct Stats {
+    requests: usize,
+    seconds: f64,
+    p50_ms: f64,
+    p99_ms: f64,
+    mean_triangles: Option<f64>,
+    mean_bytes: f64,
+}
+
+impl Stats {
+    fn new(mut lat_ms: Vec<f64>, seconds: f64, triangles: Option<usize>, bytes: usize) -> Stats {
+        lat_ms.sort_by(f64::total_cmp);
+        let n = lat_ms.len().max(1) as f64;
+        Stats {
+            requests: lat_ms.len(),
+            seconds,
+            p50_ms: percentile(&lat_ms, 0.5),
+            p99_ms: percentile(&lat_ms, 0.99),
+            mean_triangles: triangles.map(|t| round(t as f64 / n, 0)),
+            mean_bytes: bytes as f64 / n,
+        }
+    }
+
+    fn json(&self) -> serde_json::Value {
+        json!({
+            "requests": self.requests,
+            "seconds": round(self.seconds, 2),
+            "throughput_rps": round(self.requests as f64 / self.seconds, 1),
+            "p50_ms": round(self.p50_ms, 2),
+            "p99_ms": round(self.p99_ms, 2),
+            "mean_triangles": self.mean_triangles,
+            "mean_bytes": round(self.mean_bytes, 0),
+        })
+    }
+}
+
+/// The same queries on a `Store` in this thread, one at a time: `level_window` alone, and
+/// `level_window` plus the JSON encoding the server does.
+fn direct(
+    store: &Store,
+    level: u32,
+    wins: &[[f64; 4]],
+    a: &ServeArgs,
+    encode: bool,
+) -> Result<Stats> {
+    let t0 = Instant::now();
+    let limit = Duration::from_secs_f64(a.seconds);
+    let (mut lat, mut tris, mut bytes) = (Vec::new(), 0, 0);
+    while lat.len() < a.requests && t0.elapsed() < limit {
+        let bb = wins[lat.len() % wins.len()];
+        let t = Instant::now();
+        let m = store.level_window(level, Some(bb))?;
+        if encode {
+            bytes += std::hint::black_box(cdp_server::mesh_json(&m)).len();
+        }
+        lat.push(t.elapsed().as_secs_f64() * 1e3);
+        tris += m.triangles.len();
+    }
+    Ok(Stats::new(
+        lat,
+        t0.elapsed().as_secs_f64(),
+        Some(tris),
+        bytes,
+    ))
+}
+
+/// `clients` concurrent clients asking the windows in turn over HTTP until the setting's
+/// request count or time is used up.
+async fn http(
+    base: &str,
+    level: u32,
+    wins: Arc<Vec<[f64; 4]>>,
+    a: &ServeArgs,
+    clients: usize,
+    format: &str,
+) -> Result<Stats> {
+    let client: Client<_, Empty<Bytes>> = Client::builder(TokioExecutor::new())
+        .pool_max_idle_per_host(clients)
+        .build_http();
+    let next = Arc::new(AtomicUsize::new(0));
+    let t0 = Instant::now();
+    let deadline = t0 + Duration::from_secs_f64(a.seconds);
+    let mut tasks = Vec::new();
+    for _ in 0..clients {
+        let (client, next, wins) = (client.clone(), next.clone(), wins.clone());
+        let (base, requests, format) = (base.to_string(), a.requests, format.to_string());
+        tasks.push(tokio::spawn(async move {
+            let (mut lat, mut tris, mut bytes) = (Vec::new(), 0usize, 0usize);
+            loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                if i >= requests || Instant::now() >= deadline {
+                    break;
+                }
+                let bb = wins[i % wins.len()];
+                let uri = format!(
+                    "{base}/api/pyramids/bench/levels/{level}/triangles?bbox={},{},{},{}&format={format}",
+                    bb[0], bb[1], bb[2], bb[3]
+                );
+                let t = Instant::now();
+                let r = client.get(uri.parse()?).await?;
+                let status = r.status();
+                let body = r.into_body().collect().await?.to_bytes();
+                lat.push(t.elapsed().as_secs_f64() * 1e3);
+                if status != 200 {
+                    bail!("{uri}: {status}: {}", String::from_utf8_lossy(&body));
+                }
+                bytes += body.len();
+                tris += if format == "bin" {
+                    u32::from_le_bytes(body[32..36].try_into()?) as usize
+                } else {
+                    0
+                };
+            }
+            Ok::<_, anyhow::Error>((lat, tris, bytes))
+        }));
+    }
+    let (mut lat, mut tris, mut bytes) = (Vec::new(), 0, 0);
+    for t in tasks {
+        let (l, tr, b) = t.await??;
+        lat.extend(l);
+        tris += tr;
+        bytes += b;
+    }
+    let tris = (format == "bin").then_some(tris);
+    Ok(Stats::new(lat, t0.elapsed().as_secs_f64(), tris, bytes))
+}
+
+pub fn run(a: &ServeArgs) -> Result<()> {
+    let file = pick_file(a)?;
+    // Served as "bench", whatever the file is called: a copy-free symlink would do too,
+    // but a hard name keeps the request paths the same for every file.
+    let store = Store::open(&file).with_context(|| format!("cannot open {}", file.display()))?;
+    let (level, wins) = windows(&store, a.triangles)?;
+    let side = wins[0][2] - wins[0][0];
+    let dir = tempfile::tempdir()?;
+    let served = dir.path().join("bench.cdp");
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(std::fs::canonicalize(&file)?, &served)?;
+    #[cfg(not(unix))]
+    std::fs::copy(&file, &served)?;
+
+    // Warm the page cache, then the baseline.
+    direct(&store, level, &wins, a, false)?;
+    let d = direct(&store, level, &wins, a, false)?;
+    let de = direct(&store, level, &wins, a, true)?;
+    let mut line = json!({"case": "serve_direct", "file": file.display().to_string(),
+        "level": level, "window_side": round(side, 1), "encode": false});
+    merge(&mut line, d.json());
+    println!("{line}");
+    let mut line = json!({"case": "serve_direct", "level": level, "encode": "json"});
+    merge(&mut line, de.json());
+    println!("{line}");
+
+    let mut config = cdp_server::Config::new(vec![served]);
+    config.max_triangles = (a.triangles as u64) * 10;
+    let app = cdp_server::App::new(&config)?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    rt.block_on(async {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
+        let base = format!("http://{}", listener.local_addr()?);
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        let server = tokio::spawn(app.serve(listener, async {
+            let _ = rx.await;
+        }));
+        let wins = Arc::new(wins);
+        let mut one_client = None;
+        for format in ["json", "bin"] {
+            // Warm-up: open the stores and connections.
+            let warm = ServeArgs {
+                requests: 64,
+                ..a.clone()
+            };
+            http(&base, level, wins.clone(), &warm, 16, format).await?;
+            for &clients in &a.clients {
+                let s = http(&base, level, wins.clone(), a, clients, format).await?;
+                let mut line = json!({"case": "serve_http", "format": format,
+                    "clients": clients, "level": level});
+                merge(&mut line, s.json());
+                if clients == 64 {
+                    line["p99_target_ms"] = json!(50);
+                    line["p99_met"] = json!(s.p99_ms < 50.0);
+                }
+                println!("{line}");
+                if clients == 1 && format == "json" {
+                    one_client = Some(s);
+                }
+            }
+        }
+        if let Some(s) = one_client {
+            println!(
+                "{}",
+                json!({
+                    "case": "serve_ratio",
+                    "clients": 1,
+                    "format": "json",
+                    "http_over_direct_p50": round(s.p50_ms / d.p50_ms, 2),
+                    "http_over_direct_with_encoding_p50": round(s.p50_ms / de.p50_ms, 2),
+                    "http_over_direct_throughput": round(
+                        (d.requests as f64 / d.seconds) / (s.requests as f64 / s.seconds), 2),
+                    "target": 1.5,
+                    "met": s.p50_ms / d.p50_ms <= 1.5,
+                })
+            );
+        }
+        let _ = tx.send(());
+        server.await??;
+        Ok::<_, anyhow::Error>(())
+    })?;
+    Ok(())
+}
+
+fn merge(into: &mut serde_json::Value, from: serde_json::Value) {
+    if let (Some(a), serde_json::Value::Object(b)) = (into.as_object_mut(), from) {
+        a.extend(b);
+    }
+}
