@@ -187,9 +187,11 @@ export function padBbox(b, frac, bounds) {
 
 /**
  * Places the camera (and the orbit target) to show the window bbox (data coordinates) from
- * the south, tilted `tilt` radians from straight down, with the target at height z.
+ * the south, tilted `tilt` radians from straight down, with the target at height z. `loose`
+ * fits the window's circumscribed circle (some room around it, for an overview); otherwise
+ * the window about fills the view.
  */
-export function frameBbox(camera, controls, bbox, origin, z, exaggeration, tilt = 0.6) {
+export function frameBbox(camera, controls, bbox, origin, z, exaggeration, tilt = 0.6, { loose = false } = {}) {
   const cx = ((bbox[0] + bbox[2]) / 2 - origin.x) * origin.sx;
   const cy = ((bbox[1] + bbox[3]) / 2 - origin.y) * origin.sy;
   const cz = (z - origin.z) * exaggeration;
@@ -197,10 +199,9 @@ export function frameBbox(camera, controls, bbox, origin, z, exaggeration, tilt 
   const h = (bbox[3] - bbox[1]) * origin.sy;
   const vfov = THREE.MathUtils.degToRad(camera.fov);
   const hfov = 2 * Math.atan(Math.tan(vfov / 2) * camera.aspect);
-  // Far enough that the window fits both ways, whichever way it is turned (a bit less than
-  // its circumscribed circle: the corners may touch the edges of the view).
-  const radius = 0.75 * Math.hypot(w, h) / 2;
-  const dist = radius / Math.sin(Math.min(vfov, hfov) / 2);
+  const dist = loose
+    ? (0.75 * Math.hypot(w, h)) / 2 / Math.sin(Math.min(vfov, hfov) / 2)
+    : Math.max(w / 2 / Math.tan(hfov / 2), (h * Math.cos(tilt)) / 2 / Math.tan(vfov / 2));
   controls.target.set(cx, cy, cz);
   camera.position.set(cx, cy - dist * Math.sin(tilt), cz + dist * Math.cos(tilt));
   camera.lookAt(controls.target);

@@ -285,6 +285,7 @@ function onLoadError(e) {
 async function updateZoom() {
   const seq = ++zoomSeq;
   const name = state.name;
+  if (state.mode !== 'zoom' || !name) return 'stale';
   const vis = visibleBbox(camera, state.bounds, state.origin, state.exaggeration, {
     mesh: current && current.surface,
     base: base && base.built.group.visible ? base.built.surface : null,
@@ -306,13 +307,19 @@ async function updateZoom() {
   }
   state.levelForCalls += 1;
   if (seq !== zoomSeq || state.mode !== 'zoom' || name !== state.name) return 'stale';
-  if (lf.level === state.level && state.loadedBbox && bboxContains(state.loadedBbox, vis)) {
+  const want = padBbox(vis, ZOOM_PAD, state.bounds);
+  // Levels the server refused (413) for a window at most this big are not asked again.
+  let k = lf.level;
+  let refused = null;
+  while (k > 0 && tooBig[k] && tooBig[k].area <= bboxArea(want)) {
+    refused = refused || tooBig[k].error;
+    k--;
+  }
+  if (k === state.level && state.loadedBbox && bboxContains(state.loadedBbox, vis)) {
     if (!zoomTimer && busyCount === 0) setPageState('ready');
     return 'kept';
   }
-  const want = padBbox(vis, ZOOM_PAD, state.bounds);
-  let refused = null;
-  for (let k = lf.level; ; k--) {
+  for (; ; k--) {
     try {
       const shown = await showLevel(k, want, { keepError: refused !== null });
       if (shown && refused) {
@@ -321,6 +328,7 @@ async function updateZoom() {
       return shown ? 'shown' : 'stale';
     } catch (e) {
       if (e.status === 413 && k > 0 && seq === zoomSeq) {
+        if (!tooBig[k] || tooBig[k].area > bboxArea(want)) tooBig[k] = { area: bboxArea(want), error: e };
         refused = refused || e;
         continue;
       }
@@ -328,6 +336,10 @@ async function updateZoom() {
     }
   }
 }
+
+/** Per level, the smallest window the server refused (413) for the pyramid on screen. */
+let tooBig = {};
+const bboxArea = (b) => (b[2] - b[0]) * (b[3] - b[1]);
 
 /**
  * `level-for` of the server for the window vis shown width pixels wide. The server divides
@@ -348,6 +360,12 @@ async function levelFor(name, vis, width) {
 function setMode(mode) {
   state.mode = mode;
   el.zoomMode.checked = mode === 'zoom';
+  if (mode !== 'zoom') {
+    clearTimeout(zoomTimer);
+    zoomTimer = null;
+    zoomSeq++;
+    if (busyCount === 0 && current) setPageState('ready');
+  }
   updateLevelUi();
   updateBase();
   if (mode === 'zoom') scheduleZoom();
@@ -468,7 +486,7 @@ el.resetView.addEventListener('click', () => resetView());
 function resetView() {
   if (!state.bounds) return;
   const b = state.bounds;
-  frameBbox(camera, controls, boundsBbox(), state.origin, (b.min_z + b.max_z) / 2, state.exaggeration, 0.85);
+  frameBbox(camera, controls, boundsBbox(), state.origin, (b.min_z + b.max_z) / 2, state.exaggeration, 0.85, { loose: true });
   requestRender();
 }
 
@@ -591,6 +609,7 @@ async function loadPyramid(name, { level = null } = {}) {
   current = null;
   disposeLevel(base && base.built);
   base = null;
+  tooBig = {};
   el.pyramid.value = name;
   el.level.max = info.levels.length - 1;
   const b = state.bounds;
@@ -685,7 +704,7 @@ window.cdpViewer = {
     const cx = (bbox[0] + bbox[2]) / 2;
     const cy = (bbox[1] + bbox[3]) / 2;
     const z = surfaceHeight(current && current.surface, state.origin, cx, cy) ?? (b.min_z + b.max_z) / 2;
-    frameBbox(camera, controls, bbox, state.origin, z, state.exaggeration, 0.5);
+    frameBbox(camera, controls, bbox, state.origin, z, state.exaggeration, 0.35);
     clearTimeout(zoomTimer);
     zoomTimer = null;
     const r = await updateZoom();
