@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use cdp_pyramid::build::GridLayout;
-use cdp_pyramid::{build, BuildOptions, LevelSpec};
+use cdp_pyramid::{BuildOptions, LevelSpec};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::{json, Value};
@@ -261,9 +261,8 @@ pub fn one(input: &str, levels: &str, out: &Path, grid: bool) -> Result<Value> {
         },
         ..Default::default()
     };
-    let p = build(&points, &opts, &mut |_| {})?;
+    let p = cdp_pyramid::build_owned(points, &opts, &mut |_| {})?;
     let build_s = t1.elapsed().as_secs_f64();
-    drop(points);
     let t2 = Instant::now();
     cdp_store::write_pyramid(
         out,

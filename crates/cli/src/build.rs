@@ -212,7 +212,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         read_bar.set_position(done);
     });
     read_bar.finish_and_clear();
-    let cloud = cloud?;
+    let mut cloud = cloud?;
     let t_read = t0.elapsed();
     if !a.quiet {
         let _ = mp.println(format!(
@@ -306,9 +306,10 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             pixel_is_point: g.pixel_is_point,
         }),
     };
+    let points = std::mem::take(&mut cloud.points);
     let pyramid = {
         let mut bars = LevelBars::new(&mp);
-        let r = cdp_pyramid::build(&cloud.points, &opts, &mut |p| bars.report(p));
+        let r = cdp_pyramid::build_owned(points, &opts, &mut |p| bars.report(p));
         bars.finish();
         r
     }

@@ -127,18 +127,28 @@ pub fn build(
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
+    build_owned(points.to_vec(), opts, progress)
+}
+
+/// [`build`] taking the points by value: they are dropped as soon as the triangulation
+/// holds its own copy, which lowers the peak memory of a build by one copy of the input.
+pub fn build_owned(
+    points: Vec<[f64; 3]>,
+    opts: &BuildOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Pyramid, BuildError> {
     if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
         return Err(BuildError::NonFinite { index });
     }
-    let prepared;
-    let (points, segments): (&[[f64; 3]], Vec<Segment>) = if opts.breaklines.is_empty() {
+    let (points, segments): (Vec<[f64; 3]>, Vec<Segment>) = if opts.breaklines.is_empty() {
         (points, Vec::new())
     } else {
-        prepared = prepare(points, &opts.breaklines, &opts.breakline_options)?;
+        let prepared = prepare(&points, &opts.breaklines, &opts.breakline_options)?;
+        drop(points);
         progress(&Progress::Breaklines(prepared.report.clone()));
-        (&prepared.points, prepared.segments.clone())
+        (prepared.points, prepared.segments)
     };
-    let bounds = bounds_of(points);
+    let bounds = bounds_of(&points);
     let eps = opts.levels.resolve(bounds.max_z - bounds.min_z)?;
     let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
     let hull = convex_hull(&xy);
@@ -149,12 +159,15 @@ pub fn build(
         )));
     }
     let z: Vec<f64> = points.iter().map(|p| p[2]).collect();
+    let raster = opts.grid.and_then(|g| Raster::new(g, &points));
+    let n = points.len();
+    drop(points);
     let hull_ids: Vec<VertexId> = hull.iter().map(|&i| VertexId(i)).collect();
     let cdt = Cdt::from_convex_polygon(xy, z, &hull_ids)
         .map_err(|e| BuildError::Degenerate(e.to_string()))?;
     let t_init = std::time::Instant::now();
-    let mut r = Refiner::new(cdt, points.len(), segments);
-    r.raster = opts.grid.and_then(|g| Raster::new(g, points));
+    let mut r = Refiner::new(cdt, n, segments);
+    r.raster = raster;
     r.floor = *eps.last().expect("levels are not empty");
     for &v in &hull {
         r.first_level[v as usize] = 0;
@@ -1142,6 +1155,19 @@ impl Refiner {
     }
 
     fn finish(mut self, levels: Vec<LevelInfo>, bounds: Bounds, meta: Meta) -> Pyramid {
+        // Free the refinement's structures before the output is assembled.
+        self.heap = BinaryHeap::new();
+        for v in [
+            &mut self.head,
+            &mut self.cand,
+            &mut self.gen,
+            &mut self.birth,
+            &mut self.record,
+            &mut self.next_in_bucket,
+        ] {
+            *v = Vec::new();
+        }
+        self.cand_err = Vec::new();
         let last = levels.len() as u32 - 1;
         for r in &mut self.records {
             if r.last_level == NONE {

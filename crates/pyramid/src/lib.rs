@@ -11,7 +11,7 @@ pub mod levels;
 pub mod model;
 pub mod query;
 
-pub use build::{build, BuildError, BuildOptions, Progress};
+pub use build::{build, build_owned, BuildError, BuildOptions, Progress};
 pub use check::{check, Violation};
 pub use levels::{LevelError, LevelSpec, Tolerance};
 pub use model::*;
