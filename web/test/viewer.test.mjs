@@ -148,6 +148,7 @@ before(async () => {
   const valley = path.join(tmp, 'valley.cdp');
   const valley3 = path.join(tmp, 'valley-3.cdp');
   const build = ['build', 'data/valley.tif', '--breaklines', 'data/valley-breaklines.geojson'];
+  console.log('# building cdp and two pyramids of data/valley.tif (cargo run --release)');
   const quiet = { stdio: ['ignore', 'ignore', 'inherit'] };
   runChecked(...cargoCdp([...build, '-o', valley, '--force'], quiet));
   runChecked(...cargoCdp([...build, '--levels', '20,5,1', '-o', valley3, '--force'], quiet));

@@ -35,6 +35,10 @@ pub struct ServeArgs {
     /// The most requests a setting makes.
     #[arg(long, default_value_t = 2_000)]
     pub requests: usize,
+    /// The server's --max-triangles (a level with more triangles than this has each window
+    /// counted first, `Store::count_window`).
+    #[arg(long, default_value_t = cdp_server::DEFAULT_MAX_TRIANGLES)]
+    pub max_triangles: u64,
     /// The numbers of concurrent clients, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "1,16,64")]
     pub clients: Vec<usize>,
@@ -152,7 +156,27 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i]
 }
 
+/// The CPU time of this process so far (user + system, all threads), in seconds, from
+/// `/proc/self/stat` (NaN where there is none). Less disturbed than wall time by other
+/// processes on a busy machine.
+fn cpu_secs() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return f64::NAN;
+    };
+    // Fields after the command name (which is in parentheses): utime and stime are the
+    // 12th and 13th, in clock ticks (100 per second on Linux).
+    let rest = stat.rsplit_once(')').map_or("", |r| r.1);
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| {
+        f.get(i)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    (ticks(11) + ticks(12)) / 100.0
+}
+
 struct Stats {
+    cpu_ms_per_request: f64,
     requests: usize,
     seconds: f64,
     p50_ms: f64,
@@ -162,10 +186,17 @@ struct Stats {
 }
 
 impl Stats {
-    fn new(mut lat_ms: Vec<f64>, seconds: f64, triangles: Option<usize>, bytes: usize) -> Stats {
+    fn new(
+        mut lat_ms: Vec<f64>,
+        seconds: f64,
+        cpu_seconds: f64,
+        triangles: Option<usize>,
+        bytes: usize,
+    ) -> Stats {
         lat_ms.sort_by(f64::total_cmp);
         let n = lat_ms.len().max(1) as f64;
         Stats {
+            cpu_ms_per_request: cpu_seconds * 1e3 / n,
             requests: lat_ms.len(),
             seconds,
             p50_ms: percentile(&lat_ms, 0.5),
@@ -178,6 +209,7 @@ impl Stats {
     fn json(&self) -> serde_json::Value {
         json!({
             "requests": self.requests,
+            "cpu_ms_per_request": round(self.cpu_ms_per_request, 2),
             "seconds": round(self.seconds, 2),
             "throughput_rps": round(self.requests as f64 / self.seconds, 1),
             "p50_ms": round(self.p50_ms, 2),
@@ -198,6 +230,7 @@ fn direct(
     encode: bool,
 ) -> Result<Stats> {
     let t0 = Instant::now();
+    let c0 = cpu_secs();
     let limit = Duration::from_secs_f64(a.seconds);
     let (mut lat, mut tris, mut bytes) = (Vec::new(), 0, 0);
     while lat.len() < a.requests && t0.elapsed() < limit {
@@ -213,6 +246,7 @@ fn direct(
     Ok(Stats::new(
         lat,
         t0.elapsed().as_secs_f64(),
+        cpu_secs() - c0,
         Some(tris),
         bytes,
     ))
@@ -233,6 +267,7 @@ async fn http(
         .build_http();
     let next = Arc::new(AtomicUsize::new(0));
     let t0 = Instant::now();
+    let c0 = cpu_secs();
     let deadline = t0 + Duration::from_secs_f64(a.seconds);
     let mut tasks = Vec::new();
     for _ in 0..clients {
@@ -276,7 +311,13 @@ async fn http(
         bytes += b;
     }
     let tris = (format == "bin").then_some(tris);
-    Ok(Stats::new(lat, t0.elapsed().as_secs_f64(), tris, bytes))
+    Ok(Stats::new(
+        lat,
+        t0.elapsed().as_secs_f64(),
+        cpu_secs() - c0,
+        tris,
+        bytes,
+    ))
 }
 
 pub fn run(a: &ServeArgs) -> Result<()> {
@@ -306,7 +347,7 @@ pub fn run(a: &ServeArgs) -> Result<()> {
     println!("{line}");
 
     let mut config = cdp_server::Config::new(vec![served]);
-    config.max_triangles = (a.triangles as u64) * 10;
+    config.max_triangles = a.max_triangles;
     let app = cdp_server::App::new(&config)?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -353,6 +394,7 @@ pub fn run(a: &ServeArgs) -> Result<()> {
                     "http_over_direct_with_encoding_p50": round(s.p50_ms / de.p50_ms, 2),
                     "http_over_direct_throughput": round(
                         (d.requests as f64 / d.seconds) / (s.requests as f64 / s.seconds), 2),
+                    "http_over_direct_cpu": round(s.cpu_ms_per_request / d.cpu_ms_per_request, 2),
                     "target": 1.5,
                     "met": s.p50_ms / d.p50_ms <= 1.5,
                 })
