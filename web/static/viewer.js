@@ -145,10 +145,10 @@ controls.addEventListener('change', () => {
 // ---------------------------------------------------------------------------------------
 // Messages
 
-function showError(e, { sticky = false } = {}) {
+function showError(e) {
   const msg = typeof e === 'string' ? e : e && e.message ? e.message : String(e);
   console.warn('cdp viewer:', msg);
-  state.error = { message: msg, status: e && e.status, sticky };
+  state.error = { message: msg, status: e && e.status };
   el.errorText.textContent = msg;
   el.error.hidden = false;
 }

@@ -362,7 +362,7 @@ test('a refused request (413) is shown on screen', async () => {
   const err = await page.evaluate(() => window.cdpViewer.setLevel(5).then(() => null, (e) => e.message));
   assert.ok(err, 'setLevel(5) fails: the whole finest level is over the server limit');
   await page.locator('#error').waitFor({ state: 'visible' });
-  const text = await page.locator('#error').innerText();
+  const text = await page.locator('#error-text').innerText();
   console.log(`error on screen: ${text}`);
   assert.match(text, /413/);
   assert.match(text, /6,?000/);
