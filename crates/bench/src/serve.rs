@@ -39,6 +39,12 @@ pub struct ServeArgs {
     /// counted first, `Store::count_window`).
     #[arg(long, default_value_t = cdp_server::DEFAULT_MAX_TRIANGLES)]
     pub max_triangles: u64,
+    /// Queries the server runs at once. [default: the server's, 2 × cores]
+    #[arg(long)]
+    pub query_threads: Option<usize>,
+    /// The answer formats to measure, comma-separated (json, bin).
+    #[arg(long, value_delimiter = ',', default_value = "json,bin")]
+    pub formats: Vec<String>,
     /// The numbers of concurrent clients, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "1,16,64")]
     pub clients: Vec<usize>,
@@ -348,6 +354,9 @@ pub fn run(a: &ServeArgs) -> Result<()> {
 
     let mut config = cdp_server::Config::new(vec![served]);
     config.max_triangles = a.max_triangles;
+    if let Some(n) = a.query_threads {
+        config.query_threads = n;
+    }
     let app = cdp_server::App::new(&config)?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -361,7 +370,7 @@ pub fn run(a: &ServeArgs) -> Result<()> {
         }));
         let wins = Arc::new(wins);
         let mut one_client = None;
-        for format in ["json", "bin"] {
+        for format in a.formats.iter().map(String::as_str) {
             // Warm-up: open the stores and connections.
             let warm = ServeArgs {
                 requests: 64,
@@ -383,23 +392,53 @@ pub fn run(a: &ServeArgs) -> Result<()> {
                 }
             }
         }
-        if let Some(s) = one_client {
-            println!(
-                "{}",
-                json!({
-                    "case": "serve_ratio",
-                    "clients": 1,
-                    "format": "json",
-                    "http_over_direct_p50": round(s.p50_ms / d.p50_ms, 2),
-                    "http_over_direct_with_encoding_p50": round(s.p50_ms / de.p50_ms, 2),
-                    "http_over_direct_throughput": round(
-                        (d.requests as f64 / d.seconds) / (s.requests as f64 / s.seconds), 2),
-                    "http_over_direct_cpu": round(s.cpu_ms_per_request / d.cpu_ms_per_request, 2),
-                    "target": 1.5,
-                    "met": s.p50_ms / d.p50_ms <= 1.5,
-                })
+        // The ratio at one client, paired: each window asked directly and then over HTTP,
+        // in turn, so that both see the same load from the rest of the machine.
+        let client: Client<_, Empty<Bytes>> = Client::builder(TokioExecutor::new()).build_http();
+        let (mut dl, mut hl) = (Vec::new(), Vec::new());
+        let t0 = Instant::now();
+        let limit = Duration::from_secs_f64(2.0 * a.seconds);
+        while dl.len() < a.requests.min(500) && t0.elapsed() < limit {
+            let bb = wins[dl.len() % wins.len()];
+            let t = Instant::now();
+            let m = store.level_window(level, Some(bb))?;
+            dl.push(t.elapsed().as_secs_f64() * 1e3);
+            let uri = format!(
+                "{base}/api/pyramids/bench/levels/{level}/triangles?bbox={},{},{},{}",
+                bb[0], bb[1], bb[2], bb[3]
             );
+            let t = Instant::now();
+            let r = client.get(uri.parse()?).await?;
+            let body = r.into_body().collect().await?.to_bytes();
+            hl.push(t.elapsed().as_secs_f64() * 1e3);
+            if body.len() < m.triangles.len() * 6 {
+                bail!("{uri}: a short answer ({} bytes)", body.len());
+            }
         }
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let (dm, hm) = (mean(&dl), mean(&hl));
+        dl.sort_by(f64::total_cmp);
+        hl.sort_by(f64::total_cmp);
+        let (d50, h50) = (percentile(&dl, 0.5), percentile(&hl, 0.5));
+        let mut line = json!({
+            "case": "serve_ratio",
+            "clients": 1,
+            "format": "json",
+            "paired_requests": dl.len(),
+            "direct_p50_ms": round(d50, 2),
+            "http_p50_ms": round(h50, 2),
+            "http_over_direct_p50": round(h50 / d50, 2),
+            "http_over_direct_mean": round(hm / dm, 2),
+            "target": 1.5,
+            "met": h50 / d50 <= 1.5,
+        });
+        if let Some(s) = one_client {
+            line["unpaired_http_over_direct_p50"] = json!(round(s.p50_ms / d.p50_ms, 2));
+            line["unpaired_http_over_direct_cpu"] =
+                json!(round(s.cpu_ms_per_request / d.cpu_ms_per_request, 2));
+            line["json_encoding_over_direct_p50"] = json!(round(de.p50_ms / d.p50_ms, 2));
+        }
+        println!("{line}");
         let _ = tx.send(());
         server.await??;
         Ok::<_, anyhow::Error>(())

@@ -54,7 +54,9 @@ impl Config {
             files,
             max_triangles: DEFAULT_MAX_TRIANGLES,
             web_dir: None,
-            query_threads: (2 * cores).max(2),
+            // The queries are CPU-bound (SQLite page reads from the OS cache): more at once
+            // than cores only adds contention.
+            query_threads: cores.max(2),
             max_idle_stores: (2 * cores).max(2),
         }
     }
