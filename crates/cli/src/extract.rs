@@ -154,30 +154,9 @@ fn index_of(m: &LevelMesh, id: u32) -> usize {
 }
 
 fn write_json(w: &mut impl Write, m: &LevelMesh) -> std::io::Result<()> {
-    // Written piecewise: a level can hold millions of triangles.
-    let f = |v: f64| serde_json::to_string(&v).expect("a finite number");
-    write!(
-        w,
-        "{{\"level\":{},\"epsilon\":{},\"max_error\":{},\"vertices\":[",
-        m.level,
-        f(m.epsilon),
-        f(m.max_error)
-    )?;
-    for (i, (id, p)) in m.vertices.iter().enumerate() {
-        let sep = if i == 0 { "" } else { "," };
-        write!(w, "{sep}[{id},{},{},{}]", f(p.x), f(p.y), f(p.z))?;
-    }
-    write!(w, "],\"triangles\":[")?;
-    for (i, (_, [a, b, c])) in m.triangles.iter().enumerate() {
-        let sep = if i == 0 { "" } else { "," };
-        write!(w, "{sep}[{a},{b},{c}]")?;
-    }
-    write!(w, "],\"constraints\":[")?;
-    for (i, (a, b, k)) in m.constraints.iter().enumerate() {
-        let sep = if i == 0 { "" } else { "," };
-        write!(w, "{sep}[{a},{b},\"{}\"]", k.as_str())?;
-    }
-    writeln!(w, "]}}")
+    // The same encoder as the server's triangles route: one shape, one implementation.
+    cdp_server::encode::write_mesh_json(w, m)?;
+    writeln!(w)
 }
 
 fn write_obj(w: &mut impl Write, m: &LevelMesh) -> std::io::Result<()> {

@@ -2,7 +2,6 @@
 //! json`) and the compact little-endian binary `CDPM` (docs/API.md).
 
 use cdp_store::{EdgeKind, LevelMesh, Point3};
-use std::io::Write as _;
 
 /// The magic number of the binary mesh format.
 pub const MESH_MAGIC: &[u8; 4] = b"CDPM";
@@ -27,48 +26,49 @@ pub fn kind_code(k: EdgeKind) -> u8 {
 
 /// A float as JSON, in shortest round-trip form (serde_json's, as `cdp extract` writes);
 /// `null` for a non-finite value (a level's numbers are finite in a valid file).
-fn push_f64(out: &mut Vec<u8>, v: f64) {
-    serde_json::to_writer(&mut *out, &v).expect("writing to a Vec cannot fail");
-}
-
 /// The JSON of `cdp extract --format json` for a mesh, without a final newline:
 /// `{"level","epsilon","max_error","vertices":[[id,x,y,z]...],"triangles":[[a,b,c]...],
 /// "constraints":[[a,b,"real"|"generalized"]...]}` with point ids.
 pub fn mesh_json(m: &LevelMesh) -> Vec<u8> {
     let mut out = Vec::with_capacity(64 + m.vertices.len() * 60 + m.triangles.len() * 22);
-    let _ = write!(out, "{{\"level\":{},\"epsilon\":", m.level);
-    push_f64(&mut out, m.epsilon);
-    out.extend_from_slice(b",\"max_error\":");
-    push_f64(&mut out, m.max_error);
-    out.extend_from_slice(b",\"vertices\":[");
-    for (i, (id, p)) in m.vertices.iter().enumerate() {
-        if i > 0 {
-            out.push(b',');
-        }
-        let _ = write!(out, "[{id},");
-        push_f64(&mut out, p.x);
-        out.push(b',');
-        push_f64(&mut out, p.y);
-        out.push(b',');
-        push_f64(&mut out, p.z);
-        out.push(b']');
-    }
-    out.extend_from_slice(b"],\"triangles\":[");
-    for (i, (_, [a, b, c])) in m.triangles.iter().enumerate() {
-        if i > 0 {
-            out.push(b',');
-        }
-        let _ = write!(out, "[{a},{b},{c}]");
-    }
-    out.extend_from_slice(b"],\"constraints\":[");
-    for (i, (a, b, k)) in m.constraints.iter().enumerate() {
-        if i > 0 {
-            out.push(b',');
-        }
-        let _ = write!(out, "[{a},{b},\"{}\"]", k.as_str());
-    }
-    out.extend_from_slice(b"]}");
+    write_mesh_json(&mut out, m).expect("writing to a Vec cannot fail");
     out
+}
+
+/// Writes [`mesh_json`]'s JSON piecewise to `w` (a level can hold millions of triangles):
+/// the one encoder behind both `cdp extract --format json` and the triangles route.
+pub fn write_mesh_json(w: &mut impl std::io::Write, m: &LevelMesh) -> std::io::Result<()> {
+    let f = |w: &mut dyn std::io::Write, v: f64| {
+        serde_json::to_writer(w, &v).map_err(std::io::Error::from)
+    };
+    write!(w, "{{\"level\":{},\"epsilon\":", m.level)?;
+    f(w, m.epsilon)?;
+    w.write_all(b",\"max_error\":")?;
+    f(w, m.max_error)?;
+    w.write_all(b",\"vertices\":[")?;
+    for (i, (id, p)) in m.vertices.iter().enumerate() {
+        write!(w, "{}[{id},", if i == 0 { "" } else { "," })?;
+        f(w, p.x)?;
+        w.write_all(b",")?;
+        f(w, p.y)?;
+        w.write_all(b",")?;
+        f(w, p.z)?;
+        w.write_all(b"]")?;
+    }
+    w.write_all(b"],\"triangles\":[")?;
+    for (i, (_, [a, b, c])) in m.triangles.iter().enumerate() {
+        write!(w, "{}[{a},{b},{c}]", if i == 0 { "" } else { "," })?;
+    }
+    w.write_all(b"],\"constraints\":[")?;
+    for (i, (a, b, k)) in m.constraints.iter().enumerate() {
+        write!(
+            w,
+            "{}[{a},{b},\"{}\"]",
+            if i == 0 { "" } else { "," },
+            k.as_str()
+        )?;
+    }
+    w.write_all(b"]}")
 }
 
 /// The index of point `id` in `m.vertices` (sorted by id).
