@@ -168,6 +168,7 @@ pub fn build_owned(
     let t_init = std::time::Instant::now();
     let mut r = Refiner::new(cdt, n, segments);
     r.raster = raster;
+    r.grow();
     r.floor = *eps.last().expect("levels are not empty");
     for &v in &hull {
         r.first_level[v as usize] = 0;
@@ -283,6 +284,8 @@ struct Refiner {
     /// The candidate point and its error.
     cand: Vec<u32>,
     cand_err: Vec<f64>,
+    /// On a grid: the sum of the squared errors of the grid nodes the triangle owns.
+    sse: Vec<f64>,
     /// Bumped whenever the slot is destroyed or created: heap entries of older
     /// generations are stale.
     gen: Vec<u32>,
@@ -372,32 +375,39 @@ impl Raster {
 
     /// The node of largest vertical error in the triangle that is not a vertex (not one of
     /// `corners`, and `first_level[id] == NONE`: rounding of world coordinates can put a
-    /// vertex of a neighbour exactly on this triangle's edge in pixel space), and its error.
+    /// vertex of a neighbour exactly on this triangle's edge in pixel space), its error, and
+    /// the sum of the squared errors of the nodes the triangle owns (see [`Raster::scan`]).
     fn worst_in(
         &self,
         pix: [(f64, f64); 3],
+        hull: [bool; 3],
         zc: [f64; 3],
         corners: [u32; 3],
         z: &[f64],
         first_level: &[u32],
-    ) -> (u32, f64) {
+    ) -> (u32, f64, f64) {
         let excluded = |id: u32| corners.contains(&id) || first_level[id as usize] != NONE;
         let p = Plane::new(
             [pix[0].0, pix[0].1, zc[0]],
             [pix[1].0, pix[1].1, zc[1]],
             [pix[2].0, pix[2].1, zc[2]],
         );
-        let (mut best, mut best_err) = (NONE, -1.0f64);
-        self.scan(pix, |first, count, i0, j| {
+        let (mut best, mut best_err, mut sse) = (NONE, -1.0f64, 0.0f64);
+        self.scan(pix, hull, |first, count, i0, j, (o0, o1)| {
             let mut zp = p.at(i0 as f64, j as f64);
             let gi = p.at(i0 as f64 + 1.0, j as f64) - zp;
             let run = &z[first as usize..(first + count) as usize];
             let (mut k_best, mut e_best) = (usize::MAX, best_err);
+            // Owned columns relative to the run (none when the range is empty).
+            let (o0, o1) = if o0 <= o1 { (o0 - i0, o1 - i0) } else { (1, 0) };
             for (k, &zz) in run.iter().enumerate() {
                 let e = (zz - zp).abs();
                 if e > e_best {
                     e_best = e;
                     k_best = k;
+                }
+                if k >= o0 && k <= o1 {
+                    sse += e * e;
                 }
                 zp += gi;
             }
@@ -421,7 +431,7 @@ impl Raster {
                 }
             }
         });
-        (best, best_err)
+        (best, best_err, sse)
     }
 
     #[inline]
@@ -436,9 +446,20 @@ impl Raster {
         }
     }
 
-    /// Calls `f(first id, count, column, row)` for every run of grid nodes of one row in the
-    /// triangle (pixel coordinates `pix`), row by row, west to east.
-    fn scan(&self, pix: [(f64, f64); 3], mut f: impl FnMut(u32, u32, usize, usize)) {
+    /// Calls `f(first id, count, column, row, owned)` for every run of grid nodes of one row
+    /// in the triangle (pixel coordinates `pix`), row by row, west to east. The run takes in
+    /// nodes within [`RASTER_SLACK`] outside the triangle; `owned` is the part of it (a range
+    /// of columns, maybe empty) that belongs to this triangle alone: inside, or on an edge
+    /// that owns its nodes (those where the inside lies to the east, or to the north on a
+    /// horizontal edge), or on an edge of the hull (`hull[k]` for the edge from corner k to
+    /// corner k + 1). The triangle across an edge sees it the other way round, so a node on
+    /// a shared edge is owned once — exactly so when the vertices are grid nodes.
+    fn scan(
+        &self,
+        pix: [(f64, f64); 3],
+        hull: [bool; 3],
+        mut f: impl FnMut(u32, u32, usize, usize, (usize, usize)),
+    ) {
         let area = (pix[1].0 - pix[0].0) * (pix[2].1 - pix[0].1)
             - (pix[2].0 - pix[0].0) * (pix[1].1 - pix[0].1);
         if area == 0.0 {
@@ -454,20 +475,26 @@ impl Raster {
         if j1 < j0 as i64 {
             return;
         }
+        let mut edges = [(0.0f64, 0.0f64, 0.0f64); 3];
         for j in j0..=j1 as usize {
             let y = j as f64;
             let (mut lo, mut hi) = (xmin - 1e-6, xmax + 1e-6);
+            let mut owns_row = true;
             for k in 0..3 {
                 let (a, b) = (pix[k], pix[(k + 1) % 3]);
                 // s * E(x) >= -slack with E(x) = (b.x - a.x)(y - a.y) - (b.y - a.y)(x - a.x).
                 let aa = -s * (b.1 - a.1);
                 let bb = s * ((b.0 - a.0) * (y - a.1) + (b.1 - a.1) * a.0);
+                let cc = s * (b.0 - a.0);
+                edges[k] = (aa, bb, cc);
                 if aa > 0.0 {
                     lo = lo.max((-RASTER_SLACK - bb) / aa);
                 } else if aa < 0.0 {
                     hi = hi.min((-RASTER_SLACK - bb) / aa);
                 } else if bb < -RASTER_SLACK {
                     hi = lo - 1.0;
+                } else if bb < 0.0 || (bb == 0.0 && cc < 0.0 && !hull[k]) {
+                    owns_row = false;
                 }
             }
             let i0 = lo.ceil().max(0.0);
@@ -476,7 +503,39 @@ impl Raster {
                 continue;
             }
             let (i0, i1) = (i0 as usize, i1 as usize);
-            f((j * self.cols + i0) as u32, (i1 - i0 + 1) as u32, i0, j);
+            // The owned part: trim the nodes that are outside (within the slack), and those
+            // on an edge that does not own them (the inside to the west: aa < 0).
+            let (mut o0, mut o1) = (i0 as i64, i1 as i64);
+            if !owns_row {
+                o1 = o0 - 1;
+            }
+            for (k, &(aa, bb, _)) in edges.iter().enumerate() {
+                if aa > 0.0 {
+                    while o0 <= o1 && aa * o0 as f64 + bb < 0.0 {
+                        o0 += 1;
+                    }
+                } else if aa < 0.0 {
+                    let on_edge_owned = hull[k];
+                    while o0 <= o1 && {
+                        let v = aa * o1 as f64 + bb;
+                        v < 0.0 || (v == 0.0 && !on_edge_owned)
+                    } {
+                        o1 -= 1;
+                    }
+                }
+            }
+            let owned = if o0 <= o1 {
+                (o0 as usize, o1 as usize)
+            } else {
+                (1, 0)
+            };
+            f(
+                (j * self.cols + i0) as u32,
+                (i1 - i0 + 1) as u32,
+                i0,
+                j,
+                owned,
+            );
         }
     }
 }
@@ -525,6 +584,7 @@ impl Refiner {
             head: Vec::new(),
             cand: Vec::new(),
             cand_err: Vec::new(),
+            sse: Vec::new(),
             gen: Vec::new(),
             birth: Vec::new(),
             record: Vec::new(),
@@ -550,6 +610,9 @@ impl Refiner {
             self.gen.resize(n, 0);
             self.birth.resize(n, 0);
             self.record.resize(n, NONE);
+        }
+        if self.raster.is_some() && self.sse.len() < n {
+            self.sse.resize(n, 0.0);
         }
     }
 
@@ -599,10 +662,18 @@ impl Refiner {
                 let corners = self.cdt.triangle(t).map(|v| v.0);
                 let pix = corners.map(|v| r.pixel(v, self.cdt.point(VertexId(v))));
                 let zc = corners.map(|v| self.cdt.height(VertexId(v)));
-                let (best, best_err) =
-                    r.worst_in(pix, zc, corners, self.cdt.heights(), &self.first_level);
+                let hull = [0, 1, 2].map(|k| self.cdt.neighbor(t, k).is_none());
+                let (best, best_err, sse) = r.worst_in(
+                    pix,
+                    hull,
+                    zc,
+                    corners,
+                    self.cdt.heights(),
+                    &self.first_level,
+                );
                 self.cand[i] = best;
                 self.cand_err[i] = best_err;
+                self.sse[i] = sse;
             }
         }
         let moving = std::mem::take(&mut self.moving);
@@ -999,39 +1070,21 @@ impl Refiner {
         if std::env::var_os("CDP_PROFILE").is_some() {
             eprintln!("  links+edges {:?}", t.elapsed());
         }
-        // Figures over all data points: vertices have no error.
+        // Figures over all data points: vertices have no error. On a grid, each triangle
+        // knows its worst node and the squared errors of the nodes it owns (every node is
+        // owned by one triangle). A candidate that became a vertex through a neighbour (see
+        // `refine`) is looked for again first; its triangle's error can only go down.
         let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
-        if let Some(r) = self.raster {
-            // Each grid node once: the first triangle that covers it counts it.
-            let mut seen = vec![false; r.nodes as usize];
-            let z = self.cdt.heights();
+        if self.raster.is_some() {
             for &t in &live {
-                let corners = self.cdt.triangle(t).map(|v| v.0);
-                let pix = corners.map(|v| r.pixel(v, self.cdt.point(VertexId(v))));
-                let zc = corners.map(|v| self.cdt.height(VertexId(v)));
-                let p = Plane::new(
-                    [pix[0].0, pix[0].1, zc[0]],
-                    [pix[1].0, pix[1].1, zc[1]],
-                    [pix[2].0, pix[2].1, zc[2]],
-                );
-                r.scan(pix, |first, count, i0, j| {
-                    let mut zp = p.at(i0 as f64, j as f64);
-                    let gi = p.at(i0 as f64 + 1.0, j as f64) - zp;
-                    for id in first as usize..(first + count) as usize {
-                        if !seen[id] {
-                            seen[id] = true;
-                            // Vertices have no error (their own plane passes through them).
-                            let e = if self.first_level[id] == NONE {
-                                (z[id] - zp).abs()
-                            } else {
-                                0.0
-                            };
-                            max_error = max_error.max(e);
-                            sum_sq += e * e;
-                        }
-                        zp += gi;
-                    }
-                });
+                let c = self.cand[t.index()];
+                if c != NONE && self.first_level[c as usize] != NONE {
+                    self.rescan(t).expect("a rescan of a live triangle");
+                }
+            }
+            for &t in &live {
+                max_error = max_error.max(self.cand_err[t.index()]);
+                sum_sq += self.sse[t.index()];
             }
         }
         for &t in &live {
@@ -1112,46 +1165,41 @@ impl Refiner {
 
     /// Links each record replaced during `level` to the new triangles overlapping it
     /// (paper §2.1, pyramid property 3), found by a walk over the mesh from one of its
-    /// vertices, with exact overlap tests.
+    /// vertices, with exact overlap tests. The mesh is only read here, so the replaced
+    /// records are shared out over the available cores; the links come out sorted.
     fn link_replaced(&mut self, level: u32) {
         self.replaced_shapes.clear();
         let mut replaced = std::mem::take(&mut self.replaced);
+        // A record revived within the level is alive again; one replaced twice (revived in
+        // between) is linked once.
         replaced.retain(|&rec| self.records[rec as usize].last_level != NONE);
-        let mut stack: Vec<TriangleId> = Vec::new();
-        let mut seen: Vec<TriangleId> = Vec::new();
-        for &rec in &replaced {
-            let parent = self.records[rec as usize]
-                .v
-                .map(|v| self.cdt.point(VertexId(v)));
-            stack.clear();
-            seen.clear();
-            let start = self.records[rec as usize].v[0];
-            for t in self.cdt.triangles_around(VertexId(start)) {
-                if !seen.contains(&t) {
-                    seen.push(t);
-                    stack.push(t);
-                }
-            }
-            while let Some(t) = stack.pop() {
-                let tri = self.cdt.triangle(t).map(|v| self.cdt.point(v));
-                if !overlap(parent, tri) {
-                    continue;
-                }
-                debug_assert_eq!(self.birth[t.index()], level, "a child is new at its level");
-                self.links.push(Link {
-                    parent: rec,
-                    child: self.record[t.index()],
-                });
-                for k in 0..3 {
-                    if let Some(n) = self.cdt.neighbor(t, k) {
-                        if !seen.contains(&n) {
-                            seen.push(n);
-                            stack.push(n);
-                        }
-                    }
-                }
+        replaced.sort_unstable();
+        replaced.dedup();
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(replaced.len() / 4096 + 1);
+        let chunk = replaced.len().div_ceil(threads.max(1)).max(1);
+        let (cdt, records, record) = (&self.cdt, &self.records, &self.record);
+        let parts: Vec<Vec<Link>> = std::thread::scope(|s| {
+            let handles: Vec<_> = replaced
+                .chunks(chunk)
+                .map(|part| s.spawn(move || link_children(cdt, records, record, part)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("link worker"))
+                .collect()
+        });
+        for part in parts {
+            self.links.extend(part);
+        }
+        if cfg!(debug_assertions) {
+            for l in &self.links[self.links.len().saturating_sub(1000)..] {
+                debug_assert_eq!(self.records[l.child as usize].first_level, level);
             }
         }
+        self.replaced = replaced;
+        self.replaced.clear();
     }
 
     fn finish(mut self, levels: Vec<LevelInfo>, bounds: Bounds, meta: Meta) -> Pyramid {
@@ -1208,6 +1256,44 @@ impl Refiner {
             segments: self.segments,
         }
     }
+}
+
+/// The links of the replaced records `parents` (sorted) to the triangles of `cdt` that
+/// overlap them, sorted by parent and child.
+fn link_children(cdt: &Cdt, records: &[Triangle], record: &[u32], parents: &[u32]) -> Vec<Link> {
+    let mut links = Vec::with_capacity(parents.len() * 6);
+    let mut stack: Vec<TriangleId> = Vec::new();
+    let mut seen: Vec<TriangleId> = Vec::new();
+    for &rec in parents {
+        let parent = records[rec as usize].v.map(|v| cdt.point(VertexId(v)));
+        stack.clear();
+        seen.clear();
+        for t in cdt.triangles_around(VertexId(records[rec as usize].v[0])) {
+            seen.push(t);
+            stack.push(t);
+        }
+        let first = links.len();
+        while let Some(t) = stack.pop() {
+            let tri = cdt.triangle(t).map(|v| cdt.point(v));
+            if !overlap(parent, tri) {
+                continue;
+            }
+            links.push(Link {
+                parent: rec,
+                child: record[t.index()],
+            });
+            for k in 0..3 {
+                if let Some(n) = cdt.neighbor(t, k) {
+                    if !seen.contains(&n) {
+                        seen.push(n);
+                        stack.push(n);
+                    }
+                }
+            }
+        }
+        links[first..].sort_unstable();
+    }
+    links
 }
 
 #[cfg(test)]
