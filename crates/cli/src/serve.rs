@@ -45,11 +45,17 @@ pub struct ServeArgs {
     /// current directory if there is one, else a page saying the viewer is not installed]
     #[arg(long, value_name = "DIR")]
     pub web: Option<PathBuf>,
+
+    /// The bound of the in-memory cache of encoded window answers (the triangles route),
+    /// in MiB; 0 turns it off. A replaced file's entries are never served.
+    #[arg(long, default_value_t = cdp_server::DEFAULT_CACHE_MIB, value_name = "MIB")]
+    pub cache_mib: u64,
 }
 
 pub fn run(a: ServeArgs) -> Result<ExitCode> {
     let mut config = cdp_server::Config::new(a.files.clone());
     config.max_triangles = a.max_triangles;
+    config.cache_bytes = a.cache_mib.saturating_mul(1 << 20);
     config.web_dir = a.web.clone().or_else(cdp_server::web::default_web_dir);
     let app = cdp_server::App::new(&config)?;
     let rt = tokio::runtime::Builder::new_multi_thread()

@@ -3,7 +3,7 @@
 use crate::encode::{mesh_bin, mesh_json, xyz};
 use crate::pool::{CheckoutError, Lease, PyramidFile};
 use crate::{web, ApiError, Shared, OPENAPI_JSON};
-use axum::body::Body;
+use axum::body::{Body, Bytes};
 use axum::extract::rejection::{PathRejection, QueryRejection};
 use axum::extract::{Path, Query, State};
 use axum::http::{header, HeaderMap, Method, StatusCode, Uri};
@@ -97,14 +97,25 @@ async fn blocking<F>(state: &Shared, f: F) -> Response
 where
     F: FnOnce() -> Result<Response, ApiError> + Send + 'static,
 {
+    match blocking_value(state, f).await {
+        Ok(r) | Err(r) => r,
+    }
+}
+
+/// [`blocking`] for a value other than a response; an error is its answer.
+async fn blocking_value<T, F>(state: &Shared, f: F) -> Result<T, Response>
+where
+    T: Send + 'static,
+    F: FnOnce() -> Result<T, ApiError> + Send + 'static,
+{
     let _permit = match state.queries.acquire().await {
         Ok(p) => p,
-        Err(_) => return ApiError::internal("the server is shutting down").into_response(),
+        Err(_) => return Err(ApiError::internal("the server is shutting down").into_response()),
     };
     match tokio::task::spawn_blocking(f).await {
-        Ok(Ok(r)) => r,
-        Ok(Err(e)) => e.into_response(),
-        Err(e) => ApiError::internal(format!("internal error: {e}")).into_response(),
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(e.into_response()),
+        Err(e) => Err(ApiError::internal(format!("internal error: {e}")).into_response()),
     }
 }
 
@@ -262,11 +273,7 @@ async fn pyramid_info(State(state): St, p: Result<Path<String>, PathRejection>) 
     .await
 }
 
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Format {
-    Json,
-    Bin,
-}
+use crate::cache::{BodyFormat as Format, Key, Lookup};
 
 fn format_of(q: &HashMap<String, String>, h: &HeaderMap) -> Result<Format, ApiError> {
     match q.get("format").map(String::as_str) {
@@ -285,6 +292,30 @@ fn format_of(q: &HashMap<String, String>, h: &HeaderMap) -> Result<Format, ApiEr
             Ok(if wants_bin { Format::Bin } else { Format::Json })
         }
     }
+}
+
+/// Whether an answer of the triangles route came from the cache (`X-Cache`).
+#[derive(Clone, Copy)]
+enum CacheUse {
+    Off,
+    Hit,
+    Miss,
+}
+
+fn mesh_response(fmt: Format, body: Bytes, cached: CacheUse) -> Response {
+    let mut r = Response::builder().header(
+        header::CONTENT_TYPE,
+        match fmt {
+            Format::Json => "application/json",
+            Format::Bin => "application/octet-stream",
+        },
+    );
+    match cached {
+        CacheUse::Off => {}
+        CacheUse::Hit => r = r.header("x-cache", "hit"),
+        CacheUse::Miss => r = r.header("x-cache", "miss"),
+    }
+    r.body(Body::from(body)).expect("valid response")
 }
 
 async fn level_triangles(
@@ -306,8 +337,59 @@ async fn level_triangles(
         Ok(v) => v,
         Err(e) => return e.into_response(),
     };
+    let Some(cache) = &state.cache else {
+        return match window_body(&state, file, level, bbox, fmt).await {
+            Ok((_, body)) => mesh_response(fmt, body, CacheUse::Off),
+            Err(r) => r,
+        };
+    };
+    // The version of the file to answer from: found with one `stat` if it is open already,
+    // else opened on a blocking thread (or found not to open: the open one answers).
+    let pool = match file.pool_if_current() {
+        Some(p) => p,
+        None => {
+            let f = file.clone();
+            match blocking_value(&state, move || Ok(f.pool())).await {
+                Ok(p) => p,
+                Err(r) => return r,
+            }
+        }
+    };
+    if let Err(e) = check_level(&file.name, &pool.info, level) {
+        return e.into_response();
+    }
+    let key = Key::new(&file.name, pool.generation, level, bbox, fmt);
+    drop(pool);
+    match cache.lookup(&key).await {
+        Lookup::Found(body) => mesh_response(fmt, body, CacheUse::Hit),
+        Lookup::Compute(guard) => match window_body(&state, file, level, bbox, fmt).await {
+            Ok((generation, body)) => {
+                if generation == key.generation() {
+                    cache.fill(guard, body.clone());
+                } else {
+                    // Replaced meanwhile: the answer is from the newer version.
+                    drop(guard);
+                    cache.put(key.with_generation(generation), body.clone());
+                }
+                mesh_response(fmt, body, CacheUse::Miss)
+            }
+            // Not cached; a request waiting for this one computes its own.
+            Err(r) => r,
+        },
+    }
+}
+
+/// The encoded answer of a window, from the current version of the file, and that
+/// version's generation; or the error answer (413 for a window too big, ...).
+async fn window_body(
+    state: &Arc<Shared>,
+    file: Arc<PyramidFile>,
+    level: u32,
+    bbox: [f64; 4],
+    fmt: Format,
+) -> Result<(u64, Bytes), Response> {
     let max = state.max_triangles;
-    blocking(&state, move || {
+    blocking_value(state, move || {
         let lease = checkout(&file)?;
         check_level(&file.name, lease.info(), level)?;
         let store = lease.store();
@@ -329,14 +411,13 @@ async fn level_triangles(
             .with("max", max));
         }
         let mesh = store.level_window(level, Some(bbox)).map_err(store_error)?;
+        let generation = lease.pool().generation;
         drop(lease);
-        Ok(match fmt {
-            Format::Json => json_response(mesh_json(&mesh)),
-            Format::Bin => Response::builder()
-                .header(header::CONTENT_TYPE, "application/octet-stream")
-                .body(Body::from(mesh_bin(&mesh)))
-                .expect("valid response"),
-        })
+        let body = match fmt {
+            Format::Json => mesh_json(&mesh),
+            Format::Bin => mesh_bin(&mesh),
+        };
+        Ok((generation, Bytes::from(body)))
     })
     .await
 }

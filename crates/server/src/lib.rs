@@ -5,10 +5,13 @@
 //! Every answer comes from the file through its R*Trees ([`cdp_store::Store`]), on a
 //! blocking thread, from one open `Store` checked out of a small pool per file (`Store` is
 //! `Send` but not `Sync`). A file replaced on disk (a rebuild renames a new file over it)
-//! is picked up by the next request; requests in flight finish on the old file. The routes
+//! is picked up by the next request; requests in flight finish on the old file. The
+//! encoded answers of the triangles route are kept in a bounded cache ([`cache`]), keyed
+//! by the version of the file they were read from. The routes
 //! and their answers are documented in `docs/API.md` and served at `/openapi.json`.
 
 mod api;
+pub mod cache;
 pub mod encode;
 pub mod info;
 pub mod pool;
@@ -23,6 +26,7 @@ use std::future::Future;
 use std::path::PathBuf;
 use std::sync::Arc;
 
+pub use cache::CacheStats;
 pub use encode::{decode_mesh_bin, mesh_bin, mesh_json, BinMesh};
 pub use info::info_json;
 
@@ -30,6 +34,8 @@ pub use info::info_json;
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
 /// The default largest window, in R*Tree entries ([`cdp_store::Store::count_window`]).
 pub const DEFAULT_MAX_TRIANGLES: u64 = 200_000;
+/// The default bound of the cache of encoded window answers, in MiB.
+pub const DEFAULT_CACHE_MIB: u64 = 256;
 
 /// What to serve, and the limits.
 #[derive(Clone, Debug)]
@@ -45,6 +51,9 @@ pub struct Config {
     pub query_threads: usize,
     /// How many idle `Store`s a file keeps open.
     pub max_idle_stores: usize,
+    /// The bound of the cache of encoded answers of the triangles route, in bytes (0: no
+    /// cache). See [`cache`].
+    pub cache_bytes: u64,
 }
 
 impl Config {
@@ -58,6 +67,7 @@ impl Config {
             // than cores only adds contention.
             query_threads: cores.max(2),
             max_idle_stores: (2 * cores).max(2),
+            cache_bytes: DEFAULT_CACHE_MIB << 20,
         }
     }
 }
@@ -68,12 +78,25 @@ pub(crate) struct Shared {
     pub max_triangles: u64,
     pub web_dir: Option<PathBuf>,
     pub queries: tokio::sync::Semaphore,
+    pub cache: Option<cache::BodyCache>,
 }
 
 /// A server ready to be bound: the router and what it serves.
 pub struct App {
     router: axum::Router,
     served: Vec<(String, PathBuf, usize)>,
+    state: Arc<Shared>,
+}
+
+/// A handle on a server's counters, usable while it serves (from [`App::monitor`]).
+#[derive(Clone)]
+pub struct Monitor(Arc<Shared>);
+
+impl Monitor {
+    /// What the answer cache holds and has done (`None` when it is off).
+    pub fn cache(&self) -> Option<CacheStats> {
+        self.0.cache.as_ref().map(cache::BodyCache::stats)
+    }
 }
 
 impl App {
@@ -119,16 +142,23 @@ impl App {
             max_triangles: config.max_triangles,
             web_dir: config.web_dir.clone(),
             queries: tokio::sync::Semaphore::new(config.query_threads.max(1)),
+            cache: cache::BodyCache::new(config.cache_bytes),
         });
         Ok(App {
-            router: api::router(state),
+            router: api::router(state.clone()),
             served,
+            state,
         })
     }
 
     /// `(name, path, number of levels)` of each served pyramid, in the order given.
     pub fn served(&self) -> &[(String, PathBuf, usize)] {
         &self.served
+    }
+
+    /// A handle on the server's counters (the answer cache), to keep while it serves.
+    pub fn monitor(&self) -> Monitor {
+        Monitor(self.state.clone())
     }
 
     pub fn router(&self) -> axum::Router {

@@ -169,6 +169,20 @@ impl PyramidFile {
         }
     }
 
+    /// The pool [`PyramidFile::pool`] would return, if that needs no open: the file on disk
+    /// is the version already open (or is missing, or is a version that failed to open,
+    /// and the open one goes on answering). `None` if the file was replaced by a version
+    /// not opened yet. One `stat` of the file and no open: quick enough for the async
+    /// threads (the cache's hits do not go to a blocking thread).
+    pub fn pool_if_current(&self) -> Option<Arc<Pool>> {
+        let on_disk = FileId::of(&self.path).ok();
+        let c = self.lock();
+        match on_disk {
+            Some(id) if id != c.pool.id && Some(id) != c.failed => None,
+            _ => Some(c.pool.clone()),
+        }
+    }
+
     /// A `Store` of the current version of the file. Blocking.
     pub fn checkout(&self) -> Result<Lease, CheckoutError> {
         let mut last_err = String::new();

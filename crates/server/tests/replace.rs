@@ -21,6 +21,16 @@ enum Which {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn replaced_file_under_concurrent_reads() {
+    replaced_under_concurrent_reads(cdp_server::DEFAULT_CACHE_MIB << 20).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn replaced_file_under_concurrent_reads_without_the_cache() {
+    replaced_under_concurrent_reads(0).await;
+}
+
+/// With the answer cache of `cache_bytes` (0: none).
+async fn replaced_under_concurrent_reads(cache_bytes: u64) {
     let d = tempfile::tempdir().unwrap();
     let served = d.path().join("valley.cdp");
     std::fs::copy(sample_file(), &served).unwrap();
@@ -63,7 +73,9 @@ async fn replaced_file_under_concurrent_reads() {
     drop(new_store);
     let questions = Arc::new(questions);
 
-    let s = Arc::new(start(Config::new(vec![served.clone()])).await);
+    let mut config = Config::new(vec![served.clone()]);
+    config.cache_bytes = cache_bytes;
+    let s = Arc::new(start(config).await);
     assert_eq!(s.get_json("/api/pyramids").await[0]["levels"], 6);
 
     // Readers: each asks the questions in turn until told to stop (bounded in time and in
@@ -132,7 +144,16 @@ async fn replaced_file_under_concurrent_reads() {
     let log = log.lock().unwrap().clone();
     let old = log.iter().filter(|e| e.1 == Which::Old).count();
     let new = log.iter().filter(|e| e.1 == Which::New).count();
-    eprintln!("{old} answers from the old file, {new} from the new one");
+    eprintln!(
+        "{old} answers from the old file, {new} from the new one; cache: {:?}",
+        s.monitor.cache()
+    );
+    if let Some(c) = s.monitor.cache() {
+        // Both files' answers were cached and served from the cache.
+        assert!(c.misses >= 2 * questions.len() as u64, "{c:?}");
+        assert!(c.hits + c.coalesced > 200, "{c:?}");
+        assert!(c.entries <= questions.len(), "old entries dropped: {c:?}");
+    }
     assert!(old >= 100, "{old} answers from the old file");
     assert!(new >= 150, "{new} answers from the new file");
     let stale: Vec<_> = log

@@ -4,7 +4,7 @@
 
 use bytes::Bytes;
 use cdp_pyramid::{BuildOptions, Pyramid};
-use cdp_server::{App, Config};
+use cdp_server::{App, Config, Monitor};
 use http_body_util::{BodyExt, Empty};
 use hyper::{HeaderMap, StatusCode};
 use hyper_util::client::legacy::{connect::HttpConnector, Client};
@@ -89,6 +89,8 @@ pub fn sample_file() -> PathBuf {
 /// A running server and a client for it; stops the server when dropped.
 pub struct Running {
     pub base: String,
+    /// The server's counters (its answer cache).
+    pub monitor: Monitor,
     pub client: Client<HttpConnector, Empty<Bytes>>,
     stop: Option<tokio::sync::oneshot::Sender<()>>,
 }
@@ -98,6 +100,7 @@ pub async fn start(config: Config) -> Running {
         .await
         .unwrap()
         .expect("the server starts");
+    let monitor = app.monitor();
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     let (tx, rx) = tokio::sync::oneshot::channel::<()>();
@@ -110,6 +113,7 @@ pub async fn start(config: Config) -> Running {
     });
     Running {
         base: format!("http://{addr}"),
+        monitor,
         client: Client::builder(TokioExecutor::new()).build_http(),
         stop: Some(tx),
     }
