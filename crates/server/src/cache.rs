@@ -10,7 +10,7 @@
 //! * **Bound**: the sum of the entries' weights (body bytes plus [`ENTRY_OVERHEAD`]) never
 //!   exceeds the capacity; the least valuable entries are evicted first (`quick_cache`'s
 //!   CLOCK-Pro-like policy: an entry asked once goes before one asked again). An answer
-//!   heavier than a shard of the cache is served but not kept.
+//!   heavier than half a shard of the cache is served but not kept.
 //! * **Single flight**: concurrent requests for a window not cached wait for the one that
 //!   computes it, so a burst of identical cold requests costs one store query.
 //! * **Invalidation**: a replaced file gets a new generation, so no request started after
@@ -29,11 +29,17 @@ use std::sync::Mutex;
 pub const ENTRY_OVERHEAD: u64 = 256;
 
 /// The largest shard: a bigger cache is split into more shards (at most [`MAX_SHARDS`])
-/// for less lock contention; an answer heavier than 97 % of a shard is not kept.
+/// for less lock contention; an answer heavier than half a shard is not kept.
 const SHARD_BYTES: u64 = 32 << 20;
 const MAX_SHARDS: u64 = 8;
-/// `quick_cache`'s share of a shard for "hot" entries: the heaviest entry it admits.
-const HOT_ALLOCATION: f64 = 0.97;
+/// `quick_cache`'s share of a shard for "hot" entries (asked again since they were
+/// cached); the rest is for new entries, which must be asked again before they are
+/// pushed out of it to become hot. Its default, 97 %, leaves new entries so little room
+/// (about 2 answers of 490 kB per shard) that a window asked by a second user a few seconds
+/// after the first is already gone; half gives a new window the time of half the cache's
+/// worth of other new answers, and keeps the other half safe from a scan of one-off
+/// windows. It is also the heaviest entry kept.
+const HOT_ALLOCATION: f64 = 0.5;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub(crate) enum BodyFormat {
@@ -110,7 +116,7 @@ pub struct CacheStats {
     pub misses: u64,
     /// Bodies computed but too heavy to keep.
     pub not_kept: u64,
-    /// The heaviest entry kept, in bytes (97 % of a shard).
+    /// The heaviest entry kept, in bytes (half a shard).
     pub max_entry_bytes: u64,
 }
 
@@ -262,7 +268,7 @@ mod tests {
         let c = BodyCache::new(256 << 20).unwrap();
         assert_eq!(c.inner.num_shards(), 8);
         assert_eq!(c.stats().capacity_bytes, 256 << 20);
-        assert!(c.stats().max_entry_bytes > 30 << 20);
+        assert_eq!(c.stats().max_entry_bytes, 16 << 20);
         let c = BodyCache::new(1 << 20).unwrap();
         assert_eq!(c.inner.num_shards(), 1);
         assert_eq!(c.stats().capacity_bytes, 1 << 20);
@@ -286,7 +292,7 @@ mod tests {
         assert!(s.bytes > 50_000, "{s:?}");
         assert!(s.entries < 200 && s.entries > 10, "{s:?}");
         // Too heavy: served by the caller, not kept.
-        c.put(key(1000), Bytes::from(vec![0u8; 99_000]));
+        c.put(key(1000), Bytes::from(vec![0u8; 60_000]));
         assert!(c.inner.get(&key(1000)).is_none());
         assert_eq!(c.stats().not_kept, 1);
     }

@@ -273,7 +273,7 @@ async fn the_byte_bound_holds() {
     let total: usize = questions.iter().map(|q| q.1.len()).sum();
     let largest = questions.iter().map(|q| q.1.len()).max().unwrap();
     let bound = (total / 5) as u64;
-    assert!(largest as u64 * 2 < bound, "{largest} of {total}");
+    assert!(largest as u64 * 3 < bound, "{largest} of {total}");
     let s = start(with_cache(sample_file(), bound)).await;
     assert_eq!(stats(&s).capacity_bytes, bound);
 
@@ -303,7 +303,7 @@ async fn the_byte_bound_holds() {
     );
     assert_eq!(st.not_kept, 0);
 
-    // An answer heavier than the bound is served and not kept.
+    // An answer heavier than the bound (so than half of it) is served and not kept.
     let whole = window(&store, -0.1, -0.1, 1.2);
     let want = expected(&store, 5, whole, false);
     assert!(want.len() as u64 > bound);
