@@ -88,7 +88,7 @@ enum Command {
         #[arg(long)]
         docs: Option<std::path::PathBuf>,
     },
-    /// The HTTP server under load: ~10,000-triangle windows at 1, 16 and 64 clients against the same queries on the store.
+    /// The HTTP server under load: ~10,000-triangle windows at 1, 16 and 64 clients, cold (every window new) and warm (64 hot windows, cached), against the same queries on the store.
     Serve(serve::ServeArgs),
     /// One pyramid run in this process (used by `pyramid`).
     #[command(hide = true)]

@@ -1,6 +1,9 @@
 //! `cdp-bench serve`: the HTTP server under load. Window queries returning about 10,000
 //! triangles, at 1, 16 and 64 concurrent clients on loopback, against the same queries
-//! made directly on a `Store` in the same run.
+//! made directly on a `Store` in the same run, in two settings of the server's answer
+//! cache: **cold** (every request a window never asked before: no hits, the worst case)
+//! and **warm** (the clients cycle over 64 hot windows, as many users browsing one
+//! terrain do).
 
 use crate::measure::round;
 use anyhow::{bail, Context, Result};
@@ -13,7 +16,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -48,6 +51,13 @@ pub struct ServeArgs {
     /// The numbers of concurrent clients, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "1,16,64")]
     pub clients: Vec<usize>,
+    /// The server's answer cache, in MiB (0: off; then only the cold setting is run).
+    #[arg(long, default_value_t = cdp_server::DEFAULT_CACHE_MIB)]
+    pub cache_mib: u64,
+    /// The cache settings to measure, comma-separated: cold (every window new), warm (the
+    /// clients cycle over the 64 seeded windows, cached once asked).
+    #[arg(long, value_delimiter = ',', default_value = "cold,warm")]
+    pub settings: Vec<String>,
 }
 
 /// The valley sample with levels fine enough for 10,000-triangle windows (the finest
@@ -62,6 +72,10 @@ fn pick_file(a: &ServeArgs) -> Result<PathBuf> {
     if fractal.exists() {
         return Ok(fractal);
     }
+    eprintln!(
+        "{} is missing (make it with `cargo run --release -p cdp-bench -- pyramid --case fractal_2049`); serving the smaller valley sample instead",
+        fractal.display()
+    );
     let valley = a.out.join("serve_valley.cdp");
     if Store::open(&valley).is_ok() {
         return Ok(valley);
@@ -111,9 +125,32 @@ fn pick_file(a: &ServeArgs) -> Result<PathBuf> {
     Ok(valley)
 }
 
+/// Where the windows are taken: the level, the side of a window and the bounds.
+#[derive(Clone, Copy)]
+struct Windows {
+    level: u32,
+    side: f64,
+    min: [f64; 2],
+    size: [f64; 2],
+}
+
+impl Windows {
+    /// The window of a seeded random position: `seed` 0..64 are the hot windows, every
+    /// other seed a window asked once (the cold setting).
+    fn at(&self, seed: u64) -> [f64; 4] {
+        let mut r = ChaCha8Rng::seed_from_u64(seed);
+        let x = self.min[0] + r.gen::<f64>() * (self.size[0] - self.side).max(0.0);
+        let y = self.min[1] + r.gen::<f64>() * (self.size[1] - self.side).max(0.0);
+        [x, y, x + self.side, y + self.side]
+    }
+}
+
+/// The number of hot windows.
+const HOT: u64 = 64;
+
 /// The finest level with at least three times `want` triangles (else the finest), and
-/// 64 seeded windows returning about `want` triangles each.
-fn windows(store: &Store, want: usize) -> Result<(u32, Vec<[f64; 4]>)> {
+/// the side of a window returning about `want` triangles (the median of the 64 hot ones).
+fn windows(store: &Store, want: usize) -> Result<Windows> {
     let info = store.info();
     let levels = &info.levels;
     if levels.is_empty() {
@@ -127,31 +164,27 @@ fn windows(store: &Store, want: usize) -> Result<(u32, Vec<[f64; 4]>)> {
     let (w, h) = (b.max_x - b.min_x, b.max_y - b.min_y);
     let total = levels[level as usize].triangles as f64;
     let mut side = (w * h * want as f64 / total).sqrt().min(w.min(h));
-    let make = |side: f64| {
-        let mut r = ChaCha8Rng::seed_from_u64(7);
-        (0..64)
-            .map(|_| {
-                let x = b.min_x + r.gen::<f64>() * (w - side).max(0.0);
-                let y = b.min_y + r.gen::<f64>() * (h - side).max(0.0);
-                [x, y, x + side, y + side]
-            })
-            .collect::<Vec<_>>()
+    let mut wins = Windows {
+        level,
+        side,
+        min: [b.min_x, b.min_y],
+        size: [w, h],
     };
     // Calibrate the side once on the median count (the density is not uniform).
     for _ in 0..2 {
-        let mut counts: Vec<usize> = make(side)
-            .iter()
-            .map(|bb| {
+        let mut counts: Vec<usize> = (0..HOT)
+            .map(|i| {
                 store
-                    .level_window(level, Some(*bb))
+                    .level_window(level, Some(wins.at(i)))
                     .map(|m| m.triangles.len())
             })
             .collect::<Result<_, _>>()?;
         counts.sort_unstable();
         let median = counts[counts.len() / 2].max(1);
         side = (side * (want as f64 / median as f64).sqrt()).min(w.min(h));
+        wins.side = side;
     }
-    Ok((level, make(side)))
+    Ok(wins)
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -226,23 +259,17 @@ impl Stats {
     }
 }
 
-/// The same queries on a `Store` in this thread, one at a time: `level_window` alone, and
-/// `level_window` plus the JSON encoding the server does.
-fn direct(
-    store: &Store,
-    level: u32,
-    wins: &[[f64; 4]],
-    a: &ServeArgs,
-    encode: bool,
-) -> Result<Stats> {
+/// The same queries on a `Store` in this thread, one at a time (the hot windows in turn):
+/// `level_window` alone, and `level_window` plus the JSON encoding the server does.
+fn direct(store: &Store, wins: &Windows, a: &ServeArgs, encode: bool) -> Result<Stats> {
     let t0 = Instant::now();
     let c0 = cpu_secs();
     let limit = Duration::from_secs_f64(a.seconds);
     let (mut lat, mut tris, mut bytes) = (Vec::new(), 0, 0);
     while lat.len() < a.requests && t0.elapsed() < limit {
-        let bb = wins[lat.len() % wins.len()];
+        let bb = wins.at(lat.len() as u64 % HOT);
         let t = Instant::now();
-        let m = store.level_window(level, Some(bb))?;
+        let m = store.level_window(wins.level, Some(bb))?;
         if encode {
             bytes += std::hint::black_box(cdp_server::mesh_json(&m)).len();
         }
@@ -258,16 +285,48 @@ fn direct(
     ))
 }
 
-/// `clients` concurrent clients asking the windows in turn over HTTP until the setting's
-/// request count or time is used up.
+/// Which windows a setting asks.
+#[derive(Clone, Copy)]
+enum Ask {
+    /// The hot windows in turn.
+    Hot,
+    /// Windows never asked before: the seeds from this one on (each request its own).
+    Cold(u64),
+}
+
+impl Ask {
+    fn seed(self, i: usize) -> u64 {
+        match self {
+            Ask::Hot => i as u64 % HOT,
+            Ask::Cold(from) => from + i as u64,
+        }
+    }
+}
+
+/// The first seed of cold windows not used yet (seeds below `HOT` are the hot windows).
+static NEXT_COLD: AtomicU64 = AtomicU64::new(1_000_000);
+
+fn cold(requests: usize) -> Ask {
+    Ask::Cold(NEXT_COLD.fetch_add(requests as u64 + 1, Ordering::Relaxed))
+}
+
+fn uri(base: &str, level: u32, bb: [f64; 4], format: &str) -> String {
+    format!(
+        "{base}/api/pyramids/bench/levels/{level}/triangles?bbox={},{},{},{}&format={format}",
+        bb[0], bb[1], bb[2], bb[3]
+    )
+}
+
+/// `clients` concurrent clients asking windows over HTTP until the setting's request count
+/// or time is used up; also the share of answers the server says came from its cache.
 async fn http(
     base: &str,
-    level: u32,
-    wins: Arc<Vec<[f64; 4]>>,
+    wins: Windows,
+    ask: Ask,
     a: &ServeArgs,
     clients: usize,
     format: &str,
-) -> Result<Stats> {
+) -> Result<(Stats, f64)> {
     let client: Client<_, Empty<Bytes>> = Client::builder(TokioExecutor::new())
         .pool_max_idle_per_host(clients)
         .build_http();
@@ -277,28 +336,26 @@ async fn http(
     let deadline = t0 + Duration::from_secs_f64(a.seconds);
     let mut tasks = Vec::new();
     for _ in 0..clients {
-        let (client, next, wins) = (client.clone(), next.clone(), wins.clone());
+        let (client, next) = (client.clone(), next.clone());
         let (base, requests, format) = (base.to_string(), a.requests, format.to_string());
         tasks.push(tokio::spawn(async move {
-            let (mut lat, mut tris, mut bytes) = (Vec::new(), 0usize, 0usize);
+            let (mut lat, mut tris, mut bytes, mut hits) = (Vec::new(), 0usize, 0usize, 0usize);
             loop {
                 let i = next.fetch_add(1, Ordering::Relaxed);
                 if i >= requests || Instant::now() >= deadline {
                     break;
                 }
-                let bb = wins[i % wins.len()];
-                let uri = format!(
-                    "{base}/api/pyramids/bench/levels/{level}/triangles?bbox={},{},{},{}&format={format}",
-                    bb[0], bb[1], bb[2], bb[3]
-                );
+                let uri = uri(&base, wins.level, wins.at(ask.seed(i)), &format);
                 let t = Instant::now();
                 let r = client.get(uri.parse()?).await?;
                 let status = r.status();
+                let hit = r.headers().get("x-cache").is_some_and(|v| v == "hit");
                 let body = r.into_body().collect().await?.to_bytes();
                 lat.push(t.elapsed().as_secs_f64() * 1e3);
                 if status != 200 {
                     bail!("{uri}: {status}: {}", String::from_utf8_lossy(&body));
                 }
+                hits += hit as usize;
                 bytes += body.len();
                 tris += if format == "bin" {
                     u32::from_le_bytes(body[32..36].try_into()?) as usize
@@ -306,33 +363,38 @@ async fn http(
                     0
                 };
             }
-            Ok::<_, anyhow::Error>((lat, tris, bytes))
+            Ok::<_, anyhow::Error>((lat, tris, bytes, hits))
         }));
     }
-    let (mut lat, mut tris, mut bytes) = (Vec::new(), 0, 0);
+    let (mut lat, mut tris, mut bytes, mut hits) = (Vec::new(), 0, 0, 0);
     for t in tasks {
-        let (l, tr, b) = t.await??;
+        let (l, tr, b, h) = t.await??;
         lat.extend(l);
         tris += tr;
         bytes += b;
+        hits += h;
     }
     let tris = (format == "bin").then_some(tris);
-    Ok(Stats::new(
-        lat,
-        t0.elapsed().as_secs_f64(),
-        cpu_secs() - c0,
-        tris,
-        bytes,
+    let hit_rate = hits as f64 / lat.len().max(1) as f64;
+    Ok((
+        Stats::new(
+            lat,
+            t0.elapsed().as_secs_f64(),
+            cpu_secs() - c0,
+            tris,
+            bytes,
+        ),
+        hit_rate,
     ))
 }
 
 pub fn run(a: &ServeArgs) -> Result<()> {
     let file = pick_file(a)?;
-    // Served as "bench", whatever the file is called: a copy-free symlink would do too,
-    // but a hard name keeps the request paths the same for every file.
     let store = Store::open(&file).with_context(|| format!("cannot open {}", file.display()))?;
-    let (level, wins) = windows(&store, a.triangles)?;
-    let side = wins[0][2] - wins[0][0];
+    let wins = windows(&store, a.triangles)?;
+    let level = wins.level;
+    // Served as "bench", whatever the file is called, through a symbolic link (a copy
+    // elsewhere), so that the request paths are the same for every file.
     let dir = tempfile::tempdir()?;
     let served = dir.path().join("bench.cdp");
     #[cfg(unix)]
@@ -341,11 +403,11 @@ pub fn run(a: &ServeArgs) -> Result<()> {
     std::fs::copy(&file, &served)?;
 
     // Warm the page cache, then the baseline.
-    direct(&store, level, &wins, a, false)?;
-    let d = direct(&store, level, &wins, a, false)?;
-    let de = direct(&store, level, &wins, a, true)?;
+    direct(&store, &wins, a, false)?;
+    let d = direct(&store, &wins, a, false)?;
+    let de = direct(&store, &wins, a, true)?;
     let mut line = json!({"case": "serve_direct", "file": file.display().to_string(),
-        "level": level, "window_side": round(side, 1), "encode": false});
+        "level": level, "window_side": round(wins.side, 1), "encode": false});
     merge(&mut line, d.json());
     println!("{line}");
     let mut line = json!({"case": "serve_direct", "level": level, "encode": "json"});
@@ -354,10 +416,12 @@ pub fn run(a: &ServeArgs) -> Result<()> {
 
     let mut config = cdp_server::Config::new(vec![served]);
     config.max_triangles = a.max_triangles;
+    config.cache_bytes = a.cache_mib.saturating_mul(1 << 20);
     if let Some(n) = a.query_threads {
         config.query_threads = n;
     }
     let app = cdp_server::App::new(&config)?;
+    let monitor = app.monitor();
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
@@ -368,47 +432,66 @@ pub fn run(a: &ServeArgs) -> Result<()> {
         let server = tokio::spawn(app.serve(listener, async {
             let _ = rx.await;
         }));
-        let wins = Arc::new(wins);
+        let warm_up = ServeArgs {
+            requests: HOT as usize,
+            ..a.clone()
+        };
         let mut one_client = None;
         for format in a.formats.iter().map(String::as_str) {
-            // Warm-up: open the stores and connections.
-            let warm = ServeArgs {
-                requests: 64,
-                ..a.clone()
-            };
-            http(&base, level, wins.clone(), &warm, 16, format).await?;
-            for &clients in &a.clients {
-                let s = http(&base, level, wins.clone(), a, clients, format).await?;
-                let mut line = json!({"case": "serve_http", "format": format,
-                    "clients": clients, "level": level});
-                merge(&mut line, s.json());
-                if clients == 64 {
-                    line["p99_target_ms"] = json!(50);
-                    line["p99_met"] = json!(s.p99_ms < 50.0);
-                }
-                println!("{line}");
-                if clients == 1 && format == "json" {
-                    one_client = Some(s);
+            for setting in a.settings.iter().map(String::as_str) {
+                let ask = match setting {
+                    "cold" => None,
+                    "warm" if a.cache_mib > 0 => Some(Ask::Hot),
+                    "warm" => continue,
+                    other => bail!("--settings: {other:?} is neither cold nor warm"),
+                };
+                // Warm-up: open the stores and connections; for the warm setting, ask every
+                // hot window once (so they are cached).
+                http(
+                    &base,
+                    wins,
+                    ask.unwrap_or_else(|| cold(HOT as usize)),
+                    &warm_up,
+                    16,
+                    format,
+                )
+                .await?;
+                for &clients in &a.clients {
+                    let ask = ask.unwrap_or_else(|| cold(a.requests));
+                    let (s, hit_rate) = http(&base, wins, ask, a, clients, format).await?;
+                    let mut line = json!({"case": "serve_http", "cache": setting,
+                        "format": format, "clients": clients, "level": level});
+                    merge(&mut line, s.json());
+                    line["hit_rate"] = json!(round(hit_rate, 3));
+                    if clients == 64 {
+                        line["p99_target_ms"] = json!(50);
+                        line["p99_met"] = json!(s.p99_ms < 50.0);
+                    }
+                    println!("{line}");
+                    if clients == 1 && format == "json" && setting == "cold" {
+                        one_client = Some(s);
+                    }
                 }
             }
         }
-        // The ratio at one client, paired: each window asked directly and then over HTTP,
-        // in turn, so that both see the same load from the rest of the machine.
+        // The ratio at one client, paired: each window (a new one each time, so the server
+        // computes every answer: like with like) asked directly and then over HTTP, in
+        // turn, so that both see the same load from the rest of the machine.
         let client: Client<_, Empty<Bytes>> = Client::builder(TokioExecutor::new()).build_http();
-        let (mut dl, mut hl) = (Vec::new(), Vec::new());
+        let (mut dl, mut hl, mut hits) = (Vec::new(), Vec::new(), 0);
         let t0 = Instant::now();
         let limit = Duration::from_secs_f64(2.0 * a.seconds);
-        while dl.len() < a.requests.min(500) && t0.elapsed() < limit {
-            let bb = wins[dl.len() % wins.len()];
+        let n = a.requests.min(500);
+        let ask = cold(n);
+        while dl.len() < n && t0.elapsed() < limit {
+            let bb = wins.at(ask.seed(dl.len()));
             let t = Instant::now();
             let m = store.level_window(level, Some(bb))?;
             dl.push(t.elapsed().as_secs_f64() * 1e3);
-            let uri = format!(
-                "{base}/api/pyramids/bench/levels/{level}/triangles?bbox={},{},{},{}",
-                bb[0], bb[1], bb[2], bb[3]
-            );
+            let uri = uri(&base, level, bb, "json");
             let t = Instant::now();
             let r = client.get(uri.parse()?).await?;
+            hits += r.headers().get("x-cache").is_some_and(|v| v == "hit") as usize;
             let body = r.into_body().collect().await?.to_bytes();
             hl.push(t.elapsed().as_secs_f64() * 1e3);
             if body.len() < m.triangles.len() * 6 {
@@ -424,7 +507,9 @@ pub fn run(a: &ServeArgs) -> Result<()> {
             "case": "serve_ratio",
             "clients": 1,
             "format": "json",
+            "cache": "cold",
             "paired_requests": dl.len(),
+            "cache_hits": hits,
             "direct_p50_ms": round(d50, 2),
             "http_p50_ms": round(h50, 2),
             "http_over_direct_p50": round(h50 / d50, 2),
@@ -439,6 +524,23 @@ pub fn run(a: &ServeArgs) -> Result<()> {
             line["json_encoding_over_direct_p50"] = json!(round(de.p50_ms / d.p50_ms, 2));
         }
         println!("{line}");
+        if let Some(c) = monitor.cache() {
+            let asked = c.hits + c.coalesced + c.misses;
+            println!(
+                "{}",
+                json!({
+                    "case": "serve_cache",
+                    "capacity_mib": round(c.capacity_bytes as f64 / 1048576.0, 1),
+                    "held_mib": round(c.bytes as f64 / 1048576.0, 1),
+                    "entries": c.entries,
+                    "hits": c.hits,
+                    "coalesced": c.coalesced,
+                    "misses": c.misses,
+                    "not_kept": c.not_kept,
+                    "hit_rate": round((c.hits + c.coalesced) as f64 / asked.max(1) as f64, 3),
+                })
+            );
+        }
         let _ = tx.send(());
         server.await??;
         Ok::<_, anyhow::Error>(())
