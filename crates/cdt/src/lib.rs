@@ -359,6 +359,10 @@ impl Cdt {
     pub fn heights(&self) -> &[f64] {
         &self.heights
     }
+    /// The stored points and their heights (indexed by vertex id), the mesh dropped.
+    pub fn into_points(self) -> (Vec<Point>, Vec<f64>) {
+        (self.points, self.heights)
+    }
     /// Whether stored point `v` is a vertex of the mesh.
     pub fn is_in_mesh(&self, v: VertexId) -> bool {
         self.vertex_edge.get(v.index()).is_some_and(|&e| e != NONE)

@@ -167,6 +167,10 @@ pub fn build_owned(
         .map_err(|e| BuildError::Degenerate(e.to_string()))?;
     let t_init = std::time::Instant::now();
     let mut r = Refiner::new(cdt, n, segments);
+    if let Some(g) = raster {
+        // Grid nodes are found by rasterizing triangles: only other points need buckets.
+        r.buckets = Buckets::new(g.nodes, n);
+    }
     r.raster = raster;
     r.grow();
     r.floor = *eps.last().expect("levels are not empty");
@@ -178,7 +182,7 @@ pub fn build_owned(
         r.connect(v, 0)?;
     }
     if std::env::var_os("CDP_PROFILE").is_some() {
-        eprintln!("init {:?}", t_init.elapsed());
+        eprintln!("init {:?} ({})", t_init.elapsed(), memory());
     }
     let mut levels = Vec::with_capacity(eps.len());
     for (i, &e) in eps.iter().enumerate() {
@@ -202,9 +206,18 @@ pub fn build_owned(
         }
         progress(&Progress::Linking { level: i });
         let t_seal = std::time::Instant::now();
-        let mut info = r.seal(level, e);
+        let mut info = r.seal(level, e, i + 1 == eps.len());
         if std::env::var_os("CDP_PROFILE").is_some() {
-            eprintln!("level {i}: refine {t_refine:?} seal {:?}", t_seal.elapsed());
+            eprintln!(
+                "level {i}: refine {t_refine:?} seal {:?} ({}; heap {} of {}, slots {}, records {}, links {})",
+                t_seal.elapsed(),
+                memory(),
+                r.heap.len(),
+                r.heap.capacity(),
+                r.cdt.triangle_slots(),
+                r.records.len(),
+                r.links.iter().map(Vec::len).sum::<usize>(),
+            );
         }
         info.radius = radius;
         info.gamma = gamma;
@@ -218,7 +231,22 @@ pub fn build_owned(
             max_error: l.max_error,
         });
     }
-    Ok(r.finish(levels, bounds, opts.meta.clone()))
+    let p = r.finish(levels, bounds, opts.meta.clone());
+    if std::env::var_os("CDP_PROFILE").is_some() {
+        eprintln!("finished ({})", memory());
+    }
+    Ok(p)
+}
+
+/// With `CDP_PROFILE` set: the current and peak resident memory, for the phase timings.
+fn memory() -> String {
+    std::fs::read_to_string("/proc/self/status")
+        .unwrap_or_default()
+        .lines()
+        .filter(|l| l.starts_with("VmRSS") || l.starts_with("VmHWM"))
+        .map(|l| l.split_whitespace().collect::<Vec<_>>().join(" "))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// A triangle's vertices rotated so that the smallest id comes first (orientation kept).
@@ -247,12 +275,14 @@ fn bounds_of(points: &[[f64; 3]]) -> Bounds {
     b
 }
 
-/// A heap entry: triangle `t` (of generation `gen`) has a candidate of error `err`.
+/// A heap entry: triangle slot `t` had a candidate of error `err` when pushed. The entry is
+/// current while the slot is live with that same candidate error; if a later triangle in
+/// the slot happens to have exactly the same error, taking the entry for it is still a
+/// correct greedy choice.
 #[derive(Clone, Copy, Debug)]
 struct Entry {
     err: f64,
     t: u32,
-    gen: u32,
 }
 impl PartialEq for Entry {
     fn eq(&self, o: &Self) -> bool {
@@ -276,26 +306,20 @@ struct Refiner {
     cdt: Cdt,
     /// `first_level[p]`: the level point p became a vertex at, or `NONE`.
     first_level: Vec<u32>,
-    /// `next_in_bucket[p]`: the next point in p's bucket, or `NONE`.
-    next_in_bucket: Vec<u32>,
+    /// The points that are not grid nodes, in the buckets of the triangles they lie in.
+    buckets: Buckets,
     // Per triangle slot:
-    /// The first point of the bucket, or `NONE`.
-    head: Vec<u32>,
     /// The candidate point and its error.
     cand: Vec<u32>,
     cand_err: Vec<f64>,
     /// On a grid: the sum of the squared errors of the grid nodes the triangle owns.
     sse: Vec<f64>,
-    /// Bumped whenever the slot is destroyed or created: heap entries of older
-    /// generations are stale.
-    gen: Vec<u32>,
-    /// The level the slot's triangle was created in.
-    birth: Vec<u32>,
     /// The record of the slot's triangle, once a sealed level contains it.
     record: Vec<u32>,
     heap: BinaryHeap<Entry>,
     records: Vec<Triangle>,
-    links: Vec<Link>,
+    /// The links found so far, in parts (one per level and worker), joined by `finish`.
+    links: Vec<Vec<Link>>,
     /// Records replaced during the level being refined, and by their vertices (a triangle
     /// destroyed and made again identical within a level keeps its record).
     replaced: Vec<u32>,
@@ -540,6 +564,69 @@ impl Raster {
     }
 }
 
+/// Buckets of points (ids `base..n`) by triangle slot: singly linked lists threaded through
+/// `next`. With no points (`base == n`, a grid without extra points) they take no memory.
+struct Buckets {
+    base: u32,
+    /// Per slot: the first point of the bucket, or `NONE`.
+    head: Vec<u32>,
+    /// `next[p - base]`: the next point in p's bucket, or `NONE`.
+    next: Vec<u32>,
+}
+
+impl Buckets {
+    fn new(base: u32, n: usize) -> Self {
+        Buckets {
+            base,
+            head: Vec::new(),
+            next: vec![NONE; n.saturating_sub(base as usize)],
+        }
+    }
+
+    /// Whether no point can ever be in a bucket.
+    fn is_empty(&self) -> bool {
+        self.next.is_empty()
+    }
+
+    fn grow(&mut self, slots: usize) {
+        if !self.is_empty() && self.head.len() < slots {
+            self.head.resize(slots, NONE);
+        }
+    }
+
+    fn first(&self, slot: usize) -> u32 {
+        self.head.get(slot).copied().unwrap_or(NONE)
+    }
+
+    fn clear(&mut self, slot: usize) {
+        if let Some(h) = self.head.get_mut(slot) {
+            *h = NONE;
+        }
+    }
+
+    fn push(&mut self, slot: usize, p: u32) {
+        self.next[(p - self.base) as usize] = self.head[slot];
+        self.head[slot] = p;
+    }
+
+    /// Moves the points of `slot`'s bucket to `out`, leaving it empty.
+    fn take(&mut self, slot: usize, out: &mut Vec<u32>) {
+        out.extend(self.iter(slot));
+        self.clear(slot);
+    }
+
+    fn iter(&self, slot: usize) -> impl Iterator<Item = u32> + '_ {
+        let mut p = self.first(slot);
+        std::iter::from_fn(move || {
+            (p != NONE).then(|| {
+                let q = p;
+                p = self.next[(q - self.base) as usize];
+                q
+            })
+        })
+    }
+}
+
 /// What a kernel constraint stands for.
 #[derive(Clone, Debug)]
 struct Kind {
@@ -580,13 +667,10 @@ impl Refiner {
             floor: 0.0,
             cdt,
             first_level: vec![NONE; n],
-            next_in_bucket: vec![NONE; n],
-            head: Vec::new(),
+            buckets: Buckets::new(0, n),
             cand: Vec::new(),
             cand_err: Vec::new(),
             sse: Vec::new(),
-            gen: Vec::new(),
-            birth: Vec::new(),
             record: Vec::new(),
             heap: BinaryHeap::new(),
             records: Vec::new(),
@@ -603,12 +687,10 @@ impl Refiner {
 
     fn grow(&mut self) {
         let n = self.cdt.triangle_slots();
-        if self.head.len() < n {
-            self.head.resize(n, NONE);
+        if self.cand.len() < n {
+            self.buckets.grow(n);
             self.cand.resize(n, NONE);
             self.cand_err.resize(n, -1.0);
-            self.gen.resize(n, 0);
-            self.birth.resize(n, 0);
             self.record.resize(n, NONE);
         }
         if self.raster.is_some() && self.sse.len() < n {
@@ -628,9 +710,6 @@ impl Refiner {
     /// contains it.
     fn bucket_everything(&mut self) -> Result<(), BuildError> {
         self.created = self.cdt.triangles().map(|(t, _)| t).collect();
-        for &t in &self.created {
-            self.birth[t.index()] = 0;
-        }
         let first = self.raster.map_or(0, |r| r.nodes);
         self.moving = (first..self.first_level.len() as u32)
             .filter(|&p| self.first_level[p as usize] == NONE)
@@ -654,7 +733,7 @@ impl Refiner {
             .collect();
         for (k, &t) in created.iter().enumerate() {
             let i = t.index();
-            self.head[i] = NONE;
+            self.buckets.clear(i);
             self.cand[i] = NONE;
             self.cand_err[i] = -1.0;
             if let Some(r) = self.raster {
@@ -713,8 +792,7 @@ impl Refiner {
                 }
             };
             let i = t.index();
-            self.next_in_bucket[p as usize] = self.head[i];
-            self.head[i] = p;
+            self.buckets.push(i, p);
             let err = (self.cdt.height(VertexId(p)) - plane.at(q.x, q.y)).abs();
             if err > self.cand_err[i] {
                 self.cand_err[i] = err;
@@ -728,7 +806,6 @@ impl Refiner {
                 self.heap.push(Entry {
                     err: self.cand_err[i],
                     t: t.0,
-                    gen: self.gen[i],
                 });
             }
         }
@@ -741,7 +818,9 @@ impl Refiner {
     /// The worst candidate error now (0 when every point is a vertex).
     fn worst(&mut self) -> f64 {
         while let Some(top) = self.heap.peek() {
-            if top.gen == self.gen[top.t as usize] && self.cdt.is_live(TriangleId(top.t)) {
+            if self.cdt.is_live(TriangleId(top.t))
+                && self.cand_err[top.t as usize].to_bits() == top.err.to_bits()
+            {
                 return top.err;
             }
             self.heap.pop();
@@ -998,14 +1077,7 @@ impl Refiner {
 
     /// Recomputes the candidate of live triangle `t` (its bucket and raster).
     fn rescan(&mut self, t: TriangleId) -> Result<(), BuildError> {
-        let i = t.index();
-        let mut p = self.head[i];
-        while p != NONE {
-            self.moving.push(p);
-            p = self.next_in_bucket[p as usize];
-        }
-        self.head[i] = NONE;
-        self.gen[i] = self.gen[i].wrapping_add(1);
+        self.buckets.take(t.index(), &mut self.moving);
         self.created.clear();
         self.created.push(t);
         self.distribute()
@@ -1025,28 +1097,60 @@ impl Refiner {
                     .insert(canonical(self.records[rec as usize].v), rec);
                 self.record[i] = NONE;
             }
-            let mut p = self.head[i];
-            while p != NONE {
-                self.moving.push(p);
-                p = self.next_in_bucket[p as usize];
-            }
-            self.head[i] = NONE;
-            self.gen[i] = self.gen[i].wrapping_add(1);
+            self.buckets.take(i, &mut self.moving);
         }
         for k in 0..self.created.len() {
-            let i = self.created[k].index();
-            self.birth[i] = level;
-            self.record[i] = NONE;
-            self.gen[i] = self.gen[i].wrapping_add(1);
+            self.record[self.created[k].index()] = NONE;
         }
         self.distribute()
     }
 
-    /// Seals level `level`: records for its new triangles, links from the triangles it
-    /// replaced, and its figures.
-    fn seal(&mut self, level: u32, eps: f64) -> LevelInfo {
+    /// Seals level `level`: its figures, records for its new triangles, links from the
+    /// triangles it replaced. After the `last` level nothing is refined any more: the
+    /// refinement's arrays are freed before the records and links of the finest level, the
+    /// largest, are made.
+    fn seal(&mut self, level: u32, eps: f64, last: bool) -> LevelInfo {
         self.grow();
         let live: Vec<TriangleId> = self.cdt.triangles().map(|(t, _)| t).collect();
+        // Figures over all data points: vertices have no error. On a grid, each triangle
+        // knows its worst node and the squared errors of the nodes it owns (every node is
+        // owned by one triangle). A candidate that became a vertex through a neighbour (see
+        // `refine`) is looked for again first; its triangle's error can only go down.
+        let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
+        if self.raster.is_some() {
+            for &t in &live {
+                let c = self.cand[t.index()];
+                if c != NONE && self.first_level[c as usize] != NONE {
+                    self.rescan(t).expect("a rescan of a live triangle");
+                }
+            }
+            for &t in &live {
+                max_error = max_error.max(self.cand_err[t.index()]);
+                sum_sq += self.sse[t.index()];
+            }
+        }
+        if !self.buckets.is_empty() {
+            for &t in &live {
+                if self.buckets.first(t.index()) == NONE {
+                    continue;
+                }
+                let c = self.corners(t);
+                let plane = Plane::new(c[0], c[1], c[2]);
+                for p in self.buckets.iter(t.index()) {
+                    let q = self.cdt.point(VertexId(p));
+                    let e = (self.cdt.height(VertexId(p)) - plane.at(q.x, q.y)).abs();
+                    max_error = max_error.max(e);
+                    sum_sq += e * e;
+                }
+            }
+        }
+        if last {
+            self.heap = BinaryHeap::new();
+            self.buckets = Buckets::new(0, 0);
+            self.cand = Vec::new();
+            self.cand_err = Vec::new();
+            self.sse = Vec::new();
+        }
         for &t in &live {
             if self.record[t.index()] == NONE {
                 let v = self.cdt.triangle(t).map(|v| v.0);
@@ -1069,38 +1173,6 @@ impl Refiner {
         self.record_edges(level);
         if std::env::var_os("CDP_PROFILE").is_some() {
             eprintln!("  links+edges {:?}", t.elapsed());
-        }
-        // Figures over all data points: vertices have no error. On a grid, each triangle
-        // knows its worst node and the squared errors of the nodes it owns (every node is
-        // owned by one triangle). A candidate that became a vertex through a neighbour (see
-        // `refine`) is looked for again first; its triangle's error can only go down.
-        let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
-        if self.raster.is_some() {
-            for &t in &live {
-                let c = self.cand[t.index()];
-                if c != NONE && self.first_level[c as usize] != NONE {
-                    self.rescan(t).expect("a rescan of a live triangle");
-                }
-            }
-            for &t in &live {
-                max_error = max_error.max(self.cand_err[t.index()]);
-                sum_sq += self.sse[t.index()];
-            }
-        }
-        for &t in &live {
-            let mut p = self.head[t.index()];
-            if p == NONE {
-                continue;
-            }
-            let c = self.corners(t);
-            let plane = Plane::new(c[0], c[1], c[2]);
-            while p != NONE {
-                let q = self.cdt.point(VertexId(p));
-                let e = (self.cdt.height(VertexId(p)) - plane.at(q.x, q.y)).abs();
-                max_error = max_error.max(e);
-                sum_sq += e * e;
-                p = self.next_in_bucket[p as usize];
-            }
         }
         let n = self.first_level.len().max(1) as f64;
         LevelInfo {
@@ -1166,7 +1238,7 @@ impl Refiner {
     /// Links each record replaced during `level` to the new triangles overlapping it
     /// (paper §2.1, pyramid property 3), found by a walk over the mesh from one of its
     /// vertices, with exact overlap tests. The mesh is only read here, so the replaced
-    /// records are shared out over the available cores; the links come out sorted.
+    /// records are shared out over the available cores.
     fn link_replaced(&mut self, level: u32) {
         self.replaced_shapes.clear();
         let mut replaced = std::mem::take(&mut self.replaced);
@@ -1175,6 +1247,10 @@ impl Refiner {
         replaced.retain(|&rec| self.records[rec as usize].last_level != NONE);
         replaced.sort_unstable();
         replaced.dedup();
+        // In the order of their smallest vertex id: on a grid (ids row by row) consecutive
+        // parents are neighbours, and their walks touch the same triangles and points.
+        let records = &self.records;
+        replaced.sort_by_key(|&rec| (records[rec as usize].v.iter().min().copied(), rec));
         let threads = std::thread::available_parallelism()
             .map_or(1, |n| n.get())
             .min(replaced.len() / 4096 + 1);
@@ -1191,12 +1267,10 @@ impl Refiner {
                 .collect()
         });
         for part in parts {
-            self.links.extend(part);
-        }
-        if cfg!(debug_assertions) {
-            for l in &self.links[self.links.len().saturating_sub(1000)..] {
-                debug_assert_eq!(self.records[l.child as usize].first_level, level);
-            }
+            debug_assert!(part
+                .iter()
+                .all(|l| self.records[l.child as usize].first_level == level));
+            self.links.push(part);
         }
         self.replaced = replaced;
         self.replaced.clear();
@@ -1205,44 +1279,43 @@ impl Refiner {
     fn finish(mut self, levels: Vec<LevelInfo>, bounds: Bounds, meta: Meta) -> Pyramid {
         // Free the refinement's structures before the output is assembled.
         self.heap = BinaryHeap::new();
-        for v in [
-            &mut self.head,
-            &mut self.cand,
-            &mut self.gen,
-            &mut self.birth,
-            &mut self.record,
-            &mut self.next_in_bucket,
-        ] {
-            *v = Vec::new();
-        }
+        self.buckets = Buckets::new(0, 0);
+        self.cand = Vec::new();
+        self.record = Vec::new();
         self.cand_err = Vec::new();
+        self.sse = Vec::new();
         let last = levels.len() as u32 - 1;
         for r in &mut self.records {
             if r.last_level == NONE {
                 r.last_level = last;
             }
         }
-        self.links.sort_unstable();
-        self.links.dedup();
+        // Joined onto the largest part, so that only the rest is ever held twice.
+        let mut parts = std::mem::take(&mut self.links);
+        parts.sort_by_key(Vec::len);
+        let mut links = parts.pop().unwrap_or_default();
+        links.reserve(parts.iter().map(Vec::len).sum());
+        for part in parts {
+            links.extend(part);
+        }
+        links.sort_unstable();
+        links.dedup();
         for e in &mut self.edges {
             if e.last_level == NONE {
                 e.last_level = last;
             }
         }
-        let points = (0..self.first_level.len() as u32)
-            .map(|p| {
-                let q = self.cdt.point(VertexId(p));
-                Point3 {
-                    x: q.x,
-                    y: q.y,
-                    z: self.cdt.height(VertexId(p)),
-                }
-            })
-            .collect();
-        let point_first_level = self
-            .first_level
+        // The mesh goes first: only its points are kept.
+        let (xy, z) = std::mem::take(&mut self.cdt).into_points();
+        let points = xy
             .iter()
-            .map(|&l| (l != NONE).then_some(l))
+            .zip(&z)
+            .map(|(q, &z)| Point3 { x: q.x, y: q.y, z })
+            .collect();
+        drop((xy, z));
+        let point_first_level = std::mem::take(&mut self.first_level)
+            .into_iter()
+            .map(|l| (l != NONE).then_some(l))
             .collect();
         Pyramid {
             levels,
@@ -1252,14 +1325,13 @@ impl Refiner {
             point_first_level,
             triangles: self.records,
             edges: self.edges,
-            links: self.links,
+            links,
             segments: self.segments,
         }
     }
 }
 
-/// The links of the replaced records `parents` (sorted) to the triangles of `cdt` that
-/// overlap them, sorted by parent and child.
+/// The links of the replaced records `parents` to the triangles of `cdt` that overlap them.
 fn link_children(cdt: &Cdt, records: &[Triangle], record: &[u32], parents: &[u32]) -> Vec<Link> {
     let mut links = Vec::with_capacity(parents.len() * 6);
     let mut stack: Vec<TriangleId> = Vec::new();
@@ -1272,7 +1344,6 @@ fn link_children(cdt: &Cdt, records: &[Triangle], record: &[u32], parents: &[u32
             seen.push(t);
             stack.push(t);
         }
-        let first = links.len();
         while let Some(t) = stack.pop() {
             let tri = cdt.triangle(t).map(|v| cdt.point(v));
             if !overlap(parent, tri) {
@@ -1291,7 +1362,6 @@ fn link_children(cdt: &Cdt, records: &[Triangle], record: &[u32], parents: &[u32
                 }
             }
         }
-        links[first..].sort_unstable();
     }
     links
 }
