@@ -359,6 +359,12 @@ impl Cdt {
     pub fn heights(&self) -> &[f64] {
         &self.heights
     }
+    /// Reserves room for `triangles` more triangle slots, so that growing to them moves no
+    /// array.
+    pub fn reserve_triangles(&mut self, triangles: usize) {
+        self.tri_vertices.reserve(3 * triangles);
+        self.twins.reserve(3 * triangles);
+    }
     /// The stored points and their heights (indexed by vertex id), the mesh dropped.
     pub fn into_points(self) -> (Vec<Point>, Vec<f64>) {
         (self.points, self.heights)

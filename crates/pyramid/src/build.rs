@@ -163,13 +163,16 @@ pub fn build_owned(
     let n = points.len();
     drop(points);
     let hull_ids: Vec<VertexId> = hull.iter().map(|&i| VertexId(i)).collect();
-    let cdt = Cdt::from_convex_polygon(xy, z, &hull_ids)
+    let mut cdt = Cdt::from_convex_polygon(xy, z, &hull_ids)
         .map_err(|e| BuildError::Degenerate(e.to_string()))?;
+    // At most 2n triangles: address space only, and the arrays never move.
+    cdt.reserve_triangles(2 * n);
     let t_init = std::time::Instant::now();
     let mut r = Refiner::new(cdt, n, segments);
     if let Some(g) = raster {
         // Grid nodes are found by rasterizing triangles: only other points need buckets.
         r.buckets = Buckets::new(g.nodes, n);
+        r.sse.reserve_exact(2 * n);
     }
     r.raster = raster;
     r.grow();
@@ -668,12 +671,14 @@ impl Refiner {
             cdt,
             first_level: vec![NONE; n],
             buckets: Buckets::new(0, n),
-            cand: Vec::new(),
-            cand_err: Vec::new(),
+            // Per slot, at most 2n triangles: reserved at once (address space only, touched as
+            // the mesh grows), so the arrays never move and go back to the system when freed.
+            cand: Vec::with_capacity(2 * n),
+            cand_err: Vec::with_capacity(2 * n),
             sse: Vec::new(),
-            record: Vec::new(),
+            record: Vec::with_capacity(2 * n),
             heap: BinaryHeap::new(),
-            records: Vec::new(),
+            records: Vec::with_capacity(n),
             links: Vec::new(),
             replaced: Vec::new(),
             replaced_shapes: HashMap::new(),

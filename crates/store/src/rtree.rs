@@ -76,19 +76,19 @@ pub(crate) fn entry(id: i64, bb: [f64; 4], first: u32, last: u32) -> Entry {
     }
 }
 
-fn union(cells: &[Entry]) -> [f32; 6] {
-    let mut u = cells[0].b;
-    for c in &cells[1..] {
+fn union(mut boxes: impl Iterator<Item = [f32; 6]>) -> [f32; 6] {
+    let mut u = boxes.next().expect("a node has cells");
+    for b in boxes {
         for d in 0..3 {
-            u[2 * d] = u[2 * d].min(c.b[2 * d]);
-            u[2 * d + 1] = u[2 * d + 1].max(c.b[2 * d + 1]);
+            u[2 * d] = u[2 * d].min(b[2 * d]);
+            u[2 * d + 1] = u[2 * d + 1].max(b[2 * d + 1]);
         }
     }
     u
 }
 
-/// Sorts entries by (min_level, max_level, Hilbert index of the centre).
-fn pack_order(entries: &mut [Entry], bounds: [f64; 4]) {
+/// The ids `0..n` sorted by (min_level, max_level, Hilbert index of the box centre).
+fn pack_order(n: usize, entry: &impl Fn(usize) -> Entry, bounds: [f64; 4]) -> Vec<u32> {
     let (x0, y0) = (bounds[0], bounds[1]);
     let (w, h) = (bounds[2] - bounds[0], bounds[3] - bounds[1]);
     let scale = |v: f64, lo: f64, len: f64| -> u32 {
@@ -98,12 +98,17 @@ fn pack_order(entries: &mut [Entry], bounds: [f64; 4]) {
             0
         }
     };
-    let key = |e: &Entry| {
-        let cx = scale(0.5 * (e.b[0] as f64 + e.b[1] as f64), x0, w);
-        let cy = scale(0.5 * (e.b[2] as f64 + e.b[3] as f64), y0, h);
-        ((e.b[4] as u64) << 48) | ((e.b[5] as u64) << 32) | hilbert_d(cx, cy) as u64
-    };
-    entries.sort_by_cached_key(key);
+    let mut keyed: Vec<(u64, u32)> = (0..n)
+        .map(|i| {
+            let b = entry(i).b;
+            let cx = scale(0.5 * (b[0] as f64 + b[1] as f64), x0, w);
+            let cy = scale(0.5 * (b[2] as f64 + b[3] as f64), y0, h);
+            let key = ((b[4] as u64) << 48) | ((b[5] as u64) << 32) | hilbert_d(cx, cy) as u64;
+            (key, i as u32)
+        })
+        .collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
 }
 
 /// The distance along the order-16 Hilbert curve of the cell (x, y), both < 2^16.
@@ -137,30 +142,57 @@ pub(crate) fn node_size(tx: &Transaction, table: &str) -> rusqlite::Result<usize
 }
 
 /// A packed tree, ready to be written by [`write`]; built by [`pack`] without SQLite, so
-/// that it can be built on another thread while the tables are written.
+/// that it can be built on another thread while the tables are written. Only the order of
+/// the entries and the levels above the leaves are held: leaf cells are made again from
+/// the entries when written, so the tree never exists twice in memory.
 pub(crate) struct Packed {
-    /// Node `i + 1`'s blob.
-    nodes: Vec<Vec<u8>>,
-    /// The parent of node `i + 2` (node 1, the root, has none).
-    parents: Vec<i64>,
-    /// The leaf node of each entry.
-    rowids: Rowids,
+    size: usize,
+    /// Cells per node.
+    cap: usize,
+    /// The entry ids in leaf order: leaf `j` holds `order[j * cap..][..cap]`.
+    order: Vec<u32>,
+    /// `upper[l]`: the cells of level `l + 1` (level 0 are the leaves), each the union of a
+    /// node of the level below, whose index in that level is its id.
+    upper: Vec<Vec<Entry>>,
+    /// `first_no[l]`: the number of the first node holding level `l`'s cells (the root, 1,
+    /// holds the top level's).
+    first_no: Vec<i64>,
 }
 
-enum Rowids {
-    /// The ids are 0..n: `v[id]` is the leaf node holding entry `id`.
-    Dense(Vec<i64>),
-    /// (id, leaf node) pairs, sorted by id.
-    Sparse(Vec<(i64, i64)>),
+impl Packed {
+    fn depth(&self) -> usize {
+        self.upper.len()
+    }
+
+    fn level_len(&self, l: usize) -> usize {
+        if l == 0 {
+            self.order.len()
+        } else {
+            self.upper[l - 1].len()
+        }
+    }
+
+    /// Nodes holding level `l`'s cells.
+    fn nodes_of(&self, l: usize) -> usize {
+        if l == self.depth() {
+            1
+        } else {
+            self.level_len(l).div_ceil(self.cap)
+        }
+    }
 }
 
-fn node_blob(size: usize, depth: u16, cells: &[Entry], child: impl Fn(i64) -> i64) -> Vec<u8> {
+fn node_blob(
+    size: usize,
+    depth: u16,
+    cells: impl ExactSizeIterator<Item = (i64, [f32; 6])>,
+) -> Vec<u8> {
     let mut z = Vec::with_capacity(size);
     z.extend_from_slice(&depth.to_be_bytes());
     z.extend_from_slice(&(cells.len() as u16).to_be_bytes());
-    for c in cells {
-        z.extend_from_slice(&child(c.id).to_be_bytes());
-        for v in c.b {
+    for (child, b) in cells {
+        z.extend_from_slice(&child.to_be_bytes());
+        for v in b {
             z.extend_from_slice(&v.to_bits().to_be_bytes());
         }
     }
@@ -168,113 +200,106 @@ fn node_blob(size: usize, depth: u16, cells: &[Entry], child: impl Fn(i64) -> i6
     z
 }
 
-/// Packs `entries` (whose ids must be unique) into nodes of `size` bytes ([`node_size`]).
-/// `bounds` (`[min_x, min_y, max_x, max_y]` of the data) scales the Hilbert curve.
-pub(crate) fn pack(mut entries: Vec<Entry>, bounds: [f64; 4], size: usize) -> Packed {
+/// Packs the entries `entry(0..n)` (entry `i` must have id `i`) into nodes of `size`
+/// bytes ([`node_size`]). `bounds` (`[min_x, min_y, max_x, max_y]` of the data) scales the
+/// Hilbert curve.
+pub(crate) fn pack(
+    n: usize,
+    entry: impl Fn(usize) -> Entry,
+    bounds: [f64; 4],
+    size: usize,
+) -> Packed {
     let cap = (size - 4) / CELL_BYTES;
     assert!(cap >= 3, "R*Tree node of {size} bytes");
-    if entries.is_empty() {
-        return Packed {
-            nodes: vec![],
-            parents: vec![],
-            rowids: Rowids::Dense(vec![]),
-        };
-    }
-    pack_order(&mut entries, bounds);
-
-    // Tree levels bottom-up; a node is a range of the level below. Upper levels' cells
-    // refer to nodes by their index in the level below until numbers are assigned.
-    let mut levels: Vec<Vec<Entry>> = vec![entries];
-    while levels.last().expect("a level").len() > cap {
-        let below = levels.last().expect("a level");
-        let up: Vec<Entry> = below
+    let order = pack_order(n, &entry, bounds);
+    // Levels bottom-up while one does not fit in the root.
+    let mut upper: Vec<Vec<Entry>> = Vec::new();
+    if n > cap {
+        let cells: Vec<Entry> = order
             .chunks(cap)
             .enumerate()
-            .map(|(i, ch)| Entry {
-                id: i as i64,
-                b: union(ch),
+            .map(|(j, ch)| Entry {
+                id: j as i64,
+                b: union(ch.iter().map(|&i| entry(i as usize).b)),
             })
             .collect();
-        levels.push(up);
+        upper.push(cells);
+        while upper.last().expect("a level").len() > cap {
+            let below = upper.last().expect("a level");
+            let up = below
+                .chunks(cap)
+                .enumerate()
+                .map(|(j, ch)| Entry {
+                    id: j as i64,
+                    b: union(ch.iter().map(|c| c.b)),
+                })
+                .collect();
+            upper.push(up);
+        }
     }
+    let mut t = Packed {
+        size,
+        cap,
+        order,
+        upper,
+        first_no: Vec::new(),
+    };
     // Node numbers, top-down: the root is 1, then each level's nodes in order.
-    let depth = levels.len() - 1;
-    let mut first_no = vec![0i64; levels.len()]; // number of the first node of the level's nodes
+    let depth = t.depth();
+    t.first_no = vec![0i64; depth + 1];
+    t.first_no[depth] = 1;
     let mut next = 2i64;
     for l in (0..depth).rev() {
-        first_no[l] = next;
-        next += levels[l].len().div_ceil(cap) as i64;
+        t.first_no[l] = next;
+        next += t.nodes_of(l) as i64;
     }
-    first_no[depth] = 1; // the root's cells are the top level
-    let nodes_total = (next - 1) as usize;
-
-    let mut nodes = Vec::with_capacity(nodes_total);
-    let mut parents = Vec::with_capacity(nodes_total - 1);
-    for l in (0..=depth).rev() {
-        let cells = &levels[l];
-        let chunks: Vec<&[Entry]> = if l == depth {
-            vec![&cells[..]]
-        } else {
-            cells.chunks(cap).collect()
-        };
-        for (ci, ch) in chunks.into_iter().enumerate() {
-            let no = first_no[l] + ci as i64;
-            debug_assert_eq!(no as usize, nodes.len() + 1, "nodes in number order");
-            let d = if l == depth { depth as u16 } else { 0 };
-            if l > 0 {
-                // Child references: level l's cell i is node i of level l - 1.
-                let below = first_no[l - 1];
-                nodes.push(node_blob(size, d, ch, |i| below + i));
-                parents.extend(std::iter::repeat_n(no, ch.len()));
-            } else {
-                nodes.push(node_blob(size, d, ch, |id| id));
-            }
-        }
-    }
-    debug_assert_eq!(nodes.len(), nodes_total);
-    debug_assert_eq!(parents.len(), nodes_total - 1);
-
-    let leaves = &levels[0];
-    let leaf_no = |k: usize| first_no[0] + (k / cap) as i64;
-    let n = leaves.len();
-    // Unique ids all within 0..n are a permutation of 0..n.
-    let rowids = if leaves.iter().all(|e| (0..n as i64).contains(&e.id)) {
-        let mut node = vec![0i64; n];
-        for (k, e) in leaves.iter().enumerate() {
-            node[e.id as usize] = leaf_no(k);
-        }
-        Rowids::Dense(node)
-    } else {
-        let mut pairs: Vec<(i64, i64)> = leaves
-            .iter()
-            .enumerate()
-            .map(|(k, e)| (e.id, leaf_no(k)))
-            .collect();
-        pairs.sort_unstable();
-        Rowids::Sparse(pairs)
-    };
-    Packed {
-        nodes,
-        parents,
-        rowids,
-    }
+    t
 }
 
-/// Fills the empty, just created R*Tree `table` with the tree `t` packed for it, in key
-/// order table by table. `progress(done, total)` is called every 65536 entries written.
+/// Fills the empty, just created R*Tree `table` with the tree `t` packed for it from the
+/// same `entry`, in key order table by table. `progress(done, total)` is called every
+/// 65536 entries written.
 pub(crate) fn write(
     tx: &Transaction,
     table: &str,
     t: &Packed,
+    entry: impl Fn(usize) -> Entry,
     progress: &mut dyn FnMut(u64, u64),
 ) -> rusqlite::Result<()> {
-    let Some((root, nodes)) = t.nodes.split_first() else {
+    let n = t.order.len();
+    if n == 0 {
         return Ok(());
+    }
+    let depth = t.depth();
+    let cap = t.cap;
+    // The blob of node `j` of level `l` (the root when l == depth).
+    let blob = |l: usize, j: usize| -> Vec<u8> {
+        let d = if l == depth { depth as u16 } else { 0 };
+        let (lo, hi) = if l == depth {
+            (0, t.level_len(l))
+        } else {
+            (j * cap, ((j + 1) * cap).min(t.level_len(l)))
+        };
+        if l == 0 {
+            let cells = t.order[lo..hi]
+                .iter()
+                .map(|&i| (i as i64, entry(i as usize).b));
+            node_blob(t.size, d, cells)
+        } else {
+            let below = t.first_no[l - 1];
+            let cells = t.upper[l - 1][lo..hi].iter().map(|c| (below + c.id, c.b));
+            node_blob(t.size, d, cells)
+        }
     };
     tx.execute(
         &format!("UPDATE \"{table}_node\" SET data = ?1 WHERE nodeno = 1"),
-        [root],
+        [blob(depth, 0)],
     )?;
+    // Nodes 2.. in number order: level depth - 1 first, the leaves last.
+    let nodes: Vec<(usize, usize)> = (0..depth)
+        .rev()
+        .flat_map(|l| (0..t.nodes_of(l)).map(move |j| (l, j)))
+        .collect();
     bulk::insert(
         tx,
         &format!("\"{table}_node\""),
@@ -282,58 +307,54 @@ pub(crate) fn write(
         Ids::Bound,
         nodes.len(),
         |r, i| {
-            r.bind(i as i64 + 2)?;
-            r.bind(&nodes[i])
+            let (l, j) = nodes[i];
+            r.bind(t.first_no[l] + j as i64)?;
+            r.bind(blob(l, j))
         },
         |_| {},
     )?;
+    // The parent of node j of level l holds cell j of level l + 1.
+    let parent = |l: usize, j: usize| {
+        if l + 1 == depth {
+            1
+        } else {
+            t.first_no[l + 1] + (j / cap) as i64
+        }
+    };
     bulk::insert(
         tx,
         &format!("\"{table}_parent\""),
         &["nodeno", "parentnode"],
         Ids::Bound,
-        t.parents.len(),
+        nodes.len(),
         |r, i| {
-            r.bind(i as i64 + 2)?;
-            r.bind(t.parents[i])
+            let (l, j) = nodes[i];
+            r.bind(t.first_no[l] + j as i64)?;
+            r.bind(parent(l, j))
         },
         |_| {},
     )?;
-    let rowid_table = format!("\"{table}_rowid\"");
-    let report = |done: u64, total: u64, progress: &mut dyn FnMut(u64, u64)| {
-        if done & 0xffff == 0 {
-            progress(done, total);
-        }
-    };
-    match &t.rowids {
-        Rowids::Dense(node) => {
-            let total = node.len() as u64;
-            bulk::insert(
-                tx,
-                &rowid_table,
-                &["nodeno"],
-                Ids::Dense("rowid"),
-                node.len(),
-                |r, i| r.bind(node[i]),
-                |done| report(done, total, progress),
-            )
-        }
-        Rowids::Sparse(pairs) => {
-            let total = pairs.len() as u64;
-            bulk::insert(
-                tx,
-                &rowid_table,
-                &["rowid", "nodeno"],
-                Ids::Bound,
-                pairs.len(),
-                |r, i| {
-                    r.bind(pairs[i].0)?;
-                    r.bind(pairs[i].1)
-                },
-                |done| report(done, total, progress),
-            )
-        }
+    drop(nodes);
+    // Each entry's leaf, by id.
+    let mut leaf = vec![0u32; n];
+    for (k, &i) in t.order.iter().enumerate() {
+        leaf[i as usize] = (k / cap) as u32;
     }
+    let first_leaf = t.first_no[0];
+    let total = n as u64;
+    bulk::insert(
+        tx,
+        &format!("\"{table}_rowid\""),
+        &["nodeno"],
+        Ids::Dense("rowid"),
+        n,
+        |r, i| r.bind(first_leaf + leaf[i] as i64),
+        |done| {
+            if done & 0xffff == 0 {
+                progress(done, total);
+            }
+        },
+    )
 }
 
 #[cfg(test)]
@@ -359,39 +380,33 @@ mod tests {
         }
     }
 
-    /// Packs and writes `ids` with small boxes along a diagonal; checks the tree with
-    /// SQLite and finds every entry in it.
-    fn load(ids: &[i64]) {
+    /// Packs and writes `n` entries with small boxes along a diagonal (and lifetimes that
+    /// put neighbours in different leaves); checks the tree with SQLite and finds every
+    /// entry in it.
+    fn load(n: usize) {
         let mut c = rusqlite::Connection::open_in_memory().unwrap();
         let tx = c.transaction().unwrap();
         tx.execute_batch("CREATE VIRTUAL TABLE t USING rtree(id, x0, x1, y0, y1, l0, l1)")
             .unwrap();
-        let entries: Vec<Entry> = ids
-            .iter()
-            .enumerate()
-            .map(|(k, &id)| {
-                let x = k as f64;
-                entry(id, [x, -x, x + 0.5, -x + 0.5], (k % 3) as u32, 2)
-            })
-            .collect();
-        let n = ids.len() as f64;
-        let t = pack(
-            entries,
-            [0.0, -n, n + 0.5, 0.5],
-            node_size(&tx, "t").unwrap(),
-        );
+        let at = |i: usize| {
+            let x = i as f64;
+            entry(i as i64, [x, -x, x + 0.5, -x + 0.5], (i % 3) as u32, 2)
+        };
+        let bounds = [0.0, -(n as f64), n as f64 + 0.5, 0.5];
+        let size = node_size(&tx, "t").unwrap();
+        let t = pack(n, at, bounds, size);
         let mut reports = Vec::new();
-        write(&tx, "t", &t, &mut |d, total| reports.push((d, total))).unwrap();
-        let want: Vec<(u64, u64)> = (1..=ids.len() as u64 / 65536)
-            .map(|k| (k * 65536, ids.len() as u64))
+        write(&tx, "t", &t, at, &mut |d, total| reports.push((d, total))).unwrap();
+        let want: Vec<(u64, u64)> = (1..=n as u64 / 65536)
+            .map(|k| (k * 65536, n as u64))
             .collect();
         assert_eq!(reports, want);
         let check: String = tx
             .query_row("SELECT rtreecheck('t')", [], |r| r.get(0))
             .unwrap();
-        assert_eq!(check, "ok", "{} entries", ids.len());
-        for (k, &id) in ids.iter().enumerate().step_by(97) {
-            let x = k as f64 + 0.25;
+        assert_eq!(check, "ok", "{n} entries");
+        for i in (0..n).step_by(97) {
+            let x = i as f64 + 0.25;
             let found: Vec<i64> = tx
                 .prepare("SELECT id FROM t WHERE x0 <= ?1 AND x1 >= ?1 AND y0 <= ?2 AND y1 >= ?2")
                 .unwrap()
@@ -399,26 +414,19 @@ mod tests {
                 .unwrap()
                 .collect::<rusqlite::Result<_>>()
                 .unwrap();
-            assert_eq!(found, vec![id]);
+            assert_eq!(found, vec![i as i64]);
         }
         let count: i64 = tx
             .query_row("SELECT count(*) FROM t", [], |r| r.get(0))
             .unwrap();
-        assert_eq!(count as usize, ids.len());
+        assert_eq!(count as usize, n);
     }
 
     #[test]
-    fn dense_and_sparse_ids() {
-        load(&[]);
-        load(&[0]);
-        load(&[5]);
-        load(&(0..70_000).rev().collect::<Vec<i64>>());
-        load(
-            &(0..3000)
-                .map(|i| 1_000_000_007 - 13 * i)
-                .collect::<Vec<i64>>(),
-        );
-        load(&(0..3000).map(|i| i - 1500).collect::<Vec<i64>>());
+    fn trees_of_one_to_three_levels() {
+        for n in [0, 1, 2, 30, 31, 32, 1000, 70_000] {
+            load(n);
+        }
     }
 
     #[test]

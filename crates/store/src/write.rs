@@ -262,38 +262,28 @@ fn write_file(
         rtree::node_size(&tx, "triangles_rtree")?,
         rtree::node_size(&tx, "edges_rtree")?,
     );
+    let data_box = bbox(p.points.iter().copied());
+    let triangle_entry = |i: usize| {
+        let t = &p.triangles[i];
+        let bb = bbox(t.v.map(|v| p.points[v as usize]));
+        rtree::entry(i as i64, bb, t.first_level, t.last_level)
+    };
+    let edge_entry = |i: usize| {
+        let e = &p.edges[i];
+        let bb = bbox([p.points[e.a as usize], p.points[e.b as usize]]);
+        rtree::entry(i as i64, bb, e.first_level, e.last_level)
+    };
     std::thread::scope(|sc| {
-        let data_box = bbox(p.points.iter().copied());
-        let triangles_tree = sc.spawn(move || {
-            let entries = p
-                .triangles
-                .iter()
-                .enumerate()
-                .map(|(i, t)| {
-                    let bb = bbox(t.v.map(|v| p.points[v as usize]));
-                    rtree::entry(i as i64, bb, t.first_level, t.last_level)
-                })
-                .collect();
-            rtree::pack(entries, data_box, node_sizes.0)
-        });
-        let edges_tree = sc.spawn(move || {
-            let entries = p
-                .edges
-                .iter()
-                .enumerate()
-                .map(|(i, e)| {
-                    let bb = bbox([p.points[e.a as usize], p.points[e.b as usize]]);
-                    rtree::entry(i as i64, bb, e.first_level, e.last_level)
-                })
-                .collect();
-            rtree::pack(entries, data_box, node_sizes.1)
-        });
+        let triangles_tree = sc
+            .spawn(move || rtree::pack(p.triangles.len(), triangle_entry, data_box, node_sizes.0));
+        let edges_tree =
+            sc.spawn(move || rtree::pack(p.edges.len(), edge_entry, data_box, node_sizes.1));
         write_rows(
             &tx,
             p,
             progress,
-            || joined(triangles_tree),
-            || joined(edges_tree),
+            (|| joined(triangles_tree), triangle_entry),
+            (|| joined(edges_tree), edge_entry),
         )
     })?;
     tx.commit()?;
@@ -313,14 +303,21 @@ fn joined<T>(h: std::thread::ScopedJoinHandle<'_, T>) -> T {
     h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))
 }
 
-/// Writes the rows of every table, meta last; the R*Trees come packed from
-/// `triangles_tree` and `edges_tree`, called when their stage begins.
+/// Writes the rows of every table, meta last; the R*Trees come packed from the first
+/// closures of `triangles_tree` and `edges_tree`, called when their stage begins, with the
+/// entries their second closures make again.
 fn write_rows(
     tx: &Transaction,
     p: &Pyramid,
     progress: &mut dyn FnMut(WriteStage, u64, u64),
-    triangles_tree: impl FnOnce() -> rtree::Packed,
-    edges_tree: impl FnOnce() -> rtree::Packed,
+    triangles_tree: (
+        impl FnOnce() -> rtree::Packed,
+        impl Fn(usize) -> rtree::Entry,
+    ),
+    edges_tree: (
+        impl FnOnce() -> rtree::Packed,
+        impl Fn(usize) -> rtree::Entry,
+    ),
 ) -> Result<(), StoreError> {
     let total = p.points.len() as u64;
     progress(WriteStage::Points, 0, total);
@@ -362,7 +359,8 @@ fn write_rows(
     progress(WriteStage::Triangles, total, total);
 
     progress(WriteStage::TriangleIndex, 0, total);
-    rtree::write(tx, "triangles_rtree", &triangles_tree(), &mut |d, n| {
+    let (tree, entry) = triangles_tree;
+    rtree::write(tx, "triangles_rtree", &tree(), entry, &mut |d, n| {
         progress(WriteStage::TriangleIndex, d, n)
     })?;
     progress(WriteStage::TriangleIndex, total, total);
@@ -398,7 +396,8 @@ fn write_rows(
     progress(WriteStage::Edges, total, total);
 
     progress(WriteStage::EdgeIndex, 0, total);
-    rtree::write(tx, "edges_rtree", &edges_tree(), &mut |d, n| {
+    let (tree, entry) = edges_tree;
+    rtree::write(tx, "edges_rtree", &tree(), entry, &mut |d, n| {
         progress(WriteStage::EdgeIndex, d, n)
     })?;
     progress(WriteStage::EdgeIndex, total, total);
