@@ -20,8 +20,8 @@
 //! # Complexity
 //! Expected O(n log n) for n data points on terrain-like input; O(n) memory.
 
+use dary_heap::QuaternaryHeap as BinaryHeap;
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
 use cdp_cdt::{Cdt, Point, TriangleId, VertexId};
 
@@ -640,12 +640,13 @@ struct Kind {
 
 impl Refiner {
     fn new(cdt: Cdt, n: usize, segments: Vec<Segment>) -> Self {
-        let mut seg_start = vec![0u32; n + 1];
+        // Without breaklines there is nothing to index.
+        let mut seg_start = vec![0u32; if segments.is_empty() { 0 } else { n + 1 }];
         for s in &segments {
             seg_start[s.a as usize + 1] += 1;
             seg_start[s.b as usize + 1] += 1;
         }
-        for i in 1..=n {
+        for i in 1..seg_start.len() {
             seg_start[i] += seg_start[i - 1];
         }
         let mut fill = seg_start.clone();
@@ -890,6 +891,9 @@ impl Refiner {
     /// already (paper §2.1: a constraint enters as soon as both its end points are in).
     /// A generalized constraint in the way is removed (paper §2.2).
     fn connect(&mut self, p: u32, level: u32) -> Result<(), BuildError> {
+        if self.segments.is_empty() {
+            return Ok(());
+        }
         let (lo, hi) = (
             self.seg_start[p as usize] as usize,
             self.seg_start[p as usize + 1] as usize,
@@ -1295,6 +1299,8 @@ impl Refiner {
                 r.last_level = last;
             }
         }
+        // The mesh goes first: only its points are kept.
+        let (xy, z) = std::mem::take(&mut self.cdt).into_points();
         // Joined onto the largest part, so that only the rest is ever held twice.
         let mut parts = std::mem::take(&mut self.links);
         parts.sort_by_key(Vec::len);
@@ -1310,8 +1316,6 @@ impl Refiner {
                 e.last_level = last;
             }
         }
-        // The mesh goes first: only its points are kept.
-        let (xy, z) = std::mem::take(&mut self.cdt).into_points();
         let points = xy
             .iter()
             .zip(&z)
