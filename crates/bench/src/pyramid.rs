@@ -268,7 +268,11 @@ pub fn one(input: &str, levels: &str, out: &Path, grid: bool) -> Result<Value> {
         out,
         &p,
         &cdp_store::WriteOptions { force: true },
-        &mut |_, _, _| {},
+        &mut |stage, done, _| {
+            if done == 0 && std::env::var_os("CDP_PROFILE").is_some() {
+                eprintln!("  write {stage:?} from {:?}", t2.elapsed());
+            }
+        },
     )?;
     let write_s = t2.elapsed().as_secs_f64();
     Ok(json!({

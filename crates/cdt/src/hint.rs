@@ -17,6 +17,8 @@ pub(crate) struct HintGrid {
     cells: Vec<u32>,
     /// The mesh size the grid was built for.
     built_for: usize,
+    /// Turned off by [`Cdt::set_hint_grid`]: no upkeep, no lookups.
+    off: bool,
 }
 
 impl HintGrid {
@@ -36,8 +38,20 @@ impl HintGrid {
 }
 
 impl Cdt {
+    /// Keeps (the default) or drops the grid of recent vertices that unhinted walks start
+    /// from. A caller that always passes a hint saves its upkeep by turning it off.
+    pub fn set_hint_grid(&mut self, on: bool) {
+        self.hints.off = !on;
+        if !on {
+            self.hints.cells = Vec::new();
+        }
+    }
+
     /// Records that vertex `v` joined the mesh.
     pub(crate) fn note_vertex(&mut self, v: u32) {
+        if self.hints.off {
+            return;
+        }
         if self.mesh_vertices >= 2 * self.hints.built_for.max(32) {
             self.rebuild_hints();
         } else if !self.hints.cells.is_empty() {
@@ -75,6 +89,7 @@ impl Cdt {
             rows,
             cells: vec![NONE; cols * rows],
             built_for: n,
+            off: false,
         };
         for (v, &p) in self.points.iter().enumerate() {
             if self.vertex_edge[v] != NONE {

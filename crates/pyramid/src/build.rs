@@ -167,6 +167,8 @@ pub fn build_owned(
         .map_err(|e| BuildError::Degenerate(e.to_string()))?;
     // At most 2n triangles: address space only, and the arrays never move.
     cdt.reserve_triangles(2 * n);
+    // Every insertion and location here starts from a triangle at hand.
+    cdt.set_hint_grid(false);
     let t_init = std::time::Instant::now();
     let mut r = Refiner::new(cdt, n, segments);
     if let Some(g) = raster {
@@ -727,8 +729,14 @@ impl Refiner {
     /// new candidates.
     fn distribute(&mut self) -> Result<(), BuildError> {
         let created = std::mem::take(&mut self.created);
+        // The planes of the new triangles, for the points that move (none on a grid).
         let planes: Vec<(Plane, [Point; 3])> = created
             .iter()
+            .take(if self.moving.is_empty() {
+                0
+            } else {
+                created.len()
+            })
             .map(|&t| {
                 let c = self.corners(t);
                 (
@@ -737,13 +745,12 @@ impl Refiner {
                 )
             })
             .collect();
-        for (k, &t) in created.iter().enumerate() {
+        for &t in &created {
             let i = t.index();
             self.buckets.clear(i);
             self.cand[i] = NONE;
             self.cand_err[i] = -1.0;
             if let Some(r) = self.raster {
-                let _ = k;
                 let corners = self.cdt.triangle(t).map(|v| v.0);
                 let pix = corners.map(|v| r.pixel(v, self.cdt.point(VertexId(v))));
                 let zc = corners.map(|v| self.cdt.height(VertexId(v)));
