@@ -695,8 +695,8 @@ impl Refiner {
 
     fn grow(&mut self) {
         let n = self.cdt.triangle_slots();
+        self.buckets.grow(n);
         if self.cand.len() < n {
-            self.buckets.grow(n);
             self.cand.resize(n, NONE);
             self.cand_err.resize(n, -1.0);
             self.record.resize(n, NONE);

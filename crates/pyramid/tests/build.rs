@@ -72,6 +72,36 @@ fn grid_raster_path_passes_the_check_and_matches_buckets() {
     }
 }
 
+/// The raster path with breaklines: their vertices are points that are not grid nodes, in
+/// buckets next to the rasterized nodes (a build of this once indexed empty buckets).
+#[test]
+fn grid_with_breaklines_passes_the_check() {
+    let cloud = cdp_io::read_points(&data("valley.tif"), &Default::default()).unwrap();
+    let set = cdp_io::read_breaklines(&data("valley-breaklines.geojson")).unwrap();
+    let mut o = opts("5%,2%,1%,0.5%,0.2%,0.1%");
+    o.grid = grid_of(&cloud);
+    assert!(o.grid.is_some());
+    o.breaklines = set
+        .lines
+        .into_iter()
+        .map(|l| cdp_pyramid::breaklines::Line {
+            id: l.id,
+            vertices: l.vertices,
+            closed: l.closed,
+        })
+        .collect();
+    let p = build(&cloud.points, &o, &mut |_| {}).unwrap();
+    assert!(
+        p.points.len() > cloud.points.len(),
+        "breakline vertices were added"
+    );
+    assert!(p
+        .edges
+        .iter()
+        .any(|e| e.kind == cdp_pyramid::EdgeKind::Real));
+    assert_checks(&p, "valley raster with breaklines");
+}
+
 #[test]
 fn scattered_points_pass_the_check() {
     let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(5);
