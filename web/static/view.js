@@ -186,6 +186,28 @@ export function padBbox(b, frac, bounds) {
 }
 
 /**
+ * b grown outward to a grid over the data: the data's extent halved k times, k chosen so
+ * that a cell is at most a quarter of b's larger side. People looking at about the same
+ * place at about the same scale then ask for the very same window, which the server (and
+ * its cache of answers) computes once for all of them.
+ */
+export function snapBbox(b, bounds) {
+  const extent = Math.max(bounds.max_x - bounds.min_x, bounds.max_y - bounds.min_y);
+  const size = Math.max(b[2] - b[0], b[3] - b[1]);
+  if (!(extent > 0) || !(size > 0)) return b.slice();
+  const k = Math.max(0, Math.ceil(Math.log2((4 * extent) / size)));
+  const cell = extent / 2 ** k;
+  const down = (v, o) => o + Math.floor((v - o) / cell) * cell;
+  const up = (v, o) => o + Math.ceil((v - o) / cell) * cell;
+  return [
+    Math.max(down(b[0], bounds.min_x), bounds.min_x),
+    Math.max(down(b[1], bounds.min_y), bounds.min_y),
+    Math.min(up(b[2], bounds.min_x), bounds.max_x),
+    Math.min(up(b[3], bounds.min_y), bounds.max_y),
+  ];
+}
+
+/**
  * Places the camera (and the orbit target) to show the window bbox (data coordinates) from
  * the south, tilted `tilt` radians from straight down, with the target at height z. `loose`
  * fits the window's circumscribed circle (some room around it, for an overview); otherwise

@@ -4,7 +4,7 @@ import * as THREE from './vendor/three.module.min.js';
 import { OrbitControls } from './vendor/OrbitControls.js';
 import { api } from './api.js';
 import { buildLevel, disposeLevel, rampCss, setLineWidth, setBaseHole, COLORS } from './terrain.js';
-import { visibleBbox, bboxContains, padBbox, frameBbox, updateClipping, surfaceHeight } from './view.js';
+import { visibleBbox, bboxContains, padBbox, snapBbox, frameBbox, updateClipping, surfaceHeight } from './view.js';
 
 /** Tolerance of the zoom mode: the level's ε may span this many pixels of the view. */
 const TOLERANCE_PX = 1.5;
@@ -307,7 +307,8 @@ async function updateZoom() {
   }
   state.levelForCalls += 1;
   if (seq !== zoomSeq || state.mode !== 'zoom' || name !== state.name) return 'stale';
-  const want = padBbox(vis, ZOOM_PAD, state.bounds);
+  // On a grid, so that nearby views of many people share one window (and one cached answer).
+  const want = snapBbox(padBbox(vis, ZOOM_PAD, state.bounds), state.bounds);
   // Levels the server refused (413) for a window at most this big are not asked again.
   let k = lf.level;
   let refused = null;

@@ -108,12 +108,12 @@ const fmtInt = (n) => Number(n).toLocaleString('en-US');
 const fmtEps = (v) => (v >= 10 ? v.toFixed(1) : v >= 1 ? v.toFixed(2) : v.toPrecision(3));
 const escape = (s) => s.replace(/[.*+?^${}()|[\]\\]/g, '\\$&');
 
-const viewerState = () => page.evaluate(() => window.cdpViewer.state());
+const viewerState = (p = page) => p.evaluate(() => window.cdpViewer.state());
 
-/** Waits until the viewer shows a mesh and `pred(state)` holds. */
-async function waitForViewer(pred, what, timeout = 30000) {
+/** Waits until the viewer (in page `p`) shows a mesh and `pred(state)` holds. */
+async function waitForViewer(pred, what, timeout = 30000, p = page) {
   try {
-    await page.waitForFunction(
+    await p.waitForFunction(
       (src) => {
         const s = window.cdpViewer && window.cdpViewer.state();
         return s && document.body.dataset.state === 'ready' && new Function('s', `return (${src})(s)`)(s);
@@ -122,7 +122,7 @@ async function waitForViewer(pred, what, timeout = 30000) {
       { timeout, polling: 50 },
     );
   } catch (e) {
-    throw new Error(`timed out waiting for ${what}; state: ${JSON.stringify(await viewerState())}`);
+    throw new Error(`timed out waiting for ${what}; state: ${JSON.stringify(await viewerState(p))}`);
   }
   return viewerState();
 }
@@ -334,6 +334,32 @@ test('zoom mode loads a finer level for the visible part only', async () => {
   await page.waitForTimeout(50);
   const out = await waitForViewer(() => true, 'zooming out');
   assert.ok(out.level < s.level, `zooming out shows a coarser level (${out.level} < ${s.level})`);
+});
+
+test('two people zoomed to about the same place ask the same window, answered once', async () => {
+  // Two more people, each with a page of their own, zoom to the river's meanders 2 m apart.
+  const people = [];
+  for (const shift of [0, 2]) {
+    const p = await context.newPage();
+    const answers = [];
+    p.on('response', (r) => {
+      if (/\/levels\/\d+\/triangles\?/.test(r.url())) answers.push({ url: r.url(), cache: r.headers()['x-cache'] });
+    });
+    await p.goto(`${base}/`);
+    await waitForViewer(() => true, 'a second viewer', 30000, p);
+    await p.locator('#zoom-mode').check();
+    await waitForViewer((s) => s.mode === 'zoom' && s.levelForCalls > 0, 'zoom mode', 30000, p);
+    const bbox = [500850 + shift, 5201050 + shift, 501150 + shift, 5201350 + shift];
+    const s = await p.evaluate((b) => window.cdpViewer.zoomTo(b), bbox);
+    await waitForViewer(() => true, 'the zoomed mesh', 30000, p);
+    people.push({ page: p, answers, level: s.level });
+  }
+  const [a, b] = people.map((q) => q.answers[q.answers.length - 1]);
+  console.log(`first: ${a.url} (${a.cache}); second: ${b.url} (${b.cache})`);
+  assert.equal(people[0].level, people[1].level, 'the same level for the same view');
+  assert.equal(b.url, a.url, 'the same window');
+  assert.equal(b.cache, 'hit', 'the second answer came from the cache');
+  for (const q of people) await q.page.close();
 });
 
 test('the height under the cursor is shown', async () => {
