@@ -236,9 +236,10 @@ pub fn build_owned(
             max_error: l.max_error,
         });
     }
+    let t_finish = std::time::Instant::now();
     let p = r.finish(levels, bounds, opts.meta.clone());
     if std::env::var_os("CDP_PROFILE").is_some() {
-        eprintln!("finished ({})", memory());
+        eprintln!("finished in {:?} ({})", t_finish.elapsed(), memory());
     }
     Ok(p)
 }
