@@ -29,7 +29,7 @@ use std::collections::HashMap;
 
 use crate::breaklines::{prepare, BreaklineError, BreaklineOptions, Line, PrepareReport};
 use crate::generalize::{self, GeneralizeOptions};
-use crate::geom::{convex_hull, in_closed_triangle, overlap, Plane};
+use crate::geom::{convex_hull, in_closed_triangle, interpolate, overlap, Plane};
 use crate::levels::{LevelError, LevelSpec};
 use crate::model::{
     Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Segment, Triangle,
@@ -1134,7 +1134,7 @@ impl Refiner {
         // owned by one triangle). A candidate that became a vertex through a neighbour (see
         // `refine`) is looked for again first; its triangle's error can only go down.
         let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
-        if self.raster.is_some() {
+        if self.raster.is_some() && self.buckets.is_empty() && self.segments.is_empty() {
             for &t in &live {
                 let c = self.cand[t.index()];
                 if c != NONE && self.first_level[c as usize] != NONE {
@@ -1145,6 +1145,36 @@ impl Refiner {
                 max_error = max_error.max(self.cand_err[t.index()]);
                 sum_sq += self.sse[t.index()];
             }
+        } else if let Some(r) = self.raster {
+            // With breaklines the per-triangle sums disagree with the check (seen on
+            // jacksboro with its streams, all of whose vertices are grid nodes: a node of
+            // error 16.9 by its triangle's plane where the check finds at most 8.8; not
+            // understood yet). Each node once instead, located exactly, at its own
+            // coordinates, interpolated as the check does.
+            let mut seen = vec![false; r.nodes as usize];
+            let z = self.cdt.heights();
+            for &t in &live {
+                let corners = self.cdt.triangle(t).map(|v| v.0);
+                let pix = corners.map(|v| r.pixel(v, self.cdt.point(VertexId(v))));
+                let hull = [0, 1, 2].map(|k| self.cdt.neighbor(t, k).is_none());
+                let world = self.corners(t);
+                let tri = world.map(|c| Point::new(c[0], c[1]));
+                r.scan(pix, hull, |first, count, _, _, _| {
+                    for id in first as usize..(first + count) as usize {
+                        let q = self.cdt.point(VertexId(id as u32));
+                        // In the closed triangle, exactly (the scan takes in a slack).
+                        if !seen[id] && in_closed_triangle(tri, q) {
+                            seen[id] = true;
+                            // Vertices have no error.
+                            if self.first_level[id] == NONE {
+                                let e = (z[id] - interpolate(world, q)).abs();
+                                max_error = max_error.max(e);
+                                sum_sq += e * e;
+                            }
+                        }
+                    }
+                });
+            }
         }
         if !self.buckets.is_empty() {
             for &t in &live {
@@ -1152,10 +1182,9 @@ impl Refiner {
                     continue;
                 }
                 let c = self.corners(t);
-                let plane = Plane::new(c[0], c[1], c[2]);
                 for p in self.buckets.iter(t.index()) {
                     let q = self.cdt.point(VertexId(p));
-                    let e = (self.cdt.height(VertexId(p)) - plane.at(q.x, q.y)).abs();
+                    let e = (self.cdt.height(VertexId(p)) - interpolate(c, q)).abs();
                     max_error = max_error.max(e);
                     sum_sq += e * e;
                 }

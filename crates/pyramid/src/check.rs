@@ -16,7 +16,7 @@ use std::collections::{HashMap, HashSet};
 
 use cdp_cdt::{Cdt, Point};
 
-use crate::geom::{bbox, convex_hull, in_closed_triangle, overlap, Plane, TriangleGrid};
+use crate::geom::{bbox, convex_hull, in_closed_triangle, interpolate, overlap, TriangleGrid};
 use crate::model::{EdgeKind, Pyramid};
 
 /// One violation found by [`check`].
@@ -363,7 +363,7 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
                 Some(t) => {
                     let c = tris[t as usize]
                         .map(|i| [xy[i as usize].x, xy[i as usize].y, z[i as usize]]);
-                    let e = (z[v] - Plane::new(c[0], c[1], c[2]).at(q.x, q.y)).abs();
+                    let e = (z[v] - interpolate(c, q)).abs();
                     max_error = max_error.max(e);
                     sum_sq += e * e;
                 }

@@ -41,6 +41,29 @@ impl Plane {
     }
 }
 
+/// The height at `q` of the triangle `t` (corners x, y, z; `q` inside or on it), by
+/// barycentric weights from orientation determinants evaluated with adaptive precision.
+/// Unlike [`Plane`], this stays accurate for a thin triangle: on an edge the weight of the
+/// opposite corner is exactly zero, so the height is the edge's, whichever of the two
+/// triangles at the edge is asked.
+pub fn interpolate(t: [[f64; 3]; 3], q: Point) -> f64 {
+    let c = |k: usize| robust::Coord {
+        x: t[k][0],
+        y: t[k][1],
+    };
+    let p = robust::Coord { x: q.x, y: q.y };
+    let w = [
+        robust::orient2d(p, c(1), c(2)),
+        robust::orient2d(c(0), p, c(2)),
+        robust::orient2d(c(0), c(1), p),
+    ];
+    let total = w[0] + w[1] + w[2];
+    if total == 0.0 {
+        return (t[0][2] + t[1][2] + t[2][2]) / 3.0;
+    }
+    (w[0] * t[0][2] + w[1] * t[1][2] + w[2] * t[2][2]) / total
+}
+
 /// Whether `p` lies in the closed counter-clockwise triangle `t` (exact).
 #[inline]
 pub fn in_closed_triangle(t: [Point; 3], p: Point) -> bool {

@@ -102,6 +102,31 @@ fn grid_with_breaklines_passes_the_check() {
     assert_checks(&p, "valley raster with breaklines");
 }
 
+/// KNOWN BUG (open, issue 4): jacksboro with its streams on the raster path, levels
+/// 5%..0.1%, leaves a grid node of error 10.3 at level 2 (ε 8.4) by the check's exact
+/// location; session 1's build fails the same way (it stored E = 16.9 there). The default
+/// levels happen to pass. Run with `cargo test -p cdp-pyramid -- --ignored`.
+#[test]
+#[ignore = "known bug: a node above ε at level 2 with breaklines on the raster path"]
+fn jacksboro_grid_with_streams_passes_the_check() {
+    let cloud = cdp_io::read_points(&data("jacksboro.tif"), &Default::default()).unwrap();
+    let set = cdp_io::read_breaklines(&data("jacksboro-streams.geojson")).unwrap();
+    let mut o = opts("5%,2%,1%,0.5%,0.2%,0.1%");
+    o.grid = grid_of(&cloud);
+    o.breaklines = set
+        .lines
+        .into_iter()
+        .map(|l| cdp_pyramid::breaklines::Line {
+            id: l.id,
+            vertices: l.vertices,
+            closed: l.closed,
+        })
+        .collect();
+    let p = build(&cloud.points, &o, &mut |_| {}).unwrap();
+    // The check recomputes E and the RMSE of every level and compares them with these.
+    assert_checks(&p, "jacksboro raster with streams");
+}
+
 #[test]
 fn scattered_points_pass_the_check() {
     let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(5);
