@@ -878,7 +878,14 @@ impl Refiner {
             self.created.clear();
             self.created.extend_from_slice(&ins.change.created);
             self.first_level[p as usize] = level;
+            // Its own candidate may lie in a neighbour by exact location (a grid node on
+            // this triangle's edge in pixel space, a hair outside it in world coordinates):
+            // then this triangle lives on, its heap entry spent, and must look again.
+            let survived = self.cdt.is_live(t) && !self.destroyed.contains(&t);
             self.apply_change(level)?;
+            if survived && self.cdt.is_live(t) && self.cand[t.index()] == p {
+                self.rescan(t)?;
+            }
             self.unsplit_generalized(p, level)?;
             self.connect(p, level)?;
             since_report += 1;

@@ -102,12 +102,11 @@ fn grid_with_breaklines_passes_the_check() {
     assert_checks(&p, "valley raster with breaklines");
 }
 
-/// KNOWN BUG (open, issue 4): jacksboro with its streams on the raster path, levels
-/// 5%..0.1%, leaves a grid node of error 10.3 at level 2 (ε 8.4) by the check's exact
-/// location; session 1's build fails the same way (it stored E = 16.9 there). The default
-/// levels happen to pass. Run with `cargo test -p cdp-pyramid -- --ignored`.
+/// jacksboro with its streams on the raster path, levels 5%..0.1%: a triangle whose
+/// candidate (a grid node on its constraint edge in pixel space) was inserted into the
+/// neighbour by exact location once lived on without a heap entry, and level 2 was sealed
+/// with a node of error 10.3 above ε 8.4.
 #[test]
-#[ignore = "known bug: a node above ε at level 2 with breaklines on the raster path"]
 fn jacksboro_grid_with_streams_passes_the_check() {
     let cloud = cdp_io::read_points(&data("jacksboro.tif"), &Default::default()).unwrap();
     let set = cdp_io::read_breaklines(&data("jacksboro-streams.geojson")).unwrap();
