@@ -1153,11 +1153,11 @@ impl Refiner {
                 sum_sq += self.sse[t.index()];
             }
         } else if let Some(r) = self.raster {
-            // With breaklines the per-triangle sums disagree with the check (seen on
-            // jacksboro with its streams, all of whose vertices are grid nodes: a node of
-            // error 16.9 by its triangle's plane where the check finds at most 8.8; not
-            // understood yet). Each node once instead, located exactly, at its own
-            // coordinates, interpolated as the check does.
+            // With breaklines the per-triangle sums disagreed with the check on jacksboro
+            // with its streams (a triangle left with a stale candidate, fixed in `refine`),
+            // and sums measured in pixel space over triangles with corners that are not grid
+            // nodes are not known to agree with it. Each node once instead, located exactly,
+            // at its own coordinates, interpolated as the check does.
             let mut seen = vec![false; r.nodes as usize];
             let z = self.cdt.heights();
             for &t in &live {
