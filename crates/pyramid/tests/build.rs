@@ -53,6 +53,20 @@ fn grid_of(cloud: &cdp_io::PointCloud) -> Option<cdp_pyramid::build::GridLayout>
     })
 }
 
+/// The lines of the sample breakline file `name`, as the builder takes them.
+fn breaklines_of(name: &str) -> Vec<cdp_pyramid::breaklines::Line> {
+    cdp_io::read_breaklines(&data(name))
+        .unwrap()
+        .lines
+        .into_iter()
+        .map(|l| cdp_pyramid::breaklines::Line {
+            id: l.id,
+            vertices: l.vertices,
+            closed: l.closed,
+        })
+        .collect()
+}
+
 #[test]
 fn grid_raster_path_passes_the_check_and_matches_buckets() {
     let cloud = cdp_io::read_points(&data("jacksboro.tif"), &Default::default()).unwrap();
@@ -77,19 +91,10 @@ fn grid_raster_path_passes_the_check_and_matches_buckets() {
 #[test]
 fn grid_with_breaklines_passes_the_check() {
     let cloud = cdp_io::read_points(&data("valley.tif"), &Default::default()).unwrap();
-    let set = cdp_io::read_breaklines(&data("valley-breaklines.geojson")).unwrap();
     let mut o = opts("5%,2%,1%,0.5%,0.2%,0.1%");
     o.grid = grid_of(&cloud);
     assert!(o.grid.is_some());
-    o.breaklines = set
-        .lines
-        .into_iter()
-        .map(|l| cdp_pyramid::breaklines::Line {
-            id: l.id,
-            vertices: l.vertices,
-            closed: l.closed,
-        })
-        .collect();
+    o.breaklines = breaklines_of("valley-breaklines.geojson");
     let p = build(&cloud.points, &o, &mut |_| {}).unwrap();
     assert!(
         p.points.len() > cloud.points.len(),
@@ -109,18 +114,9 @@ fn grid_with_breaklines_passes_the_check() {
 #[test]
 fn jacksboro_grid_with_streams_passes_the_check() {
     let cloud = cdp_io::read_points(&data("jacksboro.tif"), &Default::default()).unwrap();
-    let set = cdp_io::read_breaklines(&data("jacksboro-streams.geojson")).unwrap();
     let mut o = opts("5%,2%,1%,0.5%,0.2%,0.1%");
     o.grid = grid_of(&cloud);
-    o.breaklines = set
-        .lines
-        .into_iter()
-        .map(|l| cdp_pyramid::breaklines::Line {
-            id: l.id,
-            vertices: l.vertices,
-            closed: l.closed,
-        })
-        .collect();
+    o.breaklines = breaklines_of("jacksboro-streams.geojson");
     let p = build(&cloud.points, &o, &mut |_| {}).unwrap();
     // The check recomputes E and the RMSE of every level and compares them with these.
     assert_checks(&p, "jacksboro raster with streams");
