@@ -1330,13 +1330,9 @@ impl Refiner {
     }
 
     fn finish(mut self, levels: Vec<LevelInfo>, bounds: Bounds, meta: Meta) -> Pyramid {
-        // Free the refinement's structures before the output is assembled.
-        self.heap = BinaryHeap::new();
-        self.buckets = Buckets::new(0, 0);
-        self.cand = Vec::new();
+        // The seal of the last level freed the refinement's arrays; the slot records go
+        // now, before the output is assembled.
         self.record = Vec::new();
-        self.cand_err = Vec::new();
-        self.sse = Vec::new();
         let last = levels.len() as u32 - 1;
         for r in &mut self.records {
             if r.last_level == NONE {
