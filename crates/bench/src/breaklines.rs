@@ -134,6 +134,7 @@ fn options(s: &Sample, c: Config, levels: &str) -> Result<BuildOptions> {
             enabled: true,
             radius,
             gamma,
+            ..Default::default()
         },
         _ => GeneralizeOptions {
             enabled: false,
@@ -291,7 +292,8 @@ fn lf_json(f: &LevelFidelity) -> serde_json::Value {
         "covered_share": round(f.covered_share, 4),
         "gamma": f.gamma,
         "uphill_steps": f.uphill_steps,
-        "line_uphill_steps": f.line_uphill_steps,
+        "falling_lines": f.falling_lines,
+        "rough_lines": f.rough_lines,
     })
 }
 
@@ -464,7 +466,7 @@ pub fn run(a: &Args) -> Result<()> {
                 100.0 * f.covered_share,
                 n.uphill_steps,
                 f.uphill_steps,
-                n.line_uphill_steps,
+                n.falling_lines,
             )?;
         }
         writeln!(
@@ -1046,13 +1048,13 @@ fn svg(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFidelity) -> Strin
         ),
         format!(
             "breakline fidelity: max deviation {}, RMS {}, covered {:.1}% (within γ = {}), \
-             uphill steps {} (lines' own {})",
+             uphill steps {} (on {} falling lines)",
             g4(f.max_deviation),
             g4(f.rms_deviation),
             100.0 * f.covered_share,
             g4(f.gamma),
             f.uphill_steps,
-            f.line_uphill_steps
+            f.falling_lines
         ),
     ];
     for (i, t) in lines.iter().enumerate() {

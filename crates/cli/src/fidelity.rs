@@ -20,10 +20,10 @@ use std::process::ExitCode;
 /// level: the largest and the RMS vertical deviation; the share of the lines' length
 /// within γ of a constraint edge of the level (real or generalized; γ is the level's own
 /// if it was built with generalization, else a quarter of its typical edge length); and,
-/// for falling lines (open lines whose first vertex is higher than their last: rivers,
-/// drawn downstream), the uphill steps of the surface along them — maximal non-decreasing
-/// runs rising more than ε/10 — with the same count on the lines' own heights beside it
-/// as a baseline.
+/// for falling lines (open lines drawn downstream whose own heights fall monotonically at
+/// the level's resolution: rivers), the uphill steps of the surface along them — maximal
+/// non-decreasing runs rising more than ε/10. Lines that fall overall but climb more than
+/// that themselves are counted apart as rough lines.
 #[derive(Args, Debug)]
 #[command(after_help = "\
 Examples:
@@ -35,7 +35,7 @@ JSON (--json):
   \"epsilon\", \"triangles\", \"real_constraints\", \"generalized_constraints\",
   \"max_deviation\", \"rms_deviation\", \"samples\", \"outside_samples\", \"covered_share\",
   \"gamma\", \"lines\", \"skipped_lines\", \"length\", \"falling_lines\", \"uphill_steps\",
-  \"line_uphill_steps\"}, ...]}
+  \"rough_lines\"}, ...]}
   covered_share is 0..1; gamma and length are in x/y units, deviations in z units.
   skipped_lines: lines with a 2D vertex where the pyramid has no point.")]
 pub struct FidelityArgs {
@@ -131,7 +131,7 @@ fn report(a: &FidelityArgs, levels: &[LevelFidelity], read: usize) -> String {
     s.push_str(&format!("breaklines  {}\n", files.join(", ")));
     if let Some(l) = levels.first() {
         s.push_str(&format!(
-            "lines       {} read, {} measured ({} falling), {} skipped; length {}\n",
+            "lines       {} read, {} measured ({} falling at level 0), {} skipped; length {}\n",
             int(read as u64),
             int(l.lines),
             int(l.falling_lines),
@@ -157,7 +157,7 @@ fn report(a: &FidelityArgs, levels: &[LevelFidelity], read: usize) -> String {
         "γ",
         "falling lines",
         "uphill steps",
-        "(lines' own)",
+        "rough lines",
     ]);
     for l in levels {
         t.row(vec![
@@ -172,7 +172,7 @@ fn report(a: &FidelityArgs, levels: &[LevelFidelity], read: usize) -> String {
             num(l.gamma),
             int(l.falling_lines),
             int(l.uphill_steps),
-            int(l.line_uphill_steps),
+            int(l.rough_lines),
         ]);
     }
     s.push_str(&t.render());

@@ -142,8 +142,10 @@ fn json_matches_the_library_and_generalization_covers_more() {
         assert_eq!(a["lines"], 3);
         assert_eq!(a["skipped_lines"], 0);
         assert_eq!(a["outside_samples"], 0);
-        // The river and the ridge crest fall in file order; the lake shore is a ring.
-        assert_eq!(a["falling_lines"], 2);
+        // The river falls monotonically; the ridge crest falls in file order but climbs
+        // by more than ε/10 in places (rough); the lake shore is a ring.
+        assert_eq!(a["falling_lines"], 1);
+        assert_eq!(a["rough_lines"], 1);
         assert_eq!(b["generalized_constraints"], 0);
         let share = |j: &Value| j["covered_share"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&share(a)));
@@ -170,7 +172,7 @@ fn table_has_a_row_per_level() {
     ]));
     eprintln!("{out}");
     assert!(out.contains("valley-breaklines.geojson, "));
-    assert!(out.contains("6 read, 6 measured (4 falling), 0 skipped"));
+    assert!(out.contains("6 read, 6 measured (2 falling at level 0), 0 skipped"));
     assert!(out.contains("8 per segment"));
     let header = out
         .lines()

@@ -7,8 +7,9 @@
 //! * the largest and the root mean square vertical deviation of the surface from the lines;
 //! * the share of the lines' length lying within γ of a constraint edge of the level (real
 //!   or generalized, paper §2.2) — how much of the lines the level's edges stand for;
-//! * for *falling* lines (rivers), the number of uphill steps of the surface along them in
-//!   the downstream direction — the paper's "rivers flowing over little hills".
+//! * for lines whose z falls monotonically (rivers), the number of uphill steps of the
+//!   surface along them in the downstream direction — the paper's "rivers flowing over
+//!   little hills".
 //!
 //! # Definitions
 //! * **Samples.** Each segment of a line gets `samples_per_segment` samples at
@@ -23,15 +24,17 @@
 //!   stored `gamma` when that is positive (generalization on), else `gamma_factor × h_k`
 //!   with `h_k = sqrt(4 A / (√3 T))`, A the area and T the number of the level's triangles
 //!   (as [`crate::generalize::typical_edge_length`]).
-//! * **Falling lines.** Open lines whose first vertex is higher than their last one: the
-//!   file order is the downstream direction. A line need not fall at every step to count
-//!   (a D8 stream may rise in places); closed lines (rings) never count.
+//! * **Falling lines.** Open lines whose first vertex is higher than their last one (the
+//!   file order is the downstream direction) and whose own heights fall monotonically at
+//!   the level's resolution: they have no uphill step (below) of their own. Which lines
+//!   fall therefore depends on the level. Lines that fall overall but climb more than
+//!   ε_k / 10 somewhere themselves (a stream traced on a raw DEM rises over its pits) are
+//!   `rough_lines`: a surface that follows them climbs too, so they are left out of the
+//!   count. Closed lines (rings) never fall.
 //! * **Uphill steps.** Along a falling line, the surface heights at its samples, in order
 //!   (samples outside the hull left out), are cut into maximal non-decreasing runs; a run
 //!   whose total rise exceeds ε_k / 10 is one uphill step. Plateaus do not end a run: a
-//!   climb broken by a flat stretch is one hill. `line_uphill_steps` counts the same on
-//!   the lines' own heights — the steps the breaklines themselves have, a baseline that
-//!   no level can be expected to beat.
+//!   climb broken by a flat stretch is one hill.
 
 use std::collections::HashMap;
 
@@ -94,12 +97,13 @@ pub struct LevelFidelity {
     pub skipped_lines: u64,
     /// The total length of the lines measured, in x/y units.
     pub length: f64,
-    /// Falling lines (see the module documentation) and the uphill steps of the level's
-    /// surface along them larger than ε_k / 10.
+    /// Falling lines at this level (see the module documentation) and the uphill steps of
+    /// the level's surface along them larger than ε_k / 10.
     pub falling_lines: u64,
     pub uphill_steps: u64,
-    /// The same count on the lines' own heights: the baseline.
-    pub line_uphill_steps: u64,
+    /// Lines that fall overall but have uphill steps of their own at this level's
+    /// threshold: left out of `uphill_steps`.
+    pub rough_lines: u64,
 }
 
 /// A sample along a line: its position, the line's height there, and the length of line it
@@ -216,7 +220,6 @@ pub fn fidelity(p: &Pyramid, lines: &[Line], opts: &FidelityOptions) -> Vec<Leve
         .iter()
         .flat_map(|l| l.samples.iter().map(|s| s.w))
         .sum();
-    let falling_lines = sampled.iter().filter(|l| l.falling).count() as u64;
     let index = Index::new(p);
     let xy = |v: u32| {
         let q = p.points[v as usize];
@@ -240,7 +243,7 @@ pub fn fidelity(p: &Pyramid, lines: &[Line], opts: &FidelityOptions) -> Vec<Leve
         let threshold = info.epsilon / 10.0;
         let (mut max_dev, mut sum_sq, mut inside, mut outside) = (0.0f64, 0.0f64, 0u64, 0u64);
         let mut covered = 0.0;
-        let (mut uphill, mut line_uphill) = (0u64, 0u64);
+        let (mut uphill, mut falling_lines, mut rough_lines) = (0u64, 0u64, 0u64);
         let mut surface = Vec::new();
         for line in &sampled {
             surface.clear();
@@ -260,8 +263,12 @@ pub fn fidelity(p: &Pyramid, lines: &[Line], opts: &FidelityOptions) -> Vec<Leve
                 }
             }
             if line.falling {
-                uphill += uphill_steps(surface.iter().copied(), threshold);
-                line_uphill += uphill_steps(line.samples.iter().map(|s| s.z), threshold);
+                if uphill_steps(line.samples.iter().map(|s| s.z), threshold) == 0 {
+                    falling_lines += 1;
+                    uphill += uphill_steps(surface.iter().copied(), threshold);
+                } else {
+                    rough_lines += 1;
+                }
             }
         }
         out.push(LevelFidelity {
@@ -289,7 +296,7 @@ pub fn fidelity(p: &Pyramid, lines: &[Line], opts: &FidelityOptions) -> Vec<Leve
             length,
             falling_lines,
             uphill_steps: uphill,
-            line_uphill_steps: line_uphill,
+            rough_lines,
         });
     }
     out
@@ -485,7 +492,7 @@ mod tests {
     fn print(what: &str, f: &[LevelFidelity]) {
         for l in f {
             eprintln!(
-                "{what} level {}: eps {:.3} tris {} real {} gen {} max {:.4} rms {:.4} covered {:.3} (γ {:.3}) falling {} uphill {} (line {})",
+                "{what} level {}: eps {:.3} tris {} real {} gen {} max {:.4} rms {:.4} covered {:.3} (γ {:.3}) falling {} uphill {} (rough {})",
                 l.level,
                 l.epsilon,
                 l.triangles,
@@ -497,7 +504,7 @@ mod tests {
                 l.gamma,
                 l.falling_lines,
                 l.uphill_steps,
-                l.line_uphill_steps
+                l.rough_lines
             );
         }
     }
@@ -544,6 +551,37 @@ mod tests {
         assert!(!s.falling);
     }
 
+    /// A line that falls overall but climbs by more than the threshold itself is rough: it
+    /// is counted apart and its steps stay out of `uphill_steps`; a line drawn uphill is
+    /// neither.
+    #[test]
+    fn rough_lines_are_left_out_of_the_uphill_count() {
+        let (p, lines) = pyramid("20%,10%", true);
+        let bumpy = Line {
+            id: 8,
+            vertices: (0..=50)
+                .map(|k| {
+                    let x = 2.0 * k as f64;
+                    let bump = if (20..30).contains(&k) { 30.0 } else { 0.0 };
+                    [x, 90.0, 100.0 - 0.2 * x + bump]
+                })
+                .collect(),
+            closed: false,
+        };
+        let mut drawn_uphill = lines[0].clone();
+        drawn_uphill.id = 9;
+        drawn_uphill.vertices.reverse();
+        let all = [lines[0].clone(), bumpy, drawn_uphill];
+        let alone = fidelity(&p, &lines, &FidelityOptions::default());
+        let f = fidelity(&p, &all, &FidelityOptions::default());
+        for (a, l) in alone.iter().zip(&f) {
+            assert_eq!(l.lines, 3);
+            assert_eq!(l.falling_lines, 1, "level {}", l.level);
+            assert_eq!(l.rough_lines, 1, "level {}", l.level);
+            assert_eq!(l.uphill_steps, a.uphill_steps, "level {}", l.level);
+        }
+    }
+
     #[test]
     fn finest_level_follows_the_breakline() {
         // The last level's tolerance is tiny: every point with an error becomes a vertex,
@@ -569,7 +607,7 @@ mod tests {
         assert!(last.max_deviation < 1e-9, "{}", last.max_deviation);
         assert_eq!(last.covered_share, 1.0);
         assert_eq!(last.uphill_steps, 0);
-        assert_eq!(last.line_uphill_steps, 0);
+        assert_eq!(last.rough_lines, 0);
         // Coarser levels stray further.
         assert!(f[0].max_deviation > last.max_deviation);
     }
