@@ -101,6 +101,16 @@ pub struct BuildArgs {
     /// may stray from it (paper §2.2, property 3).
     #[arg(long, default_value_t = cdp_pyramid::generalize::DEFAULT_GAMMA, value_name = "FACTOR")]
     pub gamma: f64,
+
+    /// With generalization on: every level keeps the breakline vertices within this
+    /// fraction of its ε (0 < F ≤ 1; 1 treats them like every other point), so that the
+    /// level has vertices on the lines where its surface would stray from them.
+    #[arg(
+        long,
+        default_value_t = cdp_pyramid::generalize::DEFAULT_LINE_TOLERANCE,
+        value_name = "FRACTION"
+    )]
+    pub line_tolerance: f64,
 }
 
 /// `--breakline-z` values.
@@ -193,6 +203,15 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     }
     let spec = a.levels.clone().unwrap_or_default();
     check_levels_early(&spec)?;
+    if !(a.radius.is_finite() && a.radius >= 0.0 && a.gamma.is_finite() && a.gamma >= 0.0) {
+        bail!("--radius and --gamma must be finite and not negative");
+    }
+    if !(a.line_tolerance > 0.0 && a.line_tolerance <= 1.0) {
+        bail!(
+            "--line-tolerance must be in (0, 1] (a fraction of each level's ε), not {}",
+            a.line_tolerance
+        );
+    }
     let mp = format::progress(a.quiet);
 
     // Read.
@@ -274,11 +293,9 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         "generalize": a.generalize == OnOff::On,
         "radius": a.radius,
         "gamma": a.gamma,
+        "line_tolerance": a.line_tolerance,
         "generator": format!("cdp {}", env!("CARGO_PKG_VERSION")),
     });
-    if !(a.radius.is_finite() && a.radius >= 0.0 && a.gamma.is_finite() && a.gamma >= 0.0) {
-        anyhow::bail!("--radius and --gamma must be finite and not negative");
-    }
     let opts = BuildOptions {
         levels: spec,
         meta: Meta {
@@ -298,6 +315,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             enabled: a.generalize == OnOff::On,
             radius: a.radius,
             gamma: a.gamma,
+            line_tolerance: a.line_tolerance,
         },
         grid: cloud.grid.map(|g| cdp_pyramid::build::GridLayout {
             cols: g.cols,

@@ -752,6 +752,14 @@ fn build_of_bad_input_fails_cleanly() {
         1,
     );
     assert!(e.contains("--levels") && e.contains("decreasing"), "{e}");
+    for bad in ["0", "1.5", "-0.2", "nan"] {
+        let flag = format!("--line-tolerance={bad}");
+        let e = fails(&cdp(&["build", s(&dup), "-o", s(&out), &flag]), 1);
+        assert!(
+            e.contains("--line-tolerance must be in (0, 1]"),
+            "{bad}: {e}"
+        );
+    }
     only(d, &["dem.foo", "dup.xyz", "junk.xyz", "nan.xyz"]);
 
     // The duplicates policy merges them.

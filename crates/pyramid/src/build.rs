@@ -177,6 +177,9 @@ pub fn build_owned(
         r.sse.reserve_exact(2 * n);
     }
     r.raster = raster;
+    if opts.generalize.enabled && !r.segments.is_empty() {
+        r.line_weight = 1.0 / opts.generalize.line_tolerance;
+    }
     r.grow();
     r.floor = *eps.last().expect("levels are not empty");
     for &v in &hull {
@@ -353,6 +356,10 @@ struct Refiner {
     raster: Option<Raster>,
     /// The finest level's tolerance.
     floor: f64,
+    /// The factor on the errors of breakline vertices (1 / the line tolerance; 1 = none):
+    /// the greedy insertion sees them this much larger, so it keeps them within
+    /// ε_i / `line_weight` of each level.
+    line_weight: f64,
 }
 
 /// A grid of points (see [`GridLayout`]) in pixel coordinates: node (col, row) is at
@@ -407,6 +414,9 @@ impl Raster {
     /// `corners`, and `first_level[id] == NONE`: rounding of world coordinates can put a
     /// vertex of a neighbour exactly on this triangle's edge in pixel space), its error, and
     /// the sum of the squared errors of the nodes the triangle owns (see [`Raster::scan`]).
+    /// `weigh(id, error)` is the error the greedy insertion sees (the sum of squares takes
+    /// the plain one).
+    #[allow(clippy::too_many_arguments)]
     fn worst_in(
         &self,
         pix: [(f64, f64); 3],
@@ -415,6 +425,7 @@ impl Raster {
         corners: [u32; 3],
         z: &[f64],
         first_level: &[u32],
+        weigh: impl Fn(u32, f64) -> f64,
     ) -> (u32, f64, f64) {
         let excluded = |id: u32| corners.contains(&id) || first_level[id as usize] != NONE;
         let p = Plane::new(
@@ -431,13 +442,14 @@ impl Raster {
             // Owned columns relative to the run (none when the range is empty).
             let (o0, o1) = if o0 <= o1 { (o0 - i0, o1 - i0) } else { (1, 0) };
             for (k, &zz) in run.iter().enumerate() {
-                let e = (zz - zp).abs();
+                let raw = (zz - zp).abs();
+                let e = weigh(first + k as u32, raw);
                 if e > e_best {
                     e_best = e;
                     k_best = k;
                 }
                 if k >= o0 && k <= o1 {
-                    sse += e * e;
+                    sse += raw * raw;
                 }
                 zp += gi;
             }
@@ -451,7 +463,7 @@ impl Raster {
                     let mut zp = p.at(i0 as f64, j as f64);
                     for (k, &zz) in run.iter().enumerate() {
                         let id = first + k as u32;
-                        let e = (zz - zp).abs();
+                        let e = weigh(id, (zz - zp).abs());
                         if e > best_err && !excluded(id) {
                             best_err = e;
                             best = id;
@@ -672,6 +684,7 @@ impl Refiner {
             open_edges: HashMap::new(),
             raster: None,
             floor: 0.0,
+            line_weight: 1.0,
             cdt,
             first_level: vec![NONE; n],
             buckets: Buckets::new(0, n),
@@ -705,6 +718,12 @@ impl Refiner {
         if self.raster.is_some() && self.sse.len() < n {
             self.sse.resize(n, 0.0);
         }
+    }
+
+    /// Whether point `p` is a breakline vertex.
+    #[inline]
+    fn on_line(&self, p: u32) -> bool {
+        !self.seg_start.is_empty() && self.seg_start[p as usize] != self.seg_start[p as usize + 1]
     }
 
     #[inline]
@@ -756,14 +775,19 @@ impl Refiner {
                 let pix = corners.map(|v| r.pixel(v, self.cdt.point(VertexId(v))));
                 let zc = corners.map(|v| self.cdt.height(VertexId(v)));
                 let hull = [0, 1, 2].map(|k| self.cdt.neighbor(t, k).is_none());
-                let (best, best_err, sse) = r.worst_in(
-                    pix,
-                    hull,
-                    zc,
-                    corners,
-                    self.cdt.heights(),
-                    &self.first_level,
-                );
+                let z = self.cdt.heights();
+                let (best, best_err, sse) = if self.line_weight == 1.0 {
+                    r.worst_in(pix, hull, zc, corners, z, &self.first_level, |_, e| e)
+                } else {
+                    let (on, w) = (&self.seg_start, self.line_weight);
+                    r.worst_in(pix, hull, zc, corners, z, &self.first_level, |id, e| {
+                        if on[id as usize] != on[id as usize + 1] {
+                            e * w
+                        } else {
+                            e
+                        }
+                    })
+                };
                 self.cand[i] = best;
                 self.cand_err[i] = best_err;
                 self.sse[i] = sse;
@@ -807,7 +831,10 @@ impl Refiner {
             };
             let i = t.index();
             self.buckets.push(i, p);
-            let err = (self.cdt.height(VertexId(p)) - plane.at(q.x, q.y)).abs();
+            let mut err = (self.cdt.height(VertexId(p)) - plane.at(q.x, q.y)).abs();
+            if self.line_weight != 1.0 && self.on_line(p) {
+                err *= self.line_weight;
+            }
             if err > self.cand_err[i] {
                 self.cand_err[i] = err;
                 self.cand[i] = p;

@@ -36,6 +36,12 @@ pub struct GeneralizeOptions {
     pub radius: f64,
     /// γ, in units of h.
     pub gamma: f64,
+    /// The line tolerance (ours, beyond the paper), as a fraction of ε_i in (0, 1]: every
+    /// level keeps the breakline vertices within `line_tolerance × ε_i` of its surface
+    /// (the greedy insertion sees their errors divided by it), so that the level has
+    /// vertices on the lines wherever its surface would stray from them, and its real and
+    /// generalized constraints run between them. 1 treats them like every other point.
+    pub line_tolerance: f64,
 }
 
 impl Default for GeneralizeOptions {
@@ -44,6 +50,7 @@ impl Default for GeneralizeOptions {
             enabled: true,
             radius: DEFAULT_RADIUS,
             gamma: DEFAULT_GAMMA,
+            line_tolerance: DEFAULT_LINE_TOLERANCE,
         }
     }
 }
@@ -55,6 +62,8 @@ impl Default for GeneralizeOptions {
 /// worse than off at the valley's level 1.
 pub const DEFAULT_RADIUS: f64 = 0.25;
 pub const DEFAULT_GAMMA: f64 = 1.0;
+/// See [`GeneralizeOptions::line_tolerance`] and the measurements in BENCHMARKS.md.
+pub const DEFAULT_LINE_TOLERANCE: f64 = 0.4;
 
 /// A generalized constraint found: its ends (level vertices), the breakline vertices of
 /// the path strictly between them, and the lines the path follows.

@@ -307,3 +307,61 @@ fn golden_jacksboro() {
         assert!(l.max_error <= l.epsilon);
     }
 }
+
+/// The largest error of a breakline vertex at each level, as a fraction of the level's ε.
+fn line_vertex_errors(p: &cdp_pyramid::Pyramid) -> Vec<f64> {
+    let index = cdp_pyramid::query::Index::new(p);
+    let mut on_line: Vec<u32> = p.segments.iter().flat_map(|s| [s.a, s.b]).collect();
+    on_line.sort_unstable();
+    on_line.dedup();
+    p.levels
+        .iter()
+        .enumerate()
+        .map(|(k, l)| {
+            on_line
+                .iter()
+                .map(|&v| {
+                    let q = p.points[v as usize];
+                    let h = index.height(k as u32, q.x, q.y, false).expect("inside");
+                    (h - q.z).abs() / l.epsilon
+                })
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
+
+/// With a line tolerance f, every level keeps every breakline vertex within f ε of its
+/// surface — on the raster path (the valley sample: its lines' vertices are grid nodes or
+/// points in buckets) and on the bucket path (the synthetic valley) — and the pyramid
+/// check passes. With f = 1 they are held to ε only, and some are further than f ε.
+#[test]
+fn line_tolerance_keeps_breakline_vertices_close_at_every_level() {
+    let cloud = cdp_io::read_points(&data("valley.tif"), &Default::default()).unwrap();
+    let (pts, lines) = valley();
+    let cases = [
+        (
+            "valley.tif",
+            cloud.points.clone(),
+            grid_of(&cloud),
+            breaklines_of("valley-breaklines.geojson"),
+        ),
+        ("synthetic valley", pts, None, lines),
+    ];
+    for (what, points, grid, lines) in cases {
+        let mut o = opts("5%,2%,1%,0.5%");
+        o.grid = grid;
+        o.breaklines = lines;
+        o.generalize.line_tolerance = 0.4;
+        let p = build(&points, &o, &mut |_| {}).unwrap();
+        assert_checks(&p, what);
+        let worst = line_vertex_errors(&p);
+        eprintln!("{what}: line vertex errors / ε at 0.4: {worst:?}");
+        assert!(worst.iter().all(|&e| e <= 0.4 + 1e-9), "{what}: {worst:?}");
+        o.generalize.line_tolerance = 1.0;
+        let plain = build(&points, &o, &mut |_| {}).unwrap();
+        let worst = line_vertex_errors(&plain);
+        eprintln!("{what}: line vertex errors / ε at 1: {worst:?}");
+        assert!(worst.iter().all(|&e| e <= 1.0 + 1e-9));
+        assert!(worst.iter().any(|&e| e > 0.4), "{what}: {worst:?}");
+    }
+}
