@@ -1273,6 +1273,7 @@ impl Refiner {
                 .count() as u64,
             radius: 0.0,
             gamma: 0.0,
+            line_tolerance: 1.0 / self.line_weight,
         }
     }
 

@@ -230,6 +230,14 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
     }
     let mut previous_error = f64::INFINITY;
     let mut grids: Vec<Option<TriangleGrid>> = (0..m).map(|_| None).collect();
+    let mut on_line = vec![false; n];
+    for s in &p.segments {
+        for v in [s.a, s.b] {
+            if let Some(f) = on_line.get_mut(v as usize) {
+                *f = true;
+            }
+        }
+    }
     for k in 0..m {
         let ids: Vec<usize> = (0..p.triangles.len())
             .filter(|&i| p.triangles[i].first_level <= k && k <= p.triangles[i].last_level)
@@ -337,6 +345,9 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
         let grid = TriangleGrid::new(&xy, &tris);
         let (mut max_error, mut sum_sq, mut uncovered, mut doubly) =
             (0.0f64, 0.0f64, 0usize, 0usize);
+        // Breakline vertices further than the line tolerance allows, and the worst.
+        let line_limit = info.line_tolerance * info.epsilon;
+        let (mut over_line, mut worst_line) = (0usize, 0.0f64);
         for (v, &vertex) in is_vertex.iter().enumerate() {
             if vertex {
                 continue;
@@ -366,8 +377,22 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
                     let e = (z[v] - interpolate(c, q)).abs();
                     max_error = max_error.max(e);
                     sum_sq += e * e;
+                    if on_line[v] && e > line_limit && !close(e, line_limit) {
+                        over_line += 1;
+                        worst_line = worst_line.max(e);
+                    }
                 }
             }
+        }
+        if over_line > 0 {
+            out.push(
+                Some(k),
+                "line tolerance",
+                format!(
+                    "{over_line} breakline vertices are further than {} × ε = {line_limit} from the level's surface (the worst {worst_line})",
+                    info.line_tolerance
+                ),
+            );
         }
         if uncovered > 0 {
             out.push(

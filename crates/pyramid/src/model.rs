@@ -35,6 +35,14 @@ pub struct LevelInfo {
     /// The tolerance γ(ε_i): how far the path a generalized edge stands for may stray from it.
     #[serde(default)]
     pub gamma: f64,
+    /// The line tolerance of the level, as a fraction of ε: no breakline vertex is further
+    /// than `line_tolerance × epsilon` from the level's surface; 1 when there is none.
+    #[serde(default = "one")]
+    pub line_tolerance: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// A triangle stored once for all the levels it lives through: it belongs to level k iff

@@ -357,6 +357,20 @@ fn line_tolerance_keeps_breakline_vertices_close_at_every_level() {
         let worst = line_vertex_errors(&p);
         eprintln!("{what}: line vertex errors / ε at 0.4: {worst:?}");
         assert!(worst.iter().all(|&e| e <= 0.4 + 1e-9), "{what}: {worst:?}");
+        assert!(p.levels.iter().all(|l| l.line_tolerance == 0.4));
+        // The check holds each level to its stored line tolerance.
+        let mut strict = p.clone();
+        for l in &mut strict.levels {
+            l.line_tolerance = 0.1;
+        }
+        let v = check(&strict);
+        assert!(
+            !v.is_empty()
+                && v.iter().all(|v| v
+                    .message
+                    .contains("breakline vertices are further than 0.1 × ε")),
+            "{what}: {v:#?}"
+        );
         o.generalize.line_tolerance = 1.0;
         let plain = build(&points, &o, &mut |_| {}).unwrap();
         let worst = line_vertex_errors(&plain);

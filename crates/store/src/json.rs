@@ -56,6 +56,7 @@ pub(crate) fn levels_to_json(levels: &[LevelInfo]) -> String {
                 "generalized_constraints": l.generalized_constraints,
                 "radius": f64_to_json(l.radius),
                 "gamma": f64_to_json(l.gamma),
+                "line_tolerance": f64_to_json(l.line_tolerance),
             })
         })
         .collect();
@@ -74,8 +75,8 @@ pub(crate) fn levels_from_json(s: &str) -> Result<Vec<LevelInfo>, String> {
             let f = |k| get_f64(o, k).map_err(|e| format!("level {i}: {e}"));
             let u = |k| get_u64(o, k).map_err(|e| format!("level {i}: {e}"));
             // Optional (0 when absent), but not malformed.
-            let opt = |k| match o.get(k) {
-                None => Ok(0.0),
+            let opt = |k, absent| match o.get(k) {
+                None => Ok(absent),
                 Some(_) => f(k),
             };
             Ok(LevelInfo {
@@ -86,8 +87,9 @@ pub(crate) fn levels_from_json(s: &str) -> Result<Vec<LevelInfo>, String> {
                 triangles: u("triangles")?,
                 real_constraints: u("real_constraints")?,
                 generalized_constraints: u("generalized_constraints")?,
-                radius: opt("radius")?,
-                gamma: opt("gamma")?,
+                radius: opt("radius", 0.0)?,
+                gamma: opt("gamma", 0.0)?,
+                line_tolerance: opt("line_tolerance", 1.0)?,
             })
         })
         .collect()
@@ -128,6 +130,7 @@ mod tests {
             "triangles": 1, "real_constraints": 0, "generalized_constraints": 0"#;
         let l = levels_from_json(&format!("[{{{base}}}]")).unwrap();
         assert_eq!((l[0].radius, l[0].gamma), (0.0, 0.0));
+        assert_eq!(l[0].line_tolerance, 1.0);
         let l = levels_from_json(&format!(r#"[{{{base}, "radius": 2.5, "gamma": 0.1}}]"#)).unwrap();
         assert_eq!((l[0].radius, l[0].gamma), (2.5, 0.1));
         let e = levels_from_json(&format!(r#"[{{{base}, "radius": "wide"}}]"#)).unwrap_err();
