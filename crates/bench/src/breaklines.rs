@@ -1,15 +1,24 @@
 //! `cdp-bench breaklines`: what breaklines and their generalization (paper §2.2) cost and
 //! what they buy, on the two samples with breaklines (valley, jacksboro), in this process.
 //!
-//! 1. Build and write times (median of `runs`) with breaklines and generalization on, with
-//!    breaklines and generalization off, and without breaklines, as ratios to the last.
+//! 1. Build and write times (median of `runs`) of four builds, as ratios to the last:
+//!    breaklines with generalization on (the code's defaults: radius, γ and line
+//!    tolerance), breaklines with the paper's generalization only (line tolerance 1: the
+//!    breakline vertices are treated like every other point), breaklines with
+//!    generalization off, and no breaklines.
 //! 2. The breakline fidelity of every level ([`cdp_pyramid::fidelity::fidelity`], default
-//!    options) with generalization on (the code's defaults) against off.
-//! 3. A sweep of [`GeneralizeOptions`] `radius` × `gamma` at the two coarsest levels, with
-//!    the combination of least mean RMS_on / RMS_off among those adding at most 5%
-//!    triangles at levels 0 and 1: the recommended defaults.
-//! 4. SVG pictures of one coarse level per sample, generalized (recommended parameters) and
-//!    plain, in `docs/`.
+//!    options) with generalization on, paper only and off; at the two coarsest levels the
+//!    ratios on / off and paper / off of the deviations, uphill steps and triangles, and the
+//!    change of the triangles of all levels together and of the stored triangles.
+//! 3. A sweep of [`GeneralizeOptions`] `radius` × `gamma` at the two coarsest levels (at the
+//!    default line tolerance), with the combination of least mean RMS_on / RMS_off among
+//!    those adding at most 5% triangles at levels 0 and 1: the recommended radius and γ.
+//! 4. A sweep of [`GeneralizeOptions`] `line_tolerance` ([`LINE_TOLERANCES`], default radius
+//!    and γ) at the two coarsest levels, with the largest line tolerance that halves both
+//!    the RMS and the max deviation of off at levels 0 and 1 on both samples: the
+//!    recommended line tolerance.
+//! 5. SVG pictures of one coarse level per sample, generalized (the code's defaults) and
+//!    plain, in `docs/` (or `--docs`).
 //!
 //! JSON lines go to stdout; the Markdown summary goes to stderr or to `--markdown FILE`.
 
@@ -23,7 +32,9 @@ use anyhow::{Context, Result};
 use cdp_pyramid::breaklines::Line;
 use cdp_pyramid::build::GridLayout;
 use cdp_pyramid::fidelity::{fidelity, FidelityOptions, LevelFidelity};
-use cdp_pyramid::generalize::{GeneralizeOptions, DEFAULT_GAMMA, DEFAULT_RADIUS};
+use cdp_pyramid::generalize::{
+    GeneralizeOptions, DEFAULT_GAMMA, DEFAULT_LINE_TOLERANCE, DEFAULT_RADIUS,
+};
 use cdp_pyramid::{build, BuildOptions, EdgeKind, LevelSpec, Meta, Pyramid};
 use serde_json::json;
 
@@ -34,6 +45,8 @@ use crate::peers::repo_root;
 pub const LEVELS: &str = "5%,2%,1%,0.5%,0.2%,0.1%";
 /// The sweep's values of `radius` and `gamma` (multiples of the level's typical edge length).
 pub const SWEEP: [f64; 4] = [0.25, 0.5, 1.0, 2.0];
+/// The line tolerance sweep's values (fractions of the level's ε; 1 = the paper only).
+pub const LINE_TOLERANCES: [f64; 7] = [1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.2];
 /// The sweep's levels, and the tolerances built for it: the first two of [`LEVELS`] (the
 /// greedy insertion makes a level without looking at the finer ones, so levels 0 and 1 come
 /// out the same; the run checks this on the defaults).
@@ -41,6 +54,9 @@ const SWEEP_LEVELS: [usize; 2] = [0, 1];
 const SWEEP_BUILD_LEVELS: &str = "5%,2%";
 /// The most triangles the recommended parameters may add at the sweep's levels, over off.
 const MAX_EXTRA_TRIANGLES: f64 = 0.05;
+/// The recommended line tolerance is the largest whose RMS and max deviation are at most
+/// this share of off's at the sweep's levels on both samples.
+const HALVES: f64 = 0.5;
 
 pub struct Args {
     pub runs: usize,
@@ -91,11 +107,15 @@ fn read_sample(name: &'static str, tif: &str, lines: &str, picture_level: usize)
     })
 }
 
-/// The three builds compared.
+/// The builds compared.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Config {
     /// Breaklines, generalization with the given parameters.
-    On { radius: f64, gamma: f64 },
+    On {
+        radius: f64,
+        gamma: f64,
+        line_tolerance: f64,
+    },
     /// Breaklines, no generalization.
     Off,
     /// No breaklines.
@@ -106,23 +126,52 @@ impl Config {
     const DEFAULT_ON: Config = Config::On {
         radius: DEFAULT_RADIUS,
         gamma: DEFAULT_GAMMA,
+        line_tolerance: DEFAULT_LINE_TOLERANCE,
+    };
+    /// The paper's generalization only: breakline vertices treated like any other point.
+    const PAPER: Config = Config::On {
+        radius: DEFAULT_RADIUS,
+        gamma: DEFAULT_GAMMA,
+        line_tolerance: 1.0,
     };
 
     fn name(self) -> String {
         match self {
-            Config::On { radius, gamma } => {
-                format!("breaklines, generalization on (radius {radius}, γ {gamma})")
+            Config::On {
+                radius,
+                gamma,
+                line_tolerance,
+            } => {
+                if line_tolerance == 1.0 {
+                    format!(
+                        "breaklines, paper's generalization only (radius {radius}, γ {gamma}, \
+                         line tolerance 1)"
+                    )
+                } else {
+                    format!(
+                        "breaklines, generalization on (radius {radius}, γ {gamma}, \
+                         line tolerance {line_tolerance})"
+                    )
+                }
             }
             Config::Off => "breaklines, generalization off".into(),
             Config::None => "no breaklines".into(),
         }
     }
 
-    fn key(self) -> &'static str {
+    fn key(self) -> String {
         match self {
-            Config::On { .. } => "generalize_on",
-            Config::Off => "generalize_off",
-            Config::None => "no_breaklines",
+            Config::On { line_tolerance, .. } => {
+                if line_tolerance == 1.0 {
+                    "generalize_paper".into()
+                } else if line_tolerance == DEFAULT_LINE_TOLERANCE {
+                    "generalize_on".into()
+                } else {
+                    format!("generalize_lt{line_tolerance}")
+                }
+            }
+            Config::Off => "generalize_off".into(),
+            Config::None => "no_breaklines".into(),
         }
     }
 }
@@ -130,11 +179,15 @@ impl Config {
 fn options(s: &Sample, c: Config, levels: &str) -> Result<BuildOptions> {
     let spec: LevelSpec = levels.parse()?;
     let generalize = match c {
-        Config::On { radius, gamma } => GeneralizeOptions {
+        Config::On {
+            radius,
+            gamma,
+            line_tolerance,
+        } => GeneralizeOptions {
             enabled: true,
             radius,
             gamma,
-            ..Default::default()
+            line_tolerance,
         },
         _ => GeneralizeOptions {
             enabled: false,
@@ -176,7 +229,7 @@ struct Timed {
 }
 
 fn time_builds(s: &Sample, runs: usize, dir: &Path) -> Result<Vec<Timed>> {
-    let configs = [Config::DEFAULT_ON, Config::Off, Config::None];
+    let configs = [Config::DEFAULT_ON, Config::PAPER, Config::Off, Config::None];
     let mut builds = vec![Vec::new(); configs.len()];
     let mut writes = vec![Vec::new(); configs.len()];
     let mut sizes = vec![0u64; configs.len()];
@@ -222,12 +275,14 @@ fn time_builds(s: &Sample, runs: usize, dir: &Path) -> Result<Vec<Timed>> {
         .collect())
 }
 
-/// One cell of the sweep: a sample built with one (radius, gamma), at the sweep's levels.
+/// One cell of a sweep: a sample built with one (radius, gamma, line tolerance), at the
+/// sweep's levels.
 #[derive(Clone, Debug)]
 struct SweepCell {
     sample: usize,
     radius: f64,
     gamma: f64,
+    line_tolerance: f64,
     levels: Vec<LevelFidelity>,
 }
 
@@ -244,6 +299,21 @@ struct Verdict {
     feasible: bool,
 }
 
+/// The line tolerance sweep's verdict on one line tolerance.
+#[derive(Clone, Debug)]
+struct LtVerdict {
+    line_tolerance: f64,
+    /// The largest over samples and sweep levels of RMS_on / RMS_off and of max_on / max_off.
+    worst_rms: f64,
+    worst_max: f64,
+    /// The largest triangle increase over off at the sweep levels (a fraction).
+    max_extra: f64,
+    /// Whether `worst_rms` and `worst_max` are at most [`HALVES`].
+    halves: bool,
+    /// Whether `max_extra` is at most [`MAX_EXTRA_TRIANGLES`].
+    feasible: bool,
+}
+
 fn pct(x: f64) -> String {
     format!("{:+.1}%", 100.0 * x)
 }
@@ -257,6 +327,37 @@ fn ratio(a: f64, b: f64) -> f64 {
         }
     } else {
         a / b
+    }
+}
+
+/// The ratio of two counts to three decimals, or the counts themselves ("3 / 0") when the
+/// second is 0 and a ratio would say nothing.
+fn count_ratio(a: u64, b: u64) -> String {
+    if b == 0 {
+        format!("{a} / 0")
+    } else {
+        format!("{:.3}", a as f64 / b as f64)
+    }
+}
+
+/// [`count_ratio`] for JSON: null when the second count is 0.
+fn count_ratio_json(a: u64, b: u64) -> serde_json::Value {
+    if b == 0 {
+        serde_json::Value::Null
+    } else {
+        json!(round(a as f64 / b as f64, 4))
+    }
+}
+
+/// One count when all agree, else each of them ("a / b / c").
+fn same_or_each(xs: &[u64]) -> String {
+    if xs.windows(2).all(|w| w[0] == w[1]) {
+        xs.first().map_or_else(String::new, u64::to_string)
+    } else {
+        xs.iter()
+            .map(u64::to_string)
+            .collect::<Vec<_>>()
+            .join(" / ")
     }
 }
 
@@ -412,30 +513,42 @@ pub fn run(a: &Args) -> Result<()> {
         )?;
     }
 
-    // 2. Fidelity, defaults on against off.
+    // 2. Fidelity, defaults on and the paper only against off.
     writeln!(
         md,
-        "\n### Breakline fidelity per level, generalization on (radius {DEFAULT_RADIUS}, \
-         γ {DEFAULT_GAMMA}: the defaults) / off\n\n\
-         Deviations are of the level's surface from the lines' own heights along densely \
-         sampled lines; covered = share of the lines' length within γ of a constraint edge \
-         (γ as stored with generalization on, {} h without); uphill = uphill steps larger \
-         than ε/10 along falling lines (the lines' own steps in brackets).\n",
+        "\n### Breakline fidelity per level: generalization on / paper only / off\n\n\
+         On = the code's defaults (radius {DEFAULT_RADIUS}, γ {DEFAULT_GAMMA}, line tolerance \
+         {DEFAULT_LINE_TOLERANCE}); paper = the paper's generalization only (the same radius \
+         and γ, line tolerance 1: breakline vertices treated like any other point); off = \
+         breaklines without generalization. Deviations are of the level's surface from the \
+         lines' own heights along densely sampled lines; covered = share of the lines' length \
+         within γ of a constraint edge (γ as stored with generalization on, {} h without); \
+         uphill = uphill steps of the surface larger than ε/10 along the falling lines (lines \
+         whose own heights fall monotonically at that threshold: their number in brackets).\n",
         fopts.gamma_factor
     )?;
     let mut off_fid: Vec<Vec<LevelFidelity>> = Vec::new();
     let mut on_fid: Vec<Vec<LevelFidelity>> = Vec::new();
+    let mut paper_fid: Vec<Vec<LevelFidelity>> = Vec::new();
     for (s, t) in samples.iter().zip(&timed) {
-        let on = fidelity(&t[0].pyramid, &s.lines, &fopts);
-        let off = fidelity(&t[1].pyramid, &s.lines, &fopts);
+        let get = |c: Config| t.iter().find(|x| x.config == c).expect("timed");
+        let (on_t, paper_t, off_t) = (
+            get(Config::DEFAULT_ON),
+            get(Config::PAPER),
+            get(Config::Off),
+        );
+        let on = fidelity(&on_t.pyramid, &s.lines, &fopts);
+        let paper = fidelity(&paper_t.pyramid, &s.lines, &fopts);
+        let off = fidelity(&off_t.pyramid, &s.lines, &fopts);
         writeln!(md, "**{}** ({} lines)\n", s.name, s.lines.len())?;
         writeln!(
             md,
-            "| level | ε | triangles on / off | real + generalized edges on | max dev on / off | \
-             RMS dev on / off | covered on / off | uphill on / off (lines') |"
+            "| level | ε | triangles on / paper / off | real + generalized edges on / paper | \
+             max dev on / paper / off | RMS dev on / paper / off | covered on / paper / off | \
+             uphill on / paper / off (falling lines) |"
         )?;
         writeln!(md, "|---:|---:|---:|---:|---:|---:|---:|---:|")?;
-        for (n, f) in on.iter().zip(&off) {
+        for ((n, p), f) in on.iter().zip(&paper).zip(&off) {
             println!(
                 "{}",
                 json!({
@@ -444,109 +557,140 @@ pub fn run(a: &Args) -> Result<()> {
                     "level": n.level,
                     "epsilon": n.epsilon,
                     "on": lf_json(n),
+                    "paper": lf_json(p),
                     "off": lf_json(f),
                     "radius": DEFAULT_RADIUS,
                     "gamma": DEFAULT_GAMMA,
+                    "line_tolerance": DEFAULT_LINE_TOLERANCE,
                 })
             );
             writeln!(
                 md,
-                "| {} | {} | {} / {} | {} + {} | {} / {} | {} / {} | {:.1}% / {:.1}% | {} / {} ({}) |",
+                "| {} | {} | {} / {} / {} | {} + {} / {} + {} | {} / {} / {} | {} / {} / {} | \
+                 {:.1}% / {:.1}% / {:.1}% | {} / {} / {} ({}) |",
                 n.level,
                 g4(n.epsilon),
                 n.triangles,
+                p.triangles,
                 f.triangles,
                 n.real_constraints,
                 n.generalized_constraints,
+                p.real_constraints,
+                p.generalized_constraints,
                 g4(n.max_deviation),
+                g4(p.max_deviation),
                 g4(f.max_deviation),
                 g4(n.rms_deviation),
+                g4(p.rms_deviation),
                 g4(f.rms_deviation),
                 100.0 * n.covered_share,
+                100.0 * p.covered_share,
                 100.0 * f.covered_share,
                 n.uphill_steps,
+                p.uphill_steps,
                 f.uphill_steps,
-                n.falling_lines,
+                same_or_each(&[n.falling_lines, p.falling_lines, f.falling_lines]),
             )?;
         }
         writeln!(
             md,
-            "\nOn / off at the two coarsest levels:\n\n\
-             | level | max dev | RMS dev | uphill steps | triangles |\n|---:|---:|---:|---:|---:|"
+            "\nAt the two coarsest levels, against off (uphill steps: the ratio of the counts, \
+             or the counts when off has none):\n\n\
+             | level | builds | max dev | RMS dev | uphill steps | triangles |\n\
+             |---:|---|---:|---:|---:|---:|"
         )?;
         for k in SWEEP_LEVELS {
-            let (n, f) = (&on[k], &off[k]);
-            let tri = n.triangles as f64 / f.triangles as f64;
-            println!(
-                "{}",
-                json!({
-                    "case": "breaklines_fidelity_ratio",
-                    "sample": s.name,
-                    "level": k,
-                    "max_deviation_ratio": round(ratio(n.max_deviation, f.max_deviation), 4),
-                    "rms_deviation_ratio": round(ratio(n.rms_deviation, f.rms_deviation), 4),
-                    "uphill_steps_ratio": round(ratio(n.uphill_steps as f64, f.uphill_steps as f64), 4),
-                    "triangles_ratio": round(tri, 4),
-                })
-            );
-            writeln!(
-                md,
-                "| {k} | {:.3} | {:.3} | {:.3} | {:.3} ({}) |",
-                ratio(n.max_deviation, f.max_deviation),
-                ratio(n.rms_deviation, f.rms_deviation),
-                ratio(n.uphill_steps as f64, f.uphill_steps as f64),
-                tri,
-                pct(tri - 1.0),
-            )?;
-        }
-        writeln!(md)?;
-        off_fid.push(off);
-        on_fid.push(on);
-    }
-    drop(timed);
-
-    // 3. The sweep.
-    let t_sweep = Instant::now();
-    let jobs: Vec<(usize, f64, f64)> = (0..samples.len())
-        .flat_map(|i| {
-            SWEEP
-                .iter()
-                .flat_map(move |&r| SWEEP.iter().map(move |&g| (i, r, g)))
-        })
-        .collect();
-    let cells = sweep(&samples, &jobs, &fopts)?;
-    let sweep_s = t_sweep.elapsed().as_secs_f64();
-    let cell = |i: usize, r: f64, g: f64| {
-        cells
-            .iter()
-            .find(|c| c.sample == i && c.radius == r && c.gamma == g)
-            .expect("every job ran")
-    };
-    // The sweep builds only the first levels: check that they are those of the full build.
-    if SWEEP.contains(&DEFAULT_RADIUS) && SWEEP.contains(&DEFAULT_GAMMA) {
-        for (i, s) in samples.iter().enumerate() {
-            let c = cell(i, DEFAULT_RADIUS, DEFAULT_GAMMA);
-            let same = SWEEP_LEVELS
-                .iter()
-                .enumerate()
-                .all(|(j, &k)| same_fidelity(&c.levels[j], &on_fid[i][k]));
-            println!(
-                "{}",
-                json!({ "case": "breaklines_sweep_check", "sample": s.name, "same": same })
-            );
-            if !same {
-                eprintln!(
-                    "warning: {}: levels 0, 1 of the {SWEEP_BUILD_LEVELS} build differ from the full build's (builds with generalization are not reproducible run to run)",
-                    s.name
+            for (vs, n) in [("on / off", &on[k]), ("paper / off", &paper[k])] {
+                let f = &off[k];
+                let tri = n.triangles as f64 / f.triangles as f64;
+                println!(
+                    "{}",
+                    json!({
+                        "case": "breaklines_fidelity_ratio",
+                        "sample": s.name,
+                        "level": k,
+                        "builds": vs.replace(" / ", "_"),
+                        "max_deviation_ratio": round(ratio(n.max_deviation, f.max_deviation), 4),
+                        "rms_deviation_ratio": round(ratio(n.rms_deviation, f.rms_deviation), 4),
+                        "uphill_steps": n.uphill_steps,
+                        "off_uphill_steps": f.uphill_steps,
+                        "uphill_steps_ratio": count_ratio_json(n.uphill_steps, f.uphill_steps),
+                        "triangles_ratio": round(tri, 4),
+                    })
                 );
                 writeln!(
                     md,
-                    "**Warning**: on {}, levels 0 and 1 built alone ({SWEEP_BUILD_LEVELS}) differ from those of the full build (builds with generalization are not reproducible run to run).\n",
-                    s.name
+                    "| {k} | {vs} | {:.3} | {:.3} | {} | {:.3} ({}) |",
+                    ratio(n.max_deviation, f.max_deviation),
+                    ratio(n.rms_deviation, f.rms_deviation),
+                    count_ratio(n.uphill_steps, f.uphill_steps),
+                    tri,
+                    pct(tri - 1.0),
                 )?;
             }
         }
+        // Triangles of all levels together, and those stored (each once over its levels).
+        let level_sum = |f: &[LevelFidelity]| f.iter().map(|l| l.triangles).sum::<u64>();
+        let (lon, lpaper, loff) = (level_sum(&on), level_sum(&paper), level_sum(&off));
+        let (son, spaper, soff) = (
+            on_t.pyramid.triangles.len() as u64,
+            paper_t.pyramid.triangles.len() as u64,
+            off_t.pyramid.triangles.len() as u64,
+        );
+        let change = |a: u64, b: u64| pct(a as f64 / b as f64 - 1.0);
+        println!(
+            "{}",
+            json!({
+                "case": "breaklines_triangle_totals",
+                "sample": s.name,
+                "levels": on.len(),
+                "level_triangles": { "on": lon, "paper": lpaper, "off": loff },
+                "stored_triangles": { "on": son, "paper": spaper, "off": soff },
+                "level_triangles_ratio": {
+                    "on_off": round(lon as f64 / loff as f64, 4),
+                    "paper_off": round(lpaper as f64 / loff as f64, 4),
+                },
+                "stored_triangles_ratio": {
+                    "on_off": round(son as f64 / soff as f64, 4),
+                    "paper_off": round(spaper as f64 / soff as f64, 4),
+                },
+            })
+        );
+        writeln!(
+            md,
+            "\nTriangles of all {} levels together: on {lon} ({} against off), paper {lpaper} \
+             ({}), off {loff}. Stored triangles (each once, over the levels it lives in): on \
+             {son} ({}), paper {spaper} ({}), off {soff}.\n",
+            on.len(),
+            change(lon, loff),
+            change(lpaper, loff),
+            change(son, soff),
+            change(spaper, soff),
+        )?;
+        off_fid.push(off);
+        on_fid.push(on);
+        paper_fid.push(paper);
     }
+    drop(timed);
+
+    // 3. The radius × γ sweep, at the default line tolerance.
+    let t_sweep = Instant::now();
+    let jobs: Vec<(usize, f64, f64, f64)> = (0..samples.len())
+        .flat_map(|i| {
+            SWEEP.iter().flat_map(move |&r| {
+                SWEEP
+                    .iter()
+                    .map(move |&g| (i, r, g, DEFAULT_LINE_TOLERANCE))
+            })
+        })
+        .collect();
+    let mut cells = sweep(&samples, &jobs, &fopts)?;
+    let sweep_s = t_sweep.elapsed().as_secs_f64();
+    let cell = |i: usize, r: f64, g: f64| {
+        find_cell(&cells, i, r, g, DEFAULT_LINE_TOLERANCE).expect("every job ran")
+    };
+    // The sweep builds only the first levels: check that they are those of the full build.
+    check_sweep(&mut md, &samples, &cells, DEFAULT_LINE_TOLERANCE, &on_fid)?;
     let mut verdicts = Vec::new();
     for &r in &SWEEP {
         for &g in &SWEEP {
@@ -593,7 +737,8 @@ pub fn run(a: &Args) -> Result<()> {
     writeln!(
         md,
         "### Generalization parameters: radius × γ (multiples of the level's typical edge \
-         length h)\n\nAt levels 0 and 1; off = generalization off. Triangles: count and change \
+         length h), at the default line tolerance\n\nAt levels 0 and 1, line tolerance \
+         {DEFAULT_LINE_TOLERANCE} (the default); off = generalization off. Triangles: count and change \
          against off. ★ = recommended: least mean RMS_on / RMS_off over both samples and both \
          levels among the combinations adding at most {:.0}% triangles at levels 0 and 1 on \
          both samples. Note that covered share is measured within each build's own γ, so it \
@@ -641,6 +786,7 @@ pub fn run(a: &Args) -> Result<()> {
                             "sample": s.name,
                             "radius": r,
                             "gamma": g,
+                            "line_tolerance": DEFAULT_LINE_TOLERANCE,
                             "level": k,
                             "on": lf_json(on),
                             "off_rms_deviation": off.rms_deviation,
@@ -693,6 +839,7 @@ pub fn run(a: &Args) -> Result<()> {
                 "case": "breaklines_sweep_score",
                 "radius": v.radius,
                 "gamma": v.gamma,
+                "line_tolerance": DEFAULT_LINE_TOLERANCE,
                 "mean_rms_ratio": round(v.score, 5),
                 "max_triangles_extra": round(v.max_extra, 4),
                 "mean_triangles_extra": round(v.mean_extra, 4),
@@ -722,8 +869,8 @@ pub fn run(a: &Args) -> Result<()> {
         None => {
             writeln!(
                 md,
-                "\nNo combination stays within {:.0}% more triangles; the pictures use the \
-                 code's defaults (radius {DEFAULT_RADIUS}, γ {DEFAULT_GAMMA}).\n",
+                "\nNo combination stays within {:.0}% more triangles. The code's defaults now: \
+                 radius {DEFAULT_RADIUS}, γ {DEFAULT_GAMMA}.\n",
                 100.0 * MAX_EXTRA_TRIANGLES
             )?;
             (DEFAULT_RADIUS, DEFAULT_GAMMA)
@@ -738,24 +885,234 @@ pub fn run(a: &Args) -> Result<()> {
             "found": best.is_some(),
             "current_radius": DEFAULT_RADIUS,
             "current_gamma": DEFAULT_GAMMA,
+            "line_tolerance": DEFAULT_LINE_TOLERANCE,
             "sweep_s": round(sweep_s, 2),
         })
     );
 
-    // 4. Pictures.
+    // 4. The line tolerance sweep, at the default radius and γ.
+    let t_lt = Instant::now();
+    let lt_jobs: Vec<(usize, f64, f64, f64)> = (0..samples.len())
+        .flat_map(|i| {
+            LINE_TOLERANCES
+                .iter()
+                .map(move |&t| (i, DEFAULT_RADIUS, DEFAULT_GAMMA, t))
+        })
+        .filter(|&(i, r, g, t)| find_cell(&cells, i, r, g, t).is_none())
+        .collect();
+    // Cells of the radius × γ sweep with the same parameters are reused, not rebuilt.
+    let lt_reused = samples.len() * LINE_TOLERANCES.len() - lt_jobs.len();
+    let default_checked = lt_reused > 0 || !LINE_TOLERANCES.contains(&DEFAULT_LINE_TOLERANCE);
+    cells.extend(sweep(&samples, &lt_jobs, &fopts)?);
+    let lt_s = t_lt.elapsed().as_secs_f64();
+    check_sweep(&mut md, &samples, &cells, 1.0, &paper_fid)?;
+    if !default_checked {
+        check_sweep(&mut md, &samples, &cells, DEFAULT_LINE_TOLERANCE, &on_fid)?;
+    }
+    let lt_cell = |i: usize, t: f64| {
+        find_cell(&cells, i, DEFAULT_RADIUS, DEFAULT_GAMMA, t).expect("every job ran")
+    };
+    let lt_verdicts: Vec<LtVerdict> = LINE_TOLERANCES
+        .iter()
+        .map(|&t| {
+            let (mut worst_rms, mut worst_max, mut max_extra) =
+                (f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+            for (i, offs) in off_fid.iter().enumerate() {
+                let c = lt_cell(i, t);
+                for (j, &k) in SWEEP_LEVELS.iter().enumerate() {
+                    let (on, off) = (&c.levels[j], &offs[k]);
+                    worst_rms = worst_rms.max(ratio(on.rms_deviation, off.rms_deviation));
+                    worst_max = worst_max.max(ratio(on.max_deviation, off.max_deviation));
+                    max_extra = max_extra.max(on.triangles as f64 / off.triangles as f64 - 1.0);
+                }
+            }
+            LtVerdict {
+                line_tolerance: t,
+                worst_rms,
+                worst_max,
+                max_extra,
+                halves: worst_rms <= HALVES + 1e-12 && worst_max <= HALVES + 1e-12,
+                feasible: max_extra <= MAX_EXTRA_TRIANGLES + 1e-12,
+            }
+        })
+        .collect();
+    let best_lt = lt_verdicts
+        .iter()
+        .filter(|v| v.halves)
+        .max_by(|a, b| a.line_tolerance.total_cmp(&b.line_tolerance))
+        .cloned();
+    let is_best_lt = |t: f64| best_lt.as_ref().is_some_and(|b| b.line_tolerance == t);
+    let lt_label = |t: f64| {
+        let tag = if t == 1.0 {
+            " (paper)"
+        } else if t == DEFAULT_LINE_TOLERANCE {
+            " (default)"
+        } else {
+            ""
+        };
+        let mark = if is_best_lt(t) { " ★" } else { "" };
+        format!("{t}{tag}{mark}")
+    };
+
+    writeln!(
+        md,
+        "### Line tolerance (fractions of the level's ε)\n\n\
+         At levels 0 and 1, radius {DEFAULT_RADIUS} and γ {DEFAULT_GAMMA} (the defaults), \
+         built as in the sweep above ({SWEEP_BUILD_LEVELS}); line tolerance 1 = the paper's \
+         generalization only, off = generalization off. Uphill = uphill steps along the \
+         falling lines (their number in brackets). Triangles: count and change against off. \
+         ★ = recommended: the largest line tolerance whose RMS and max deviation are both at \
+         most {HALVES} × off's at levels 0 and 1 on both samples (the cheapest that halves \
+         both).\n"
+    )?;
+    for (i, s) in samples.iter().enumerate() {
+        writeln!(md, "**{}**\n", s.name)?;
+        let mut head = String::from("| line tolerance |");
+        let mut rule = String::from("|---:|");
+        for k in SWEEP_LEVELS {
+            write!(
+                head,
+                " L{k} RMS | L{k} max | L{k} uphill (falling lines) | L{k} triangles |"
+            )?;
+            rule.push_str("---:|---:|---:|---:|");
+        }
+        writeln!(md, "{head}\n{rule}")?;
+        let mut row = String::from("| off |");
+        for k in SWEEP_LEVELS {
+            let f = &off_fid[i][k];
+            write!(
+                row,
+                " {} | {} | {} ({}) | {} |",
+                g4(f.rms_deviation),
+                g4(f.max_deviation),
+                f.uphill_steps,
+                f.falling_lines,
+                f.triangles,
+            )?;
+        }
+        writeln!(md, "{row}")?;
+        for &t in &LINE_TOLERANCES {
+            let c = lt_cell(i, t);
+            let mut row = format!("| {} |", lt_label(t));
+            for (j, &k) in SWEEP_LEVELS.iter().enumerate() {
+                let (on, off) = (&c.levels[j], &off_fid[i][k]);
+                let extra = on.triangles as f64 / off.triangles as f64 - 1.0;
+                println!(
+                    "{}",
+                    json!({
+                        "case": "breaklines_line_tolerance_sweep",
+                        "sample": s.name,
+                        "radius": DEFAULT_RADIUS,
+                        "gamma": DEFAULT_GAMMA,
+                        "line_tolerance": t,
+                        "level": k,
+                        "on": lf_json(on),
+                        "off_rms_deviation": off.rms_deviation,
+                        "off_max_deviation": off.max_deviation,
+                        "off_uphill_steps": off.uphill_steps,
+                        "off_triangles": off.triangles,
+                        "rms_ratio": round(ratio(on.rms_deviation, off.rms_deviation), 4),
+                        "max_ratio": round(ratio(on.max_deviation, off.max_deviation), 4),
+                        "uphill_steps_ratio": count_ratio_json(on.uphill_steps, off.uphill_steps),
+                        "triangles_extra": round(extra, 4),
+                    })
+                );
+                write!(
+                    row,
+                    " {} | {} | {} ({}) | {} ({}) |",
+                    g4(on.rms_deviation),
+                    g4(on.max_deviation),
+                    on.uphill_steps,
+                    on.falling_lines,
+                    on.triangles,
+                    pct(extra),
+                )?;
+            }
+            writeln!(md, "{row}")?;
+        }
+        writeln!(md)?;
+    }
+    writeln!(
+        md,
+        "**Both samples**: the worst (largest) RMS_on / RMS_off and max_on / max_off over the \
+         two samples and levels 0, 1; the largest triangle change against off.\n\n\
+         | line tolerance | worst RMS on/off | worst max on/off | max triangles | halves RMS \
+         and max | within {:.0}% triangles |\n|---:|---:|---:|---:|:---:|:---:|",
+        100.0 * MAX_EXTRA_TRIANGLES
+    )?;
+    for v in &lt_verdicts {
+        writeln!(
+            md,
+            "| {} | {:.4} | {:.4} | {} | {} | {} |",
+            lt_label(v.line_tolerance),
+            v.worst_rms,
+            v.worst_max,
+            pct(v.max_extra),
+            if v.halves { "yes" } else { "no" },
+            if v.feasible { "yes" } else { "no" },
+        )?;
+        println!(
+            "{}",
+            json!({
+                "case": "breaklines_line_tolerance_score",
+                "radius": DEFAULT_RADIUS,
+                "gamma": DEFAULT_GAMMA,
+                "line_tolerance": v.line_tolerance,
+                "worst_rms_ratio": round(v.worst_rms, 5),
+                "worst_max_ratio": round(v.worst_max, 5),
+                "max_triangles_extra": round(v.max_extra, 4),
+                "halves": v.halves,
+                "within_triangles": v.feasible,
+                "recommended": is_best_lt(v.line_tolerance),
+            })
+        );
+    }
+    let same_default = if best_lt
+        .as_ref()
+        .is_some_and(|b| b.line_tolerance == DEFAULT_LINE_TOLERANCE)
+    {
+        " (the same)"
+    } else {
+        " (not changed here)"
+    };
+    match &best_lt {
+        Some(b) => writeln!(
+            md,
+            "\nRecommended line tolerance: **{}** (worst RMS on/off {:.4}, worst max on/off \
+             {:.4}, at most {} triangles). The code's default now: line tolerance \
+             {DEFAULT_LINE_TOLERANCE}{same_default}.\n",
+            b.line_tolerance,
+            b.worst_rms,
+            b.worst_max,
+            pct(b.max_extra),
+        )?,
+        None => writeln!(
+            md,
+            "\nNo line tolerance of those tried halves both the RMS and the max deviation of \
+             off at levels 0 and 1 on both samples: no recommendation. The code's default \
+             now: line tolerance {DEFAULT_LINE_TOLERANCE}.\n"
+        )?,
+    }
+    println!(
+        "{}",
+        json!({
+            "case": "breaklines_line_tolerance_recommended",
+            "line_tolerance": best_lt.as_ref().map(|b| b.line_tolerance),
+            "found": best_lt.is_some(),
+            "current_line_tolerance": DEFAULT_LINE_TOLERANCE,
+            "radius": DEFAULT_RADIUS,
+            "gamma": DEFAULT_GAMMA,
+            "builds": lt_jobs.len(),
+            "reused": lt_reused,
+            "sweep_s": round(lt_s, 2),
+        })
+    );
+
+    // 5. Pictures.
     writeln!(md, "### Pictures\n")?;
     for s in &samples {
         let k = s.picture_level;
-        for (tag, c) in [
-            (
-                "generalized",
-                Config::On {
-                    radius: rec_r,
-                    gamma: rec_g,
-                },
-            ),
-            ("plain", Config::Off),
-        ] {
+        for (tag, c) in [("generalized", Config::DEFAULT_ON), ("plain", Config::Off)] {
             let p = build_one(s, c, LEVELS)?;
             let f = fidelity(&p, &s.lines, &fopts);
             let name = format!("{}-level{k}-{tag}.svg", s.name);
@@ -801,10 +1158,10 @@ pub fn run(a: &Args) -> Result<()> {
     Ok(())
 }
 
-/// Builds every job (sample, radius, gamma) on all cores and measures the sweep levels.
+/// Builds every job (sample, radius, gamma, line tolerance) on all cores and measures the sweep levels.
 fn sweep(
     samples: &[Sample],
-    jobs: &[(usize, f64, f64)],
+    jobs: &[(usize, f64, f64, f64)],
     fopts: &FidelityOptions,
 ) -> Result<Vec<SweepCell>> {
     let next = AtomicUsize::new(0);
@@ -819,17 +1176,23 @@ fn sweep(
                 scope.spawn(|| -> Result<()> {
                     loop {
                         let j = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(&(i, radius, gamma)) = jobs.get(j) else {
+                        let Some(&(i, radius, gamma, line_tolerance)) = jobs.get(j) else {
                             return Ok(());
                         };
                         let s = &samples[i];
-                        let p = build_one(s, Config::On { radius, gamma }, SWEEP_BUILD_LEVELS)?;
+                        let c = Config::On {
+                            radius,
+                            gamma,
+                            line_tolerance,
+                        };
+                        let p = build_one(s, c, SWEEP_BUILD_LEVELS)?;
                         let f = fidelity(&p, &s.lines, fopts);
                         let levels = SWEEP_LEVELS.iter().map(|&k| f[k].clone()).collect();
                         out.lock().expect("no panics").push(SweepCell {
                             sample: i,
                             radius,
                             gamma,
+                            line_tolerance,
                             levels,
                         });
                     }
@@ -842,6 +1205,68 @@ fn sweep(
         Ok(())
     })?;
     Ok(out.into_inner().expect("no panics"))
+}
+
+/// The cell of sample `i` built with (radius, gamma, line tolerance), if one was.
+fn find_cell(
+    cells: &[SweepCell],
+    i: usize,
+    radius: f64,
+    gamma: f64,
+    line_tolerance: f64,
+) -> Option<&SweepCell> {
+    cells.iter().find(|c| {
+        c.sample == i
+            && c.radius == radius
+            && c.gamma == gamma
+            && c.line_tolerance == line_tolerance
+    })
+}
+
+/// Checks that the sweep's levels built alone ([`SWEEP_BUILD_LEVELS`]) at the default radius
+/// and γ and the given line tolerance are those of the full build measured in `full` (per
+/// sample), if the sweep has that cell; a JSON line per sample, and a warning where not.
+fn check_sweep(
+    md: &mut String,
+    samples: &[Sample],
+    cells: &[SweepCell],
+    line_tolerance: f64,
+    full: &[Vec<LevelFidelity>],
+) -> Result<()> {
+    for (i, s) in samples.iter().enumerate() {
+        let Some(c) = find_cell(cells, i, DEFAULT_RADIUS, DEFAULT_GAMMA, line_tolerance) else {
+            continue;
+        };
+        let same = SWEEP_LEVELS
+            .iter()
+            .enumerate()
+            .all(|(j, &k)| same_fidelity(&c.levels[j], &full[i][k]));
+        println!(
+            "{}",
+            json!({
+                "case": "breaklines_sweep_check",
+                "sample": s.name,
+                "line_tolerance": line_tolerance,
+                "same": same,
+            })
+        );
+        if !same {
+            eprintln!(
+                "warning: {}: levels 0, 1 of the {SWEEP_BUILD_LEVELS} build (line tolerance \
+                 {line_tolerance}) differ from the full build's (builds with generalization \
+                 are not reproducible run to run)",
+                s.name
+            );
+            writeln!(
+                md,
+                "**Warning**: on {}, levels 0 and 1 built alone ({SWEEP_BUILD_LEVELS}, line \
+                 tolerance {line_tolerance}) differ from those of the full build (builds with \
+                 generalization are not reproducible run to run).\n",
+                s.name
+            )?;
+        }
+    }
+    Ok(())
 }
 
 /// Whether two measurements agree: counts exactly, figures to 1e-9 relative (the typical
@@ -882,7 +1307,7 @@ fn esc(s: &str) -> String {
 fn svg(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFidelity) -> String {
     const WIDTH: f64 = 900.0;
     const MARGIN: f64 = 10.0;
-    const HEADER: f64 = 96.0;
+    const HEADER: f64 = 114.0;
     const SHADES: usize = 16;
     let b = p.bounds;
     let (w, h) = (b.max_x - b.min_x, b.max_y - b.min_y);
@@ -1021,8 +1446,13 @@ fn svg(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFidelity) -> Strin
     let info = &p.levels[k];
     let pct_of = 100.0 * info.epsilon / zr;
     let gen_text = match c {
-        Config::On { radius, gamma } => format!(
-            "generalization on (radius {radius} h = {}, γ {gamma} h = {})",
+        Config::On {
+            radius,
+            gamma,
+            line_tolerance,
+        } => format!(
+            "generalization on (radius {radius} h = {}, γ {gamma} h = {}, line tolerance \
+             {line_tolerance} ε)",
             g4(info.radius),
             g4(info.gamma)
         ),
@@ -1030,10 +1460,11 @@ fn svg(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFidelity) -> Strin
     };
     let lines = [
         format!(
-            "{} — level {k}, ε = {} ({pct_of:.2}% of the z range), {gen_text}",
+            "{} — level {k}, ε = {} ({pct_of:.2}% of the z range)",
             s.name,
             g4(info.epsilon)
         ),
+        gen_text,
         format!(
             "{} triangles, {} vertices; constraint edges: {} real, {} generalized{}",
             info.triangles,
@@ -1074,7 +1505,7 @@ fn svg(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFidelity) -> Strin
         ("#d62728", 3.0, "generalized edges"),
     ];
     let mut x = MARGIN;
-    let y = 18.0 + 18.0 * 3.0 + 4.0;
+    let y = 18.0 + 18.0 * lines.len() as f64 + 4.0;
     for (color, width, label) in key {
         let _ = writeln!(
             out,

@@ -72,8 +72,9 @@ enum Command {
         #[arg(long, default_value = "bench-out")]
         out: std::path::PathBuf,
     },
-    /// Breaklines in one process: build and write times with generalization on, off and
-    /// without breaklines; fidelity per level; a radius × γ sweep; SVG pictures in docs/.
+    /// Breaklines in one process: build and write times with generalization on, the paper's
+    /// alone, off and without breaklines; fidelity per level; sweeps of radius × γ and of
+    /// the line tolerance; SVG pictures in docs/.
     Breaklines {
         /// Runs per timed build; the median is reported.
         #[arg(long, default_value_t = 3)]

@@ -55,14 +55,14 @@ impl Default for GeneralizeOptions {
     }
 }
 
-/// Defaults chosen from the sweep in BENCHMARKS.md ("Generalization parameters"): radius
-/// 0.25 h and γ = 1 h gave the second-best mean RMS deviation at the two coarsest levels of
-/// both samples (0.947 of off) for at most 1.1% more triangles; γ = 2 h scored slightly
-/// better on the mean but straightened a whole meandering river into one edge and did
-/// worse than off at the valley's level 1.
+/// Defaults chosen from the sweeps in BENCHMARKS.md ("Generalization parameters", "Line
+/// tolerance", `cdp-bench breaklines`). Radius 0.25 h and γ = 1 h: at the default line
+/// tolerance the valley's figures do not move with them and jacksboro's are best for
+/// γ ≤ 1 (γ = 2 h lets a generalized edge cut across a meander: max deviation 22 against
+/// 17 at level 0). Line tolerance 0.4: the largest of those tried that halves both the RMS
+/// and the max deviation along the lines at the two coarsest levels of both samples.
 pub const DEFAULT_RADIUS: f64 = 0.25;
 pub const DEFAULT_GAMMA: f64 = 1.0;
-/// See [`GeneralizeOptions::line_tolerance`] and the measurements in BENCHMARKS.md.
 pub const DEFAULT_LINE_TOLERANCE: f64 = 0.4;
 
 /// A generalized constraint found: its ends (level vertices), the breakline vertices of
