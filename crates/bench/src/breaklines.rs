@@ -383,6 +383,20 @@ fn g4(x: f64) -> String {
     }
 }
 
+/// The head and rule of a sweep table: the `lead` columns, then `cols` for each of the
+/// sweep's levels.
+fn sweep_head(lead: &[&str], cols: &[&str]) -> String {
+    let (mut head, mut rule) = (String::from("|"), String::from("|"));
+    let per_level = SWEEP_LEVELS
+        .iter()
+        .flat_map(|k| cols.iter().map(move |c| format!("L{k} {c}")));
+    for c in lead.iter().map(|c| c.to_string()).chain(per_level) {
+        head.push_str(&format!(" {c} |"));
+        rule.push_str("---:|");
+    }
+    format!("{head}\n{rule}")
+}
+
 fn lf_json(f: &LevelFidelity) -> serde_json::Value {
     json!({
         "triangles": f.triangles,
@@ -747,16 +761,14 @@ pub fn run(a: &Args) -> Result<()> {
     )?;
     for (i, s) in samples.iter().enumerate() {
         writeln!(md, "**{}**\n", s.name)?;
-        let mut head = String::from("| radius | γ |");
-        let mut rule = String::from("|---:|---:|");
-        for k in SWEEP_LEVELS {
-            write!(
-                head,
-                " L{k} RMS | L{k} max | L{k} uphill | L{k} triangles | L{k} covered |"
-            )?;
-            rule.push_str("---:|---:|---:|---:|---:|");
-        }
-        writeln!(md, "{head}\n{rule}")?;
+        writeln!(
+            md,
+            "{}",
+            sweep_head(
+                &["radius", "γ"],
+                &["RMS", "max", "uphill", "triangles", "covered"]
+            )
+        )?;
         let mut row = String::from("| off | – |");
         for k in SWEEP_LEVELS {
             let f = &off_fid[i][k];
@@ -967,16 +979,14 @@ pub fn run(a: &Args) -> Result<()> {
     )?;
     for (i, s) in samples.iter().enumerate() {
         writeln!(md, "**{}**\n", s.name)?;
-        let mut head = String::from("| line tolerance |");
-        let mut rule = String::from("|---:|");
-        for k in SWEEP_LEVELS {
-            write!(
-                head,
-                " L{k} RMS | L{k} max | L{k} uphill (falling lines) | L{k} triangles |"
-            )?;
-            rule.push_str("---:|---:|---:|---:|");
-        }
-        writeln!(md, "{head}\n{rule}")?;
+        writeln!(
+            md,
+            "{}",
+            sweep_head(
+                &["line tolerance"],
+                &["RMS", "max", "uphill (falling lines)", "triangles"]
+            )
+        )?;
         let mut row = String::from("| off |");
         for k in SWEEP_LEVELS {
             let f = &off_fid[i][k];
