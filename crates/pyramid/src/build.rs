@@ -183,7 +183,7 @@ pub fn build_owned(
     r.grow();
     r.floor = *eps.last().expect("levels are not empty");
     for &v in &hull {
-        r.first_level[v as usize] = 0;
+        r.mark_vertex(v, 0);
     }
     r.bucket_everything()?;
     for &v in &hull {
@@ -315,6 +315,10 @@ struct Refiner {
     cdt: Cdt,
     /// `first_level[p]`: the level point p became a vertex at, or `NONE`.
     first_level: Vec<u32>,
+    /// Bit p: whether point p is a vertex (`first_level[p] != NONE`), for the raster scans:
+    /// an eighth of a megabyte per million points stays in cache where `first_level` does
+    /// not (its lookup was a fifth of the scans' time on a 2049² grid).
+    vertex_bits: Vec<u64>,
     /// The points that are not grid nodes, in the buckets of the triangles they lie in.
     buckets: Buckets,
     // Per triangle slot:
@@ -411,7 +415,7 @@ impl Raster {
     }
 
     /// The node of largest vertical error in the triangle that is not a vertex (not one of
-    /// `corners`, and `first_level[id] == NONE`: rounding of world coordinates can put a
+    /// `corners`, and not a vertex (`vertex_bits`): rounding of world coordinates can put a
     /// vertex of a neighbour exactly on this triangle's edge in pixel space), its error, and
     /// the sum of the squared errors of the nodes the triangle owns (see [`Raster::scan`]).
     /// `weigh(id, error)` is the error the greedy insertion sees (the sum of squares takes
@@ -424,10 +428,12 @@ impl Raster {
         zc: [f64; 3],
         corners: [u32; 3],
         z: &[f64],
-        first_level: &[u32],
+        vertex_bits: &[u64],
         weigh: impl Fn(u32, f64) -> f64,
     ) -> (u32, f64, f64) {
-        let excluded = |id: u32| corners.contains(&id) || first_level[id as usize] != NONE;
+        let excluded = |id: u32| {
+            corners.contains(&id) || vertex_bits[id as usize / 64] & (1 << (id % 64)) != 0
+        };
         let p = Plane::new(
             [pix[0].0, pix[0].1, zc[0]],
             [pix[1].0, pix[1].1, zc[1]],
@@ -687,6 +693,7 @@ impl Refiner {
             line_weight: 1.0,
             cdt,
             first_level: vec![NONE; n],
+            vertex_bits: vec![0; n.div_ceil(64)],
             buckets: Buckets::new(0, n),
             // Per slot, at most 2n triangles: reserved at once (address space only, touched as
             // the mesh grows), so the arrays never move and go back to the system when freed.
@@ -718,6 +725,13 @@ impl Refiner {
         if self.raster.is_some() && self.sse.len() < n {
             self.sse.resize(n, 0.0);
         }
+    }
+
+    /// Records that point `p` became a vertex at `level`.
+    #[inline]
+    fn mark_vertex(&mut self, p: u32, level: u32) {
+        self.first_level[p as usize] = level;
+        self.vertex_bits[p as usize / 64] |= 1 << (p % 64);
     }
 
     /// Whether point `p` is a breakline vertex.
@@ -777,10 +791,10 @@ impl Refiner {
                 let hull = [0, 1, 2].map(|k| self.cdt.neighbor(t, k).is_none());
                 let z = self.cdt.heights();
                 let (best, best_err, sse) = if self.line_weight == 1.0 {
-                    r.worst_in(pix, hull, zc, corners, z, &self.first_level, |_, e| e)
+                    r.worst_in(pix, hull, zc, corners, z, &self.vertex_bits, |_, e| e)
                 } else {
                     let (on, w) = (&self.seg_start, self.line_weight);
-                    r.worst_in(pix, hull, zc, corners, z, &self.first_level, |id, e| {
+                    r.worst_in(pix, hull, zc, corners, z, &self.vertex_bits, |id, e| {
                         if on[id as usize] != on[id as usize + 1] {
                             e * w
                         } else {
@@ -904,7 +918,7 @@ impl Refiner {
             self.destroyed.extend_from_slice(&ins.change.destroyed);
             self.created.clear();
             self.created.extend_from_slice(&ins.change.created);
-            self.first_level[p as usize] = level;
+            self.mark_vertex(p, level);
             // Its own candidate may lie in a neighbour by exact location (a grid node on
             // this triangle's edge in pixel space, a hair outside it in world coordinates):
             // then this triangle lives on, its heap entry spent, and must look again.
@@ -1230,6 +1244,7 @@ impl Refiner {
             self.cand = Vec::new();
             self.cand_err = Vec::new();
             self.sse = Vec::new();
+            self.vertex_bits = Vec::new();
         }
         for &t in &live {
             if self.record[t.index()] == NONE {
@@ -1492,12 +1507,12 @@ mod tests {
         let cdt = Cdt::from_convex_polygon(xy, z, &hull).unwrap();
         let mut r = Refiner::new(cdt, pts.len(), segs);
         for v in 0..4 {
-            r.first_level[v] = 0;
+            r.mark_vertex(v, 0);
         }
         r.bucket_everything().unwrap();
         for v in [4u32, 7] {
             r.cdt.insert_vertex(VertexId(v), None).unwrap();
-            r.first_level[v as usize] = 0;
+            r.mark_vertex(v, 0);
         }
         // Generalize with a large radius and γ: the path a-b-c-d becomes the edge a-d.
         assert!(r.generalize(0, 0.5, 2.0).unwrap());
@@ -1505,7 +1520,7 @@ mod tests {
         // e and f come in; the real segment e-f crosses a-d and removes it.
         for v in [8u32, 9] {
             r.cdt.insert_vertex(VertexId(v), None).unwrap();
-            r.first_level[v as usize] = 1;
+            r.mark_vertex(v, 1);
         }
         r.connect(9, 1).unwrap();
         assert!(
