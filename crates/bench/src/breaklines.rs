@@ -85,23 +85,10 @@ fn read_sample(name: &'static str, tif: &str, lines: &str, picture_level: usize)
     let set = cdp_io::read_breaklines(&bl).with_context(|| format!("reading {}", bl.display()))?;
     Ok(Sample {
         name,
-        grid: cloud.grid.map(|g| GridLayout {
-            cols: g.cols,
-            rows: g.rows,
-            geotransform: g.geotransform,
-            pixel_is_point: g.pixel_is_point,
-        }),
+        grid: cloud.grid.map(GridLayout::from),
         points: cloud.points,
         crs: cloud.crs,
-        lines: set
-            .lines
-            .into_iter()
-            .map(|l| Line {
-                id: l.id,
-                vertices: l.vertices,
-                closed: l.closed,
-            })
-            .collect(),
+        lines: set.lines.into_iter().map(Line::from).collect(),
         sources: vec![tif.display().to_string(), bl.display().to_string()],
         picture_level,
     })

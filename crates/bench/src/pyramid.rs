@@ -242,12 +242,7 @@ pub fn one(input: &str, levels: &str, out: &Path, grid: bool) -> Result<Value> {
             ..Default::default()
         };
         let pc = cdp_io::read_points(Path::new(input), &opts)?;
-        let layout = pc.grid.filter(|_| grid).map(|g| GridLayout {
-            cols: g.cols,
-            rows: g.rows,
-            geotransform: g.geotransform,
-            pixel_is_point: g.pixel_is_point,
-        });
+        let layout = pc.grid.filter(|_| grid).map(GridLayout::from);
         (pc.points, layout, input.to_string())
     };
     let read_s = t0.elapsed().as_secs_f64();

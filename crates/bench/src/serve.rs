@@ -101,18 +101,9 @@ fn pick_file(a: &ServeArgs) -> Result<PathBuf> {
         breaklines: lines
             .lines
             .into_iter()
-            .map(|l| cdp_pyramid::breaklines::Line {
-                id: l.id,
-                vertices: l.vertices,
-                closed: l.closed,
-            })
+            .map(cdp_pyramid::breaklines::Line::from)
             .collect(),
-        grid: cloud.grid.map(|g| cdp_pyramid::build::GridLayout {
-            cols: g.cols,
-            rows: g.rows,
-            geotransform: g.geotransform,
-            pixel_is_point: g.pixel_is_point,
-        }),
+        grid: cloud.grid.map(cdp_pyramid::build::GridLayout::from),
         ..Default::default()
     };
     let p = cdp_pyramid::build(&cloud.points, &opts, &mut |_| {})?;

@@ -270,11 +270,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         lines.extend(
             set.lines
                 .into_iter()
-                .map(|l| cdp_pyramid::breaklines::Line {
-                    id: l.id,
-                    vertices: l.vertices,
-                    closed: l.closed,
-                }),
+                .map(cdp_pyramid::breaklines::Line::from),
         );
     }
 
@@ -317,12 +313,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             gamma: a.gamma,
             line_tolerance: a.line_tolerance,
         },
-        grid: cloud.grid.map(|g| cdp_pyramid::build::GridLayout {
-            cols: g.cols,
-            rows: g.rows,
-            geotransform: g.geotransform,
-            pixel_is_point: g.pixel_is_point,
-        }),
+        grid: cloud.grid.map(cdp_pyramid::build::GridLayout::from),
     };
     let points = std::mem::take(&mut cloud.points);
     let pyramid = {

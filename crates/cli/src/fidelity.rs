@@ -75,15 +75,7 @@ fn read_lines(path: &Path) -> Result<Vec<Line>> {
             anyhow::Error::new(e).context(format!("cannot read breaklines {shown}"))
         }
     })?;
-    Ok(set
-        .lines
-        .into_iter()
-        .map(|l| Line {
-            id: l.id,
-            vertices: l.vertices,
-            closed: l.closed,
-        })
-        .collect())
+    Ok(set.lines.into_iter().map(Line::from).collect())
 }
 
 pub fn run(a: FidelityArgs) -> Result<ExitCode> {

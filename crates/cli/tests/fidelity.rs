@@ -45,11 +45,7 @@ fn lines() -> Vec<Line> {
         .unwrap()
         .lines
         .into_iter()
-        .map(|l| Line {
-            id: l.id,
-            vertices: l.vertices,
-            closed: l.closed,
-        })
+        .map(Line::from)
         .collect()
 }
 

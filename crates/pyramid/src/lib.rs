@@ -5,6 +5,8 @@ pub mod breaklines;
 pub mod build;
 pub mod check;
 pub mod fidelity;
+#[cfg(feature = "io")]
+mod from_io;
 pub mod generalize;
 pub mod geom;
 pub mod levels;
