@@ -34,6 +34,7 @@ use cdp_pyramid::build::GridLayout;
 use cdp_pyramid::fidelity::{fidelity, FidelityOptions, LevelFidelity};
 use cdp_pyramid::generalize::{
     GeneralizeOptions, DEFAULT_GAMMA, DEFAULT_LINE_TOLERANCE, DEFAULT_RADIUS,
+    DEFAULT_RIVER_TOLERANCE,
 };
 use cdp_pyramid::{build, BuildOptions, EdgeKind, LevelSpec, Meta, Pyramid};
 use serde_json::json;
@@ -175,6 +176,12 @@ fn options(s: &Sample, c: Config, levels: &str) -> Result<BuildOptions> {
             radius,
             gamma,
             line_tolerance,
+            // The paper's method alone has no river rule either.
+            river_tolerance: if line_tolerance == 1.0 {
+                1.0
+            } else {
+                DEFAULT_RIVER_TOLERANCE
+            },
         },
         _ => GeneralizeOptions {
             enabled: false,

@@ -111,6 +111,17 @@ pub struct BuildArgs {
         value_name = "FRACTION"
     )]
     pub line_tolerance: f64,
+
+    /// With generalization on: the vertices of lines that are rivers at a level (drawn
+    /// downstream, with no uphill step of their own above ε/10 there) are kept within this
+    /// fraction of its ε, so the surface does not climb along them by more than ε/10.
+    /// At or above --line-tolerance there is no river rule.
+    #[arg(
+        long,
+        default_value_t = cdp_pyramid::generalize::DEFAULT_RIVER_TOLERANCE,
+        value_name = "FRACTION"
+    )]
+    pub river_tolerance: f64,
 }
 
 /// `--breakline-z` values.
@@ -212,6 +223,12 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             a.line_tolerance
         );
     }
+    if !(a.river_tolerance > 0.0 && a.river_tolerance <= 1.0) {
+        bail!(
+            "--river-tolerance must be in (0, 1] (a fraction of each level's ε), not {}",
+            a.river_tolerance
+        );
+    }
     let mp = format::progress(a.quiet);
 
     // Read.
@@ -290,6 +307,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         "radius": a.radius,
         "gamma": a.gamma,
         "line_tolerance": a.line_tolerance,
+        "river_tolerance": a.river_tolerance,
         "generator": format!("cdp {}", env!("CARGO_PKG_VERSION")),
     });
     let opts = BuildOptions {
@@ -312,6 +330,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             radius: a.radius,
             gamma: a.gamma,
             line_tolerance: a.line_tolerance,
+            river_tolerance: a.river_tolerance,
         },
         grid: cloud.grid.map(cdp_pyramid::build::GridLayout::from),
     };

@@ -759,6 +759,12 @@ fn build_of_bad_input_fails_cleanly() {
             e.contains("--line-tolerance must be in (0, 1]"),
             "{bad}: {e}"
         );
+        let flag = format!("--river-tolerance={bad}");
+        let e = fails(&cdp(&["build", s(&dup), "-o", s(&out), &flag]), 1);
+        assert!(
+            e.contains("--river-tolerance must be in (0, 1]"),
+            "{bad}: {e}"
+        );
     }
     only(d, &["dem.foo", "dup.xyz", "junk.xyz", "nan.xyz"]);
 

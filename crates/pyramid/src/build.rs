@@ -179,6 +179,19 @@ pub fn build_owned(
     r.raster = raster;
     if opts.generalize.enabled && !r.segments.is_empty() {
         r.line_weight = 1.0 / opts.generalize.line_tolerance;
+        let river = opts.generalize.river_tolerance;
+        if river < opts.generalize.line_tolerance {
+            r.river_weight = 1.0 / river;
+            r.rivers = chains(&r.segments)
+                .into_iter()
+                .filter(|c| c.len() > 1 && c[0] != c[c.len() - 1])
+                .collect();
+            for c in &r.rivers {
+                for &v in c {
+                    r.river_bits[v as usize / 64] |= 1 << (v % 64);
+                }
+            }
+        }
     }
     r.grow();
     r.floor = *eps.last().expect("levels are not empty");
@@ -196,6 +209,9 @@ pub fn build_owned(
     for (i, &e) in eps.iter().enumerate() {
         let level = i as u32;
         let t_refine = std::time::Instant::now();
+        if r.river_weight > 0.0 {
+            r.update_rivers(e)?;
+        }
         r.refine(level, e, progress)?;
         let t_refine = t_refine.elapsed();
         let (mut radius, mut gamma) = (0.0, 0.0);
@@ -256,6 +272,30 @@ fn memory() -> String {
         .map(|l| l.split_whitespace().collect::<Vec<_>>().join(" "))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// Whether `chain` (point ids in file order) is a river at tolerance `eps`: open, its first
+/// vertex higher than its last, and no uphill step of its own above ε/10 (the rule of
+/// [`crate::fidelity`]'s falling lines).
+pub(crate) fn is_river(chain: &[u32], z: &[f64], eps: f64) -> bool {
+    let (first, last) = (chain[0], chain[chain.len() - 1]);
+    first != last
+        && z[first as usize] > z[last as usize]
+        && crate::fidelity::uphill_steps(chain.iter().map(|&v| z[v as usize]), eps / 10.0) == 0
+}
+
+/// The breaklines as chains of point ids: maximal runs of consecutive segments of one line.
+pub(crate) fn chains(segments: &[Segment]) -> Vec<Vec<u32>> {
+    let mut out: Vec<Vec<u32>> = Vec::new();
+    let mut prev: Option<Segment> = None;
+    for &s in segments {
+        match (prev, out.last_mut()) {
+            (Some(p), Some(chain)) if p.line_id == s.line_id && p.b == s.a => chain.push(s.b),
+            _ => out.push(vec![s.a, s.b]),
+        }
+        prev = Some(s);
+    }
+    out
 }
 
 /// A triangle's vertices rotated so that the smallest id comes first (orientation kept).
@@ -364,6 +404,12 @@ struct Refiner {
     /// the greedy insertion sees them this much larger, so it keeps them within
     /// ε_i / `line_weight` of each level.
     line_weight: f64,
+    /// Rivers: the weight on the errors of vertices of lines that fall monotonically at the
+    /// level's threshold ε/10 (0 = no river rule), those lines (as chains of point ids, in
+    /// file order), and a bit per point on one of them now.
+    river_weight: f64,
+    rivers: Vec<Vec<u32>>,
+    river_bits: Vec<u64>,
 }
 
 /// A grid of points (see [`GridLayout`]) in pixel coordinates: node (col, row) is at
@@ -679,6 +725,7 @@ impl Refiner {
             }
         }
         let seg_in = vec![false; segments.len()];
+        let segments_empty = segments.is_empty();
         let mut r = Refiner {
             segments,
             seg_start,
@@ -691,6 +738,9 @@ impl Refiner {
             raster: None,
             floor: 0.0,
             line_weight: 1.0,
+            river_weight: 0.0,
+            rivers: Vec::new(),
+            river_bits: vec![0; if segments_empty { 0 } else { n.div_ceil(64) }],
             cdt,
             first_level: vec![NONE; n],
             vertex_bits: vec![0; n.div_ceil(64)],
@@ -732,6 +782,55 @@ impl Refiner {
     fn mark_vertex(&mut self, p: u32, level: u32) {
         self.first_level[p as usize] = level;
         self.vertex_bits[p as usize / 64] |= 1 << (p % 64);
+    }
+
+    /// Whether point `p` is on a river at the level being refined.
+    #[inline]
+    fn is_river(&self, p: u32) -> bool {
+        self.river_weight > 0.0 && self.river_bits[p as usize / 64] & (1 << (p % 64)) != 0
+    }
+
+    /// At the start of `level` (tolerance `eps`): the rivers that climb more than ε/10
+    /// themselves are rivers no longer (thresholds only shrink); their vertices go back to
+    /// the line tolerance and the triangles holding them are looked at again.
+    fn update_rivers(&mut self, eps: f64) -> Result<(), BuildError> {
+        let heights = self.cdt.heights();
+        let (keep, gone): (Vec<Vec<u32>>, Vec<Vec<u32>>) = std::mem::take(&mut self.rivers)
+            .into_iter()
+            .partition(|c| is_river(c, heights, eps));
+        self.rivers = keep;
+        for c in &gone {
+            for &v in c {
+                self.river_bits[v as usize / 64] &= !(1 << (v % 64));
+            }
+        }
+        for c in &self.rivers {
+            for &v in c {
+                self.river_bits[v as usize / 64] |= 1 << (v % 64);
+            }
+        }
+        let mut hint = None;
+        for c in &gone {
+            for &v in c {
+                if self.first_level[v as usize] != NONE {
+                    continue;
+                }
+                let t = match self.cdt.locate(self.cdt.point(VertexId(v)), hint) {
+                    cdp_cdt::Location::InTriangle(t) => t,
+                    cdp_cdt::Location::OnEdge(e) => TriangleId(e.0 / 3),
+                    _ => continue,
+                };
+                hint = Some(t);
+                // On the raster a node within rounding of an edge may be a neighbour's.
+                let around: Vec<TriangleId> = std::iter::once(t)
+                    .chain((0..3).filter_map(|k| self.cdt.neighbor(t, k)))
+                    .collect();
+                for u in around {
+                    self.rescan(u)?;
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Whether point `p` is a breakline vertex.
@@ -794,11 +893,14 @@ impl Refiner {
                     r.worst_in(pix, hull, zc, corners, z, &self.vertex_bits, |_, e| e)
                 } else {
                     let (on, w) = (&self.seg_start, self.line_weight);
+                    let (rb, rw) = (&self.river_bits, self.river_weight);
                     r.worst_in(pix, hull, zc, corners, z, &self.vertex_bits, |id, e| {
-                        if on[id as usize] != on[id as usize + 1] {
-                            e * w
-                        } else {
+                        if on[id as usize] == on[id as usize + 1] {
                             e
+                        } else if rw > 0.0 && rb[id as usize / 64] & (1 << (id % 64)) != 0 {
+                            e * rw
+                        } else {
+                            e * w
                         }
                     })
                 };
@@ -847,7 +949,11 @@ impl Refiner {
             self.buckets.push(i, p);
             let mut err = (self.cdt.height(VertexId(p)) - plane.at(q.x, q.y)).abs();
             if self.line_weight != 1.0 && self.on_line(p) {
-                err *= self.line_weight;
+                err *= if self.is_river(p) {
+                    self.river_weight
+                } else {
+                    self.line_weight
+                };
             }
             if err > self.cand_err[i] {
                 self.cand_err[i] = err;
@@ -1289,6 +1395,11 @@ impl Refiner {
             radius: 0.0,
             gamma: 0.0,
             line_tolerance: 1.0 / self.line_weight,
+            river_tolerance: if self.river_weight > 0.0 {
+                1.0 / self.river_weight
+            } else {
+                1.0 / self.line_weight
+            },
         }
     }
 

@@ -231,6 +231,7 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
     let mut previous_error = f64::INFINITY;
     let mut grids: Vec<Option<TriangleGrid>> = (0..m).map(|_| None).collect();
     let mut on_line = vec![false; n];
+    let chains = crate::build::chains(&p.segments);
     for s in &p.segments {
         for v in [s.a, s.b] {
             if let Some(f) = on_line.get_mut(v as usize) {
@@ -345,9 +346,22 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
         let grid = TriangleGrid::new(&xy, &tris);
         let (mut max_error, mut sum_sq, mut uncovered, mut doubly) =
             (0.0f64, 0.0f64, 0usize, 0usize);
-        // Breakline vertices further than the line tolerance allows, and the worst.
+        // Breakline vertices further than the line (or river) tolerance allows, and the worst.
         let line_limit = info.line_tolerance * info.epsilon;
+        let river_limit = info.river_tolerance * info.epsilon;
         let (mut over_line, mut worst_line) = (0usize, 0.0f64);
+        let (mut over_river, mut worst_river) = (0usize, 0.0f64);
+        let mut on_river = vec![false; if river_limit < line_limit { n } else { 0 }];
+        if !on_river.is_empty() {
+            for c in chains
+                .iter()
+                .filter(|c| crate::build::is_river(c, &z, info.epsilon))
+            {
+                for &v in c {
+                    on_river[v as usize] = true;
+                }
+            }
+        }
         for (v, &vertex) in is_vertex.iter().enumerate() {
             if vertex {
                 continue;
@@ -381,6 +395,10 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
                         over_line += 1;
                         worst_line = worst_line.max(e);
                     }
+                    if on_river.get(v) == Some(&true) && e > river_limit && !close(e, river_limit) {
+                        over_river += 1;
+                        worst_river = worst_river.max(e);
+                    }
                 }
             }
         }
@@ -391,6 +409,16 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
                 format!(
                     "{over_line} breakline vertices are further than {} × ε = {line_limit} from the level's surface (the worst {worst_line})",
                     info.line_tolerance
+                ),
+            );
+        }
+        if over_river > 0 {
+            out.push(
+                Some(k),
+                "river tolerance",
+                format!(
+                    "{over_river} vertices of rivers are further than {} × ε = {river_limit} from the level's surface (the worst {worst_river})",
+                    info.river_tolerance
                 ),
             );
         }

@@ -42,6 +42,13 @@ pub struct GeneralizeOptions {
     /// vertices on the lines wherever its surface would stray from them, and its real and
     /// generalized constraints run between them. 1 treats them like every other point.
     pub line_tolerance: f64,
+    /// The river tolerance (ours), as a fraction of ε_i: vertices of the lines that are
+    /// rivers at level i — open, drawn downstream (first vertex higher than the last) and
+    /// with no uphill step of their own above ε_i / 10 — are kept within
+    /// `river_tolerance × ε_i` of the level's surface, so that the surface along them cannot
+    /// climb by more than ε_i / 10 between two of them either way it bends. At or above
+    /// `line_tolerance` there is no river rule.
+    pub river_tolerance: f64,
 }
 
 impl Default for GeneralizeOptions {
@@ -51,6 +58,7 @@ impl Default for GeneralizeOptions {
             radius: DEFAULT_RADIUS,
             gamma: DEFAULT_GAMMA,
             line_tolerance: DEFAULT_LINE_TOLERANCE,
+            river_tolerance: DEFAULT_RIVER_TOLERANCE,
         }
     }
 }
@@ -64,6 +72,7 @@ impl Default for GeneralizeOptions {
 pub const DEFAULT_RADIUS: f64 = 0.25;
 pub const DEFAULT_GAMMA: f64 = 1.0;
 pub const DEFAULT_LINE_TOLERANCE: f64 = 0.4;
+pub const DEFAULT_RIVER_TOLERANCE: f64 = 0.1;
 
 /// A generalized constraint found: its ends (level vertices), the breakline vertices of
 /// the path strictly between them, and the lines the path follows.

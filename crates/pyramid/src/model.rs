@@ -39,6 +39,10 @@ pub struct LevelInfo {
     /// than `line_tolerance × epsilon` from the level's surface; 1 when there is none.
     #[serde(default = "one")]
     pub line_tolerance: f64,
+    /// The same for the vertices of the lines that are rivers at this level (see
+    /// [`crate::generalize::GeneralizeOptions::river_tolerance`]); 1 when there is none.
+    #[serde(default = "one")]
+    pub river_tolerance: f64,
 }
 
 fn one() -> f64 {

@@ -352,6 +352,8 @@ fn line_tolerance_keeps_breakline_vertices_close_at_every_level() {
         o.grid = grid;
         o.breaklines = lines;
         o.generalize.line_tolerance = 0.4;
+        // The line tolerance alone (the river rule has its own test).
+        o.generalize.river_tolerance = 1.0;
         let p = build(&points, &o, &mut |_| {}).unwrap();
         assert_checks(&p, what);
         let worst = line_vertex_errors(&p);
@@ -377,5 +379,59 @@ fn line_tolerance_keeps_breakline_vertices_close_at_every_level() {
         eprintln!("{what}: line vertex errors / ε at 1: {worst:?}");
         assert!(worst.iter().all(|&e| e <= 1.0 + 1e-9));
         assert!(worst.iter().any(|&e| e > 0.4), "{what}: {worst:?}");
+    }
+}
+
+/// The river rule: the vertices of a line drawn downstream whose own heights fall at every
+/// level's threshold (the valley sample's river, the synthetic valley's) stay within the
+/// river tolerance of every level, the check says so, and holds a tighter stored
+/// tolerance against the build.
+#[test]
+fn river_vertices_stay_within_the_river_tolerance() {
+    let cloud = cdp_io::read_points(&data("valley.tif"), &Default::default()).unwrap();
+    let (pts, lines) = valley();
+    let cases = [
+        (
+            "valley.tif",
+            cloud.points.clone(),
+            grid_of(&cloud),
+            breaklines_of("valley-breaklines.geojson"),
+            0,
+        ),
+        ("synthetic valley", pts, None, lines, 0),
+    ];
+    for (what, points, grid, lines, river) in cases {
+        let mut o = opts("5%,2%,1%,0.5%");
+        o.grid = grid;
+        o.breaklines = lines.clone();
+        o.generalize.river_tolerance = 0.1;
+        let p = build(&points, &o, &mut |_| {}).unwrap();
+        assert_checks(&p, what);
+        assert!(p.levels.iter().all(|l| l.river_tolerance == 0.1));
+        let index = cdp_pyramid::query::Index::new(&p);
+        for (k, l) in p.levels.iter().enumerate() {
+            let worst = lines[river]
+                .vertices
+                .iter()
+                .map(|v| {
+                    let h = index.height(k as u32, v[0], v[1], false).unwrap();
+                    (h - v[2]).abs() / l.epsilon
+                })
+                .fold(0.0, f64::max);
+            eprintln!("{what} level {k}: river vertex error / ε {worst}");
+            assert!(worst <= 0.1 + 1e-9, "{what} level {k}: {worst}");
+        }
+        let mut strict = p.clone();
+        for l in &mut strict.levels {
+            l.river_tolerance = 0.01;
+        }
+        let v = check(&strict);
+        assert!(
+            !v.is_empty()
+                && v.iter().all(|v| v
+                    .message
+                    .contains("vertices of rivers are further than 0.01 × ε")),
+            "{what}: {v:#?}"
+        );
     }
 }

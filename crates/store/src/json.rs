@@ -57,6 +57,7 @@ pub(crate) fn levels_to_json(levels: &[LevelInfo]) -> String {
                 "radius": f64_to_json(l.radius),
                 "gamma": f64_to_json(l.gamma),
                 "line_tolerance": f64_to_json(l.line_tolerance),
+                "river_tolerance": f64_to_json(l.river_tolerance),
             })
         })
         .collect();
@@ -90,6 +91,7 @@ pub(crate) fn levels_from_json(s: &str) -> Result<Vec<LevelInfo>, String> {
                 radius: opt("radius", 0.0)?,
                 gamma: opt("gamma", 0.0)?,
                 line_tolerance: opt("line_tolerance", 1.0)?,
+                river_tolerance: opt("river_tolerance", 1.0)?,
             })
         })
         .collect()
@@ -130,7 +132,7 @@ mod tests {
             "triangles": 1, "real_constraints": 0, "generalized_constraints": 0"#;
         let l = levels_from_json(&format!("[{{{base}}}]")).unwrap();
         assert_eq!((l[0].radius, l[0].gamma), (0.0, 0.0));
-        assert_eq!(l[0].line_tolerance, 1.0);
+        assert_eq!((l[0].line_tolerance, l[0].river_tolerance), (1.0, 1.0));
         let l = levels_from_json(&format!(r#"[{{{base}, "radius": 2.5, "gamma": 0.1}}]"#)).unwrap();
         assert_eq!((l[0].radius, l[0].gamma), (2.5, 0.1));
         let e = levels_from_json(&format!(r#"[{{{base}, "radius": "wide"}}]"#)).unwrap_err();

@@ -25,6 +25,7 @@ fn level(epsilon: f64, max_error: f64, vertices: u64, triangles: u64) -> LevelIn
         radius: epsilon * 2.5,
         gamma: epsilon / 3.0,
         line_tolerance: 0.5,
+        river_tolerance: 0.25,
     }
 }
 
