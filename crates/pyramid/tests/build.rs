@@ -308,6 +308,23 @@ fn golden_jacksboro() {
     }
 }
 
+/// `tighten` applied to every level of a copy of `p` makes the check fail, and only with
+/// violations saying `needle`.
+fn assert_tightened_fails(
+    p: &cdp_pyramid::Pyramid,
+    tighten: impl Fn(&mut cdp_pyramid::LevelInfo),
+    needle: &str,
+    what: &str,
+) {
+    let mut strict = p.clone();
+    strict.levels.iter_mut().for_each(tighten);
+    let v = check(&strict);
+    assert!(
+        !v.is_empty() && v.iter().all(|v| v.message.contains(needle)),
+        "{what}: {v:#?}"
+    );
+}
+
 /// The largest error of a breakline vertex at each level, as a fraction of the level's ε.
 fn line_vertex_errors(p: &cdp_pyramid::Pyramid) -> Vec<f64> {
     let index = cdp_pyramid::query::Index::new(p);
@@ -361,17 +378,11 @@ fn line_tolerance_keeps_breakline_vertices_close_at_every_level() {
         assert!(worst.iter().all(|&e| e <= 0.4 + 1e-9), "{what}: {worst:?}");
         assert!(p.levels.iter().all(|l| l.line_tolerance == 0.4));
         // The check holds each level to its stored line tolerance.
-        let mut strict = p.clone();
-        for l in &mut strict.levels {
-            l.line_tolerance = 0.1;
-        }
-        let v = check(&strict);
-        assert!(
-            !v.is_empty()
-                && v.iter().all(|v| v
-                    .message
-                    .contains("breakline vertices are further than 0.1 × ε")),
-            "{what}: {v:#?}"
+        assert_tightened_fails(
+            &p,
+            |l| l.line_tolerance = 0.1,
+            "breakline vertices are further than 0.1 × ε",
+            what,
         );
         o.generalize.line_tolerance = 1.0;
         let plain = build(&points, &o, &mut |_| {}).unwrap();
@@ -421,17 +432,11 @@ fn river_vertices_stay_within_the_river_tolerance() {
             eprintln!("{what} level {k}: river vertex error / ε {worst}");
             assert!(worst <= 0.1 + 1e-9, "{what} level {k}: {worst}");
         }
-        let mut strict = p.clone();
-        for l in &mut strict.levels {
-            l.river_tolerance = 0.01;
-        }
-        let v = check(&strict);
-        assert!(
-            !v.is_empty()
-                && v.iter().all(|v| v
-                    .message
-                    .contains("vertices of rivers are further than 0.01 × ε")),
-            "{what}: {v:#?}"
+        assert_tightened_fails(
+            &p,
+            |l| l.river_tolerance = 0.01,
+            "vertices of rivers are further than 0.01 × ε",
+            what,
         );
     }
 }
