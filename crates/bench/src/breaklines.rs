@@ -138,7 +138,8 @@ impl Config {
                 } else {
                     format!(
                         "breaklines, generalization on (radius {radius}, γ {gamma}, \
-                         line tolerance {line_tolerance})"
+                         line tolerance {line_tolerance}, river tolerance \
+                         {DEFAULT_RIVER_TOLERANCE})"
                     )
                 }
             }
@@ -526,8 +527,9 @@ pub fn run(a: &Args) -> Result<()> {
         md,
         "\n### Breakline fidelity per level: generalization on / paper only / off\n\n\
          On = the code's defaults (radius {DEFAULT_RADIUS}, γ {DEFAULT_GAMMA}, line tolerance \
-         {DEFAULT_LINE_TOLERANCE}); paper = the paper's generalization only (the same radius \
-         and γ, line tolerance 1: breakline vertices treated like any other point); off = \
+         {DEFAULT_LINE_TOLERANCE}, river tolerance {DEFAULT_RIVER_TOLERANCE}); paper = the \
+         paper's generalization only (the same radius and γ, line and river tolerance 1: \
+         breakline vertices treated like any other point); off = \
          breaklines without generalization. Deviations are of the level's surface from the \
          lines' own heights along densely sampled lines; covered = share of the lines' length \
          within γ of a constraint edge (γ as stored with generalization on, {} h without); \
@@ -964,7 +966,8 @@ pub fn run(a: &Args) -> Result<()> {
         md,
         "### Line tolerance (fractions of the level's ε)\n\n\
          At levels 0 and 1, radius {DEFAULT_RADIUS} and γ {DEFAULT_GAMMA} (the defaults), \
-         built as in the sweep above ({SWEEP_BUILD_LEVELS}); line tolerance 1 = the paper's \
+         river tolerance {DEFAULT_RIVER_TOLERANCE} (none at line tolerance 1), built as in \
+         the sweep above ({SWEEP_BUILD_LEVELS}); line tolerance 1 = the paper's \
          generalization only, off = generalization off. Uphill = uphill steps along the \
          falling lines (their number in brackets). Triangles: count and change against off. \
          ★ = recommended: the largest line tolerance whose RMS and max deviation are both at \
@@ -1456,7 +1459,7 @@ fn svg(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFidelity) -> Strin
             line_tolerance,
         } => format!(
             "generalization on (radius {radius} h = {}, γ {gamma} h = {}, line tolerance \
-             {line_tolerance} ε)",
+             {line_tolerance} ε, river tolerance {DEFAULT_RIVER_TOLERANCE} ε)",
             g4(info.radius),
             g4(info.gamma)
         ),

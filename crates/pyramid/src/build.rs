@@ -182,9 +182,11 @@ pub fn build_owned(
         let river = opts.generalize.river_tolerance;
         if river < opts.generalize.line_tolerance {
             r.river_weight = 1.0 / river;
+            // The rivers at the first level; `update_rivers` drops those that stop being.
+            let first = eps[0];
             r.rivers = chains(&r.segments)
                 .into_iter()
-                .filter(|c| c.len() > 1 && c[0] != c[c.len() - 1])
+                .filter(|c| is_river(c, r.cdt.heights(), first))
                 .collect();
             for c in &r.rivers {
                 for &v in c {
@@ -809,7 +811,7 @@ impl Refiner {
                 self.river_bits[v as usize / 64] |= 1 << (v % 64);
             }
         }
-        let mut hint = None;
+        let (mut hint, mut stale) = (None, Vec::new());
         for c in &gone {
             for &v in c {
                 if self.first_level[v as usize] != NONE {
@@ -822,13 +824,14 @@ impl Refiner {
                 };
                 hint = Some(t);
                 // On the raster a node within rounding of an edge may be a neighbour's.
-                let around: Vec<TriangleId> = std::iter::once(t)
-                    .chain((0..3).filter_map(|k| self.cdt.neighbor(t, k)))
-                    .collect();
-                for u in around {
-                    self.rescan(u)?;
-                }
+                stale.push(t);
+                stale.extend((0..3).filter_map(|k| self.cdt.neighbor(t, k)));
             }
+        }
+        stale.sort_unstable();
+        stale.dedup();
+        for t in stale {
+            self.rescan(t)?;
         }
         Ok(())
     }
