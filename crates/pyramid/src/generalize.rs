@@ -67,11 +67,15 @@ impl Default for GeneralizeOptions {
 /// tolerance", `cdp-bench breaklines`). Radius 0.25 h and γ = 1 h: at the default line
 /// tolerance the valley's figures do not move with them and jacksboro's are best for
 /// γ ≤ 1 (γ = 2 h lets a generalized edge cut across a meander: max deviation 22 against
-/// 17 at level 0). Line tolerance 0.4: the largest of those tried that halves both the RMS
-/// and the max deviation along the lines at the two coarsest levels of both samples.
+/// 17 at level 0). Line tolerance 0.5: the largest of those tried that halves both the RMS
+/// and the max deviation along the lines at the two coarsest levels of both samples (with
+/// the river rule). River tolerance 0.1: with it no uphill step larger than ε/10 can appear
+/// at two river vertices in a row; jacksboro's level 0 keeps 1 of its 32 (measured at line
+/// tolerance 0.4: 0.05 left none there but cost the valley's level 0 another 20 triangles,
+/// 206 against 186).
 pub const DEFAULT_RADIUS: f64 = 0.25;
 pub const DEFAULT_GAMMA: f64 = 1.0;
-pub const DEFAULT_LINE_TOLERANCE: f64 = 0.4;
+pub const DEFAULT_LINE_TOLERANCE: f64 = 0.5;
 pub const DEFAULT_RIVER_TOLERANCE: f64 = 0.1;
 
 /// A generalized constraint found: its ends (level vertices), the breakline vertices of
