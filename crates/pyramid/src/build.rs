@@ -188,11 +188,8 @@ pub fn build_owned(
                 .into_iter()
                 .filter(|c| is_river(c, r.cdt.heights(), first))
                 .collect();
-            for c in &r.rivers {
-                for &v in c {
-                    r.river_bits[v as usize / 64] |= 1 << (v % 64);
-                }
-            }
+            r.river_bits = vec![0; n.div_ceil(64)];
+            r.mark_rivers();
         }
     }
     r.grow();
@@ -727,7 +724,6 @@ impl Refiner {
             }
         }
         let seg_in = vec![false; segments.len()];
-        let segments_empty = segments.is_empty();
         let mut r = Refiner {
             segments,
             seg_start,
@@ -742,7 +738,7 @@ impl Refiner {
             line_weight: 1.0,
             river_weight: 0.0,
             rivers: Vec::new(),
-            river_bits: vec![0; if segments_empty { 0 } else { n.div_ceil(64) }],
+            river_bits: Vec::new(),
             cdt,
             first_level: vec![NONE; n],
             vertex_bits: vec![0; n.div_ceil(64)],
@@ -788,8 +784,30 @@ impl Refiner {
 
     /// Whether point `p` is on a river at the level being refined.
     #[inline]
-    fn is_river(&self, p: u32) -> bool {
+    fn on_river(&self, p: u32) -> bool {
         self.river_weight > 0.0 && self.river_bits[p as usize / 64] & (1 << (p % 64)) != 0
+    }
+
+    /// The factor the greedy insertion puts on the error of point `p`: the river or line
+    /// weight on breakline vertices, 1 elsewhere.
+    #[inline]
+    fn weight_of(&self, p: u32) -> f64 {
+        if !self.on_line(p) {
+            1.0
+        } else if self.on_river(p) {
+            self.river_weight
+        } else {
+            self.line_weight
+        }
+    }
+
+    /// Sets the river bit of every vertex of `rivers`.
+    fn mark_rivers(&mut self) {
+        for c in &self.rivers {
+            for &v in c {
+                self.river_bits[v as usize / 64] |= 1 << (v % 64);
+            }
+        }
     }
 
     /// At the start of `level` (tolerance `eps`): the rivers that climb more than ε/10
@@ -806,11 +824,8 @@ impl Refiner {
                 self.river_bits[v as usize / 64] &= !(1 << (v % 64));
             }
         }
-        for c in &self.rivers {
-            for &v in c {
-                self.river_bits[v as usize / 64] |= 1 << (v % 64);
-            }
-        }
+        // A vertex shared with a river that stays (a confluence) keeps its bit.
+        self.mark_rivers();
         let (mut hint, mut stale) = (None, Vec::new());
         for c in &gone {
             for &v in c {
@@ -895,16 +910,8 @@ impl Refiner {
                 let (best, best_err, sse) = if self.line_weight == 1.0 {
                     r.worst_in(pix, hull, zc, corners, z, &self.vertex_bits, |_, e| e)
                 } else {
-                    let (on, w) = (&self.seg_start, self.line_weight);
-                    let (rb, rw) = (&self.river_bits, self.river_weight);
                     r.worst_in(pix, hull, zc, corners, z, &self.vertex_bits, |id, e| {
-                        if on[id as usize] == on[id as usize + 1] {
-                            e
-                        } else if rw > 0.0 && rb[id as usize / 64] & (1 << (id % 64)) != 0 {
-                            e * rw
-                        } else {
-                            e * w
-                        }
+                        e * self.weight_of(id)
                     })
                 };
                 self.cand[i] = best;
@@ -951,12 +958,8 @@ impl Refiner {
             let i = t.index();
             self.buckets.push(i, p);
             let mut err = (self.cdt.height(VertexId(p)) - plane.at(q.x, q.y)).abs();
-            if self.line_weight != 1.0 && self.on_line(p) {
-                err *= if self.is_river(p) {
-                    self.river_weight
-                } else {
-                    self.line_weight
-                };
+            if self.line_weight != 1.0 {
+                err *= self.weight_of(p);
             }
             if err > self.cand_err[i] {
                 self.cand_err[i] = err;
