@@ -325,26 +325,61 @@ fn assert_tightened_fails(
     );
 }
 
-/// The largest error of a breakline vertex at each level, as a fraction of the level's ε.
-fn line_vertex_errors(p: &cdp_pyramid::Pyramid) -> Vec<f64> {
+/// The largest error of `positions` (x, y, z) at each level of `p`, as a fraction of the
+/// level's ε.
+fn worst_errors(p: &cdp_pyramid::Pyramid, positions: &[[f64; 3]]) -> Vec<f64> {
     let index = cdp_pyramid::query::Index::new(p);
-    let mut on_line: Vec<u32> = p.segments.iter().flat_map(|s| [s.a, s.b]).collect();
-    on_line.sort_unstable();
-    on_line.dedup();
     p.levels
         .iter()
         .enumerate()
         .map(|(k, l)| {
-            on_line
+            positions
                 .iter()
-                .map(|&v| {
-                    let q = p.points[v as usize];
-                    let h = index.height(k as u32, q.x, q.y, false).expect("inside");
-                    (h - q.z).abs() / l.epsilon
+                .map(|q| {
+                    let h = index.height(k as u32, q[0], q[1], false).expect("inside");
+                    (h - q[2]).abs() / l.epsilon
                 })
                 .fold(0.0, f64::max)
         })
         .collect()
+}
+
+/// The largest error of a breakline vertex at each level, as a fraction of the level's ε.
+fn line_vertex_errors(p: &cdp_pyramid::Pyramid) -> Vec<f64> {
+    let mut on_line: Vec<u32> = p.segments.iter().flat_map(|s| [s.a, s.b]).collect();
+    on_line.sort_unstable();
+    on_line.dedup();
+    let positions: Vec<[f64; 3]> = on_line
+        .iter()
+        .map(|&v| {
+            let q = p.points[v as usize];
+            [q.x, q.y, q.z]
+        })
+        .collect();
+    worst_errors(p, &positions)
+}
+
+/// The two valleys with their breaklines: the sample on the raster path (its lines' vertices
+/// are grid nodes or points in buckets) and the synthetic one on the bucket path. In both,
+/// line 0 is a river (drawn downstream, falling at every step).
+#[allow(clippy::type_complexity)]
+fn valleys() -> Vec<(
+    &'static str,
+    Vec<[f64; 3]>,
+    Option<cdp_pyramid::build::GridLayout>,
+    Vec<cdp_pyramid::breaklines::Line>,
+)> {
+    let cloud = cdp_io::read_points(&data("valley.tif"), &Default::default()).unwrap();
+    let (pts, lines) = valley();
+    vec![
+        (
+            "valley.tif",
+            cloud.points.clone(),
+            grid_of(&cloud),
+            breaklines_of("valley-breaklines.geojson"),
+        ),
+        ("synthetic valley", pts, None, lines),
+    ]
 }
 
 /// With a line tolerance f, every level keeps every breakline vertex within f ε of its
@@ -353,18 +388,7 @@ fn line_vertex_errors(p: &cdp_pyramid::Pyramid) -> Vec<f64> {
 /// check passes. With f = 1 they are held to ε only, and some are further than f ε.
 #[test]
 fn line_tolerance_keeps_breakline_vertices_close_at_every_level() {
-    let cloud = cdp_io::read_points(&data("valley.tif"), &Default::default()).unwrap();
-    let (pts, lines) = valley();
-    let cases = [
-        (
-            "valley.tif",
-            cloud.points.clone(),
-            grid_of(&cloud),
-            breaklines_of("valley-breaklines.geojson"),
-        ),
-        ("synthetic valley", pts, None, lines),
-    ];
-    for (what, points, grid, lines) in cases {
+    for (what, points, grid, lines) in valleys() {
         let mut o = opts("5%,2%,1%,0.5%");
         o.grid = grid;
         o.breaklines = lines;
@@ -399,19 +423,7 @@ fn line_tolerance_keeps_breakline_vertices_close_at_every_level() {
 /// tolerance against the build.
 #[test]
 fn river_vertices_stay_within_the_river_tolerance() {
-    let cloud = cdp_io::read_points(&data("valley.tif"), &Default::default()).unwrap();
-    let (pts, lines) = valley();
-    let cases = [
-        (
-            "valley.tif",
-            cloud.points.clone(),
-            grid_of(&cloud),
-            breaklines_of("valley-breaklines.geojson"),
-            0,
-        ),
-        ("synthetic valley", pts, None, lines, 0),
-    ];
-    for (what, points, grid, lines, river) in cases {
+    for (what, points, grid, lines) in valleys() {
         let mut o = opts("5%,2%,1%,0.5%");
         o.grid = grid;
         o.breaklines = lines.clone();
@@ -419,19 +431,9 @@ fn river_vertices_stay_within_the_river_tolerance() {
         let p = build(&points, &o, &mut |_| {}).unwrap();
         assert_checks(&p, what);
         assert!(p.levels.iter().all(|l| l.river_tolerance == 0.1));
-        let index = cdp_pyramid::query::Index::new(&p);
-        for (k, l) in p.levels.iter().enumerate() {
-            let worst = lines[river]
-                .vertices
-                .iter()
-                .map(|v| {
-                    let h = index.height(k as u32, v[0], v[1], false).unwrap();
-                    (h - v[2]).abs() / l.epsilon
-                })
-                .fold(0.0, f64::max);
-            eprintln!("{what} level {k}: river vertex error / ε {worst}");
-            assert!(worst <= 0.1 + 1e-9, "{what} level {k}: {worst}");
-        }
+        let worst = worst_errors(&p, &lines[0].vertices);
+        eprintln!("{what}: river vertex errors / ε: {worst:?}");
+        assert!(worst.iter().all(|&e| e <= 0.1 + 1e-9), "{what}: {worst:?}");
         assert_tightened_fails(
             &p,
             |l| l.river_tolerance = 0.01,
