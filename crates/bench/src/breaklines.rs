@@ -392,6 +392,16 @@ fn sweep_head(lead: &[&str], cols: &[&str]) -> String {
     format!("{head}\n{rule}")
 }
 
+/// The "off" row of a sweep table: `lead`, then `cells` of off's figures at each of the
+/// sweep's levels.
+fn off_row(lead: &str, off: &[LevelFidelity], cells: impl Fn(&LevelFidelity) -> String) -> String {
+    let mut row = format!("| {lead} |");
+    for k in SWEEP_LEVELS {
+        row.push_str(&cells(&off[k]));
+    }
+    row
+}
+
 fn lf_json(f: &LevelFidelity) -> serde_json::Value {
     json!({
         "triangles": f.triangles,
@@ -765,19 +775,16 @@ pub fn run(a: &Args) -> Result<()> {
                 &["RMS", "max", "uphill", "triangles", "covered"]
             )
         )?;
-        let mut row = String::from("| off | – |");
-        for k in SWEEP_LEVELS {
-            let f = &off_fid[i][k];
-            write!(
-                row,
+        let row = off_row("off | –", &off_fid[i], |f| {
+            format!(
                 " {} | {} | {} | {} | {:.1}% |",
                 g4(f.rms_deviation),
                 g4(f.max_deviation),
                 f.uphill_steps,
                 f.triangles,
                 100.0 * f.covered_share
-            )?;
-        }
+            )
+        });
         writeln!(md, "{row}")?;
         for &r in &SWEEP {
             for &g in &SWEEP {
@@ -984,19 +991,16 @@ pub fn run(a: &Args) -> Result<()> {
                 &["RMS", "max", "uphill (falling lines)", "triangles"]
             )
         )?;
-        let mut row = String::from("| off |");
-        for k in SWEEP_LEVELS {
-            let f = &off_fid[i][k];
-            write!(
-                row,
+        let row = off_row("off", &off_fid[i], |f| {
+            format!(
                 " {} | {} | {} ({}) | {} |",
                 g4(f.rms_deviation),
                 g4(f.max_deviation),
                 f.uphill_steps,
                 f.falling_lines,
                 f.triangles,
-            )?;
-        }
+            )
+        });
         writeln!(md, "{row}")?;
         for &t in &LINE_TOLERANCES {
             let c = lt_cell(i, t);
