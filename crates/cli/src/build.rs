@@ -217,17 +217,13 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     if !(a.radius.is_finite() && a.radius >= 0.0 && a.gamma.is_finite() && a.gamma >= 0.0) {
         bail!("--radius and --gamma must be finite and not negative");
     }
-    if !(a.line_tolerance > 0.0 && a.line_tolerance <= 1.0) {
-        bail!(
-            "--line-tolerance must be in (0, 1] (a fraction of each level's ε), not {}",
-            a.line_tolerance
-        );
-    }
-    if !(a.river_tolerance > 0.0 && a.river_tolerance <= 1.0) {
-        bail!(
-            "--river-tolerance must be in (0, 1] (a fraction of each level's ε), not {}",
-            a.river_tolerance
-        );
+    for (flag, f) in [
+        ("--line-tolerance", a.line_tolerance),
+        ("--river-tolerance", a.river_tolerance),
+    ] {
+        if !(f > 0.0 && f <= 1.0) {
+            bail!("{flag} must be in (0, 1] (a fraction of each level's ε), not {f}");
+        }
     }
     let mp = format::progress(a.quiet);
 
