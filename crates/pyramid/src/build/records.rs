@@ -1,0 +1,314 @@
+//! Lifetimes and links (paper §2.1, pyramid properties 2 and 3): every point keeps the
+//! first level it is a vertex of; a live mesh triangle gets a *record* (a stored triangle
+//! with a lifetime) when the first level containing it is sealed, and its lifetime ends
+//! when a later level replaces it; each replaced record is linked to the triangles of the
+//! next level that overlap it; constraint edges are recorded with lifetimes the same way.
+
+use std::collections::HashMap;
+
+use cdp_cdt::{Cdt, TriangleId, VertexId};
+
+use super::constraints::Constraints;
+use super::NONE;
+use crate::geom::overlap;
+use crate::model::{ConstraintEdge, EdgeKind, Link, Triangle};
+
+/// The first level of every point, as a level per point and a bit per point.
+pub(crate) struct Vertices {
+    /// `first_level[p]`: the level point p became a vertex at, or `NONE`.
+    first_level: Vec<u32>,
+    /// Bit p: whether point p is a vertex, for the raster scans: an eighth of a megabyte
+    /// per million points stays in cache where `first_level` does not (its lookup was a
+    /// fifth of the scans' time on a 2049² grid).
+    bits: Vec<u64>,
+}
+
+impl Vertices {
+    /// `n` points, none a vertex yet.
+    pub(crate) fn new(n: usize) -> Self {
+        Vertices {
+            first_level: vec![NONE; n],
+            bits: vec![0; n.div_ceil(64)],
+        }
+    }
+
+    /// Records that point `p` became a vertex at `level`.
+    #[inline]
+    pub(crate) fn mark(&mut self, p: u32, level: u32) {
+        self.first_level[p as usize] = level;
+        self.bits[p as usize / 64] |= 1 << (p % 64);
+    }
+
+    /// Whether point `p` is a vertex.
+    #[inline]
+    pub(crate) fn is_vertex(&self, p: u32) -> bool {
+        self.first_level[p as usize] != NONE
+    }
+
+    /// The vertex bits (empty after [`Vertices::free_bits`]).
+    pub(crate) fn bits(&self) -> &[u64] {
+        &self.bits
+    }
+
+    /// Frees the bits: after the finest level nothing is scanned any more.
+    pub(crate) fn free_bits(&mut self) {
+        self.bits = Vec::new();
+    }
+
+    /// The number of points.
+    pub(crate) fn len(&self) -> usize {
+        self.first_level.len()
+    }
+
+    /// The first level of every point (`None`: never a vertex).
+    pub(crate) fn into_first_levels(self) -> Vec<Option<u32>> {
+        self.first_level
+            .into_iter()
+            .map(|l| (l != NONE).then_some(l))
+            .collect()
+    }
+}
+
+/// A triangle's vertices rotated so that the smallest id comes first (orientation kept).
+fn canonical(v: [u32; 3]) -> [u32; 3] {
+    let k = (0..3).min_by_key(|&i| v[i]).unwrap_or(0);
+    [v[k], v[(k + 1) % 3], v[(k + 2) % 3]]
+}
+
+/// The triangle and constraint-edge records with their lifetimes, and the links.
+pub(crate) struct Records {
+    /// Per triangle slot: the record of the slot's triangle, once a sealed level contains it.
+    slot: Vec<u32>,
+    triangles: Vec<Triangle>,
+    /// The links found so far, in parts (one per level and worker), joined by `finish`.
+    links: Vec<Vec<Link>>,
+    /// Records replaced during the level being refined, and by their vertices (a triangle
+    /// destroyed and made again identical within a level keeps its record).
+    replaced: Vec<u32>,
+    replaced_shapes: HashMap<[u32; 3], u32>,
+    /// Constraint edge records, and the open ones (alive at the last seal) by
+    /// (smaller end, larger end, kind).
+    edges: Vec<ConstraintEdge>,
+    open_edges: HashMap<(u32, u32, EdgeKind), u32>,
+}
+
+impl Records {
+    /// The records of a build of `n` points.
+    pub(crate) fn new(n: usize) -> Self {
+        Records {
+            // At most 2n triangle slots: reserved at once (address space only).
+            slot: Vec::with_capacity(2 * n),
+            triangles: Vec::with_capacity(n),
+            links: Vec::new(),
+            replaced: Vec::new(),
+            replaced_shapes: HashMap::new(),
+            edges: Vec::new(),
+            open_edges: HashMap::new(),
+        }
+    }
+
+    /// Makes room for `slots` triangle slots.
+    pub(crate) fn grow(&mut self, slots: usize) {
+        if self.slot.len() < slots {
+            self.slot.resize(slots, NONE);
+        }
+    }
+
+    /// Ends the lifetime of the record of destroyed slot `i` (it lived until `level - 1`).
+    pub(crate) fn end(&mut self, i: usize, level: u32) {
+        let rec = self.slot[i];
+        if rec != NONE {
+            self.triangles[rec as usize].last_level = level - 1;
+            self.replaced.push(rec);
+            self.replaced_shapes
+                .insert(canonical(self.triangles[rec as usize].v), rec);
+            self.slot[i] = NONE;
+        }
+    }
+
+    /// Slot `i` holds a new triangle, not recorded yet.
+    pub(crate) fn clear(&mut self, i: usize) {
+        self.slot[i] = NONE;
+    }
+
+    /// Gives every live triangle of `level` without a record one: the record it had if it
+    /// was destroyed and made again identical within the level, a new one otherwise.
+    pub(crate) fn open(&mut self, cdt: &Cdt, live: &[TriangleId], level: u32) {
+        for &t in live {
+            if self.slot[t.index()] == NONE {
+                let v = cdt.triangle(t).map(|v| v.0);
+                if let Some(rec) = self.replaced_shapes.remove(&canonical(v)) {
+                    // Destroyed and made again within the level: the same triangle lives on.
+                    self.slot[t.index()] = rec;
+                    self.triangles[rec as usize].last_level = NONE;
+                    continue;
+                }
+                self.slot[t.index()] = self.triangles.len() as u32;
+                self.triangles.push(Triangle {
+                    v,
+                    first_level: level,
+                    last_level: NONE,
+                });
+            }
+        }
+    }
+
+    /// The constraint edges of the sealed level, as records with lifetimes: an edge found
+    /// again continues its record, a new one opens a record, a missing one is closed.
+    pub(crate) fn record_edges(&mut self, cdt: &Cdt, constraints: &Constraints, level: u32) {
+        let mut now: HashMap<(u32, u32, EdgeKind), u32> = HashMap::new();
+        let current: Vec<(u32, u32, u32)> = cdt
+            .constraint_edges()
+            .map(|(a, b, c)| (a.0, b.0, c.0))
+            .collect();
+        for (a, b, c) in current {
+            let (kind, line_ids, path) = match constraints.kind(c) {
+                Some(k) => (k.kind, k.line_ids.clone(), k.path.clone()),
+                None => (EdgeKind::Real, Vec::new(), Vec::new()),
+            };
+            let key = (a.min(b), a.max(b), kind);
+            let rec = match self.open_edges.remove(&key) {
+                Some(r) => r,
+                None => {
+                    self.edges.push(ConstraintEdge {
+                        a,
+                        b,
+                        kind,
+                        first_level: level,
+                        last_level: NONE,
+                        line_ids,
+                        path,
+                    });
+                    (self.edges.len() - 1) as u32
+                }
+            };
+            now.insert(key, rec);
+        }
+        for (_, rec) in self.open_edges.drain() {
+            self.edges[rec as usize].last_level = level - 1;
+        }
+        self.open_edges = now;
+    }
+
+    /// How many real and generalized constraint edges the last sealed level has.
+    pub(crate) fn open_edge_counts(&self) -> (u64, u64) {
+        let count = |kind| self.open_edges.keys().filter(|k| k.2 == kind).count() as u64;
+        (count(EdgeKind::Real), count(EdgeKind::Generalized))
+    }
+
+    /// Links each record replaced during `level` to the new triangles overlapping it
+    /// (paper §2.1, pyramid property 3), found by a walk over the mesh from one of its
+    /// vertices, with exact overlap tests. The mesh is only read here, so the replaced
+    /// records are shared out over the available cores.
+    pub(crate) fn link_replaced(&mut self, cdt: &Cdt, level: u32) {
+        self.replaced_shapes.clear();
+        let mut replaced = std::mem::take(&mut self.replaced);
+        // A record revived within the level is alive again; one replaced twice (revived in
+        // between) is linked once.
+        replaced.retain(|&rec| self.triangles[rec as usize].last_level != NONE);
+        replaced.sort_unstable();
+        replaced.dedup();
+        // In the order of their smallest vertex id: on a grid (ids row by row) consecutive
+        // parents are neighbours, and their walks touch the same triangles and points.
+        let records = &self.triangles;
+        replaced.sort_by_key(|&rec| (records[rec as usize].v.iter().min().copied(), rec));
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(replaced.len() / 4096 + 1);
+        let chunk = replaced.len().div_ceil(threads.max(1)).max(1);
+        let (records, slot) = (&self.triangles, &self.slot);
+        let parts: Vec<Vec<Link>> = std::thread::scope(|s| {
+            let handles: Vec<_> = replaced
+                .chunks(chunk)
+                .map(|part| s.spawn(move || link_children(cdt, records, slot, part)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("link worker"))
+                .collect()
+        });
+        for part in parts {
+            debug_assert!(part
+                .iter()
+                .all(|l| self.triangles[l.child as usize].first_level == level));
+            self.links.push(part);
+        }
+        self.replaced = replaced;
+        self.replaced.clear();
+    }
+
+    /// For the profile: the number of records and of links.
+    pub(crate) fn sizes(&self) -> (usize, usize) {
+        (
+            self.triangles.len(),
+            self.links.iter().map(Vec::len).sum::<usize>(),
+        )
+    }
+
+    /// Frees the slot records: nothing is sealed any more.
+    pub(crate) fn free_slots(&mut self) {
+        self.slot = Vec::new();
+    }
+
+    /// The records with every open lifetime closed at `last`, and the links joined, sorted
+    /// and without repeats: (triangles, constraint edges, links).
+    pub(crate) fn finish(mut self, last: u32) -> (Vec<Triangle>, Vec<ConstraintEdge>, Vec<Link>) {
+        self.slot = Vec::new();
+        for r in &mut self.triangles {
+            if r.last_level == NONE {
+                r.last_level = last;
+            }
+        }
+        // Joined onto the largest part, so that only the rest is ever held twice.
+        let mut parts = std::mem::take(&mut self.links);
+        parts.sort_by_key(Vec::len);
+        let mut links = parts.pop().unwrap_or_default();
+        links.reserve(parts.iter().map(Vec::len).sum());
+        for part in parts {
+            links.extend(part);
+        }
+        links.sort_unstable();
+        links.dedup();
+        for e in &mut self.edges {
+            if e.last_level == NONE {
+                e.last_level = last;
+            }
+        }
+        (self.triangles, self.edges, links)
+    }
+}
+
+/// The links of the replaced records `parents` to the triangles of `cdt` that overlap them.
+fn link_children(cdt: &Cdt, records: &[Triangle], slot: &[u32], parents: &[u32]) -> Vec<Link> {
+    let mut links = Vec::with_capacity(parents.len() * 6);
+    let mut stack: Vec<TriangleId> = Vec::new();
+    let mut seen: Vec<TriangleId> = Vec::new();
+    for &rec in parents {
+        let parent = records[rec as usize].v.map(|v| cdt.point(VertexId(v)));
+        stack.clear();
+        seen.clear();
+        for t in cdt.triangles_around(VertexId(records[rec as usize].v[0])) {
+            seen.push(t);
+            stack.push(t);
+        }
+        while let Some(t) = stack.pop() {
+            let tri = cdt.triangle(t).map(|v| cdt.point(v));
+            if !overlap(parent, tri) {
+                continue;
+            }
+            links.push(Link {
+                parent: rec,
+                child: slot[t.index()],
+            });
+            for k in 0..3 {
+                if let Some(n) = cdt.neighbor(t, k) {
+                    if !seen.contains(&n) {
+                        seen.push(n);
+                        stack.push(n);
+                    }
+                }
+            }
+        }
+    }
+    links
+}
