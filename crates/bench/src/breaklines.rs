@@ -30,12 +30,12 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use cdp_pyramid::breaklines::Line;
-use cdp_pyramid::build::GridLayout;
 use cdp_pyramid::fidelity::{fidelity, FidelityOptions, LevelFidelity};
 use cdp_pyramid::generalize::{
     GeneralizeOptions, DEFAULT_GAMMA, DEFAULT_LINE_TOLERANCE, DEFAULT_RADIUS,
     DEFAULT_RIVER_TOLERANCE,
 };
+use cdp_pyramid::GridLayout;
 use cdp_pyramid::{build, BuildOptions, EdgeKind, LevelSpec, Meta, Pyramid};
 use serde_json::json;
 
@@ -86,7 +86,7 @@ fn read_sample(name: &'static str, tif: &str, lines: &str, picture_level: usize)
     let set = cdp_io::read_breaklines(&bl).with_context(|| format!("reading {}", bl.display()))?;
     Ok(Sample {
         name,
-        grid: cloud.grid.map(GridLayout::from),
+        grid: cloud.grid,
         points: cloud.points,
         crs: cloud.crs,
         lines: set.lines.into_iter().map(Line::from).collect(),

@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use cdp_pyramid::build::GridLayout;
 use cdp_pyramid::{BuildOptions, LevelSpec};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -242,7 +241,7 @@ pub fn one(input: &str, levels: &str, out: &Path, grid: bool) -> Result<Value> {
             ..Default::default()
         };
         let pc = cdp_io::read_points(Path::new(input), &opts)?;
-        let layout = pc.grid.filter(|_| grid).map(GridLayout::from);
+        let layout = pc.grid.filter(|_| grid);
         (pc.points, layout, input.to_string())
     };
     let read_s = t0.elapsed().as_secs_f64();

@@ -103,7 +103,7 @@ fn pick_file(a: &ServeArgs) -> Result<PathBuf> {
             .into_iter()
             .map(cdp_pyramid::breaklines::Line::from)
             .collect(),
-        grid: cloud.grid.map(cdp_pyramid::build::GridLayout::from),
+        grid: cloud.grid,
         ..Default::default()
     };
     let p = cdp_pyramid::build(&cloud.points, &opts, &mut |_| {})?;

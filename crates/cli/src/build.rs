@@ -328,7 +328,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             line_tolerance: a.line_tolerance,
             river_tolerance: a.river_tolerance,
         },
-        grid: cloud.grid.map(cdp_pyramid::build::GridLayout::from),
+        grid: cloud.grid,
     };
     let points = std::mem::take(&mut cloud.points);
     let pyramid = {

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use crate::geotiff::grid_coords;
-use crate::{invalid, io_err, show_token, GridInfo, Location, OriginKind, Raw, ReadError};
+use crate::{invalid, io_err, show_token, GridLayout, Location, OriginKind, Raw, ReadError};
 
 #[inline]
 fn is_ws(b: u8) -> bool {
@@ -287,7 +287,7 @@ pub(crate) fn parse(
     } else {
         yll + rows as f64 * dy
     };
-    let grid = GridInfo {
+    let grid = GridLayout {
         cols,
         rows,
         geotransform: [xll, dx, 0.0, y0, 0.0, -dy],

@@ -70,6 +70,17 @@ impl Breakline {
     }
 }
 
+/// The builder's input for a breakline: its id, vertices and whether it is closed.
+impl From<Breakline> for cdp_pyramid::breaklines::Line {
+    fn from(l: Breakline) -> Self {
+        cdp_pyramid::breaklines::Line {
+            id: l.id,
+            vertices: l.vertices,
+            closed: l.closed,
+        }
+    }
+}
+
 /// The breaklines read from one file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BreaklineSet {

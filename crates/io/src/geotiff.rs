@@ -7,7 +7,7 @@ use std::path::Path;
 use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
-use crate::{invalid, io_err, GridInfo, Location, OriginKind, Raw, ReadError};
+use crate::{invalid, io_err, GridLayout, Location, OriginKind, Raw, ReadError};
 
 const RASTER_TYPE_KEY: u16 = 1025;
 const GEOGRAPHIC_TYPE_KEY: u16 = 2048;
@@ -15,7 +15,7 @@ const PROJECTED_CS_TYPE_KEY: u16 = 3072;
 
 /// Per-column x and per-row y of an unrotated grid (`geotransform[2] == geotransform[4] == 0`),
 /// and whether all cell points are distinct (both strictly monotone).
-pub(crate) fn grid_coords(grid: &GridInfo) -> (Vec<f64>, Vec<f64>, bool) {
+pub(crate) fn grid_coords(grid: &GridLayout) -> (Vec<f64>, Vec<f64>, bool) {
     let o = if grid.pixel_is_point { 0.0 } else { 0.5 };
     let g = &grid.geotransform;
     let xs: Vec<f64> = (0..grid.cols)
@@ -277,7 +277,7 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
     let total = cols as u64 * rows as u64;
     progress(0, total);
     let data = dec.read_image().map_err(&te)?;
-    let grid = GridInfo {
+    let grid = GridLayout {
         cols,
         rows,
         geotransform,
@@ -358,7 +358,7 @@ fn result_name(r: &DecodingResult) -> &'static str {
 /// Turns decoded samples into points.
 struct Emit<'a, 'p> {
     path: &'a Path,
-    grid: &'a GridInfo,
+    grid: &'a GridLayout,
     points: Vec<[f64; 3]>,
     origins: Vec<u64>,
     progress: &'p mut dyn FnMut(u64, u64),

@@ -56,7 +56,7 @@ pub struct PointCloud {
     /// keys, or WKT text (from an ESRI `.prj` sibling file or a LAS WKT VLR).
     pub crs: Option<String>,
     /// The grid layout, for raster inputs (GeoTIFF, ESRI ASCII grid).
-    pub grid: Option<GridInfo>,
+    pub grid: Option<GridLayout>,
     /// The file the points were read from, as given.
     pub source: String,
     /// The format the points were read as.
@@ -69,32 +69,10 @@ pub struct PointCloud {
     pub merged_conflicts: usize,
 }
 
-/// The layout of a raster input.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct GridInfo {
-    /// Number of columns (west to east for a north-up grid).
-    pub cols: usize,
-    /// Number of rows; row 0 is the northern row for a north-up grid (`geotransform[5] < 0`).
-    pub rows: usize,
-    /// GDAL-style geotransform `(x0, dx, rx, y0, ry, dy)`: the point of cell `(col, row)` is
-    /// `x = x0 + (col + o) * dx + (row + o) * rx`, `y = y0 + (col + o) * ry + (row + o) * dy`
-    /// with `o = 0.5` for pixel-is-area and `o = 0` for pixel-is-point.
-    pub geotransform: [f64; 6],
-    /// Whether the grid is pixel-is-point (`x0, y0` is the first cell's point) rather than
-    /// pixel-is-area (`x0, y0` is the outer corner of the first cell).
-    pub pixel_is_point: bool,
-}
-
-impl GridInfo {
-    /// The point of cell `(col, row)` (before any nodata test), as the readers compute it.
-    pub fn cell_point(&self, col: usize, row: usize) -> [f64; 2] {
-        let o = if self.pixel_is_point { 0.0 } else { 0.5 };
-        let g = &self.geotransform;
-        let c = col as f64 + o;
-        let r = row as f64 + o;
-        [g[0] + c * g[1] + r * g[2], g[3] + c * g[4] + r * g[5]]
-    }
-}
+/// The layout of a raster input: the builder's own type, so that the points a reader
+/// places and the grid the builder recognizes come from one formula
+/// ([`GridLayout::cell_point`]).
+pub use cdp_pyramid::GridLayout;
 
 /// Input formats, chosen by file extension.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -483,7 +461,7 @@ pub(crate) struct Raw {
     pub origins: Vec<u64>,
     pub kind: OriginKind,
     pub crs: Option<String>,
-    pub grid: Option<GridInfo>,
+    pub grid: Option<GridLayout>,
     /// The reader knows that no two points share `(x, y)` (a regular grid).
     pub distinct_xy: bool,
 }

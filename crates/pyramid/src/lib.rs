@@ -5,15 +5,13 @@ pub mod breaklines;
 pub mod build;
 pub mod check;
 pub mod fidelity;
-#[cfg(feature = "io")]
-mod from_io;
 pub mod generalize;
 pub mod geom;
 pub mod levels;
 pub mod model;
 pub mod query;
 
-pub use build::{build, build_owned, BuildError, BuildOptions, Progress};
+pub use build::{build, build_owned, BuildError, BuildOptions, GridLayout, Progress};
 pub use check::{check, Violation};
 pub use levels::{LevelError, LevelSpec, Tolerance};
 pub use model::*;

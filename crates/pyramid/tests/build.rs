@@ -44,26 +44,13 @@ fn jacksboro_levels_pass_the_check() {
     eprintln!("check {:?}", t.elapsed());
 }
 
-fn grid_of(cloud: &cdp_io::PointCloud) -> Option<cdp_pyramid::build::GridLayout> {
-    cloud.grid.map(|g| cdp_pyramid::build::GridLayout {
-        cols: g.cols,
-        rows: g.rows,
-        geotransform: g.geotransform,
-        pixel_is_point: g.pixel_is_point,
-    })
-}
-
 /// The lines of the sample breakline file `name`, as the builder takes them.
 fn breaklines_of(name: &str) -> Vec<cdp_pyramid::breaklines::Line> {
     cdp_io::read_breaklines(&data(name))
         .unwrap()
         .lines
         .into_iter()
-        .map(|l| cdp_pyramid::breaklines::Line {
-            id: l.id,
-            vertices: l.vertices,
-            closed: l.closed,
-        })
+        .map(cdp_pyramid::breaklines::Line::from)
         .collect()
 }
 
@@ -71,7 +58,7 @@ fn breaklines_of(name: &str) -> Vec<cdp_pyramid::breaklines::Line> {
 fn grid_raster_path_passes_the_check_and_matches_buckets() {
     let cloud = cdp_io::read_points(&data("jacksboro.tif"), &Default::default()).unwrap();
     let mut o = opts("5%,2%,1%,0.5%,0.2%,0.1%");
-    o.grid = grid_of(&cloud);
+    o.grid = cloud.grid;
     assert!(o.grid.is_some());
     let t = std::time::Instant::now();
     let p = build(&cloud.points, &o, &mut |_| {}).unwrap();
@@ -92,7 +79,7 @@ fn grid_raster_path_passes_the_check_and_matches_buckets() {
 fn grid_with_breaklines_passes_the_check() {
     let cloud = cdp_io::read_points(&data("valley.tif"), &Default::default()).unwrap();
     let mut o = opts("5%,2%,1%,0.5%,0.2%,0.1%");
-    o.grid = grid_of(&cloud);
+    o.grid = cloud.grid;
     assert!(o.grid.is_some());
     o.breaklines = breaklines_of("valley-breaklines.geojson");
     let p = build(&cloud.points, &o, &mut |_| {}).unwrap();
@@ -115,7 +102,7 @@ fn grid_with_breaklines_passes_the_check() {
 fn jacksboro_grid_with_streams_passes_the_check() {
     let cloud = cdp_io::read_points(&data("jacksboro.tif"), &Default::default()).unwrap();
     let mut o = opts("5%,2%,1%,0.5%,0.2%,0.1%");
-    o.grid = grid_of(&cloud);
+    o.grid = cloud.grid;
     o.breaklines = breaklines_of("jacksboro-streams.geojson");
     let p = build(&cloud.points, &o, &mut |_| {}).unwrap();
     // The check recomputes E and the RMSE of every level and compares them with these.
@@ -287,7 +274,7 @@ fn height_by_descent_agrees_with_direct_location() {
 fn golden_jacksboro() {
     let cloud = cdp_io::read_points(&data("jacksboro.tif"), &Default::default()).unwrap();
     let mut o = opts("5%,2%,1%,0.5%,0.2%,0.1%");
-    o.grid = grid_of(&cloud);
+    o.grid = cloud.grid;
     let p = build(&cloud.points, &o, &mut |_| {}).unwrap();
     let vertices: Vec<u64> = p.levels.iter().map(|l| l.vertices).collect();
     let triangles: Vec<u64> = p.levels.iter().map(|l| l.triangles).collect();
@@ -366,7 +353,7 @@ fn line_vertex_errors(p: &cdp_pyramid::Pyramid) -> Vec<f64> {
 fn valleys() -> Vec<(
     &'static str,
     Vec<[f64; 3]>,
-    Option<cdp_pyramid::build::GridLayout>,
+    Option<cdp_pyramid::GridLayout>,
     Vec<cdp_pyramid::breaklines::Line>,
 )> {
     let cloud = cdp_io::read_points(&data("valley.tif"), &Default::default()).unwrap();
@@ -375,7 +362,7 @@ fn valleys() -> Vec<(
         (
             "valley.tif",
             cloud.points.clone(),
-            grid_of(&cloud),
+            cloud.grid,
             breaklines_of("valley-breaklines.geojson"),
         ),
         ("synthetic valley", pts, None, lines),

@@ -41,7 +41,7 @@ pub fn valley(levels: &str) -> Pyramid {
             .into_iter()
             .map(cdp_pyramid::breaklines::Line::from)
             .collect(),
-        grid: cloud.grid.map(cdp_pyramid::build::GridLayout::from),
+        grid: cloud.grid,
         ..Default::default()
     };
     cdp_pyramid::build(&cloud.points, &opts, &mut |_| {}).expect("build the pyramid")
