@@ -23,26 +23,27 @@
 //! JSON lines go to stdout; the Markdown summary goes to stderr or to `--markdown FILE`.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use cdp_pyramid::breaklines::Line;
-use cdp_pyramid::build::GridLayout;
 use cdp_pyramid::fidelity::{fidelity, FidelityOptions, LevelFidelity};
 use cdp_pyramid::generalize::{
-    GeneralizeOptions, DEFAULT_GAMMA, DEFAULT_LINE_TOLERANCE, DEFAULT_RADIUS,
-    DEFAULT_RIVER_TOLERANCE,
+    DEFAULT_GAMMA, DEFAULT_LINE_TOLERANCE, DEFAULT_RADIUS, DEFAULT_RIVER_TOLERANCE,
 };
-use cdp_pyramid::{build, BuildOptions, LevelSpec, Meta, Pyramid};
 use serde_json::json;
 
-use crate::measure::{median, round};
+use crate::measure::round;
 use crate::peers::repo_root;
 
+mod builds;
+mod format;
 mod svg;
+
+use builds::{build_one, read_sample, time_builds, Config, Sample};
+use format::{count_ratio, count_ratio_json, g4, lf_json, pct, ratio, same_or_each};
 
 /// The levels of every build here (those of `cdp build`'s default, rounded).
 pub const LEVELS: &str = "5%,2%,1%,0.5%,0.2%,0.1%";
@@ -66,210 +67,6 @@ pub struct Args {
     pub out: PathBuf,
     pub markdown: Option<PathBuf>,
     pub docs: Option<PathBuf>,
-}
-
-/// A terrain sample with its breaklines, read as `cdp build` reads them.
-struct Sample {
-    name: &'static str,
-    points: Vec<[f64; 3]>,
-    grid: Option<GridLayout>,
-    crs: Option<String>,
-    lines: Vec<Line>,
-    sources: Vec<String>,
-    /// The level pictured in `docs/`.
-    picture_level: usize,
-}
-
-fn read_sample(name: &'static str, tif: &str, lines: &str, picture_level: usize) -> Result<Sample> {
-    let root = repo_root();
-    let (tif, bl) = (root.join(tif), root.join(lines));
-    let cloud = cdp_io::read_points(&tif, &cdp_io::ReadOptions::default())
-        .with_context(|| format!("reading {}", tif.display()))?;
-    let set = cdp_io::read_breaklines(&bl).with_context(|| format!("reading {}", bl.display()))?;
-    Ok(Sample {
-        name,
-        grid: cloud.grid.map(GridLayout::from),
-        points: cloud.points,
-        crs: cloud.crs,
-        lines: set.lines.into_iter().map(Line::from).collect(),
-        sources: vec![tif.display().to_string(), bl.display().to_string()],
-        picture_level,
-    })
-}
-
-/// The builds compared.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Config {
-    /// Breaklines, generalization with the given parameters.
-    On {
-        radius: f64,
-        gamma: f64,
-        line_tolerance: f64,
-    },
-    /// Breaklines, no generalization.
-    Off,
-    /// No breaklines.
-    None,
-}
-
-impl Config {
-    const DEFAULT_ON: Config = Config::On {
-        radius: DEFAULT_RADIUS,
-        gamma: DEFAULT_GAMMA,
-        line_tolerance: DEFAULT_LINE_TOLERANCE,
-    };
-    /// The paper's generalization only: breakline vertices treated like any other point.
-    const PAPER: Config = Config::On {
-        radius: DEFAULT_RADIUS,
-        gamma: DEFAULT_GAMMA,
-        line_tolerance: 1.0,
-    };
-
-    fn name(self) -> String {
-        match self {
-            Config::On {
-                radius,
-                gamma,
-                line_tolerance,
-            } => {
-                if line_tolerance == 1.0 {
-                    format!(
-                        "breaklines, paper's generalization only (radius {radius}, γ {gamma}, \
-                         line tolerance 1)"
-                    )
-                } else {
-                    format!(
-                        "breaklines, generalization on (radius {radius}, γ {gamma}, \
-                         line tolerance {line_tolerance}, river tolerance \
-                         {DEFAULT_RIVER_TOLERANCE})"
-                    )
-                }
-            }
-            Config::Off => "breaklines, generalization off".into(),
-            Config::None => "no breaklines".into(),
-        }
-    }
-
-    fn key(self) -> String {
-        match self {
-            Config::On { line_tolerance, .. } => {
-                if line_tolerance == 1.0 {
-                    "generalize_paper".into()
-                } else if line_tolerance == DEFAULT_LINE_TOLERANCE {
-                    "generalize_on".into()
-                } else {
-                    format!("generalize_lt{line_tolerance}")
-                }
-            }
-            Config::Off => "generalize_off".into(),
-            Config::None => "no_breaklines".into(),
-        }
-    }
-}
-
-fn options(s: &Sample, c: Config, levels: &str) -> Result<BuildOptions> {
-    let spec: LevelSpec = levels.parse()?;
-    let generalize = match c {
-        Config::On {
-            radius,
-            gamma,
-            line_tolerance,
-        } => GeneralizeOptions {
-            enabled: true,
-            radius,
-            gamma,
-            line_tolerance,
-            // The paper's method alone has no river rule either.
-            river_tolerance: if line_tolerance == 1.0 {
-                1.0
-            } else {
-                DEFAULT_RIVER_TOLERANCE
-            },
-        },
-        _ => GeneralizeOptions {
-            enabled: false,
-            ..Default::default()
-        },
-    };
-    Ok(BuildOptions {
-        levels: spec,
-        meta: Meta {
-            crs: s.crs.clone(),
-            sources: s.sources.clone(),
-            build_params: json!({ "levels": levels, "config": c.key() }),
-        },
-        breaklines: if c == Config::None {
-            Vec::new()
-        } else {
-            s.lines.clone()
-        },
-        breakline_options: Default::default(),
-        generalize,
-        grid: s.grid,
-    })
-}
-
-fn build_one(s: &Sample, c: Config, levels: &str) -> Result<Pyramid> {
-    let opts = options(s, c, levels)?;
-    build(&s.points, &opts, &mut |_| {}).with_context(|| format!("{}: {}", s.name, c.name()))
-}
-
-/// Median times of one sample and configuration, and the pyramid of the first run.
-struct Timed {
-    config: Config,
-    build_s: f64,
-    write_s: f64,
-    file_bytes: u64,
-    /// Whether every run gave the same pyramid (by [`fingerprint`]).
-    identical: bool,
-    pyramid: Pyramid,
-}
-
-fn time_builds(s: &Sample, runs: usize, dir: &Path) -> Result<Vec<Timed>> {
-    let configs = [Config::DEFAULT_ON, Config::PAPER, Config::Off, Config::None];
-    let mut builds = vec![Vec::new(); configs.len()];
-    let mut writes = vec![Vec::new(); configs.len()];
-    let mut sizes = vec![0u64; configs.len()];
-    let mut kept: Vec<Option<Pyramid>> = vec![None; configs.len()];
-    let mut prints: Vec<Vec<Vec<u64>>> = vec![Vec::new(); configs.len()];
-    // Runs outermost: a drift of the machine spreads over the configurations alike.
-    for _ in 0..runs.max(1) {
-        for (i, &c) in configs.iter().enumerate() {
-            let opts = options(s, c, LEVELS)?;
-            let t = Instant::now();
-            let p = build(&s.points, &opts, &mut |_| {})
-                .with_context(|| format!("{}: {}", s.name, c.name()))?;
-            builds[i].push(t.elapsed().as_secs_f64());
-            let file = dir.join(format!("{}-{}.cdp", s.name, c.key()));
-            let t = Instant::now();
-            cdp_store::write_pyramid(
-                &file,
-                &p,
-                &cdp_store::WriteOptions { force: true },
-                &mut |_, _, _| {},
-            )
-            .with_context(|| format!("writing {}", file.display()))?;
-            writes[i].push(t.elapsed().as_secs_f64());
-            sizes[i] = std::fs::metadata(&file).map_or(0, |m| m.len());
-            std::fs::remove_file(&file).ok();
-            prints[i].push(fingerprint(&p));
-            if kept[i].is_none() {
-                kept[i] = Some(p);
-            }
-        }
-    }
-    Ok(configs
-        .iter()
-        .enumerate()
-        .map(|(i, &config)| Timed {
-            config,
-            build_s: median(builds[i].clone()),
-            write_s: median(writes[i].clone()),
-            file_bytes: sizes[i],
-            identical: prints[i].windows(2).all(|w| w[0] == w[1]),
-            pyramid: kept[i].take().expect("at least one run"),
-        })
-        .collect())
 }
 
 /// One cell of a sweep: a sample built with one (radius, gamma, line tolerance), at the
@@ -311,75 +108,6 @@ struct LtVerdict {
     feasible: bool,
 }
 
-fn pct(x: f64) -> String {
-    format!("{:+.1}%", 100.0 * x)
-}
-
-fn ratio(a: f64, b: f64) -> f64 {
-    if b == 0.0 {
-        if a == 0.0 {
-            1.0
-        } else {
-            f64::INFINITY
-        }
-    } else {
-        a / b
-    }
-}
-
-/// The ratio of two counts to three decimals, or the counts themselves ("3 / 0") when the
-/// second is 0 and a ratio would say nothing.
-fn count_ratio(a: u64, b: u64) -> String {
-    if b == 0 {
-        format!("{a} / 0")
-    } else {
-        format!("{:.3}", a as f64 / b as f64)
-    }
-}
-
-/// [`count_ratio`] for JSON: null when the second count is 0.
-fn count_ratio_json(a: u64, b: u64) -> serde_json::Value {
-    if b == 0 {
-        serde_json::Value::Null
-    } else {
-        json!(round(a as f64 / b as f64, 4))
-    }
-}
-
-/// One count when all agree, else each of them ("a / b / c").
-fn same_or_each(xs: &[u64]) -> String {
-    if xs.windows(2).all(|w| w[0] == w[1]) {
-        xs.first().map_or_else(String::new, u64::to_string)
-    } else {
-        xs.iter()
-            .map(u64::to_string)
-            .collect::<Vec<_>>()
-            .join(" / ")
-    }
-}
-
-/// A number with about four significant digits.
-fn g4(x: f64) -> String {
-    if !x.is_finite() {
-        return format!("{x}");
-    }
-    let a = x.abs();
-    if a == 0.0 {
-        "0".into()
-    } else if a >= 1000.0 {
-        format!("{x:.0}")
-    } else if a >= 100.0 {
-        format!("{x:.1}")
-    } else if a >= 10.0 {
-        format!("{x:.2}")
-    } else if a >= 1.0 {
-        format!("{x:.3}")
-    } else {
-        let digits = (3 - a.log10().floor() as i32).clamp(3, 12) as usize;
-        format!("{x:.digits$}")
-    }
-}
-
 /// The head and rule of a sweep table: the `lead` columns, then `cols` for each of the
 /// sweep's levels.
 fn sweep_head(lead: &[&str], cols: &[&str]) -> String {
@@ -402,21 +130,6 @@ fn off_row(lead: &str, off: &[LevelFidelity], cells: impl Fn(&LevelFidelity) -> 
         row.push_str(&cells(&off[k]));
     }
     row
-}
-
-fn lf_json(f: &LevelFidelity) -> serde_json::Value {
-    json!({
-        "triangles": f.triangles,
-        "real_constraints": f.real_constraints,
-        "generalized_constraints": f.generalized_constraints,
-        "max_deviation": f.max_deviation,
-        "rms_deviation": f.rms_deviation,
-        "covered_share": round(f.covered_share, 4),
-        "gamma": f.gamma,
-        "uphill_steps": f.uphill_steps,
-        "falling_lines": f.falling_lines,
-        "rough_lines": f.rough_lines,
-    })
 }
 
 pub fn run(a: &Args) -> Result<()> {
@@ -1294,15 +1007,4 @@ fn same_fidelity(a: &LevelFidelity, b: &LevelFidelity) -> bool {
         && close(a.rms_deviation, b.rms_deviation)
         && close(a.covered_share, b.covered_share)
         && close(a.gamma, b.gamma)
-}
-
-/// What identifies a build's result, to tell whether repeated runs agree.
-fn fingerprint(p: &Pyramid) -> Vec<u64> {
-    let mut f = vec![
-        p.triangles.len() as u64,
-        p.edges.len() as u64,
-        p.links.len() as u64,
-    ];
-    f.extend(p.levels.iter().map(|l| l.triangles));
-    f
 }

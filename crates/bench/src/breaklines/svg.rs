@@ -7,7 +7,8 @@ use cdp_pyramid::fidelity::LevelFidelity;
 use cdp_pyramid::generalize::DEFAULT_RIVER_TOLERANCE;
 use cdp_pyramid::{EdgeKind, Pyramid};
 
-use super::{g4, Config, Sample};
+use super::builds::{Config, Sample};
+use super::format::g4;
 
 /// Escapes text for XML.
 fn esc(s: &str) -> String {
