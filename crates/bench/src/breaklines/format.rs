@@ -89,3 +89,34 @@ pub fn lf_json(f: &LevelFidelity) -> serde_json::Value {
         "rough_lines": f.rough_lines,
     })
 }
+
+/// Prints one JSON line to stdout.
+pub fn json_line(v: serde_json::Value) {
+    println!("{v}");
+}
+
+/// A table's yes / no.
+pub fn yes_no(b: bool) -> &'static str {
+    if b {
+        "yes"
+    } else {
+        "no"
+    }
+}
+
+/// The mark of the recommended row of a table.
+pub fn star(recommended: bool) -> &'static str {
+    if recommended {
+        " ★"
+    } else {
+        ""
+    }
+}
+
+/// A triangle count, with its change against off when it has one: "1234 (+2.0%)".
+pub fn triangles_cell(triangles: u64, extra: Option<f64>) -> String {
+    match extra {
+        Some(x) => format!("{triangles} ({})", pct(x)),
+        None => triangles.to_string(),
+    }
+}
