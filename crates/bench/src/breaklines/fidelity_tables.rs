@@ -25,6 +25,13 @@ pub struct Fidelities {
     pub off: Vec<Vec<LevelFidelity>>,
 }
 
+/// The fidelity of one sample's builds on, paper and off.
+struct OnPaperOff<'a> {
+    on: &'a [LevelFidelity],
+    paper: &'a [LevelFidelity],
+    off: &'a [LevelFidelity],
+}
+
 /// The timed build of `c`.
 fn timed_build(t: &[Timed], c: Config) -> &Timed {
     t.iter().find(|x| x.config == c).expect("timed")
@@ -74,23 +81,22 @@ pub fn fidelity_tables(
         fopts.gamma_factor
     )?;
     for (i, (s, t)) in samples.iter().zip(timed).enumerate() {
-        let (on, paper, off) = (&fid.on[i], &fid.paper[i], &fid.off[i]);
+        let builds = OnPaperOff {
+            on: &fid.on[i],
+            paper: &fid.paper[i],
+            off: &fid.off[i],
+        };
         writeln!(md, "**{}** ({} lines)\n", s.name, s.lines.len())?;
-        per_level_table(md, s, on, paper, off)?;
-        coarse_ratios_table(md, s, on, paper, off)?;
-        triangle_totals(md, s, t, on, paper, off)?;
+        per_level_table(md, s, &builds)?;
+        coarse_ratios_table(md, s, &builds)?;
+        triangle_totals(md, s, t, &builds)?;
     }
     Ok(())
 }
 
 /// The figures of every level on / paper / off, a JSON line per level.
-fn per_level_table(
-    md: &mut String,
-    s: &Sample,
-    on: &[LevelFidelity],
-    paper: &[LevelFidelity],
-    off: &[LevelFidelity],
-) -> Result<()> {
+fn per_level_table(md: &mut String, s: &Sample, builds: &OnPaperOff) -> Result<()> {
+    let (on, paper, off) = (builds.on, builds.paper, builds.off);
     writeln!(
         md,
         "| level | ε | triangles on / paper / off | real + generalized edges on / paper | \
@@ -144,13 +150,8 @@ fn per_level_table(
 
 /// At the two coarsest levels, on / off and paper / off of the deviations, uphill steps and
 /// triangles, a JSON line per row.
-fn coarse_ratios_table(
-    md: &mut String,
-    s: &Sample,
-    on: &[LevelFidelity],
-    paper: &[LevelFidelity],
-    off: &[LevelFidelity],
-) -> Result<()> {
+fn coarse_ratios_table(md: &mut String, s: &Sample, builds: &OnPaperOff) -> Result<()> {
+    let (on, paper, off) = (builds.on, builds.paper, builds.off);
     writeln!(
         md,
         "\nAt the two coarsest levels, against off (uphill steps: the ratio of the counts, \
@@ -190,14 +191,8 @@ fn coarse_ratios_table(
 
 /// The triangles of all levels together and those stored (each once over its levels), on,
 /// paper and off, and their change against off.
-fn triangle_totals(
-    md: &mut String,
-    s: &Sample,
-    t: &[Timed],
-    on: &[LevelFidelity],
-    paper: &[LevelFidelity],
-    off: &[LevelFidelity],
-) -> Result<()> {
+fn triangle_totals(md: &mut String, s: &Sample, t: &[Timed], builds: &OnPaperOff) -> Result<()> {
+    let (on, paper, off) = (builds.on, builds.paper, builds.off);
     let level_sum = |f: &[LevelFidelity]| f.iter().map(|l| l.triangles).sum::<u64>();
     let (lon, lpaper, loff) = (level_sum(on), level_sum(paper), level_sum(off));
     let stored = |c: Config| timed_build(t, c).pyramid.triangles.len() as u64;
