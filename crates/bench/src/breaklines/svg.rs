@@ -17,40 +17,80 @@ fn esc(s: &str) -> String {
         .replace('>', "&gt;")
 }
 
+/// The page's width, margin and the height of the title and legend above the map (px).
+const WIDTH: f64 = 900.0;
+const MARGIN: f64 = 10.0;
+const HEADER: f64 = 114.0;
+/// The number of height shades of the triangles.
+const SHADES: usize = 16;
+
+/// Where the terrain goes on the page: its bounds, the scale, and for longitude and latitude
+/// the shortening of x by cos(latitude), so that shapes are right.
+struct Page {
+    bounds: cdp_pyramid::Bounds,
+    /// Whether x and y are longitude and latitude.
+    geographic: bool,
+    mid_lat: f64,
+    kx: f64,
+    scale: f64,
+    height: f64,
+}
+
+impl Page {
+    fn new(s: &Sample, p: &Pyramid) -> Page {
+        let b = p.bounds;
+        let (w, h) = (b.max_x - b.min_x, b.max_y - b.min_y);
+        let geographic =
+            s.crs.as_deref().is_some_and(|c| {
+                c == "EPSG:4326" || c.contains("CRS84") || c.starts_with("GEOGCS")
+            }) && b.min_x >= -180.0
+                && b.max_x <= 180.0
+                && b.min_y >= -90.0
+                && b.max_y <= 90.0;
+        let mid_lat = (b.min_y + b.max_y) / 2.0;
+        let kx = if geographic {
+            mid_lat.to_radians().cos()
+        } else {
+            1.0
+        };
+        let scale = (WIDTH - 2.0 * MARGIN) / (w * kx);
+        let height = (HEADER + h * scale + MARGIN).ceil();
+        Page {
+            bounds: b,
+            geographic,
+            mid_lat,
+            kx,
+            scale,
+            height,
+        }
+    }
+
+    fn px(&self, x: f64) -> f64 {
+        MARGIN + (x - self.bounds.min_x) * self.kx * self.scale
+    }
+
+    fn py(&self, y: f64) -> f64 {
+        HEADER + (self.bounds.max_y - y) * self.scale
+    }
+
+    /// The range of heights (never 0).
+    fn z_range(&self) -> f64 {
+        (self.bounds.max_z - self.bounds.min_z).max(f64::MIN_POSITIVE)
+    }
+
+    /// Where vertex `v` of `p` goes.
+    fn xy(&self, p: &Pyramid, v: u32) -> (f64, f64) {
+        let q = p.points[v as usize];
+        (self.px(q.x), self.py(q.y))
+    }
+}
+
 /// A picture of level `k` of `p`: the triangles shaded by height with thin grey edges, the
 /// input breaklines in blue, real constraint edges in black, generalized ones in red; a title
 /// with the level's figures. About 900 px wide, y up.
 pub fn level_picture(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFidelity) -> String {
-    const WIDTH: f64 = 900.0;
-    const MARGIN: f64 = 10.0;
-    const HEADER: f64 = 114.0;
-    const SHADES: usize = 16;
-    let b = p.bounds;
-    let (w, h) = (b.max_x - b.min_x, b.max_y - b.min_y);
-    // Longitude and latitude: x drawn shortened by cos(latitude), so that shapes are right.
-    let geographic = s
-        .crs
-        .as_deref()
-        .is_some_and(|c| c == "EPSG:4326" || c.contains("CRS84") || c.starts_with("GEOGCS"))
-        && b.min_x >= -180.0
-        && b.max_x <= 180.0
-        && b.min_y >= -90.0
-        && b.max_y <= 90.0;
-    let mid_lat = (b.min_y + b.max_y) / 2.0;
-    let kx = if geographic {
-        mid_lat.to_radians().cos()
-    } else {
-        1.0
-    };
-    let scale = (WIDTH - 2.0 * MARGIN) / (w * kx);
-    let height = (HEADER + h * scale + MARGIN).ceil();
-    let px = |x: f64| MARGIN + (x - b.min_x) * kx * scale;
-    let py = |y: f64| HEADER + (b.max_y - y) * scale;
-    let xy = |v: u32| {
-        let q = p.points[v as usize];
-        (px(q.x), py(q.y))
-    };
-    let k32 = k as u32;
+    let page = Page::new(s, p);
+    let height = page.height;
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -61,10 +101,21 @@ pub fn level_picture(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFide
         out,
         "<rect width=\"{WIDTH}\" height=\"{height}\" fill=\"white\"/>"
     );
+    triangles(&mut out, &page, p, k);
+    lines_and_edges(&mut out, &page, s, p, k);
+    title_and_legend(&mut out, &page, s, p, k, c, f);
+    out.push_str("</svg>\n");
+    out
+}
 
+/// The triangles of level `k`, filled by height, with their edges.
+fn triangles(out: &mut String, page: &Page, p: &Pyramid, k: usize) {
+    let b = page.bounds;
+    let (h, scale, zr) = (b.max_y - b.min_y, page.scale, page.z_range());
+    let xy = |v: u32| page.xy(p, v);
+    let k32 = k as u32;
     // Triangles, grouped by shade of their mean height.
     let mut groups = vec![String::new(); SHADES];
-    let zr = (b.max_z - b.min_z).max(f64::MIN_POSITIVE);
     for t in p.level_triangles(k32) {
         let v = p.triangles[t as usize].v;
         let z = v.iter().map(|&i| p.points[i as usize].z).sum::<f64>() / 3.0;
@@ -107,7 +158,14 @@ pub fn level_picture(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFide
         );
     }
     let _ = writeln!(out, "</g>");
+}
 
+/// The constraint edges of level `k` and the input breaklines.
+fn lines_and_edges(out: &mut String, page: &Page, s: &Sample, p: &Pyramid, k: usize) {
+    let px = |x: f64| page.px(x);
+    let py = |y: f64| page.py(y);
+    let xy = |v: u32| page.xy(p, v);
+    let k32 = k as u32;
     let edges = |kind: EdgeKind| {
         let mut d = String::new();
         for e in p
@@ -157,8 +215,19 @@ pub fn level_picture(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFide
              stroke-linecap=\"round\" d=\"{real}\"/>"
         );
     }
+}
 
-    // Title and legend.
+/// The title (the level's figures) and the key of the colours.
+fn title_and_legend(
+    out: &mut String,
+    page: &Page,
+    s: &Sample,
+    p: &Pyramid,
+    k: usize,
+    c: Config,
+    f: &LevelFidelity,
+) {
+    let (geographic, mid_lat, zr) = (page.geographic, page.mid_lat, page.z_range());
     let info = &p.levels[k];
     let pct_of = 100.0 * info.epsilon / zr;
     let gen_text = match c {
@@ -235,6 +304,4 @@ pub fn level_picture(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFide
         );
         x += 30.0 + 7.0 * label.len() as f64 + 18.0;
     }
-    out.push_str("</svg>\n");
-    out
 }
