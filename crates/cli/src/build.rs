@@ -102,23 +102,23 @@ pub struct BuildArgs {
     #[arg(long, default_value_t = cdp_pyramid::generalize::DEFAULT_GAMMA, value_name = "FACTOR")]
     pub gamma: f64,
 
-    /// With generalization on: every level keeps the breakline vertices within this
-    /// fraction of its ε (0 < F ≤ 1; 1 treats them like every other point), so that the
+    /// Every level keeps the breakline vertices within this fraction of its ε, with or
+    /// without generalization (0 < F ≤ 1; 1 treats them like every other point), so that the
     /// level has vertices on the lines where its surface would stray from them.
     #[arg(
         long,
-        default_value_t = cdp_pyramid::generalize::DEFAULT_LINE_TOLERANCE,
+        default_value_t = cdp_pyramid::build::DEFAULT_LINE_TOLERANCE,
         value_name = "FRACTION"
     )]
     pub line_tolerance: f64,
 
-    /// With generalization on: the vertices of lines that are rivers at a level (drawn
+    /// The vertices of lines that are rivers at a level (drawn
     /// downstream, with no uphill step of their own above ε/10 there) are kept within this
     /// fraction of its ε, so the surface does not climb along them by more than ε/10.
     /// At or above --line-tolerance there is no river rule.
     #[arg(
         long,
-        default_value_t = cdp_pyramid::generalize::DEFAULT_RIVER_TOLERANCE,
+        default_value_t = cdp_pyramid::build::DEFAULT_RIVER_TOLERANCE,
         value_name = "FRACTION"
     )]
     pub river_tolerance: f64,
@@ -325,9 +325,9 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             enabled: a.generalize == OnOff::On,
             radius: a.radius,
             gamma: a.gamma,
-            line_tolerance: a.line_tolerance,
-            river_tolerance: a.river_tolerance,
         },
+        line_tolerance: a.line_tolerance,
+        river_tolerance: a.river_tolerance,
         grid: cloud.grid,
     };
     let points = std::mem::take(&mut cloud.points);

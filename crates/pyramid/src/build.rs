@@ -41,12 +41,13 @@ use records::{Records, Vertices};
 use refine::Candidates;
 use rivers::ErrorWeights;
 pub(crate) use rivers::{chains, is_river};
+pub use rivers::{DEFAULT_LINE_TOLERANCE, DEFAULT_RIVER_TOLERANCE};
 
 /// No point, no triangle, no level.
 const NONE: u32 = u32::MAX;
 
 /// How to build.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct BuildOptions {
     pub levels: LevelSpec,
     /// Copied into the pyramid (CRS, sources, build parameters).
@@ -56,10 +57,39 @@ pub struct BuildOptions {
     pub breakline_options: BreaklineOptions,
     /// Constraint generalization (paper §2.2).
     pub generalize: GeneralizeOptions,
+    /// The line tolerance (ours, beyond the paper), as a fraction of ε_i in (0, 1]: every
+    /// level keeps the breakline vertices within `line_tolerance × ε_i` of its surface
+    /// (the greedy insertion sees their errors divided by it), so that the level has
+    /// vertices on the lines wherever its surface would stray from them, and its real and
+    /// generalized constraints run between them. 1 treats them like every other point.
+    /// With or without generalization.
+    pub line_tolerance: f64,
+    /// The river tolerance (ours), as a fraction of ε_i: vertices of the lines that are
+    /// rivers at level i — open, drawn downstream (first vertex higher than the last) and
+    /// with no uphill step of their own above ε_i / 10 — are kept within
+    /// `river_tolerance × ε_i` of the level's surface, so that the surface along them cannot
+    /// climb by more than ε_i / 10 between two of them either way it bends. At or above
+    /// `line_tolerance` there is no river rule.
+    pub river_tolerance: f64,
     /// When the first `cols * rows` points are the nodes of a grid in row-major order, its
     /// layout: a triangle's bucket of grid nodes is then enumerated by rasterizing the
     /// triangle over the grid (the grid is its own spatial index) instead of kept as a list.
     pub grid: Option<GridLayout>,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        BuildOptions {
+            levels: LevelSpec::default(),
+            meta: Meta::default(),
+            breaklines: Vec::new(),
+            breakline_options: BreaklineOptions::default(),
+            generalize: GeneralizeOptions::default(),
+            line_tolerance: DEFAULT_LINE_TOLERANCE,
+            river_tolerance: DEFAULT_RIVER_TOLERANCE,
+            grid: None,
+        }
+    }
 }
 
 /// Progress reports of a build, for progress bars.
@@ -242,18 +272,14 @@ impl Builder {
         let raster = opts.grid.and_then(|g| Raster::new(g, &points));
         let n = points.len();
         drop(points);
-        let weights = if opts.generalize.enabled && !segments.is_empty() {
-            ErrorWeights::new(
-                n,
-                &segments,
-                &z,
-                opts.generalize.line_tolerance,
-                opts.generalize.river_tolerance,
-                eps[0],
-            )
-        } else {
-            ErrorWeights::none()
-        };
+        let weights = ErrorWeights::new(
+            n,
+            &segments,
+            &z,
+            opts.line_tolerance,
+            opts.river_tolerance,
+            eps[0],
+        );
         let hull_ids: Vec<VertexId> = hull.iter().map(|&i| VertexId(i)).collect();
         let mut cdt = Cdt::from_convex_polygon(xy, z, &hull_ids)
             .map_err(|e| BuildError::Degenerate(e.to_string()))?;

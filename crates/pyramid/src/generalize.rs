@@ -36,19 +36,6 @@ pub struct GeneralizeOptions {
     pub radius: f64,
     /// γ, in units of h.
     pub gamma: f64,
-    /// The line tolerance (ours, beyond the paper), as a fraction of ε_i in (0, 1]: every
-    /// level keeps the breakline vertices within `line_tolerance × ε_i` of its surface
-    /// (the greedy insertion sees their errors divided by it), so that the level has
-    /// vertices on the lines wherever its surface would stray from them, and its real and
-    /// generalized constraints run between them. 1 treats them like every other point.
-    pub line_tolerance: f64,
-    /// The river tolerance (ours), as a fraction of ε_i: vertices of the lines that are
-    /// rivers at level i — open, drawn downstream (first vertex higher than the last) and
-    /// with no uphill step of their own above ε_i / 10 — are kept within
-    /// `river_tolerance × ε_i` of the level's surface, so that the surface along them cannot
-    /// climb by more than ε_i / 10 between two of them either way it bends. At or above
-    /// `line_tolerance` there is no river rule.
-    pub river_tolerance: f64,
 }
 
 impl Default for GeneralizeOptions {
@@ -57,26 +44,16 @@ impl Default for GeneralizeOptions {
             enabled: true,
             radius: DEFAULT_RADIUS,
             gamma: DEFAULT_GAMMA,
-            line_tolerance: DEFAULT_LINE_TOLERANCE,
-            river_tolerance: DEFAULT_RIVER_TOLERANCE,
         }
     }
 }
 
-/// Defaults chosen from the sweeps in BENCHMARKS.md ("Generalization parameters", "Line
-/// tolerance", `cdp-bench breaklines`). Radius 0.25 h and γ = 1 h: at the default line
-/// tolerance the valley's figures do not move with them and jacksboro's are best for
-/// γ ≤ 1 (γ = 2 h lets a generalized edge cut across a meander: max deviation 22 against
-/// 17 at level 0). Line tolerance 0.5: the largest of those tried that halves both the RMS
-/// and the max deviation along the lines at the two coarsest levels of both samples (with
-/// the river rule). River tolerance 0.1: with it no uphill step larger than ε/10 can appear
-/// at two river vertices in a row; jacksboro's level 0 keeps 1 of its 32 (measured at line
-/// tolerance 0.4: 0.05 left none there but cost the valley's level 0 another 20 triangles,
-/// 206 against 186).
+/// Defaults chosen from the sweeps in BENCHMARKS.md ("Generalization parameters",
+/// `cdp-bench breaklines`). Radius 0.25 h and γ = 1 h: at the default line tolerance the
+/// valley's figures do not move with them and jacksboro's are best for γ ≤ 1 (γ = 2 h lets
+/// a generalized edge cut across a meander: max deviation 22 against 17 at level 0).
 pub const DEFAULT_RADIUS: f64 = 0.25;
 pub const DEFAULT_GAMMA: f64 = 1.0;
-pub const DEFAULT_LINE_TOLERANCE: f64 = 0.5;
-pub const DEFAULT_RIVER_TOLERANCE: f64 = 0.1;
 
 /// A generalized constraint found: its ends (level vertices), the breakline vertices of
 /// the path strictly between them, and the lines the path follows.

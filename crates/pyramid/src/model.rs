@@ -40,7 +40,7 @@ pub struct LevelInfo {
     #[serde(default = "one")]
     pub line_tolerance: f64,
     /// The same for the vertices of the lines that are rivers at this level (see
-    /// [`crate::generalize::GeneralizeOptions::river_tolerance`]); 1 when there is none.
+    /// [`crate::BuildOptions::river_tolerance`]); 1 when there is none.
     #[serde(default = "one")]
     pub river_tolerance: f64,
 }

@@ -379,9 +379,9 @@ fn line_tolerance_keeps_breakline_vertices_close_at_every_level() {
         let mut o = opts("5%,2%,1%,0.5%");
         o.grid = grid;
         o.breaklines = lines;
-        o.generalize.line_tolerance = 0.4;
+        o.line_tolerance = 0.4;
         // The line tolerance alone (the river rule has its own test).
-        o.generalize.river_tolerance = 1.0;
+        o.river_tolerance = 1.0;
         let p = build(&points, &o, &mut |_| {}).unwrap();
         assert_checks(&p, what);
         let worst = line_vertex_errors(&p);
@@ -395,7 +395,7 @@ fn line_tolerance_keeps_breakline_vertices_close_at_every_level() {
             "breakline vertices are further than 0.1 × ε",
             what,
         );
-        o.generalize.line_tolerance = 1.0;
+        o.line_tolerance = 1.0;
         let plain = build(&points, &o, &mut |_| {}).unwrap();
         let worst = line_vertex_errors(&plain);
         eprintln!("{what}: line vertex errors / ε at 1: {worst:?}");
@@ -414,7 +414,7 @@ fn river_vertices_stay_within_the_river_tolerance() {
         let mut o = opts("5%,2%,1%,0.5%");
         o.grid = grid;
         o.breaklines = lines.clone();
-        o.generalize.river_tolerance = 0.1;
+        o.river_tolerance = 0.1;
         let p = build(&points, &o, &mut |_| {}).unwrap();
         assert_checks(&p, what);
         assert!(p.levels.iter().all(|l| l.river_tolerance == 0.1));
@@ -427,5 +427,36 @@ fn river_vertices_stay_within_the_river_tolerance() {
             "vertices of rivers are further than 0.01 × ε",
             what,
         );
+    }
+}
+
+/// The tolerances are build options of their own: without generalization the line
+/// tolerance still holds every breakline vertex, and at line tolerance 1 (the paper's
+/// method alone) the river rule still holds the river's vertices (it used to be stored
+/// but not applied there, and the check failed).
+#[test]
+fn the_tolerances_act_without_generalization_and_at_line_tolerance_one() {
+    for (what, points, grid, lines) in valleys() {
+        let mut o = opts("5%,2%,1%,0.5%");
+        o.grid = grid;
+        o.breaklines = lines.clone();
+        o.generalize.enabled = false;
+        o.line_tolerance = 0.4;
+        o.river_tolerance = 1.0;
+        let p = build(&points, &o, &mut |_| {}).unwrap();
+        assert_checks(&p, what);
+        assert!(p.levels.iter().all(|l| l.generalized_constraints == 0));
+        let worst = line_vertex_errors(&p);
+        assert!(worst.iter().all(|&e| e <= 0.4 + 1e-9), "{what}: {worst:?}");
+        assert!(p.levels.iter().all(|l| l.line_tolerance == 0.4));
+
+        o.generalize.enabled = true;
+        o.line_tolerance = 1.0;
+        o.river_tolerance = 0.1;
+        let p = build(&points, &o, &mut |_| {}).unwrap();
+        assert_checks(&p, what);
+        assert!(p.levels.iter().all(|l| l.river_tolerance == 0.1));
+        let worst = worst_errors(&p, &lines[0].vertices);
+        assert!(worst.iter().all(|&e| e <= 0.1 + 1e-9), "{what}: {worst:?}");
     }
 }

@@ -6,11 +6,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use cdp_pyramid::breaklines::Line;
+use cdp_pyramid::build::{DEFAULT_LINE_TOLERANCE, DEFAULT_RIVER_TOLERANCE};
+use cdp_pyramid::generalize::{GeneralizeOptions, DEFAULT_GAMMA, DEFAULT_RADIUS};
 use cdp_pyramid::GridLayout;
-use cdp_pyramid::generalize::{
-    GeneralizeOptions, DEFAULT_GAMMA, DEFAULT_LINE_TOLERANCE, DEFAULT_RADIUS,
-    DEFAULT_RIVER_TOLERANCE,
-};
 use cdp_pyramid::{build, BuildOptions, LevelSpec, Meta, Pyramid};
 use serde_json::json;
 
@@ -124,27 +122,34 @@ impl Config {
 
 fn options(s: &Sample, c: Config, levels: &str) -> Result<BuildOptions> {
     let spec: LevelSpec = levels.parse()?;
-    let generalize = match c {
+    // The paper's method alone has no river rule either; without generalization the
+    // breakline vertices are plain points too (both tolerances 1).
+    let (generalize, line_tolerance, river_tolerance) = match c {
         Config::On {
             radius,
             gamma,
             line_tolerance,
-        } => GeneralizeOptions {
-            enabled: true,
-            radius,
-            gamma,
+        } => (
+            GeneralizeOptions {
+                enabled: true,
+                radius,
+                gamma,
+            },
             line_tolerance,
-            // The paper's method alone has no river rule either.
-            river_tolerance: if line_tolerance == 1.0 {
+            if line_tolerance == 1.0 {
                 1.0
             } else {
                 DEFAULT_RIVER_TOLERANCE
             },
-        },
-        _ => GeneralizeOptions {
-            enabled: false,
-            ..Default::default()
-        },
+        ),
+        _ => (
+            GeneralizeOptions {
+                enabled: false,
+                ..Default::default()
+            },
+            1.0,
+            1.0,
+        ),
     };
     Ok(BuildOptions {
         levels: spec,
@@ -160,6 +165,8 @@ fn options(s: &Sample, c: Config, levels: &str) -> Result<BuildOptions> {
         },
         breakline_options: Default::default(),
         generalize,
+        line_tolerance,
+        river_tolerance,
         grid: s.grid,
     })
 }

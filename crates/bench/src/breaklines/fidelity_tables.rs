@@ -5,10 +5,9 @@
 use std::fmt::Write as _;
 
 use anyhow::Result;
+use cdp_pyramid::build::{DEFAULT_LINE_TOLERANCE, DEFAULT_RIVER_TOLERANCE};
 use cdp_pyramid::fidelity::{fidelity, FidelityOptions, LevelFidelity};
-use cdp_pyramid::generalize::{
-    DEFAULT_GAMMA, DEFAULT_LINE_TOLERANCE, DEFAULT_RADIUS, DEFAULT_RIVER_TOLERANCE,
-};
+use cdp_pyramid::generalize::{DEFAULT_GAMMA, DEFAULT_RADIUS};
 use serde_json::json;
 
 use super::builds::{Config, Sample, Timed};

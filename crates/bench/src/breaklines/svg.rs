@@ -3,8 +3,8 @@
 
 use std::fmt::Write as _;
 
+use cdp_pyramid::build::DEFAULT_RIVER_TOLERANCE;
 use cdp_pyramid::fidelity::LevelFidelity;
-use cdp_pyramid::generalize::DEFAULT_RIVER_TOLERANCE;
 use cdp_pyramid::{EdgeKind, Pyramid};
 
 use super::builds::{Config, Sample};

@@ -7,6 +7,16 @@
 
 use crate::model::Segment;
 
+/// Defaults chosen from the sweeps in BENCHMARKS.md ("Line tolerance", `cdp-bench
+/// breaklines`). Line tolerance 0.5: the largest of those tried that halves both the RMS
+/// and the max deviation along the lines at the two coarsest levels of both samples (with
+/// the river rule). River tolerance 0.1: with it no uphill step larger than ε/10 can appear
+/// at two river vertices in a row; jacksboro's level 0 keeps 1 of its 32 (measured at line
+/// tolerance 0.4: 0.05 left none there but cost the valley's level 0 another 20 triangles,
+/// 206 against 186).
+pub const DEFAULT_LINE_TOLERANCE: f64 = 0.5;
+pub const DEFAULT_RIVER_TOLERANCE: f64 = 0.1;
+
 /// The weight on each point's error, and the rivers of the level being refined.
 pub(crate) struct ErrorWeights {
     /// 1 / the line tolerance (1 = none).
