@@ -88,6 +88,15 @@ id_type!(
     /// A triangle slot. Stable while the triangle lives.
     TriangleId
 );
+
+impl EdgeId {
+    /// The triangle the half-edge belongs to: half-edge `e` is edge `e % 3` of triangle
+    /// `e / 3` (the edge from its vertex `e % 3` to the next one, counter-clockwise).
+    #[inline]
+    pub fn triangle(self) -> TriangleId {
+        TriangleId(self.0 / 3)
+    }
+}
 id_type!(
     /// A constraint as inserted; the edges it is split into all carry this id.
     ConstraintId

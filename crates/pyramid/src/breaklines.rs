@@ -412,7 +412,7 @@ fn lerp(a: f64, b: f64, t: f64) -> f64 {
 fn interpolate(surface: &Cdt, p: Point) -> f64 {
     let t = match surface.locate(p, None) {
         Location::InTriangle(t) => t,
-        Location::OnEdge(e) => cdp_cdt::TriangleId(e.0 / 3),
+        Location::OnEdge(e) => e.triangle(),
         Location::OnVertex(v) => return surface.height(v),
         _ => return f64::NAN,
     };

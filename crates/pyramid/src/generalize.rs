@@ -120,12 +120,12 @@ fn near_vertices(cdt: &Cdt, p: Point, r: f64, out: &mut Vec<u32>) {
     out.clear();
     let start = match cdt.locate(p, None) {
         Location::InTriangle(t) => t,
-        Location::OnEdge(e) => cdp_cdt::TriangleId(e.0 / 3),
+        Location::OnEdge(e) => e.triangle(),
         Location::OnVertex(v) => match cdt.triangle_of_vertex(v) {
             Some(t) => t,
             None => return,
         },
-        Location::Outside(e) => cdp_cdt::TriangleId(e.0 / 3),
+        Location::Outside(e) => e.triangle(),
         Location::NoTriangle => return,
     };
     let mut seen = HashSet::new();
