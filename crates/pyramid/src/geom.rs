@@ -1,7 +1,10 @@
-//! Small geometric helpers shared by the builder, the check and the queries.
+//! Small geometric helpers shared by the builder, the check, the queries and the store.
+//!
+//! A box is `[min_x, min_y, max_x, max_y]` and is closed: touching counts. Every test here
+//! is exact for finite input (orientations through [`cdp_cdt::predicates`]).
 
 use cdp_cdt::predicates::{orient, Orientation};
-use cdp_cdt::Point;
+pub use cdp_cdt::Point;
 
 /// The plane through three points, for linear interpolation of heights on a triangle.
 ///
@@ -62,6 +65,41 @@ pub fn interpolate(t: [[f64; 3]; 3], q: Point) -> f64 {
         return (t[0][2] + t[1][2] + t[2][2]) / 3.0;
     }
     (w[0] * t[0][2] + w[1] * t[1][2] + w[2] * t[2][2]) / total
+}
+
+/// The height at `q` of the triangle `t` (corners x, y, z; either orientation) if the
+/// closed triangle contains `q`; `None` if it does not or if `t` is degenerate.
+///
+/// Containment is exact. The height is the barycentric combination of the corner heights
+/// with weights `orient(opposite edge, q) / sum`, so it is exactly a corner's z at that
+/// corner and a combination of the two ends on an edge. This is the store's point query;
+/// it rounds differently from [`interpolate`] (other weights, divided before the sum), so
+/// the two are kept apart rather than one serving both.
+pub fn height_in_triangle(t: [[f64; 3]; 3], q: Point) -> Option<f64> {
+    let c = |k: usize| robust::Coord {
+        x: t[k][0],
+        y: t[k][1],
+    };
+    let p = robust::Coord { x: q.x, y: q.y };
+    let sign = match orient(
+        Point::new(t[0][0], t[0][1]),
+        Point::new(t[1][0], t[1][1]),
+        Point::new(t[2][0], t[2][1]),
+    ) {
+        Orientation::CounterClockwise => 1.0,
+        Orientation::Clockwise => -1.0,
+        Orientation::Collinear => return None,
+    };
+    // Opposite each corner: the orientation of its opposite edge with q.
+    let da = sign * robust::orient2d(c(1), c(2), p);
+    let db = sign * robust::orient2d(c(2), c(0), p);
+    let dc = sign * robust::orient2d(c(0), c(1), p);
+    if da < 0.0 || db < 0.0 || dc < 0.0 {
+        return None;
+    }
+    let sum = da + db + dc;
+    // sum > 0: q cannot lie on the lines of all three edges of a proper triangle.
+    Some((da / sum) * t[0][2] + (db / sum) * t[1][2] + (dc / sum) * t[2][2])
 }
 
 /// Whether `p` lies in the closed counter-clockwise triangle `t` (exact).
@@ -303,29 +341,61 @@ pub fn bbox(t: [Point; 3]) -> [f64; 4] {
     ]
 }
 
-/// Whether the closed triangle `t` (counter-clockwise) and the closed box
-/// `[min_x, min_y, max_x, max_y]` meet (exact).
-pub fn triangle_meets_box(t: [Point; 3], b: [f64; 4]) -> bool {
-    let tb = bbox(t);
-    if tb[2] < b[0] || tb[0] > b[2] || tb[3] < b[1] || tb[1] > b[3] {
-        return false;
-    }
-    let inside_box = |p: Point| b[0] <= p.x && p.x <= b[2] && b[1] <= p.y && p.y <= b[3];
-    if t.iter().any(|&p| inside_box(p)) {
-        return true;
-    }
-    let corners = [
+/// Whether `p` lies in the closed box `b`.
+#[inline]
+pub fn point_in_box(p: Point, b: [f64; 4]) -> bool {
+    b[0] <= p.x && p.x <= b[2] && b[1] <= p.y && p.y <= b[3]
+}
+
+/// Whether two boxes are apart (no common point); float comparisons are exact.
+fn apart(a: [f64; 4], b: [f64; 4]) -> bool {
+    a[2] < b[0] || a[0] > b[2] || a[3] < b[1] || a[1] > b[3]
+}
+
+/// The corners of a box, counter-clockwise from `(min_x, min_y)`.
+fn corners(b: [f64; 4]) -> [Point; 4] {
+    [
         Point::new(b[0], b[1]),
         Point::new(b[2], b[1]),
         Point::new(b[2], b[3]),
         Point::new(b[0], b[3]),
-    ];
-    if corners.iter().any(|&c| in_closed_triangle(t, c)) {
+    ]
+}
+
+/// Whether the closed segment ab meets a side of the box with corners `k`.
+fn meets_boundary(a: Point, b: Point, k: &[Point; 4]) -> bool {
+    (0..4).any(|j| segments_meet(a, b, k[j], k[(j + 1) % 4]))
+}
+
+/// Whether the closed segment ab (a point if a = b) meets the closed box `b` (exact).
+pub fn segment_meets_box(a: Point, b: Point, bx: [f64; 4]) -> bool {
+    if point_in_box(a, bx) || point_in_box(b, bx) {
         return true;
     }
-    (0..3).any(|i| {
-        (0..4).any(|j| segments_meet(t[i], t[(i + 1) % 3], corners[j], corners[(j + 1) % 4]))
-    })
+    let sb = [a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y)];
+    !apart(sb, bx) && meets_boundary(a, b, &corners(bx))
+}
+
+/// Whether the closed triangle `t` (either orientation, degenerate allowed) and the closed
+/// box `b` meet (exact): a corner of `t` lies in the box, a corner of the box in `t`, or an
+/// edge of `t` crosses a side of the box.
+pub fn triangle_meets_box(t: [Point; 3], b: [f64; 4]) -> bool {
+    if apart(bbox(t), b) {
+        return false;
+    }
+    if t.iter().any(|&p| point_in_box(p, b)) {
+        return true;
+    }
+    let k = corners(b);
+    let ccw = match orient(t[0], t[1], t[2]) {
+        Orientation::CounterClockwise => Some(t),
+        Orientation::Clockwise => Some([t[0], t[2], t[1]]),
+        Orientation::Collinear => None,
+    };
+    if ccw.is_some_and(|t| k.iter().any(|&c| in_closed_triangle(t, c))) {
+        return true;
+    }
+    (0..3).any(|i| meets_boundary(t[i], t[(i + 1) % 3], &k))
 }
 
 /// Whether two closed segments share a point (exact).
@@ -381,6 +451,60 @@ mod tests {
             .map(|i| Point::new(i as f64, 2.0 * i as f64))
             .collect();
         assert!(convex_hull(&line).len() < 3);
+    }
+
+    fn p(x: f64, y: f64) -> Point {
+        Point::new(x, y)
+    }
+
+    #[test]
+    fn triangle_box_cases() {
+        let t = [p(0.0, 0.0), p(4.0, 0.0), p(0.0, 4.0)];
+        let tc = [t[0], t[2], t[1]]; // clockwise
+        for t in [t, tc] {
+            assert!(triangle_meets_box(t, [1.0, 1.0, 1.5, 1.5])); // box inside
+            assert!(triangle_meets_box(t, [-1.0, -1.0, 5.0, 5.0])); // tri inside
+            assert!(triangle_meets_box(t, [2.0, 2.0, 3.0, 3.0])); // touches hypotenuse
+            assert!(!triangle_meets_box(t, [2.0 + 1e-12, 2.0 + 1e-12, 3.0, 3.0]));
+            assert!(triangle_meets_box(t, [4.0, 0.0, 4.0, 0.0])); // point box on vertex
+            assert!(triangle_meets_box(t, [1.0, 1.0, 1.0, 1.0])); // point box inside
+            assert!(triangle_meets_box(t, [-1.0, 1.0, 5.0, 1.5])); // crossing band
+            assert!(!triangle_meets_box(t, [3.0, 3.0, 5.0, 5.0]));
+            assert!(!triangle_meets_box(t, [-2.0, -2.0, -1.0, 5.0]));
+        }
+        // degenerate triangle: a segment from (0,0) to (4,4)
+        let d = [p(0.0, 0.0), p(2.0, 2.0), p(4.0, 4.0)];
+        assert!(triangle_meets_box(d, [1.0, 0.0, 3.0, 1.0]));
+        assert!(!triangle_meets_box(d, [2.0, 0.0, 3.0, 1.0]));
+        assert!(!triangle_meets_box(d, [5.0, 5.0, 6.0, 6.0]));
+    }
+
+    #[test]
+    fn heights_in_triangles() {
+        let t = [[0.0, 0.0, 1.0], [4.0, 0.0, 5.0], [0.0, 4.0, 9.0]];
+        let tc = [t[0], t[2], t[1]];
+        for t in [t, tc] {
+            for v in t {
+                assert_eq!(height_in_triangle(t, p(v[0], v[1])), Some(v[2]));
+            }
+            assert_eq!(height_in_triangle(t, p(2.0, 0.0)), Some(3.0));
+            assert_eq!(height_in_triangle(t, p(1.0, 1.0)), Some(1.0 + 1.0 + 2.0));
+            assert_eq!(height_in_triangle(t, p(2.0, 2.0)), Some(7.0)); // on the hypotenuse
+            assert_eq!(height_in_triangle(t, p(2.0, 2.0 + 1e-12)), None);
+            assert_eq!(height_in_triangle(t, p(-1e-300, 1.0)), None);
+        }
+        let d = [[0.0, 0.0, 0.0], [2.0, 2.0, 0.0], [4.0, 4.0, 0.0]];
+        assert_eq!(height_in_triangle(d, p(1.0, 1.0)), None);
+    }
+
+    #[test]
+    fn segment_box_cases() {
+        let (a, b) = (p(0.0, 0.0), p(4.0, 4.0));
+        assert!(segment_meets_box(a, b, [1.0, 0.0, 3.0, 1.0]));
+        assert!(segment_meets_box(a, b, [1.0, 1.0, 1.0, 1.0]));
+        assert!(!segment_meets_box(a, b, [2.0, 0.0, 3.0, 1.0]));
+        assert!(segment_meets_box(a, a, [0.0, 0.0, 0.0, 0.0]));
+        assert!(!segment_meets_box(a, a, [0.5, 0.0, 1.0, 0.0]));
     }
 
     #[test]

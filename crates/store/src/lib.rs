@@ -5,7 +5,6 @@
 
 mod bulk;
 mod error;
-pub mod geom;
 mod json;
 mod query;
 mod read;

@@ -1,8 +1,8 @@
 //! Point queries and the consistency check of the R*Tree indexes.
 
-use crate::geom::triangle_height;
 use crate::read::TRI_RTREE_SQL;
 use crate::{rtree, Store, StoreError};
+use cdp_pyramid::geom::{height_in_triangle, Point};
 use rusqlite::params;
 
 /// One R*Tree entry as read back: min_x, max_x, min_y, max_y, min_level, max_level.
@@ -14,9 +14,9 @@ impl Store {
     /// point is outside the level's triangulation).
     ///
     /// Candidates come from the triangle R*Tree (a point box); containment is exact
-    /// ([`robust::orient2d`], the boundary counts). Where several triangles contain the
-    /// point (on a shared edge or vertex) the one with the smallest id is used; at a vertex
-    /// the result is exactly the vertex's `z`.
+    /// ([`cdp_pyramid::geom::height_in_triangle`], the boundary counts). Where several
+    /// triangles contain the point (on a shared edge or vertex) the one with the smallest id
+    /// is used; at a vertex the result is exactly the vertex's `z`.
     ///
     /// Fails with [`StoreError::NoSuchLevel`] for a level that is not in the file and with
     /// [`StoreError::InvalidPoint`] for a non-finite coordinate.
@@ -34,8 +34,9 @@ impl Store {
         };
         cands.sort_unstable_by_key(|c| c.0);
         for (_, v) in cands {
-            let t = [self.point(v[0])?, self.point(v[1])?, self.point(v[2])?];
-            if let Some(z) = triangle_height(t, x, y) {
+            let t =
+                [self.point(v[0])?, self.point(v[1])?, self.point(v[2])?].map(|p| [p.x, p.y, p.z]);
+            if let Some(z) = height_in_triangle(t, Point::new(x, y)) {
                 return Ok(Some(z));
             }
         }

@@ -1,8 +1,8 @@
 //! Reading a pyramid file.
 
-use crate::geom::{segment_intersects_box, triangle_intersects_box};
 use crate::json::{bounds_from_json, levels_from_json};
 use crate::{StoreError, APPLICATION_ID, FORMAT_VERSION};
+use cdp_pyramid::geom::{segment_meets_box, triangle_meets_box, Point};
 use cdp_pyramid::{
     Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Segment, Triangle,
 };
@@ -361,8 +361,12 @@ impl Store {
         let at = |v: u32| coords[ids.binary_search(&v).expect("fetched")];
 
         let vertices: Vec<(u32, Point3)> = if let Some(b) = bbox {
-            tris.retain(|t| triangle_intersects_box(t.1.map(at), b));
-            edges.retain(|e| segment_intersects_box(at(e.1), at(e.2), b));
+            let xy = |v: u32| {
+                let p = at(v);
+                Point::new(p.x, p.y)
+            };
+            tris.retain(|t| triangle_meets_box(t.1.map(xy), b));
+            edges.retain(|e| segment_meets_box(xy(e.1), xy(e.2), b));
             let mut used: Vec<u32> = tris
                 .iter()
                 .flat_map(|t| t.1)
