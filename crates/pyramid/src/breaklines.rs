@@ -13,6 +13,7 @@ use cdp_cdt::predicates::{orient, Orientation};
 use cdp_cdt::{Cdt, Location, Point};
 
 use crate::geom::{convex_hull, Plane};
+use crate::grid::{bounds, CellGrid, Layout};
 use crate::model::Segment;
 
 /// A breakline as read: its feature id, vertices (z NaN when unknown) and whether it is
@@ -491,15 +492,9 @@ fn relate(a: Point, b: Point, c: Point, d: Point, s: [u32; 2], t: [u32; 2]) -> R
     Relation::Disjoint
 }
 
-/// A uniform grid over segment bounding boxes.
+/// The segments' bounding boxes in a [`CellGrid`] of about one cell per segment.
 struct SegmentGrid {
-    min_x: f64,
-    min_y: f64,
-    sx: f64,
-    sy: f64,
-    cols: usize,
-    rows: usize,
-    cells: Vec<Vec<u32>>,
+    grid: CellGrid,
     boxes: Vec<[f64; 4]>,
 }
 
@@ -517,62 +512,18 @@ impl SegmentGrid {
                 ]
             })
             .collect();
-        let (mut min_x, mut min_y, mut max_x, mut max_y) = (
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        );
-        for b in &boxes {
-            min_x = min_x.min(b[0]);
-            min_y = min_y.min(b[1]);
-            max_x = max_x.max(b[2]);
-            max_y = max_y.max(b[3]);
-        }
         let n = segs.len().max(1) as f64;
-        let (w, h) = ((max_x - min_x).max(1e-300), (max_y - min_y).max(1e-300));
-        let cols = ((n * w / h).sqrt().ceil() as usize).clamp(1, 2048);
-        let rows = ((n / cols as f64).ceil() as usize).clamp(1, 2048);
-        let mut g = SegmentGrid {
-            min_x,
-            min_y,
-            sx: cols as f64 / w,
-            sy: rows as f64 / h,
-            cols,
-            rows,
-            cells: vec![Vec::new(); cols * rows],
+        let layout = Layout::by_count(bounds(&boxes), n, 2048, 1e-300);
+        SegmentGrid {
+            grid: CellGrid::new(layout, &boxes),
             boxes,
-        };
-        for i in 0..segs.len() {
-            let (c0, r0, c1, r1) = g.span(g.boxes[i]);
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    g.cells[r * cols + c].push(i as u32);
-                }
-            }
         }
-        g
     }
 
-    fn cell(&self, x: f64, y: f64) -> (usize, usize) {
-        let c = ((x - self.min_x) * self.sx)
-            .floor()
-            .clamp(0.0, (self.cols - 1) as f64) as usize;
-        let r = ((y - self.min_y) * self.sy)
-            .floor()
-            .clamp(0.0, (self.rows - 1) as f64) as usize;
-        (c, r)
-    }
-
-    fn span(&self, b: [f64; 4]) -> (usize, usize, usize, usize) {
-        let (c0, r0) = self.cell(b[0], b[1]);
-        let (c1, r1) = self.cell(b[2], b[3]);
-        (c0, r0, c1, r1)
-    }
-
+    /// The pairs `(i, j)`, `i < j`, of segments whose boxes meet, sorted.
     fn candidate_pairs(&self) -> Vec<(usize, usize)> {
         let mut pairs = Vec::new();
-        for cell in &self.cells {
+        for cell in self.grid.buckets() {
             for (k, &i) in cell.iter().enumerate() {
                 for &j in &cell[k + 1..] {
                     let (a, b) = (&self.boxes[i as usize], &self.boxes[j as usize]);
@@ -589,17 +540,9 @@ impl SegmentGrid {
 
     /// Segments whose box contains `p`.
     fn at_point(&self, p: Point) -> impl Iterator<Item = &u32> + '_ {
-        let inside = p.x >= self.min_x && p.y >= self.min_y && !self.cells.is_empty();
-        let cell = if inside {
-            Some(self.cell(p.x, p.y))
-        } else {
-            None
-        };
-        cell.into_iter()
-            .flat_map(move |(c, r)| self.cells[r * self.cols + c].iter())
-            .filter(move |&&i| {
-                let b = &self.boxes[i as usize];
-                b[0] <= p.x && p.x <= b[2] && b[1] <= p.y && p.y <= b[3]
-            })
+        self.grid.at(p.x, p.y).iter().filter(move |&&i| {
+            let b = &self.boxes[i as usize];
+            b[0] <= p.x && p.x <= b[2] && b[1] <= p.y && p.y <= b[3]
+        })
     }
 }

@@ -43,6 +43,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::breaklines::Line;
 use crate::generalize::{dist_to_segment, DEFAULT_GAMMA};
+use crate::grid::{bounds, CellGrid, Layout};
 use crate::model::Pyramid;
 use crate::query::Index;
 
@@ -314,59 +315,39 @@ pub fn typical_edge_length(p: &Pyramid, k: u32) -> f64 {
     (4.0 * area / (3f64.sqrt() * count.max(1) as f64)).sqrt()
 }
 
-/// A uniform grid over segments, each entered in the cells its box grown by `reach` meets:
+/// A [`CellGrid`] over segments, each entered in the cells its box grown by `reach` meets:
 /// a point within `reach` of a segment finds it in the point's cell.
 struct EdgeGrid {
-    min_x: f64,
-    min_y: f64,
-    cell: f64,
-    cols: usize,
-    rows: usize,
+    grid: CellGrid,
     reach: f64,
-    /// Cell `c` holds `items[start[c]..start[c + 1]]`, segment indices.
-    start: Vec<u32>,
-    items: Vec<u32>,
 }
 
 impl EdgeGrid {
     const MAX_SIDE: usize = 2048;
 
     fn new(segs: &[(Point, Point)], reach: f64) -> Self {
-        let grown = |(a, b): &(Point, Point)| {
-            [
-                a.x.min(b.x) - reach,
-                a.y.min(b.y) - reach,
-                a.x.max(b.x) + reach,
-                a.y.max(b.y) + reach,
-            ]
-        };
-        let (mut min_x, mut min_y, mut max_x, mut max_y) = (
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        );
-        let mut total = 0.0;
-        for s in segs {
-            let b = grown(s);
-            min_x = min_x.min(b[0]);
-            min_y = min_y.min(b[1]);
-            max_x = max_x.max(b[2]);
-            max_y = max_y.max(b[3]);
-            total += (s.1.x - s.0.x).hypot(s.1.y - s.0.y);
-        }
+        let boxes: Vec<[f64; 4]> = segs
+            .iter()
+            .map(|(a, b)| {
+                [
+                    a.x.min(b.x) - reach,
+                    a.y.min(b.y) - reach,
+                    a.x.max(b.x) + reach,
+                    a.y.max(b.y) + reach,
+                ]
+            })
+            .collect();
         if segs.is_empty() {
             return EdgeGrid {
-                min_x: 0.0,
-                min_y: 0.0,
-                cell: 1.0,
-                cols: 1,
-                rows: 1,
+                grid: CellGrid::new(Layout::square(0.0, 0.0, 1.0, 1, 1), &[]),
                 reach,
-                start: vec![0, 0],
-                items: Vec::new(),
             };
         }
+        let [min_x, min_y, max_x, max_y] = bounds(&boxes);
+        let total: f64 = segs
+            .iter()
+            .map(|s| (s.1.x - s.0.x).hypot(s.1.y - s.0.y))
+            .sum();
         let side = Self::MAX_SIDE as f64;
         let cell = (total / segs.len() as f64)
             .max(2.0 * reach)
@@ -374,72 +355,18 @@ impl EdgeGrid {
             .max(f64::MIN_POSITIVE);
         let cols = (((max_x - min_x) / cell).floor() as usize + 1).min(Self::MAX_SIDE);
         let rows = (((max_y - min_y) / cell).floor() as usize + 1).min(Self::MAX_SIDE);
-        let mut g = EdgeGrid {
-            min_x,
-            min_y,
-            cell,
-            cols,
-            rows,
+        EdgeGrid {
+            grid: CellGrid::new(Layout::square(min_x, min_y, cell, cols, rows), &boxes),
             reach,
-            start: vec![0; cols * rows + 1],
-            items: Vec::new(),
-        };
-        let spans: Vec<(usize, usize, usize, usize)> = segs
-            .iter()
-            .map(|s| {
-                let b = grown(s);
-                let (c0, r0) = g.cell_of(b[0], b[1]);
-                let (c1, r1) = g.cell_of(b[2], b[3]);
-                (c0, r0, c1, r1)
-            })
-            .collect();
-        for &(c0, r0, c1, r1) in &spans {
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    g.start[r * cols + c + 1] += 1;
-                }
-            }
         }
-        for i in 1..g.start.len() {
-            g.start[i] += g.start[i - 1];
-        }
-        let mut fill = g.start.clone();
-        g.items = vec![0; *g.start.last().unwrap() as usize];
-        for (i, &(c0, r0, c1, r1)) in spans.iter().enumerate() {
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    let cell = r * cols + c;
-                    g.items[fill[cell] as usize] = i as u32;
-                    fill[cell] += 1;
-                }
-            }
-        }
-        g
-    }
-
-    fn cell_of(&self, x: f64, y: f64) -> (usize, usize) {
-        let c = ((x - self.min_x) / self.cell)
-            .floor()
-            .clamp(0.0, (self.cols - 1) as f64) as usize;
-        let r = ((y - self.min_y) / self.cell)
-            .floor()
-            .clamp(0.0, (self.rows - 1) as f64) as usize;
-        (c, r)
     }
 
     /// Whether `q` lies within `reach` of one of `segs` (the segments the grid was made of).
     fn within(&self, segs: &[(Point, Point)], q: Point) -> bool {
-        if self.items.is_empty() {
-            return false;
-        }
-        let (c, r) = self.cell_of(q.x, q.y);
-        let cell = r * self.cols + c;
-        self.items[self.start[cell] as usize..self.start[cell + 1] as usize]
-            .iter()
-            .any(|&i| {
-                let (a, b) = segs[i as usize];
-                dist_to_segment(q, a, b) <= self.reach
-            })
+        self.grid.at(q.x, q.y).iter().any(|&i| {
+            let (a, b) = segs[i as usize];
+            dist_to_segment(q, a, b) <= self.reach
+        })
     }
 }
 

@@ -25,6 +25,7 @@ use std::collections::{HashMap, HashSet};
 
 use cdp_cdt::{Cdt, Location, Point, VertexId};
 
+use crate::grid::{bounds, CellGrid, Layout};
 use crate::model::Segment;
 
 /// Generalization settings, as multiples of the level's typical edge length
@@ -342,36 +343,24 @@ pub fn find(
     out
 }
 
-/// A uniform grid over segments, for the gap-bridging step.
+/// The segments' bounding boxes in a [`CellGrid`] of square cells about a mean segment
+/// long, for the gap-bridging step.
 struct Grid {
-    min_x: f64,
-    min_y: f64,
-    cell: f64,
-    cols: usize,
-    rows: usize,
-    cells: Vec<Vec<u32>>,
+    grid: CellGrid,
 }
 
 impl Grid {
     fn new(segs: &[Segment], cdt: &Cdt) -> Self {
         let pt = |v: u32| cdt.point(VertexId(v));
-        let (mut min_x, mut min_y, mut max_x, mut max_y) = (
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        );
-        let mut total = 0.0;
-        for s in segs {
-            for v in [s.a, s.b] {
-                let p = pt(v);
-                min_x = min_x.min(p.x);
-                min_y = min_y.min(p.y);
-                max_x = max_x.max(p.x);
-                max_y = max_y.max(p.y);
-            }
-            total += dist2(pt(s.a), pt(s.b)).sqrt();
-        }
+        let boxes: Vec<[f64; 4]> = segs
+            .iter()
+            .map(|s| {
+                let (a, b) = (pt(s.a), pt(s.b));
+                [a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y)]
+            })
+            .collect();
+        let [min_x, min_y, max_x, max_y] = bounds(&boxes);
+        let total: f64 = segs.iter().map(|s| dist2(pt(s.a), pt(s.b)).sqrt()).sum();
         let cell = (total / segs.len().max(1) as f64)
             .max((max_x - min_x).max(max_y - min_y) / 1024.0)
             .max(1e-300);
@@ -380,46 +369,19 @@ impl Grid {
         let cell = ((max_x - min_x) / (cols as f64 - 0.5).max(1.0))
             .max((max_y - min_y) / (rows as f64 - 0.5).max(1.0))
             .max(cell);
-        let mut g = Grid {
-            min_x,
-            min_y,
-            cell,
-            cols,
-            rows,
-            cells: vec![Vec::new(); cols * rows],
-        };
-        for (i, s) in segs.iter().enumerate() {
-            let (a, b) = (pt(s.a), pt(s.b));
-            let (c0, r0) = g.at(a.x.min(b.x), a.y.min(b.y));
-            let (c1, r1) = g.at(a.x.max(b.x), a.y.max(b.y));
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    g.cells[r * cols + c].push(i as u32);
-                }
-            }
+        let layout = Layout::square(min_x, min_y, cell, cols, rows);
+        Grid {
+            grid: CellGrid::new(layout, &boxes),
         }
-        g
     }
 
-    fn at(&self, x: f64, y: f64) -> (usize, usize) {
-        let c = ((x - self.min_x) / self.cell)
-            .floor()
-            .clamp(0.0, (self.cols - 1) as f64) as usize;
-        let r = ((y - self.min_y) / self.cell)
-            .floor()
-            .clamp(0.0, (self.rows - 1) as f64) as usize;
-        (c, r)
-    }
-
+    /// The segments whose boxes meet the cells of the square of half-side `r` around `p`,
+    /// sorted, once each.
     fn near(&self, p: Point, r: f64) -> Vec<u32> {
-        let (c0, r0) = self.at(p.x - r, p.y - r);
-        let (c1, r1) = self.at(p.x + r, p.y + r);
-        let mut out = Vec::new();
-        for row in r0..=r1 {
-            for col in c0..=c1 {
-                out.extend_from_slice(&self.cells[row * self.cols + col]);
-            }
-        }
+        let mut out: Vec<u32> = self
+            .grid
+            .in_box([p.x - r, p.y - r, p.x + r, p.y + r])
+            .collect();
         out.sort_unstable();
         out.dedup();
         out

@@ -6,6 +6,8 @@
 use cdp_cdt::predicates::{orient, Orientation};
 pub use cdp_cdt::Point;
 
+use crate::grid::{bounds, CellGrid, Layout};
+
 /// The plane through three points, for linear interpolation of heights on a triangle.
 ///
 /// Heights are interpolated as `z_a + gx (x - x_a) + gy (y - y_a)`; every layer that
@@ -210,17 +212,10 @@ pub fn convex_hull(points: &[Point]) -> Vec<u32> {
 }
 
 /// A uniform grid of buckets over the triangles of one level (their bounding boxes), for
-/// locating points independently of the builder's structures.
+/// locating points independently of the builder's structures: a [`CellGrid`] of about one
+/// cell per two triangles.
 pub(crate) struct TriangleGrid {
-    min_x: f64,
-    min_y: f64,
-    sx: f64,
-    sy: f64,
-    cols: usize,
-    rows: usize,
-    /// Bucket `c` holds `items[start[c]..start[c + 1]]`, local triangle indices.
-    start: Vec<u32>,
-    items: Vec<u32>,
+    grid: CellGrid,
     /// Local index -> stored triangle id (filled after the error pass).
     pub(crate) ids: Vec<u32>,
 }
@@ -231,103 +226,23 @@ impl TriangleGrid {
             .iter()
             .map(|t| bbox(t.map(|v| xy[v as usize])))
             .collect();
-        let (mut min_x, mut min_y, mut max_x, mut max_y) = (
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        );
-        for b in &boxes {
-            min_x = min_x.min(b[0]);
-            min_y = min_y.min(b[1]);
-            max_x = max_x.max(b[2]);
-            max_y = max_y.max(b[3]);
-        }
         let cells = (tris.len() / 2).max(1) as f64;
-        let (w, h) = (
-            (max_x - min_x).max(f64::MIN_POSITIVE),
-            (max_y - min_y).max(f64::MIN_POSITIVE),
-        );
-        let cols = ((cells * w / h).sqrt().ceil() as usize).clamp(1, 4096);
-        let rows = ((cells / cols as f64).ceil() as usize).clamp(1, 4096);
-        let mut g = TriangleGrid {
-            min_x,
-            min_y,
-            sx: cols as f64 / w,
-            sy: rows as f64 / h,
-            cols,
-            rows,
-            start: vec![0; cols * rows + 1],
-            items: Vec::new(),
+        let layout = Layout::by_count(bounds(&boxes), cells, 4096, f64::MIN_POSITIVE);
+        TriangleGrid {
+            grid: CellGrid::new(layout, &boxes),
             ids: Vec::new(),
-        };
-        if tris.is_empty() {
-            return g;
         }
-        for b in &boxes {
-            let (c0, r0, c1, r1) = g.span(*b);
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    g.start[r * cols + c + 1] += 1;
-                }
-            }
-        }
-        for i in 1..g.start.len() {
-            g.start[i] += g.start[i - 1];
-        }
-        let mut fill = g.start.clone();
-        g.items = vec![0; *g.start.last().unwrap() as usize];
-        for (t, b) in boxes.iter().enumerate() {
-            let (c0, r0, c1, r1) = g.span(*b);
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    let cell = r * cols + c;
-                    g.items[fill[cell] as usize] = t as u32;
-                    fill[cell] += 1;
-                }
-            }
-        }
-        g
     }
 
-    fn cell_of(&self, x: f64, y: f64) -> (usize, usize) {
-        let c = ((x - self.min_x) * self.sx)
-            .floor()
-            .clamp(0.0, (self.cols - 1) as f64) as usize;
-        let r = ((y - self.min_y) * self.sy)
-            .floor()
-            .clamp(0.0, (self.rows - 1) as f64) as usize;
-        (c, r)
-    }
-
-    fn span(&self, b: [f64; 4]) -> (usize, usize, usize, usize) {
-        let (c0, r0) = self.cell_of(b[0], b[1]);
-        let (c1, r1) = self.cell_of(b[2], b[3]);
-        (c0, r0, c1, r1)
-    }
-
+    /// The local indices of the triangles whose boxes meet the cell of `p`.
     pub(crate) fn candidates(&self, p: Point) -> &[u32] {
-        if self.items.is_empty() {
-            return &[];
-        }
-        let (c, r) = self.cell_of(p.x, p.y);
-        let cell = r * self.cols + c;
-        &self.items[self.start[cell] as usize..self.start[cell + 1] as usize]
+        self.grid.at(p.x, p.y)
     }
 
+    /// The local indices of the triangles whose boxes meet the cells of the box `b` (a
+    /// triangle once per cell).
     pub(crate) fn candidates_in_box(&self, b: [f64; 4]) -> impl Iterator<Item = u32> + '_ {
-        let (c0, r0, c1, r1) = if self.items.is_empty() {
-            (1, 1, 0, 0)
-        } else {
-            self.span(b)
-        };
-        (r0..=r1)
-            .flat_map(move |r| (c0..=c1).map(move |c| r * self.cols + c))
-            .flat_map(move |cell| {
-                self.items[self.start[cell] as usize..self.start[cell + 1] as usize]
-                    .iter()
-                    .copied()
-            })
+        self.grid.in_box(b)
     }
 }
 

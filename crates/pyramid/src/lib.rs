@@ -9,6 +9,7 @@ pub mod fidelity;
 mod from_io;
 pub mod generalize;
 pub mod geom;
+mod grid;
 pub mod levels;
 pub mod model;
 pub mod query;

@@ -1,0 +1,206 @@
+//! One uniform grid of buckets over a box, for finding items (triangles, segments, edges)
+//! near a point or a box without looking at all of them.
+//!
+//! A [`Layout`] maps a point to its cell (column, row); a [`CellGrid`] holds the ids of
+//! items entered in every cell their bounding box meets, cell by cell in id order. The
+//! grids of the crate differ only in how they size their cells (the sizing stays with each
+//! user); the cell arithmetic, the filling and the lookups are these.
+
+/// How a coordinate becomes a column or a row.
+#[derive(Clone, Copy, Debug)]
+enum Step {
+    /// Multiplied by the number of cells per unit length along x and along y.
+    PerUnit { x: f64, y: f64 },
+    /// Divided by the side of a square cell.
+    Side(f64),
+}
+
+/// The cells of a grid: `cols × rows` cells from `(min_x, min_y)`. A point outside is
+/// taken to the nearest cell (its column and row are clamped).
+///
+/// The two ways of sizing round differently (`x * (cols / w)` against `x / side`), so
+/// each grid keeps the one it was tuned with: the candidates it returns, and with them the
+/// builder's output, stay the same to the bit.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Layout {
+    min_x: f64,
+    min_y: f64,
+    step: Step,
+    cols: usize,
+    rows: usize,
+}
+
+impl Layout {
+    /// About `cells` cells over the box `b`, shaped like it (at most `max_side` along a
+    /// side); the box's width and height are taken as at least `min_extent`.
+    pub(crate) fn by_count(b: [f64; 4], cells: f64, max_side: usize, min_extent: f64) -> Self {
+        let (w, h) = ((b[2] - b[0]).max(min_extent), (b[3] - b[1]).max(min_extent));
+        let cols = ((cells * w / h).sqrt().ceil() as usize).clamp(1, max_side);
+        let rows = ((cells / cols as f64).ceil() as usize).clamp(1, max_side);
+        Layout {
+            min_x: b[0],
+            min_y: b[1],
+            step: Step::PerUnit {
+                x: cols as f64 / w,
+                y: rows as f64 / h,
+            },
+            cols,
+            rows,
+        }
+    }
+
+    /// `cols × rows` square cells of side `side` from `(min_x, min_y)`.
+    pub(crate) fn square(min_x: f64, min_y: f64, side: f64, cols: usize, rows: usize) -> Self {
+        Layout {
+            min_x,
+            min_y,
+            step: Step::Side(side),
+            cols,
+            rows,
+        }
+    }
+
+    /// The column and row of the cell of `(x, y)`.
+    pub(crate) fn cell_of(&self, x: f64, y: f64) -> (usize, usize) {
+        let (u, v) = match self.step {
+            Step::PerUnit { x: sx, y: sy } => ((x - self.min_x) * sx, (y - self.min_y) * sy),
+            Step::Side(side) => ((x - self.min_x) / side, (y - self.min_y) / side),
+        };
+        let c = u.floor().clamp(0.0, (self.cols - 1) as f64) as usize;
+        let r = v.floor().clamp(0.0, (self.rows - 1) as f64) as usize;
+        (c, r)
+    }
+
+    /// The cells the box `b` meets, as the columns and rows `(c0, r0, c1, r1)`, inclusive.
+    fn span(&self, b: [f64; 4]) -> (usize, usize, usize, usize) {
+        let (c0, r0) = self.cell_of(b[0], b[1]);
+        let (c1, r1) = self.cell_of(b[2], b[3]);
+        (c0, r0, c1, r1)
+    }
+
+    /// The indices of the cells the box `b` meets, row by row.
+    fn cells_of_box(&self, b: [f64; 4]) -> impl Iterator<Item = usize> {
+        let (c0, r0, c1, r1) = self.span(b);
+        let cols = self.cols;
+        (r0..=r1).flat_map(move |r| (c0..=c1).map(move |c| r * cols + c))
+    }
+
+    fn len(&self) -> usize {
+        self.cols * self.rows
+    }
+}
+
+/// The bounding box `[min_x, min_y, max_x, max_y]` of boxes (infinite and empty, min above
+/// max, when there are none).
+pub(crate) fn bounds(boxes: &[[f64; 4]]) -> [f64; 4] {
+    let mut out = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for b in boxes {
+        out[0] = out[0].min(b[0]);
+        out[1] = out[1].min(b[1]);
+        out[2] = out[2].max(b[2]);
+        out[3] = out[3].max(b[3]);
+    }
+    out
+}
+
+/// Item ids `0..n` in buckets: item `i` is in every cell its box `boxes[i]` meets.
+pub(crate) struct CellGrid {
+    layout: Layout,
+    /// Cell `c` holds `items[start[c]..start[c + 1]]`, in increasing id order.
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl CellGrid {
+    pub(crate) fn new(layout: Layout, boxes: &[[f64; 4]]) -> Self {
+        let mut start = vec![0u32; layout.len() + 1];
+        for b in boxes {
+            for cell in layout.cells_of_box(*b) {
+                start[cell + 1] += 1;
+            }
+        }
+        for i in 1..start.len() {
+            start[i] += start[i - 1];
+        }
+        let mut fill = start.clone();
+        let mut items = vec![0; *start.last().unwrap() as usize];
+        for (i, b) in boxes.iter().enumerate() {
+            for cell in layout.cells_of_box(*b) {
+                items[fill[cell] as usize] = i as u32;
+                fill[cell] += 1;
+            }
+        }
+        CellGrid {
+            layout,
+            start,
+            items,
+        }
+    }
+
+    fn bucket(&self, cell: usize) -> &[u32] {
+        &self.items[self.start[cell] as usize..self.start[cell + 1] as usize]
+    }
+
+    /// The items of the cell of `(x, y)` (none if the grid holds none).
+    pub(crate) fn at(&self, x: f64, y: f64) -> &[u32] {
+        if self.items.is_empty() {
+            return &[];
+        }
+        let (c, r) = self.layout.cell_of(x, y);
+        self.bucket(r * self.layout.cols + c)
+    }
+
+    /// The items of every cell the box `b` meets, cell by cell, row by row: an item that
+    /// is in several of these cells comes once for each.
+    pub(crate) fn in_box(&self, b: [f64; 4]) -> impl Iterator<Item = u32> + '_ {
+        let cells = (!self.items.is_empty()).then(|| self.layout.cells_of_box(b));
+        cells
+            .into_iter()
+            .flatten()
+            .flat_map(move |cell| self.bucket(cell).iter().copied())
+    }
+
+    /// Every cell's items.
+    pub(crate) fn buckets(&self) -> impl Iterator<Item = &[u32]> + '_ {
+        (0..self.layout.len()).map(move |cell| self.bucket(cell))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn items_are_found_in_the_cells_their_boxes_meet() {
+        let boxes = [
+            [0.0, 0.0, 1.0, 1.0],
+            [2.5, 2.5, 9.0, 3.0],
+            [9.5, 9.5, 10.0, 10.0],
+        ];
+        for layout in [
+            Layout::by_count(bounds(&boxes), 25.0, 64, f64::MIN_POSITIVE),
+            Layout::square(0.0, 0.0, 2.0, 5, 5),
+        ] {
+            let g = CellGrid::new(layout, &boxes);
+            assert_eq!(g.at(0.5, 0.5), &[0]);
+            assert_eq!(g.at(-7.0, -7.0), &[0]); // clamped to the first cell
+            assert_eq!(g.at(5.0, 2.6), &[1]);
+            assert_eq!(g.at(99.0, 99.0), &[2]);
+            let mut near: Vec<u32> = g.in_box([0.0, 0.0, 3.0, 3.0]).collect();
+            near.sort_unstable();
+            near.dedup();
+            assert_eq!(near, [0, 1]);
+            assert_eq!(g.buckets().map(<[u32]>::len).sum::<usize>(), g.items.len());
+        }
+        let empty = CellGrid::new(
+            Layout::by_count(bounds(&[]), 1.0, 64, f64::MIN_POSITIVE),
+            &[],
+        );
+        assert!(empty.at(0.0, 0.0).is_empty() && empty.in_box([0.0, 0.0, 1.0, 1.0]).count() == 0);
+    }
+}
