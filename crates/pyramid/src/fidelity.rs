@@ -43,6 +43,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::breaklines::Line;
 use crate::generalize::{dist_to_segment, DEFAULT_GAMMA};
+use crate::geom;
 use crate::grid::{bounds, CellGrid, Layout};
 use crate::model::Pyramid;
 use crate::query::Index;
@@ -304,15 +305,14 @@ pub fn fidelity(p: &Pyramid, lines: &[Line], opts: &FidelityOptions) -> Vec<Leve
 }
 
 /// The typical edge length of level `k`: the side of an equilateral triangle of the level's
-/// mean triangle area (the formula of [`crate::generalize::typical_edge_length`]).
+/// mean triangle area ([`crate::geom::typical_edge_length`] of its triangles).
 pub fn typical_edge_length(p: &Pyramid, k: u32) -> f64 {
-    let (mut area, mut count) = (0.0, 0u64);
-    for t in p.level_triangles(k) {
-        let [a, b, c] = p.triangles[t as usize].v.map(|v| p.points[v as usize]);
-        area += ((b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y)).abs() / 2.0;
-        count += 1;
-    }
-    (4.0 * area / (3f64.sqrt() * count.max(1) as f64)).sqrt()
+    geom::typical_edge_length(p.level_triangles(k).map(|t| {
+        p.triangles[t as usize].v.map(|v| {
+            let q = p.points[v as usize];
+            Point::new(q.x, q.y)
+        })
+    }))
 }
 
 /// A [`CellGrid`] over segments, each entered in the cells its box grown by `reach` meets:

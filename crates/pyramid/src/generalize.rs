@@ -25,6 +25,7 @@ use std::collections::{HashMap, HashSet};
 
 use cdp_cdt::{Cdt, Location, Point, VertexId};
 
+use crate::geom;
 use crate::grid::{bounds, CellGrid, Layout};
 use crate::model::Segment;
 
@@ -89,15 +90,10 @@ pub struct Candidate {
     pub line_ids: Vec<i64>,
 }
 
-/// The typical edge length of a mesh: the side of an equilateral triangle of its mean area.
+/// The typical edge length of a mesh: the side of an equilateral triangle of its mean area
+/// ([`crate::geom::typical_edge_length`] of its triangles).
 pub fn typical_edge_length(cdt: &Cdt) -> f64 {
-    let mut area = 0.0;
-    for (_, [a, b, c]) in cdt.triangles() {
-        let (a, b, c) = (cdt.point(a), cdt.point(b), cdt.point(c));
-        area += ((b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y)).abs() / 2.0;
-    }
-    let t = cdt.num_triangles().max(1) as f64;
-    (4.0 * area / (3f64.sqrt() * t)).sqrt()
+    geom::typical_edge_length(cdt.triangles().map(|(_, t)| t.map(|v| cdt.point(v))))
 }
 
 fn dist2(a: Point, b: Point) -> f64 {

@@ -246,6 +246,19 @@ impl TriangleGrid {
     }
 }
 
+/// The typical edge length of a mesh given by its triangles: the side of an equilateral
+/// triangle of their mean area, h = sqrt(4 A / (√3 T)) (T taken as 1 when there are none).
+/// The one formula behind [`crate::generalize::typical_edge_length`] (a level being built)
+/// and [`crate::fidelity::typical_edge_length`] (a stored level).
+pub fn typical_edge_length(triangles: impl IntoIterator<Item = [Point; 3]>) -> f64 {
+    let (mut area, mut count) = (0.0, 0u64);
+    for [a, b, c] in triangles {
+        area += ((b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y)).abs() / 2.0;
+        count += 1;
+    }
+    (4.0 * area / (3f64.sqrt() * count.max(1) as f64)).sqrt()
+}
+
 /// The bounding box `[min_x, min_y, max_x, max_y]` of a triangle.
 pub fn bbox(t: [Point; 3]) -> [f64; 4] {
     [
