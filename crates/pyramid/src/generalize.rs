@@ -17,6 +17,11 @@
 //! reaching a marked q ≠ p, the path is accepted when every vertex strictly inside it lies
 //! within `gamma` of the segment pq (property 3). pq is then a generalized constraint.
 //!
+//! [`SearchGraph`] is SG, with the steps as its methods (`SearchGraph::step_2a`,
+//! `SearchGraph::step_2b`, `SearchGraph::step_1`, run in that order), the search
+//! (`SearchGraph::dfs`) and property 3 (`SearchGraph::within_gamma`); [`find`] builds
+//! and searches it.
+//!
 //! # Limitations
 //! Property 2's convex polygon of triangles is read as "pq must not cross a real
 //! constraint", which the kernel tells when the edge is inserted.
@@ -159,7 +164,8 @@ fn near_vertices(cdt: &Cdt, p: Point, r: f64, out: &mut Vec<u32>) {
     });
 }
 
-/// Finds the generalized constraints of a level.
+/// Finds the generalized constraints of a level: builds its search graph SG and searches
+/// it ([`SearchGraph::new`], [`SearchGraph::generalized_constraints`]).
 ///
 /// `in_level(v)` says whether point v is a vertex of the level; `segments` is L.
 pub fn find(
@@ -169,113 +175,219 @@ pub fn find(
     radius: f64,
     gamma: f64,
 ) -> Vec<Candidate> {
-    let pt = |v: u32| cdt.point(VertexId(v));
-    // G_c': the segments not in the level.
-    let open: Vec<Segment> = segments
-        .iter()
-        .copied()
-        .filter(|s| !(in_level(s.a) && in_level(s.b)))
-        .collect();
-    if open.is_empty() {
-        return Vec::new();
-    }
-    // Step 2a: representatives.
-    let mut rep: HashMap<u32, u32> = HashMap::new();
-    let mut near = Vec::new();
-    for s in &open {
-        for v in [s.a, s.b] {
-            if rep.contains_key(&v) {
-                continue;
-            }
-            let r = if in_level(v) {
-                v
-            } else {
-                near_vertices(cdt, pt(v), radius, &mut near);
-                near.first().copied().unwrap_or(v)
-            };
-            rep.insert(v, r);
+    SearchGraph::new(cdt, segments, in_level, radius).generalized_constraints(gamma)
+}
+
+/// The search graph SG of §2.2 for one level: G_c' (the segments of L not in the level)
+/// transformed by step 2a (`step_2a`), step 2b (`step_2b`) and
+/// step 1 (`step_1`). Its vertices in the level (S_i) are the marked ones; the
+/// depth-first search (`dfs`) from each of them finds the paths that
+/// γ (`within_gamma`) lets an edge pq stand for.
+pub struct SearchGraph<'a> {
+    cdt: &'a Cdt,
+    /// L, all the segments.
+    segments: &'a [Segment],
+    /// Whether a point is a vertex of the level (S_i): the marked vertices.
+    in_level: &'a dyn Fn(u32) -> bool,
+    /// The radius of U(·).
+    radius: f64,
+    /// G_c': the segments not in the level (an end missing).
+    open: Vec<Segment>,
+    /// Step 2a: the vertex of SG that each end of a segment of G_c' became.
+    rep: HashMap<u32, u32>,
+    /// The edges of SG, both ways, with the line each stands for.
+    adj: HashMap<u32, Vec<(u32, i64)>>,
+}
+
+impl<'a> SearchGraph<'a> {
+    /// SG for the level `in_level` of `cdt`, with U(·) of radius `radius`.
+    pub fn new(
+        cdt: &'a Cdt,
+        segments: &'a [Segment],
+        in_level: &'a dyn Fn(u32) -> bool,
+        radius: f64,
+    ) -> Self {
+        // G_c': the segments not in the level.
+        let open: Vec<Segment> = segments
+            .iter()
+            .copied()
+            .filter(|s| !(in_level(s.a) && in_level(s.b)))
+            .collect();
+        let mut sg = SearchGraph {
+            cdt,
+            segments,
+            in_level,
+            radius,
+            open,
+            rep: HashMap::new(),
+            adj: HashMap::new(),
+        };
+        if sg.open.is_empty() {
+            return sg;
         }
+        sg.step_2a();
+        sg.step_2b();
+        sg.step_1();
+        for list in sg.adj.values_mut() {
+            list.sort_unstable();
+            list.dedup();
+        }
+        sg
     }
-    let marked = |v: u32| in_level(v);
-    // The edges of SG, with the line each stands for.
-    let mut adj: HashMap<u32, Vec<(u32, i64)>> = HashMap::new();
-    let mut add = |a: u32, b: u32, line: i64| {
+
+    fn pt(&self, v: u32) -> Point {
+        self.cdt.point(VertexId(v))
+    }
+
+    /// Whether `v` is a marked vertex of SG: a vertex of the level.
+    pub fn is_marked(&self, v: u32) -> bool {
+        (self.in_level)(v)
+    }
+
+    /// Adds the edge ab of SG (none from a vertex to itself).
+    fn add(&mut self, a: u32, b: u32, line: i64) {
         if a != b {
-            adj.entry(a).or_default().push((b, line));
-            adj.entry(b).or_default().push((a, line));
+            self.adj.entry(a).or_default().push((b, line));
+            self.adj.entry(b).or_default().push((a, line));
         }
-    };
-    let mut degree: HashMap<u32, u32> = HashMap::new();
-    for s in segments {
-        *degree.entry(s.a).or_default() += 1;
-        *degree.entry(s.b).or_default() += 1;
     }
-    for s in &open {
-        let (ra, rb) = (rep[&s.a], rep[&s.b]);
-        if !marked(ra) && !marked(rb) {
-            // Step 2b: route through a level vertex the segment passes near.
-            let (a, b) = (pt(s.a), pt(s.b));
-            let mid = Point::new((a.x + b.x) / 2.0, (a.y + b.y) / 2.0);
-            let reach = radius + dist2(a, b).sqrt() / 2.0;
-            near_vertices(cdt, mid, reach, &mut near);
-            if let Some(&v) = near
-                .iter()
-                .find(|&&v| dist_to_segment(pt(v), a, b) <= radius)
-            {
-                add(ra, v, s.line_id);
-                add(v, rb, s.line_id);
-                continue;
+
+    /// Step 2a: each vertex a of G_c' in U(s) of a level vertex s is replaced by s (the
+    /// nearest such s); level vertices and vertices far from every level vertex stay.
+    fn step_2a(&mut self) {
+        let mut near = Vec::new();
+        for i in 0..self.open.len() {
+            let s = self.open[i];
+            for v in [s.a, s.b] {
+                if self.rep.contains_key(&v) {
+                    continue;
+                }
+                let r = if self.is_marked(v) {
+                    v
+                } else {
+                    near_vertices(self.cdt, self.pt(v), self.radius, &mut near);
+                    near.first().copied().unwrap_or(v)
+                };
+                self.rep.insert(v, r);
             }
         }
-        add(ra, rb, s.line_id);
     }
-    // Step 1: bridge small gaps from line ends to nearby segments of other lines.
-    let ends: Vec<u32> = degree
-        .iter()
-        .filter(|(&v, &d)| d == 1 && !in_level(v) && rep.get(&v) == Some(&v))
-        .map(|(&v, _)| v)
-        .collect();
-    if !ends.is_empty() {
-        let grid = Grid::new(&open, cdt);
+
+    /// Step 2b: each edge ab of G_c' with neither end replaced in step 2a that passes
+    /// through U(s) of a level vertex s becomes the edges as and sb; every other edge of
+    /// G_c' enters SG between the vertices its ends became.
+    fn step_2b(&mut self) {
+        let mut near = Vec::new();
+        for i in 0..self.open.len() {
+            let s = self.open[i];
+            let (ra, rb) = (self.rep[&s.a], self.rep[&s.b]);
+            if !self.is_marked(ra) && !self.is_marked(rb) {
+                // Route through a level vertex the segment passes near.
+                let (a, b) = (self.pt(s.a), self.pt(s.b));
+                let mid = Point::new((a.x + b.x) / 2.0, (a.y + b.y) / 2.0);
+                let reach = self.radius + dist2(a, b).sqrt() / 2.0;
+                near_vertices(self.cdt, mid, reach, &mut near);
+                if let Some(&v) = near
+                    .iter()
+                    .find(|&&v| dist_to_segment(self.pt(v), a, b) <= self.radius)
+                {
+                    self.add(ra, v, s.line_id);
+                    self.add(v, rb, s.line_id);
+                    continue;
+                }
+            }
+            self.add(ra, rb, s.line_id);
+        }
+    }
+
+    /// Step 1: a line end a (not in the level, not replaced in step 2a) within the radius
+    /// of a segment cd of G_c' bridges the gap: the edge ac if only c lies in U(a), ad if
+    /// only d does, else both.
+    fn step_1(&mut self) {
+        let mut degree: HashMap<u32, u32> = HashMap::new();
+        for s in self.segments {
+            *degree.entry(s.a).or_default() += 1;
+            *degree.entry(s.b).or_default() += 1;
+        }
+        let ends: Vec<u32> = degree
+            .iter()
+            .filter(|(&v, &d)| d == 1 && !self.is_marked(v) && self.rep.get(&v) == Some(&v))
+            .map(|(&v, _)| v)
+            .collect();
+        if ends.is_empty() {
+            return;
+        }
+        let radius = self.radius;
+        let grid = Grid::new(&self.open, self.cdt);
         for a in ends {
-            let pa = pt(a);
+            let pa = self.pt(a);
             for si in grid.near(pa, radius) {
-                let s = open[si as usize];
-                if s.a == a || s.b == a || dist_to_segment(pa, pt(s.a), pt(s.b)) > radius {
+                let s = self.open[si as usize];
+                if s.a == a || s.b == a || dist_to_segment(pa, self.pt(s.a), self.pt(s.b)) > radius
+                {
                     continue;
                 }
                 let (c_in, d_in) = (
-                    dist2(pt(s.a), pa) <= radius * radius,
-                    dist2(pt(s.b), pa) <= radius * radius,
+                    dist2(self.pt(s.a), pa) <= radius * radius,
+                    dist2(self.pt(s.b), pa) <= radius * radius,
                 );
-                let (rc, rd) = (rep[&s.a], rep[&s.b]);
+                let (rc, rd) = (self.rep[&s.a], self.rep[&s.b]);
                 match (c_in, d_in) {
-                    (true, false) => add(a, rc, s.line_id),
-                    (false, true) => add(a, rd, s.line_id),
+                    (true, false) => self.add(a, rc, s.line_id),
+                    (false, true) => self.add(a, rd, s.line_id),
                     _ => {
-                        add(a, rc, s.line_id);
-                        add(a, rd, s.line_id);
+                        self.add(a, rc, s.line_id);
+                        self.add(a, rd, s.line_id);
                     }
                 }
             }
         }
     }
-    for list in adj.values_mut() {
-        list.sort_unstable();
-        list.dedup();
+
+    /// Property 3 with γ = `gamma`: every vertex strictly inside the path lies within γ of
+    /// the segment pq.
+    fn within_gamma(&self, p: u32, q: u32, path: &[u32], gamma: f64) -> bool {
+        let (pp, pq) = (self.pt(p), self.pt(q));
+        path.iter()
+            .all(|&c| dist_to_segment(self.pt(c), pp, pq) <= gamma)
     }
-    // Depth-first search from each marked vertex through unmarked ones.
-    let mut found: HashMap<(u32, u32), Candidate> = HashMap::new();
-    let mut starts: Vec<u32> = adj.keys().copied().filter(|&v| marked(v)).collect();
-    starts.sort_unstable();
-    for p in starts {
+
+    /// The generalized constraints SG holds: a depth-first search (`dfs`) from each
+    /// marked vertex in increasing order; for each pair of ends the longest path found
+    /// first. Longer paths first (they represent more of the breaklines), then by ends.
+    pub fn generalized_constraints(&self, gamma: f64) -> Vec<Candidate> {
+        let mut found: HashMap<(u32, u32), Candidate> = HashMap::new();
+        let mut starts: Vec<u32> = self
+            .adj
+            .keys()
+            .copied()
+            .filter(|&v| self.is_marked(v))
+            .collect();
+        starts.sort_unstable();
+        for p in starts {
+            self.dfs(p, gamma, &mut found);
+        }
+        let mut out: Vec<Candidate> = found.into_values().collect();
+        out.sort_by(|a, b| {
+            b.path
+                .len()
+                .cmp(&a.path.len())
+                .then((a.p, a.q).cmp(&(b.p, b.q)))
+        });
+        out
+    }
+
+    /// The depth-first search from the marked vertex p through unmarked vertices: on
+    /// reaching a marked q ≠ p by a path within γ (`within_gamma`) of pq, pq is a
+    /// candidate; `found` keeps, for each pair of ends, the longest path.
+    fn dfs(&self, p: u32, gamma: f64, found: &mut HashMap<(u32, u32), Candidate>) {
         let mut visited: HashSet<u32> = HashSet::new();
         visited.insert(p);
         // (vertex, next neighbour index); the path is the stack's vertices.
         let mut stack: Vec<(u32, usize)> = vec![(p, 0)];
         let mut lines: Vec<i64> = Vec::new();
         while let Some(&mut (v, ref mut i)) = stack.last_mut() {
-            let nbrs = &adj[&v];
+            let nbrs = &self.adj[&v];
             if *i >= nbrs.len() {
                 stack.pop();
                 lines.pop();
@@ -283,16 +395,12 @@ pub fn find(
             }
             let (w, line) = nbrs[*i];
             *i += 1;
-            if w == p || !visited.insert(w) && !marked(w) {
+            if w == p || !visited.insert(w) && !self.is_marked(w) {
                 continue;
             }
-            if marked(w) {
+            if self.is_marked(w) {
                 let path: Vec<u32> = stack[1..].iter().map(|&(u, _)| u).collect();
-                let (pp, pq) = (pt(p), pt(w));
-                if path
-                    .iter()
-                    .all(|&c| dist_to_segment(pt(c), pp, pq) <= gamma)
-                {
+                if self.within_gamma(p, w, &path, gamma) {
                     let key = (p.min(w), p.max(w));
                     let mut ls = lines.clone();
                     ls.push(line);
@@ -328,15 +436,6 @@ pub fn find(
             lines.push(line);
         }
     }
-    let mut out: Vec<Candidate> = found.into_values().collect();
-    // Longer paths first: they represent more of the breaklines.
-    out.sort_by(|a, b| {
-        b.path
-            .len()
-            .cmp(&a.path.len())
-            .then((a.p, a.q).cmp(&(b.p, b.q)))
-    });
-    out
 }
 
 /// The segments' bounding boxes in a [`CellGrid`] of square cells about a mean segment
