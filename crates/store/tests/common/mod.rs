@@ -30,23 +30,16 @@ fn level(epsilon: f64, max_error: f64, vertices: u64, triangles: u64) -> LevelIn
 }
 
 pub fn bounds_of(points: &[Point3]) -> Bounds {
-    let mut b = Bounds {
-        min_x: f64::INFINITY,
-        min_y: f64::INFINITY,
-        min_z: f64::INFINITY,
-        max_x: f64::NEG_INFINITY,
-        max_y: f64::NEG_INFINITY,
-        max_z: f64::NEG_INFINITY,
-    };
-    for p in points {
-        b.min_x = b.min_x.min(p.x);
-        b.min_y = b.min_y.min(p.y);
-        b.min_z = b.min_z.min(p.z);
-        b.max_x = b.max_x.max(p.x);
-        b.max_y = b.max_y.max(p.y);
-        b.max_z = b.max_z.max(p.z);
+    let lo = |f: fn(&Point3) -> f64| points.iter().map(f).fold(f64::INFINITY, f64::min);
+    let hi = |f: fn(&Point3) -> f64| points.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+    Bounds {
+        min_x: lo(|p| p.x),
+        min_y: lo(|p| p.y),
+        min_z: lo(|p| p.z),
+        max_x: hi(|p| p.x),
+        max_y: hi(|p| p.y),
+        max_z: hi(|p| p.z),
     }
-    b
 }
 
 /// A 2-level pyramid over the square [0,10]²: level 0 two triangles split by the diagonal
