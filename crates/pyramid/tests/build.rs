@@ -3,6 +3,8 @@
 use cdp_pyramid::{build, check, BuildOptions, LevelSpec};
 use rand::{Rng, SeedableRng};
 
+mod common;
+
 fn data(name: &str) -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../data")
@@ -144,25 +146,7 @@ fn scattered_points_pass_the_check() {
 /// A synthetic valley: a V-shaped channel along a meandering line that the grid cannot
 /// resolve, given as a 3D breakline, and a closed ring.
 fn valley() -> (Vec<[f64; 3]>, Vec<cdp_pyramid::breaklines::Line>) {
-    let centre = |x: f64| 50.0 + 12.0 * (x / 17.0).sin();
-    let mut pts = Vec::new();
-    for j in 0..101 {
-        for i in 0..101 {
-            let (x, y) = (i as f64, j as f64);
-            let d = (y - centre(x)).abs();
-            pts.push([
-                x,
-                y,
-                100.0 - 0.2 * x + 0.5 * d.min(20.0) + 3.0 * ((x + y) / 9.0).sin(),
-            ]);
-        }
-    }
-    let river: Vec<[f64; 3]> = (0..=200)
-        .map(|k| {
-            let x = k as f64 * 0.5;
-            [x, centre(x) + 0.25, 100.0 - 0.2 * x - 4.0]
-        })
-        .collect();
+    let (pts, river) = common::channel();
     let ring: Vec<[f64; 3]> = (0..40)
         .map(|k| {
             let a = k as f64 * std::f64::consts::TAU / 40.0;

@@ -1,0 +1,28 @@
+//! Synthetic inputs shared by the integration tests.
+#![allow(dead_code)]
+
+/// A tilted plane on a 101 × 101 grid with a V-shaped channel along a meandering line the
+/// grid does not resolve, and the channel's thalweg: 201 3D vertices falling from west to
+/// east.
+pub fn channel() -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let centre = |x: f64| 50.0 + 12.0 * (x / 17.0).sin();
+    let mut pts = Vec::new();
+    for j in 0..101 {
+        for i in 0..101 {
+            let (x, y) = (i as f64, j as f64);
+            let d = (y - centre(x)).abs();
+            pts.push([
+                x,
+                y,
+                100.0 - 0.2 * x + 0.5 * d.min(20.0) + 3.0 * ((x + y) / 9.0).sin(),
+            ]);
+        }
+    }
+    let river: Vec<[f64; 3]> = (0..=200)
+        .map(|k| {
+            let x = k as f64 * 0.5;
+            [x, centre(x) + 0.25, 100.0 - 0.2 * x - 4.0]
+        })
+        .collect();
+    (pts, river)
+}
