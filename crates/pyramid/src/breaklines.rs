@@ -12,8 +12,8 @@ use std::collections::HashMap;
 use cdp_cdt::predicates::{orient, Orientation};
 use cdp_cdt::{Cdt, Location, Point};
 
-use crate::geom::{convex_hull, Plane};
-use crate::grid::{bounds, CellGrid, Layout};
+use crate::geom::{self, convex_hull, Plane};
+use crate::grid::{CellGrid, Layout};
 use crate::model::Segment;
 
 /// A breakline as read: its feature id, vertices (z NaN when unknown) and whether it is
@@ -513,7 +513,7 @@ impl SegmentGrid {
             })
             .collect();
         let n = segs.len().max(1) as f64;
-        let layout = Layout::by_count(bounds(&boxes), n, 2048, 1e-300);
+        let layout = Layout::by_count(geom::bounds(boxes.iter().copied()), n, 2048, 1e-300);
         SegmentGrid {
             grid: CellGrid::new(layout, &boxes),
             boxes,

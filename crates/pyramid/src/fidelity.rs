@@ -44,7 +44,7 @@ use serde::{Deserialize, Serialize};
 use crate::breaklines::Line;
 use crate::generalize::{dist_to_segment, DEFAULT_GAMMA};
 use crate::geom;
-use crate::grid::{bounds, CellGrid, Layout};
+use crate::grid::{CellGrid, Layout};
 use crate::model::Pyramid;
 use crate::query::Index;
 
@@ -343,7 +343,7 @@ impl EdgeGrid {
                 reach,
             };
         }
-        let [min_x, min_y, max_x, max_y] = bounds(&boxes);
+        let [min_x, min_y, max_x, max_y] = geom::bounds(boxes.iter().copied());
         let total: f64 = segs
             .iter()
             .map(|s| (s.1.x - s.0.x).hypot(s.1.y - s.0.y))

@@ -31,7 +31,7 @@ use std::collections::{HashMap, HashSet};
 use cdp_cdt::{Cdt, Location, Point, VertexId};
 
 use crate::geom;
-use crate::grid::{bounds, CellGrid, Layout};
+use crate::grid::{CellGrid, Layout};
 use crate::model::Segment;
 
 /// Generalization settings, as multiples of the level's typical edge length
@@ -454,7 +454,7 @@ impl Grid {
                 [a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y)]
             })
             .collect();
-        let [min_x, min_y, max_x, max_y] = bounds(&boxes);
+        let [min_x, min_y, max_x, max_y] = geom::bounds(boxes.iter().copied());
         let total: f64 = segs.iter().map(|s| dist2(pt(s.a), pt(s.b)).sqrt()).sum();
         let cell = (total / segs.len().max(1) as f64)
             .max((max_x - min_x).max(max_y - min_y) / 1024.0)

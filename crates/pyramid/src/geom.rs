@@ -6,7 +6,7 @@
 use cdp_cdt::predicates::{orient, Orientation};
 pub use cdp_cdt::Point;
 
-use crate::grid::{bounds, CellGrid, Layout};
+use crate::grid::{CellGrid, Layout};
 
 /// The plane through three points, for linear interpolation of heights on a triangle.
 ///
@@ -227,7 +227,12 @@ impl TriangleGrid {
             .map(|t| bbox(t.map(|v| xy[v as usize])))
             .collect();
         let cells = (tris.len() / 2).max(1) as f64;
-        let layout = Layout::by_count(bounds(&boxes), cells, 4096, f64::MIN_POSITIVE);
+        let layout = Layout::by_count(
+            bounds(boxes.iter().copied()),
+            cells,
+            4096,
+            f64::MIN_POSITIVE,
+        );
         TriangleGrid {
             grid: CellGrid::new(layout, &boxes),
             ids: Vec::new(),
@@ -257,6 +262,24 @@ pub fn typical_edge_length(triangles: impl IntoIterator<Item = [Point; 3]>) -> f
         count += 1;
     }
     (4.0 * area / (3f64.sqrt() * count.max(1) as f64)).sqrt()
+}
+
+/// The bounding box `[min_x, min_y, max_x, max_y]` of boxes (of points: `[x, y, x, y]`);
+/// infinite and empty, min above max, when there are none.
+pub fn bounds(boxes: impl IntoIterator<Item = [f64; 4]>) -> [f64; 4] {
+    let mut out = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for b in boxes {
+        out[0] = out[0].min(b[0]);
+        out[1] = out[1].min(b[1]);
+        out[2] = out[2].max(b[2]);
+        out[3] = out[3].max(b[3]);
+    }
+    out
 }
 
 /// The bounding box `[min_x, min_y, max_x, max_y]` of a triangle.

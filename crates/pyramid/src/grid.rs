@@ -90,24 +90,6 @@ impl Layout {
     }
 }
 
-/// The bounding box `[min_x, min_y, max_x, max_y]` of boxes (infinite and empty, min above
-/// max, when there are none).
-pub(crate) fn bounds(boxes: &[[f64; 4]]) -> [f64; 4] {
-    let mut out = [
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    ];
-    for b in boxes {
-        out[0] = out[0].min(b[0]);
-        out[1] = out[1].min(b[1]);
-        out[2] = out[2].max(b[2]);
-        out[3] = out[3].max(b[3]);
-    }
-    out
-}
-
 /// Item ids `0..n` in buckets: item `i` is in every cell its box `boxes[i]` meets.
 pub(crate) struct CellGrid {
     layout: Layout,
@@ -174,6 +156,7 @@ impl CellGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geom::bounds;
 
     #[test]
     fn items_are_found_in_the_cells_their_boxes_meet() {
@@ -183,7 +166,7 @@ mod tests {
             [9.5, 9.5, 10.0, 10.0],
         ];
         for layout in [
-            Layout::by_count(bounds(&boxes), 25.0, 64, f64::MIN_POSITIVE),
+            Layout::by_count(bounds(boxes), 25.0, 64, f64::MIN_POSITIVE),
             Layout::square(0.0, 0.0, 2.0, 5, 5),
         ] {
             let g = CellGrid::new(layout, &boxes);
@@ -198,7 +181,7 @@ mod tests {
             assert_eq!(g.buckets().map(<[u32]>::len).sum::<usize>(), g.items.len());
         }
         let empty = CellGrid::new(
-            Layout::by_count(bounds(&[]), 1.0, 64, f64::MIN_POSITIVE),
+            Layout::by_count(bounds([]), 1.0, 64, f64::MIN_POSITIVE),
             &[],
         );
         assert!(empty.at(0.0, 0.0).is_empty() && empty.in_box([0.0, 0.0, 1.0, 1.0]).count() == 0);

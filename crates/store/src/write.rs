@@ -2,6 +2,7 @@
 
 use crate::json::{bounds_to_json, levels_to_json};
 use crate::{bulk, rtree, StoreError, APPLICATION_ID, FORMAT_VERSION, SCHEMA_SQL};
+use cdp_pyramid::geom::bounds;
 use cdp_pyramid::{Point3, Pyramid};
 use rusqlite::{params, Connection, OpenFlags, Transaction};
 use std::path::{Path, PathBuf};
@@ -217,19 +218,7 @@ fn validate(p: &Pyramid) -> Result<(), StoreError> {
 
 /// `[min_x, min_y, max_x, max_y]` of the points (an empty box if there are none).
 fn bbox(pts: impl IntoIterator<Item = Point3>) -> [f64; 4] {
-    let mut b = [
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    ];
-    for q in pts {
-        b[0] = b[0].min(q.x);
-        b[1] = b[1].min(q.y);
-        b[2] = b[2].max(q.x);
-        b[3] = b[3].max(q.y);
-    }
-    b
+    bounds(pts.into_iter().map(|q| [q.x, q.y, q.x, q.y]))
 }
 
 fn write_file(
