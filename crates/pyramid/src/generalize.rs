@@ -179,10 +179,9 @@ pub fn find(
 }
 
 /// The search graph SG of §2.2 for one level: G_c' (the segments of L not in the level)
-/// transformed by step 2a (`step_2a`), step 2b (`step_2b`) and
-/// step 1 (`step_1`). Its vertices in the level (S_i) are the marked ones; the
-/// depth-first search (`dfs`) from each of them finds the paths that
-/// γ (`within_gamma`) lets an edge pq stand for.
+/// transformed by step 2a (`step_2a`), step 2b (`step_2b`) and step 1 (`step_1`). Its
+/// vertices in the level (S_i) are the marked ones; the depth-first search (`dfs`) from
+/// each of them finds the paths that γ (`within_gamma`) lets an edge pq stand for.
 pub struct SearchGraph<'a> {
     cdt: &'a Cdt,
     /// L, all the segments.
