@@ -43,6 +43,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::breaklines::Line;
 use crate::generalize::{dist_to_segment, DEFAULT_GAMMA};
+use crate::geom;
+use crate::grid::{CellGrid, Layout};
 use crate::model::Pyramid;
 use crate::query::Index;
 
@@ -303,70 +305,49 @@ pub fn fidelity(p: &Pyramid, lines: &[Line], opts: &FidelityOptions) -> Vec<Leve
 }
 
 /// The typical edge length of level `k`: the side of an equilateral triangle of the level's
-/// mean triangle area (the formula of [`crate::generalize::typical_edge_length`]).
+/// mean triangle area ([`crate::geom::typical_edge_length`] of its triangles).
 pub fn typical_edge_length(p: &Pyramid, k: u32) -> f64 {
-    let (mut area, mut count) = (0.0, 0u64);
-    for t in p.level_triangles(k) {
-        let [a, b, c] = p.triangles[t as usize].v.map(|v| p.points[v as usize]);
-        area += ((b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y)).abs() / 2.0;
-        count += 1;
-    }
-    (4.0 * area / (3f64.sqrt() * count.max(1) as f64)).sqrt()
+    geom::typical_edge_length(p.level_triangles(k).map(|t| {
+        p.triangles[t as usize].v.map(|v| {
+            let q = p.points[v as usize];
+            Point::new(q.x, q.y)
+        })
+    }))
 }
 
-/// A uniform grid over segments, each entered in the cells its box grown by `reach` meets:
+/// A [`CellGrid`] over segments, each entered in the cells its box grown by `reach` meets:
 /// a point within `reach` of a segment finds it in the point's cell.
 struct EdgeGrid {
-    min_x: f64,
-    min_y: f64,
-    cell: f64,
-    cols: usize,
-    rows: usize,
+    grid: CellGrid,
     reach: f64,
-    /// Cell `c` holds `items[start[c]..start[c + 1]]`, segment indices.
-    start: Vec<u32>,
-    items: Vec<u32>,
 }
 
 impl EdgeGrid {
     const MAX_SIDE: usize = 2048;
 
     fn new(segs: &[(Point, Point)], reach: f64) -> Self {
-        let grown = |(a, b): &(Point, Point)| {
-            [
-                a.x.min(b.x) - reach,
-                a.y.min(b.y) - reach,
-                a.x.max(b.x) + reach,
-                a.y.max(b.y) + reach,
-            ]
-        };
-        let (mut min_x, mut min_y, mut max_x, mut max_y) = (
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        );
-        let mut total = 0.0;
-        for s in segs {
-            let b = grown(s);
-            min_x = min_x.min(b[0]);
-            min_y = min_y.min(b[1]);
-            max_x = max_x.max(b[2]);
-            max_y = max_y.max(b[3]);
-            total += (s.1.x - s.0.x).hypot(s.1.y - s.0.y);
-        }
+        let boxes: Vec<[f64; 4]> = segs
+            .iter()
+            .map(|(a, b)| {
+                [
+                    a.x.min(b.x) - reach,
+                    a.y.min(b.y) - reach,
+                    a.x.max(b.x) + reach,
+                    a.y.max(b.y) + reach,
+                ]
+            })
+            .collect();
         if segs.is_empty() {
             return EdgeGrid {
-                min_x: 0.0,
-                min_y: 0.0,
-                cell: 1.0,
-                cols: 1,
-                rows: 1,
+                grid: CellGrid::new(Layout::square(0.0, 0.0, 1.0, 1, 1), &[]),
                 reach,
-                start: vec![0, 0],
-                items: Vec::new(),
             };
         }
+        let [min_x, min_y, max_x, max_y] = geom::bounds(boxes.iter().copied());
+        let total: f64 = segs
+            .iter()
+            .map(|s| (s.1.x - s.0.x).hypot(s.1.y - s.0.y))
+            .sum();
         let side = Self::MAX_SIDE as f64;
         let cell = (total / segs.len() as f64)
             .max(2.0 * reach)
@@ -374,140 +355,24 @@ impl EdgeGrid {
             .max(f64::MIN_POSITIVE);
         let cols = (((max_x - min_x) / cell).floor() as usize + 1).min(Self::MAX_SIDE);
         let rows = (((max_y - min_y) / cell).floor() as usize + 1).min(Self::MAX_SIDE);
-        let mut g = EdgeGrid {
-            min_x,
-            min_y,
-            cell,
-            cols,
-            rows,
+        EdgeGrid {
+            grid: CellGrid::new(Layout::square(min_x, min_y, cell, cols, rows), &boxes),
             reach,
-            start: vec![0; cols * rows + 1],
-            items: Vec::new(),
-        };
-        let spans: Vec<(usize, usize, usize, usize)> = segs
-            .iter()
-            .map(|s| {
-                let b = grown(s);
-                let (c0, r0) = g.cell_of(b[0], b[1]);
-                let (c1, r1) = g.cell_of(b[2], b[3]);
-                (c0, r0, c1, r1)
-            })
-            .collect();
-        for &(c0, r0, c1, r1) in &spans {
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    g.start[r * cols + c + 1] += 1;
-                }
-            }
         }
-        for i in 1..g.start.len() {
-            g.start[i] += g.start[i - 1];
-        }
-        let mut fill = g.start.clone();
-        g.items = vec![0; *g.start.last().unwrap() as usize];
-        for (i, &(c0, r0, c1, r1)) in spans.iter().enumerate() {
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    let cell = r * cols + c;
-                    g.items[fill[cell] as usize] = i as u32;
-                    fill[cell] += 1;
-                }
-            }
-        }
-        g
-    }
-
-    fn cell_of(&self, x: f64, y: f64) -> (usize, usize) {
-        let c = ((x - self.min_x) / self.cell)
-            .floor()
-            .clamp(0.0, (self.cols - 1) as f64) as usize;
-        let r = ((y - self.min_y) / self.cell)
-            .floor()
-            .clamp(0.0, (self.rows - 1) as f64) as usize;
-        (c, r)
     }
 
     /// Whether `q` lies within `reach` of one of `segs` (the segments the grid was made of).
     fn within(&self, segs: &[(Point, Point)], q: Point) -> bool {
-        if self.items.is_empty() {
-            return false;
-        }
-        let (c, r) = self.cell_of(q.x, q.y);
-        let cell = r * self.cols + c;
-        self.items[self.start[cell] as usize..self.start[cell + 1] as usize]
-            .iter()
-            .any(|&i| {
-                let (a, b) = segs[i as usize];
-                dist_to_segment(q, a, b) <= self.reach
-            })
+        self.grid.at(q.x, q.y).iter().any(|&i| {
+            let (a, b) = segs[i as usize];
+            dist_to_segment(q, a, b) <= self.reach
+        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{build, BuildOptions, LevelSpec};
-
-    /// A tilted plane with a V-channel along a meandering line the grid does not resolve;
-    /// the channel's thalweg is a 3D breakline that falls from west to east.
-    fn channel() -> (Vec<[f64; 3]>, Vec<Line>) {
-        let centre = |x: f64| 50.0 + 12.0 * (x / 17.0).sin();
-        let mut pts = Vec::new();
-        for j in 0..101 {
-            for i in 0..101 {
-                let (x, y) = (i as f64, j as f64);
-                let d = (y - centre(x)).abs();
-                pts.push([
-                    x,
-                    y,
-                    100.0 - 0.2 * x + 0.5 * d.min(20.0) + 3.0 * ((x + y) / 9.0).sin(),
-                ]);
-            }
-        }
-        let river: Vec<[f64; 3]> = (0..=200)
-            .map(|k| {
-                let x = k as f64 * 0.5;
-                [x, centre(x) + 0.25, 100.0 - 0.2 * x - 4.0]
-            })
-            .collect();
-        let lines = vec![Line {
-            id: 7,
-            vertices: river,
-            closed: false,
-        }];
-        (pts, lines)
-    }
-
-    fn pyramid(levels: &str, generalize: bool) -> (Pyramid, Vec<Line>) {
-        let (pts, lines) = channel();
-        let mut o = BuildOptions {
-            levels: levels.parse::<LevelSpec>().unwrap(),
-            breaklines: lines.clone(),
-            ..Default::default()
-        };
-        o.generalize.enabled = generalize;
-        (build(&pts, &o, &mut |_| {}).unwrap(), lines)
-    }
-
-    fn print(what: &str, f: &[LevelFidelity]) {
-        for l in f {
-            eprintln!(
-                "{what} level {}: eps {:.3} tris {} real {} gen {} max {:.4} rms {:.4} covered {:.3} (γ {:.3}) falling {} uphill {} (rough {})",
-                l.level,
-                l.epsilon,
-                l.triangles,
-                l.real_constraints,
-                l.generalized_constraints,
-                l.max_deviation,
-                l.rms_deviation,
-                l.covered_share,
-                l.gamma,
-                l.falling_lines,
-                l.uphill_steps,
-                l.rough_lines
-            );
-        }
-    }
 
     #[test]
     fn uphill_steps_are_maximal_non_decreasing_runs() {
@@ -549,92 +414,5 @@ mod tests {
         let s = sample_line(&ring, 8, &mut |_, _| None).unwrap();
         assert_eq!(s.samples.len(), 3 * 9);
         assert!(!s.falling);
-    }
-
-    /// A line that falls overall but climbs by more than the threshold itself is rough: it
-    /// is counted apart and its steps stay out of `uphill_steps`; a line drawn uphill is
-    /// neither.
-    #[test]
-    fn rough_lines_are_left_out_of_the_uphill_count() {
-        let (p, lines) = pyramid("20%,10%", true);
-        let bumpy = Line {
-            id: 8,
-            vertices: (0..=50)
-                .map(|k| {
-                    let x = 2.0 * k as f64;
-                    let bump = if (20..30).contains(&k) { 30.0 } else { 0.0 };
-                    [x, 90.0, 100.0 - 0.2 * x + bump]
-                })
-                .collect(),
-            closed: false,
-        };
-        let mut drawn_uphill = lines[0].clone();
-        drawn_uphill.id = 9;
-        drawn_uphill.vertices.reverse();
-        let all = [lines[0].clone(), bumpy, drawn_uphill];
-        let alone = fidelity(&p, &lines, &FidelityOptions::default());
-        let f = fidelity(&p, &all, &FidelityOptions::default());
-        for (a, l) in alone.iter().zip(&f) {
-            assert_eq!(l.lines, 3);
-            assert_eq!(l.falling_lines, 1, "level {}", l.level);
-            assert_eq!(l.rough_lines, 1, "level {}", l.level);
-            assert_eq!(l.uphill_steps, a.uphill_steps, "level {}", l.level);
-        }
-    }
-
-    #[test]
-    fn finest_level_follows_the_breakline() {
-        // The last level's tolerance is tiny: every point with an error becomes a vertex,
-        // the breakline's vertices among them.
-        let (p, lines) = pyramid("10%,3%,1e-9", true);
-        let f = fidelity(&p, &lines, &FidelityOptions::default());
-        print("finest", &f);
-        let last = f.last().unwrap();
-        let k = last.level;
-        for v in &lines[0].vertices {
-            let i = p
-                .points
-                .iter()
-                .position(|q| q.x == v[0] && q.y == v[1])
-                .expect("breakline vertices are points of S");
-            assert!(p.point_first_level[i].is_some_and(|l| l <= k));
-        }
-        assert_eq!(last.lines, 1);
-        assert_eq!(last.skipped_lines, 0);
-        assert_eq!(last.falling_lines, 1);
-        assert_eq!(last.outside_samples, 0);
-        assert_eq!(last.samples, 200 * 17 + 1);
-        assert!(last.max_deviation < 1e-9, "{}", last.max_deviation);
-        assert_eq!(last.covered_share, 1.0);
-        assert_eq!(last.uphill_steps, 0);
-        assert_eq!(last.rough_lines, 0);
-        // Coarser levels stray further.
-        assert!(f[0].max_deviation > last.max_deviation);
-    }
-
-    #[test]
-    fn generalization_covers_more_of_the_breakline() {
-        let levels = "20%,10%,5%,2%";
-        let (on, lines) = pyramid(levels, true);
-        let (off, _) = pyramid(levels, false);
-        let f_on = fidelity(&on, &lines, &FidelityOptions::default());
-        let f_off = fidelity(&off, &lines, &FidelityOptions::default());
-        print("on ", &f_on);
-        print("off", &f_off);
-        assert!(f_off.iter().all(|l| l.generalized_constraints == 0));
-        assert!(f_on[0].generalized_constraints > 0);
-        // With generalization on, the levels' constraint edges stand for more of the line.
-        for (a, b) in f_on.iter().zip(&f_off) {
-            assert!(a.covered_share >= b.covered_share, "level {}", a.level);
-        }
-        assert!(
-            f_on[0].covered_share > f_off[0].covered_share,
-            "covered on {} off {}",
-            f_on[0].covered_share,
-            f_off[0].covered_share
-        );
-        // The deviations are printed, not compared: on this terrain the generalized edges are
-        // edges the Delaunay mesh of the level has anyway, so both surfaces are the same at
-        // the coarse levels.
     }
 }

@@ -1,7 +1,12 @@
-//! Small geometric helpers shared by the builder, the check and the queries.
+//! Small geometric helpers shared by the builder, the check, the queries and the store.
+//!
+//! A box is `[min_x, min_y, max_x, max_y]` and is closed: touching counts. Every test here
+//! is exact for finite input (orientations through [`cdp_cdt::predicates`]).
 
 use cdp_cdt::predicates::{orient, Orientation};
-use cdp_cdt::Point;
+pub use cdp_cdt::Point;
+
+use crate::grid::{CellGrid, Layout};
 
 /// The plane through three points, for linear interpolation of heights on a triangle.
 ///
@@ -62,6 +67,41 @@ pub fn interpolate(t: [[f64; 3]; 3], q: Point) -> f64 {
         return (t[0][2] + t[1][2] + t[2][2]) / 3.0;
     }
     (w[0] * t[0][2] + w[1] * t[1][2] + w[2] * t[2][2]) / total
+}
+
+/// The height at `q` of the triangle `t` (corners x, y, z; either orientation) if the
+/// closed triangle contains `q`; `None` if it does not or if `t` is degenerate.
+///
+/// Containment is exact. The height is the barycentric combination of the corner heights
+/// with weights `orient(opposite edge, q) / sum`, so it is exactly a corner's z at that
+/// corner and a combination of the two ends on an edge. This is the store's point query;
+/// it rounds differently from [`interpolate`] (other weights, divided before the sum), so
+/// the two are kept apart rather than one serving both.
+pub fn height_in_triangle(t: [[f64; 3]; 3], q: Point) -> Option<f64> {
+    let c = |k: usize| robust::Coord {
+        x: t[k][0],
+        y: t[k][1],
+    };
+    let p = robust::Coord { x: q.x, y: q.y };
+    let sign = match orient(
+        Point::new(t[0][0], t[0][1]),
+        Point::new(t[1][0], t[1][1]),
+        Point::new(t[2][0], t[2][1]),
+    ) {
+        Orientation::CounterClockwise => 1.0,
+        Orientation::Clockwise => -1.0,
+        Orientation::Collinear => return None,
+    };
+    // Opposite each corner: the orientation of its opposite edge with q.
+    let da = sign * robust::orient2d(c(1), c(2), p);
+    let db = sign * robust::orient2d(c(2), c(0), p);
+    let dc = sign * robust::orient2d(c(0), c(1), p);
+    if da < 0.0 || db < 0.0 || dc < 0.0 {
+        return None;
+    }
+    let sum = da + db + dc;
+    // sum > 0: q cannot lie on the lines of all three edges of a proper triangle.
+    Some((da / sum) * t[0][2] + (db / sum) * t[1][2] + (dc / sum) * t[2][2])
 }
 
 /// Whether `p` lies in the closed counter-clockwise triangle `t` (exact).
@@ -172,17 +212,10 @@ pub fn convex_hull(points: &[Point]) -> Vec<u32> {
 }
 
 /// A uniform grid of buckets over the triangles of one level (their bounding boxes), for
-/// locating points independently of the builder's structures.
+/// locating points independently of the builder's structures: a [`CellGrid`] of about one
+/// cell per two triangles.
 pub(crate) struct TriangleGrid {
-    min_x: f64,
-    min_y: f64,
-    sx: f64,
-    sy: f64,
-    cols: usize,
-    rows: usize,
-    /// Bucket `c` holds `items[start[c]..start[c + 1]]`, local triangle indices.
-    start: Vec<u32>,
-    items: Vec<u32>,
+    grid: CellGrid,
     /// Local index -> stored triangle id (filled after the error pass).
     pub(crate) ids: Vec<u32>,
 }
@@ -193,104 +226,60 @@ impl TriangleGrid {
             .iter()
             .map(|t| bbox(t.map(|v| xy[v as usize])))
             .collect();
-        let (mut min_x, mut min_y, mut max_x, mut max_y) = (
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        );
-        for b in &boxes {
-            min_x = min_x.min(b[0]);
-            min_y = min_y.min(b[1]);
-            max_x = max_x.max(b[2]);
-            max_y = max_y.max(b[3]);
-        }
         let cells = (tris.len() / 2).max(1) as f64;
-        let (w, h) = (
-            (max_x - min_x).max(f64::MIN_POSITIVE),
-            (max_y - min_y).max(f64::MIN_POSITIVE),
+        let layout = Layout::by_count(
+            bounds(boxes.iter().copied()),
+            cells,
+            4096,
+            f64::MIN_POSITIVE,
         );
-        let cols = ((cells * w / h).sqrt().ceil() as usize).clamp(1, 4096);
-        let rows = ((cells / cols as f64).ceil() as usize).clamp(1, 4096);
-        let mut g = TriangleGrid {
-            min_x,
-            min_y,
-            sx: cols as f64 / w,
-            sy: rows as f64 / h,
-            cols,
-            rows,
-            start: vec![0; cols * rows + 1],
-            items: Vec::new(),
+        TriangleGrid {
+            grid: CellGrid::new(layout, &boxes),
             ids: Vec::new(),
-        };
-        if tris.is_empty() {
-            return g;
         }
-        for b in &boxes {
-            let (c0, r0, c1, r1) = g.span(*b);
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    g.start[r * cols + c + 1] += 1;
-                }
-            }
-        }
-        for i in 1..g.start.len() {
-            g.start[i] += g.start[i - 1];
-        }
-        let mut fill = g.start.clone();
-        g.items = vec![0; *g.start.last().unwrap() as usize];
-        for (t, b) in boxes.iter().enumerate() {
-            let (c0, r0, c1, r1) = g.span(*b);
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    let cell = r * cols + c;
-                    g.items[fill[cell] as usize] = t as u32;
-                    fill[cell] += 1;
-                }
-            }
-        }
-        g
     }
 
-    fn cell_of(&self, x: f64, y: f64) -> (usize, usize) {
-        let c = ((x - self.min_x) * self.sx)
-            .floor()
-            .clamp(0.0, (self.cols - 1) as f64) as usize;
-        let r = ((y - self.min_y) * self.sy)
-            .floor()
-            .clamp(0.0, (self.rows - 1) as f64) as usize;
-        (c, r)
-    }
-
-    fn span(&self, b: [f64; 4]) -> (usize, usize, usize, usize) {
-        let (c0, r0) = self.cell_of(b[0], b[1]);
-        let (c1, r1) = self.cell_of(b[2], b[3]);
-        (c0, r0, c1, r1)
-    }
-
+    /// The local indices of the triangles whose boxes meet the cell of `p`.
     pub(crate) fn candidates(&self, p: Point) -> &[u32] {
-        if self.items.is_empty() {
-            return &[];
-        }
-        let (c, r) = self.cell_of(p.x, p.y);
-        let cell = r * self.cols + c;
-        &self.items[self.start[cell] as usize..self.start[cell + 1] as usize]
+        self.grid.at(p.x, p.y)
     }
 
+    /// The local indices of the triangles whose boxes meet the cells of the box `b` (a
+    /// triangle once per cell).
     pub(crate) fn candidates_in_box(&self, b: [f64; 4]) -> impl Iterator<Item = u32> + '_ {
-        let (c0, r0, c1, r1) = if self.items.is_empty() {
-            (1, 1, 0, 0)
-        } else {
-            self.span(b)
-        };
-        (r0..=r1)
-            .flat_map(move |r| (c0..=c1).map(move |c| r * self.cols + c))
-            .flat_map(move |cell| {
-                self.items[self.start[cell] as usize..self.start[cell + 1] as usize]
-                    .iter()
-                    .copied()
-            })
+        self.grid.in_box(b)
     }
+}
+
+/// The typical edge length of a mesh given by its triangles: the side of an equilateral
+/// triangle of their mean area, h = sqrt(4 A / (√3 T)) (T taken as 1 when there are none).
+/// The one formula behind [`crate::generalize::typical_edge_length`] (a level being built)
+/// and [`crate::fidelity::typical_edge_length`] (a stored level).
+pub fn typical_edge_length(triangles: impl IntoIterator<Item = [Point; 3]>) -> f64 {
+    let (mut area, mut count) = (0.0, 0u64);
+    for [a, b, c] in triangles {
+        area += ((b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y)).abs() / 2.0;
+        count += 1;
+    }
+    (4.0 * area / (3f64.sqrt() * count.max(1) as f64)).sqrt()
+}
+
+/// The bounding box `[min_x, min_y, max_x, max_y]` of boxes (of points: `[x, y, x, y]`);
+/// infinite and empty, min above max, when there are none.
+pub fn bounds(boxes: impl IntoIterator<Item = [f64; 4]>) -> [f64; 4] {
+    let mut out = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for b in boxes {
+        out[0] = out[0].min(b[0]);
+        out[1] = out[1].min(b[1]);
+        out[2] = out[2].max(b[2]);
+        out[3] = out[3].max(b[3]);
+    }
+    out
 }
 
 /// The bounding box `[min_x, min_y, max_x, max_y]` of a triangle.
@@ -303,29 +292,61 @@ pub fn bbox(t: [Point; 3]) -> [f64; 4] {
     ]
 }
 
-/// Whether the closed triangle `t` (counter-clockwise) and the closed box
-/// `[min_x, min_y, max_x, max_y]` meet (exact).
-pub fn triangle_meets_box(t: [Point; 3], b: [f64; 4]) -> bool {
-    let tb = bbox(t);
-    if tb[2] < b[0] || tb[0] > b[2] || tb[3] < b[1] || tb[1] > b[3] {
-        return false;
-    }
-    let inside_box = |p: Point| b[0] <= p.x && p.x <= b[2] && b[1] <= p.y && p.y <= b[3];
-    if t.iter().any(|&p| inside_box(p)) {
-        return true;
-    }
-    let corners = [
+/// Whether `p` lies in the closed box `b`.
+#[inline]
+pub fn point_in_box(p: Point, b: [f64; 4]) -> bool {
+    b[0] <= p.x && p.x <= b[2] && b[1] <= p.y && p.y <= b[3]
+}
+
+/// Whether two boxes are apart (no common point); float comparisons are exact.
+fn apart(a: [f64; 4], b: [f64; 4]) -> bool {
+    a[2] < b[0] || a[0] > b[2] || a[3] < b[1] || a[1] > b[3]
+}
+
+/// The corners of a box, counter-clockwise from `(min_x, min_y)`.
+fn corners(b: [f64; 4]) -> [Point; 4] {
+    [
         Point::new(b[0], b[1]),
         Point::new(b[2], b[1]),
         Point::new(b[2], b[3]),
         Point::new(b[0], b[3]),
-    ];
-    if corners.iter().any(|&c| in_closed_triangle(t, c)) {
+    ]
+}
+
+/// Whether the closed segment ab meets a side of the box with corners `k`.
+fn meets_boundary(a: Point, b: Point, k: &[Point; 4]) -> bool {
+    (0..4).any(|j| segments_meet(a, b, k[j], k[(j + 1) % 4]))
+}
+
+/// Whether the closed segment ab (a point if a = b) meets the closed box `b` (exact).
+pub fn segment_meets_box(a: Point, b: Point, bx: [f64; 4]) -> bool {
+    if point_in_box(a, bx) || point_in_box(b, bx) {
         return true;
     }
-    (0..3).any(|i| {
-        (0..4).any(|j| segments_meet(t[i], t[(i + 1) % 3], corners[j], corners[(j + 1) % 4]))
-    })
+    let sb = [a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y)];
+    !apart(sb, bx) && meets_boundary(a, b, &corners(bx))
+}
+
+/// Whether the closed triangle `t` (either orientation, degenerate allowed) and the closed
+/// box `b` meet (exact): a corner of `t` lies in the box, a corner of the box in `t`, or an
+/// edge of `t` crosses a side of the box.
+pub fn triangle_meets_box(t: [Point; 3], b: [f64; 4]) -> bool {
+    if apart(bbox(t), b) {
+        return false;
+    }
+    if t.iter().any(|&p| point_in_box(p, b)) {
+        return true;
+    }
+    let k = corners(b);
+    let ccw = match orient(t[0], t[1], t[2]) {
+        Orientation::CounterClockwise => Some(t),
+        Orientation::Clockwise => Some([t[0], t[2], t[1]]),
+        Orientation::Collinear => None,
+    };
+    if ccw.is_some_and(|t| k.iter().any(|&c| in_closed_triangle(t, c))) {
+        return true;
+    }
+    (0..3).any(|i| meets_boundary(t[i], t[(i + 1) % 3], &k))
 }
 
 /// Whether two closed segments share a point (exact).
@@ -381,6 +402,60 @@ mod tests {
             .map(|i| Point::new(i as f64, 2.0 * i as f64))
             .collect();
         assert!(convex_hull(&line).len() < 3);
+    }
+
+    fn p(x: f64, y: f64) -> Point {
+        Point::new(x, y)
+    }
+
+    #[test]
+    fn triangle_box_cases() {
+        let t = [p(0.0, 0.0), p(4.0, 0.0), p(0.0, 4.0)];
+        let tc = [t[0], t[2], t[1]]; // clockwise
+        for t in [t, tc] {
+            assert!(triangle_meets_box(t, [1.0, 1.0, 1.5, 1.5])); // box inside
+            assert!(triangle_meets_box(t, [-1.0, -1.0, 5.0, 5.0])); // tri inside
+            assert!(triangle_meets_box(t, [2.0, 2.0, 3.0, 3.0])); // touches hypotenuse
+            assert!(!triangle_meets_box(t, [2.0 + 1e-12, 2.0 + 1e-12, 3.0, 3.0]));
+            assert!(triangle_meets_box(t, [4.0, 0.0, 4.0, 0.0])); // point box on vertex
+            assert!(triangle_meets_box(t, [1.0, 1.0, 1.0, 1.0])); // point box inside
+            assert!(triangle_meets_box(t, [-1.0, 1.0, 5.0, 1.5])); // crossing band
+            assert!(!triangle_meets_box(t, [3.0, 3.0, 5.0, 5.0]));
+            assert!(!triangle_meets_box(t, [-2.0, -2.0, -1.0, 5.0]));
+        }
+        // degenerate triangle: a segment from (0,0) to (4,4)
+        let d = [p(0.0, 0.0), p(2.0, 2.0), p(4.0, 4.0)];
+        assert!(triangle_meets_box(d, [1.0, 0.0, 3.0, 1.0]));
+        assert!(!triangle_meets_box(d, [2.0, 0.0, 3.0, 1.0]));
+        assert!(!triangle_meets_box(d, [5.0, 5.0, 6.0, 6.0]));
+    }
+
+    #[test]
+    fn heights_in_triangles() {
+        let t = [[0.0, 0.0, 1.0], [4.0, 0.0, 5.0], [0.0, 4.0, 9.0]];
+        let tc = [t[0], t[2], t[1]];
+        for t in [t, tc] {
+            for v in t {
+                assert_eq!(height_in_triangle(t, p(v[0], v[1])), Some(v[2]));
+            }
+            assert_eq!(height_in_triangle(t, p(2.0, 0.0)), Some(3.0));
+            assert_eq!(height_in_triangle(t, p(1.0, 1.0)), Some(1.0 + 1.0 + 2.0));
+            assert_eq!(height_in_triangle(t, p(2.0, 2.0)), Some(7.0)); // on the hypotenuse
+            assert_eq!(height_in_triangle(t, p(2.0, 2.0 + 1e-12)), None);
+            assert_eq!(height_in_triangle(t, p(-1e-300, 1.0)), None);
+        }
+        let d = [[0.0, 0.0, 0.0], [2.0, 2.0, 0.0], [4.0, 4.0, 0.0]];
+        assert_eq!(height_in_triangle(d, p(1.0, 1.0)), None);
+    }
+
+    #[test]
+    fn segment_box_cases() {
+        let (a, b) = (p(0.0, 0.0), p(4.0, 4.0));
+        assert!(segment_meets_box(a, b, [1.0, 0.0, 3.0, 1.0]));
+        assert!(segment_meets_box(a, b, [1.0, 1.0, 1.0, 1.0]));
+        assert!(!segment_meets_box(a, b, [2.0, 0.0, 3.0, 1.0]));
+        assert!(segment_meets_box(a, a, [0.0, 0.0, 0.0, 0.0]));
+        assert!(!segment_meets_box(a, a, [0.5, 0.0, 1.0, 0.0]));
     }
 
     #[test]

@@ -7,6 +7,7 @@ pub mod check;
 pub mod fidelity;
 pub mod generalize;
 pub mod geom;
+mod grid;
 pub mod levels;
 pub mod model;
 pub mod query;
