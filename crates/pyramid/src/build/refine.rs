@@ -120,7 +120,7 @@ pub(super) fn corners(cdt: &Cdt, t: TriangleId) -> [[f64; 3]; 3] {
 fn containing(loc: &Location) -> Option<TriangleId> {
     match *loc {
         Location::InTriangle(t) => Some(t),
-        Location::OnEdge(e) => Some(TriangleId(e.0 / 3)),
+        Location::OnEdge(e) => Some(e.triangle()),
         _ => None,
     }
 }
