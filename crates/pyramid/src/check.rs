@@ -1,23 +1,54 @@
 //! The pyramid's self-check: every violation, with exact predicates for all topology.
 //!
-//! Per level k: the level's triangles rebuilt as a mesh pass the kernel's check (twins,
-//! orientation, Euler, convex hull, locally Delaunay except across constraints, all
-//! constraints present); the mesh's corners are the corners of the data's convex hull
-//! (the level tiles the hull); its vertices are the points with `first_level <= k`
-//! (so levels nest); E(CDT_k), recomputed by locating every data point afresh, is at most
-//! ε_k, matches the stored figures, and does not grow from level to level. Across levels:
-//! lifetimes are consistent, identical triangles are stored once, and each replaced
-//! triangle is linked to exactly the triangles of the next level that overlap it.
+//! [`check`] calls one function per property, in this order; the paper's terms are ε_i
+//! (the tolerance of level i), CDT_i (its mesh), S_i (its vertices), L_i (the breakline
+//! segments with both ends in S_i), γ (how far a generalized edge may stray from its path),
+//! lifetimes and links (§2.1, pyramid properties 1–3):
+//!
+//! * `well_formed` — there are levels and a first level per point, every id refers to a
+//!   record, and every **lifetime** lies within the levels; the check stops here if not;
+//! * `stored_once` — identical triangles are stored once (**lifetimes** do not meet);
+//! * `real_edges_are_segments` — a real constraint edge is a segment of L and lives from
+//!   the level both its ends enter S_i (**L_i**);
+//! * `generalized_within_gamma` — a generalized edge's path stays within **γ**(ε_i) of it;
+//!
+//! then per level k, on one `Level` (its triangles and vertices, gathered once):
+//!
+//! * `counts_match` — the level's triangle and vertex counts are the stored ones;
+//! * `nested` — the vertices are exactly the points with `first_level <= k`
+//!   (S_k ⊆ S_{k+1}, **nesting**);
+//! * `breaklines_present` — every segment with both ends in S_k is a real constraint edge
+//!   of the level (**L_k** present);
+//! * `kernel` — the triangles rebuilt as a mesh pass the kernel's check (twins,
+//!   orientation, Euler, convex hull, locally Delaunay except across constraints, all
+//!   constraints present): **CDT_k** is a constrained Delaunay triangulation;
+//! * `tiles_hull` — the mesh's corners are the corners of the data's convex hull;
+//! * `locate` (no property: the measurement the next three judge) — every data point that
+//!   is not a vertex located afresh in the level's triangles, by its own grid, and its
+//!   vertical error measured;
+//! * `within_line_tolerances` — breakline vertices within `line_tolerance × ε_k`, and the
+//!   vertices of the lines that are rivers at ε_k within `river_tolerance × ε_k`;
+//! * `covered_once` — every data point lies in a triangle, none strictly inside two (the
+//!   level tiles the hull);
+//! * `error_within_epsilon` — E(CDT_k) ≤ **ε_k**, E and the RMSE match the stored figures,
+//!   and E does not grow from level to level;
+//! * `epsilon_decreasing` — ε_{k+1} < ε_k;
+//!
+//! and across levels:
+//!
+//! * `links_cover_parents` — each replaced triangle is **linked** to exactly the triangles
+//!   of the next level that overlap it, and only across one level.
 //!
 //! Vertical errors are floating-point quantities; they are compared with a relative
 //! tolerance of 1e-9 (a point on a shared edge may be interpolated from either triangle).
 
 use std::collections::{HashMap, HashSet};
 
+use cdp_cdt::predicates::{orient, Orientation::CounterClockwise};
 use cdp_cdt::{Cdt, Point};
 
 use crate::geom::{bbox, convex_hull, in_closed_triangle, interpolate, overlap, TriangleGrid};
-use crate::model::{EdgeKind, Pyramid};
+use crate::model::{EdgeKind, LevelInfo, Pyramid};
 
 /// One violation found by [`check`].
 #[derive(Clone, Debug, PartialEq)]
@@ -74,6 +105,11 @@ fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0)
 }
 
+/// Whether `e` is beyond `limit` by more than the tolerance of [`close`].
+fn beyond(e: f64, limit: f64) -> bool {
+    e > limit && !close(e, limit)
+}
+
 /// Checks everything a pyramid promises and returns every violation found (empty when
 /// the pyramid is valid). Long lists are cut at 20 per kind and level, with a count.
 pub fn check(p: &Pyramid) -> Vec<Violation> {
@@ -81,11 +117,79 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
         list: Vec::new(),
         counts: HashMap::new(),
     };
+    if !well_formed(p, &mut out) {
+        return out.finish();
+    }
+    let data = Data::new(p);
+    stored_once(p, &mut out);
+    real_edges_are_segments(p, &mut out);
+    generalized_within_gamma(p, &data, &mut out);
+    let mut previous_error = f64::INFINITY;
+    let mut finders = Vec::with_capacity(p.levels.len());
+    for k in 0..p.levels.len() as u32 {
+        let level = Level::new(p, k);
+        counts_match(&level, &mut out);
+        nested(p, &level, &mut out);
+        breaklines_present(p, k, &mut out);
+        if let Some(mesh) = kernel(p, &data, &level, &mut out) {
+            tiles_hull(&data, k, &mesh, &mut out);
+        }
+        let finder = Finder::new(&data.xy, &level);
+        let located = locate(&data, &level, &finder);
+        within_line_tolerances(&data, &level, &located, &mut out);
+        covered_once(k, &located, &mut out);
+        previous_error = error_within_epsilon(&level, &located, previous_error, &mut out);
+        epsilon_decreasing(p, k, &mut out);
+        finders.push(finder);
+    }
+    links_cover_parents(p, &data, &finders, &mut out);
+    out.finish()
+}
+
+/// What the check needs of the data once for all levels.
+struct Data {
+    xy: Vec<Point>,
+    z: Vec<f64>,
+    /// The corners of the data's convex hull.
+    hull: HashSet<u32>,
+    /// Per point: whether it is an end of a breakline segment.
+    on_line: Vec<bool>,
+    /// The breaklines as chains of point ids.
+    chains: Vec<Vec<u32>>,
+}
+
+impl Data {
+    fn new(p: &Pyramid) -> Self {
+        let xy: Vec<Point> = p.points.iter().map(|q| Point::new(q.x, q.y)).collect();
+        let mut on_line = vec![false; xy.len()];
+        for v in p.segments.iter().flat_map(|s| [s.a, s.b]) {
+            if let Some(f) = on_line.get_mut(v as usize) {
+                *f = true;
+            }
+        }
+        Data {
+            z: p.points.iter().map(|q| q.z).collect(),
+            hull: convex_hull(&xy).into_iter().collect(),
+            on_line,
+            chains: crate::build::chains(&p.segments),
+            xy,
+        }
+    }
+
+    fn corners(&self, t: [u32; 3]) -> [Point; 3] {
+        t.map(|v| self.xy[v as usize])
+    }
+}
+
+/// There are levels and a first level per point; every triangle, constraint edge and link
+/// refers to existing records; every lifetime lies within the levels (lifetimes). The rest
+/// of the check relies on this: false when violated.
+fn well_formed(p: &Pyramid, out: &mut Out) -> bool {
     let m = p.levels.len() as u32;
     let n = p.points.len();
     if m == 0 {
         out.push(None, "levels", "the pyramid has no levels".into());
-        return out.finish();
+        return false;
     }
     if p.point_first_level.len() != n {
         out.push(
@@ -97,7 +201,7 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
                 p.point_first_level.len()
             ),
         );
-        return out.finish();
+        return false;
     }
     let mut sound = true;
     for (i, t) in p.triangles.iter().enumerate() {
@@ -150,14 +254,12 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
             sound = false;
         }
     }
-    if !sound {
-        return out.finish();
-    }
-    let xy: Vec<Point> = p.points.iter().map(|q| Point::new(q.x, q.y)).collect();
-    let z: Vec<f64> = p.points.iter().map(|q| q.z).collect();
-    let hull: HashSet<u32> = convex_hull(&xy).into_iter().collect();
+    sound
+}
 
-    // Identical triangles are stored once.
+/// Identical triangles are stored once: two records of one triangle have lifetimes that
+/// neither overlap nor touch (lifetimes).
+fn stored_once(p: &Pyramid, out: &mut Out) {
     let mut by_shape: HashMap<[u32; 3], Vec<usize>> = HashMap::new();
     for (i, t) in p.triangles.iter().enumerate() {
         let k = (0..3).min_by_key(|&j| t.v[j]).unwrap();
@@ -176,7 +278,11 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
             }
         }
     }
+}
 
+/// A real constraint edge is a segment of L, and starts at the level at which both its ends
+/// are in S_i (L_i).
+fn real_edges_are_segments(p: &Pyramid, out: &mut Out) {
     let segments: HashSet<(u32, u32)> = p
         .segments
         .iter()
@@ -204,17 +310,19 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
             out.push(None, "breaklines", format!("real constraint edge {i} ({}-{}) starts at level {} but its ends are in from level {born:?}", e.a, e.b, e.first_level));
         }
     }
-    // §2.2, property 3: a generalized edge's path stays within γ of it (γ of the level it
-    // was found at).
+}
+
+/// §2.2, property 3: a generalized edge's path stays within γ of it (γ of the level it was
+/// found at).
+fn generalized_within_gamma(p: &Pyramid, data: &Data, out: &mut Out) {
     for (i, e) in p.edges.iter().enumerate() {
         if e.kind != EdgeKind::Generalized {
             continue;
         }
         let gamma = p.levels[e.first_level as usize].gamma;
-        let (a, b) = (p.points[e.a as usize], p.points[e.b as usize]);
-        let (a, b) = (Point::new(a.x, a.y), Point::new(b.x, b.y));
+        let (a, b) = (data.xy[e.a as usize], data.xy[e.b as usize]);
         for &c in &e.path {
-            let Some(q) = p.points.get(c as usize) else {
+            let Some(&q) = data.xy.get(c as usize) else {
                 out.push(
                     None,
                     "generalized",
@@ -222,273 +330,384 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
                 );
                 continue;
             };
-            let d = crate::generalize::dist_to_segment(Point::new(q.x, q.y), a, b);
-            if d > gamma && !close(d, gamma) {
+            let d = crate::generalize::dist_to_segment(q, a, b);
+            if beyond(d, gamma) {
                 out.push(Some(e.first_level), "generalized", format!("generalized edge {i} ({}-{}): path vertex {c} is {d} from it, beyond γ = {gamma}", e.a, e.b));
             }
         }
     }
-    let mut previous_error = f64::INFINITY;
-    let mut grids: Vec<Option<TriangleGrid>> = (0..m).map(|_| None).collect();
-    let mut on_line = vec![false; n];
-    let chains = crate::build::chains(&p.segments);
-    for s in &p.segments {
-        for v in [s.a, s.b] {
-            if let Some(f) = on_line.get_mut(v as usize) {
-                *f = true;
-            }
+}
+
+/// One level as the per-level properties see it, gathered once.
+struct Level<'a> {
+    k: u32,
+    info: &'a LevelInfo,
+    /// The stored ids of the level's triangles.
+    ids: Vec<u32>,
+    /// Their corners (point ids), in the same order.
+    tris: Vec<[u32; 3]>,
+    /// Per point: whether it is a corner of a triangle of the level.
+    is_vertex: Vec<bool>,
+}
+
+impl<'a> Level<'a> {
+    fn new(p: &'a Pyramid, k: u32) -> Self {
+        let ids: Vec<u32> = p.level_triangles(k).collect();
+        let tris: Vec<[u32; 3]> = ids.iter().map(|&i| p.triangles[i as usize].v).collect();
+        let mut is_vertex = vec![false; p.points.len()];
+        for &v in tris.iter().flatten() {
+            is_vertex[v as usize] = true;
+        }
+        Level {
+            k,
+            info: &p.levels[k as usize],
+            ids,
+            tris,
+            is_vertex,
         }
     }
-    for k in 0..m {
-        let ids: Vec<usize> = (0..p.triangles.len())
-            .filter(|&i| p.triangles[i].first_level <= k && k <= p.triangles[i].last_level)
-            .collect();
-        let tris: Vec<[u32; 3]> = ids.iter().map(|&i| p.triangles[i].v).collect();
-        let cons: Vec<(u32, u32)> = p
-            .edges
-            .iter()
-            .filter(|e| e.first_level <= k && k <= e.last_level)
-            .map(|e| (e.a, e.b))
-            .collect();
-        let info = &p.levels[k as usize];
-        if info.triangles != tris.len() as u64 {
+}
+
+/// The level's triangle and vertex counts are the ones its info states.
+fn counts_match(level: &Level, out: &mut Out) {
+    let (k, info) = (level.k, level.info);
+    if info.triangles != level.tris.len() as u64 {
+        out.push(
+            Some(k),
+            "counts",
+            format!(
+                "{} triangles stored but the level info says {}",
+                level.tris.len(),
+                info.triangles
+            ),
+        );
+    }
+    let vertices = level.is_vertex.iter().filter(|&&b| b).count();
+    if info.vertices != vertices as u64 {
+        out.push(
+            Some(k),
+            "counts",
+            format!(
+                "{vertices} vertices in the triangles but the level info says {}",
+                info.vertices
+            ),
+        );
+    }
+}
+
+/// Nesting: the level's vertices are exactly the points with `first_level <= k`.
+fn nested(p: &Pyramid, level: &Level, out: &mut Out) {
+    let k = level.k;
+    for (v, (&fl, &vertex)) in p.point_first_level.iter().zip(&level.is_vertex).enumerate() {
+        let should = fl.is_some_and(|f| f <= k);
+        if should != vertex {
             out.push(
                 Some(k),
-                "counts",
-                format!(
-                    "{} triangles stored but the level info says {}",
-                    tris.len(),
-                    info.triangles
-                ),
+                "nesting",
+                if should {
+                    format!(
+                        "point {v} became a vertex at level {} but is not in level {k}",
+                        fl.unwrap()
+                    )
+                } else {
+                    format!("point {v} is a vertex of level {k} but its first level is {fl:?}")
+                },
             );
         }
-        // Vertices: exactly the points with first_level <= k.
-        let mut is_vertex = vec![false; n];
-        for t in &tris {
-            for &v in t {
-                is_vertex[v as usize] = true;
+    }
+}
+
+/// L_k: every segment with both ends in S_k is a real constraint edge of level k.
+fn breaklines_present(p: &Pyramid, k: u32, out: &mut Out) {
+    let real: HashSet<(u32, u32)> = p
+        .edges
+        .iter()
+        .filter(|e| e.kind == EdgeKind::Real && e.first_level <= k && k <= e.last_level)
+        .map(|e| (e.a.min(e.b), e.a.max(e.b)))
+        .collect();
+    for s in &p.segments {
+        let both = [s.a, s.b].iter().all(|&v| {
+            p.point_first_level
+                .get(v as usize)
+                .copied()
+                .flatten()
+                .is_some_and(|f| f <= k)
+        });
+        if both && !real.contains(&(s.a.min(s.b), s.a.max(s.b))) {
+            out.push(Some(k), "breaklines", format!("segment {}-{} of line {} has both ends in the level but is not a real constraint edge of it", s.a, s.b, s.line_id));
+        }
+    }
+}
+
+/// CDT_k: the level's triangles, rebuilt as a mesh with the level's constraint edges, pass
+/// the kernel's check. Returns the mesh when it could be rebuilt.
+fn kernel(p: &Pyramid, data: &Data, level: &Level, out: &mut Out) -> Option<Cdt> {
+    let k = level.k;
+    let cons: Vec<(u32, u32)> = p
+        .edges
+        .iter()
+        .filter(|e| e.first_level <= k && k <= e.last_level)
+        .map(|e| (e.a, e.b))
+        .collect();
+    match Cdt::from_triangles(data.xy.clone(), data.z.clone(), &level.tris, &cons) {
+        Err(e) => {
+            out.push(Some(k), "mesh", e);
+            None
+        }
+        Ok(mesh) => {
+            for v in mesh.check() {
+                out.push(Some(k), "mesh", format!("{v}"));
             }
+            Some(mesh)
         }
-        let vertices = is_vertex.iter().filter(|&&b| b).count();
-        if info.vertices != vertices as u64 {
-            out.push(
-                Some(k),
-                "counts",
-                format!(
-                    "{vertices} vertices in the triangles but the level info says {}",
-                    info.vertices
-                ),
-            );
+    }
+}
+
+/// The level tiles the data's hull: the convex corners of its boundary are the hull's.
+fn tiles_hull(data: &Data, k: u32, mesh: &Cdt, out: &mut Out) {
+    let ring = mesh.hull();
+    let at = |i: usize| data.xy[ring[i % ring.len()].index()];
+    let corners: HashSet<u32> = (0..ring.len())
+        .filter(|&i| orient(at(i + ring.len() - 1), at(i), at(i + 1)) == CounterClockwise)
+        .map(|i| ring[i].0)
+        .collect();
+    if corners != data.hull {
+        out.push(Some(k), "hull", format!("the level's boundary has {} corners, the data's convex hull {}: the level does not tile the hull", corners.len(), data.hull.len()));
+    }
+}
+
+/// The triangles of one level, found by position with a grid of the check's own (all the
+/// check's use of [`TriangleGrid`] is here).
+struct Finder {
+    grid: TriangleGrid,
+    /// Local index (in the grid) -> stored triangle id.
+    ids: Vec<u32>,
+}
+
+impl Finder {
+    fn new(xy: &[Point], level: &Level) -> Self {
+        Finder {
+            grid: TriangleGrid::new(xy, &level.tris),
+            ids: level.ids.clone(),
         }
-        for (v, (&fl, &vertex)) in p.point_first_level.iter().zip(&is_vertex).enumerate() {
-            let should = fl.is_some_and(|f| f <= k);
-            if should != vertex {
-                out.push(
-                    Some(k),
-                    "nesting",
-                    if should {
-                        format!(
-                            "point {v} became a vertex at level {} but is not in level {k}",
-                            fl.unwrap()
-                        )
-                    } else {
-                        format!("point {v} is a vertex of level {k} but its first level is {fl:?}")
-                    },
-                );
-            }
-        }
-        // L_k: every segment with both ends in S_k is a real constraint edge of level k.
-        let real: HashSet<(u32, u32)> = p
-            .edges
-            .iter()
-            .filter(|e| e.kind == EdgeKind::Real && e.first_level <= k && k <= e.last_level)
-            .map(|e| (e.a.min(e.b), e.a.max(e.b)))
-            .collect();
-        for s in &p.segments {
-            let both = [s.a, s.b].iter().all(|&v| {
-                p.point_first_level
-                    .get(v as usize)
-                    .copied()
-                    .flatten()
-                    .is_some_and(|f| f <= k)
-            });
-            if both && !real.contains(&(s.a.min(s.b), s.a.max(s.b))) {
-                out.push(Some(k), "breaklines", format!("segment {}-{} of line {} has both ends in the level but is not a real constraint edge of it", s.a, s.b, s.line_id));
-            }
-        }
-        // The kernel's check on the rebuilt mesh.
-        match Cdt::from_triangles(xy.clone(), z.clone(), &tris, &cons) {
-            Err(e) => out.push(Some(k), "mesh", e),
-            Ok(mesh) => {
-                for v in mesh.check() {
-                    out.push(Some(k), "mesh", format!("{v}"));
-                }
-                // The level tiles the data's hull: its convex corners are the hull's.
-                let ring = mesh.hull();
-                let corners: HashSet<u32> = (0..ring.len())
-                    .filter(|&i| {
-                        let (a, b, c) = (
-                            ring[(i + ring.len() - 1) % ring.len()],
-                            ring[i],
-                            ring[(i + 1) % ring.len()],
-                        );
-                        cdp_cdt::predicates::orient(xy[a.index()], xy[b.index()], xy[c.index()])
-                            == cdp_cdt::predicates::Orientation::CounterClockwise
-                    })
-                    .map(|i| ring[i].0)
-                    .collect();
-                if corners != hull {
-                    out.push(Some(k), "hull", format!("the level's boundary has {} corners, the data's convex hull {}: the level does not tile the hull", corners.len(), hull.len()));
-                }
-            }
-        }
-        // Vertical error, located afresh.
-        let grid = TriangleGrid::new(&xy, &tris);
-        let (mut max_error, mut sum_sq, mut uncovered, mut doubly) =
-            (0.0f64, 0.0f64, 0usize, 0usize);
-        // Breakline vertices further than the line (or river) tolerance allows, and the worst.
-        let line_limit = info.line_tolerance * info.epsilon;
-        let river_limit = info.river_tolerance * info.epsilon;
-        let (mut over_line, mut worst_line) = (0usize, 0.0f64);
-        let (mut over_river, mut worst_river) = (0usize, 0.0f64);
-        let mut on_river = vec![false; if river_limit < line_limit { n } else { 0 }];
-        if !on_river.is_empty() {
-            for c in chains
-                .iter()
-                .filter(|c| crate::build::is_river(c, &z, info.epsilon))
-            {
-                for &v in c {
-                    on_river[v as usize] = true;
-                }
-            }
-        }
-        for (v, &vertex) in is_vertex.iter().enumerate() {
-            if vertex {
-                continue;
-            }
-            let q = xy[v];
-            let mut found = None;
-            let mut strictly = 0;
-            for &t in grid.candidates(q) {
-                let tri = tris[t as usize].map(|i| xy[i as usize]);
-                if in_closed_triangle(tri, q) {
-                    if found.is_none() {
-                        found = Some(t);
-                    }
-                    if strictly_inside(tri, q) {
-                        strictly += 1;
-                    }
-                }
-            }
-            if strictly > 1 {
-                doubly += 1;
-            }
-            match found {
-                None => uncovered += 1,
-                Some(t) => {
-                    let c = tris[t as usize]
-                        .map(|i| [xy[i as usize].x, xy[i as usize].y, z[i as usize]]);
-                    let e = (z[v] - interpolate(c, q)).abs();
-                    max_error = max_error.max(e);
-                    sum_sq += e * e;
-                    if on_line[v] && e > line_limit && !close(e, line_limit) {
-                        over_line += 1;
-                        worst_line = worst_line.max(e);
-                    }
-                    if on_river.get(v) == Some(&true) && e > river_limit && !close(e, river_limit) {
-                        over_river += 1;
-                        worst_river = worst_river.max(e);
-                    }
-                }
-            }
-        }
-        if over_line > 0 {
-            out.push(
-                Some(k),
-                "line tolerance",
-                format!(
-                    "{over_line} breakline vertices are further than {} × ε = {line_limit} from the level's surface (the worst {worst_line})",
-                    info.line_tolerance
-                ),
-            );
-        }
-        if over_river > 0 {
-            out.push(
-                Some(k),
-                "river tolerance",
-                format!(
-                    "{over_river} vertices of rivers are further than {} × ε = {river_limit} from the level's surface (the worst {worst_river})",
-                    info.river_tolerance
-                ),
-            );
-        }
-        if uncovered > 0 {
-            out.push(
-                Some(k),
-                "coverage",
-                format!("{uncovered} data points lie in no triangle of the level"),
-            );
-        }
-        if doubly > 0 {
-            out.push(
-                Some(k),
-                "coverage",
-                format!(
-                    "{doubly} data points lie strictly inside two triangles: triangles overlap"
-                ),
-            );
-        }
-        let rmse = (sum_sq / n.max(1) as f64).sqrt();
-        if max_error > info.epsilon && !close(max_error, info.epsilon) {
-            out.push(
-                Some(k),
-                "error",
-                format!("E = {max_error} exceeds ε = {}", info.epsilon),
-            );
-        }
-        if !close(max_error, info.max_error) {
-            out.push(
-                Some(k),
-                "error",
-                format!("E recomputed is {max_error}, stored {}", info.max_error),
-            );
-        }
-        if !close(rmse, info.rmse) {
-            out.push(
-                Some(k),
-                "error",
-                format!("RMSE recomputed is {rmse}, stored {}", info.rmse),
-            );
-        }
-        if max_error > previous_error && !close(max_error, previous_error) {
-            out.push(
-                Some(k),
-                "error",
-                format!("E = {max_error} is larger than the previous level's {previous_error}"),
-            );
-        }
-        previous_error = max_error;
-        if k + 1 < m {
-            if let Some(next) = p.levels.get(k as usize + 1) {
-                if next.epsilon >= info.epsilon {
-                    out.push(
-                        Some(k + 1),
-                        "levels",
-                        format!(
-                            "ε = {} is not below the previous level's {}",
-                            next.epsilon, info.epsilon
-                        ),
-                    );
-                }
-            }
-        }
-        let mut grid = grid;
-        grid.ids = ids.iter().map(|&i| i as u32).collect();
-        grids[k as usize] = Some(grid);
     }
 
-    // Links: each replaced triangle linked to exactly the next level's triangles that
-    // overlap it; nothing else is linked.
+    /// The local indices of the triangles whose boxes hold `q`.
+    fn near(&self, q: Point) -> &[u32] {
+        self.grid.candidates(q)
+    }
+
+    /// The stored ids of the triangles whose boxes may meet the box `b`, with repeats.
+    fn near_box(&self, b: [f64; 4]) -> impl Iterator<Item = u32> + '_ {
+        self.grid.candidates_in_box(b).map(|i| self.ids[i as usize])
+    }
+}
+
+/// The data points of one level located afresh.
+struct Located {
+    /// Per point: its vertical error at the level, for the points that are not vertices
+    /// and lie in a triangle (the first that holds it); `None` for the others.
+    error: Vec<Option<f64>>,
+    /// Points that are not vertices and lie in no triangle.
+    uncovered: usize,
+    /// Points that lie strictly inside more than one triangle.
+    doubly: usize,
+}
+
+/// Locates every point that is not a vertex of the level in its triangles and measures its
+/// vertical error there.
+fn locate(data: &Data, level: &Level, finder: &Finder) -> Located {
+    let mut located = Located {
+        error: vec![None; data.xy.len()],
+        uncovered: 0,
+        doubly: 0,
+    };
+    for (v, &vertex) in level.is_vertex.iter().enumerate() {
+        if vertex {
+            continue;
+        }
+        let q = data.xy[v];
+        let mut found = None;
+        let mut strictly = 0;
+        for &t in finder.near(q) {
+            let tri = data.corners(level.tris[t as usize]);
+            if in_closed_triangle(tri, q) {
+                found = found.or(Some(t));
+                if strictly_inside(tri, q) {
+                    strictly += 1;
+                }
+            }
+        }
+        if strictly > 1 {
+            located.doubly += 1;
+        }
+        match found {
+            None => located.uncovered += 1,
+            Some(t) => {
+                let c = level.tris[t as usize].map(|i| {
+                    [
+                        data.xy[i as usize].x,
+                        data.xy[i as usize].y,
+                        data.z[i as usize],
+                    ]
+                });
+                located.error[v] = Some((data.z[v] - interpolate(c, q)).abs());
+            }
+        }
+    }
+    located
+}
+
+/// Breakline vertices are within `line_tolerance × ε_k` of the level's surface, and the
+/// vertices of the lines that are rivers at ε_k within `river_tolerance × ε_k`.
+fn within_line_tolerances(data: &Data, level: &Level, located: &Located, out: &mut Out) {
+    let (k, info) = (level.k, level.info);
+    let line_limit = info.line_tolerance * info.epsilon;
+    let river_limit = info.river_tolerance * info.epsilon;
+    // The river rule matters only where it is tighter than the line tolerance.
+    let mut on_river = vec![
+        false;
+        if river_limit < line_limit {
+            data.xy.len()
+        } else {
+            0
+        }
+    ];
+    if !on_river.is_empty() {
+        for c in data
+            .chains
+            .iter()
+            .filter(|c| crate::build::is_river(c, &data.z, info.epsilon))
+        {
+            for &v in c {
+                on_river[v as usize] = true;
+            }
+        }
+    }
+    // How many of the points `on` are further than `limit`, and the worst.
+    let over = |on: &[bool], limit: f64| {
+        let errors = located.error.iter().zip(on);
+        errors
+            .filter_map(|(e, &on)| e.filter(|&e| on && beyond(e, limit)))
+            .fold((0usize, 0.0f64), |(n, worst), e| (n + 1, worst.max(e)))
+    };
+    let (over_line, worst_line) = over(&data.on_line, line_limit);
+    let (over_river, worst_river) = over(&on_river, river_limit);
+    if over_line > 0 {
+        out.push(
+            Some(k),
+            "line tolerance",
+            format!(
+                "{over_line} breakline vertices are further than {} × ε = {line_limit} from the level's surface (the worst {worst_line})",
+                info.line_tolerance
+            ),
+        );
+    }
+    if over_river > 0 {
+        out.push(
+            Some(k),
+            "river tolerance",
+            format!(
+                "{over_river} vertices of rivers are further than {} × ε = {river_limit} from the level's surface (the worst {worst_river})",
+                info.river_tolerance
+            ),
+        );
+    }
+}
+
+/// Every data point lies in a triangle of the level and none strictly inside two: with
+/// `tiles_hull`, the level tiles the hull.
+fn covered_once(k: u32, located: &Located, out: &mut Out) {
+    if located.uncovered > 0 {
+        out.push(
+            Some(k),
+            "coverage",
+            format!(
+                "{} data points lie in no triangle of the level",
+                located.uncovered
+            ),
+        );
+    }
+    if located.doubly > 0 {
+        out.push(
+            Some(k),
+            "coverage",
+            format!(
+                "{} data points lie strictly inside two triangles: triangles overlap",
+                located.doubly
+            ),
+        );
+    }
+}
+
+/// E(CDT_k) ≤ ε_k, E and the RMSE (over all data points) are the stored figures, and E is
+/// not larger than `previous_error`, the previous level's. Returns E.
+fn error_within_epsilon(
+    level: &Level,
+    located: &Located,
+    previous_error: f64,
+    out: &mut Out,
+) -> f64 {
+    let (k, info) = (level.k, level.info);
+    let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
+    for e in located.error.iter().flatten() {
+        max_error = max_error.max(*e);
+        sum_sq += e * e;
+    }
+    let rmse = (sum_sq / located.error.len().max(1) as f64).sqrt();
+    if beyond(max_error, info.epsilon) {
+        out.push(
+            Some(k),
+            "error",
+            format!("E = {max_error} exceeds ε = {}", info.epsilon),
+        );
+    }
+    if !close(max_error, info.max_error) {
+        out.push(
+            Some(k),
+            "error",
+            format!("E recomputed is {max_error}, stored {}", info.max_error),
+        );
+    }
+    if !close(rmse, info.rmse) {
+        out.push(
+            Some(k),
+            "error",
+            format!("RMSE recomputed is {rmse}, stored {}", info.rmse),
+        );
+    }
+    if beyond(max_error, previous_error) {
+        out.push(
+            Some(k),
+            "error",
+            format!("E = {max_error} is larger than the previous level's {previous_error}"),
+        );
+    }
+    max_error
+}
+
+/// ε_{k+1} < ε_k (reported at level k + 1).
+fn epsilon_decreasing(p: &Pyramid, k: u32, out: &mut Out) {
+    let (info, Some(next)) = (&p.levels[k as usize], p.levels.get(k as usize + 1)) else {
+        return;
+    };
+    if next.epsilon >= info.epsilon {
+        out.push(
+            Some(k + 1),
+            "levels",
+            format!(
+                "ε = {} is not below the previous level's {}",
+                next.epsilon, info.epsilon
+            ),
+        );
+    }
+}
+
+/// Links: each link joins a triangle to one born just after it is replaced; each replaced
+/// triangle is linked to exactly the next level's triangles that overlap it; nothing else
+/// is linked. `finders[k]` finds the triangles of level k.
+fn links_cover_parents(p: &Pyramid, data: &Data, finders: &[Finder], out: &mut Out) {
+    let m = p.levels.len() as u32;
     let mut children: HashMap<u32, Vec<u32>> = HashMap::new();
     for l in &p.links {
         let (par, ch) = (
@@ -520,12 +739,10 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
             continue;
         }
         let k = t.last_level + 1;
-        let grid = grids[k as usize].as_ref().expect("every level has a grid");
-        let tri = t.v.map(|v| xy[v as usize]);
-        let mut want: Vec<u32> = grid
-            .candidates_in_box(bbox(tri))
-            .filter(|&local| overlap(tri, grid_tri(p, &xy, grid, local)))
-            .map(|local| grid.ids[local as usize])
+        let tri = data.corners(t.v);
+        let mut want: Vec<u32> = finders[k as usize]
+            .near_box(bbox(tri))
+            .filter(|&id| overlap(tri, data.corners(p.triangles[id as usize].v)))
             .collect();
         want.sort_unstable();
         want.dedup();
@@ -535,18 +752,10 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
             out.push(None, "links", format!("triangle {i} (replaced after level {}) is linked to {got:?} but overlaps {want:?} at level {k}", t.last_level));
         }
     }
-    out.finish()
 }
 
 fn strictly_inside(t: [Point; 3], p: Point) -> bool {
-    use cdp_cdt::predicates::{orient, Orientation::CounterClockwise};
     orient(t[0], t[1], p) == CounterClockwise
         && orient(t[1], t[2], p) == CounterClockwise
         && orient(t[2], t[0], p) == CounterClockwise
-}
-
-fn grid_tri(p: &Pyramid, xy: &[Point], grid: &TriangleGrid, local: u32) -> [Point; 3] {
-    p.triangles[grid.ids[local as usize] as usize]
-        .v
-        .map(|v| xy[v as usize])
 }
