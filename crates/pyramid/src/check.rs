@@ -27,7 +27,8 @@
 //!   is not a vertex located afresh in the level's triangles, by its own grid, and its
 //!   vertical error measured;
 //! * `within_line_tolerances` — breakline vertices within `line_tolerance × ε_k`, and the
-//!   vertices of the lines that are rivers at ε_k within `river_tolerance × ε_k`;
+//!   vertices of the lines that are rivers at ε_k within `river_tolerance × ε_k` (rivers
+//!   by the check's own reading of L: `chains`, `is_river`);
 //! * `covered_once` — every data point lies in a triangle, none strictly inside two (the
 //!   level tiles the hull);
 //! * `error_within_epsilon` — E(CDT_k) ≤ **ε_k**, E and the RMSE match the stored figures,
@@ -39,6 +40,9 @@
 //! * `links_cover_parents` — each replaced triangle is **linked** to exactly the triangles
 //!   of the next level that overlap it, and only across one level.
 //!
+//! The check shares nothing with the builder but the model, the kernel and the geometry of
+//! [`crate::geom`], so that a builder bug cannot hide from it.
+//!
 //! Vertical errors are floating-point quantities; they are compared with a relative
 //! tolerance of 1e-9 (a point on a shared edge may be interpolated from either triangle).
 
@@ -48,7 +52,7 @@ use cdp_cdt::predicates::{orient, Orientation::CounterClockwise};
 use cdp_cdt::{Cdt, Point};
 
 use crate::geom::{bbox, convex_hull, in_closed_triangle, interpolate, overlap, TriangleGrid};
-use crate::model::{EdgeKind, LevelInfo, Pyramid};
+use crate::model::{EdgeKind, LevelInfo, Pyramid, Segment};
 
 /// One violation found by [`check`].
 #[derive(Clone, Debug, PartialEq)]
@@ -154,7 +158,7 @@ struct Data {
     hull: HashSet<u32>,
     /// Per point: whether it is an end of a breakline segment.
     on_line: Vec<bool>,
-    /// The breaklines as chains of point ids.
+    /// The breaklines as chains of point ids, read from L (see [`chains`]).
     chains: Vec<Vec<u32>>,
 }
 
@@ -171,7 +175,7 @@ impl Data {
             z: p.points.iter().map(|q| q.z).collect(),
             hull: convex_hull(&xy).into_iter().collect(),
             on_line,
-            chains: crate::build::chains(&p.segments),
+            chains: chains(&p.segments),
             xy,
         }
     }
@@ -179,6 +183,44 @@ impl Data {
     fn corners(&self, t: [u32; 3]) -> [Point; 3] {
         t.map(|v| self.xy[v as usize])
     }
+}
+
+/// The breaklines as the check reads them from L: each chain is a maximal run of segments
+/// of one line, consecutive in L, each starting where the one before ends; the chain is
+/// the point ids of the run's vertices in order.
+fn chains(segments: &[Segment]) -> Vec<Vec<u32>> {
+    segments
+        .chunk_by(|s, t| s.line_id == t.line_id && s.b == t.a)
+        .map(|run| {
+            std::iter::once(run[0].a)
+                .chain(run.iter().map(|s| s.b))
+                .collect()
+        })
+        .collect()
+}
+
+/// Whether `chain` is a river at tolerance `eps`: open, its first vertex higher than its
+/// last, and none of its maximal non-decreasing runs of heights (in order along it) rising
+/// by more than `eps / 10` (docs/FORMAT.md, `river_tolerance`).
+fn is_river(chain: &[u32], z: &[f64], eps: f64) -> bool {
+    let h = |v: u32| z[v as usize];
+    let (first, last) = (chain[0], chain[chain.len() - 1]);
+    let climbs = |run: &[u32]| h(run[run.len() - 1]) - h(run[0]) > eps / 10.0;
+    first != last && h(first) > h(last) && !chain.chunk_by(|&a, &b| h(a) <= h(b)).any(climbs)
+}
+
+/// The distance in the plane from `q` to the segment `ab`.
+fn distance_to_segment(q: Point, a: Point, b: Point) -> f64 {
+    let (ux, uy) = (b.x - a.x, b.y - a.y);
+    let len2 = ux * ux + uy * uy;
+    let along = (q.x - a.x) * ux + (q.y - a.y) * uy;
+    let t = if len2 > 0.0 {
+        (along / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let (ex, ey) = (q.x - (a.x + t * ux), q.y - (a.y + t * uy));
+    (ex * ex + ey * ey).sqrt()
 }
 
 /// There are levels and a first level per point; every triangle, constraint edge and link
@@ -330,7 +372,7 @@ fn generalized_within_gamma(p: &Pyramid, data: &Data, out: &mut Out) {
                 );
                 continue;
             };
-            let d = crate::generalize::dist_to_segment(q, a, b);
+            let d = distance_to_segment(q, a, b);
             if beyond(d, gamma) {
                 out.push(Some(e.first_level), "generalized", format!("generalized edge {i} ({}-{}): path vertex {c} is {d} from it, beyond γ = {gamma}", e.a, e.b));
             }
@@ -577,7 +619,7 @@ fn within_line_tolerances(data: &Data, level: &Level, located: &Located, out: &m
         for c in data
             .chains
             .iter()
-            .filter(|c| crate::build::is_river(c, &data.z, info.epsilon))
+            .filter(|c| is_river(c, &data.z, info.epsilon))
         {
             for &v in c {
                 on_river[v as usize] = true;
@@ -758,4 +800,53 @@ fn strictly_inside(t: [Point; 3], p: Point) -> bool {
     orient(t[0], t[1], p) == CounterClockwise
         && orient(t[1], t[2], p) == CounterClockwise
         && orient(t[2], t[0], p) == CounterClockwise
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn seg(a: u32, b: u32, line_id: i64) -> Segment {
+        Segment { a, b, line_id }
+    }
+
+    /// Chains break where the line changes and where a segment does not start at the end
+    /// of the one before.
+    #[test]
+    fn chains_are_maximal_runs_of_one_line() {
+        let l = [
+            seg(0, 1, 1),
+            seg(1, 2, 1),
+            seg(2, 3, 2),
+            seg(3, 4, 2),
+            seg(7, 8, 2),
+            seg(8, 0, 2),
+        ];
+        assert_eq!(chains(&l), [vec![0, 1, 2], vec![2, 3, 4], vec![7, 8, 0]]);
+        assert!(chains(&[]).is_empty());
+    }
+
+    /// Point i has height z[i]; ε = 1, so a climb of more than 0.1 of its own spoils a river.
+    #[test]
+    fn rivers_fall_without_climbs_of_their_own() {
+        let z = [5.0, 4.0, 4.05, 4.08, 3.0, 3.2, 4.5];
+        assert!(is_river(&[0, 1, 4], &z, 1.0));
+        // A climb of 0.08 in two steps and a plateau: not more than ε/10.
+        assert!(is_river(&[0, 1, 2, 3, 3, 4], &z, 1.0));
+        // A climb of 0.2 at the end.
+        assert!(!is_river(&[0, 1, 4, 5], &z, 1.0));
+        // Drawn uphill, and closed.
+        assert!(!is_river(&[4, 1, 0], &z, 1.0));
+        assert!(!is_river(&[0, 1, 4, 0], &z, 1.0));
+        // Higher at the end than at the start.
+        assert!(!is_river(&[1, 6], &z, 100.0));
+    }
+
+    #[test]
+    fn distance_to_a_segment_is_to_its_nearest_point() {
+        let (a, b) = (Point::new(0.0, 0.0), Point::new(4.0, 0.0));
+        assert_eq!(distance_to_segment(Point::new(2.0, 3.0), a, b), 3.0);
+        assert_eq!(distance_to_segment(Point::new(7.0, 4.0), a, b), 5.0);
+        assert_eq!(distance_to_segment(Point::new(-3.0, 4.0), a, a), 5.0);
+    }
 }
