@@ -40,7 +40,7 @@ use raster::Raster;
 use records::{Records, Vertices};
 use refine::Candidates;
 use rivers::ErrorWeights;
-pub(crate) use rivers::{chains, is_river};
+
 pub use rivers::{DEFAULT_LINE_TOLERANCE, DEFAULT_RIVER_TOLERANCE};
 
 /// No point, no triangle, no level.

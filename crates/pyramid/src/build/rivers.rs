@@ -154,7 +154,7 @@ impl ErrorWeights {
 /// Whether `chain` (point ids in file order) is a river at tolerance `eps`: open, its first
 /// vertex higher than its last, and no uphill step of its own above ε/10 (the rule of
 /// [`crate::fidelity`]'s falling lines).
-pub(crate) fn is_river(chain: &[u32], z: &[f64], eps: f64) -> bool {
+fn is_river(chain: &[u32], z: &[f64], eps: f64) -> bool {
     let (first, last) = (chain[0], chain[chain.len() - 1]);
     first != last
         && z[first as usize] > z[last as usize]
@@ -162,7 +162,7 @@ pub(crate) fn is_river(chain: &[u32], z: &[f64], eps: f64) -> bool {
 }
 
 /// The breaklines as chains of point ids: maximal runs of consecutive segments of one line.
-pub(crate) fn chains(segments: &[Segment]) -> Vec<Vec<u32>> {
+fn chains(segments: &[Segment]) -> Vec<Vec<u32>> {
     let mut out: Vec<Vec<u32>> = Vec::new();
     let mut prev: Option<Segment> = None;
     for &s in segments {
