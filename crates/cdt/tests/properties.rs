@@ -26,6 +26,34 @@ fn op() -> impl Strategy<Value = Op> {
     ]
 }
 
+/// The ops of a case as proptest prints it (`[Point(0, 0), Split(1, 2), Remove(3)]`), so that a
+/// shrunk failure can be pasted into `tests/regressions/` as a regression test. Refuses text it
+/// does not read back exactly.
+fn ops(printed: &str) -> Vec<Op> {
+    let printed = printed.split_whitespace().collect::<Vec<_>>().join(" ");
+    let inner = printed.trim_start_matches('[').trim_end_matches(']');
+    let out: Vec<Op> = inner
+        .split_terminator(')')
+        .map(|item| {
+            let item = item.trim_start_matches(',').trim();
+            let (name, args) = item.split_once('(').expect("an op is Name(args)");
+            let n: Vec<usize> = args
+                .split(',')
+                .map(|a| a.trim().parse().expect("an op's arguments are numbers"))
+                .collect();
+            match (name, n.as_slice()) {
+                ("Point", &[x, y]) => Op::Point(x as i32, y as i32),
+                ("Constraint", &[a, b]) => Op::Constraint(a, b),
+                ("Split", &[a, b]) => Op::Split(a, b),
+                ("Remove", &[k]) => Op::Remove(k),
+                _ => panic!("not an op: {item}"),
+            }
+        })
+        .collect();
+    assert_eq!(format!("{out:?}"), printed, "ops read back differently");
+    out
+}
+
 fn snapshot(cdt: &Cdt) -> HashMap<TriangleId, [VertexId; 3]> {
     cdt.triangles().collect()
 }
@@ -280,228 +308,32 @@ fn convex_polygon_start() {
 
 #[test]
 fn regression_split_insertion_that_failed_half_way() {
-    let ops = vec![
-        Op::Point(0, 0),
-        Op::Point(9, 1),
-        Op::Point(0, 1),
-        Op::Point(0, 2),
-        Op::Point(0, 4),
-        Op::Point(5, 2),
-        Op::Point(0, 5),
-        Op::Point(0, 10),
-        Op::Point(11, 13),
-        Op::Point(9, 3),
-        Op::Point(0, 8),
-        Op::Split(10753073053024173726usize, 16167044285404253251usize),
-        Op::Constraint(0usize, 0usize),
-        Op::Point(1, 0),
-        Op::Point(0, 6),
-        Op::Point(13, 19),
-        Op::Point(0, 7),
-        Op::Point(1, 1),
-        Op::Point(1, 2),
-        Op::Point(18, 17),
-        Op::Point(19, 15),
-        Op::Point(0, 12),
-        Op::Point(0, 13),
-        Op::Point(1, 3),
-        Op::Constraint(15424972638348941929usize, 3559482997561479524usize),
-        Op::Point(2, 1),
-        Op::Point(9, 12),
-        Op::Point(0, 14),
-        Op::Point(1, 4),
-        Op::Point(1, 5),
-        Op::Point(18, 9),
-        Op::Point(0, 15),
-        Op::Point(1, 6),
-        Op::Point(2, 0),
-        Op::Point(12, 0),
-        Op::Point(1, 7),
-        Op::Constraint(8121175028791556026usize, 4582601843020176142usize),
-        Op::Point(1, 8),
-        Op::Point(2, 2),
-        Op::Point(1, 9),
-        Op::Point(1, 10),
-        Op::Point(0, 16),
-        Op::Split(265711822801806355usize, 15704952949470570737usize),
-        Op::Split(4883067378686074836usize, 10966650123242158325usize),
-        Op::Point(14, 5),
-        Op::Point(15, 12),
-        Op::Point(14, 7),
-        Op::Point(19, 10),
-        Op::Point(5, 19),
-        Op::Point(13, 5),
-        Op::Point(3, 23),
-        Op::Point(22, 8),
-        Op::Point(0, 11),
-        Op::Point(9, 0),
-        Op::Point(0, 3),
-        Op::Point(19, 22),
-        Op::Point(23, 16),
-        Op::Point(11, 11),
-        Op::Point(8, 13),
-        Op::Point(12, 23),
-        Op::Split(18077971468654205594usize, 5945939527583586348usize),
-    ];
+    let ops = ops(include_str!(
+        "regressions/split_insertion_that_failed_half_way.txt"
+    ));
     run(&ops, 1.0, 0.0);
 }
 
 #[test]
 fn regression_vertex_left_inside_a_constraint_cavity() {
-    let ops = vec![
-        Op::Point(17, 1),
-        Op::Point(5, 5),
-        Op::Point(4, 12),
-        Op::Point(15, 2),
-        Op::Point(0, 0),
-        Op::Point(1, 14),
-        Op::Point(0, 1),
-        Op::Point(11, 1),
-        Op::Constraint(10619220743877644435usize, 15876383084567279810usize),
-        Op::Point(0, 2),
-        Op::Point(6, 12),
-        Op::Constraint(29937322507575090usize, 556656877191807576usize),
-        Op::Constraint(14356173894851117822usize, 1136265355832206680usize),
-        Op::Point(5, 11),
-        Op::Point(2, 13),
-        Op::Point(0, 3),
-        Op::Constraint(110871570427332002usize, 491284782221293296usize),
-        Op::Constraint(603285301903067152usize, 64082523975842417usize),
-        Op::Point(0, 7),
-        Op::Point(6, 11),
-        Op::Point(1, 0),
-        Op::Point(0, 8),
-        Op::Constraint(1157623458423931909usize, 583138396160389643usize),
-        Op::Point(2, 0),
-        Op::Point(0, 4),
-        Op::Point(3, 0),
-        Op::Point(8, 2),
-        Op::Point(9, 9),
-        Op::Point(1, 1),
-        Op::Point(3, 1),
-        Op::Remove(12325139902107729776usize),
-        Op::Point(6, 8),
-        Op::Point(7, 6),
-        Op::Point(11, 2),
-        Op::Split(3294136091790954753usize, 1795956874677202446usize),
-        Op::Point(2, 1),
-        Op::Point(0, 15),
-        Op::Point(2, 2),
-        Op::Remove(233302355452914215usize),
-        Op::Point(0, 9),
-        Op::Point(10, 10),
-        Op::Constraint(1256029320914689006usize, 499830720633178804usize),
-        Op::Split(11935041056632539731usize, 5900621396810469516usize),
-        Op::Point(3, 2),
-        Op::Point(1, 2),
-        Op::Remove(1190236656474474991usize),
-        Op::Point(0, 10),
-        Op::Point(0, 5),
-        Op::Point(0, 11),
-        Op::Constraint(0usize, 0usize),
-        Op::Point(2, 3),
-        Op::Point(7, 7),
-        Op::Split(9616484881991591254usize, 14141739220601939485usize),
-    ];
+    let ops = ops(include_str!(
+        "regressions/vertex_left_inside_a_constraint_cavity.txt"
+    ));
     run(&ops, 1.0, 0.0);
 }
 
 #[test]
 fn regression_pocket_of_uncrossed_triangles_in_a_constraint_cavity() {
-    let ops = vec![
-        Op::Point(13, 15),
-        Op::Point(7, 12),
-        Op::Point(15, 12),
-        Op::Point(9, 17),
-        Op::Constraint(375065888124077531usize, 561846630001445229usize),
-        Op::Point(2, 0),
-        Op::Constraint(3181390304920662501usize, 12081233209331828145usize),
-        Op::Constraint(7641489331969275800usize, 884350123986946519usize),
-        Op::Point(0, 0),
-        Op::Point(1, 11),
-        Op::Point(0, 1),
-        Op::Point(2, 1),
-        Op::Point(4, 3),
-        Op::Point(0, 2),
-        Op::Point(0, 3),
-        Op::Point(1, 5),
-        Op::Point(0, 12),
-        Op::Point(1, 7),
-        Op::Point(9, 0),
-        Op::Point(0, 9),
-        Op::Constraint(4951276404784407362usize, 11228836918158441319usize),
-        Op::Point(0, 13),
-        Op::Point(1, 8),
-        Op::Point(9, 14),
-        Op::Point(0, 14),
-        Op::Split(349501804314727476usize, 12305529138924540162usize),
-        Op::Point(2, 2),
-        Op::Point(0, 10),
-        Op::Point(2, 3),
-        Op::Split(10740425739090659197usize, 17683623957903606644usize),
-        Op::Point(0, 11),
-        Op::Point(0, 15),
-        Op::Point(3, 0),
-        Op::Point(2, 4),
-        Op::Point(0, 4),
-        Op::Point(0, 16),
-        Op::Point(3, 1),
-        Op::Point(1, 10),
-        Op::Point(4, 0),
-        Op::Point(2, 7),
-        Op::Point(1, 12),
-        Op::Constraint(10736905504835005240usize, 11722738614007684198usize),
-    ];
+    let ops = ops(include_str!(
+        "regressions/pocket_of_uncrossed_triangles_in_a_constraint_cavity.txt"
+    ));
     run(&ops, 1.0, 0.0);
 }
 
 #[test]
 fn regression_split_point_off_the_edge_by_rounding() {
-    let ops = vec![
-        Op::Point(0, 0),
-        Op::Point(19, 21),
-        Op::Point(11, 0),
-        Op::Point(4, 16),
-        Op::Point(1, 0),
-        Op::Point(5, 20),
-        Op::Point(0, 1),
-        Op::Constraint(16552713720492677usize, 502440usize),
-        Op::Point(0, 2),
-        Op::Split(10752862708989990477usize, 3490082994278129457usize),
-        Op::Point(2, 0),
-        Op::Point(6, 0),
-        Op::Constraint(6619911701141960280usize, 7552150827084192usize),
-        Op::Point(21, 23),
-        Op::Point(0, 3),
-        Op::Point(0, 4),
-        Op::Point(3, 4),
-        Op::Point(5, 8),
-        Op::Point(1, 1),
-        Op::Point(2, 1),
-        Op::Point(0, 5),
-        Op::Point(2, 3),
-        Op::Split(11595134951530209958usize, 700092790135367946usize),
-        Op::Constraint(5389400916729823477usize, 11091237566442230358usize),
-        Op::Point(3, 0),
-        Op::Point(0, 6),
-        Op::Constraint(2753833279598902324usize, 2198670713707339249usize),
-        Op::Split(14317868883365616700usize, 1024375554649797243usize),
-        Op::Remove(8421500178785897316usize),
-        Op::Point(0, 7),
-        Op::Point(0, 8),
-        Op::Constraint(15802273904814763210usize, 528394147864021828usize),
-        Op::Point(0, 9),
-        Op::Point(3, 1),
-        Op::Point(1, 2),
-        Op::Point(6, 4),
-        Op::Point(1, 3),
-        Op::Point(0, 10),
-        Op::Point(1, 4),
-        Op::Constraint(1351499492619091987usize, 16739584695914479094usize),
-        Op::Constraint(0usize, 0usize),
-        Op::Split(7206392167361045522usize, 5958966572297879525usize),
-        Op::Point(0, 0),
-        Op::Point(0, 0),
-    ];
+    let ops = ops(include_str!(
+        "regressions/split_point_off_the_edge_by_rounding.txt"
+    ));
     run(&ops, 0.5, 6.0e5);
 }
