@@ -40,6 +40,18 @@ fn geojson_err(text: &str) -> String {
     err_msg(&path)
 }
 
+/// Checks that `text`, as a GeoJSON file, is refused with a message that contains `want`.
+fn assert_geojson_err(text: &str, want: &str) {
+    let msg = geojson_err(text);
+    assert!(msg.contains(want), "{msg}");
+}
+
+/// Checks that a file of one feature with `geometry` (and `extra` members) is refused with a
+/// message that contains `want`.
+fn assert_feature_err(geometry: &str, extra: &str, want: &str) {
+    assert_geojson_err(&feature(geometry, extra), want);
+}
+
 fn geojson_ok(text: &str) -> BreaklineSet {
     let d = tempfile::tempdir().unwrap();
     let path = write(&d, "lines.geojson", text);
@@ -363,15 +375,14 @@ fn point_features_are_errors() {
 
 #[test]
 fn unsupported_geometry_type() {
-    let msg = geojson_err(&feature(r#"{"type":"Curve","coordinates":[]}"#, ""));
-    assert!(
-        msg.contains("feature 0: unsupported geometry type \"Curve\""),
-        "{msg}"
+    assert_feature_err(
+        r#"{"type":"Curve","coordinates":[]}"#,
+        "",
+        "feature 0: unsupported geometry type \"Curve\"",
     );
-    let msg = geojson_err(r#"{"type":"Topology","objects":{}}"#);
-    assert!(
-        msg.contains("unsupported geometry type \"Topology\""),
-        "{msg}"
+    assert_geojson_err(
+        r#"{"type":"Topology","objects":{}}"#,
+        "unsupported geometry type \"Topology\"",
     );
 }
 
@@ -393,34 +404,31 @@ fn mixed_dimensions() {
 #[test]
 fn non_finite_coordinates() {
     // Not JSON, but written by some tools (Python's json module by default).
-    let msg = geojson_err(&fc(&[
-        &feature(r#"{"type":"LineString","coordinates":[[0,0],[1,0]]}"#, ""),
-        r#"{"type":"Feature","properties":{"name":"NaN","note":"Infinity \" NaN"},
+    assert_geojson_err(
+        &fc(&[
+            &feature(r#"{"type":"LineString","coordinates":[[0,0],[1,0]]}"#, ""),
+            r#"{"type":"Feature","properties":{"name":"NaN","note":"Infinity \" NaN"},
             "geometry":{"type":"LineString","coordinates":[[0,0,1],[1,NaN,2]]}}"#,
-    ]));
-    assert!(
-        msg.contains("feature 1, part 0, vertex 1: y is NaN, not a finite number"),
-        "{msg}"
+        ]),
+        "feature 1, part 0, vertex 1: y is NaN, not a finite number",
     );
-    let msg = geojson_err(&feature(
-        r#"{"type":"LineString","coordinates":[[0,0,1],[1,0,2],[2,0,-Infinity]]}"#,
-        "",
-    ));
-    assert!(
-        msg.contains("feature 0, part 0, vertex 2: z is -inf, not a finite number"),
-        "{msg}"
-    );
-    let msg = geojson_err(&feature(
-        r#"{"type":"LineString","coordinates":[[Infinity,0],[1,0]]}"#,
-        "",
-    ));
-    assert!(
-        msg.contains("vertex 0: x is inf, not a finite number"),
-        "{msg}"
-    );
+    for (geometry, want) in [
+        (
+            r#"{"type":"LineString","coordinates":[[0,0,1],[1,0,2],[2,0,-Infinity]]}"#,
+            "feature 0, part 0, vertex 2: z is -inf, not a finite number",
+        ),
+        (
+            r#"{"type":"LineString","coordinates":[[Infinity,0],[1,0]]}"#,
+            "vertex 0: x is inf, not a finite number",
+        ),
+    ] {
+        assert_feature_err(geometry, "", want);
+    }
     // A number too large for f64 is a JSON error with its place.
-    let msg = geojson_err("{\"type\":\"LineString\",\n\"coordinates\":[[0,0],[1e999,0]]}");
-    assert!(msg.contains("line 2, column"), "{msg}");
+    assert_geojson_err(
+        "{\"type\":\"LineString\",\n\"coordinates\":[[0,0],[1e999,0]]}",
+        "line 2, column",
+    );
     // NaN in properties only does not hide the line.
     let set = geojson_ok(
         r#"{"type":"Feature","properties":{"length":NaN,"name":"a"},
@@ -431,58 +439,40 @@ fn non_finite_coordinates() {
 
 #[test]
 fn too_few_distinct_vertices() {
-    let msg = geojson_err(&feature(
-        r#"{"type":"LineString","coordinates":[[1,2,3]]}"#,
-        r#","id":"5""#,
-    ));
-    assert!(
-        msg.contains(
-            "feature 0 (id 5), part 0: a line needs at least 2 distinct vertices, found 1"
+    for (geometry, extra, want) in [
+        (
+            r#"{"type":"LineString","coordinates":[[1,2,3]]}"#,
+            r#","id":"5""#,
+            "feature 0 (id 5), part 0: a line needs at least 2 distinct vertices, found 1",
         ),
-        "{msg}"
-    );
-    let msg = geojson_err(&feature(
-        r#"{"type":"MultiLineString","coordinates":[[[0,0],[1,1]],[[1,2],[1,2],[1,2]]]}"#,
-        "",
-    ));
-    assert!(
-        msg.contains(
-            "feature 0, part 1: a line needs at least 2 distinct vertices, found 1 (of 3 vertices)"
+        (
+            r#"{"type":"MultiLineString","coordinates":[[[0,0],[1,1]],[[1,2],[1,2],[1,2]]]}"#,
+            "",
+            "feature 0, part 1: a line needs at least 2 distinct vertices, found 1 (of 3 vertices)",
         ),
-        "{msg}"
-    );
-    let msg = geojson_err(&feature(r#"{"type":"LineString","coordinates":[]}"#, ""));
-    assert!(msg.contains("found 0"), "{msg}");
-    let msg = geojson_err(&feature(
-        r#"{"type":"Polygon","coordinates":[[[0,0],[1,1],[0,0]]]}"#,
-        "",
-    ));
-    assert!(
-        msg.contains("feature 0, part 0: a ring needs at least 3 distinct vertices, found 2"),
-        "{msg}"
-    );
-    // A line that goes out and back is a ring with 2 distinct vertices.
-    let msg = geojson_err(&feature(
-        r#"{"type":"LineString","coordinates":[[0,0],[1,1],[0,0]]}"#,
-        "",
-    ));
-    assert!(
-        msg.contains(
-            "feature 0, part 0: a ring needs at least 3 distinct vertices, found 2 (of 3 vertices)"
+        (r#"{"type":"LineString","coordinates":[]}"#, "", "found 0"),
+        (
+            r#"{"type":"Polygon","coordinates":[[[0,0],[1,1],[0,0]]]}"#,
+            "",
+            "feature 0, part 0: a ring needs at least 3 distinct vertices, found 2",
         ),
-        "{msg}"
-    );
+        // A line that goes out and back is a ring with 2 distinct vertices.
+        (
+            r#"{"type":"LineString","coordinates":[[0,0],[1,1],[0,0]]}"#,
+            "",
+            "feature 0, part 0: a ring needs at least 3 distinct vertices, found 2 (of 3 vertices)",
+        ),
+    ] {
+        assert_feature_err(geometry, extra, want);
+    }
 }
 
 #[test]
 fn ring_closing_at_another_height() {
-    let msg = geojson_err(&feature(
+    assert_feature_err(
         r#"{"type":"LineString","coordinates":[[0,0,1],[1,0,1],[1,1,1],[0,0,2]]}"#,
         "",
-    ));
-    assert!(
-        msg.contains("feature 0, part 0, vertex 3: the last vertex returns to the first one's (x, y) = (0, 0) with z = 2 instead of 1"),
-        "{msg}"
+        "feature 0, part 0, vertex 3: the last vertex returns to the first one's (x, y) = (0, 0) with z = 2 instead of 1",
     );
 }
 
@@ -508,57 +498,49 @@ fn malformed_geojson() {
         "{e}"
     );
 
-    let msg = geojson_err("[1, 2]");
-    assert!(msg.contains("top level is not an object"), "{msg}");
-    let msg = geojson_err(r#"{"features":[]}"#);
-    assert!(msg.contains("no \"type\""), "{msg}");
-    let msg = geojson_err(r#"{"type":"FeatureCollection"}"#);
-    assert!(msg.contains("no \"features\" array"), "{msg}");
-    let msg = geojson_err(&fc(&["42"]));
-    assert!(msg.contains("feature 0: not a JSON object"), "{msg}");
-    let msg = geojson_err(&fc(&[
-        r#"{"type":"LineString","coordinates":[[0,0],[1,1]]}"#,
-    ]));
-    assert!(
-        msg.contains("feature 0: type is \"LineString\", expected \"Feature\""),
-        "{msg}"
-    );
-    let msg = geojson_err(&fc(&[r#"{"type":"Feature","properties":{}}"#]));
-    assert!(msg.contains("feature 0: no \"geometry\" member"), "{msg}");
-    let msg = geojson_err(&feature(r#"{"type":"LineString"}"#, ""));
-    assert!(
-        msg.contains("feature 0: the LineString has no \"coordinates\""),
-        "{msg}"
-    );
-    let msg = geojson_err(&feature(
-        r#"{"type":"LineString","coordinates":[[0,0],"a"]}"#,
-        "",
-    ));
-    assert!(
-        msg.contains("feature 0, part 0, vertex 1: the position is not an array"),
-        "{msg}"
-    );
-    let msg = geojson_err(&feature(
-        r#"{"type":"LineString","coordinates":[[0,0],[1]]}"#,
-        "",
-    ));
-    assert!(
-        msg.contains("vertex 1: a position needs at least 2 numbers, found 1"),
-        "{msg}"
-    );
-    let msg = geojson_err(&feature(
-        r#"{"type":"LineString","coordinates":[[0,0],[1,"2"]]}"#,
-        "",
-    ));
-    assert!(msg.contains("vertex 1: y is not a number: \"2\""), "{msg}");
-    let msg = geojson_err(&feature(
-        r#"{"type":"MultiLineString","coordinates":[5]}"#,
-        "",
-    ));
-    assert!(
-        msg.contains("feature 0, part 0: the MultiLineString's coordinates are not an array"),
-        "{msg}"
-    );
+    for (text, want) in [
+        ("[1, 2]".to_string(), "top level is not an object"),
+        (r#"{"features":[]}"#.to_string(), "no \"type\""),
+        (
+            r#"{"type":"FeatureCollection"}"#.to_string(),
+            "no \"features\" array",
+        ),
+        (fc(&["42"]), "feature 0: not a JSON object"),
+        (
+            fc(&[r#"{"type":"LineString","coordinates":[[0,0],[1,1]]}"#]),
+            "feature 0: type is \"LineString\", expected \"Feature\"",
+        ),
+        (
+            fc(&[r#"{"type":"Feature","properties":{}}"#]),
+            "feature 0: no \"geometry\" member",
+        ),
+    ] {
+        assert_geojson_err(&text, want);
+    }
+    for (geometry, want) in [
+        (
+            r#"{"type":"LineString"}"#,
+            "feature 0: the LineString has no \"coordinates\"",
+        ),
+        (
+            r#"{"type":"LineString","coordinates":[[0,0],"a"]}"#,
+            "feature 0, part 0, vertex 1: the position is not an array",
+        ),
+        (
+            r#"{"type":"LineString","coordinates":[[0,0],[1]]}"#,
+            "vertex 1: a position needs at least 2 numbers, found 1",
+        ),
+        (
+            r#"{"type":"LineString","coordinates":[[0,0],[1,"2"]]}"#,
+            "vertex 1: y is not a number: \"2\"",
+        ),
+        (
+            r#"{"type":"MultiLineString","coordinates":[5]}"#,
+            "feature 0, part 0: the MultiLineString's coordinates are not an array",
+        ),
+    ] {
+        assert_feature_err(geometry, "", want);
+    }
 }
 
 #[test]
@@ -582,6 +564,15 @@ fn missing_file_and_unsupported_extension() {
 
 // ---------------------------------------------------------------- shapefiles
 
+/// Writes `shapes` as the shapefile at `path`, with its .shx index.
+fn write_shp<S: shapefile::record::EsriShape>(path: &Path, shapes: &[S]) {
+    let mut w = shapefile::ShapeWriter::from_path(path).unwrap();
+    for shape in shapes {
+        w.write_shape(shape).unwrap();
+    }
+    w.finalize().unwrap();
+}
+
 fn pz(x: f64, y: f64, z: f64) -> PointZ {
     PointZ::new(x, y, z, shapefile::NO_DATA)
 }
@@ -590,27 +581,26 @@ fn pz(x: f64, y: f64, z: f64) -> PointZ {
 fn shapefile_polyline_z() {
     let d = tempfile::tempdir().unwrap();
     let path = d.path().join("lines.shp");
-    {
-        let mut w = shapefile::ShapeWriter::from_path(&path).unwrap();
-        w.write_shape(&PolylineZ::new(vec![
-            pz(0.0, 0.0, 10.0),
-            pz(1.0, 0.0, 9.0),
-            pz(1.0, 0.0, 9.0),
-            pz(2.0, 1.0, 8.0),
-        ]))
-        .unwrap();
-        w.write_shape(&PolylineZ::with_parts(vec![
-            vec![pz(5.0, 5.0, 1.0), pz(6.0, 5.0, 2.0)],
-            vec![
-                pz(7.0, 7.0, 3.0),
-                pz(8.0, 7.0, 3.0),
-                pz(8.0, 8.0, 3.0),
-                pz(7.0, 7.0, 3.0),
-            ],
-        ]))
-        .unwrap();
-        w.finalize().unwrap();
-    }
+    write_shp(
+        &path,
+        &[
+            PolylineZ::new(vec![
+                pz(0.0, 0.0, 10.0),
+                pz(1.0, 0.0, 9.0),
+                pz(1.0, 0.0, 9.0),
+                pz(2.0, 1.0, 8.0),
+            ]),
+            PolylineZ::with_parts(vec![
+                vec![pz(5.0, 5.0, 1.0), pz(6.0, 5.0, 2.0)],
+                vec![
+                    pz(7.0, 7.0, 3.0),
+                    pz(8.0, 7.0, 3.0),
+                    pz(8.0, 8.0, 3.0),
+                    pz(7.0, 7.0, 3.0),
+                ],
+            ]),
+        ],
+    );
     std::fs::write(
         path.with_extension("prj"),
         "PROJCS[\"WGS 84 / UTM zone 33N\"]\n",
@@ -731,15 +721,13 @@ fn shapefile_polygon_2d_with_names() {
 fn shapefile_polyline_2d_and_m() {
     let d = tempfile::tempdir().unwrap();
     let path = d.path().join("flat.shp");
-    {
-        let mut w = shapefile::ShapeWriter::from_path(&path).unwrap();
-        w.write_shape(&Polyline::new(vec![
+    write_shp(
+        &path,
+        &[Polyline::new(vec![
             Point::new(0.0, 0.0),
             Point::new(3.0, 4.0),
-        ]))
-        .unwrap();
-        w.finalize().unwrap();
-    }
+        ])],
+    );
     let set = read_ok(&path);
     assert_eq!(set.lines.len(), 1);
     assert!(!set.lines[0].has_z);
@@ -747,15 +735,13 @@ fn shapefile_polyline_2d_and_m() {
     assert!(set.lines[0].vertices[1][2].is_nan());
 
     let path = d.path().join("measured.shp");
-    {
-        let mut w = shapefile::ShapeWriter::from_path(&path).unwrap();
-        w.write_shape(&PolylineM::new(vec![
+    write_shp(
+        &path,
+        &[PolylineM::new(vec![
             PointM::new(0.0, 0.0, 5.0),
             PointM::new(1.0, 1.0, 6.0),
-        ]))
-        .unwrap();
-        w.finalize().unwrap();
-    }
+        ])],
+    );
     let set = read_ok(&path);
     assert!(!set.lines[0].has_z);
     assert!(set.lines[0].vertices.iter().all(|v| v[2].is_nan()));
@@ -767,17 +753,16 @@ fn shapefile_errors() {
 
     // A NaN height.
     let path = d.path().join("nan.shp");
-    {
-        let mut w = shapefile::ShapeWriter::from_path(&path).unwrap();
-        w.write_shape(&PolylineZ::new(vec![pz(0.0, 0.0, 1.0), pz(1.0, 0.0, 2.0)]))
-            .unwrap();
-        w.write_shape(&PolylineZ::with_parts(vec![
-            vec![pz(0.0, 0.0, 1.0), pz(1.0, 0.0, 2.0)],
-            vec![pz(0.0, 1.0, 1.0), pz(1.0, 1.0, 2.0), pz(2.0, 1.0, f64::NAN)],
-        ]))
-        .unwrap();
-        w.finalize().unwrap();
-    }
+    write_shp(
+        &path,
+        &[
+            PolylineZ::new(vec![pz(0.0, 0.0, 1.0), pz(1.0, 0.0, 2.0)]),
+            PolylineZ::with_parts(vec![
+                vec![pz(0.0, 0.0, 1.0), pz(1.0, 0.0, 2.0)],
+                vec![pz(0.0, 1.0, 1.0), pz(1.0, 1.0, 2.0), pz(2.0, 1.0, f64::NAN)],
+            ]),
+        ],
+    );
     let msg = err_msg(&path);
     assert!(
         msg.ends_with(": feature 1, part 1, vertex 2: z is NaN, not a finite number"),
@@ -786,15 +771,13 @@ fn shapefile_errors() {
 
     // One distinct vertex.
     let path = d.path().join("short.shp");
-    {
-        let mut w = shapefile::ShapeWriter::from_path(&path).unwrap();
-        w.write_shape(&Polyline::new(vec![
+    write_shp(
+        &path,
+        &[Polyline::new(vec![
             Point::new(1.0, 1.0),
             Point::new(1.0, 1.0),
-        ]))
-        .unwrap();
-        w.finalize().unwrap();
-    }
+        ])],
+    );
     let msg = err_msg(&path);
     assert!(
         msg.contains("feature 0, part 0: a line needs at least 2 distinct vertices, found 1"),
@@ -803,11 +786,7 @@ fn shapefile_errors() {
 
     // Points.
     let path = d.path().join("points.shp");
-    {
-        let mut w = shapefile::ShapeWriter::from_path(&path).unwrap();
-        w.write_shape(&Point::new(1.0, 1.0)).unwrap();
-        w.finalize().unwrap();
-    }
+    write_shp(&path, &[Point::new(1.0, 1.0)]);
     let msg = err_msg(&path);
     assert!(
         msg.ends_with(": feature 0: Point geometry is not a line"),
