@@ -38,6 +38,25 @@ impl Default for Geo {
     }
 }
 
+impl Geo {
+    /// The default tags with this GDAL_NODATA.
+    fn nodata(nodata: &'static str) -> Geo {
+        Geo {
+            nodata: Some(nodata),
+            ..Geo::default()
+        }
+    }
+
+    /// The default tags with this ModelTransformation instead of scale and tiepoint.
+    fn transform(m: [f64; 16]) -> Geo {
+        Geo {
+            scale_tie: None,
+            transform: Some(m),
+            ..Geo::default()
+        }
+    }
+}
+
 fn write_geo<W: Write + Seek, K: TiffKind>(dir: &mut DirectoryEncoder<'_, W, K>, geo: &Geo) {
     if let Some((s, t)) = geo.scale_tie {
         dir.write_tag(Tag::ModelPixelScaleTag, &[s[0], s[1], 0.0][..])
@@ -150,6 +169,11 @@ fn read(path: &Path) -> Result<PointCloud, ReadError> {
     read_points(path, &ReadOptions::default())
 }
 
+/// The message of the error reading `path`.
+fn err_msg(path: &Path) -> String {
+    read(path).unwrap_err().to_string()
+}
+
 fn tmp() -> tempfile::TempDir {
     tempfile::tempdir().unwrap()
 }
@@ -163,6 +187,10 @@ fn surface(w: u32, h: u32) -> Vec<f64> {
     (0..h)
         .flat_map(|r| (0..w).map(move |c| (100 + 3 * c + r * r + (c * r) % 7) as f64))
         .collect()
+}
+
+fn f32s(z: &[f64]) -> Vec<f32> {
+    z.iter().map(|&v| v as f32).collect()
 }
 
 /// The expected pixel-is-area points of the default Geo (x0 1000, y0 2000, 10 m cells).
@@ -183,7 +211,7 @@ fn float32_strips_area_and_crs() {
     let d = tmp();
     let (w, h) = (7, 5);
     let z = surface(w, h);
-    let data: Vec<f32> = z.iter().map(|&v| v as f32).collect();
+    let data = f32s(&z);
     let path = p(&d, "a.tif");
     write_tif::<colortype::Gray32Float>(
         &path,
@@ -215,10 +243,7 @@ fn int16_nodata_cells_are_skipped() {
         data[r * w as usize + c] = -9999;
     }
     let path = p(&d, "nodata.TIF");
-    let geo = Geo {
-        nodata: Some("-9999"),
-        ..Geo::default()
-    };
+    let geo = Geo::nodata("-9999");
     write_plain::<colortype::GrayI16>(&path, w, h, &data, &geo);
     let pc = read(&path).unwrap();
     let want: Vec<[f64; 3]> = expected(w, h, &z)
@@ -238,13 +263,10 @@ fn float32_nan_nodata() {
     let d = tmp();
     let (w, h) = (4, 3);
     let z = surface(w, h);
-    let mut data: Vec<f32> = z.iter().map(|&v| v as f32).collect();
+    let mut data = f32s(&z);
     data[5] = f32::NAN;
     let path = p(&d, "nan.tif");
-    let geo = Geo {
-        nodata: Some("nan"),
-        ..Geo::default()
-    };
+    let geo = Geo::nodata("nan");
     write_plain::<colortype::Gray32Float>(&path, w, h, &data, &geo);
     let pc = read(&path).unwrap();
     assert_eq!(pc.points.len(), 11);
@@ -307,13 +329,10 @@ fn float64_nodata_precision() {
     let mut z = surface(w, h);
     z[4] = -3.4028234663852886e38;
     let path = p(&d, "nd.tif");
-    let geo = Geo {
-        nodata: Some("-3.4028234663852886e+38"),
-        ..Geo::default()
-    };
+    let geo = Geo::nodata("-3.4028234663852886e+38");
     write_plain::<colortype::Gray64Float>(&path, w, h, &z, &geo);
     assert_eq!(read(&path).unwrap().points.len(), 8);
-    let data: Vec<f32> = z.iter().map(|&v| v as f32).collect();
+    let data = f32s(&z);
     write_plain::<colortype::Gray32Float>(&path, w, h, &data, &geo);
     assert_eq!(read(&path).unwrap().points.len(), 8);
 }
@@ -324,7 +343,7 @@ fn compressed_lzw_deflate_packbits_match_uncompressed() {
     let (w, h) = (33, 21);
     let z = surface(w, h);
     let want = expected(w, h, &z);
-    let f32s: Vec<f32> = z.iter().map(|&v| v as f32).collect();
+    let f32s = f32s(&z);
     let i16s: Vec<i16> = z.iter().map(|&v| v as i16).collect();
     let cases = [
         ("lzw", Compression::Lzw),
@@ -373,7 +392,7 @@ fn tiled_matches_strips() {
     let d = tmp();
     let (w, h) = (40, 24);
     let z = surface(w, h);
-    let f32s: Vec<f32> = z.iter().map(|&v| v as f32).collect();
+    let f32s = f32s(&z);
     let path = p(&d, "tiled.tif");
     write_tiled_f32(&path, w, h, 16, &f32s, &Geo::default());
     let pc = read(&path).unwrap();
@@ -386,7 +405,7 @@ fn pixel_is_point_vs_area() {
     let d = tmp();
     let (w, h) = (4, 3);
     let z = surface(w, h);
-    let data: Vec<f32> = z.iter().map(|&v| v as f32).collect();
+    let data = f32s(&z);
     let area = p(&d, "area.tif");
     let point = p(&d, "point.tif");
     let geo = Geo {
@@ -449,11 +468,7 @@ fn model_transformation() {
         0.0, 0.0, 0.0, 1.0,
     ];
     let path = p(&d, "mt.tif");
-    let geo = Geo {
-        scale_tie: None,
-        transform: Some(m),
-        ..Geo::default()
-    };
+    let geo = Geo::transform(m);
     write_plain::<colortype::Gray64Float>(&path, w, h, &z, &geo);
     let pc = read(&path).unwrap();
     assert_eq!(pc.points, expected(w, h, &z));
@@ -469,11 +484,7 @@ fn model_transformation() {
         0.0, 0.0, 0.0, 0.0, //
         0.0, 0.0, 0.0, 1.0,
     ];
-    let geo = Geo {
-        scale_tie: None,
-        transform: Some(m),
-        ..Geo::default()
-    };
+    let geo = Geo::transform(m);
     write_plain::<colortype::Gray64Float>(&path, w, h, &z, &geo);
     let pc = read(&path).unwrap();
     let g = pc.grid.unwrap();
@@ -532,7 +543,7 @@ fn int64_sample_format_is_unsupported() {
     let path = p(&d, "i64.tif");
     let data = vec![7i64; 12];
     write_plain::<colortype::GrayI64>(&path, 4, 3, &data, &Geo::default());
-    let msg = read(&path).unwrap_err().to_string();
+    let msg = err_msg(&path);
     assert!(
         msg.contains("i64.tif")
             && msg.contains("sample format")
@@ -550,7 +561,7 @@ fn no_georeferencing_is_an_error() {
         ..Geo::default()
     };
     write_plain::<colortype::Gray64Float>(&path, 3, 3, &surface(3, 3), &geo);
-    let msg = read(&path).unwrap_err().to_string();
+    let msg = err_msg(&path);
     assert!(
         msg.contains("plain.tif") && msg.contains("no georeferencing"),
         "{msg}"
@@ -561,12 +572,9 @@ fn no_georeferencing_is_an_error() {
 fn bad_nodata_tag() {
     let d = tmp();
     let path = p(&d, "badnd.tif");
-    let geo = Geo {
-        nodata: Some("none"),
-        ..Geo::default()
-    };
+    let geo = Geo::nodata("none");
     write_plain::<colortype::Gray64Float>(&path, 3, 3, &surface(3, 3), &geo);
-    let msg = read(&path).unwrap_err().to_string();
+    let msg = err_msg(&path);
     assert!(
         msg.contains("badnd.tif") && msg.contains("GDAL_NODATA") && msg.contains("\"none\""),
         "{msg}"
@@ -577,10 +585,7 @@ fn bad_nodata_tag() {
 fn all_nodata_and_collinear_grids() {
     let d = tmp();
     let path = p(&d, "holes.tif");
-    let geo = Geo {
-        nodata: Some("0"),
-        ..Geo::default()
-    };
+    let geo = Geo::nodata("0");
     write_plain::<colortype::GrayI16>(&path, 3, 3, &[0i16; 9], &geo);
     let err = read(&path).unwrap_err();
     assert!(
@@ -599,7 +604,7 @@ fn all_nodata_and_collinear_grids() {
     // One row: all points on one line.
     let path = p(&d, "row.tif");
     write_plain::<colortype::GrayI16>(&path, 5, 1, &[1, 2, 3, 4, 5], &Geo::default());
-    let msg = read(&path).unwrap_err().to_string();
+    let msg = err_msg(&path);
     assert!(
         msg.contains("row.tif") && msg.contains("all 5 points are collinear"),
         "{msg}"
@@ -608,12 +613,12 @@ fn all_nodata_and_collinear_grids() {
     // A diagonal of valid cells in a 3x3 grid: collinear too.
     let path = p(&d, "diag.tif");
     write_plain::<colortype::GrayI16>(&path, 3, 3, &[1, 0, 0, 0, 2, 0, 0, 0, 3], &geo);
-    let msg = read(&path).unwrap_err().to_string();
+    let msg = err_msg(&path);
     assert!(msg.contains("all 3 points are collinear"), "{msg}");
 
     let path = p(&d, "two.tif");
     write_plain::<colortype::GrayI16>(&path, 2, 1, &[1, 2], &Geo::default());
-    let msg = read(&path).unwrap_err().to_string();
+    let msg = err_msg(&path);
     assert!(msg.contains("only 2 distinct points"), "{msg}");
 }
 
@@ -629,11 +634,7 @@ fn degenerate_transform_duplicates_name_pixels() {
     ];
     // Columns 0 and 1 of row 0 have different heights.
     let path = p(&d, "dup.tif");
-    let geo = Geo {
-        scale_tie: None,
-        transform: Some(m),
-        ..Geo::default()
-    };
+    let geo = Geo::transform(m);
     write_plain::<colortype::Gray64Float>(&path, 2, 3, &[1.0, 2.0, 3.0, 3.0, 4.0, 4.0], &geo);
     let err = read(&path).unwrap_err();
     let msg = err.to_string();
