@@ -2,7 +2,7 @@ mod common;
 
 use cdp_store::{temp_path, write_pyramid, Pyramid, Store, StoreError, WriteOptions, WriteStage};
 use common::{quadtree, square};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 fn write(path: &Path, p: &Pyramid, force: bool) -> Result<(), StoreError> {
     write_pyramid(path, p, &WriteOptions { force }, &mut |_, _, _| {})
@@ -17,6 +17,31 @@ fn entries(dir: &Path) -> Vec<String> {
     v
 }
 
+/// A copy of the pyramid file `path` at `to`, changed by `sql`.
+fn altered(path: &Path, to: &Path, sql: &str) -> PathBuf {
+    std::fs::copy(path, to).unwrap();
+    rusqlite::Connection::open(to)
+        .unwrap()
+        .execute_batch(sql)
+        .unwrap();
+    to.to_path_buf()
+}
+
+/// A tempdir holding `p.cdp`, the square pyramid, and that file's bytes.
+fn square_file() -> (tempfile::TempDir, PathBuf, Vec<u8>) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("p.cdp");
+    write(&path, &square(), false).unwrap();
+    let before = std::fs::read(&path).unwrap();
+    (dir, path, before)
+}
+
+/// `p.cdp` still holds `before` and is alone in `dir`.
+fn assert_untouched(dir: &Path, path: &Path, before: &[u8]) {
+    assert_eq!(std::fs::read(path).unwrap(), before);
+    assert_eq!(entries(dir), vec!["p.cdp"]);
+}
+
 fn not_a_pyramid(r: Result<Store, StoreError>) -> String {
     match r {
         Err(e @ StoreError::NotAPyramid { .. }) => e.to_string(),
@@ -26,10 +51,7 @@ fn not_a_pyramid(r: Result<Store, StoreError>) -> String {
 
 #[test]
 fn refuses_to_overwrite_without_force() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("p.cdp");
-    write(&path, &square(), false).unwrap();
-    let before = std::fs::read(&path).unwrap();
+    let (dir, path, before) = square_file();
     let q = quadtree(1, 3, 3, 0.5);
     let mut called = false;
     let r = write_pyramid(&path, &q, &WriteOptions { force: false }, &mut |_, _, _| {
@@ -40,8 +62,7 @@ fn refuses_to_overwrite_without_force() {
         "{r:?}"
     );
     assert!(!called, "no work before the existence check");
-    assert_eq!(std::fs::read(&path).unwrap(), before);
-    assert_eq!(entries(dir.path()), vec!["p.cdp"]);
+    assert_untouched(dir.path(), &path, &before);
 
     write(&path, &q, true).unwrap();
     assert_eq!(Store::open(&path).unwrap().read_pyramid().unwrap(), q);
@@ -50,10 +71,7 @@ fn refuses_to_overwrite_without_force() {
 
 #[test]
 fn invalid_data_leaves_destination_untouched() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("p.cdp");
-    write(&path, &square(), false).unwrap();
-    let before = std::fs::read(&path).unwrap();
+    let (dir, path, before) = square_file();
 
     let mut bad: Vec<(&str, Pyramid)> = Vec::new();
     let mut p = quadtree(2, 3, 3, 0.5);
@@ -95,8 +113,7 @@ fn invalid_data_leaves_destination_untouched() {
         let e = write(&path, &p, true).unwrap_err();
         assert!(matches!(e, StoreError::Invalid(_)), "{e:?}");
         assert!(e.to_string().contains(msg), "{e} should mention {msg:?}");
-        assert_eq!(std::fs::read(&path).unwrap(), before);
-        assert_eq!(entries(dir.path()), vec!["p.cdp"]);
+        assert_untouched(dir.path(), &path, &before);
     }
     // And a failed first write leaves nothing at all.
     let fresh = dir.path().join("fresh.cdp");
@@ -108,10 +125,7 @@ fn invalid_data_leaves_destination_untouched() {
 
 #[test]
 fn a_write_dying_midway_leaves_no_temp_and_the_old_file() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("p.cdp");
-    write(&path, &square(), false).unwrap();
-    let before = std::fs::read(&path).unwrap();
+    let (dir, path, before) = square_file();
     let q = quadtree(5, 4, 3, 0.5);
     let tmp = temp_path(&path);
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -123,8 +137,7 @@ fn a_write_dying_midway_leaves_no_temp_and_the_old_file() {
         })
     }));
     assert!(r.is_err());
-    assert_eq!(std::fs::read(&path).unwrap(), before);
-    assert_eq!(entries(dir.path()), vec!["p.cdp"]);
+    assert_untouched(dir.path(), &path, &before);
 }
 
 #[test]
@@ -180,23 +193,13 @@ fn open_refuses_what_is_not_a_complete_pyramid() {
         ("nolinks.cdp", "DROP TABLE links"),
         ("nosegments.cdp", "DROP TABLE segments"),
     ] {
-        let f = d.join(name);
-        std::fs::copy(&path, &f).unwrap();
-        rusqlite::Connection::open(&f)
-            .unwrap()
-            .execute_batch(sql)
-            .unwrap();
+        let f = altered(&path, &d.join(name), sql);
         let e = not_a_pyramid(Store::open(&f));
         assert!(e.contains("incomplete"), "{e}");
     }
 
     // Another format version.
-    let f = d.join("v2.cdp");
-    std::fs::copy(&path, &f).unwrap();
-    rusqlite::Connection::open(&f)
-        .unwrap()
-        .execute_batch("PRAGMA user_version = 2")
-        .unwrap();
+    let f = altered(&path, &d.join("v2.cdp"), "PRAGMA user_version = 2");
     assert!(matches!(
         Store::open(&f),
         Err(StoreError::UnsupportedVersion {
@@ -205,26 +208,22 @@ fn open_refuses_what_is_not_a_complete_pyramid() {
             ..
         })
     ));
-    let f = d.join("fv2.cdp");
-    std::fs::copy(&path, &f).unwrap();
-    rusqlite::Connection::open(&f)
-        .unwrap()
-        .execute_batch("UPDATE meta SET value = '2' WHERE key = 'format_version'")
-        .unwrap();
+    let f = altered(
+        &path,
+        &d.join("fv2.cdp"),
+        "UPDATE meta SET value = '2' WHERE key = 'format_version'",
+    );
     assert!(matches!(
         Store::open(&f),
         Err(StoreError::UnsupportedVersion { found: 2, .. })
     ));
 
     // Counts that do not match the tables.
-    let f = d.join("badcounts.cdp");
-    std::fs::copy(&path, &f).unwrap();
-    rusqlite::Connection::open(&f)
-        .unwrap()
-        .execute_batch(
-            "PRAGMA foreign_keys = OFF; DELETE FROM triangles WHERE id = (SELECT max(id) FROM triangles)",
-        )
-        .unwrap();
+    let f = altered(
+        &path,
+        &d.join("badcounts.cdp"),
+        "PRAGMA foreign_keys = OFF; DELETE FROM triangles WHERE id = (SELECT max(id) FROM triangles)",
+    );
     assert!(matches!(Store::open(&f), Err(StoreError::Corrupt(_))));
     for (name, sql, msg) in [
         (
@@ -238,24 +237,18 @@ fn open_refuses_what_is_not_a_complete_pyramid() {
             "no integer \"segments\"",
         ),
     ] {
-        let f = d.join(name);
-        std::fs::copy(&path, &f).unwrap();
-        rusqlite::Connection::open(&f)
-            .unwrap()
-            .execute_batch(sql)
-            .unwrap();
+        let f = altered(&path, &d.join(name), sql);
         match Store::open(&f) {
             Err(e @ StoreError::Corrupt(_)) => assert!(e.to_string().contains(msg), "{e}"),
             other => panic!("{name}: expected Corrupt, got {other:?}"),
         }
     }
     // Segment ids that are not dense (the count and the largest id still agree).
-    let f = d.join("sparsesegments.cdp");
-    std::fs::copy(&path, &f).unwrap();
-    rusqlite::Connection::open(&f)
-        .unwrap()
-        .execute_batch("DELETE FROM segments WHERE id = 1")
-        .unwrap();
+    let f = altered(
+        &path,
+        &d.join("sparsesegments.cdp"),
+        "DELETE FROM segments WHERE id = 1",
+    );
     let s = Store::open(&f).unwrap();
     for e in [s.segments().unwrap_err(), s.read_pyramid().unwrap_err()] {
         assert!(matches!(e, StoreError::Corrupt(_)), "{e:?}");
