@@ -2,7 +2,7 @@
 
 use crate::format;
 use anyhow::{Context, Result};
-use cdp_store::{EdgeKind, LevelMesh};
+use cdp_store::LevelMesh;
 use clap::{Args, ValueEnum};
 use serde_json::json;
 use std::io::{BufWriter, Write};
@@ -146,13 +146,6 @@ pub fn write_mesh(w: &mut impl Write, m: &LevelMesh, fmt: Format) -> std::io::Re
     w.flush()
 }
 
-/// The index of point `id` in `m.vertices` (sorted by id).
-fn index_of(m: &LevelMesh, id: u32) -> usize {
-    m.vertices
-        .binary_search_by_key(&id, |v| v.0)
-        .expect("level_window returns every vertex it refers to")
-}
-
 fn write_json(w: &mut impl Write, m: &LevelMesh) -> std::io::Result<()> {
     // The same encoder as the server's triangles route: one shape, one implementation.
     cdp_server::encode::write_mesh_json(w, m)?;
@@ -178,22 +171,15 @@ fn write_obj(w: &mut impl Write, m: &LevelMesh) -> std::io::Result<()> {
         writeln!(
             w,
             "f {} {} {}",
-            index_of(m, *a) + 1,
-            index_of(m, *b) + 1,
-            index_of(m, *c) + 1
+            m.index_of(*a) + 1,
+            m.index_of(*b) + 1,
+            m.index_of(*c) + 1
         )?;
     }
     for (a, b, _) in &m.constraints {
-        writeln!(w, "l {} {}", index_of(m, *a) + 1, index_of(m, *b) + 1)?;
+        writeln!(w, "l {} {}", m.index_of(*a) + 1, m.index_of(*b) + 1)?;
     }
     Ok(())
-}
-
-fn kind_code(k: EdgeKind) -> u8 {
-    match k {
-        EdgeKind::Real => 1,
-        EdgeKind::Generalized => 2,
-    }
 }
 
 fn write_ply(w: &mut impl Write, m: &LevelMesh) -> std::io::Result<()> {
@@ -224,18 +210,18 @@ fn write_ply(w: &mut impl Write, m: &LevelMesh) -> std::io::Result<()> {
         writeln!(
             w,
             "3 {} {} {}",
-            index_of(m, *a),
-            index_of(m, *b),
-            index_of(m, *c)
+            m.index_of(*a),
+            m.index_of(*b),
+            m.index_of(*c)
         )?;
     }
     for (a, b, k) in &m.constraints {
         writeln!(
             w,
             "{} {} {}",
-            index_of(m, *a),
-            index_of(m, *b),
-            kind_code(*k)
+            m.index_of(*a),
+            m.index_of(*b),
+            cdp_server::encode::kind_code(*k)
         )?;
     }
     Ok(())
@@ -243,7 +229,7 @@ fn write_ply(w: &mut impl Write, m: &LevelMesh) -> std::io::Result<()> {
 
 fn write_geojson(w: &mut impl Write, m: &LevelMesh) -> std::io::Result<()> {
     let at = |id: u32| {
-        let p = m.vertices[index_of(m, id)].1;
+        let p = m.vertices[m.index_of(id)].1;
         [p.x, p.y, p.z]
     };
     write!(w, "{{\"type\":\"FeatureCollection\",\"features\":[")?;
@@ -284,7 +270,7 @@ fn write_geojson(w: &mut impl Write, m: &LevelMesh) -> std::io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cdp_store::Point3;
+    use cdp_store::{EdgeKind, Point3};
 
     #[test]
     fn bbox_parsing() {

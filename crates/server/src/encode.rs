@@ -71,11 +71,9 @@ pub fn write_mesh_json(w: &mut impl std::io::Write, m: &LevelMesh) -> std::io::R
     w.write_all(b"]}")
 }
 
-/// The index of point `id` in `m.vertices` (sorted by id).
+/// The index of point `id` in `m.vertices`, as the binary format's u32.
 fn index_of(m: &LevelMesh, id: u32) -> u32 {
-    m.vertices
-        .binary_search_by_key(&id, |v| v.0)
-        .expect("level_window returns every vertex it refers to") as u32
+    m.index_of(id) as u32
 }
 
 /// The binary `CDPM` encoding of a mesh (docs/API.md): a 40-byte header, then the

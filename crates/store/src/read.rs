@@ -55,6 +55,16 @@ pub struct LevelMesh {
     pub constraints: Vec<(u32, u32, EdgeKind)>,
 }
 
+impl LevelMesh {
+    /// The index of point `id` in `vertices` (sorted by id): how the mesh encodings refer to
+    /// a vertex. Panics if the mesh does not hold that point.
+    pub fn index_of(&self, id: u32) -> usize {
+        self.vertices
+            .binary_search_by_key(&id, |v| v.0)
+            .expect("level_window returns every vertex it refers to")
+    }
+}
+
 /// A pyramid file opened read-only. `Send`: each thread may open (or be handed) its own.
 #[derive(Debug)]
 pub struct Store {
