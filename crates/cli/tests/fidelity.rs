@@ -1,42 +1,16 @@
 //! `cdp fidelity` on the valley sample: a pyramid built with its breaklines (through the
 //! library: `cdp build` takes no breaklines), generalization on and off.
 
+mod common;
+
 use cdp_pyramid::breaklines::Line;
 use cdp_pyramid::fidelity::{fidelity, FidelityOptions};
 use cdp_pyramid::{build, BuildOptions, LevelSpec};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../data")
-        .join(name)
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn cdp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cdp"))
-        .args(args)
-        .output()
-        .expect("cdp runs")
-}
-
-#[track_caller]
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "status {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status,
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout.clone()).unwrap()
-}
+use common::{cdp, data, ok, s};
 
 const LEVELS: &str = "5%,2%,1%,0.5%,0.2%,0.1%";
 
