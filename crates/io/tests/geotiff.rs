@@ -169,9 +169,12 @@ fn read(path: &Path) -> Result<PointCloud, ReadError> {
     read_points(path, &ReadOptions::default())
 }
 
-/// The message of the error reading `path`.
-fn err_msg(path: &Path) -> String {
-    read(path).unwrap_err().to_string()
+/// Reading `path` fails with a message that contains each of `wants`.
+fn assert_refused(path: &Path, wants: &[&str]) {
+    let msg = read(path).unwrap_err().to_string();
+    for want in wants {
+        assert!(msg.contains(want), "{msg}");
+    }
 }
 
 fn tmp() -> tempfile::TempDir {
@@ -543,12 +546,9 @@ fn int64_sample_format_is_unsupported() {
     let path = p(&d, "i64.tif");
     let data = vec![7i64; 12];
     write_plain::<colortype::GrayI64>(&path, 4, 3, &data, &Geo::default());
-    let msg = err_msg(&path);
-    assert!(
-        msg.contains("i64.tif")
-            && msg.contains("sample format")
-            && msg.contains("64-bit signed integer"),
-        "{msg}"
+    assert_refused(
+        &path,
+        &["i64.tif", "sample format", "64-bit signed integer"],
     );
 }
 
@@ -561,11 +561,7 @@ fn no_georeferencing_is_an_error() {
         ..Geo::default()
     };
     write_plain::<colortype::Gray64Float>(&path, 3, 3, &surface(3, 3), &geo);
-    let msg = err_msg(&path);
-    assert!(
-        msg.contains("plain.tif") && msg.contains("no georeferencing"),
-        "{msg}"
-    );
+    assert_refused(&path, &["plain.tif", "no georeferencing"]);
 }
 
 #[test]
@@ -574,11 +570,7 @@ fn bad_nodata_tag() {
     let path = p(&d, "badnd.tif");
     let geo = Geo::nodata("none");
     write_plain::<colortype::Gray64Float>(&path, 3, 3, &surface(3, 3), &geo);
-    let msg = err_msg(&path);
-    assert!(
-        msg.contains("badnd.tif") && msg.contains("GDAL_NODATA") && msg.contains("\"none\""),
-        "{msg}"
-    );
+    assert_refused(&path, &["badnd.tif", "GDAL_NODATA", "\"none\""]);
 }
 
 #[test]
@@ -604,22 +596,16 @@ fn all_nodata_and_collinear_grids() {
     // One row: all points on one line.
     let path = p(&d, "row.tif");
     write_plain::<colortype::GrayI16>(&path, 5, 1, &[1, 2, 3, 4, 5], &Geo::default());
-    let msg = err_msg(&path);
-    assert!(
-        msg.contains("row.tif") && msg.contains("all 5 points are collinear"),
-        "{msg}"
-    );
+    assert_refused(&path, &["row.tif", "all 5 points are collinear"]);
 
     // A diagonal of valid cells in a 3x3 grid: collinear too.
     let path = p(&d, "diag.tif");
     write_plain::<colortype::GrayI16>(&path, 3, 3, &[1, 0, 0, 0, 2, 0, 0, 0, 3], &geo);
-    let msg = err_msg(&path);
-    assert!(msg.contains("all 3 points are collinear"), "{msg}");
+    assert_refused(&path, &["all 3 points are collinear"]);
 
     let path = p(&d, "two.tif");
     write_plain::<colortype::GrayI16>(&path, 2, 1, &[1, 2], &Geo::default());
-    let msg = err_msg(&path);
-    assert!(msg.contains("only 2 distinct points"), "{msg}");
+    assert_refused(&path, &["only 2 distinct points"]);
 }
 
 #[test]

@@ -38,6 +38,14 @@ fn err_msg(path: &Path, r: Result<PointCloud, ReadError>) -> String {
     msg
 }
 
+/// Reading `path` fails with a message that names the file and contains each of `wants`.
+fn assert_refused(path: &Path, wants: &[&str]) {
+    let msg = err_msg(path, read(path));
+    for want in wants {
+        assert!(msg.contains(want), "{msg}");
+    }
+}
+
 // ---------------------------------------------------------------- general
 
 #[test]
@@ -57,46 +65,25 @@ fn unsupported_extension() {
     let d = tempfile::tempdir().unwrap();
     for name in ["points.dat", "noext"] {
         let path = write(&d, name, "1 2 3\n");
-        let msg = err_msg(&path, read(&path));
-        assert!(msg.contains("unsupported file extension"), "{msg}");
+        assert_refused(&path, &["unsupported file extension"]);
     }
 }
 
 #[test]
 fn extensions_are_case_insensitive() {
-    assert_eq!(
-        InputFormat::from_path(Path::new("a.TIF")),
-        Some(InputFormat::GeoTiff)
-    );
-    assert_eq!(
-        InputFormat::from_path(Path::new("a.Tiff")),
-        Some(InputFormat::GeoTiff)
-    );
-    assert_eq!(
-        InputFormat::from_path(Path::new("a.ASC")),
-        Some(InputFormat::AsciiGrid)
-    );
-    assert_eq!(
-        InputFormat::from_path(Path::new("a.CSV")),
-        Some(InputFormat::Xyz)
-    );
-    assert_eq!(
-        InputFormat::from_path(Path::new("a.Txt")),
-        Some(InputFormat::Xyz)
-    );
-    assert_eq!(
-        InputFormat::from_path(Path::new("a.XYZ")),
-        Some(InputFormat::Xyz)
-    );
-    assert_eq!(
-        InputFormat::from_path(Path::new("a.LAZ")),
-        Some(InputFormat::Las)
-    );
-    assert_eq!(
-        InputFormat::from_path(Path::new("a.las")),
-        Some(InputFormat::Las)
-    );
-    assert_eq!(InputFormat::from_path(Path::new("a.png")), None);
+    for (name, want) in [
+        ("a.TIF", Some(InputFormat::GeoTiff)),
+        ("a.Tiff", Some(InputFormat::GeoTiff)),
+        ("a.ASC", Some(InputFormat::AsciiGrid)),
+        ("a.CSV", Some(InputFormat::Xyz)),
+        ("a.Txt", Some(InputFormat::Xyz)),
+        ("a.XYZ", Some(InputFormat::Xyz)),
+        ("a.LAZ", Some(InputFormat::Las)),
+        ("a.las", Some(InputFormat::Las)),
+        ("a.png", None),
+    ] {
+        assert_eq!(InputFormat::from_path(Path::new(name)), want, "{name}");
+    }
 }
 
 #[test]
@@ -186,11 +173,7 @@ fn xyz_parse_error_names_line_column_token() {
 
     // A second non-numeric line is an error, not a header.
     let path = write(&d, "twoheaders.csv", "x,y,z\nlon,lat,h\n0,0,1\n");
-    let msg = err_msg(&path, read(&path));
-    assert!(
-        msg.contains("line 2, column 1") && msg.contains("\"lon\""),
-        "{msg}"
-    );
+    assert_refused(&path, &["line 2, column 1", "\"lon\""]);
 
     // After comment lines and blank lines, the line number still counts them.
     let path = write(
@@ -198,26 +181,17 @@ fn xyz_parse_error_names_line_column_token() {
         "later.xyz",
         "# c\n\n0 0 1\n1 0 2\n0 1 3\n\n# c\n1 x1 1\n",
     );
-    let msg = err_msg(&path, read(&path));
-    assert!(
-        msg.contains("line 8, column 3") && msg.contains("\"x1\"") && msg.contains("(y)"),
-        "{msg}"
-    );
+    assert_refused(&path, &["line 8, column 3", "\"x1\"", "(y)"]);
 }
 
 #[test]
 fn xyz_short_and_empty_fields() {
     let d = tempfile::tempdir().unwrap();
     let path = write(&d, "short.xyz", "0 0 1\n1 0\n");
-    let msg = err_msg(&path, read(&path));
-    assert!(msg.contains("line 2") && msg.contains("found 2"), "{msg}");
+    assert_refused(&path, &["line 2", "found 2"]);
 
     let path = write(&d, "empty.csv", "0,0,1\n1,,2\n");
-    let msg = err_msg(&path, read(&path));
-    assert!(
-        msg.contains("line 2, column 3") && msg.contains("empty field"),
-        "{msg}"
-    );
+    assert_refused(&path, &["line 2, column 3", "empty field"]);
 }
 
 #[test]
@@ -244,12 +218,10 @@ fn xyz_non_finite() {
 fn xyz_too_few_and_collinear() {
     let d = tempfile::tempdir().unwrap();
     let path = write(&d, "empty.xyz", "# nothing\n");
-    let msg = err_msg(&path, read(&path));
-    assert!(msg.contains("only 0 distinct points"), "{msg}");
+    assert_refused(&path, &["only 0 distinct points"]);
 
     let path = write(&d, "two.xyz", "0 0 1\n1 1 2\n0 0 1\n1 1 2\n");
-    let msg = err_msg(&path, read(&path));
-    assert!(msg.contains("only 2 distinct points"), "{msg}");
+    assert_refused(&path, &["only 2 distinct points"]);
 
     // Exact test: (3e16, 1e16 + 2) is 6 units off the line through (0, 0) and (3, 1).
     let path = write(
@@ -263,16 +235,14 @@ fn xyz_too_few_and_collinear() {
         "on.xyz",
         "0 0 1\n3 1 2\n30000000000000000 10000000000000000 3\n",
     );
-    let msg = err_msg(&path, read(&path));
-    assert!(msg.contains("all 3 points are collinear"), "{msg}");
+    assert_refused(&path, &["all 3 points are collinear"]);
     // 0.2 = 2 * 0.1 and 0.6 = 2 * 0.3 exactly in binary: on y = 2x.
     let path = write(
         &d,
         "line.xyz",
         "0.1 0.2 1\n0.2 0.4 2\n0.3 0.6 3\n1e-30 2e-30 4\n",
     );
-    let msg = err_msg(&path, read(&path));
-    assert!(msg.contains("all 4 points are collinear"), "{msg}");
+    assert_refused(&path, &["all 4 points are collinear"]);
     let path = write(&d, "line2.xyz", "0 0 1\n1 2 2\n2 4 3\n-3 -6 4\n0.5 1 5\n");
     let e = read(&path).unwrap_err();
     assert!(matches!(
@@ -590,8 +560,7 @@ fn las_collinear_and_garbage() {
         &path,
         &[(0.0, 0.0, 1.0, 2), (1.0, 1.0, 2.0, 2), (2.0, 2.0, 3.0, 2)],
     );
-    let msg = err_msg(&path, read(&path));
-    assert!(msg.contains("all 3 points are collinear"), "{msg}");
+    assert_refused(&path, &["all 3 points are collinear"]);
 
     let path = write(
         &d,
@@ -658,11 +627,7 @@ fn asc_header_promising_too_much() {
         "huge.asc",
         "ncols 4000000000\nnrows 4000000000\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 3\n",
     );
-    let msg = err_msg(&path, read(&path));
-    assert!(
-        msg.contains("promises 16000000000000000000 values"),
-        "{msg}"
-    );
+    assert_refused(&path, &["promises 16000000000000000000 values"]);
 }
 
 fn sample(name: &str) -> PathBuf {
