@@ -54,6 +54,15 @@ fn ops(printed: &str) -> Vec<Op> {
     out
 }
 
+/// Runs the case `tests/regressions/{name}.txt` (see [`ops`]).
+fn replay(name: &str, scale: f64, shift: f64) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/regressions")
+        .join(format!("{name}.txt"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    run(&ops(&text), scale, shift);
+}
+
 fn snapshot(cdt: &Cdt) -> HashMap<TriangleId, [VertexId; 3]> {
     cdt.triangles().collect()
 }
@@ -308,32 +317,24 @@ fn convex_polygon_start() {
 
 #[test]
 fn regression_split_insertion_that_failed_half_way() {
-    let ops = ops(include_str!(
-        "regressions/split_insertion_that_failed_half_way.txt"
-    ));
-    run(&ops, 1.0, 0.0);
+    replay("split_insertion_that_failed_half_way", 1.0, 0.0);
 }
 
 #[test]
 fn regression_vertex_left_inside_a_constraint_cavity() {
-    let ops = ops(include_str!(
-        "regressions/vertex_left_inside_a_constraint_cavity.txt"
-    ));
-    run(&ops, 1.0, 0.0);
+    replay("vertex_left_inside_a_constraint_cavity", 1.0, 0.0);
 }
 
 #[test]
 fn regression_pocket_of_uncrossed_triangles_in_a_constraint_cavity() {
-    let ops = ops(include_str!(
-        "regressions/pocket_of_uncrossed_triangles_in_a_constraint_cavity.txt"
-    ));
-    run(&ops, 1.0, 0.0);
+    replay(
+        "pocket_of_uncrossed_triangles_in_a_constraint_cavity",
+        1.0,
+        0.0,
+    );
 }
 
 #[test]
 fn regression_split_point_off_the_edge_by_rounding() {
-    let ops = ops(include_str!(
-        "regressions/split_point_off_the_edge_by_rounding.txt"
-    ));
-    run(&ops, 0.5, 6.0e5);
+    replay("split_point_off_the_edge_by_rounding", 0.5, 6.0e5);
 }
