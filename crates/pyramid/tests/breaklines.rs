@@ -1,8 +1,10 @@
 //! Breaklines: preparation errors, splitting, real and generalized constraints, and the
 //! pyramid check on all of them.
+mod common;
 
 use cdp_pyramid::breaklines::{prepare, BreaklineError, BreaklineOptions, Line};
 use cdp_pyramid::{build, check, BuildOptions, EdgeKind, LevelSpec};
+use common::assert_checks;
 
 /// A 41 x 41 grid of unit cells with a gentle surface plus bumps.
 fn grid() -> Vec<[f64; 3]> {
@@ -39,13 +41,7 @@ fn build_with(lines: Vec<Line>, levels: &str) -> cdp_pyramid::Pyramid {
         ..Default::default()
     };
     let p = build(&grid(), &o, &mut |_| {}).unwrap();
-    let v = check(&p);
-    assert!(
-        v.is_empty(),
-        "{} violations: {:#?}",
-        v.len(),
-        &v[..v.len().min(8)]
-    );
+    assert_checks(&p, levels);
     p
 }
 
@@ -198,8 +194,7 @@ fn generalized_and_crossing_real_lines_pass_the_check() {
         ..Default::default()
     };
     let p = build(&grid(), &o, &mut |_| {}).unwrap();
-    let v = check(&p);
-    assert!(v.is_empty(), "{v:#?}");
+    assert_checks(&p, "a wiggle and a line across");
     let gen: Vec<_> = p
         .edges
         .iter()

@@ -1,29 +1,15 @@
 //! The pyramid built from synthetic and real inputs passes its check.
+mod common;
 
 use cdp_pyramid::{build, check, BuildOptions, LevelSpec};
+use common::{assert_checks, data};
 use rand::{Rng, SeedableRng};
-
-fn data(name: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../data")
-        .join(name)
-}
 
 fn opts(levels: &str) -> BuildOptions {
     BuildOptions {
         levels: levels.parse::<LevelSpec>().unwrap(),
         ..Default::default()
     }
-}
-
-fn assert_checks(p: &cdp_pyramid::Pyramid, what: &str) {
-    let v = check(p);
-    assert!(
-        v.is_empty(),
-        "{what}: {} violations: {:#?}",
-        v.len(),
-        &v[..v.len().min(10)]
-    );
 }
 
 #[test]
