@@ -73,43 +73,41 @@ fn refuses_to_overwrite_without_force() {
 fn invalid_data_leaves_destination_untouched() {
     let (dir, path, before) = square_file();
 
-    let mut bad: Vec<(&str, Pyramid)> = Vec::new();
-    let mut p = quadtree(2, 3, 3, 0.5);
-    p.triangles[5].v[1] = p.points.len() as u32;
-    bad.push(("triangle 5 refers to point", p));
-    let mut p = square();
-    p.edges[1].b = 99;
-    bad.push(("edge 1 refers to point 99", p));
-    let mut p = square();
-    p.links[2].child = 6;
-    bad.push(("link 2", p));
-    let mut p = square();
-    p.links.swap(0, 1);
-    bad.push(("not sorted", p));
-    let mut p = square();
-    p.triangles[2].last_level = 2;
-    bad.push(("triangle 2: lifetime [1, 2]", p));
-    let mut p = square();
-    p.edges[0].first_level = 1;
-    p.edges[0].last_level = 0;
-    bad.push(("edge 0: lifetime [1, 0]", p));
-    let mut p = square();
-    p.point_first_level.pop();
-    bad.push(("point_first_level", p));
-    let mut p = square();
-    p.points[3].z = f64::NAN;
-    bad.push(("point 3 has a non-finite", p));
-    let mut p = square();
-    p.segments[1].b = 6;
-    bad.push(("segment 1 refers to point 6", p));
-    let mut p = quadtree(2, 3, 3, 0.5);
-    p.segments[4].a = u32::MAX;
-    bad.push(("segment 4 refers to point 4294967295", p));
-    let mut p = square();
-    p.segments[0].b = p.segments[0].a;
-    bad.push(("segment 0 has both end points 0", p));
-
-    for (msg, p) in bad {
+    let quad = || quadtree(2, 3, 3, 0.5);
+    // What the message names, the pyramid to start from, and how to spoil it.
+    let cases: [(&str, fn() -> Pyramid, fn(&mut Pyramid)); 11] = [
+        ("triangle 5 refers to point", quad, |p| {
+            p.triangles[5].v[1] = p.points.len() as u32
+        }),
+        ("edge 1 refers to point 99", square, |p| p.edges[1].b = 99),
+        ("link 2", square, |p| p.links[2].child = 6),
+        ("not sorted", square, |p| p.links.swap(0, 1)),
+        ("triangle 2: lifetime [1, 2]", square, |p| {
+            p.triangles[2].last_level = 2
+        }),
+        ("edge 0: lifetime [1, 0]", square, |p| {
+            p.edges[0].first_level = 1;
+            p.edges[0].last_level = 0;
+        }),
+        ("point_first_level", square, |p| {
+            p.point_first_level.pop();
+        }),
+        ("point 3 has a non-finite", square, |p| {
+            p.points[3].z = f64::NAN
+        }),
+        ("segment 1 refers to point 6", square, |p| {
+            p.segments[1].b = 6
+        }),
+        ("segment 4 refers to point 4294967295", quad, |p| {
+            p.segments[4].a = u32::MAX
+        }),
+        ("segment 0 has both end points 0", square, |p| {
+            p.segments[0].b = p.segments[0].a
+        }),
+    ];
+    for (msg, base, spoil) in cases {
+        let mut p = base();
+        spoil(&mut p);
         let e = write(&path, &p, true).unwrap_err();
         assert!(matches!(e, StoreError::Invalid(_)), "{e:?}");
         assert!(e.to_string().contains(msg), "{e} should mention {msg:?}");
