@@ -150,24 +150,33 @@ fn build_names_the_output_after_the_input() {
     assert_eq!(names.len(), 1, "only the output: {names:?}");
 }
 
-/// `extract --format json` of level `k`.
-fn extract_json(k: u32, extra: &[&str]) -> Value {
+/// `extract` of level `k` with the `extra` arguments, checked to succeed: its stdout.
+fn extract(k: u32, extra: &[&str]) -> String {
     let ks = k.to_string();
     let mut args = vec!["extract", shared_file(), "--level", &ks];
     args.extend_from_slice(extra);
-    json(&cdp(&args))
+    ok(&cdp(&args))
+}
+
+/// `extract --format json` of level `k`.
+fn extract_json(k: u32, extra: &[&str]) -> Value {
+    serde_json::from_str(&extract(k, extra)).expect("valid JSON")
 }
 
 type Vertices = HashMap<u64, [f64; 3]>;
 
+/// The records of `j[key]`, each checked to be an array of `len` values.
+fn records<'a>(j: &'a Value, key: &str, len: usize) -> impl Iterator<Item = &'a Vec<Value>> {
+    j[key].as_array().unwrap().iter().map(move |r| {
+        let r = r.as_array().unwrap();
+        assert_eq!(r.len(), len);
+        r
+    })
+}
+
 fn vertices(j: &Value) -> Vertices {
-    j["vertices"]
-        .as_array()
-        .unwrap()
-        .iter()
+    records(j, "vertices", 4)
         .map(|v| {
-            let v = v.as_array().unwrap();
-            assert_eq!(v.len(), 4);
             (
                 v[0].as_u64().unwrap(),
                 [
@@ -181,15 +190,8 @@ fn vertices(j: &Value) -> Vertices {
 }
 
 fn triangles(j: &Value) -> Vec<[u64; 3]> {
-    j["triangles"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|t| {
-            let t = t.as_array().unwrap();
-            assert_eq!(t.len(), 3);
-            [0, 1, 2].map(|i| t[i].as_u64().unwrap())
-        })
+    records(j, "triangles", 3)
+        .map(|t| [0, 1, 2].map(|i| t[i].as_u64().unwrap()))
         .collect()
 }
 
@@ -313,14 +315,7 @@ fn extract_formats_parse() {
 
     // PLY, chosen by the extension of -o.
     let ply_path = dir.path().join("level1.ply");
-    ok(&cdp(&[
-        "extract",
-        shared_file(),
-        "--level",
-        "1",
-        "-o",
-        s(&ply_path),
-    ]));
+    extract(1, &["-o", s(&ply_path)]);
     let ply = std::fs::read_to_string(&ply_path).unwrap();
     let (header, body) = ply.split_once("end_header\n").unwrap();
     assert!(header.starts_with("ply\nformat ascii 1.0\n"));
@@ -337,15 +332,7 @@ fn extract_formats_parse() {
     }
 
     // GeoJSON.
-    let g: Value = serde_json::from_str(&ok(&cdp(&[
-        "extract",
-        shared_file(),
-        "--level",
-        "1",
-        "--format",
-        "geojson",
-    ])))
-    .unwrap();
+    let g: Value = serde_json::from_str(&extract(1, &["--format", "geojson"])).unwrap();
     assert_eq!(g["type"], "FeatureCollection");
     let feats = g["features"].as_array().unwrap();
     assert_eq!(feats.len(), nt);
@@ -361,14 +348,7 @@ fn extract_formats_parse() {
 
     // JSON to a file equals JSON on stdout.
     let json_path = dir.path().join("l1.json");
-    ok(&cdp(&[
-        "extract",
-        shared_file(),
-        "--level",
-        "1",
-        "-o",
-        s(&json_path),
-    ]));
+    extract(1, &["-o", s(&json_path)]);
     let back: Value = serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
     assert_eq!(back, j);
 }
