@@ -69,13 +69,15 @@ fn refuses_to_overwrite_without_force() {
     assert_eq!(entries(dir.path()), vec!["p.cdp"]);
 }
 
+/// What the message names, the pyramid to start from, and how to spoil it.
+type Spoiled = (&'static str, fn() -> Pyramid, fn(&mut Pyramid));
+
 #[test]
 fn invalid_data_leaves_destination_untouched() {
     let (dir, path, before) = square_file();
 
     let quad = || quadtree(2, 3, 3, 0.5);
-    // What the message names, the pyramid to start from, and how to spoil it.
-    let cases: [(&str, fn() -> Pyramid, fn(&mut Pyramid)); 11] = [
+    let cases: [Spoiled; 11] = [
         ("triangle 5 refers to point", quad, |p| {
             p.triangles[5].v[1] = p.points.len() as u32
         }),
