@@ -471,38 +471,35 @@ async fn bad_requests_get_json_errors() {
     // ... but a coarse level of the same window is fine.
     s.get_json(&t("0", &format!("bbox={whole}"))).await;
 
-    // Height parameters.
-    for (q, says) in [
-        ("y=1&level=0", "missing parameter x"),
-        ("x=1&level=0", "missing parameter y"),
-        ("x=1&y=1", "missing parameter level"),
-        ("x=abc&y=1&level=0", "not a number"),
-        ("x=1&y=NaN&level=0", "finite"),
-        ("x=1&y=1&level=-2", "level"),
+    // Height and level-for parameters.
+    for (route, q, says) in [
+        ("height", "y=1&level=0", "missing parameter x"),
+        ("height", "x=1&level=0", "missing parameter y"),
+        ("height", "x=1&y=1", "missing parameter level"),
+        ("height", "x=abc&y=1&level=0", "not a number"),
+        ("height", "x=1&y=NaN&level=0", "finite"),
+        ("height", "x=1&y=1&level=-2", "level"),
+        ("level-for", "width=100", "missing parameter bbox"),
+        ("level-for", "bbox=0,0,1,1", "missing parameter width"),
+        ("level-for", "bbox=0,0,1,1&width=0", "positive"),
+        ("level-for", "bbox=0,0,1,1&width=-3", "positive"),
+        ("level-for", "bbox=0,0,1,1&width=wide", "not a number"),
+        (
+            "level-for",
+            "bbox=0,0,1,1&width=10&tolerance=-1",
+            "negative",
+        ),
+        ("level-for", "bbox=0,0,1,1&width=10&tolerance=inf", "finite"),
+        ("level-for", "bbox=1,0,0,1&width=10", "greater"),
     ] {
         let e = s
-            .get(&format!("/api/pyramids/valley/height?{q}"))
+            .get(&format!("/api/pyramids/valley/{route}?{q}"))
             .await
             .error(400);
-        assert!(e["error"].as_str().unwrap().contains(says), "{q}: {e}");
-    }
-
-    // level-for parameters.
-    for (q, says) in [
-        ("width=100", "missing parameter bbox"),
-        ("bbox=0,0,1,1", "missing parameter width"),
-        ("bbox=0,0,1,1&width=0", "positive"),
-        ("bbox=0,0,1,1&width=-3", "positive"),
-        ("bbox=0,0,1,1&width=wide", "not a number"),
-        ("bbox=0,0,1,1&width=10&tolerance=-1", "negative"),
-        ("bbox=0,0,1,1&width=10&tolerance=inf", "finite"),
-        ("bbox=1,0,0,1&width=10", "greater"),
-    ] {
-        let e = s
-            .get(&format!("/api/pyramids/valley/level-for?{q}"))
-            .await
-            .error(400);
-        assert!(e["error"].as_str().unwrap().contains(says), "{q}: {e}");
+        assert!(
+            e["error"].as_str().unwrap().contains(says),
+            "{route}?{q}: {e}"
+        );
     }
 
     // Children: bad and unknown ids.
