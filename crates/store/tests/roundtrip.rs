@@ -11,13 +11,18 @@ fn write(path: &Path, p: &Pyramid) {
     write_pyramid(path, p, &WriteOptions::default(), &mut |_, _, _| {}).unwrap();
 }
 
+/// Writes `p` at `path` and opens the file.
+fn write_open(path: &Path, p: &Pyramid) -> Store {
+    write(path, p);
+    Store::open(path).unwrap()
+}
+
 #[test]
 fn square_round_trip() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("square.cdp");
     let p = square();
-    write(&path, &p);
-    let s = Store::open(&path).unwrap();
+    let s = write_open(&path, &p);
     assert_eq!(s.read_pyramid().unwrap(), p);
     let info = s.info();
     assert_eq!(info.levels, p.levels);
@@ -45,8 +50,7 @@ fn quadtree_round_trip() {
     let path = dir.path().join("q.cdp");
     let p = quadtree(1, 6, 4, 0.5);
     assert!(p.triangles.len() > 200 && !p.links.is_empty());
-    write(&path, &p);
-    let s = Store::open(&path).unwrap();
+    let s = write_open(&path, &p);
     assert_eq!(s.read_pyramid().unwrap(), p);
     assert!(p.segments.len() > 10);
     assert_eq!(s.segments().unwrap(), p.segments);
@@ -58,8 +62,7 @@ fn segments_and_edges_of_level() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("square.cdp");
     let p = square();
-    write(&path, &p);
-    let s = Store::open(&path).unwrap();
+    let s = write_open(&path, &p);
     assert_eq!(s.segments().unwrap(), p.segments);
     assert_eq!(
         s.edges_of_level(0).unwrap(),
@@ -82,16 +85,14 @@ fn segments_and_edges_of_level() {
     let path = dir.path().join("nosegments.cdp");
     let mut p = square();
     p.segments.clear();
-    write(&path, &p);
-    let s = Store::open(&path).unwrap();
+    let s = write_open(&path, &p);
     assert_eq!(s.segments().unwrap(), vec![]);
     assert_eq!(s.info().counts.segments, 0);
     assert_eq!(s.read_pyramid().unwrap(), p);
 
     let q = quadtree(7, 5, 4, 0.6);
     let path = dir.path().join("q.cdp");
-    write(&path, &q);
-    let s = Store::open(&path).unwrap();
+    let s = write_open(&path, &q);
     for k in 0..q.levels.len() as u32 {
         let want: Vec<ConstraintEdge> = q
             .edges
@@ -125,8 +126,7 @@ fn empty_pyramid_round_trip() {
         segments: vec![],
     };
     assert_eq!(p.bounds.min_x, f64::INFINITY);
-    write(&path, &p);
-    let s = Store::open(&path).unwrap();
+    let s = write_open(&path, &p);
     assert_eq!(s.read_pyramid().unwrap(), p);
     assert!(matches!(
         s.level_window(0, None),
@@ -165,8 +165,7 @@ fn children_and_triangle() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("square.cdp");
     let p = square();
-    write(&path, &p);
-    let s = Store::open(&path).unwrap();
+    let s = write_open(&path, &p);
     assert_eq!(s.children(0).unwrap(), vec![2, 3]);
     assert_eq!(s.children(1).unwrap(), vec![4, 5]);
     assert_eq!(s.children(4).unwrap(), Vec::<u32>::new());
@@ -181,8 +180,7 @@ fn children_and_triangle() {
 
     let q = quadtree(3, 4, 4, 0.6);
     let path = dir.path().join("q.cdp");
-    write(&path, &q);
-    let s = Store::open(&path).unwrap();
+    let s = write_open(&path, &q);
     for t in 0..q.triangles.len() as u32 {
         let want: Vec<u32> = q
             .links
@@ -199,8 +197,7 @@ fn children_and_triangle() {
 fn square_level_windows() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("square.cdp");
-    write(&path, &square());
-    let s = Store::open(&path).unwrap();
+    let s = write_open(&path, &square());
 
     let m = s.level_window(0, None).unwrap();
     assert_eq!((m.level, m.epsilon, m.max_error), (0, 4.0, 3.75));
