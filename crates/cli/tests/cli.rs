@@ -1,85 +1,12 @@
 //! The `cdp` binary on the sample data.
+mod common;
 
 use serde_json::Value;
 use std::collections::{HashMap, HashSet};
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
 
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../data")
-        .join(name)
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-/// Runs `cdp` in `dir` (the current directory if `None`) with `stdin` as its input.
-fn run(dir: Option<&Path>, args: &[&str], stdin: Option<&str>) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_cdp"));
-    c.args(args)
-        .stdin(if stdin.is_some() {
-            Stdio::piped()
-        } else {
-            Stdio::null()
-        })
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    if let Some(d) = dir {
-        c.current_dir(d);
-    }
-    let mut child = c.spawn().expect("cdp runs");
-    if let Some(input) = stdin {
-        let mut w = child.stdin.take().unwrap();
-        let input = input.to_owned();
-        // Written from a thread: a large input must not block against a full stdout.
-        std::thread::spawn(move || w.write_all(input.as_bytes()).unwrap());
-    }
-    child.wait_with_output().unwrap()
-}
-
-fn cdp(args: &[&str]) -> Output {
-    run(None, args, None)
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8(o.stdout.clone()).unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8(o.stderr.clone()).unwrap()
-}
-
-#[track_caller]
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "status {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status,
-        stdout(o),
-        stderr(o)
-    );
-    stdout(o)
-}
-
-#[track_caller]
-fn fails(o: &Output, code: i32) -> String {
-    assert_eq!(
-        o.status.code(),
-        Some(code),
-        "stdout:\n{}\nstderr:\n{}",
-        stdout(o),
-        stderr(o)
-    );
-    stderr(o)
-}
-
-fn json(o: &Output) -> Value {
-    serde_json::from_str(&ok(o)).expect("valid JSON")
-}
+use common::*;
 
 /// The z range of jacksboro: 236 .. 1076 m.
 const Z_RANGE: f64 = 1076.0 - 236.0;
@@ -223,24 +150,33 @@ fn build_names_the_output_after_the_input() {
     assert_eq!(names.len(), 1, "only the output: {names:?}");
 }
 
-/// `extract --format json` of level `k`.
-fn extract_json(k: u32, extra: &[&str]) -> Value {
+/// `extract` of level `k` with the `extra` arguments, checked to succeed: its stdout.
+fn extract(k: u32, extra: &[&str]) -> String {
     let ks = k.to_string();
     let mut args = vec!["extract", shared_file(), "--level", &ks];
     args.extend_from_slice(extra);
-    json(&cdp(&args))
+    ok(&cdp(&args))
+}
+
+/// `extract --format json` of level `k`.
+fn extract_json(k: u32, extra: &[&str]) -> Value {
+    serde_json::from_str(&extract(k, extra)).expect("valid JSON")
 }
 
 type Vertices = HashMap<u64, [f64; 3]>;
 
+/// The records of `j[key]`, each checked to be an array of `len` values.
+fn records<'a>(j: &'a Value, key: &str, len: usize) -> impl Iterator<Item = &'a Vec<Value>> {
+    j[key].as_array().unwrap().iter().map(move |r| {
+        let r = r.as_array().unwrap();
+        assert_eq!(r.len(), len);
+        r
+    })
+}
+
 fn vertices(j: &Value) -> Vertices {
-    j["vertices"]
-        .as_array()
-        .unwrap()
-        .iter()
+    records(j, "vertices", 4)
         .map(|v| {
-            let v = v.as_array().unwrap();
-            assert_eq!(v.len(), 4);
             (
                 v[0].as_u64().unwrap(),
                 [
@@ -254,15 +190,8 @@ fn vertices(j: &Value) -> Vertices {
 }
 
 fn triangles(j: &Value) -> Vec<[u64; 3]> {
-    j["triangles"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|t| {
-            let t = t.as_array().unwrap();
-            assert_eq!(t.len(), 3);
-            [0, 1, 2].map(|i| t[i].as_u64().unwrap())
-        })
+    records(j, "triangles", 3)
+        .map(|t| [0, 1, 2].map(|i| t[i].as_u64().unwrap()))
         .collect()
 }
 
@@ -386,14 +315,7 @@ fn extract_formats_parse() {
 
     // PLY, chosen by the extension of -o.
     let ply_path = dir.path().join("level1.ply");
-    ok(&cdp(&[
-        "extract",
-        shared_file(),
-        "--level",
-        "1",
-        "-o",
-        s(&ply_path),
-    ]));
+    extract(1, &["-o", s(&ply_path)]);
     let ply = std::fs::read_to_string(&ply_path).unwrap();
     let (header, body) = ply.split_once("end_header\n").unwrap();
     assert!(header.starts_with("ply\nformat ascii 1.0\n"));
@@ -410,15 +332,7 @@ fn extract_formats_parse() {
     }
 
     // GeoJSON.
-    let g: Value = serde_json::from_str(&ok(&cdp(&[
-        "extract",
-        shared_file(),
-        "--level",
-        "1",
-        "--format",
-        "geojson",
-    ])))
-    .unwrap();
+    let g: Value = serde_json::from_str(&extract(1, &["--format", "geojson"])).unwrap();
     assert_eq!(g["type"], "FeatureCollection");
     let feats = g["features"].as_array().unwrap();
     assert_eq!(feats.len(), nt);
@@ -434,14 +348,7 @@ fn extract_formats_parse() {
 
     // JSON to a file equals JSON on stdout.
     let json_path = dir.path().join("l1.json");
-    ok(&cdp(&[
-        "extract",
-        shared_file(),
-        "--level",
-        "1",
-        "-o",
-        s(&json_path),
-    ]));
+    extract(1, &["-o", s(&json_path)]);
     let back: Value = serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
     assert_eq!(back, j);
 }

@@ -1,5 +1,25 @@
-//! Synthetic inputs shared by the integration tests.
+//! Shared by the pyramid's test files: sample paths, the check assertion, synthetic inputs.
 #![allow(dead_code)]
+
+use cdp_pyramid::{check, Pyramid};
+
+pub fn data(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../data")
+        .join(name)
+}
+
+/// The pyramid passes its check (the first violations in the message otherwise).
+#[track_caller]
+pub fn assert_checks(p: &Pyramid, what: &str) {
+    let v = check(p);
+    assert!(
+        v.is_empty(),
+        "{what}: {} violations: {:#?}",
+        v.len(),
+        &v[..v.len().min(10)]
+    );
+}
 
 /// A tilted plane on a 101 × 101 grid with a V-shaped channel along a meandering line the
 /// grid does not resolve, and the channel's thalweg: 201 3D vertices falling from west to
