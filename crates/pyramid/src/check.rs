@@ -283,6 +283,19 @@ fn well_formed(p: &Pyramid, out: &mut Out) -> bool {
             sound = false;
         }
     }
+    for (i, seg) in p.segments.iter().enumerate() {
+        if seg.a as usize >= n || seg.b as usize >= n {
+            out.push(
+                None,
+                "segment ids",
+                format!(
+                    "segment {i} ({}-{}) refers to a point beyond the {n} points",
+                    seg.a, seg.b
+                ),
+            );
+            sound = false;
+        }
+    }
     for l in &p.links {
         if l.parent as usize >= p.triangles.len() || l.child as usize >= p.triangles.len() {
             out.push(
@@ -310,7 +323,10 @@ fn stored_once(p: &Pyramid, out: &mut Out) {
             .or_default()
             .push(i);
     }
-    for (shape, ids) in &by_shape {
+    // In shape order, so that a report is the same from run to run.
+    let mut shapes: Vec<(&[u32; 3], &Vec<usize>)> = by_shape.iter().collect();
+    shapes.sort_unstable();
+    for (shape, ids) in shapes {
         for a in 0..ids.len() {
             for b in a + 1..ids.len() {
                 let (s, t) = (&p.triangles[ids[a]], &p.triangles[ids[b]]);

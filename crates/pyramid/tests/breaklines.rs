@@ -201,5 +201,4 @@ fn generalized_and_crossing_real_lines_pass_the_check() {
         .filter(|e| e.kind == EdgeKind::Generalized)
         .collect();
     assert!(!gen.is_empty(), "the wiggle is generalized somewhere");
-    let _ = gen;
 }

@@ -85,6 +85,15 @@ fn records_out_of_range_stop_the_check() {
             ),
         ]
     );
+    let v = messages(|p| p.segments[2].b = n as u32 + 4);
+    assert_eq!(
+        v,
+        [format!(
+            "segment 2 ({}-{}) refers to a point beyond the {n} points",
+            p.segments[2].a,
+            n + 4
+        )]
+    );
     let v = messages(|p| {
         p.links.push(cdp_pyramid::Link {
             parent: 0,
