@@ -329,7 +329,7 @@ impl Candidates {
         has_lines: bool,
     ) -> (f64, f64) {
         let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
-        if self.raster.is_some() && self.buckets.is_empty() && !has_lines {
+        if self.figures_from_candidates(has_lines) {
             for &t in live {
                 max_error = max_error.max(self.cand_err[t.index()]);
                 sum_sq += self.sse[t.index()];
