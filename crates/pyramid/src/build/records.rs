@@ -251,9 +251,9 @@ impl Records {
     }
 
     /// The records with every open lifetime closed at `last`, and the links joined, sorted
-    /// and without repeats: (triangles, constraint edges, links).
+    /// and without repeats: (triangles, constraint edges, links). Call after
+    /// [`Records::free_slots`], so the slot records are not held while the links are joined.
     pub(crate) fn finish(mut self, last: u32) -> (Vec<Triangle>, Vec<ConstraintEdge>, Vec<Link>) {
-        self.slot = Vec::new();
         for r in &mut self.triangles {
             if r.last_level == NONE {
                 r.last_level = last;
