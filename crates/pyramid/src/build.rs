@@ -114,6 +114,10 @@ pub enum Progress {
     },
     /// Links between `level - 1` and `level` being computed.
     Linking { level: usize },
+    /// A tiled build (divide & conquer): `done` of `total` tile pyramids are built.
+    Tiles { done: usize, total: usize },
+    /// A tiled build: the tiles' level `level` (of `levels`) is being merged.
+    Merging { level: usize, levels: usize },
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -133,6 +137,8 @@ pub enum BuildError {
     },
     #[error(transparent)]
     Breakline(#[from] BreaklineError),
+    #[error("not supported yet: {0}")]
+    Unsupported(String),
     #[error("breakline segment {a}-{b} (line {line}) cannot enter the triangulation: {reason}")]
     Constraint {
         a: u32,
@@ -210,7 +216,7 @@ pub fn build_owned(
     ))
 }
 
-fn bounds_of(points: &[[f64; 3]]) -> Bounds {
+pub(crate) fn bounds_of(points: &[[f64; 3]]) -> Bounds {
     let mut b = Bounds {
         min_x: f64::INFINITY,
         min_y: f64::INFINITY,

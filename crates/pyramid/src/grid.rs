@@ -147,6 +147,14 @@ impl CellGrid {
             .flat_map(move |cell| self.bucket(cell).iter().copied())
     }
 
+    /// The grid with every item `i` replaced by `f(i)`.
+    pub(crate) fn map_items(mut self, f: impl Fn(u32) -> u32) -> Self {
+        for i in &mut self.items {
+            *i = f(*i);
+        }
+        self
+    }
+
     /// Every cell's items.
     pub(crate) fn buckets(&self) -> impl Iterator<Item = &[u32]> + '_ {
         (0..self.layout.len()).map(move |cell| self.bucket(cell))

@@ -9,11 +9,14 @@ pub mod generalize;
 pub mod geom;
 mod grid;
 pub mod levels;
+mod merge;
 pub mod model;
 pub mod query;
+pub mod tiled;
 
 pub use build::{build, build_owned, BuildError, BuildOptions, GridLayout, Progress};
 pub use check::{check, Violation};
 pub use levels::{LevelError, LevelSpec, Tolerance};
 pub use model::*;
 pub use query::Index;
+pub use tiled::{build_tiled, Tiling};

@@ -1,0 +1,228 @@
+//! Divide & conquer (paper §3), the plan and the tile builds: the data space is divided by
+//! a k-d subdivision (median cuts across the longer side of the points' box) into
+//! rectangular tiles of at most `tile_points` points each, every tile's pyramid is built on
+//! its own, on all the threads asked for, and the tiles are merged level by level
+//! ([`crate::merge`]).
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc;
+
+use cdp_cdt::Point;
+
+use crate::build::{bounds_of, build_owned, BuildError, BuildOptions, Progress};
+use crate::geom::convex_hull;
+use crate::levels::{LevelSpec, Tolerance};
+use crate::merge::{merge, TilePyramid};
+use crate::model::Pyramid;
+
+/// How to divide a build.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tiling {
+    /// At most this many points per tile (`N²` for `--tile-size N`).
+    pub tile_points: usize,
+    /// Tiles built at once.
+    pub threads: usize,
+}
+
+/// A tile of the plan: its part of the data space and its points.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tile {
+    /// `[x0, y0, x1, y1]`, half-open (`x0 <= x < x1`, `y0 <= y < y1`), infinite on the
+    /// outer sides.
+    pub rect: [f64; 4],
+    /// The ids of its points, ascending.
+    pub points: Vec<u32>,
+}
+
+/// The tiles of `points`: the whole data space is cut at the median across the longer
+/// side of the points' box while a part holds more than `tile_points` points; a cut is
+/// not made when one side would hold no points or points on one line (it could not be
+/// triangulated). Tiles come in the order of a depth-first walk, lower side first.
+pub fn plan(points: &[[f64; 3]], tile_points: usize) -> Vec<Tile> {
+    let all: Vec<u32> = (0..points.len() as u32).collect();
+    let inf = f64::INFINITY;
+    let mut tiles = Vec::new();
+    split(
+        points,
+        [-inf, -inf, inf, inf],
+        all,
+        tile_points.max(3),
+        &mut tiles,
+    );
+    tiles
+}
+
+fn split(points: &[[f64; 3]], rect: [f64; 4], ids: Vec<u32>, max: usize, out: &mut Vec<Tile>) {
+    if ids.len() > max {
+        let b = bounds_of_ids(points, &ids);
+        let x_first = b[2] - b[0] >= b[3] - b[1];
+        for axis in if x_first { [0, 1] } else { [1, 0] } {
+            if let Some((s, low, high)) = cut(points, &ids, axis) {
+                let (mut r_low, mut r_high) = (rect, rect);
+                r_low[axis + 2] = s;
+                r_high[axis] = s;
+                split(points, r_low, low, max, out);
+                split(points, r_high, high, max, out);
+                return;
+            }
+        }
+    }
+    out.push(Tile { rect, points: ids });
+}
+
+/// The cut of `ids` across `axis` at the median: the value `s` and the points below it and
+/// at or above it, if both sides can be triangulated.
+fn cut(points: &[[f64; 3]], ids: &[u32], axis: usize) -> Option<(f64, Vec<u32>, Vec<u32>)> {
+    let mut coords: Vec<f64> = ids.iter().map(|&p| points[p as usize][axis]).collect();
+    coords.sort_unstable_by(f64::total_cmp);
+    let n = coords.len();
+    // The first index at or after the median (or before it) where the value changes.
+    let mut m = n / 2;
+    while m > 0 && coords[m - 1] == coords[m] {
+        m -= 1;
+    }
+    if m == 0 {
+        m = n / 2;
+        while m < n && coords[m - 1] == coords[m] {
+            m += 1;
+        }
+    }
+    if m == 0 || m == n {
+        return None;
+    }
+    let s = coords[m];
+    let (low, high): (Vec<u32>, Vec<u32>) =
+        ids.iter().partition(|&&p| points[p as usize][axis] < s);
+    let spans = |side: &[u32]| {
+        let xy: Vec<Point> = side
+            .iter()
+            .map(|&p| Point::new(points[p as usize][0], points[p as usize][1]))
+            .collect();
+        convex_hull(&xy).len() >= 3
+    };
+    (spans(&low) && spans(&high)).then_some((s, low, high))
+}
+
+fn bounds_of_ids(points: &[[f64; 3]], ids: &[u32]) -> [f64; 4] {
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for &p in ids {
+        let q = points[p as usize];
+        b = [
+            b[0].min(q[0]),
+            b[1].min(q[1]),
+            b[2].max(q[0]),
+            b[3].max(q[1]),
+        ];
+    }
+    b
+}
+
+/// Builds the pyramid of `points` by divide & conquer: the tiles of [`plan`] built on
+/// `tiling.threads` threads, then merged level by level. One tile is a plain [`build_owned`].
+/// The result does not depend on the number of threads.
+///
+/// # Errors
+/// Those of [`build_owned`] (a tile's naming data point ids); breaklines are not tiled yet.
+pub fn build_tiled(
+    points: Vec<[f64; 3]>,
+    opts: &BuildOptions,
+    tiling: Tiling,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Pyramid, BuildError> {
+    if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+        return Err(BuildError::NonFinite { index });
+    }
+    let tiles = plan(&points, tiling.tile_points);
+    if tiles.len() == 1 {
+        return build_owned(points, opts, progress);
+    }
+    if !opts.breaklines.is_empty() {
+        return Err(BuildError::Unsupported(
+            "breaklines in a tiled build (divide & conquer): build without --tile-size".into(),
+        ));
+    }
+    let bounds = bounds_of(&points);
+    let eps = opts.levels.resolve(bounds.max_z - bounds.min_z)?;
+    let tile_opts = BuildOptions {
+        levels: LevelSpec(eps.iter().map(|&e| Tolerance::Absolute(e)).collect()),
+        grid: None,
+        ..opts.clone()
+    };
+    let total = tiles.len();
+    progress(&Progress::Tiles { done: 0, total });
+    let next = AtomicUsize::new(0);
+    let (sender, receiver) = mpsc::channel::<(usize, Result<TilePyramid, BuildError>)>();
+    let mut built: Vec<Option<TilePyramid>> = (0..total).map(|_| None).collect();
+    let mut failure: Option<(usize, BuildError)> = None;
+    std::thread::scope(|s| {
+        for _ in 0..tiling.threads.clamp(1, total) {
+            let (sender, next, tiles, points, tile_opts) =
+                (sender.clone(), &next, &tiles, &points, &tile_opts);
+            s.spawn(move || loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                if k >= tiles.len() {
+                    break;
+                }
+                let result = build_tile(points, &tiles[k], tile_opts);
+                if sender.send((k, result)).is_err() {
+                    break;
+                }
+            });
+        }
+        drop(sender);
+        let mut done = 0;
+        for (k, result) in receiver {
+            done += 1;
+            match result {
+                Ok(t) => built[k] = Some(t),
+                Err(e) => {
+                    failure.get_or_insert((k, e));
+                    // The other threads stop after their current tile.
+                    next.store(total, Ordering::Relaxed);
+                }
+            }
+            progress(&Progress::Tiles { done, total });
+        }
+    });
+    if let Some((_, e)) = failure {
+        return Err(e);
+    }
+    let built: Vec<TilePyramid> = built
+        .into_iter()
+        .map(|t| t.expect("every tile built"))
+        .collect();
+    merge(points, built, &eps, bounds, opts.meta.clone(), progress)
+}
+
+/// The pyramid of one tile, over its own points (errors name data point ids).
+fn build_tile(
+    points: &[[f64; 3]],
+    tile: &Tile,
+    opts: &BuildOptions,
+) -> Result<TilePyramid, BuildError> {
+    let own: Vec<[f64; 3]> = tile.points.iter().map(|&p| points[p as usize]).collect();
+    let pyramid = build_owned(own, opts, &mut |_| {}).map_err(|e| match e {
+        BuildError::Duplicate {
+            first,
+            second,
+            x,
+            y,
+        } => BuildError::Duplicate {
+            first: tile.points[first as usize],
+            second: tile.points[second as usize],
+            x,
+            y,
+        },
+        e => e,
+    })?;
+    Ok(TilePyramid {
+        ids: tile.points.clone(),
+        rect: tile.rect,
+        pyramid,
+    })
+}

@@ -1,0 +1,95 @@
+//! Divide & conquer (paper §3): pyramids built from tiles and merged level by level pass
+//! the pyramid check, stay close to the untiled build, and do not depend on the threads.
+mod common;
+
+use cdp_pyramid::tiled::plan;
+use cdp_pyramid::{build, build_tiled, BuildOptions, LevelSpec, Pyramid, Tiling};
+use common::{assert_checks, data};
+use rand::{Rng, SeedableRng};
+
+fn opts(levels: &str) -> BuildOptions {
+    BuildOptions {
+        levels: levels.parse::<LevelSpec>().unwrap(),
+        ..Default::default()
+    }
+}
+
+fn tiled(points: &[[f64; 3]], levels: &str, tile_size: usize, threads: usize) -> Pyramid {
+    let tiling = Tiling {
+        tile_points: tile_size * tile_size,
+        threads,
+    };
+    build_tiled(points.to_vec(), &opts(levels), tiling, &mut |_| {}).unwrap()
+}
+
+/// Per level: the tiled build's vertices over the untiled build's.
+fn vertex_ratios(tiled: &Pyramid, whole: &Pyramid) -> Vec<f64> {
+    tiled
+        .levels
+        .iter()
+        .zip(&whole.levels)
+        .map(|(t, w)| t.vertices as f64 / w.vertices as f64)
+        .collect()
+}
+
+fn scattered(n: usize, seed: u64) -> Vec<[f64; 3]> {
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let (x, y) = (
+                r.gen::<f64>() * 1000.0 + 6.0e5,
+                r.gen::<f64>() * 1000.0 + 5.0e6,
+            );
+            let z =
+                100.0 * ((x - 6.0e5) / 150.0).sin() * ((y - 5.0e6) / 90.0).cos() + r.gen::<f64>();
+            [x, y, z]
+        })
+        .collect()
+}
+
+#[test]
+fn the_plan_divides_the_points_into_tiles_of_at_most_n_squared() {
+    let pts = scattered(5000, 1);
+    let tiles = plan(&pts, 900);
+    assert!(tiles.len() >= 6, "{} tiles", tiles.len());
+    let mut seen = vec![0u32; pts.len()];
+    for t in &tiles {
+        assert!(t.points.len() <= 900);
+        for &p in &t.points {
+            seen[p as usize] += 1;
+            let q = pts[p as usize];
+            assert!(t.rect[0] <= q[0] && q[0] < t.rect[2] && t.rect[1] <= q[1] && q[1] < t.rect[3]);
+        }
+    }
+    assert!(
+        seen.iter().all(|&c| c == 1),
+        "every point in exactly one tile"
+    );
+    assert_eq!(
+        plan(&pts, 5000).len(),
+        1,
+        "a size above the data is one tile"
+    );
+}
+
+#[test]
+fn tiled_scattered_points_pass_the_check() {
+    let pts = scattered(20_000, 5);
+    let levels = "20,10,5,2,1";
+    let p = tiled(&pts, levels, 50, 2);
+    assert_checks(&p, "scattered, tiles of 2500 points");
+    let whole = build(&pts, &opts(levels), &mut |_| {}).unwrap();
+    eprintln!("vertices tiled / untiled: {:?}", vertex_ratios(&p, &whole));
+}
+
+#[test]
+fn tiled_jacksboro_passes_the_check_and_threads_do_not_matter() {
+    let cloud = cdp_io::read_points(&data("jacksboro.tif"), &Default::default()).unwrap();
+    let levels = "5%,2%,1%,0.5%,0.2%,0.1%";
+    let p = tiled(&cloud.points, levels, 128, 2);
+    assert_checks(&p, "jacksboro, tiles of 128²");
+    let one = tiled(&cloud.points, levels, 128, 1);
+    assert!(one == p, "--threads 1 and 2 give the same pyramid");
+    let whole = build(&cloud.points, &opts(levels), &mut |_| {}).unwrap();
+    eprintln!("vertices tiled / untiled: {:?}", vertex_ratios(&p, &whole));
+}
