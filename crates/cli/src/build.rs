@@ -122,6 +122,16 @@ pub struct BuildArgs {
         value_name = "FRACTION"
     )]
     pub river_tolerance: f64,
+
+    /// Divide & conquer (paper §3): build tiles of at most N × N points (N² points of
+    /// scattered input) on their own and merge them level by level. A size larger than the
+    /// data means one tile, as without it. Not with breaklines yet.
+    #[arg(long, value_name = "N")]
+    pub tile_size: Option<usize>,
+
+    /// Tiles built at once (default: all cores). The pyramid does not depend on it.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
 }
 
 /// `--breakline-z` values.
@@ -225,6 +235,12 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             bail!("{flag} must be in (0, 1] (a fraction of each level's ε), not {f}");
         }
     }
+    if a.tile_size.is_some_and(|n| n < 2) || a.threads == Some(0) {
+        bail!("--tile-size must be at least 2 and --threads at least 1");
+    }
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
     let mp = format::progress(a.quiet);
 
     // Read.
@@ -304,6 +320,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         "gamma": a.gamma,
         "line_tolerance": a.line_tolerance,
         "river_tolerance": a.river_tolerance,
+        "tile_size": a.tile_size,
         "generator": format!("cdp {}", env!("CARGO_PKG_VERSION")),
     });
     let opts = BuildOptions {
@@ -333,7 +350,16 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     let points = std::mem::take(&mut cloud.points);
     let pyramid = {
         let mut bars = LevelBars::new(&mp);
-        let r = cdp_pyramid::build_owned(points, &opts, &mut |p| bars.report(p));
+        let r = match a.tile_size {
+            None => cdp_pyramid::build_owned(points, &opts, &mut |p| bars.report(p)),
+            Some(n) => {
+                let tiling = cdp_pyramid::Tiling {
+                    tile_points: n.saturating_mul(n),
+                    threads,
+                };
+                cdp_pyramid::build_tiled(points, &opts, tiling, &mut |p| bars.report(p))
+            }
+        };
         bars.finish();
         r
     }
@@ -411,6 +437,7 @@ struct LevelBars<'a> {
     mp: &'a MultiProgress,
     levels: BTreeMap<usize, ProgressBar>,
     links: Option<ProgressBar>,
+    tiles: Option<ProgressBar>,
     last_draw: Instant,
 }
 
@@ -420,6 +447,7 @@ impl<'a> LevelBars<'a> {
             mp,
             levels: BTreeMap::new(),
             links: None,
+            tiles: None,
             last_draw: Instant::now() - Duration::from_secs(1),
         }
     }
@@ -486,6 +514,24 @@ impl<'a> LevelBars<'a> {
                     num(max_error)
                 ));
             }
+            Progress::Tiles { done, total } => {
+                let mp = self.mp;
+                let b = self.tiles.get_or_insert_with(|| {
+                    let b = mp.add(ProgressBar::new(total as u64));
+                    b.set_style(bar_style("{prefix:>9} [{bar:30}] {pos}/{len} ({elapsed})"));
+                    b.set_prefix("tiles");
+                    b
+                });
+                b.set_position(done as u64);
+                if done == total {
+                    b.finish_with_message("");
+                    let _ = mp.println(format!("built {total} tiles"));
+                }
+            }
+            Progress::Merging { level, levels } => {
+                self.spinner(level)
+                    .set_message(format!("merging the tiles ({} of {levels})", level + 1));
+            }
             Progress::Linking { level } => {
                 let mp = self.mp;
                 let b = self.links.get_or_insert_with(|| {
@@ -509,7 +555,7 @@ impl<'a> LevelBars<'a> {
                 b.finish_and_clear();
             }
         }
-        if let Some(b) = self.links {
+        for b in self.links.iter().chain(&self.tiles) {
             b.finish_and_clear();
         }
     }

@@ -20,7 +20,7 @@
 //! Expected O(n log n) for n data points on terrain-like input; O(n) memory.
 
 mod constraints;
-mod profile;
+pub(crate) mod profile;
 pub mod raster;
 mod records;
 mod refine;

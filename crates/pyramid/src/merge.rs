@@ -16,13 +16,16 @@
 //! # Across levels
 //! A triangle of level i with the vertices of a triangle of level i − 1 is that triangle,
 //! living on; the others are new records, and every record replaced is linked to the new
-//! triangles that overlap it (exact tests). A point's first level is the first level of its
-//! tile or the level whose seam repair made it a vertex, whichever is smaller.
+//! triangles that overlap it (exact tests). A point's first level is the first level at which
+//! the merge took it: as a vertex of a kept triangle or of the region's boundary, or by a
+//! seam repair; it stays a vertex of every finer level (the region's vertices include those
+//! taken before).
 
 use std::collections::HashMap;
 
 use cdp_cdt::{Cdt, Location, Point, TriangleId, VertexId};
 
+use crate::build::profile::Profile;
 use crate::build::{BuildError, Progress};
 use crate::geom::{bbox, bounds, in_closed_triangle, interpolate, overlap, TriangleGrid};
 use crate::grid::{CellGrid, Layout};
@@ -55,7 +58,8 @@ pub(crate) fn merge(
     meta: Meta,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
-    let mut m = Merger::new(&points, &tiles);
+    let profile = Profile::from_env();
+    let mut m = profile.time(|| "merge: init".into(), || Merger::new(&points, &tiles));
     let mut records = Records::default();
     let mut levels = Vec::with_capacity(eps.len());
     for (i, &e) in eps.iter().enumerate() {
@@ -64,7 +68,8 @@ pub(crate) fn merge(
             levels: eps.len(),
         });
         let level = i as u32;
-        let (tris, max_error, sum_sq) = m.level(level, e)?;
+        let (tris, max_error, sum_sq) =
+            profile.time(|| format!("merge level {i}"), || m.level(level, e))?;
         records.level(level, &tris, &m.xy);
         let first = &tiles[0].pyramid.levels[i];
         let vertices = (0..points.len() as u32)
@@ -93,10 +98,7 @@ pub(crate) fn merge(
         levels.push(info);
     }
     let point_first_level = (0..points.len())
-        .map(|p| {
-            let l = m.first[p].min(m.tile_first[p]);
-            (l != NONE).then_some(l)
-        })
+        .map(|p| (m.first[p] != NONE).then_some(m.first[p]))
         .collect();
     let (triangles, links) = records.finish(eps.len() as u32 - 1);
     Ok(Pyramid {
@@ -139,10 +141,36 @@ struct Merger<'a> {
     epoch: u32,
 }
 
+/// The tile triangles of one level over data point ids, and which of them are kept.
+struct LevelMesh {
+    tris: Vec<[u32; 3]>,
+    /// Per triangle: its tile.
+    owner: Vec<u32>,
+    /// Per triangle and edge `j` (from vertex `j` to `j + 1`): the triangle across, or `NONE`.
+    twin: Vec<[u32; 3]>,
+    /// The edges without a triangle across (on a tile's hull): (triangle, j).
+    hull_edges: Vec<(u32, usize)>,
+    /// The triangles by box, to find those holding a point.
+    finder: TriangleGrid,
+    /// The triangles whose circumcircle may reach out of their tile, and a grid of the boxes
+    /// of those circles.
+    seam: Vec<u32>,
+    seam_grid: Option<CellGrid>,
+    kept: Vec<bool>,
+    /// The triangles not kept, in the order they were found.
+    dropped: Vec<u32>,
+}
+
+impl LevelMesh {
+    fn drop_triangle(&mut self, t: u32) {
+        if std::mem::replace(&mut self.kept[t as usize], false) {
+            self.dropped.push(t);
+        }
+    }
+}
+
 /// One round of a level: the seam region's triangulation and the data points in it.
 struct Round {
-    /// Per tile triangle of the level: whether it is kept.
-    kept: Vec<bool>,
     /// The seam region's mesh; local vertex `i` is data point `global[i]`.
     cdt: Cdt,
     global: Vec<u32>,
@@ -181,14 +209,26 @@ impl<'a> Merger<'a> {
         }
     }
 
-    /// Whether data point `p` is a vertex of merged level `l`.
+    /// Whether data point `p` is a vertex of merged level `l` (so far).
     fn is_vertex(&self, p: u32, l: u32) -> bool {
+        self.first[p as usize] <= l
+    }
+
+    /// Whether data point `p` may be a vertex of merged level `l`: a vertex of its tile's
+    /// level or a vertex already.
+    fn candidate(&self, p: u32, l: u32) -> bool {
         self.tile_first[p as usize] <= l || self.first[p as usize] <= l
     }
 
-    /// Whether data point `p` is a vertex of merged level `l` that tile `k` lacks at `l`.
+    /// Whether data point `p` may be a vertex of merged level `l` that tile `k` lacks at `l`.
     fn foreign(&self, p: u32, k: u32, l: u32) -> bool {
-        self.is_vertex(p, l) && !(self.tile_of[p as usize] == k && self.tile_first[p as usize] <= l)
+        self.candidate(p, l) && !(self.tile_of[p as usize] == k && self.tile_first[p as usize] <= l)
+    }
+
+    /// Makes data point `p` a vertex from level `l` on, unless it is one already.
+    fn take(&mut self, p: u32, l: u32) {
+        let f = &mut self.first[p as usize];
+        *f = (*f).min(l);
     }
 
     fn next_epoch(&mut self) -> u32 {
@@ -207,10 +247,9 @@ impl<'a> Merger<'a> {
         })
     }
 
-    /// Merges level `l` (tolerance `eps`): its triangles, E and the sum of squared errors
-    /// over all data points.
-    fn level(&mut self, l: u32, eps: f64) -> Result<(Vec<[u32; 3]>, f64, f64), BuildError> {
-        // The tile triangles of the level, over data point ids, and which tile has each.
+    /// The tile triangles of level `l`, classified: a triangle is kept unless its closed
+    /// circumcircle holds a possible vertex of the level that its tile lacks.
+    fn level_mesh(&self, l: u32) -> LevelMesh {
         let mut tris: Vec<[u32; 3]> = Vec::new();
         let mut owner: Vec<u32> = Vec::new();
         for (k, tile) in self.tiles.iter().enumerate() {
@@ -223,21 +262,160 @@ impl<'a> Merger<'a> {
         }
         let mut edge_of: HashMap<(u32, u32), u32> = HashMap::with_capacity(tris.len() * 3);
         for (t, v) in tris.iter().enumerate() {
-            for k in 0..3 {
-                edge_of.insert((v[k], v[(k + 1) % 3]), t as u32);
+            for j in 0..3 {
+                edge_of.insert((v[j], v[(j + 1) % 3]), t as u32);
             }
         }
+        let mut hull_edges = Vec::new();
+        let twin: Vec<[u32; 3]> = tris
+            .iter()
+            .enumerate()
+            .map(|(t, v)| {
+                [0, 1, 2].map(|j| match edge_of.get(&(v[(j + 1) % 3], v[j])) {
+                    Some(&u) => u,
+                    None => {
+                        hull_edges.push((t as u32, j));
+                        NONE
+                    }
+                })
+            })
+            .collect();
+        drop(edge_of);
+        let n = self.xy.len() as u32;
+        let candidates: Vec<u32> = (0..n).filter(|&p| self.candidate(p, l)).collect();
+        let vgrid = point_grid(&self.xy, &candidates);
         let finder = TriangleGrid::new(&self.xy, &tris);
+        let mut mesh = LevelMesh {
+            kept: vec![true; tris.len()],
+            tris,
+            owner,
+            twin,
+            hull_edges,
+            finder,
+            seam: Vec::new(),
+            seam_grid: None,
+            dropped: Vec::new(),
+        };
+        let mut boxes = Vec::new();
+        for t in 0..mesh.tris.len() {
+            let k = mesh.owner[t];
+            let c = self.corners(mesh.tris[t]);
+            let Some(disc) = circle_box(c) else {
+                mesh.drop_triangle(t as u32);
+                continue;
+            };
+            if strictly_inside(disc, self.tiles[k as usize].rect) {
+                continue;
+            }
+            mesh.seam.push(t as u32);
+            boxes.push(disc);
+            if vgrid
+                .in_box(disc)
+                .any(|p| self.foreign(p, k, l) && in_closed_circle(c, self.xy[p as usize]))
+            {
+                mesh.drop_triangle(t as u32);
+            }
+        }
+        if !boxes.is_empty() {
+            let layout = Layout::by_count(
+                bounds(boxes.iter().copied()),
+                (boxes.len() / 2).max(1) as f64,
+                4096,
+                f64::MIN_POSITIVE,
+            );
+            mesh.seam_grid = Some(CellGrid::new(layout, &boxes));
+        }
+        for &r in &self.repairs {
+            if self.tile_first[r as usize] > l {
+                self.drop_around(&mut mesh, r, l);
+            }
+        }
+        mesh
+    }
+
+    /// Drops the triangles whose closed circumcircles hold the vertex `r`, which its tile
+    /// lacks at level `l`: those of the seam, and those of its own tile from the triangles
+    /// holding it (a connected set).
+    fn drop_around(&self, mesh: &mut LevelMesh, r: u32, l: u32) {
+        let q = self.xy[r as usize];
+        let hits: Vec<u32> = mesh
+            .seam_grid
+            .iter()
+            .flat_map(|grid| {
+                grid.at(q.x, q.y)
+                    .iter()
+                    .map(|&i| mesh.seam[i as usize])
+                    .filter(|&t| {
+                        self.foreign(r, mesh.owner[t as usize], l)
+                            && in_closed_circle(self.corners(mesh.tris[t as usize]), q)
+                    })
+            })
+            .collect();
+        for t in hits {
+            mesh.drop_triangle(t);
+        }
+        let k = self.tile_of[r as usize];
+        let mut stack: Vec<u32> = mesh
+            .finder
+            .candidates(q)
+            .iter()
+            .copied()
+            .filter(|&t| {
+                mesh.owner[t as usize] == k
+                    && in_closed_triangle(self.corners(mesh.tris[t as usize]), q)
+            })
+            .collect();
+        let mut seen: Vec<u32> = stack.clone();
+        while let Some(t) = stack.pop() {
+            if !in_closed_circle(self.corners(mesh.tris[t as usize]), q) {
+                continue;
+            }
+            mesh.drop_triangle(t);
+            for u in mesh.twin[t as usize] {
+                if u != NONE && !seen.contains(&u) {
+                    seen.push(u);
+                    stack.push(u);
+                }
+            }
+        }
+    }
+
+    /// Merges level `l` (tolerance `eps`): its triangles, E and the sum of squared errors
+    /// over all data points.
+    fn level(&mut self, l: u32, eps: f64) -> Result<(Vec<[u32; 3]>, f64, f64), BuildError> {
+        let mut mesh = self.level_mesh(l);
+        let profile = Profile::from_env();
         let round = loop {
-            let round = self.round(l, eps, &tris, &owner, &edge_of, &finder)?;
+            let round = self.round(l, eps, &mesh)?;
+            profile.note(|| {
+                format!(
+                    "  round: {} of {} tile triangles dropped, region {} vertices, {} points measured, {} over ε",
+                    mesh.dropped.len(),
+                    mesh.tris.len(),
+                    round.global.len(),
+                    round.measured.len(),
+                    round.over.len()
+                )
+            });
             if round.over.is_empty() {
                 break round;
             }
             for &p in &round.over {
-                self.first[p as usize] = l;
+                self.take(p, l);
                 self.repairs.push(p);
+                if self.tile_first[p as usize] > l {
+                    self.drop_around(&mut mesh, p, l);
+                }
             }
         };
+        // The vertices of kept triangles are vertices of the level.
+        for (t, v) in mesh.tris.iter().enumerate() {
+            if mesh.kept[t] {
+                for &p in v {
+                    self.take(p, l);
+                }
+            }
+        }
         // The figures: the region's points as measured, then those of the kept triangles.
         let epoch = self.next_epoch();
         let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
@@ -246,14 +424,17 @@ impl<'a> Merger<'a> {
             max_error = max_error.max(e);
             sum_sq += e * e;
         }
-        let mut out: Vec<[u32; 3]> = Vec::with_capacity(tris.len());
-        for (t, &v) in tris.iter().enumerate() {
-            if !round.kept[t] {
+        let mut out: Vec<[u32; 3]> = Vec::with_capacity(mesh.tris.len());
+        let mut near: Vec<u32> = Vec::new();
+        for (t, &v) in mesh.tris.iter().enumerate() {
+            if !mesh.kept[t] {
                 continue;
             }
             out.push(v);
             let (c, cz) = (self.corners(v), self.with_z(v));
-            for p in self.grid.in_box(bbox(c)).collect::<Vec<_>>() {
+            near.clear();
+            near.extend(self.grid.in_box(bbox(c)));
+            for &p in &near {
                 if self.stamp[p as usize] == epoch
                     || self.is_vertex(p, l)
                     || !in_closed_triangle(c, self.xy[p as usize])
@@ -274,74 +455,14 @@ impl<'a> Merger<'a> {
         Ok((out, max_error, sum_sq))
     }
 
-    /// One round of level `l`: classify the tile triangles, triangulate the seam region,
-    /// measure its data points.
-    fn round(
-        &mut self,
-        l: u32,
-        eps: f64,
-        tris: &[[u32; 3]],
-        owner: &[u32],
-        edge_of: &HashMap<(u32, u32), u32>,
-        finder: &TriangleGrid,
-    ) -> Result<Round, BuildError> {
-        let n = self.xy.len() as u32;
-        // The vertices of the level, by position.
-        let vertices: Vec<u32> = (0..n).filter(|&p| self.is_vertex(p, l)).collect();
-        let vgrid = point_grid(&self.xy, &vertices);
-        let mut kept = vec![true; tris.len()];
-        // A vertex of another tile (or a repair vertex) in the closed circumcircle.
-        for (t, &v) in tris.iter().enumerate() {
-            let k = owner[t];
-            let c = self.corners(v);
-            let Some(disc) = circle_box(c) else {
-                kept[t] = false;
-                continue;
-            };
-            if strictly_inside(disc, self.tiles[k as usize].rect) {
-                continue;
-            }
-            if vgrid
-                .in_box(disc)
-                .any(|p| self.foreign(p, k, l) && in_closed_circle(c, self.xy[p as usize]))
-            {
-                kept[t] = false;
-            }
-        }
-        // A repair vertex inside its own tile: the triangles of the tile whose closed
-        // circumcircles hold it (a connected set, from the triangles that hold it).
-        for &r in &self.repairs {
-            if self.tile_first[r as usize] <= l {
-                continue;
-            }
-            let (k, q) = (self.tile_of[r as usize], self.xy[r as usize]);
-            let mut stack: Vec<u32> = finder
-                .candidates(q)
-                .iter()
-                .copied()
-                .filter(|&t| {
-                    owner[t as usize] == k && in_closed_triangle(self.corners(tris[t as usize]), q)
-                })
-                .collect();
-            let mut seen: Vec<u32> = stack.clone();
-            while let Some(t) = stack.pop() {
-                let v = tris[t as usize];
-                if !in_closed_circle(self.corners(v), q) {
-                    continue;
-                }
-                kept[t as usize] = false;
-                for j in 0..3 {
-                    if let Some(&u) = edge_of.get(&(v[(j + 1) % 3], v[j])) {
-                        if !seen.contains(&u) {
-                            seen.push(u);
-                            stack.push(u);
-                        }
-                    }
-                }
-            }
-        }
-        // The region: its vertices and its boundary (edges of kept triangles, kept side on
-        // the left).
+    /// One round of level `l`: triangulate the seam region of `mesh`, measure its data
+    /// points.
+    fn round(&mut self, l: u32, eps: f64, mesh: &LevelMesh) -> Result<Round, BuildError> {
+        // The region: its boundary (edges of kept triangles, kept side on the left) and its
+        // vertices: the boundary's, and the vertices taken at coarser levels or by repairs
+        // inside it. A tile vertex only in triangles not kept is not taken: the seam repair
+        // takes what the level needs (the corners of a tile are vertices of the tile, not of
+        // the data).
         let epoch = self.next_epoch();
         let mut global: Vec<u32> = Vec::new();
         let mut boundary: Vec<(u32, u32)> = Vec::new();
@@ -351,25 +472,38 @@ impl<'a> Merger<'a> {
                 global.push(p);
             }
         };
-        for (t, v) in tris.iter().enumerate() {
-            if !kept[t] {
-                for &p in v {
-                    add(p, &mut self.stamp, &mut global);
-                }
-                continue;
-            }
+        for &t in &mesh.dropped {
+            let v = mesh.tris[t as usize];
             for j in 0..3 {
-                let (a, b) = (v[j], v[(j + 1) % 3]);
-                let twin_kept = edge_of.get(&(b, a)).is_some_and(|&u| kept[u as usize]);
-                if !twin_kept {
+                if self.first[v[j] as usize] <= l {
+                    add(v[j], &mut self.stamp, &mut global);
+                }
+                let u = mesh.twin[t as usize][j];
+                if u != NONE && mesh.kept[u as usize] {
+                    let (a, b) = (v[(j + 1) % 3], v[j]);
                     boundary.push((a, b));
                     add(a, &mut self.stamp, &mut global);
                     add(b, &mut self.stamp, &mut global);
                 }
             }
         }
+        for &(t, j) in &mesh.hull_edges {
+            if mesh.kept[t as usize] {
+                let v = mesh.tris[t as usize];
+                let (a, b) = (v[j], v[(j + 1) % 3]);
+                boundary.push((a, b));
+                add(a, &mut self.stamp, &mut global);
+                add(b, &mut self.stamp, &mut global);
+            }
+        }
         for &r in &self.repairs {
-            add(r, &mut self.stamp, &mut global);
+            if self.tile_first[r as usize] > l {
+                add(r, &mut self.stamp, &mut global);
+            }
+        }
+        for &p in &global {
+            let f = &mut self.first[p as usize];
+            *f = (*f).min(l);
         }
         let local: HashMap<u32, u32> = global
             .iter()
@@ -411,12 +545,12 @@ impl<'a> Merger<'a> {
         let mut measured: Vec<(u32, f64)> = Vec::new();
         let mut worst: HashMap<usize, (f64, u32)> = HashMap::new();
         let mut hint: Option<TriangleId> = None;
-        for (t, &v) in tris.iter().enumerate() {
-            if kept[t] {
-                continue;
-            }
-            let c = self.corners(v);
-            for p in self.grid.in_box(bbox(c)).collect::<Vec<_>>() {
+        let mut near: Vec<u32> = Vec::new();
+        for &t in &mesh.dropped {
+            let c = self.corners(mesh.tris[t as usize]);
+            near.clear();
+            near.extend(self.grid.in_box(bbox(c)));
+            for &p in &near {
                 let q = self.xy[p as usize];
                 if self.stamp[p as usize] == epoch
                     || self.is_vertex(p, l)
@@ -449,7 +583,6 @@ impl<'a> Merger<'a> {
         let mut over: Vec<u32> = worst.into_values().map(|(_, p)| p).collect();
         over.sort_unstable();
         Ok(Round {
-            kept,
             cdt,
             global,
             outside,
@@ -487,7 +620,8 @@ fn circle_box(t: [Point; 3]) -> Option<[f64; 4]> {
     let (bx, by, cx, cy) = (b.x - a.x, b.y - a.y, c.x - a.x, c.y - a.y);
     let (b2, c2) = (bx * bx + by * by, cx * cx + cy * cy);
     let d = 2.0 * (bx * cy - by * cx);
-    if !(d > 1e-9 * (b2 + c2)) {
+    // Too flat (or not finite): no useful bound.
+    if d.is_nan() || d <= 1e-9 * (b2 + c2) {
         return None;
     }
     let (ux, uy) = ((cy * b2 - by * c2) / d, (bx * c2 - cx * b2) / d);

@@ -175,9 +175,8 @@ pub fn build_tiled(
             });
         }
         drop(sender);
-        let mut done = 0;
-        for (k, result) in receiver {
-            done += 1;
+        for (i, (k, result)) in receiver.into_iter().enumerate() {
+            let done = i + 1;
             match result {
                 Ok(t) => built[k] = Some(t),
                 Err(e) => {
