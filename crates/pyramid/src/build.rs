@@ -22,7 +22,7 @@
 mod constraints;
 pub(crate) mod profile;
 pub mod raster;
-mod records;
+pub(crate) mod records;
 mod refine;
 mod rivers;
 

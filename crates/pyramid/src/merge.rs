@@ -26,6 +26,7 @@ use std::collections::HashMap;
 use cdp_cdt::{Cdt, Location, Point, TriangleId, VertexId};
 
 use crate::build::profile::Profile;
+use crate::build::records::canonical;
 use crate::build::{BuildError, Progress};
 use crate::geom::{bbox, bounds, in_closed_triangle, interpolate, overlap, TriangleGrid};
 use crate::grid::{CellGrid, Layout};
@@ -643,12 +644,6 @@ fn strictly_inside(b: [f64; 4], rect: [f64; 4]) -> bool {
 fn in_closed_circle(t: [Point; 3], p: Point) -> bool {
     let c = |q: Point| robust::Coord { x: q.x, y: q.y };
     robust::incircle(c(t[0]), c(t[1]), c(t[2]), c(p)) >= 0.0
-}
-
-/// A triangle's vertices rotated so that the smallest id comes first (orientation kept).
-fn canonical(v: [u32; 3]) -> [u32; 3] {
-    let k = (0..3).min_by_key(|&i| v[i]).unwrap_or(0);
-    [v[k], v[(k + 1) % 3], v[(k + 2) % 3]]
 }
 
 /// The merged pyramid's triangle records with their lifetimes, and the links.

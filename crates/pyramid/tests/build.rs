@@ -97,18 +97,7 @@ fn jacksboro_grid_with_streams_passes_the_check() {
 
 #[test]
 fn scattered_points_pass_the_check() {
-    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-    let pts: Vec<[f64; 3]> = (0..20_000)
-        .map(|_| {
-            let (x, y) = (
-                r.gen::<f64>() * 1000.0 + 6.0e5,
-                r.gen::<f64>() * 1000.0 + 5.0e6,
-            );
-            let z =
-                100.0 * ((x - 6.0e5) / 150.0).sin() * ((y - 5.0e6) / 90.0).cos() + r.gen::<f64>();
-            [x, y, z]
-        })
-        .collect();
+    let pts = common::scattered(20_000, 5);
     let p = build(&pts, &opts("20,10,5,2,1"), &mut |_| {}).unwrap();
     assert_checks(&p, "scattered");
     assert!(p.levels.windows(2).all(|w| w[0].vertices < w[1].vertices));

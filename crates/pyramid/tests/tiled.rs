@@ -4,8 +4,7 @@ mod common;
 
 use cdp_pyramid::tiled::plan;
 use cdp_pyramid::{build, build_tiled, BuildOptions, LevelSpec, Pyramid, Tiling};
-use common::{assert_checks, data};
-use rand::{Rng, SeedableRng};
+use common::{assert_checks, data, scattered};
 
 fn opts(levels: &str) -> BuildOptions {
     BuildOptions {
@@ -29,21 +28,6 @@ fn vertex_ratios(tiled: &Pyramid, whole: &Pyramid) -> Vec<f64> {
         .iter()
         .zip(&whole.levels)
         .map(|(t, w)| t.vertices as f64 / w.vertices as f64)
-        .collect()
-}
-
-fn scattered(n: usize, seed: u64) -> Vec<[f64; 3]> {
-    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    (0..n)
-        .map(|_| {
-            let (x, y) = (
-                r.gen::<f64>() * 1000.0 + 6.0e5,
-                r.gen::<f64>() * 1000.0 + 5.0e6,
-            );
-            let z =
-                100.0 * ((x - 6.0e5) / 150.0).sin() * ((y - 5.0e6) / 90.0).cos() + r.gen::<f64>();
-            [x, y, z]
-        })
         .collect()
 }
 

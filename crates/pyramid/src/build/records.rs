@@ -70,7 +70,7 @@ impl Vertices {
 }
 
 /// A triangle's vertices rotated so that the smallest id comes first (orientation kept).
-fn canonical(v: [u32; 3]) -> [u32; 3] {
+pub(crate) fn canonical(v: [u32; 3]) -> [u32; 3] {
     let k = (0..3).min_by_key(|&i| v[i]).unwrap_or(0);
     [v[k], v[(k + 1) % 3], v[(k + 2) % 3]]
 }

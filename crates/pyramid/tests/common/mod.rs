@@ -46,3 +46,20 @@ pub fn channel() -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
         .collect();
     (pts, river)
 }
+
+/// `n` random points on 1 km² at UTM-like coordinates over a wavy surface (with noise).
+pub fn scattered(n: usize, seed: u64) -> Vec<[f64; 3]> {
+    use rand::{Rng, SeedableRng};
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let (x, y) = (
+                r.gen::<f64>() * 1000.0 + 6.0e5,
+                r.gen::<f64>() * 1000.0 + 5.0e6,
+            );
+            let z =
+                100.0 * ((x - 6.0e5) / 150.0).sin() * ((y - 5.0e6) / 90.0).cos() + r.gen::<f64>();
+            [x, y, z]
+        })
+        .collect()
+}
