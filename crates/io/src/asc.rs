@@ -292,6 +292,7 @@ pub(crate) fn parse(
         rows,
         geotransform: [xll, dx, 0.0, y0, 0.0, -dy],
         pixel_is_point,
+        origin: [0, 0],
     };
     let (xs, ys, distinct_xy) = grid_coords(&grid);
     for (k, &x) in xs.iter().enumerate() {

@@ -282,6 +282,7 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
         rows,
         geotransform,
         pixel_is_point,
+        origin: [0, 0],
     };
     let mut out = Emit {
         path,

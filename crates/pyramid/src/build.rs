@@ -37,7 +37,7 @@ use constraints::Constraints;
 use profile::Profile;
 pub use raster::GridLayout;
 use raster::Raster;
-use records::{Records, Vertices};
+use records::{RecordFigures, Records, Vertices, TOP};
 use refine::Candidates;
 use rivers::ErrorWeights;
 
@@ -167,6 +167,24 @@ pub fn build_owned(
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
+    Ok(run(points, opts, progress, false)?.0)
+}
+
+/// [`build_owned`] for a tile of a tiled build: the pyramid and its records' figures (`None`
+/// where they are not kept per triangle: a grid with breaklines).
+pub(crate) fn build_tile(
+    points: Vec<[f64; 3]>,
+    opts: &BuildOptions,
+) -> Result<(Pyramid, Option<RecordFigures>), BuildError> {
+    run(points, opts, &mut |_| {}, true)
+}
+
+fn run(
+    points: Vec<[f64; 3]>,
+    opts: &BuildOptions,
+    progress: &mut dyn FnMut(&Progress),
+    record_figures: bool,
+) -> Result<(Pyramid, Option<RecordFigures>), BuildError> {
     if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
         return Err(BuildError::NonFinite { index });
     }
@@ -185,6 +203,9 @@ pub fn build_owned(
         || "init".into(),
         || Builder::new(points, segments, &eps, opts),
     )?;
+    if record_figures {
+        b.figures = Some(RecordFigures::default());
+    }
     let mut levels = Vec::with_capacity(eps.len());
     for (i, &e) in eps.iter().enumerate() {
         let level = i as u32;
@@ -210,10 +231,12 @@ pub fn build_owned(
         });
         levels.push(info);
     }
-    Ok(profile.time(
+    let figures = b.figures.take();
+    let pyramid = profile.time(
         || "finish".into(),
         || b.finish(levels, bounds, opts.meta.clone()),
-    ))
+    );
+    Ok((pyramid, figures))
 }
 
 pub(crate) fn bounds_of(points: &[[f64; 3]]) -> Bounds {
@@ -255,6 +278,8 @@ pub(crate) struct Builder {
     destroyed: Vec<TriangleId>,
     created: Vec<TriangleId>,
     moving: Vec<u32>,
+    /// For a tile: the records' figures, kept while `Some`.
+    figures: Option<RecordFigures>,
 }
 
 impl Builder {
@@ -304,6 +329,7 @@ impl Builder {
             destroyed: Vec::new(),
             created: Vec::new(),
             moving: Vec::new(),
+            figures: None,
         };
         b.grow();
         for &v in &hull {
@@ -368,11 +394,37 @@ impl Builder {
         let (max_error, sum_sq) =
             self.candidates
                 .figures(&self.cdt, &self.vertices, &live, has_lines);
+        // For a tile, the figures of every live triangle (those of the new records are kept).
+        let live_figures: Option<Vec<(f64, f64)>> = self.figures.as_ref().and_then(|_| {
+            live.iter()
+                .map(|&t| self.candidates.triangle_figures(&self.cdt, t, has_lines))
+                .collect()
+        });
         if last {
             self.candidates.free();
             self.vertices.free_bits();
         }
-        self.records.open(&self.cdt, &live, level);
+        let new = self.records.open(&self.cdt, &live, level);
+        match (&mut self.figures, live_figures) {
+            (Some(f), Some(live_figures)) => {
+                let rec = |i: usize| self.records.record_of(live[i].index());
+                f.of.resize(self.records.sizes().0, (0.0, 0.0));
+                for &i in &new {
+                    f.of[rec(i) as usize] = live_figures[i];
+                }
+                let mut order: Vec<usize> = (0..live.len()).collect();
+                let larger =
+                    |i: &usize, j: &usize| live_figures[*j].0.total_cmp(&live_figures[*i].0);
+                if order.len() > TOP {
+                    order.select_nth_unstable_by(TOP, larger);
+                    order.truncate(TOP);
+                }
+                order.sort_by(larger);
+                f.top.push(order.into_iter().map(rec).collect());
+            }
+            (Some(_), None) => self.figures = None,
+            _ => {}
+        }
         self.records.link_replaced(&self.cdt, level);
         self.records
             .record_edges(&self.cdt, &self.constraints, level);

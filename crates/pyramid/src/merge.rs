@@ -3,36 +3,46 @@
 //!
 //! # One level
 //! Each tile brings CDT_i of its own points. A tile triangle is **kept** when its closed
-//! circumcircle holds no vertex of the merged level that the tile lacks (a vertex of
+//! circumcircle holds no possible vertex of the merged level that the tile lacks (a vertex of
 //! another tile, or a repair vertex, below): it is Delaunay in the merged level as it is.
-//! The other tile triangles and the gaps between the tiles' hulls form the **seam region**,
-//! triangulated afresh: the Delaunay triangulation of the region's vertices with the
-//! region's boundary (the edges of kept triangles) as constraints, of which the triangles
-//! outside the kept triangles are the region's. Its data points are measured against it:
-//! the **seam repair** makes the worst point of every region triangle above ε_i a vertex
-//! (of level i and, for nesting, of every finer one), and the level is classified again
-//! with these as vertices the tiles lack, until no data point is above ε_i.
+//! Only the tile triangles whose circumcircles reach out of their tile's rectangle (the
+//! tile's *seam* triangles) and those around repair vertices are looked at. The triangles not
+//! kept and the gaps between the tiles' hulls form the **seam region**, triangulated afresh:
+//! the Delaunay triangulation of the region's vertices with the region's boundary (edges of
+//! kept triangles) as constraints, of which the triangles outside the kept triangles are the
+//! region's. Its data points are measured against it: the **seam repair** makes the worst
+//! point of every region triangle above ε_i a vertex (of level i and, for nesting, of every
+//! finer one), drops the tile triangles whose circumcircles hold it, and triangulates the
+//! region again, until no data point is above ε_i.
 //!
 //! # Across levels
-//! A triangle of level i with the vertices of a triangle of level i − 1 is that triangle,
-//! living on; the others are new records, and every record replaced is linked to the new
-//! triangles that overlap it (exact tests). A point's first level is the first level at which
-//! the merge took it: as a vertex of a kept triangle or of the region's boundary, or by a
-//! seam repair; it stays a vertex of every finer level (the region's vertices include those
-//! taken before).
+//! The work of a level is in proportion to what changes: a kept tile triangle carries a
+//! merged record for as long as it stays kept; a tile triangle born at the level, or kept again,
+//! opens one (or continues the region triangle of the level before with its vertices); a
+//! region triangle continues the record with its vertices or opens one. Every record replaced
+//! is linked to the triangles born at the level that overlap it: from the tile's own links
+//! when all its tile children are kept, by exact overlap tests otherwise. A level's figures
+//! come from the tiles' (their records' errors, see `RecordFigures`) less the triangles not
+//! kept, plus the region's points as measured. A point's first level is the first level at
+//! which the merge took it: as a vertex of a kept triangle or of the region, or by a seam
+//! repair; it stays a vertex of every finer level (the region's vertices include those taken
+//! before, and a vertex a tile lacks drops the triangles around it).
 
 use std::collections::HashMap;
 
 use cdp_cdt::{Cdt, Location, Point, TriangleId, VertexId};
 
 use crate::build::profile::Profile;
-use crate::build::records::canonical;
+use crate::build::records::{canonical, RecordFigures};
 use crate::build::{BuildError, Progress};
-use crate::geom::{bbox, bounds, in_closed_triangle, interpolate, overlap, TriangleGrid};
+use crate::geom::{
+    bbox, bounds, convex_hull, in_closed_triangle, interpolate, overlap, point_in_box, TriangleGrid,
+};
 use crate::grid::{CellGrid, Layout};
 use crate::model::{Bounds, LevelInfo, Link, Meta, Point3, Pyramid, Triangle};
+use cdp_cdt::predicates::{orient, Orientation};
 
-/// No point, no level.
+/// No point, no level, no record.
 const NONE: u32 = u32::MAX;
 
 /// The pyramid of one tile, over the tile's own points.
@@ -43,6 +53,7 @@ pub(crate) struct TilePyramid {
     /// (`x0 <= x < x1`, `y0 <= y < y1`), infinite on the outer sides.
     pub(crate) rect: [f64; 4],
     pub(crate) pyramid: Pyramid,
+    pub(crate) figures: RecordFigures,
 }
 
 /// Merges the `tiles` of `points` (x, y, z) level by level into one pyramid with tolerances
@@ -61,47 +72,33 @@ pub(crate) fn merge(
 ) -> Result<Pyramid, BuildError> {
     let profile = Profile::from_env();
     let mut m = profile.time(|| "merge: init".into(), || Merger::new(&points, &tiles));
-    let mut records = Records::default();
     let mut levels = Vec::with_capacity(eps.len());
     for (i, &e) in eps.iter().enumerate() {
         progress(&Progress::Merging {
             level: i,
             levels: eps.len(),
         });
-        let level = i as u32;
-        let (tris, max_error, sum_sq) =
-            profile.time(|| format!("merge level {i}"), || m.level(level, e))?;
-        records.level(level, &tris, &m.xy);
-        let first = &tiles[0].pyramid.levels[i];
-        let vertices = (0..points.len() as u32)
-            .filter(|&p| m.is_vertex(p, level))
-            .count();
-        let info = LevelInfo {
-            epsilon: e,
-            max_error,
-            rmse: (sum_sq / points.len().max(1) as f64).sqrt(),
-            vertices: vertices as u64,
-            triangles: tris.len() as u64,
-            real_constraints: 0,
-            generalized_constraints: 0,
-            radius: 0.0,
-            gamma: 0.0,
-            line_tolerance: first.line_tolerance,
-            river_tolerance: first.river_tolerance,
-        };
+        let info = profile.time(|| format!("merge level {i}"), || m.level(i as u32, e))?;
         progress(&Progress::LevelDone {
             level: i,
             epsilon: e,
-            vertices,
-            triangles: tris.len(),
-            max_error,
+            vertices: info.vertices as usize,
+            triangles: info.triangles as usize,
+            max_error: info.max_error,
         });
         levels.push(info);
     }
-    let point_first_level = (0..points.len())
-        .map(|p| (m.first[p] != NONE).then_some(m.first[p]))
-        .collect();
-    let (triangles, links) = records.finish(eps.len() as u32 - 1);
+    let last = eps.len() as u32 - 1;
+    let point_first_level = m.first.iter().map(|&f| (f != NONE).then_some(f)).collect();
+    let mut triangles = std::mem::take(&mut m.records);
+    for t in &mut triangles {
+        if t.last_level == NONE {
+            t.last_level = last;
+        }
+    }
+    let mut links = std::mem::take(&mut m.links);
+    links.sort_unstable();
+    links.dedup();
     Ok(Pyramid {
         levels,
         bounds: bounds_of_data,
@@ -122,52 +119,154 @@ pub(crate) fn merge(
     })
 }
 
-/// The state of a merge: the data points, which tile holds each, and the first levels.
+/// A tile's records over data point ids, with what the merge asks of them.
+struct Tile<'a> {
+    src: &'a TilePyramid,
+    /// Per record: its vertices (data point ids).
+    tris: Vec<[u32; 3]>,
+    /// Per level: the records born there, and those whose last level it is.
+    born: Vec<Vec<u32>>,
+    ended: Vec<Vec<u32>>,
+    /// The records whose circumcircle may reach out of the tile, with a box of it (`None`:
+    /// too flat to bound, never kept).
+    seam: Vec<(u32, Option<[f64; 4]>)>,
+    /// All records by box, to find the one across an edge.
+    finder: TriangleGrid,
+    /// The points on the tile's hull, collinear ones included, counter-clockwise.
+    hull: Vec<u32>,
+    /// The tile's points by first level: those of level `l` are `by_first[start[l]..start[l + 1]]`.
+    by_first: Vec<u32>,
+    start: Vec<usize>,
+    /// Per record: its merged record while it is kept, `NONE` otherwise.
+    merged: Vec<u32>,
+    /// Per record: whether it is dropped at the level being merged.
+    dropped: Vec<bool>,
+}
+
+impl<'a> Tile<'a> {
+    fn new(src: &'a TilePyramid, xy: &[Point], levels: usize) -> Self {
+        let p = &src.pyramid;
+        let tris: Vec<[u32; 3]> = p
+            .triangles
+            .iter()
+            .map(|t| t.v.map(|v| src.ids[v as usize]))
+            .collect();
+        let (mut born, mut ended) = (vec![Vec::new(); levels], vec![Vec::new(); levels]);
+        let mut seam = Vec::new();
+        for (r, t) in p.triangles.iter().enumerate() {
+            born[t.first_level as usize].push(r as u32);
+            ended[t.last_level as usize].push(r as u32);
+            let disc = circle_box(tris[r].map(|v| xy[v as usize]));
+            if !disc.is_some_and(|d| strictly_inside(d, src.rect)) {
+                seam.push((r as u32, disc));
+            }
+        }
+        let finder = TriangleGrid::new(xy, &tris);
+        let mut by_first: Vec<u32> = (0..src.ids.len() as u32)
+            .filter(|&i| p.point_first_level[i as usize].is_some())
+            .collect();
+        by_first.sort_by_key(|&i| (p.point_first_level[i as usize], i));
+        let mut start = vec![0; levels + 1];
+        for &i in &by_first {
+            start[p.point_first_level[i as usize].unwrap_or(0) as usize + 1] += 1;
+        }
+        for l in 0..levels {
+            start[l + 1] += start[l];
+        }
+        let by_first = by_first.into_iter().map(|i| src.ids[i as usize]).collect();
+        let n = tris.len();
+        Tile {
+            src,
+            hull: hull_boundary(&src.ids, xy),
+            tris,
+            born,
+            ended,
+            seam,
+            finder,
+            by_first,
+            start,
+            merged: vec![NONE; n],
+            dropped: vec![false; n],
+        }
+    }
+
+    fn alive(&self, r: u32, l: u32) -> bool {
+        let t = &self.src.pyramid.triangles[r as usize];
+        t.first_level <= l && l <= t.last_level
+    }
+
+    /// The record alive at `l` with the directed edge `a -> b`, found near its middle.
+    fn with_edge(&self, a: u32, b: u32, l: u32, xy: &[Point]) -> Option<u32> {
+        let (p, q) = (xy[a as usize], xy[b as usize]);
+        let mid = Point::new(0.5 * (p.x + q.x), 0.5 * (p.y + q.y));
+        self.finder.candidates(mid).iter().copied().find(|&r| {
+            let v = self.tris[r as usize];
+            self.alive(r, l) && (0..3).any(|j| v[j] == a && v[(j + 1) % 3] == b)
+        })
+    }
+
+    /// The points of the tile that are vertices of its level `l` and not of `l - 1`.
+    fn new_vertices(&self, l: u32) -> &[u32] {
+        &self.by_first[self.start[l as usize]..self.start[l as usize + 1]]
+    }
+}
+
+/// The points of `ids` on their convex hull's boundary, collinear ones included, in
+/// counter-clockwise order (exact tests).
+fn hull_boundary(ids: &[u32], xy: &[Point]) -> Vec<u32> {
+    let pts: Vec<Point> = ids.iter().map(|&p| xy[p as usize]).collect();
+    let corners = convex_hull(&pts);
+    let mut out = Vec::new();
+    for i in 0..corners.len() {
+        let (a, b) = (
+            pts[corners[i] as usize],
+            pts[corners[(i + 1) % corners.len()] as usize],
+        );
+        let b_box = bbox([a, b, a]);
+        let mut on: Vec<(f64, u32)> = (0..pts.len())
+            .filter(|&k| {
+                let q = pts[k];
+                k as u32 != corners[(i + 1) % corners.len()]
+                    && q.x >= b_box[0]
+                    && q.x <= b_box[2]
+                    && q.y >= b_box[1]
+                    && q.y <= b_box[3]
+                    && orient(a, b, q) == Orientation::Collinear
+            })
+            .map(|k| ((pts[k].x - a.x).abs() + (pts[k].y - a.y).abs(), ids[k]))
+            .collect();
+        on.sort_by(|x, y| x.0.total_cmp(&y.0));
+        out.extend(on.into_iter().map(|(_, p)| p));
+    }
+    out
+}
+
+/// The state of a merge.
 struct Merger<'a> {
     xy: Vec<Point>,
     z: Vec<f64>,
-    tiles: &'a [TilePyramid],
-    /// Per data point: the tile that holds it.
+    tiles: Vec<Tile<'a>>,
+    /// Per data point: the tile that holds it, and its first level there (`NONE`: never).
     tile_of: Vec<u32>,
-    /// Per data point: its first level in its tile (`NONE`: never a vertex there).
     tile_first: Vec<u32>,
-    /// Per data point: the level whose seam repair made it a vertex (`NONE`: none did).
+    /// Per data point: the first level the merge took it at (`NONE`: not yet).
     first: Vec<u32>,
-    /// The repair vertices so far, in the order they were made.
+    taken: u64,
+    /// The repair vertices so far, and the tile vertices not taken yet.
     repairs: Vec<u32>,
+    pending: Vec<u32>,
     /// All data points, by position.
     grid: CellGrid,
     /// Marks per data point, valid when equal to `epoch`.
     stamp: Vec<u32>,
     epoch: u32,
-}
-
-/// The tile triangles of one level over data point ids, and which of them are kept.
-struct LevelMesh {
-    tris: Vec<[u32; 3]>,
-    /// Per triangle: its tile.
-    owner: Vec<u32>,
-    /// Per triangle and edge `j` (from vertex `j` to `j + 1`): the triangle across, or `NONE`.
-    twin: Vec<[u32; 3]>,
-    /// The edges without a triangle across (on a tile's hull): (triangle, j).
-    hull_edges: Vec<(u32, usize)>,
-    /// The triangles by box, to find those holding a point.
-    finder: TriangleGrid,
-    /// The triangles whose circumcircle may reach out of their tile, and a grid of the boxes
-    /// of those circles.
-    seam: Vec<u32>,
-    seam_grid: Option<CellGrid>,
-    kept: Vec<bool>,
-    /// The triangles not kept, in the order they were found.
-    dropped: Vec<u32>,
-}
-
-impl LevelMesh {
-    fn drop_triangle(&mut self, t: u32) {
-        if std::mem::replace(&mut self.kept[t as usize], false) {
-            self.dropped.push(t);
-        }
-    }
+    /// The merged records and links.
+    records: Vec<Triangle>,
+    links: Vec<Link>,
+    /// The region triangles of the level before, by their vertices.
+    region_before: HashMap<[u32; 3], u32>,
+    /// The tile records dropped at the level before: (tile, record).
+    dropped_before: Vec<(u32, u32)>,
 }
 
 /// One round of a level: the seam region's triangulation and the data points in it.
@@ -177,46 +276,60 @@ struct Round {
     global: Vec<u32>,
     /// Per local triangle slot: whether it lies in a kept part (not the region's).
     outside: Vec<bool>,
-    /// The data points of the region that are not vertices, with their errors.
-    measured: Vec<(u32, f64)>,
+    /// The data points of the region (in the closed tile triangles not kept), each once:
+    /// its error in the region (0 for a vertex) and in its tile (0 for a tile vertex).
+    measured: Vec<(f64, f64)>,
     /// The worst data point of each region triangle above ε, by point id.
     over: Vec<u32>,
 }
 
 impl<'a> Merger<'a> {
-    fn new(points: &[[f64; 3]], tiles: &'a [TilePyramid]) -> Self {
+    fn new(points: &[[f64; 3]], src: &'a [TilePyramid]) -> Self {
         let n = points.len();
         let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
         let z = points.iter().map(|p| p[2]).collect();
+        let levels = src.first().map_or(0, |t| t.pyramid.levels.len());
+        let tiles: Vec<Tile> = std::thread::scope(|s| {
+            let xy = &xy;
+            let handles: Vec<_> = src
+                .iter()
+                .map(|t| s.spawn(move || Tile::new(t, xy, levels)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("tile"))
+                .collect()
+        });
         let (mut tile_of, mut tile_first) = (vec![NONE; n], vec![NONE; n]);
-        for (k, tile) in tiles.iter().enumerate() {
+        for (k, tile) in src.iter().enumerate() {
             for (local, &g) in tile.ids.iter().enumerate() {
                 tile_of[g as usize] = k as u32;
                 tile_first[g as usize] = tile.pyramid.point_first_level[local].unwrap_or(NONE);
             }
         }
-        let grid = point_grid(&xy, (0..n as u32).collect::<Vec<_>>().as_slice());
+        let all: Vec<u32> = (0..n as u32).collect();
         Merger {
+            grid: point_grid(&xy, &all),
             xy,
             z,
             tiles,
             tile_of,
             tile_first,
             first: vec![NONE; n],
+            taken: 0,
             repairs: Vec::new(),
-            grid,
+            pending: Vec::new(),
             stamp: vec![0; n],
             epoch: 0,
+            records: Vec::new(),
+            links: Vec::new(),
+            region_before: HashMap::new(),
+            dropped_before: Vec::new(),
         }
     }
 
-    /// Whether data point `p` is a vertex of merged level `l` (so far).
-    fn is_vertex(&self, p: u32, l: u32) -> bool {
-        self.first[p as usize] <= l
-    }
-
     /// Whether data point `p` may be a vertex of merged level `l`: a vertex of its tile's
-    /// level or a vertex already.
+    /// level or taken already.
     fn candidate(&self, p: u32, l: u32) -> bool {
         self.tile_first[p as usize] <= l || self.first[p as usize] <= l
     }
@@ -228,8 +341,10 @@ impl<'a> Merger<'a> {
 
     /// Makes data point `p` a vertex from level `l` on, unless it is one already.
     fn take(&mut self, p: u32, l: u32) {
-        let f = &mut self.first[p as usize];
-        *f = (*f).min(l);
+        if self.first[p as usize] == NONE {
+            self.first[p as usize] = l;
+            self.taken += 1;
+        }
     }
 
     fn next_epoch(&mut self) -> u32 {
@@ -248,151 +363,98 @@ impl<'a> Merger<'a> {
         })
     }
 
-    /// The tile triangles of level `l`, classified: a triangle is kept unless its closed
-    /// circumcircle holds a possible vertex of the level that its tile lacks.
-    fn level_mesh(&self, l: u32) -> LevelMesh {
-        let mut tris: Vec<[u32; 3]> = Vec::new();
-        let mut owner: Vec<u32> = Vec::new();
+    /// Drops record `r` of tile `k` at the level being merged.
+    fn drop_record(&mut self, dropped: &mut Vec<(u32, u32)>, k: u32, r: u32) {
+        let flag = &mut self.tiles[k as usize].dropped[r as usize];
+        if !std::mem::replace(flag, true) {
+            dropped.push((k, r));
+        }
+    }
+
+    /// Merges level `l` (tolerance `eps`) and returns its figures.
+    fn level(&mut self, l: u32, eps: f64) -> Result<LevelInfo, BuildError> {
+        // The flags say which tile triangles are dropped at this level; the list of the
+        // level before stays for its records.
+        for &(k, r) in &self.dropped_before {
+            self.tiles[k as usize].dropped[r as usize] = false;
+        }
+        let mut dropped: Vec<(u32, u32)> = Vec::new();
+        // The seam triangles alive at the level (those too flat to bound are dropped), and a
+        // grid of the boxes of their circumcircles.
+        let mut seam: Vec<(u32, u32)> = Vec::new();
+        let mut seam_boxes: Vec<[f64; 4]> = Vec::new();
+        let mut flat: Vec<(u32, u32)> = Vec::new();
         for (k, tile) in self.tiles.iter().enumerate() {
-            for t in &tile.pyramid.triangles {
-                if t.first_level <= l && l <= t.last_level {
-                    tris.push(t.v.map(|v| tile.ids[v as usize]));
-                    owner.push(k as u32);
+            for &(r, disc) in &tile.seam {
+                if tile.alive(r, l) {
+                    match disc {
+                        Some(disc) => {
+                            seam.push((k as u32, r));
+                            seam_boxes.push(disc);
+                        }
+                        None => flat.push((k as u32, r)),
+                    }
                 }
             }
         }
-        let mut edge_of: HashMap<(u32, u32), u32> = HashMap::with_capacity(tris.len() * 3);
-        for (t, v) in tris.iter().enumerate() {
-            for j in 0..3 {
-                edge_of.insert((v[j], v[(j + 1) % 3]), t as u32);
-            }
+        for (k, r) in flat {
+            self.drop_record(&mut dropped, k, r);
         }
-        let mut hull_edges = Vec::new();
-        let twin: Vec<[u32; 3]> = tris
-            .iter()
-            .enumerate()
-            .map(|(t, v)| {
-                [0, 1, 2].map(|j| match edge_of.get(&(v[(j + 1) % 3], v[j])) {
-                    Some(&u) => u,
-                    None => {
-                        hull_edges.push((t as u32, j));
-                        NONE
-                    }
-                })
-            })
-            .collect();
-        drop(edge_of);
-        let n = self.xy.len() as u32;
-        let candidates: Vec<u32> = (0..n).filter(|&p| self.candidate(p, l)).collect();
-        let vgrid = point_grid(&self.xy, &candidates);
-        let finder = TriangleGrid::new(&self.xy, &tris);
-        let mut mesh = LevelMesh {
-            kept: vec![true; tris.len()],
-            tris,
-            owner,
-            twin,
-            hull_edges,
-            finder,
-            seam: Vec::new(),
-            seam_grid: None,
-            dropped: Vec::new(),
-        };
-        let mut boxes = Vec::new();
-        for t in 0..mesh.tris.len() {
-            let k = mesh.owner[t];
-            let c = self.corners(mesh.tris[t]);
-            let Some(disc) = circle_box(c) else {
-                mesh.drop_triangle(t as u32);
-                continue;
-            };
-            if strictly_inside(disc, self.tiles[k as usize].rect) {
-                continue;
-            }
-            mesh.seam.push(t as u32);
-            boxes.push(disc);
-            if vgrid
-                .in_box(disc)
-                .any(|p| self.foreign(p, k, l) && in_closed_circle(c, self.xy[p as usize]))
-            {
-                mesh.drop_triangle(t as u32);
-            }
-        }
-        if !boxes.is_empty() {
+        let seam_grid = (!seam_boxes.is_empty()).then(|| {
             let layout = Layout::by_count(
-                bounds(boxes.iter().copied()),
-                (boxes.len() / 2).max(1) as f64,
+                bounds(seam_boxes.iter().copied()),
+                (seam_boxes.len() / 2).max(1) as f64,
                 4096,
                 f64::MIN_POSITIVE,
             );
-            mesh.seam_grid = Some(CellGrid::new(layout, &boxes));
-        }
-        for &r in &self.repairs {
-            if self.tile_first[r as usize] > l {
-                self.drop_around(&mut mesh, r, l);
-            }
-        }
-        mesh
-    }
-
-    /// Drops the triangles whose closed circumcircles hold the vertex `r`, which its tile
-    /// lacks at level `l`: those of the seam, and those of its own tile from the triangles
-    /// holding it (a connected set).
-    fn drop_around(&self, mesh: &mut LevelMesh, r: u32, l: u32) {
-        let q = self.xy[r as usize];
-        let hits: Vec<u32> = mesh
-            .seam_grid
-            .iter()
-            .flat_map(|grid| {
-                grid.at(q.x, q.y)
-                    .iter()
-                    .map(|&i| mesh.seam[i as usize])
-                    .filter(|&t| {
-                        self.foreign(r, mesh.owner[t as usize], l)
-                            && in_closed_circle(self.corners(mesh.tris[t as usize]), q)
-                    })
-            })
-            .collect();
-        for t in hits {
-            mesh.drop_triangle(t);
-        }
-        let k = self.tile_of[r as usize];
-        let mut stack: Vec<u32> = mesh
-            .finder
-            .candidates(q)
-            .iter()
-            .copied()
-            .filter(|&t| {
-                mesh.owner[t as usize] == k
-                    && in_closed_triangle(self.corners(mesh.tris[t as usize]), q)
-            })
-            .collect();
-        let mut seen: Vec<u32> = stack.clone();
-        while let Some(t) = stack.pop() {
-            if !in_closed_circle(self.corners(mesh.tris[t as usize]), q) {
-                continue;
-            }
-            mesh.drop_triangle(t);
-            for u in mesh.twin[t as usize] {
-                if u != NONE && !seen.contains(&u) {
-                    seen.push(u);
-                    stack.push(u);
+            CellGrid::new(layout, &seam_boxes)
+        });
+        // A seam triangle with a possible vertex of the level that its tile lacks in its
+        // closed circumcircle is dropped: each possible vertex meets the seam triangles of
+        // its cell of the grid.
+        if let Some(grid) = &seam_grid {
+            let mut hits: Vec<(u32, u32)> = Vec::new();
+            let possible = self
+                .tiles
+                .iter()
+                .flat_map(|t| t.by_first[..t.start[l as usize + 1]].iter())
+                .chain(self.repairs.iter());
+            for &p in possible {
+                let q = self.xy[p as usize];
+                for &i in grid.at(q.x, q.y) {
+                    let (k, r) = seam[i as usize];
+                    if point_in_box(q, seam_boxes[i as usize])
+                        && self.foreign(p, k, l)
+                        && in_closed_circle(
+                            self.corners(self.tiles[k as usize].tris[r as usize]),
+                            q,
+                        )
+                    {
+                        hits.push((k, r));
+                    }
                 }
             }
+            for (k, r) in hits {
+                self.drop_record(&mut dropped, k, r);
+            }
         }
-    }
-
-    /// Merges level `l` (tolerance `eps`): its triangles, E and the sum of squared errors
-    /// over all data points.
-    fn level(&mut self, l: u32, eps: f64) -> Result<(Vec<[u32; 3]>, f64, f64), BuildError> {
-        let mut mesh = self.level_mesh(l);
+        let repairs: Vec<u32> = self
+            .repairs
+            .iter()
+            .copied()
+            .filter(|&r| self.tile_first[r as usize] > l)
+            .collect();
+        for r in repairs {
+            self.drop_around(&mut dropped, &seam, seam_grid.as_ref(), r, l);
+        }
+        // Rounds of the seam region and its repair.
         let profile = Profile::from_env();
         let round = loop {
-            let round = self.round(l, eps, &mesh)?;
+            let round = self.round(l, eps, &dropped)?;
             profile.note(|| {
                 format!(
-                    "  round: {} of {} tile triangles dropped, region {} vertices, {} points measured, {} over ε",
-                    mesh.dropped.len(),
-                    mesh.tris.len(),
+                    "  round: {} tile triangles dropped, region {} vertices, {} points measured, {} over ε",
+                    dropped.len(),
                     round.global.len(),
                     round.measured.len(),
                     round.over.len()
@@ -405,60 +467,74 @@ impl<'a> Merger<'a> {
                 self.take(p, l);
                 self.repairs.push(p);
                 if self.tile_first[p as usize] > l {
-                    self.drop_around(&mut mesh, p, l);
+                    self.drop_around(&mut dropped, &seam, seam_grid.as_ref(), p, l);
                 }
             }
         };
-        // The vertices of kept triangles are vertices of the level.
-        for (t, v) in mesh.tris.iter().enumerate() {
-            if mesh.kept[t] {
-                for &p in v {
-                    self.take(p, l);
-                }
-            }
-        }
-        // The figures: the region's points as measured, then those of the kept triangles.
-        let epoch = self.next_epoch();
-        let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
-        for &(p, e) in &round.measured {
-            self.stamp[p as usize] = epoch;
-            max_error = max_error.max(e);
-            sum_sq += e * e;
-        }
-        let mut out: Vec<[u32; 3]> = Vec::with_capacity(mesh.tris.len());
-        let mut near: Vec<u32> = Vec::new();
-        for (t, &v) in mesh.tris.iter().enumerate() {
-            if !mesh.kept[t] {
-                continue;
-            }
-            out.push(v);
-            let (c, cz) = (self.corners(v), self.with_z(v));
-            near.clear();
-            near.extend(self.grid.in_box(bbox(c)));
-            for &p in &near {
-                if self.stamp[p as usize] == epoch
-                    || self.is_vertex(p, l)
-                    || !in_closed_triangle(c, self.xy[p as usize])
-                {
-                    continue;
-                }
-                self.stamp[p as usize] = epoch;
-                let e = (self.z[p as usize] - interpolate(cz, self.xy[p as usize])).abs();
-                max_error = max_error.max(e);
-                sum_sq += e * e;
-            }
-        }
-        for (t, v) in round.cdt.triangles() {
-            if !round.outside[t.index()] {
-                out.push(v.map(|v| round.global[v.index()]));
-            }
-        }
-        Ok((out, max_error, sum_sq))
+        self.take_kept_vertices(l, &dropped);
+        let info = self.figures(l, eps, dropped.len(), &round);
+        self.records_of_level(l, &dropped, &round);
+        self.dropped_before = dropped;
+        Ok(info)
     }
 
-    /// One round of level `l`: triangulate the seam region of `mesh`, measure its data
-    /// points.
-    fn round(&mut self, l: u32, eps: f64, mesh: &LevelMesh) -> Result<Round, BuildError> {
+    /// Drops the tile triangles whose closed circumcircles hold the vertex `r`, which its tile
+    /// lacks at level `l`: those of the seam, and those of its own tile from the triangles
+    /// holding it (a connected set).
+    fn drop_around(
+        &mut self,
+        dropped: &mut Vec<(u32, u32)>,
+        seam: &[(u32, u32)],
+        seam_grid: Option<&CellGrid>,
+        r: u32,
+        l: u32,
+    ) {
+        let q = self.xy[r as usize];
+        let mut hits: Vec<(u32, u32)> = Vec::new();
+        if let Some(grid) = seam_grid {
+            for &i in grid.at(q.x, q.y) {
+                let (k, t) = seam[i as usize];
+                let c = self.corners(self.tiles[k as usize].tris[t as usize]);
+                if self.foreign(r, k, l) && in_closed_circle(c, q) {
+                    hits.push((k, t));
+                }
+            }
+        }
+        let k = self.tile_of[r as usize];
+        let tile = &self.tiles[k as usize];
+        let mut stack: Vec<u32> = tile
+            .finder
+            .candidates(q)
+            .iter()
+            .copied()
+            .filter(|&t| {
+                tile.alive(t, l) && in_closed_triangle(self.corners(tile.tris[t as usize]), q)
+            })
+            .collect();
+        let mut seen: Vec<u32> = stack.clone();
+        while let Some(t) = stack.pop() {
+            let v = tile.tris[t as usize];
+            if !in_closed_circle(self.corners(v), q) {
+                continue;
+            }
+            hits.push((k, t));
+            for j in 0..3 {
+                if let Some(u) = tile.with_edge(v[(j + 1) % 3], v[j], l, &self.xy) {
+                    if !seen.contains(&u) {
+                        seen.push(u);
+                        stack.push(u);
+                    }
+                }
+            }
+        }
+        for (k, t) in hits {
+            self.drop_record(dropped, k, t);
+        }
+    }
+
+    /// One round of level `l`: triangulate the seam region (the `dropped` tile triangles and
+    /// the gaps), measure its data points.
+    fn round(&mut self, l: u32, eps: f64, dropped: &[(u32, u32)]) -> Result<Round, BuildError> {
         // The region: its boundary (edges of kept triangles, kept side on the left) and its
         // vertices: the boundary's, and the vertices taken at coarser levels or by repairs
         // inside it. A tile vertex only in triangles not kept is not taken: the seam repair
@@ -473,28 +549,39 @@ impl<'a> Merger<'a> {
                 global.push(p);
             }
         };
-        for &t in &mesh.dropped {
-            let v = mesh.tris[t as usize];
+        for &(k, t) in dropped {
+            let tile = &self.tiles[k as usize];
+            let v = tile.tris[t as usize];
             for j in 0..3 {
                 if self.first[v[j] as usize] <= l {
                     add(v[j], &mut self.stamp, &mut global);
                 }
-                let u = mesh.twin[t as usize][j];
-                if u != NONE && mesh.kept[u as usize] {
-                    let (a, b) = (v[(j + 1) % 3], v[j]);
-                    boundary.push((a, b));
-                    add(a, &mut self.stamp, &mut global);
-                    add(b, &mut self.stamp, &mut global);
+                let (a, b) = (v[(j + 1) % 3], v[j]);
+                if let Some(u) = tile.with_edge(a, b, l, &self.xy) {
+                    if !tile.dropped[u as usize] {
+                        boundary.push((a, b));
+                        add(a, &mut self.stamp, &mut global);
+                        add(b, &mut self.stamp, &mut global);
+                    }
                 }
             }
         }
-        for &(t, j) in &mesh.hull_edges {
-            if mesh.kept[t as usize] {
-                let v = mesh.tris[t as usize];
-                let (a, b) = (v[j], v[(j + 1) % 3]);
-                boundary.push((a, b));
-                add(a, &mut self.stamp, &mut global);
-                add(b, &mut self.stamp, &mut global);
+        for tile in &self.tiles {
+            let hull: Vec<u32> = tile
+                .hull
+                .iter()
+                .copied()
+                .filter(|&p| self.tile_first[p as usize] <= l)
+                .collect();
+            for i in 0..hull.len() {
+                let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
+                if let Some(t) = tile.with_edge(a, b, l, &self.xy) {
+                    if !tile.dropped[t as usize] {
+                        boundary.push((a, b));
+                        add(a, &mut self.stamp, &mut global);
+                        add(b, &mut self.stamp, &mut global);
+                    }
+                }
             }
         }
         for &r in &self.repairs {
@@ -503,8 +590,7 @@ impl<'a> Merger<'a> {
             }
         }
         for &p in &global {
-            let f = &mut self.first[p as usize];
-            *f = (*f).min(l);
+            self.take(p, l);
         }
         let local: HashMap<u32, u32> = global
             .iter()
@@ -543,23 +629,30 @@ impl<'a> Merger<'a> {
         }
         // The data points of the region (in the tile triangles not kept), measured.
         let epoch = self.next_epoch();
-        let mut measured: Vec<(u32, f64)> = Vec::new();
+        let mut measured: Vec<(f64, f64)> = Vec::new();
         let mut worst: HashMap<usize, (f64, u32)> = HashMap::new();
         let mut hint: Option<TriangleId> = None;
         let mut near: Vec<u32> = Vec::new();
-        for &t in &mesh.dropped {
-            let c = self.corners(mesh.tris[t as usize]);
+        for &(k, t) in dropped {
+            let v = self.tiles[k as usize].tris[t as usize];
+            let (c, cz) = (self.corners(v), self.with_z(v));
             near.clear();
             near.extend(self.grid.in_box(bbox(c)));
             for &p in &near {
                 let q = self.xy[p as usize];
-                if self.stamp[p as usize] == epoch
-                    || self.is_vertex(p, l)
-                    || !in_closed_triangle(c, q)
-                {
+                if self.stamp[p as usize] == epoch || !in_closed_triangle(c, q) {
                     continue;
                 }
                 self.stamp[p as usize] = epoch;
+                let in_tile = if self.tile_first[p as usize] <= l {
+                    0.0
+                } else {
+                    (self.z[p as usize] - interpolate(cz, q)).abs()
+                };
+                if self.first[p as usize] <= l {
+                    measured.push((0.0, in_tile));
+                    continue;
+                }
                 let lt = match cdt.locate(q, hint) {
                     Location::InTriangle(lt) => lt,
                     Location::OnEdge(e) => e.triangle(),
@@ -572,7 +665,7 @@ impl<'a> Merger<'a> {
                 hint = Some(lt);
                 let lv = cdt.triangle(lt).map(|w| global[w.index()]);
                 let e = (self.z[p as usize] - interpolate(self.with_z(lv), q)).abs();
-                measured.push((p, e));
+                measured.push((e, in_tile));
                 if e > eps {
                     let w = worst.entry(lt.index()).or_insert((e, p));
                     if e > w.0 || (e == w.0 && p < w.1) {
@@ -590,6 +683,205 @@ impl<'a> Merger<'a> {
             measured,
             over,
         })
+    }
+
+    /// Takes the tile vertices of level `l` that are vertices of kept triangles (those only
+    /// in dropped triangles wait, unless the region took them).
+    fn take_kept_vertices(&mut self, l: u32, dropped: &[(u32, u32)]) {
+        let epoch = self.next_epoch();
+        for &(k, t) in dropped {
+            for p in self.tiles[k as usize].tris[t as usize] {
+                self.stamp[p as usize] = epoch;
+            }
+        }
+        let mut waiting = std::mem::take(&mut self.pending);
+        for tile in &self.tiles {
+            waiting.extend_from_slice(tile.new_vertices(l));
+        }
+        for p in waiting {
+            if self.first[p as usize] != NONE {
+                continue;
+            }
+            if self.stamp[p as usize] == epoch {
+                self.pending.push(p);
+            } else {
+                self.take(p, l);
+            }
+        }
+    }
+
+    /// Level `l`'s figures: the tiles' less their dropped triangles, plus the region's.
+    fn figures(&self, l: u32, eps: f64, dropped: usize, round: &Round) -> LevelInfo {
+        let n = self.xy.len().max(1) as f64;
+        let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
+        let mut triangles = 0u64;
+        for tile in &self.tiles {
+            let info = &tile.src.pyramid.levels[l as usize];
+            let tile_n = tile.src.ids.len() as f64;
+            sum_sq += info.rmse * info.rmse * tile_n;
+            triangles += info.triangles;
+            let of = &tile.src.figures.of;
+            let top = &tile.src.figures.top[l as usize];
+            let kept_max = match top.iter().find(|&&r| !tile.dropped[r as usize]) {
+                Some(&r) => of[r as usize].0,
+                // Every one of the largest is dropped: look at all of the level's.
+                None => (0..tile.tris.len() as u32)
+                    .filter(|&r| tile.alive(r, l) && !tile.dropped[r as usize])
+                    .map(|r| of[r as usize].0)
+                    .fold(0.0, f64::max),
+            };
+            max_error = max_error.max(kept_max);
+        }
+        for &(e, in_tile) in &round.measured {
+            max_error = max_error.max(e);
+            sum_sq += e * e - in_tile * in_tile;
+        }
+        let region = round
+            .cdt
+            .triangles()
+            .filter(|(t, _)| !round.outside[t.index()])
+            .count() as u64;
+        let first = &self.tiles[0].src.pyramid.levels[l as usize];
+        LevelInfo {
+            epsilon: eps,
+            max_error,
+            rmse: (sum_sq.max(0.0) / n).sqrt(),
+            vertices: self.taken,
+            triangles: triangles - dropped as u64 + region,
+            real_constraints: 0,
+            generalized_constraints: 0,
+            radius: 0.0,
+            gamma: 0.0,
+            line_tolerance: first.line_tolerance,
+            river_tolerance: first.river_tolerance,
+        }
+    }
+
+    /// Opens a merged record for `v` born at `l`, or continues the region triangle of the
+    /// level before with its vertices.
+    fn open(&mut self, v: [u32; 3], l: u32, born: &mut Vec<u32>) -> u32 {
+        if let Some(rec) = self.region_before.remove(&canonical(v)) {
+            return rec;
+        }
+        self.records.push(Triangle {
+            v,
+            first_level: l,
+            last_level: NONE,
+        });
+        born.push(self.records.len() as u32 - 1);
+        self.records.len() as u32 - 1
+    }
+
+    /// The records of level `l`: lifetimes continued, ended and opened, and the links of the
+    /// records replaced.
+    fn records_of_level(&mut self, l: u32, dropped: &[(u32, u32)], round: &Round) {
+        let mut born: Vec<u32> = Vec::new();
+        // Replaced: (merged record, and its tile and tile record when its tile replaced it).
+        let mut replaced: Vec<(u32, Option<(u32, u32)>)> = Vec::new();
+        // Tile triangles kept at l - 1 and dropped now: they end unless the region makes them
+        // again.
+        let mut leaving: HashMap<[u32; 3], u32> = HashMap::new();
+        for &(k, r) in dropped {
+            let tile = &mut self.tiles[k as usize];
+            let rec = std::mem::replace(&mut tile.merged[r as usize], NONE);
+            if rec != NONE {
+                leaving.insert(canonical(tile.tris[r as usize]), rec);
+            }
+        }
+        for k in 0..self.tiles.len() {
+            // Ended in the tile at l - 1.
+            if l > 0 {
+                for i in 0..self.tiles[k].ended[l as usize - 1].len() {
+                    let r = self.tiles[k].ended[l as usize - 1][i];
+                    let rec = std::mem::replace(&mut self.tiles[k].merged[r as usize], NONE);
+                    if rec != NONE {
+                        replaced.push((rec, Some((k as u32, r))));
+                    }
+                }
+            }
+            // Born in the tile at l, and kept.
+            for i in 0..self.tiles[k].born[l as usize].len() {
+                let r = self.tiles[k].born[l as usize][i];
+                if !self.tiles[k].dropped[r as usize] {
+                    let v = self.tiles[k].tris[r as usize];
+                    self.tiles[k].merged[r as usize] = self.open(v, l, &mut born);
+                }
+            }
+        }
+        // Dropped at l - 1, alive and kept at l.
+        for i in 0..self.dropped_before.len() {
+            let (k, r) = self.dropped_before[i];
+            let tile = &self.tiles[k as usize];
+            if tile.alive(r, l) && !tile.dropped[r as usize] && tile.merged[r as usize] == NONE {
+                let v = tile.tris[r as usize];
+                let rec = self.open(v, l, &mut born);
+                self.tiles[k as usize].merged[r as usize] = rec;
+            }
+        }
+        // The region's triangles.
+        let mut region_now: HashMap<[u32; 3], u32> = HashMap::new();
+        for (t, v) in round.cdt.triangles() {
+            if round.outside[t.index()] {
+                continue;
+            }
+            let v = v.map(|w| round.global[w.index()]);
+            let key = canonical(v);
+            let rec = match leaving.remove(&key) {
+                Some(rec) => rec,
+                None => self.open(v, l, &mut born),
+            };
+            region_now.insert(key, rec);
+        }
+        let mut rest: Vec<u32> = leaving.into_values().collect();
+        rest.extend(std::mem::replace(&mut self.region_before, region_now).into_values());
+        rest.sort_unstable();
+        replaced.extend(rest.into_iter().map(|rec| (rec, None)));
+        if l > 0 {
+            self.link(l, &born, &replaced);
+        }
+    }
+
+    /// Ends the `replaced` records at `l - 1` and links each to the records `born` at `l` that
+    /// overlap it: the tile's links when every tile child is kept and born, exact overlap
+    /// tests otherwise.
+    fn link(&mut self, l: u32, born: &[u32], replaced: &[(u32, Option<(u32, u32)>)]) {
+        let children: Vec<[u32; 3]> = born.iter().map(|&r| self.records[r as usize].v).collect();
+        let finder = TriangleGrid::new(&self.xy, &children);
+        let mut found: Vec<u32> = Vec::new();
+        for &(rec, from_tile) in replaced {
+            self.records[rec as usize].last_level = l - 1;
+            if let Some((k, r)) = from_tile {
+                let tile = &self.tiles[k as usize];
+                let links = &tile.src.pyramid.links;
+                let lo = links.partition_point(|x| x.parent < r);
+                let hi = links.partition_point(|x| x.parent <= r);
+                let kids: Vec<u32> = links[lo..hi]
+                    .iter()
+                    .map(|x| tile.merged[x.child as usize])
+                    .collect();
+                if kids
+                    .iter()
+                    .all(|&c| c != NONE && self.records[c as usize].first_level == l)
+                {
+                    self.links
+                        .extend(kids.into_iter().map(|child| Link { parent: rec, child }));
+                    continue;
+                }
+            }
+            let parent = self.corners(self.records[rec as usize].v);
+            found.clear();
+            found.extend(finder.candidates_in_box(bbox(parent)));
+            found.sort_unstable();
+            found.dedup();
+            for &i in &found {
+                if overlap(parent, self.corners(children[i as usize])) {
+                    self.links.push(Link {
+                        parent: rec,
+                        child: born[i as usize],
+                    });
+                }
+            }
+        }
     }
 }
 
@@ -644,78 +936,4 @@ fn strictly_inside(b: [f64; 4], rect: [f64; 4]) -> bool {
 fn in_closed_circle(t: [Point; 3], p: Point) -> bool {
     let c = |q: Point| robust::Coord { x: q.x, y: q.y };
     robust::incircle(c(t[0]), c(t[1]), c(t[2]), c(p)) >= 0.0
-}
-
-/// The merged pyramid's triangle records with their lifetimes, and the links.
-#[derive(Default)]
-struct Records {
-    triangles: Vec<Triangle>,
-    /// The records alive at the last level, by their vertices.
-    open: HashMap<[u32; 3], u32>,
-    links: Vec<Link>,
-}
-
-impl Records {
-    /// Level `l` has the triangles `tris`: each continues the record with its vertices or
-    /// opens one; the records not continued end at `l - 1` and are linked to the new ones
-    /// they overlap.
-    fn level(&mut self, l: u32, tris: &[[u32; 3]], xy: &[Point]) {
-        let mut now: HashMap<[u32; 3], u32> = HashMap::with_capacity(tris.len());
-        let mut born: Vec<u32> = Vec::new();
-        for &v in tris {
-            let key = canonical(v);
-            let rec = match self.open.remove(&key) {
-                Some(rec) => rec,
-                None => {
-                    self.triangles.push(Triangle {
-                        v,
-                        first_level: l,
-                        last_level: NONE,
-                    });
-                    born.push(self.triangles.len() as u32 - 1);
-                    self.triangles.len() as u32 - 1
-                }
-            };
-            now.insert(key, rec);
-        }
-        let mut replaced: Vec<u32> = std::mem::replace(&mut self.open, now)
-            .into_values()
-            .collect();
-        replaced.sort_unstable();
-        if replaced.is_empty() {
-            return;
-        }
-        let children: Vec<[u32; 3]> = born.iter().map(|&r| self.triangles[r as usize].v).collect();
-        let finder = TriangleGrid::new(xy, &children);
-        let corners = |v: [u32; 3]| v.map(|p| xy[p as usize]);
-        let mut found: Vec<u32> = Vec::new();
-        for &rec in &replaced {
-            self.triangles[rec as usize].last_level = l - 1;
-            let parent = corners(self.triangles[rec as usize].v);
-            found.clear();
-            found.extend(finder.candidates_in_box(bbox(parent)));
-            found.sort_unstable();
-            found.dedup();
-            for &i in &found {
-                if overlap(parent, corners(children[i as usize])) {
-                    self.links.push(Link {
-                        parent: rec,
-                        child: born[i as usize],
-                    });
-                }
-            }
-        }
-    }
-
-    /// The records with every open lifetime closed at `last`, and the links sorted.
-    fn finish(mut self, last: u32) -> (Vec<Triangle>, Vec<Link>) {
-        for t in &mut self.triangles {
-            if t.last_level == NONE {
-                t.last_level = last;
-            }
-        }
-        self.links.sort_unstable();
-        self.links.dedup();
-        (self.triangles, self.links)
-    }
 }

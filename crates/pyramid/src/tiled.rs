@@ -9,7 +9,9 @@ use std::sync::mpsc;
 
 use cdp_cdt::Point;
 
-use crate::build::{bounds_of, build_owned, BuildError, BuildOptions, Progress};
+use crate::build::{
+    bounds_of, build_owned, build_tile, BuildError, BuildOptions, GridLayout, Progress,
+};
 use crate::geom::convex_hull;
 use crate::levels::{LevelSpec, Tolerance};
 use crate::merge::{merge, TilePyramid};
@@ -150,7 +152,6 @@ pub fn build_tiled(
     let eps = opts.levels.resolve(bounds.max_z - bounds.min_z)?;
     let tile_opts = BuildOptions {
         levels: LevelSpec(eps.iter().map(|&e| Tolerance::Absolute(e)).collect()),
-        grid: None,
         ..opts.clone()
     };
     let total = tiles.len();
@@ -168,7 +169,7 @@ pub fn build_tiled(
                 if k >= tiles.len() {
                     break;
                 }
-                let result = build_tile(points, &tiles[k], tile_opts);
+                let result = tile_pyramid(points, &tiles[k], tile_opts);
                 if sender.send((k, result)).is_err() {
                     break;
                 }
@@ -198,14 +199,34 @@ pub fn build_tiled(
     merge(points, built, &eps, bounds, opts.meta.clone(), progress)
 }
 
+/// The window of the grid `g` that the tile's points (ascending ids) are, if they are all
+/// the nodes of one: the builder then scans the tile's triangles over it (its checks of
+/// the nodes' positions stay).
+fn window(g: GridLayout, points: &[u32]) -> Option<GridLayout> {
+    let (&first, &last) = (points.first()?, points.last()?);
+    let (first, last) = (first as usize, last as usize);
+    let (c0, r0, c1, r1) = (first % g.cols, first / g.cols, last % g.cols, last / g.cols);
+    let w = c1.checked_sub(c0)? + 1;
+    let rectangle = last < g.cols * g.rows
+        && points
+            .iter()
+            .enumerate()
+            .all(|(i, &p)| p as usize == (r0 + i / w) * g.cols + c0 + i % w);
+    rectangle.then(|| g.window(c0, r0, w, r1 - r0 + 1))
+}
+
 /// The pyramid of one tile, over its own points (errors name data point ids).
-fn build_tile(
+fn tile_pyramid(
     points: &[[f64; 3]],
     tile: &Tile,
     opts: &BuildOptions,
 ) -> Result<TilePyramid, BuildError> {
     let own: Vec<[f64; 3]> = tile.points.iter().map(|&p| points[p as usize]).collect();
-    let pyramid = build_owned(own, opts, &mut |_| {}).map_err(|e| match e {
+    let opts = BuildOptions {
+        grid: opts.grid.and_then(|g| window(g, &tile.points)),
+        ..opts.clone()
+    };
+    let (pyramid, figures) = build_tile(own, &opts).map_err(|e| match e {
         BuildError::Duplicate {
             first,
             second,
@@ -219,9 +240,13 @@ fn build_tile(
         },
         e => e,
     })?;
+    let figures = figures.ok_or_else(|| {
+        BuildError::Unsupported("a tile without per-triangle figures (breaklines)".into())
+    })?;
     Ok(TilePyramid {
         ids: tile.points.clone(),
         rect: tile.rect,
         pyramid,
+        figures,
     })
 }

@@ -338,6 +338,7 @@ mod tests {
             destroyed: Vec::new(),
             created: Vec::new(),
             moving: Vec::new(),
+            figures: None,
         };
         b.grow();
         for v in 0..4 {

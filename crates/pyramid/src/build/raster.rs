@@ -23,18 +23,31 @@ pub struct GridLayout {
     /// Whether the grid is pixel-is-point (`x0, y0` is the first cell's point, `o = 0`)
     /// rather than pixel-is-area (`x0, y0` is the outer corner of the first cell, `o = 0.5`).
     pub pixel_is_point: bool,
+    /// The node of the geotransform's grid that is node (0, 0) here: `[0, 0]` for a whole
+    /// grid, the first column and row of a window of it (a tile of a tiled build).
+    pub origin: [usize; 2],
 }
 
 impl GridLayout {
-    /// The point of node `(col, row)`: `x = x0 + (col + o) * dx + (row + o) * rx`,
-    /// `y = y0 + (col + o) * ry + (row + o) * dy`. The readers place grid points with it and
-    /// the builder recognizes a grid by it, bit for bit.
+    /// The point of node `(col, row)`: with `c = origin[0] + col + o`, `r = origin[1] + row + o`,
+    /// `x = x0 + c * dx + r * rx`, `y = y0 + c * ry + r * dy`. The readers place grid
+    /// points with it and the builder recognizes a grid by it, bit for bit.
     pub fn cell_point(&self, col: usize, row: usize) -> [f64; 2] {
         let o = if self.pixel_is_point { 0.0 } else { 0.5 };
         let g = &self.geotransform;
-        let c = col as f64 + o;
-        let r = row as f64 + o;
+        let c = (self.origin[0] + col) as f64 + o;
+        let r = (self.origin[1] + row) as f64 + o;
         [g[0] + c * g[1] + r * g[2], g[3] + c * g[4] + r * g[5]]
+    }
+
+    /// The window of `cols × rows` nodes whose node (0, 0) is node `(col, row)` here.
+    pub fn window(&self, col: usize, row: usize, cols: usize, rows: usize) -> GridLayout {
+        GridLayout {
+            cols,
+            rows,
+            origin: [self.origin[0] + col, self.origin[1] + row],
+            ..*self
+        }
     }
 }
 
@@ -79,8 +92,8 @@ impl Raster {
             cols: layout.cols,
             rows: layout.rows,
             nodes: nodes as u32,
-            x0: x0 + o * dx,
-            y0: y0 + o * dy,
+            x0: x0 + (layout.origin[0] as f64 + o) * dx,
+            y0: y0 + (layout.origin[1] as f64 + o) * dy,
             dx,
             dy,
         })

@@ -75,6 +75,19 @@ pub(crate) fn canonical(v: [u32; 3]) -> [u32; 3] {
     [v[k], v[(k + 1) % 3], v[(k + 2) % 3]]
 }
 
+/// How many records per level [`RecordFigures::top`] keeps.
+pub(crate) const TOP: usize = 32;
+
+/// For a tile of a tiled build (see `merge.rs`): every record's largest vertical error and
+/// sum of squared errors over the data points it owns, and per level the records of the
+/// largest errors, so that a merge can sum a level's figures without its data points.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(crate) struct RecordFigures {
+    pub(crate) of: Vec<(f64, f64)>,
+    /// Per level: up to [`TOP`] records alive there, largest error first.
+    pub(crate) top: Vec<Vec<u32>>,
+}
+
 /// The triangle and constraint-edge records with their lifetimes, and the links.
 pub(crate) struct Records {
     /// Per triangle slot: the record of the slot's triangle, once a sealed level contains it.
@@ -133,8 +146,10 @@ impl Records {
 
     /// Gives every live triangle of `level` without a record one: the record it had if it
     /// was destroyed and made again identical within the level, a new one otherwise.
-    pub(crate) fn open(&mut self, cdt: &Cdt, live: &[TriangleId], level: u32) {
-        for &t in live {
+    /// Returns the indices in `live` of the triangles given a new record.
+    pub(crate) fn open(&mut self, cdt: &Cdt, live: &[TriangleId], level: u32) -> Vec<usize> {
+        let mut new = Vec::new();
+        for (i, &t) in live.iter().enumerate() {
             if self.slot[t.index()] == NONE {
                 let v = cdt.triangle(t).map(|v| v.0);
                 if let Some(rec) = self.replaced_shapes.remove(&canonical(v)) {
@@ -149,8 +164,15 @@ impl Records {
                     first_level: level,
                     last_level: NONE,
                 });
+                new.push(i);
             }
         }
+        new
+    }
+
+    /// The record of the triangle in slot `i` (`NONE` if it has none).
+    pub(crate) fn record_of(&self, i: usize) -> u32 {
+        self.slot[i]
     }
 
     /// The constraint edges of the sealed level, as records with lifetimes: an edge found

@@ -384,6 +384,34 @@ impl Candidates {
 
     /// Whether the per-triangle figures of [`Candidates::figures`] are used, so that stale
     /// candidates must be looked for again before the level is sealed.
+    /// The largest vertical error and the sum of squared errors of the data points that
+    /// live triangle `t` owns: a record's figures, which do not change while it lives.
+    /// `None` where they are not kept per triangle (a grid with breaklines).
+    pub(crate) fn triangle_figures(
+        &self,
+        cdt: &Cdt,
+        t: TriangleId,
+        has_lines: bool,
+    ) -> Option<(f64, f64)> {
+        if self.figures_from_candidates(has_lines) {
+            return Some((self.cand_err[t.index()].max(0.0), self.sse[t.index()]));
+        }
+        if self.raster.is_some() || self.buckets.is_empty() {
+            return None;
+        }
+        let c = corners(cdt, t);
+        let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
+        if self.buckets.first(t.index()) != NONE {
+            for p in self.buckets.iter(t.index()) {
+                let q = cdt.point(VertexId(p));
+                let e = (cdt.height(VertexId(p)) - interpolate(c, q)).abs();
+                max_error = max_error.max(e);
+                sum_sq += e * e;
+            }
+        }
+        Some((max_error, sum_sq))
+    }
+
     pub(crate) fn figures_from_candidates(&self, has_lines: bool) -> bool {
         self.raster.is_some() && self.buckets.is_empty() && !has_lines
     }
