@@ -216,6 +216,13 @@ pub fn info_header(info: &StoredInfo) -> String {
         b.min_x, b.max_x, b.min_y, b.max_y, b.min_z, b.max_z
     );
     let _ = writeln!(out, "levels    {}", info.levels.len());
+    let params = &info.meta.build_params;
+    if let (Some(size), Some(tiles)) = (params["tile_size"].as_u64(), params["tiles"].as_u64()) {
+        let _ = writeln!(
+            out,
+            "tiling    {tiles} tile(s) of at most {size} × {size} points, merged level by level"
+        );
+    }
     out
 }
 

@@ -25,6 +25,13 @@ fn a_tiled_build_validates_and_does_not_depend_on_the_threads() {
         ok(&cdp(&["validate", s(&file)]));
         let info = json(&cdp(&["info", s(&file), "--json"]));
         assert_eq!(info["build_params"]["tile_size"], 100);
+        // 138,632 points halved at the median four times: 16 tiles of about 8,700 (≤ 100²).
+        assert_eq!(info["build_params"]["tiles"], 16);
+        let text = ok(&cdp(&["info", s(&file)]));
+        assert!(
+            text.contains("tiling    16 tile(s) of at most 100 × 100 points"),
+            "{text}"
+        );
         let every_level: Vec<String> = (0..6)
             .map(|k| {
                 let k = k.to_string();

@@ -196,7 +196,11 @@ pub fn build_tiled(
         .into_iter()
         .map(|t| t.expect("every tile built"))
         .collect();
-    merge(points, built, &eps, bounds, opts.meta.clone(), progress)
+    let mut meta = opts.meta.clone();
+    if let Some(params) = meta.build_params.as_object_mut() {
+        params.insert("tiles".into(), total.into());
+    }
+    merge(points, built, &eps, bounds, meta, progress)
 }
 
 /// The window of the grid `g` that the tile's points (ascending ids) are, if they are all
