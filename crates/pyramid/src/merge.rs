@@ -241,6 +241,10 @@ fn hull_boundary(ids: &[u32], xy: &[Point]) -> Vec<u32> {
     out
 }
 
+/// Records alive at the level before that a level may end, by their vertices: the record,
+/// and its tile and tile record when its tile ended it.
+type Ending = HashMap<[u32; 3], (u32, Option<(u32, u32)>)>;
+
 /// The state of a merge.
 struct Merger<'a> {
     xy: Vec<Point>,
@@ -308,7 +312,8 @@ impl<'a> Merger<'a> {
             }
         }
         let all: Vec<u32> = (0..n as u32).collect();
-        Merger {
+        let hull = convex_hull(&xy);
+        let mut m = Merger {
             grid: point_grid(&xy, &all),
             xy,
             z,
@@ -325,7 +330,13 @@ impl<'a> Merger<'a> {
             links: Vec::new(),
             region_before: HashMap::new(),
             dropped_before: Vec::new(),
+        };
+        // The corners of the data's hull are vertices of every level (they are their tiles'
+        // too): the levels tile the hull of all the data even where the seam region reaches it.
+        for p in hull {
+            m.take(p, 0);
         }
+        m
     }
 
     /// Whether data point `p` may be a vertex of merged level `l`: a vertex of its tile's
@@ -757,10 +768,10 @@ impl<'a> Merger<'a> {
         }
     }
 
-    /// Opens a merged record for `v` born at `l`, or continues the region triangle of the
-    /// level before with its vertices.
-    fn open(&mut self, v: [u32; 3], l: u32, born: &mut Vec<u32>) -> u32 {
-        if let Some(rec) = self.region_before.remove(&canonical(v)) {
+    /// Opens a merged record for `v` born at `l`, or continues the record with its vertices
+    /// among those alive at `l - 1` that the level does not keep otherwise (`ending`).
+    fn open(&mut self, v: [u32; 3], l: u32, ending: &mut Ending, born: &mut Vec<u32>) -> u32 {
+        if let Some((rec, _)) = ending.remove(&canonical(v)) {
             return rec;
         }
         self.records.push(Triangle {
@@ -775,48 +786,51 @@ impl<'a> Merger<'a> {
     /// The records of level `l`: lifetimes continued, ended and opened, and the links of the
     /// records replaced.
     fn records_of_level(&mut self, l: u32, dropped: &[(u32, u32)], round: &Round) {
-        let mut born: Vec<u32> = Vec::new();
-        // Replaced: (merged record, and its tile and tile record when its tile replaced it).
-        let mut replaced: Vec<(u32, Option<(u32, u32)>)> = Vec::new();
-        // Tile triangles kept at l - 1 and dropped now: they end unless the region makes them
-        // again.
-        let mut leaving: HashMap<[u32; 3], u32> = HashMap::new();
+        // The records alive at l - 1 that the level may end: those of tile triangles its tile
+        // ended at l - 1 (with the tile record), of tile triangles kept then and dropped now,
+        // and the region's of l - 1. A triangle of level l with the vertices of one of them
+        // continues it.
+        let mut ending: Ending = HashMap::new();
         for &(k, r) in dropped {
             let tile = &mut self.tiles[k as usize];
             let rec = std::mem::replace(&mut tile.merged[r as usize], NONE);
             if rec != NONE {
-                leaving.insert(canonical(tile.tris[r as usize]), rec);
+                ending.insert(canonical(tile.tris[r as usize]), (rec, None));
             }
         }
-        for k in 0..self.tiles.len() {
-            // Ended in the tile at l - 1.
-            if l > 0 {
-                for i in 0..self.tiles[k].ended[l as usize - 1].len() {
-                    let r = self.tiles[k].ended[l as usize - 1][i];
-                    let rec = std::mem::replace(&mut self.tiles[k].merged[r as usize], NONE);
+        if l > 0 {
+            for (k, tile) in self.tiles.iter_mut().enumerate() {
+                for &r in &tile.ended[l as usize - 1] {
+                    let rec = std::mem::replace(&mut tile.merged[r as usize], NONE);
                     if rec != NONE {
-                        replaced.push((rec, Some((k as u32, r))));
+                        ending.insert(canonical(tile.tris[r as usize]), (rec, Some((k as u32, r))));
                     }
                 }
             }
-            // Born in the tile at l, and kept.
-            for i in 0..self.tiles[k].born[l as usize].len() {
-                let r = self.tiles[k].born[l as usize][i];
-                if !self.tiles[k].dropped[r as usize] {
-                    let v = self.tiles[k].tris[r as usize];
-                    self.tiles[k].merged[r as usize] = self.open(v, l, &mut born);
+        }
+        for (key, rec) in std::mem::take(&mut self.region_before) {
+            ending.insert(key, (rec, None));
+        }
+        let mut born: Vec<u32> = Vec::new();
+        // Born in the tile at l and kept; dropped at l - 1, alive and kept at l.
+        let mut opening: Vec<(u32, u32)> = Vec::new();
+        for (k, tile) in self.tiles.iter().enumerate() {
+            for &r in &tile.born[l as usize] {
+                if !tile.dropped[r as usize] {
+                    opening.push((k as u32, r));
                 }
             }
         }
-        // Dropped at l - 1, alive and kept at l.
-        for i in 0..self.dropped_before.len() {
-            let (k, r) = self.dropped_before[i];
+        for &(k, r) in &self.dropped_before {
             let tile = &self.tiles[k as usize];
             if tile.alive(r, l) && !tile.dropped[r as usize] && tile.merged[r as usize] == NONE {
-                let v = tile.tris[r as usize];
-                let rec = self.open(v, l, &mut born);
-                self.tiles[k as usize].merged[r as usize] = rec;
+                opening.push((k, r));
             }
+        }
+        for (k, r) in opening {
+            let v = self.tiles[k as usize].tris[r as usize];
+            let rec = self.open(v, l, &mut ending, &mut born);
+            self.tiles[k as usize].merged[r as usize] = rec;
         }
         // The region's triangles.
         let mut region_now: HashMap<[u32; 3], u32> = HashMap::new();
@@ -825,17 +839,12 @@ impl<'a> Merger<'a> {
                 continue;
             }
             let v = v.map(|w| round.global[w.index()]);
-            let key = canonical(v);
-            let rec = match leaving.remove(&key) {
-                Some(rec) => rec,
-                None => self.open(v, l, &mut born),
-            };
-            region_now.insert(key, rec);
+            let rec = self.open(v, l, &mut ending, &mut born);
+            region_now.insert(canonical(v), rec);
         }
-        let mut rest: Vec<u32> = leaving.into_values().collect();
-        rest.extend(std::mem::replace(&mut self.region_before, region_now).into_values());
-        rest.sort_unstable();
-        replaced.extend(rest.into_iter().map(|rec| (rec, None)));
+        self.region_before = region_now;
+        let mut replaced: Vec<(u32, Option<(u32, u32)>)> = ending.into_values().collect();
+        replaced.sort_unstable();
         if l > 0 {
             self.link(l, &born, &replaced);
         }

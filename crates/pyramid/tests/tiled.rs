@@ -14,11 +14,26 @@ fn opts(levels: &str) -> BuildOptions {
 }
 
 fn tiled(points: &[[f64; 3]], levels: &str, tile_size: usize, threads: usize) -> Pyramid {
+    tiled_grid(points, None, levels, tile_size, threads)
+}
+
+/// A tiled build of a grid (its tiles scanned over their windows of it) or of scattered points.
+fn tiled_grid(
+    points: &[[f64; 3]],
+    grid: Option<cdp_pyramid::GridLayout>,
+    levels: &str,
+    tile_size: usize,
+    threads: usize,
+) -> Pyramid {
     let tiling = Tiling {
         tile_points: tile_size * tile_size,
         threads,
     };
-    build_tiled(points.to_vec(), &opts(levels), tiling, &mut |_| {}).unwrap()
+    let opts = BuildOptions {
+        grid,
+        ..opts(levels)
+    };
+    build_tiled(points.to_vec(), &opts, tiling, &mut |_| {}).unwrap()
 }
 
 /// Per level: the tiled build's vertices over the untiled build's.
@@ -76,4 +91,19 @@ fn tiled_jacksboro_passes_the_check_and_threads_do_not_matter() {
     assert!(one == p, "--threads 1 and 2 give the same pyramid");
     let whole = build(&cloud.points, &opts(levels), &mut |_| {}).unwrap();
     eprintln!("vertices tiled / untiled: {:?}", vertex_ratios(&p, &whole));
+}
+
+#[test]
+fn very_small_tiles_pass_the_check() {
+    // Tiles of 9² and 30² points: seam regions that reach the hull of the data, tile
+    // triangles replaced by their tile but made again by the seam region.
+    for (name, size) in [("valley.tif", 9), ("valley.tif", 40), ("jacksboro.tif", 30)] {
+        let cloud = cdp_io::read_points(&data(name), &Default::default()).unwrap();
+        // The default levels (geometric from 5% to 0.1% of the z range), as `cdp build`'s.
+        let levels = &cdp_pyramid::LevelSpec::default().to_string();
+        for grid in [None, cloud.grid] {
+            let p = tiled_grid(&cloud.points, grid, levels, size, 2);
+            assert_checks(&p, &format!("{name}, tiles of {size}², grid {grid:?}"));
+        }
+    }
 }
