@@ -11,6 +11,7 @@ mod measure;
 mod peers;
 mod pyramid;
 mod serve;
+mod tiles;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -89,6 +90,9 @@ enum Command {
         #[arg(long)]
         docs: Option<std::path::PathBuf>,
     },
+    /// Divide & conquer (`--tile-size`) against the untiled build in the same run: jacksboro
+    /// and the 2049² fractal, untiled and tiled on 1 and 2 threads.
+    Tiles(tiles::Args),
     /// The HTTP server under load: ~10,000-triangle windows at 1, 16 and 64 clients, cold (every window new) and warm (64 hot windows, cached), against the same queries on the store.
     Serve(serve::ServeArgs),
     /// One pyramid run in this process (used by `pyramid`).
@@ -101,6 +105,11 @@ enum Command {
         out: std::path::PathBuf,
         #[arg(long)]
         no_grid: bool,
+        /// A tiled build (divide & conquer) with tiles of at most N² points.
+        #[arg(long)]
+        tile_size: Option<usize>,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
     },
     /// One measurement in this process (used by the other commands).
     #[command(hide = true)]
@@ -151,13 +160,20 @@ fn main() -> Result<()> {
             docs,
         }),
         Command::Serve(a) => serve::run(&a),
+        Command::Tiles(a) => tiles::run(&a),
         Command::OnePyramid {
             input,
             levels,
             out,
             no_grid,
+            tile_size,
+            threads,
         } => {
-            let m = pyramid::one(&input, &levels, &out, !no_grid)?;
+            let tiling = tile_size.map(|n| cdp_pyramid::Tiling {
+                tile_points: n * n,
+                threads,
+            });
+            let m = pyramid::one(&input, &levels, &out, !no_grid, tiling)?;
             println!("{}", serde_json::to_string(&m)?);
             Ok(())
         }

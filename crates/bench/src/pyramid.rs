@@ -27,7 +27,7 @@ pub struct Args {
     pub out: PathBuf,
 }
 
-fn child(args: &[String]) -> Result<Value> {
+pub(crate) fn child(args: &[String]) -> Result<Value> {
     crate::measure::child_with("one-pyramid", args)
 }
 
@@ -46,8 +46,24 @@ fn ours(input: &str, levels: &str, out: &Path, grid: bool) -> Result<Value> {
     child(&args)
 }
 
-fn summarize(runs: &[Value], key: &str) -> f64 {
+pub(crate) fn summarize(runs: &[Value], key: &str) -> f64 {
     median(runs.iter().filter_map(|v| v[key].as_f64()).collect())
+}
+
+/// Writes the 2049² fractal of Hurst exponent `hurst` as `OUT/fractal.tif` and returns its path.
+pub(crate) fn fractal_tif(out: &Path, hurst: f64) -> Result<PathBuf> {
+    let n = fractal::fractal_side(11);
+    let z = fractal::fractal_dem_hurst(11, 1, hurst);
+    let tif = out.join("fractal.tif");
+    fractal::write_geotiff(
+        &tif,
+        n,
+        n,
+        &z,
+        fractal::default_geotransform(n, 10.0),
+        Some(32633),
+    )?;
+    Ok(tif)
 }
 
 pub fn run(a: &Args) -> Result<()> {
@@ -65,17 +81,7 @@ pub fn run(a: &Args) -> Result<()> {
             let raw = peers::jacksboro_raw(&a.out.join("jacksboro.f32"))?;
             (peers::jacksboro_tif(), raw)
         } else {
-            let n = fractal::fractal_side(11);
-            let z = fractal::fractal_dem_hurst(11, 1, a.hurst);
-            let tif = a.out.join("fractal.tif");
-            fractal::write_geotiff(
-                &tif,
-                n,
-                n,
-                &z,
-                fractal::default_geotransform(n, 10.0),
-                Some(32633),
-            )?;
+            let tif = fractal_tif(&a.out, a.hurst)?;
             let raw = peers::grid_raw(&tif, &a.out.join("fractal.f32"))?;
             (tif, raw)
         };
@@ -230,7 +236,13 @@ fn window_queries(a: &Args) -> Result<()> {
 }
 
 /// The child side: read (or generate), build, write; prints timings.
-pub fn one(input: &str, levels: &str, out: &Path, grid: bool) -> Result<Value> {
+pub fn one(
+    input: &str,
+    levels: &str,
+    out: &Path,
+    grid: bool,
+    tiling: Option<cdp_pyramid::Tiling>,
+) -> Result<Value> {
     let t0 = Instant::now();
     let (points, layout, source) = if let Some(n) = input.strip_prefix("scattered:") {
         let n: usize = n.parse()?;
@@ -255,7 +267,10 @@ pub fn one(input: &str, levels: &str, out: &Path, grid: bool) -> Result<Value> {
         },
         ..Default::default()
     };
-    let p = cdp_pyramid::build_owned(points, &opts, &mut |_| {})?;
+    let p = match tiling {
+        None => cdp_pyramid::build_owned(points, &opts, &mut |_| {})?,
+        Some(t) => cdp_pyramid::build_tiled(points, &opts, t, &mut |_| {})?,
+    };
     let build_s = t1.elapsed().as_secs_f64();
     let t2 = Instant::now();
     cdp_store::write_pyramid(
@@ -327,6 +342,7 @@ mod tests {
             JACKSBORO_LEVELS,
             &dir.path().join("j.cdp"),
             true,
+            None,
         )
         .unwrap();
         let ours: Vec<f64> = m["vertices"]

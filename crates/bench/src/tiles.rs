@@ -1,0 +1,101 @@
+//! `cdp-bench tiles`: divide & conquer (`--tile-size`) against the untiled build, in the
+//! same run, each build a fresh process: the whole pyramid (read, build, write) untiled, then
+//! tiled on one thread and on two. Reported as ratios: two threads over one, tiled over
+//! untiled, and per level the tiled build's vertices over the untiled build's.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use serde_json::{json, Value};
+
+use crate::measure::round;
+use crate::peers;
+use crate::pyramid::{child, fractal_tif, summarize, FRACTAL_LEVELS, JACKSBORO_LEVELS};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Runs per configuration; the median is reported.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Only the cases whose name contains this (jacksboro, fractal_2049).
+    #[arg(long)]
+    pub case: Option<String>,
+    /// Hurst exponent of the fractal (as `cdp-bench pyramid`).
+    #[arg(long, default_value_t = 0.75)]
+    pub hurst: f64,
+    /// Where the inputs and outputs go.
+    #[arg(long, default_value = "bench-out")]
+    pub out: PathBuf,
+}
+
+pub fn run(a: &Args) -> Result<()> {
+    std::fs::create_dir_all(&a.out)?;
+    let want = |c: &str| a.case.as_deref().is_none_or(|w| c.contains(w));
+    for (case, levels, tile_size) in [
+        ("jacksboro", JACKSBORO_LEVELS, 128),
+        ("fractal_2049", FRACTAL_LEVELS, 512),
+    ] {
+        if !want(case) {
+            continue;
+        }
+        let tif = if case == "jacksboro" {
+            peers::jacksboro_tif()
+        } else {
+            fractal_tif(&a.out, a.hurst)?
+        };
+        let file = a.out.join(format!("{case}-tiles.cdp"));
+        let configs: [(&str, Option<usize>); 3] =
+            [("untiled", None), ("1", Some(1)), ("2", Some(2))];
+        let mut results: Vec<Vec<Value>> = Vec::new();
+        for (_, threads) in configs {
+            let mut args = vec![
+                tif.display().to_string(),
+                "--levels".into(),
+                levels.into(),
+                "--out".into(),
+                file.display().to_string(),
+            ];
+            if let Some(t) = threads {
+                args.extend(["--tile-size".into(), tile_size.to_string()]);
+                args.extend(["--threads".into(), t.to_string()]);
+            }
+            results.push((0..a.runs).map(|_| child(&args)).collect::<Result<_>>()?);
+        }
+        let total = |i: usize| summarize(&results[i], "total_s");
+        let build = |i: usize| summarize(&results[i], "build_s");
+        let peak = |i: usize| {
+            results[i]
+                .iter()
+                .filter_map(|v| v["peak_rss_mib"].as_f64())
+                .fold(0.0, f64::max)
+        };
+        let vertices = |i: usize| -> Vec<f64> {
+            results[i][0]["vertices"]
+                .as_array()
+                .map(|v| v.iter().filter_map(Value::as_f64).collect())
+                .unwrap_or_default()
+        };
+        let ratios: Vec<f64> = vertices(2)
+            .iter()
+            .zip(vertices(0))
+            .map(|(t, u)| round(t / u, 4))
+            .collect();
+        println!(
+            "{}",
+            json!({
+                "case": case,
+                "points": results[0][0]["points"],
+                "tile_size": tile_size,
+                "untiled_s": round(total(0), 3),
+                "tiled_1_thread_s": round(total(1), 3),
+                "tiled_2_threads_s": round(total(2), 3),
+                "build_s": [round(build(0), 3), round(build(1), 3), round(build(2), 3)],
+                "threads_2_over_1": round(total(1) / total(2), 3),
+                "tiled_2_over_untiled": round(total(2) / total(0), 3),
+                "peak_rss_mib": [round(peak(0), 1), round(peak(1), 1), round(peak(2), 1)],
+                "vertices_tiled_over_untiled": ratios,
+            })
+        );
+    }
+    Ok(())
+}
