@@ -169,10 +169,7 @@ fn main() -> Result<()> {
             tile_size,
             threads,
         } => {
-            let tiling = tile_size.map(|n| cdp_pyramid::Tiling {
-                tile_points: n * n,
-                threads,
-            });
+            let tiling = tile_size.map(|n| cdp_pyramid::Tiling::new(n, threads));
             let m = pyramid::one(&input, &levels, &out, !no_grid, tiling)?;
             println!("{}", serde_json::to_string(&m)?);
             Ok(())

@@ -353,10 +353,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         let r = match a.tile_size {
             None => cdp_pyramid::build_owned(points, &opts, &mut |p| bars.report(p)),
             Some(n) => {
-                let tiling = cdp_pyramid::Tiling {
-                    tile_points: n.saturating_mul(n),
-                    threads,
-                };
+                let tiling = cdp_pyramid::Tiling::new(n, threads);
                 cdp_pyramid::build_tiled(points, &opts, tiling, &mut |p| bars.report(p))
             }
         };
@@ -527,6 +524,11 @@ impl<'a> LevelBars<'a> {
                     b.finish_with_message("");
                     let _ = mp.println(format!("built {total} tiles"));
                 }
+            }
+            Progress::Coarse => {
+                let _ = self
+                    .mp
+                    .println("building the coarse levels of all the data");
             }
             Progress::Merging { level, levels } => {
                 self.spinner(level)

@@ -114,6 +114,8 @@ pub enum Progress {
     },
     /// Links between `level - 1` and `level` being computed.
     Linking { level: usize },
+    /// A tiled build (divide & conquer): the coarse levels are built for all the data.
+    Coarse,
     /// A tiled build (divide & conquer): `done` of `total` tile pyramids are built.
     Tiles { done: usize, total: usize },
     /// A tiled build: the tiles' level `level` (of `levels`) is being merged.
@@ -167,23 +169,38 @@ pub fn build_owned(
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
-    Ok(run(points, opts, progress, false)?.0)
+    Ok(run(points, opts, progress, &Part::default())?.0)
 }
 
-/// [`build_owned`] for a tile of a tiled build: the pyramid and its records' figures (`None`
-/// where they are not kept per triangle: a grid with breaklines).
-pub(crate) fn build_tile(
+/// Which part of a build to make (the whole by default): a tiled build makes the coarse
+/// levels of all the data, then the finer levels of each tile from them.
+#[derive(Default)]
+pub(crate) struct Part<'a> {
+    /// Keep the records' figures (see [`RecordFigures`]).
+    pub(crate) record_figures: bool,
+    /// Refine from this level on, the points `forced` made vertices first with their levels.
+    pub(crate) start: usize,
+    pub(crate) forced: &'a [(u32, u32)],
+    /// Stop after the first level this says yes to.
+    pub(crate) stop: Option<&'a dyn Fn(&LevelInfo) -> bool>,
+}
+
+/// A part of a build (see [`Part`]): the pyramid of its levels (those before `start` are
+/// not in it) and, if asked for, its records' figures (`None` where they are not kept per
+/// triangle: a grid with breaklines).
+pub(crate) fn build_part(
     points: Vec<[f64; 3]>,
     opts: &BuildOptions,
+    part: &Part,
 ) -> Result<(Pyramid, Option<RecordFigures>), BuildError> {
-    run(points, opts, &mut |_| {}, true)
+    run(points, opts, &mut |_| {}, part)
 }
 
 fn run(
     points: Vec<[f64; 3]>,
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
-    record_figures: bool,
+    part: &Part,
 ) -> Result<(Pyramid, Option<RecordFigures>), BuildError> {
     if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
         return Err(BuildError::NonFinite { index });
@@ -203,11 +220,12 @@ fn run(
         || "init".into(),
         || Builder::new(points, segments, &eps, opts),
     )?;
-    if record_figures {
+    if part.record_figures {
         b.figures = Some(RecordFigures::default());
     }
+    b.force(part.forced)?;
     let mut levels = Vec::with_capacity(eps.len());
-    for (i, &e) in eps.iter().enumerate() {
+    for (i, &e) in eps.iter().enumerate().skip(part.start) {
         let level = i as u32;
         let name = |phase: &str| format!("level {i}: {phase}");
         profile.time(|| name("rivers"), || b.update_rivers(e))?;
@@ -230,11 +248,20 @@ fn run(
             max_error: info.max_error,
         });
         levels.push(info);
+        if part
+            .stop
+            .is_some_and(|stop| stop(levels.last().expect("a level")))
+        {
+            break;
+        }
     }
     let figures = b.figures.take();
     let pyramid = profile.time(
         || "finish".into(),
-        || b.finish(levels, bounds, opts.meta.clone()),
+        || {
+            let last = (part.start + levels.len()) as u32 - 1;
+            b.finish(levels, last, bounds, opts.meta.clone())
+        },
     );
     Ok((pyramid, figures))
 }
@@ -457,11 +484,10 @@ impl Builder {
 
     /// The pyramid: the points with their first levels, the records with every open
     /// lifetime closed at the last level, the links.
-    fn finish(mut self, levels: Vec<LevelInfo>, bounds: Bounds, meta: Meta) -> Pyramid {
+    fn finish(mut self, levels: Vec<LevelInfo>, last: u32, bounds: Bounds, meta: Meta) -> Pyramid {
         // The seal of the last level freed the refinement's arrays; the slot records go
         // now, before the output is assembled.
         self.records.free_slots();
-        let last = levels.len() as u32 - 1;
         // The mesh goes first: only its points are kept.
         let (xy, z) = std::mem::take(&mut self.cdt).into_points();
         let (triangles, edges, links) = self.records.finish(last);

@@ -56,8 +56,8 @@ pub(crate) struct TilePyramid {
     pub(crate) figures: RecordFigures,
 }
 
-/// Merges the `tiles` of `points` (x, y, z) level by level into one pyramid with tolerances
-/// `eps` (the tiles' levels).
+/// Merges the `tiles` of `points` (x, y, z) level by level, from the level after the
+/// `coarse` ones on, into one pyramid with tolerances `eps` (the tiles' levels).
 ///
 /// # Errors
 /// [`BuildError::Degenerate`] if a seam region cannot be triangulated (it always can for
@@ -65,15 +65,35 @@ pub(crate) struct TilePyramid {
 pub(crate) fn merge(
     points: Vec<[f64; 3]>,
     tiles: Vec<TilePyramid>,
+    coarse: Pyramid,
     eps: &[f64],
     bounds_of_data: Bounds,
     meta: Meta,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
     let profile = Profile::from_env();
-    let mut m = profile.time(|| "merge: init".into(), || Merger::new(&points, &tiles));
-    let mut levels = Vec::with_capacity(eps.len());
-    for (i, &e) in eps.iter().enumerate() {
+    let mut m = profile.time(
+        || "merge: init".into(),
+        || Merger::new(&points, &tiles, &coarse),
+    );
+    for (k, t) in tiles.iter().enumerate() {
+        for (i, info) in t
+            .pyramid
+            .levels
+            .iter()
+            .enumerate()
+            .skip(coarse.levels.len())
+        {
+            if info.max_error > eps[i] {
+                eprintln!(
+                    "DEBUG tile {k} level {i}: max {} > eps {}",
+                    info.max_error, eps[i]
+                );
+            }
+        }
+    }
+    let mut levels = coarse.levels;
+    for (i, &e) in eps.iter().enumerate().skip(levels.len()) {
         progress(&Progress::Merging {
             level: i,
             levels: eps.len(),
@@ -288,7 +308,8 @@ struct Round {
 }
 
 impl<'a> Merger<'a> {
-    fn new(points: &[[f64; 3]], src: &'a [TilePyramid]) -> Self {
+    /// The merge of the tiles `src`, from the `coarse` levels of all the data on.
+    fn new(points: &[[f64; 3]], src: &'a [TilePyramid], coarse: &Pyramid) -> Self {
         let n = points.len();
         let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
         let z = points.iter().map(|p| p[2]).collect();
@@ -336,6 +357,30 @@ impl<'a> Merger<'a> {
         for p in hull {
             m.take(p, 0);
         }
+        // The coarse levels: their vertices taken, their records and links, the triangles of
+        // the last of them as the region of the level before the first merged one.
+        let Some(last) = (coarse.levels.len() as u32).checked_sub(1) else {
+            return m;
+        };
+        for (p, f) in coarse.point_first_level.iter().enumerate() {
+            if let Some(f) = f {
+                m.take(p as u32, *f);
+            }
+        }
+        for (r, t) in coarse.triangles.iter().enumerate() {
+            let mut t = *t;
+            if t.last_level == last {
+                t.last_level = NONE;
+                m.region_before.insert(canonical(t.v), r as u32);
+            }
+            m.records.push(t);
+        }
+        m.links.extend_from_slice(&coarse.links);
+        // Tile vertices from before the first merged level not taken (the corners of the
+        // tiles' hulls) wait for a kept triangle or the seam region.
+        m.pending = (0..n as u32)
+            .filter(|&p| m.tile_first[p as usize] <= last && m.first[p as usize] == NONE)
+            .collect();
         m
     }
 

@@ -10,12 +10,19 @@ use std::sync::mpsc;
 use cdp_cdt::Point;
 
 use crate::build::{
-    bounds_of, build_owned, build_tile, BuildError, BuildOptions, GridLayout, Progress,
+    bounds_of, build_owned, build_part, BuildError, BuildOptions, GridLayout, Part, Progress,
 };
 use crate::geom::convex_hull;
 use crate::levels::{LevelSpec, Tolerance};
 use crate::merge::{merge, TilePyramid};
+use crate::model::LevelInfo;
 use crate::model::Pyramid;
+
+/// The coarse levels of a tiled build are built for all the data at once while they have
+/// fewer vertices than this per tile: below it the tiles' own hulls and seams cost a level
+/// many vertices (jacksboro, tiles of 128²: +14% at level 0 when every level is merged; with
+/// the coarse levels of all the data, within +1.2% at every level; see BENCHMARKS.md).
+pub const COARSE_VERTICES_PER_TILE: usize = 1024;
 
 /// How to divide a build.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -24,6 +31,21 @@ pub struct Tiling {
     pub tile_points: usize,
     /// Tiles built at once.
     pub threads: usize,
+    /// The coarse levels are built for all the data while they have fewer vertices than
+    /// this per tile; 0 merges every level from the tiles.
+    pub coarse_vertices_per_tile: usize,
+}
+
+impl Tiling {
+    /// Tiles of at most `tile_size²` points, built on `threads` threads, the coarse levels
+    /// of all the data at once ([`COARSE_VERTICES_PER_TILE`]).
+    pub fn new(tile_size: usize, threads: usize) -> Self {
+        Tiling {
+            tile_points: tile_size.saturating_mul(tile_size),
+            threads,
+            coarse_vertices_per_tile: COARSE_VERTICES_PER_TILE,
+        }
+    }
 }
 
 /// A tile of the plan: its part of the data space and its points.
@@ -154,7 +176,41 @@ pub fn build_tiled(
         levels: LevelSpec(eps.iter().map(|&e| Tolerance::Absolute(e)).collect()),
         ..opts.clone()
     };
+    // The coarse levels, of all the data at once, while a level has fewer than
+    // COARSE_VERTICES_PER_TILE vertices per tile: there the tiles would be small next to the
+    // level's triangles, and their own hulls and seams would cost it many vertices.
     let total = tiles.len();
+    let per_tile = tiling.coarse_vertices_per_tile;
+    let enough = |info: &LevelInfo| info.vertices >= (per_tile * total) as u64;
+    let coarse_part = Part {
+        stop: Some(&enough),
+        ..Part::default()
+    };
+    let coarse = if per_tile == 0 {
+        Pyramid {
+            levels: Vec::new(),
+            bounds,
+            meta: opts.meta.clone(),
+            points: Vec::new(),
+            point_first_level: Vec::new(),
+            triangles: Vec::new(),
+            edges: Vec::new(),
+            links: Vec::new(),
+            segments: Vec::new(),
+        }
+    } else {
+        progress(&Progress::Coarse);
+        build_part(points.clone(), &tile_opts, &coarse_part)?.0
+    };
+    if coarse.levels.len() == eps.len() {
+        return Ok(coarse);
+    }
+    let forced: Vec<(u32, u32)> = coarse
+        .point_first_level
+        .iter()
+        .enumerate()
+        .filter_map(|(p, f)| f.map(|f| (p as u32, f)))
+        .collect();
     progress(&Progress::Tiles { done: 0, total });
     let next = AtomicUsize::new(0);
     let (sender, receiver) = mpsc::channel::<(usize, Result<TilePyramid, BuildError>)>();
@@ -162,14 +218,21 @@ pub fn build_tiled(
     let mut failure: Option<(usize, BuildError)> = None;
     std::thread::scope(|s| {
         for _ in 0..tiling.threads.clamp(1, total) {
-            let (sender, next, tiles, points, tile_opts) =
-                (sender.clone(), &next, &tiles, &points, &tile_opts);
+            let (sender, next, tiles, points, tile_opts, coarse, forced) = (
+                sender.clone(),
+                &next,
+                &tiles,
+                &points,
+                &tile_opts,
+                &coarse,
+                &forced,
+            );
             s.spawn(move || loop {
                 let k = next.fetch_add(1, Ordering::Relaxed);
                 if k >= tiles.len() {
                     break;
                 }
-                let result = tile_pyramid(points, &tiles[k], tile_opts);
+                let result = tile_pyramid(points, &tiles[k], tile_opts, coarse, forced);
                 if sender.send((k, result)).is_err() {
                     break;
                 }
@@ -200,7 +263,7 @@ pub fn build_tiled(
     if let Some(params) = meta.build_params.as_object_mut() {
         params.insert("tiles".into(), total.into());
     }
-    merge(points, built, &eps, bounds, meta, progress)
+    merge(points, built, coarse, &eps, bounds, meta, progress)
 }
 
 /// The window of the grid `g` that the tile's points (ascending ids) are, if they are all
@@ -219,18 +282,40 @@ fn window(g: GridLayout, points: &[u32]) -> Option<GridLayout> {
     rectangle.then(|| g.window(c0, r0, w, r1 - r0 + 1))
 }
 
-/// The pyramid of one tile, over its own points (errors name data point ids).
+/// The pyramid of one tile over its own points, from the level after the `coarse` ones on,
+/// with the vertices of the coarse levels (`forced`: all of them, ascending, with their first
+/// levels) in it from the start; its coarse levels are the `coarse` pyramid's figures, without
+/// triangles (errors name data point ids).
 fn tile_pyramid(
     points: &[[f64; 3]],
     tile: &Tile,
     opts: &BuildOptions,
+    coarse: &Pyramid,
+    forced: &[(u32, u32)],
 ) -> Result<TilePyramid, BuildError> {
     let own: Vec<[f64; 3]> = tile.points.iter().map(|&p| points[p as usize]).collect();
     let opts = BuildOptions {
         grid: opts.grid.and_then(|g| window(g, &tile.points)),
         ..opts.clone()
     };
-    let (pyramid, figures) = build_tile(own, &opts).map_err(|e| match e {
+    // The coarse vertices of the tile, by the tile's own point ids.
+    let mut mine: Vec<(u32, u32)> = Vec::new();
+    let mut f = forced.iter().peekable();
+    for (local, &p) in tile.points.iter().enumerate() {
+        while f.next_if(|x| x.0 < p).is_some() {}
+        if let Some(&&(q, level)) = f.peek() {
+            if q == p {
+                mine.push((local as u32, level));
+            }
+        }
+    }
+    let part = Part {
+        record_figures: true,
+        start: coarse.levels.len(),
+        forced: &mine,
+        stop: None,
+    };
+    let (mut pyramid, figures) = build_part(own, &opts, &part).map_err(|e| match e {
         BuildError::Duplicate {
             first,
             second,
@@ -244,13 +329,72 @@ fn tile_pyramid(
         },
         e => e,
     })?;
-    let figures = figures.ok_or_else(|| {
+    let mut figures = figures.ok_or_else(|| {
         BuildError::Unsupported("a tile without per-triangle figures (breaklines)".into())
     })?;
+    // Its levels line up with the pyramid's: the coarse ones first, with no records.
+    let mut levels = coarse.levels.clone();
+    levels.append(&mut pyramid.levels);
+    pyramid.levels = levels;
+    let mut top = vec![Vec::new(); coarse.levels.len()];
+    top.append(&mut figures.top);
+    figures.top = top;
     Ok(TilePyramid {
         ids: tile.points.clone(),
         rect: tile.rect,
         pyramid,
         figures,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A build from the vertices of coarse levels on (as a tile's) refines every level to
+    /// its ε; on all the data it takes about the vertices of the whole build. (Points that
+    /// moved out of a cavity into a triangle next to it once kept their errors off the heap.)
+    #[test]
+    fn a_part_from_forced_vertices_refines_to_epsilon() {
+        let mut pts = Vec::new();
+        for j in 0..200 {
+            for i in 0..200 {
+                let (x, y) = (i as f64, j as f64);
+                let z = 30.0 * (x / 17.0).sin() * (y / 23.0).cos() + ((i * 7 + j * 3) % 5) as f64;
+                pts.push([x, y, z]);
+            }
+        }
+        let opts = BuildOptions {
+            levels: "5,2,1,0.5".parse().unwrap(),
+            ..Default::default()
+        };
+        let enough = |info: &LevelInfo| info.vertices >= 300;
+        let coarse_part = Part {
+            stop: Some(&enough),
+            ..Part::default()
+        };
+        let (coarse, _) = build_part(pts.clone(), &opts, &coarse_part).unwrap();
+        assert_eq!(coarse.levels.len(), 2);
+        let forced: Vec<(u32, u32)> = coarse
+            .point_first_level
+            .iter()
+            .enumerate()
+            .filter_map(|(p, f)| f.map(|f| (p as u32, f)))
+            .collect();
+        let part = Part {
+            record_figures: true,
+            start: 2,
+            forced: &forced,
+            stop: None,
+        };
+        let (p, _) = build_part(pts.clone(), &opts, &part).unwrap();
+        let whole = build_owned(pts, &opts, &mut |_| {}).unwrap();
+        for (l, w) in p.levels.iter().zip(&whole.levels[2..]) {
+            assert!(l.max_error <= l.epsilon, "{l:?}");
+            assert!(
+                (l.vertices as f64) < 1.01 * w.vertices as f64,
+                "{l:?} {w:?}"
+            );
+        }
+    }
 }

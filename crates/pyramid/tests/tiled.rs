@@ -14,7 +14,15 @@ fn opts(levels: &str) -> BuildOptions {
 }
 
 fn tiled(points: &[[f64; 3]], levels: &str, tile_size: usize, threads: usize) -> Pyramid {
-    tiled_grid(points, None, levels, tile_size, threads)
+    tiled_grid(points, None, levels, Tiling::new(tile_size, threads))
+}
+
+/// Every level merged from the tiles (no coarse levels of all the data).
+fn merged_only(tile_size: usize, threads: usize) -> Tiling {
+    Tiling {
+        coarse_vertices_per_tile: 0,
+        ..Tiling::new(tile_size, threads)
+    }
 }
 
 /// A tiled build of a grid (its tiles scanned over their windows of it) or of scattered points.
@@ -22,13 +30,8 @@ fn tiled_grid(
     points: &[[f64; 3]],
     grid: Option<cdp_pyramid::GridLayout>,
     levels: &str,
-    tile_size: usize,
-    threads: usize,
+    tiling: Tiling,
 ) -> Pyramid {
-    let tiling = Tiling {
-        tile_points: tile_size * tile_size,
-        threads,
-    };
     let opts = BuildOptions {
         grid,
         ..opts(levels)
@@ -75,34 +78,59 @@ fn the_plan_divides_the_points_into_tiles_of_at_most_n_squared() {
 fn tiled_scattered_points_pass_the_check() {
     let pts = scattered(20_000, 5);
     let levels = "20,10,5,2,1";
+    let p = tiled_grid(&pts, None, levels, merged_only(50, 2));
+    assert_checks(&p, "scattered, tiles of 2500 points, every level merged");
     let p = tiled(&pts, levels, 50, 2);
     assert_checks(&p, "scattered, tiles of 2500 points");
-    let whole = build(&pts, &opts(levels), &mut |_| {}).unwrap();
-    eprintln!("vertices tiled / untiled: {:?}", vertex_ratios(&p, &whole));
 }
 
 #[test]
 fn tiled_jacksboro_passes_the_check_and_threads_do_not_matter() {
     let cloud = cdp_io::read_points(&data("jacksboro.tif"), &Default::default()).unwrap();
     let levels = "5%,2%,1%,0.5%,0.2%,0.1%";
-    let p = tiled(&cloud.points, levels, 128, 2);
-    assert_checks(&p, "jacksboro, tiles of 128²");
-    let one = tiled(&cloud.points, levels, 128, 1);
-    assert!(one == p, "--threads 1 and 2 give the same pyramid");
     let whole = build(&cloud.points, &opts(levels), &mut |_| {}).unwrap();
-    eprintln!("vertices tiled / untiled: {:?}", vertex_ratios(&p, &whole));
+    for (what, tiling) in [
+        ("every level merged", merged_only(128, 2)),
+        ("the coarse levels of all the data", Tiling::new(128, 2)),
+    ] {
+        let p = tiled_grid(&cloud.points, None, levels, tiling);
+        assert_checks(&p, &format!("jacksboro, tiles of 128², {what}"));
+        let one = tiled_grid(
+            &cloud.points,
+            None,
+            levels,
+            Tiling {
+                threads: 1,
+                ..tiling
+            },
+        );
+        assert!(one == p, "{what}: --threads 1 and 2 give the same pyramid");
+        let ratios = vertex_ratios(&p, &whole);
+        eprintln!("{what}: vertices tiled / untiled: {ratios:?}");
+        if tiling.coarse_vertices_per_tile > 0 {
+            assert!(ratios.iter().all(|&r| r <= 1.03), "{ratios:?}");
+            assert!(
+                p.levels
+                    .iter()
+                    .zip(&whole.levels)
+                    .skip(1)
+                    .any(|(t, w)| t.vertices != w.vertices),
+                "levels were merged"
+            );
+        }
+    }
 }
 
 #[test]
 fn very_small_tiles_pass_the_check() {
-    // Tiles of 9² and 30² points: seam regions that reach the hull of the data, tile
-    // triangles replaced by their tile but made again by the seam region.
+    // Tiles of 9² to 40² points, every level merged: seam regions that reach the hull of the
+    // data, tile triangles replaced by their tile but made again by the seam region.
     for (name, size) in [("valley.tif", 9), ("valley.tif", 40), ("jacksboro.tif", 30)] {
         let cloud = cdp_io::read_points(&data(name), &Default::default()).unwrap();
         // The default levels (geometric from 5% to 0.1% of the z range), as `cdp build`'s.
         let levels = &cdp_pyramid::LevelSpec::default().to_string();
         for grid in [None, cloud.grid] {
-            let p = tiled_grid(&cloud.points, grid, levels, size, 2);
+            let p = tiled_grid(&cloud.points, grid, levels, merged_only(size, 2));
             assert_checks(&p, &format!("{name}, tiles of {size}², grid {grid:?}"));
         }
     }

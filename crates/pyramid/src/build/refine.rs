@@ -236,6 +236,9 @@ impl Candidates {
             }
         }
         let mut hint = created.first().copied();
+        // Triangles found by location, which may lie outside `created` (a point on the
+        // boundary of the cavity): their candidates change too.
+        let mut located: Vec<TriangleId> = Vec::new();
         for &p in moving.iter() {
             if vertices.is_vertex(p) {
                 continue;
@@ -268,6 +271,7 @@ impl Candidates {
                         }
                     };
                     hint = Some(t);
+                    located.push(t);
                     let c = corners(cdt, t);
                     (t, Plane::new(c[0], c[1], c[2]))
                 }
@@ -283,7 +287,10 @@ impl Candidates {
                 self.cand[i] = p;
             }
         }
-        for &t in created {
+        located.sort_unstable();
+        located.dedup();
+        located.retain(|t| !created.contains(t));
+        for &t in created.iter().chain(&located) {
             let i = t.index();
             if self.cand[i] != NONE && self.cand_err[i] > self.floor {
                 self.heap.push(Entry {
@@ -497,6 +504,39 @@ impl Builder {
 
     /// Inserts worst points until the worst error is at most `eps` (level `level`); each
     /// new vertex brings in the breakline segments it completes.
+    /// Makes the points `forced` vertices, each with its first level, before any level is
+    /// refined: the tile of a tiled build starts from the coarse levels built for all the
+    /// data (a point that is a vertex already, a corner of the tile's hull, stays as it is).
+    pub(super) fn force(&mut self, forced: &[(u32, u32)]) -> Result<(), BuildError> {
+        let mut hint = None;
+        for &(p, level) in forced {
+            if self.vertices.is_vertex(p) {
+                continue;
+            }
+            let q = self.cdt.point(VertexId(p));
+            let ins = self
+                .cdt
+                .insert_vertex(VertexId(p), hint)
+                .expect("stored point");
+            if ins.existed {
+                return Err(BuildError::Duplicate {
+                    first: ins.vertex.0,
+                    second: p,
+                    x: q.x,
+                    y: q.y,
+                });
+            }
+            self.destroyed.clear();
+            self.destroyed.extend_from_slice(&ins.change.destroyed);
+            self.created.clear();
+            self.created.extend_from_slice(&ins.change.created);
+            hint = self.created.first().copied();
+            self.vertices.mark(p, level);
+            self.apply_change(level)?;
+        }
+        Ok(())
+    }
+
     pub(super) fn refine(
         &mut self,
         level: u32,
