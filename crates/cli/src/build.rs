@@ -397,11 +397,8 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
 fn stage_name(s: WriteStage) -> &'static str {
     match s {
         WriteStage::Points => "points",
-        WriteStage::Triangles => "triangles",
-        WriteStage::TriangleIndex => "triangle index",
+        WriteStage::Triangles => "triangle blocks",
         WriteStage::Edges => "constraint edges",
-        WriteStage::EdgeIndex => "constraint index",
-        WriteStage::Links => "links",
         WriteStage::Finish => "finishing",
     }
 }

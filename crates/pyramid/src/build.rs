@@ -33,6 +33,7 @@ use crate::generalize::GeneralizeOptions;
 use crate::geom::convex_hull;
 use crate::levels::{LevelError, LevelSpec};
 use crate::model::{Bounds, LevelInfo, Meta, Point3, Pyramid, Segment};
+use crate::order::into_storage_order;
 use constraints::Constraints;
 use profile::Profile;
 pub use raster::GridLayout;
@@ -204,10 +205,11 @@ pub fn build_owned(
         });
         levels.push(info);
     }
-    Ok(profile.time(
+    let pyramid = profile.time(
         || "finish".into(),
         || b.finish(levels, bounds, opts.meta.clone()),
-    ))
+    );
+    Ok(profile.time(|| "order".into(), || into_storage_order(pyramid)))
 }
 
 fn bounds_of(points: &[[f64; 3]]) -> Bounds {

@@ -10,10 +10,12 @@ pub mod geom;
 mod grid;
 pub mod levels;
 pub mod model;
+pub mod order;
 pub mod query;
 
 pub use build::{build, build_owned, BuildError, BuildOptions, GridLayout, Progress};
 pub use check::{check, Violation};
 pub use levels::{LevelError, LevelSpec, Tolerance};
 pub use model::*;
+pub use order::into_storage_order;
 pub use query::Index;

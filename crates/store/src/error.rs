@@ -13,7 +13,7 @@ pub enum StoreError {
     #[error("{} is not a cdp pyramid: {reason}", .path.display())]
     NotAPyramid { path: PathBuf, reason: String },
     /// The file is a cdp pyramid of a format version this build does not read.
-    #[error("{} is a cdp pyramid of format version {found}; this build reads version {supported}", .path.display())]
+    #[error("{} is a cdp pyramid of format version {found}; this build reads only version {supported}: rebuild the file from its input with `cdp build INPUT -o {} --force`", .path.display(), .path.display())]
     UnsupportedVersion {
         path: PathBuf,
         found: i64,

@@ -1,14 +1,16 @@
 #![forbid(unsafe_code)]
 //! The SQLite storage of a constrained Delaunay pyramid: [`write_pyramid`] writes a
 //! [`Pyramid`] atomically, [`Store`] opens a written file read-only and answers level and
-//! window queries through its R*Trees. The file format is described in `docs/FORMAT.md`.
+//! window queries through the R*Tree of its triangle blocks. The file format is described
+//! in `docs/FORMAT.md`: `block.rs` makes and reads its blobs, `codec.rs` their columns.
 
+mod block;
 mod bulk;
+mod codec;
 mod error;
 mod json;
 mod query;
 mod read;
-mod rtree;
 mod write;
 
 pub use cdp_pyramid::{
@@ -20,7 +22,7 @@ pub use write::{temp_path, write_pyramid, WriteOptions, WriteStage};
 
 /// The file format version this crate writes and reads (`PRAGMA user_version` and the
 /// `format_version` meta key).
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// `PRAGMA application_id` of a cdp pyramid file: "CDPY" in ASCII.
 pub const APPLICATION_ID: i32 = 0x4344_5059;

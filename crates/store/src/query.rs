@@ -1,9 +1,11 @@
-//! Point queries and the consistency check of the R*Tree indexes.
+//! Point queries and the consistency check of the blocks and their R*Tree indexes.
 
-use crate::read::TRI_RTREE_SQL;
-use crate::{rtree, Store, StoreError};
-use cdp_pyramid::geom::{height_in_triangle, Point};
-use rusqlite::params;
+use crate::block;
+use crate::read::{blob, opt_blob, xy};
+use crate::{Store, StoreError};
+use cdp_pyramid::geom::height_in_triangle;
+use cdp_pyramid::Point3;
+use std::collections::HashMap;
 
 /// One R*Tree entry as read back: min_x, max_x, min_y, max_y, min_level, max_level.
 type Box6 = [f64; 6];
@@ -13,10 +15,10 @@ impl Store {
     /// the level whose closed area contains the point, or `None` if no triangle does (the
     /// point is outside the level's triangulation).
     ///
-    /// Candidates come from the triangle R*Tree (a point box); containment is exact
-    /// ([`cdp_pyramid::geom::height_in_triangle`], the boundary counts). Where several
-    /// triangles contain the point (on a shared edge or vertex) the one with the smallest id
-    /// is used; at a vertex the result is exactly the vertex's `z`.
+    /// Candidates are the triangles of the blocks whose R*Tree box contains the point;
+    /// containment is exact ([`cdp_pyramid::geom::height_in_triangle`], the boundary
+    /// counts). Where several triangles contain the point (on a shared edge or vertex) the
+    /// one with the smallest id is used; at a vertex the result is exactly the vertex's `z`.
     ///
     /// Fails with [`StoreError::NoSuchLevel`] for a level that is not in the file and with
     /// [`StoreError::InvalidPoint`] for a non-finite coordinate.
@@ -25,192 +27,308 @@ impl Store {
         if !(x.is_finite() && y.is_finite()) {
             return Err(StoreError::InvalidPoint { x, y });
         }
-        let mut cands: Vec<(u32, [u32; 3])> = {
-            let mut st = self.conn.prepare_cached(TRI_RTREE_SQL)?;
-            let rows = st.query_map(params![x, y, x, y, level as i64], |r| {
-                Ok((r.get(0)?, [r.get(1)?, r.get(2)?, r.get(3)?]))
-            })?;
-            rows.collect::<Result<_, _>>()?
-        };
-        cands.sort_unstable_by_key(|c| c.0);
-        for (_, v) in cands {
-            let t =
-                [self.point(v[0])?, self.point(v[1])?, self.point(v[2])?].map(|p| [p.x, p.y, p.z]);
-            if let Some(z) = height_in_triangle(t, Point::new(x, y)) {
-                return Ok(Some(z));
+        let q = cdp_pyramid::geom::Point::new(x, y);
+        for (_, mesh) in self.blocks(level, Some([x, y, x, y]))? {
+            for i in 0..mesh.corners.len() {
+                let t = mesh.corner_coords(i).map(|p| [p.x, p.y, p.z]);
+                if let Some(z) = height_in_triangle(t, q) {
+                    return Ok(Some(z));
+                }
             }
         }
         Ok(None)
     }
 
-    /// Checks the R*Tree indexes against the tables and returns one message per problem
-    /// (empty if the indexes are consistent):
+    /// Checks the blocks and the R*Tree indexes against each other and against the points,
+    /// and returns one message per problem (empty if all is consistent):
     ///
-    /// - every triangle (constraint edge) has exactly one entry in `triangles_rtree`
-    ///   (`edges_rtree`) with its id;
-    /// - the entry's box contains the xy box of its vertices, rounded outward to float32
-    ///   as the writer does, and its level range equals the row's lifetime;
-    /// - no entry lacks a row;
-    /// - SQLite's own `rtreecheck()` accepts the tree's structure.
+    /// - the point chunks and the triangle blocks each hold every id of `0..count` once, in
+    ///   runs that follow each other; every blob decodes;
+    /// - a block's vertex ids are ascending point ids and its coordinates are those of the
+    ///   points, bit for bit; its lifetime lies within the levels; its children are
+    ///   triangles, and the blocks hold as many links as the meta counts;
+    /// - every block (constraint edge) has exactly one entry in `triangle_blocks_rtree`
+    ///   (`edges_rtree`) with its first id (its id), whose box contains the exact xy box of
+    ///   its vertices (end points) and whose level range equals its lifetime; no entry lacks
+    ///   its block (edge); an edge's coordinates are its end points';
+    /// - SQLite's own `rtreecheck()` accepts both trees' structure.
     ///
-    /// Each message names the table and the id. Fails only if the file cannot be read.
+    /// Each message names the block (first triangle id) or edge. Fails only if the file
+    /// cannot be read.
     pub fn check_index(&self) -> Result<Vec<String>, StoreError> {
         let mut out = Vec::new();
-        let c = self.info().counts;
-        self.check_tree(
-            "triangle",
-            "triangles",
-            "triangles_rtree",
-            &["a", "b", "c"],
-            c.triangles,
-            &mut out,
-        )?;
-        self.check_tree(
-            "edge",
-            "edges",
-            "edges_rtree",
-            &["a", "b"],
-            c.edges,
-            &mut out,
-        )?;
+        for tree in ["triangle_blocks_rtree", "edges_rtree"] {
+            let verdict: String =
+                self.conn
+                    .query_row(&format!("SELECT rtreecheck('{tree}')"), [], |r| r.get(0))?;
+            if verdict != "ok" {
+                out.extend(verdict.lines().map(|l| format!("{tree}: rtreecheck: {l}")));
+            }
+        }
+        let points = self.checked_points(&mut out)?;
+        self.check_blocks(&points, &mut out)?;
+        self.check_edges(&points, &mut out)?;
         Ok(out)
     }
 
-    fn check_tree(
-        &self,
-        what: &str,
-        table: &str,
-        tree: &str,
-        cols: &[&str],
-        count: u64,
-        out: &mut Vec<String>,
-    ) -> Result<(), StoreError> {
-        let verdict: String =
-            self.conn
-                .query_row(&format!("SELECT rtreecheck('{tree}')"), [], |r| r.get(0))?;
-        if verdict != "ok" {
-            for line in verdict.lines() {
-                out.push(format!("{tree}: rtreecheck: {line}"));
+    /// The points of the chunks, checking that the chunks follow each other from 0 and
+    /// decode; a point of a chunk that does not decode is missing (`None`).
+    fn checked_points(&self, out: &mut Vec<String>) -> Result<Vec<Option<Point3>>, StoreError> {
+        let n = self.info().counts.points as usize;
+        let mut points = vec![None; n];
+        let mut next = 0i64;
+        let mut st = self
+            .conn
+            .prepare("SELECT first_id, count, data FROM point_chunks ORDER BY first_id")?;
+        let mut rows = st.query([])?;
+        while let Some(r) = rows.next()? {
+            let (first, count): (i64, i64) = (r.get(0)?, r.get(1)?);
+            if first != next {
+                out.push(format!(
+                    "point chunk {first}: starts at {first}, the chunks before end at {next}"
+                ));
             }
-        }
-
-        // The entries, by id; ids outside 0..count cannot have a row (Store::open checked
-        // that the largest row id is count - 1).
-        let n = count as usize;
-        let mut entries: Vec<Option<Box6>> = vec![None; n];
-        let mut multiplicity: Vec<u32> = vec![0; n];
-        {
-            let mut st = self.conn.prepare(&format!(
-                "SELECT id, min_x, max_x, min_y, max_y, min_level, max_level FROM \"{tree}\""
-            ))?;
-            let mut rows = st.query([])?;
-            while let Some(r) = rows.next()? {
-                let id: i64 = r.get(0)?;
-                let b: Box6 = [
-                    r.get(1)?,
-                    r.get(2)?,
-                    r.get(3)?,
-                    r.get(4)?,
-                    r.get(5)?,
-                    r.get(6)?,
-                ];
-                match usize::try_from(id).ok().filter(|&i| i < n) {
-                    Some(i) => {
-                        multiplicity[i] += 1;
-                        entries[i].get_or_insert(b);
+            next = first + count;
+            match block::decode_points(blob(r, 2)?, count as usize) {
+                Err(e) => out.push(format!("point chunk {first}: {e}")),
+                Ok((p, _)) => {
+                    for (i, q) in p.into_iter().enumerate() {
+                        if let Some(slot) = usize::try_from(first + i as i64)
+                            .ok()
+                            .and_then(|j| points.get_mut(j))
+                        {
+                            *slot = Some(q);
+                        }
                     }
-                    None => out.push(format!("{tree}: entry {id} has no row in {table}")),
                 }
             }
         }
+        if next != n as i64 {
+            out.push(format!(
+                "point chunks end at {next}, the meta counts {n} points"
+            ));
+        }
+        Ok(points)
+    }
 
-        let joins: String = cols
-            .iter()
-            .enumerate()
-            .map(|(i, c)| format!(" LEFT JOIN points AS p{i} ON p{i}.id = t.{c}"))
-            .collect();
-        let coords: String = (0..cols.len())
-            .map(|i| format!(", t.{}, p{i}.x, p{i}.y", cols[i]))
-            .collect();
-        let sql = format!(
-            "SELECT t.id, t.first_level, t.last_level{coords} FROM \"{table}\" AS t{joins}"
-        );
-        let mut seen = vec![false; n];
-        let mut st = self.conn.prepare(&sql)?;
+    /// The R*Tree entries of `tree` by id; entries with the same id are all kept.
+    fn entries(&self, tree: &str) -> Result<HashMap<i64, Vec<Box6>>, StoreError> {
+        let mut map: HashMap<i64, Vec<Box6>> = HashMap::new();
+        let mut st = self.conn.prepare(&format!(
+            "SELECT id, min_x, max_x, min_y, max_y, min_level, max_level FROM \"{tree}\""
+        ))?;
         let mut rows = st.query([])?;
         while let Some(r) = rows.next()? {
-            let id: i64 = r.get(0)?;
-            let first: i64 = r.get(1)?;
-            let last: i64 = r.get(2)?;
-            let Some(i) = usize::try_from(id).ok().filter(|&i| i < n) else {
+            let b: Box6 = [
+                r.get(1)?,
+                r.get(2)?,
+                r.get(3)?,
+                r.get(4)?,
+                r.get(5)?,
+                r.get(6)?,
+            ];
+            map.entry(r.get(0)?).or_default().push(b);
+        }
+        Ok(map)
+    }
+
+    fn check_blocks(
+        &self,
+        points: &[Option<Point3>],
+        out: &mut Vec<String>,
+    ) -> Result<(), StoreError> {
+        let c = self.info().counts;
+        let levels = self.info().levels.len() as u32;
+        let mut entries = self.entries("triangle_blocks_rtree")?;
+        let mut next = 0i64;
+        let mut links = 0u64;
+        let mut st = self.conn.prepare(
+            "SELECT first_id, count, first_level, last_level, mesh, children
+             FROM triangle_blocks ORDER BY first_id",
+        )?;
+        let mut rows = st.query([])?;
+        while let Some(r) = rows.next()? {
+            let (first, count): (i64, i64) = (r.get(0)?, r.get(1)?);
+            let (fl, ll): (i64, i64) = (r.get(2)?, r.get(3)?);
+            let name = format!("triangle block {first}");
+            if first != next {
                 out.push(format!(
-                    "{what} {id}: id outside 0..{count} (the counts of the file)"
+                    "{name}: starts at {first}, the blocks before end at {next} (each triangle must be in exactly one block)"
                 ));
-                continue;
+            }
+            if count < 1 {
+                out.push(format!("{name}: holds {count} triangles"));
+            }
+            next = first + count.max(0);
+            if !(0 <= fl && fl <= ll && ll < levels as i64) {
+                out.push(format!(
+                    "{name}: lifetime [{fl}, {ll}] not within levels 0..{levels}"
+                ));
+            }
+            let count = count.max(0) as u32;
+            match block::decode_children(opt_blob(r, 5)?, count) {
+                Err(e) => out.push(format!("{name}: children: {e}")),
+                Ok(ch) => {
+                    links += ch.children.len() as u64;
+                    if let Some(t) = ch.children.iter().find(|&&t| t as u64 >= c.triangles) {
+                        out.push(format!("{name}: child {t} is not a triangle"));
+                    }
+                }
+            }
+            let mesh = match block::decode_mesh(blob(r, 4)?, count) {
+                Err(e) => {
+                    out.push(format!("{name}: mesh: {e}"));
+                    continue;
+                }
+                Ok(m) => m,
             };
-            seen[i] = true;
-            let mut bb = [
+            if mesh.vertices.windows(2).any(|w| w[0] >= w[1]) {
+                out.push(format!("{name}: vertex ids not ascending"));
+            }
+            let mut exact = [
                 f64::INFINITY,
                 f64::INFINITY,
                 f64::NEG_INFINITY,
                 f64::NEG_INFINITY,
             ];
-            let mut complete = true;
-            for k in 0..cols.len() {
-                let v: i64 = r.get(3 + 3 * k)?;
-                let x: Option<f64> = r.get(4 + 3 * k)?;
-                let y: Option<f64> = r.get(5 + 3 * k)?;
-                match (x, y) {
-                    (Some(x), Some(y)) => {
-                        bb[0] = bb[0].min(x);
-                        bb[1] = bb[1].min(y);
-                        bb[2] = bb[2].max(x);
-                        bb[3] = bb[3].max(y);
-                    }
-                    _ => {
-                        out.push(format!("{what} {id}: vertex {v} is not a point"));
-                        complete = false;
-                    }
+            for (&v, q) in mesh.vertices.iter().zip(&mesh.coords) {
+                match points.get(v as usize) {
+                    Some(Some(p))
+                        if [p.x, p.y, p.z].map(f64::to_bits)
+                            == [q.x, q.y, q.z].map(f64::to_bits) => {}
+                    Some(Some(p)) => out.push(format!(
+                        "{name}: vertex {v} at {q:?}, the point is at {p:?}"
+                    )),
+                    _ => out.push(format!("{name}: vertex {v} is not a point")),
                 }
+                let p = xy(*q);
+                exact = [
+                    exact[0].min(p.x),
+                    exact[1].min(p.y),
+                    exact[2].max(p.x),
+                    exact[3].max(p.y),
+                ];
             }
-            match multiplicity[i] {
-                0 => {
-                    out.push(format!("{what} {id}: no entry in {tree}"));
+            let e = match entries.remove(&first).as_deref() {
+                None | Some([]) => {
+                    out.push(format!("{name}: no entry in triangle_blocks_rtree"));
                     continue;
                 }
-                1 => {}
-                m => out.push(format!("{what} {id}: {m} entries in {tree}, expected 1")),
-            }
-            let e = entries[i].expect("counted");
-            if complete {
-                let (Ok(f), Ok(l)) = (u32::try_from(first), u32::try_from(last)) else {
-                    out.push(format!("{what} {id}: invalid lifetime [{first}, {last}]"));
-                    continue;
-                };
-                let want = rtree::entry(id, bb, f, l).b;
-                let inside = e[0] <= want[0] as f64
-                    && e[1] >= want[1] as f64
-                    && e[2] <= want[2] as f64
-                    && e[3] >= want[3] as f64;
-                if !inside {
+                Some([e]) => *e,
+                Some(more) => {
                     out.push(format!(
-                        "{what} {id}: {tree} box x [{}, {}] y [{}, {}] does not contain its vertices' box x [{}, {}] y [{}, {}]",
-                        e[0], e[1], e[2], e[3], bb[0], bb[2], bb[1], bb[3]
+                        "{name}: {} entries in triangle_blocks_rtree, expected 1",
+                        more.len()
                     ));
+                    more[0]
+                }
+            };
+            check_entry(&name, "triangle_blocks_rtree", e, exact, [fl, ll], out);
+        }
+        if next != c.triangles as i64 {
+            out.push(format!(
+                "triangle blocks end at {next}, the meta counts {} triangles",
+                c.triangles
+            ));
+        }
+        if links != c.links {
+            out.push(format!(
+                "the blocks hold {links} links, the meta counts {}",
+                c.links
+            ));
+        }
+        let mut orphans: Vec<i64> = entries.into_keys().collect();
+        orphans.sort_unstable();
+        out.extend(
+            orphans
+                .into_iter()
+                .map(|id| format!("triangle_blocks_rtree: entry {id} has no block")),
+        );
+        Ok(())
+    }
+
+    fn check_edges(
+        &self,
+        points: &[Option<Point3>],
+        out: &mut Vec<String>,
+    ) -> Result<(), StoreError> {
+        let mut entries = self.entries("edges_rtree")?;
+        let mut st = self.conn.prepare(
+            "SELECT id, a, b, first_level, last_level, ax, ay, az, bx, by, bz FROM edges ORDER BY id",
+        )?;
+        let mut rows = st.query([])?;
+        while let Some(r) = rows.next()? {
+            let id: i64 = r.get(0)?;
+            let name = format!("edge {id}");
+            let ends: [i64; 2] = [r.get(1)?, r.get(2)?];
+            let life: [i64; 2] = [r.get(3)?, r.get(4)?];
+            let mut exact = [
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            ];
+            for (k, &v) in ends.iter().enumerate() {
+                let row: [f64; 3] = [r.get(5 + 3 * k)?, r.get(6 + 3 * k)?, r.get(7 + 3 * k)?];
+                match usize::try_from(v).ok().and_then(|i| points.get(i)) {
+                    Some(Some(p)) => {
+                        // REAL columns read -0.0 back as 0.0: compared as values.
+                        if [p.x, p.y, p.z] != row {
+                            out.push(format!(
+                                "{name}: end point {v} at {row:?}, the point is at {p:?}"
+                            ));
+                        }
+                        exact = [
+                            exact[0].min(p.x),
+                            exact[1].min(p.y),
+                            exact[2].max(p.x),
+                            exact[3].max(p.y),
+                        ];
+                    }
+                    _ => out.push(format!("{name}: end point {v} is not a point")),
                 }
             }
-            if e[4] != first as f64 || e[5] != last as f64 {
-                out.push(format!(
-                    "{what} {id}: {tree} level range [{}, {}] differs from its lifetime [{first}, {last}]",
-                    e[4], e[5]
-                ));
+            match entries.remove(&id).as_deref() {
+                None | Some([]) => out.push(format!("{name}: no entry in edges_rtree")),
+                Some([e]) => check_entry(&name, "edges_rtree", *e, exact, life, out),
+                Some(more) => out.push(format!(
+                    "{name}: {} entries in edges_rtree, expected 1",
+                    more.len()
+                )),
             }
         }
-        for (i, (&s, &m)) in seen.iter().zip(&multiplicity).enumerate() {
-            if !s && m > 0 {
-                out.push(format!("{tree}: entry {i} has no row in {table}"));
-            }
-        }
+        let mut orphans: Vec<i64> = entries.into_keys().collect();
+        orphans.sort_unstable();
+        out.extend(
+            orphans
+                .into_iter()
+                .map(|id| format!("edges_rtree: entry {id} has no row in edges")),
+        );
         Ok(())
+    }
+}
+
+/// Checks one R*Tree entry `e` against the exact box `[min_x, min_y, max_x, max_y]` of what
+/// it indexes (if known: an empty box is not checked) and its lifetime.
+fn check_entry(
+    name: &str,
+    tree: &str,
+    e: Box6,
+    exact: [f64; 4],
+    life: [i64; 2],
+    out: &mut Vec<String>,
+) {
+    let known = exact[0] <= exact[2];
+    if known && !(e[0] <= exact[0] && e[1] >= exact[2] && e[2] <= exact[1] && e[3] >= exact[3]) {
+        out.push(format!(
+            "{name}: {tree} box x [{}, {}] y [{}, {}] does not contain its vertices' box x [{}, {}] y [{}, {}]",
+            e[0], e[1], e[2], e[3], exact[0], exact[2], exact[1], exact[3]
+        ));
+    }
+    if e[4] != life[0] as f64 || e[5] != life[1] as f64 {
+        out.push(format!(
+            "{name}: {tree} level range [{}, {}] differs from its lifetime [{}, {}]",
+            e[4], e[5], life[0], life[1]
+        ));
     }
 }

@@ -1,5 +1,6 @@
-//! Reading a pyramid file.
+//! Reading a pyramid file: opening it, and the queries that decode its triangle blocks.
 
+use crate::block::{self, Mesh};
 use crate::json::{bounds_from_json, levels_from_json};
 use crate::{StoreError, APPLICATION_ID, FORMAT_VERSION};
 use cdp_pyramid::geom::{segment_meets_box, triangle_meets_box, Point};
@@ -72,14 +73,13 @@ pub struct Store {
     info: StoredInfo,
 }
 
-const TABLES: [&str; 8] = [
+const TABLES: [&str; 7] = [
     "meta",
-    "points",
-    "triangles",
-    "triangles_rtree",
+    "point_chunks",
+    "triangle_blocks",
+    "triangle_blocks_rtree",
     "edges",
     "edges_rtree",
-    "links",
     "segments",
 ];
 
@@ -94,7 +94,7 @@ const REQUIRED_META: [&str; 8] = [
     "counts",
 ];
 
-fn corrupt(msg: impl Into<String>) -> StoreError {
+pub(crate) fn corrupt(msg: impl Into<String>) -> StoreError {
     StoreError::Corrupt(msg.into())
 }
 
@@ -114,19 +114,20 @@ fn parse_kind(s: &str) -> Result<EdgeKind, StoreError> {
     }
 }
 
-pub(crate) const TRI_RTREE_SQL: &str = "SELECT t.id, t.a, t.b, t.c
-     FROM triangles_rtree AS r CROSS JOIN triangles AS t ON t.id = r.id
+/// The blocks of level ?5 whose R*Tree box meets the box `[?1, ?2, ?3, ?4]`.
+pub(crate) const BLOCK_RTREE_SQL: &str = "SELECT b.first_id, b.count, b.mesh
+     FROM triangle_blocks_rtree AS r CROSS JOIN triangle_blocks AS b ON b.first_id = r.id
      WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
        AND r.min_level <= ?5 AND r.max_level >= ?5
-       AND t.first_level <= ?5 AND t.last_level >= ?5";
-const TRI_LEVEL_SQL: &str = "SELECT id, a, b, c FROM triangles
-     WHERE first_level <= ?1 AND last_level >= ?1 ORDER BY id";
-const EDGE_RTREE_SQL: &str = "SELECT e.id, e.a, e.b, e.kind
+       AND b.first_level <= ?5 AND b.last_level >= ?5";
+const BLOCK_LEVEL_SQL: &str = "SELECT first_id, count, mesh FROM triangle_blocks
+     WHERE first_level <= ?1 AND last_level >= ?1 ORDER BY first_id";
+const EDGE_RTREE_SQL: &str = "SELECT e.id, e.a, e.b, e.kind, e.ax, e.ay, e.az, e.bx, e.by, e.bz
      FROM edges_rtree AS r CROSS JOIN edges AS e ON e.id = r.id
      WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
        AND r.min_level <= ?5 AND r.max_level >= ?5
        AND e.first_level <= ?5 AND e.last_level >= ?5";
-const EDGE_LEVEL_SQL: &str = "SELECT id, a, b, kind FROM edges
+const EDGE_LEVEL_SQL: &str = "SELECT id, a, b, kind, ax, ay, az, bx, by, bz FROM edges
      WHERE first_level <= ?1 AND last_level >= ?1 ORDER BY id";
 /// The columns of a whole edge row, as [`edge_from_row`] reads them.
 const EDGE_COLUMNS: &str = "id, a, b, kind, first_level, last_level, line_ids, path";
@@ -151,6 +152,56 @@ fn edge_from_row(r: &rusqlite::Row) -> Result<(i64, ConstraintEdge), StoreError>
                 .map_err(|e| corrupt(format!("edge {id}: path: {e}")))?,
         },
     ))
+}
+
+/// An edge of a window query: id, end points, kind, and the end points' coordinates.
+type WindowEdge = (u32, u32, u32, EdgeKind, [Point3; 2]);
+
+/// A row of [`EDGE_RTREE_SQL`] or [`EDGE_LEVEL_SQL`].
+fn window_edge(r: &rusqlite::Row) -> Result<WindowEdge, StoreError> {
+    let kind: String = r.get(3)?;
+    let at = |i: usize| -> rusqlite::Result<Point3> {
+        Ok(Point3 {
+            x: r.get(i)?,
+            y: r.get(i + 1)?,
+            z: r.get(i + 2)?,
+        })
+    };
+    Ok((
+        r.get(0)?,
+        r.get(1)?,
+        r.get(2)?,
+        parse_kind(&kind)?,
+        [at(4)?, at(7)?],
+    ))
+}
+
+/// A block as selected by [`BLOCK_RTREE_SQL`] or [`BLOCK_LEVEL_SQL`], decoded.
+pub(crate) fn block_from_row(r: &rusqlite::Row) -> Result<(u32, Mesh), StoreError> {
+    let first: u32 = r.get(0)?;
+    let count: u32 = r.get(1)?;
+    let data = blob(r, 2)?;
+    let mesh = block::decode_mesh(data, count)
+        .map_err(|e| corrupt(format!("triangle block {first}: mesh: {e}")))?;
+    Ok((first, mesh))
+}
+
+/// Column `i` of `r`, a BLOB.
+pub(crate) fn blob<'r>(r: &'r rusqlite::Row, i: usize) -> Result<&'r [u8], StoreError> {
+    r.get_ref(i)?
+        .as_blob()
+        .map_err(|e| corrupt(format!("column {i}: {e}")))
+}
+
+/// Column `i` of `r`, a BLOB or NULL.
+pub(crate) fn opt_blob<'r>(r: &'r rusqlite::Row, i: usize) -> Result<Option<&'r [u8]>, StoreError> {
+    r.get_ref(i)?
+        .as_blob_or_null()
+        .map_err(|e| corrupt(format!("column {i}: {e}")))
+}
+
+pub(crate) fn xy(q: Point3) -> Point {
+    Point::new(q.x, q.y)
 }
 
 /// Checks that the `i`-th row of `table` read in id order has id `i`.
@@ -182,9 +233,8 @@ impl Store {
             path,
             OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
         )?;
-        // Window queries touch many pages: map the file and keep a larger page cache
-        // (measured by cdp-bench serve: 28 -> 23 ms per 10k-triangle window, 3x the
-        // throughput at 64 clients).
+        // Map the file and keep a larger page cache: the blocks of a window are read from
+        // memory once the file is in the OS cache.
         let _ = conn.execute_batch("PRAGMA mmap_size = 1073741824; PRAGMA cache_size = -65536;");
         let app: i64 = conn
             .query_row("PRAGMA application_id", [], |r| r.get(0))
@@ -259,22 +309,30 @@ impl Store {
             links: count("links")?,
             segments: count("segments")?,
         };
-        // Ids are dense from 0: the largest id tells the row count (cheaply, no scan).
-        for (table, n) in [
-            ("points", counts.points),
-            ("triangles", counts.triangles),
-            ("edges", counts.edges),
-            ("segments", counts.segments),
+        // Ids are dense from 0: the end of the last block (chunk) or the largest id tells
+        // the row count (cheaply, no scan).
+        for (table, end, n) in [
+            ("point_chunks", "first_id + count", counts.points),
+            ("triangle_blocks", "first_id + count", counts.triangles),
+            ("edges", "id + 1", counts.edges),
+            ("segments", "id + 1", counts.segments),
         ] {
-            let next: i64 = conn.query_row(
-                &format!("SELECT coalesce(max(id) + 1, 0) FROM {table}"),
-                [],
-                |r| r.get(0),
-            )?;
+            let key = if table == "edges" || table == "segments" {
+                "id"
+            } else {
+                "first_id"
+            };
+            let next: i64 = conn
+                .query_row(
+                    &format!("SELECT {end} FROM {table} ORDER BY {key} DESC LIMIT 1"),
+                    [],
+                    |r| r.get(0),
+                )
+                .optional()?
+                .unwrap_or(0);
             if next != n as i64 {
                 return Err(corrupt(format!(
-                    "meta counts {n} {table} but the largest id is {}",
-                    next - 1
+                    "meta counts {n} rows of {table} but its last row ends at id {next}"
                 )));
             }
         }
@@ -310,238 +368,259 @@ impl Store {
             })
     }
 
+    /// The decoded blocks of level `level` whose R*Tree box meets `bbox` (all of the
+    /// level's if `None`), sorted by first id.
+    pub(crate) fn blocks(
+        &self,
+        level: u32,
+        bbox: Option<[f64; 4]>,
+    ) -> Result<Vec<(u32, Mesh)>, StoreError> {
+        let k = level as i64;
+        let mut out = Vec::new();
+        match bbox {
+            None => {
+                let mut st = self.conn.prepare_cached(BLOCK_LEVEL_SQL)?;
+                let mut rows = st.query(params![k])?;
+                while let Some(r) = rows.next()? {
+                    out.push(block_from_row(r)?);
+                }
+            }
+            Some(b) => {
+                let mut st = self.conn.prepare_cached(BLOCK_RTREE_SQL)?;
+                let mut rows = st.query(params![b[0], b[1], b[2], b[3], k])?;
+                while let Some(r) = rows.next()? {
+                    out.push(block_from_row(r)?);
+                }
+                out.sort_unstable_by_key(|b| b.0);
+            }
+        }
+        Ok(out)
+    }
+
     /// The triangles of level `level` meeting the closed window `bbox`
     /// (`[min_x, min_y, max_x, max_y]`; all of the level if `None`), their vertices, and
     /// the constraint edges of the level meeting the window.
     ///
-    /// Candidates come from the R*Trees (whose float32 boxes are rounded outward) and are
-    /// then filtered exactly: a triangle is returned iff the closed triangle and the closed
-    /// window share a point, an edge iff the closed segment and the window do.
+    /// Candidates come from the R*Trees (the triangle blocks' and the edges', whose float32
+    /// boxes are rounded outward) and are then filtered exactly: a triangle is returned iff
+    /// the closed triangle and the closed window share a point, an edge iff the closed
+    /// segment and the window do.
     pub fn level_window(
         &self,
         level: u32,
         bbox: Option<[f64; 4]>,
     ) -> Result<LevelMesh, StoreError> {
         let li = self.level_info(level)?;
+        if let Some(b) = bbox {
+            check_window(b)?;
+        }
         let k = level as i64;
-        let mut tris: Vec<(u32, [u32; 3])> = Vec::new();
-        let mut edges: Vec<(u32, u32, u32, EdgeKind)> = Vec::new();
-        let tri_row = |r: &rusqlite::Row| Ok((r.get(0)?, [r.get(1)?, r.get(2)?, r.get(3)?]));
-        let edge_row =
-            |r: &rusqlite::Row| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get::<_, String>(3)?));
-        let mut raw_edges: Vec<(u32, u32, u32, String)> = Vec::new();
+        let mut triangles: Vec<(u32, [u32; 3])> = Vec::new();
+        let mut vertices: Vec<(u32, Point3)> = Vec::new();
+        let mut used: Vec<bool> = Vec::new();
+        for (first, mesh) in self.blocks(level, bbox)? {
+            used.clear();
+            used.resize(mesh.vertices.len(), false);
+            for (i, c) in mesh.corners.iter().enumerate() {
+                let keep = match bbox {
+                    None => true,
+                    Some(b) => triangle_meets_box(c.map(|c| xy(mesh.coords[c as usize])), b),
+                };
+                if keep {
+                    triangles.push((first + i as u32, mesh.triangle(i)));
+                    for &c in c {
+                        used[c as usize] = true;
+                    }
+                }
+            }
+            vertices.extend(
+                (0..mesh.vertices.len())
+                    .filter(|&i| used[i])
+                    .map(|i| (mesh.vertices[i], mesh.coords[i])),
+            );
+        }
+
+        let mut edges: Vec<WindowEdge> = Vec::new();
         match bbox {
             None => {
-                let mut st = self.conn.prepare_cached(TRI_LEVEL_SQL)?;
-                for t in st.query_map(params![k], tri_row)? {
-                    tris.push(t?);
-                }
                 let mut st = self.conn.prepare_cached(EDGE_LEVEL_SQL)?;
-                for e in st.query_map(params![k], edge_row)? {
-                    raw_edges.push(e?);
+                let mut rows = st.query(params![k])?;
+                while let Some(r) = rows.next()? {
+                    edges.push(window_edge(r)?);
                 }
             }
             Some(b) => {
-                check_window(b)?;
-                let p = params![b[0], b[1], b[2], b[3], k];
-                let mut st = self.conn.prepare_cached(TRI_RTREE_SQL)?;
-                for t in st.query_map(p, tri_row)? {
-                    tris.push(t?);
-                }
                 let mut st = self.conn.prepare_cached(EDGE_RTREE_SQL)?;
-                for e in st.query_map(p, edge_row)? {
-                    raw_edges.push(e?);
+                let mut rows = st.query(params![b[0], b[1], b[2], b[3], k])?;
+                while let Some(r) = rows.next()? {
+                    let e = window_edge(r)?;
+                    if segment_meets_box(xy(e.4[0]), xy(e.4[1]), b) {
+                        edges.push(e);
+                    }
                 }
-                tris.sort_unstable_by_key(|t| t.0);
-                raw_edges.sort_unstable_by_key(|e| e.0);
+                edges.sort_unstable_by_key(|e| e.0);
             }
         }
-        for (id, a, b, kind) in raw_edges {
-            edges.push((id, a, b, parse_kind(&kind)?));
-        }
-
-        let mut ids: Vec<u32> = tris
-            .iter()
-            .flat_map(|t| t.1)
-            .chain(edges.iter().flat_map(|e| [e.1, e.2]))
-            .collect();
-        ids.sort_unstable();
-        ids.dedup();
-        let coords = self.fetch_points(&ids)?;
-        let at = |v: u32| coords[ids.binary_search(&v).expect("fetched")];
-
-        let vertices: Vec<(u32, Point3)> = if let Some(b) = bbox {
-            let xy = |v: u32| {
-                let p = at(v);
-                Point::new(p.x, p.y)
-            };
-            tris.retain(|t| triangle_meets_box(t.1.map(xy), b));
-            edges.retain(|e| segment_meets_box(xy(e.1), xy(e.2), b));
-            let mut used: Vec<u32> = tris
-                .iter()
-                .flat_map(|t| t.1)
-                .chain(edges.iter().flat_map(|e| [e.1, e.2]))
-                .collect();
-            used.sort_unstable();
-            used.dedup();
-            used.into_iter().map(|v| (v, at(v))).collect()
-        } else {
-            ids.iter().copied().zip(coords.iter().copied()).collect()
-        };
+        // The edges' end points after the triangles' corners: the stable sort and dedup keep
+        // the blocks' coordinates (bit for bit; an edge row's REAL reads -0.0 as 0.0).
+        vertices.extend(edges.iter().flat_map(|e| [(e.1, e.4[0]), (e.2, e.4[1])]));
+        vertices.sort_by_key(|v| v.0);
+        vertices.dedup_by_key(|v| v.0);
         Ok(LevelMesh {
             level,
             epsilon: li.epsilon,
             max_error: li.max_error,
             vertices,
-            triangles: tris,
+            triangles,
             constraints: edges.into_iter().map(|e| (e.1, e.2, e.3)).collect(),
         })
     }
 
-    /// The coordinates of the points `ids` (sorted, without duplicates), in that order.
-    fn fetch_points(&self, ids: &[u32]) -> Result<Vec<Point3>, StoreError> {
-        let (Some(&lo), Some(&hi)) = (ids.first(), ids.last()) else {
-            return Ok(Vec::new());
-        };
-        let mut out = Vec::with_capacity(ids.len());
-        if ((hi - lo) as u64) < 4 * ids.len() as u64 {
-            // Dense: one range scan in id order.
-            let mut st = self
-                .conn
-                .prepare_cached("SELECT id, x, y, z FROM points WHERE id BETWEEN ?1 AND ?2")?;
-            let mut rows = st.query(params![lo, hi])?;
-            let mut want = ids.iter().peekable();
-            while let Some(r) = rows.next()? {
-                let id: u32 = r.get(0)?;
-                if want.peek() == Some(&&id) {
-                    want.next();
-                    out.push(Point3 {
-                        x: r.get(1)?,
-                        y: r.get(2)?,
-                        z: r.get(3)?,
-                    });
-                }
-            }
-            if let Some(v) = want.next() {
-                return Err(corrupt(format!("point {v} is missing")));
-            }
-        } else {
-            for &v in ids {
-                out.push(self.point(v)?);
-            }
-        }
-        Ok(out)
-    }
-
-    pub(crate) fn point(&self, id: u32) -> Result<Point3, StoreError> {
-        let mut st = self
-            .conn
-            .prepare_cached("SELECT x, y, z FROM points WHERE id = ?1")?;
-        st.query_row(params![id], |r| {
-            Ok(Point3 {
-                x: r.get(0)?,
-                y: r.get(1)?,
-                z: r.get(2)?,
-            })
-        })
-        .optional()?
-        .ok_or_else(|| corrupt(format!("point {id} is missing")))
-    }
-
-    /// The number of R*Tree entries of level `level` whose boxes meet the window: an
-    /// upper bound of the number of triangles [`Store::level_window`] returns (the boxes
-    /// are float32 rounded outward, and a triangle's box may meet the window when the
-    /// triangle does not). Cheap: no triangle or point is read.
+    /// An upper bound of the number of triangles [`Store::level_window`] returns for
+    /// level `level` and the window `bbox`: the triangles of the level's blocks in the
+    /// window whose exact bounding box meets it. A block inside the window counts whole
+    /// without being decoded; only the blocks on the window's boundary are.
     pub fn count_window(&self, level: u32, bbox: [f64; 4]) -> Result<u64, StoreError> {
         self.level_info(level)?;
         check_window(bbox)?;
         let mut st = self.conn.prepare_cached(
-            "SELECT count(*) FROM triangles_rtree
-             WHERE max_x >= ?1 AND min_x <= ?3 AND max_y >= ?2 AND min_y <= ?4
-               AND min_level <= ?5 AND max_level >= ?5",
+            "SELECT b.first_id, b.count, CASE WHEN r.min_x >= ?1 AND r.max_x <= ?3
+                    AND r.min_y >= ?2 AND r.max_y <= ?4 THEN NULL ELSE b.mesh END
+             FROM triangle_blocks_rtree AS r CROSS JOIN triangle_blocks AS b ON b.first_id = r.id
+             WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
+               AND r.min_level <= ?5 AND r.max_level >= ?5
+               AND b.first_level <= ?5 AND b.last_level >= ?5",
         )?;
-        let n: i64 = st.query_row(
-            params![bbox[0], bbox[1], bbox[2], bbox[3], level as i64],
-            |r| r.get(0),
+        let mut rows = st.query(params![bbox[0], bbox[1], bbox[2], bbox[3], level as i64])?;
+        let mut n = 0u64;
+        while let Some(r) = rows.next()? {
+            let count: u64 = r.get(1)?;
+            if opt_blob(r, 2)?.is_none() {
+                n += count;
+                continue;
+            }
+            let (_, mesh) = block_from_row(r)?;
+            let apart = |t: [Point3; 3]| {
+                let b = cdp_pyramid::geom::bbox(t.map(xy));
+                b[2] < bbox[0] || b[0] > bbox[2] || b[3] < bbox[1] || b[1] > bbox[3]
+            };
+            n += (0..mesh.corners.len())
+                .filter(|&i| !apart(mesh.corner_coords(i)))
+                .count() as u64;
+        }
+        Ok(n)
+    }
+
+    /// The block holding triangle `id`: its first id, count, lifetime, mesh and children
+    /// blobs; `None` if there is no such triangle.
+    fn block_of<T>(
+        &self,
+        id: u32,
+        read: impl FnOnce(u32, u32, [u32; 2], &[u8], Option<&[u8]>) -> Result<T, StoreError>,
+    ) -> Result<Option<T>, StoreError> {
+        if id as u64 >= self.info.counts.triangles {
+            return Ok(None);
+        }
+        let mut st = self.conn.prepare_cached(
+            "SELECT first_id, count, first_level, last_level, mesh, children FROM triangle_blocks
+             WHERE first_id <= ?1 ORDER BY first_id DESC LIMIT 1",
         )?;
-        Ok(n as u64)
+        let mut rows = st.query(params![id])?;
+        let Some(r) = rows.next()? else {
+            return Err(corrupt(format!("no triangle block holds triangle {id}")));
+        };
+        let (first, count): (u32, u32) = (r.get(0)?, r.get(1)?);
+        if id - first >= count {
+            return Err(corrupt(format!(
+                "no triangle block holds triangle {id} (the one before ends at {})",
+                first as u64 + count as u64
+            )));
+        }
+        let life = [r.get(2)?, r.get(3)?];
+        read(first, count, life, blob(r, 4)?, opt_blob(r, 5)?).map(Some)
     }
 
     /// The children of a triangle (the triangles of the next level it overlaps, if it is
     /// replaced after its last level), sorted by id. Fails with
     /// [`StoreError::NoSuchTriangle`] for an id that is not in the file.
     pub fn children(&self, triangle: u32) -> Result<Vec<u32>, StoreError> {
-        if triangle as u64 >= self.info.counts.triangles {
-            return Err(StoreError::NoSuchTriangle {
-                id: triangle,
-                count: self.info.counts.triangles,
-            });
-        }
-        let mut st = self
-            .conn
-            .prepare_cached("SELECT child FROM links WHERE parent = ?1 ORDER BY child")?;
-        let out = st
-            .query_map(params![triangle], |r| r.get(0))?
-            .collect::<Result<_, _>>()?;
-        Ok(out)
+        self.block_of(triangle, |first, count, _, _, children| {
+            let c = block::decode_children(children, count)
+                .map_err(|e| corrupt(format!("triangle block {first}: children: {e}")))?;
+            Ok(c.of((triangle - first) as usize).to_vec())
+        })?
+        .ok_or(StoreError::NoSuchTriangle {
+            id: triangle,
+            count: self.info.counts.triangles,
+        })
     }
 
     /// A triangle and the coordinates of its three vertices, `None` if there is no such id.
     pub fn triangle(&self, id: u32) -> Result<Option<(Triangle, [Point3; 3])>, StoreError> {
-        let mut st = self.conn.prepare_cached(
-            "SELECT a, b, c, first_level, last_level FROM triangles WHERE id = ?1",
-        )?;
-        let t = st
-            .query_row(params![id], |r| {
-                Ok(Triangle {
-                    v: [r.get(0)?, r.get(1)?, r.get(2)?],
-                    first_level: r.get(3)?,
-                    last_level: r.get(4)?,
-                })
-            })
-            .optional()?;
-        let Some(t) = t else { return Ok(None) };
-        let pts = [
-            self.point(t.v[0])?,
-            self.point(t.v[1])?,
-            self.point(t.v[2])?,
-        ];
-        Ok(Some((t, pts)))
+        self.block_of(id, |first, count, life, mesh, _| {
+            let m = block::decode_mesh(mesh, count)
+                .map_err(|e| corrupt(format!("triangle block {first}: mesh: {e}")))?;
+            let i = (id - first) as usize;
+            let t = Triangle {
+                v: m.triangle(i),
+                first_level: life[0],
+                last_level: life[1],
+            };
+            Ok((t, m.corner_coords(i)))
+        })
+    }
+
+    /// All the points with their first levels, in id order, from the point chunks.
+    pub(crate) fn points(&self) -> Result<(Vec<Point3>, Vec<Option<u32>>), StoreError> {
+        let n = self.info.counts.points as usize;
+        let (mut points, mut first_levels) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let mut st = self
+            .conn
+            .prepare("SELECT first_id, count, data FROM point_chunks ORDER BY first_id")?;
+        let mut rows = st.query([])?;
+        while let Some(r) = rows.next()? {
+            let (first, count): (i64, usize) = (r.get(0)?, r.get(1)?);
+            dense("point_chunks", points.len(), first)?;
+            let (p, l) = block::decode_points(blob(r, 2)?, count)
+                .map_err(|e| corrupt(format!("point chunk {first}: {e}")))?;
+            points.extend(p);
+            first_levels.extend(l);
+        }
+        Ok((points, first_levels))
     }
 
     /// The whole pyramid, equal to the one written.
     pub fn read_pyramid(&self) -> Result<Pyramid, StoreError> {
         let c = self.info.counts;
-        let mut points = Vec::with_capacity(c.points as usize);
-        let mut point_first_level = Vec::with_capacity(c.points as usize);
-        {
-            let mut st = self
-                .conn
-                .prepare("SELECT id, x, y, z, first_level FROM points ORDER BY id")?;
-            let mut rows = st.query([])?;
-            while let Some(r) = rows.next()? {
-                dense("points", points.len(), r.get(0)?)?;
-                points.push(Point3 {
-                    x: r.get(1)?,
-                    y: r.get(2)?,
-                    z: r.get(3)?,
-                });
-                point_first_level.push(r.get(4)?);
-            }
-        }
+        let (points, point_first_level) = self.points()?;
         let mut triangles = Vec::with_capacity(c.triangles as usize);
+        let mut links = Vec::with_capacity(c.links as usize);
         {
             let mut st = self.conn.prepare(
-                "SELECT id, a, b, c, first_level, last_level FROM triangles ORDER BY id",
+                "SELECT first_id, count, first_level, last_level, mesh, children
+                 FROM triangle_blocks ORDER BY first_id",
             )?;
             let mut rows = st.query([])?;
             while let Some(r) = rows.next()? {
-                dense("triangles", triangles.len(), r.get(0)?)?;
-                triangles.push(Triangle {
-                    v: [r.get(1)?, r.get(2)?, r.get(3)?],
-                    first_level: r.get(4)?,
-                    last_level: r.get(5)?,
-                });
+                let (first, count): (u32, u32) = (r.get(0)?, r.get(1)?);
+                dense("triangle_blocks", triangles.len(), first as i64)?;
+                let bad =
+                    |what: &str, e: String| corrupt(format!("triangle block {first}: {what}: {e}"));
+                let mesh = block::decode_mesh(blob(r, 4)?, count).map_err(|e| bad("mesh", e))?;
+                let children = block::decode_children(opt_blob(r, 5)?, count)
+                    .map_err(|e| bad("children", e))?;
+                let (first_level, last_level) = (r.get(2)?, r.get(3)?);
+                for i in 0..count as usize {
+                    triangles.push(Triangle {
+                        v: mesh.triangle(i),
+                        first_level,
+                        last_level,
+                    });
+                    links.extend(children.of(i).iter().map(|&child| Link {
+                        parent: first + i as u32,
+                        child,
+                    }));
+                }
             }
         }
         let mut edges = Vec::with_capacity(c.edges as usize);
@@ -556,22 +635,9 @@ impl Store {
                 edges.push(e);
             }
         }
-        let mut links = Vec::with_capacity(c.links as usize);
-        {
-            let mut st = self
-                .conn
-                .prepare("SELECT parent, child FROM links ORDER BY parent, child")?;
-            let mut rows = st.query([])?;
-            while let Some(r) = rows.next()? {
-                links.push(Link {
-                    parent: r.get(0)?,
-                    child: r.get(1)?,
-                });
-            }
-        }
         if links.len() as u64 != c.links {
             return Err(corrupt(format!(
-                "meta counts {} links, the table has {}",
+                "meta counts {} links, the blocks hold {}",
                 c.links,
                 links.len()
             )));

@@ -1,9 +1,9 @@
 //! Writing a pyramid file atomically.
 
+use crate::block::{self, BlockSpan, CHUNK_POINTS};
 use crate::json::{bounds_to_json, levels_to_json};
-use crate::{bulk, rtree, StoreError, APPLICATION_ID, FORMAT_VERSION, SCHEMA_SQL};
-use cdp_pyramid::geom::bounds;
-use cdp_pyramid::{Point3, Pyramid};
+use crate::{bulk, StoreError, APPLICATION_ID, FORMAT_VERSION, SCHEMA_SQL};
+use cdp_pyramid::{Link, Pyramid};
 use rusqlite::{params, Connection, OpenFlags, Transaction};
 use std::path::{Path, PathBuf};
 
@@ -17,24 +17,22 @@ pub struct WriteOptions {
 /// What [`write_pyramid`] is doing, as reported to its progress callback.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum WriteStage {
-    /// Inserting the points (`done`/`total` count points).
+    /// Encoding and inserting the point chunks (`done`/`total` count points).
     Points,
-    /// Inserting the triangles.
+    /// Encoding and inserting the triangle blocks, with their links and R*Tree entries
+    /// (`done`/`total` count triangles).
     Triangles,
-    /// Building the triangles' R*Tree (`done`/`total` count triangles).
-    TriangleIndex,
-    /// Inserting the constraint edges.
+    /// Inserting the constraint edges and their R*Tree entries.
     Edges,
-    /// Building the edges' R*Tree.
-    EdgeIndex,
-    /// Inserting the links.
-    Links,
     /// Writing meta, committing, syncing and renaming into place (0/1, then 1/1).
     Finish,
 }
 
-/// How many rows between two progress reports (a power of 2).
+/// How many rows (points, triangles, edges) between two progress reports at least.
 const PROGRESS_EVERY: u64 = 1 << 16;
+
+/// Blocks (or chunks) encoded on all cores at a time, then inserted.
+const BATCH_BLOCKS: usize = 256;
 
 /// The temporary file [`write_pyramid`] writes before renaming it to `dest`:
 /// `.NAME.tmp-PID` in the directory of `dest`.
@@ -75,8 +73,8 @@ impl Drop for TempGuard {
 ///
 /// If `path` exists and `opts.force` is false, fails with [`StoreError::Exists`] before
 /// doing any work. `progress(stage, done, total)` is called at the start and end of each
-/// stage and every 65536 rows in between (the segments, written after the links, have no
-/// stage of their own).
+/// stage and at least every 65536 rows in between (the segments, written after the edges,
+/// have no stage of their own).
 pub fn write_pyramid(
     path: &Path,
     p: &Pyramid,
@@ -216,11 +214,6 @@ fn validate(p: &Pyramid) -> Result<(), StoreError> {
     Ok(())
 }
 
-/// `[min_x, min_y, max_x, max_y]` of the points (an empty box if there are none).
-fn bbox(pts: impl IntoIterator<Item = Point3>) -> [f64; 4] {
-    bounds(pts.into_iter().map(|q| [q.x, q.y, q.x, q.y]))
-}
-
 fn write_file(
     tmp: &Path,
     p: &Pyramid,
@@ -245,117 +238,214 @@ fn write_file(
     ))?;
     let tx = conn.transaction()?;
     tx.execute_batch(SCHEMA_SQL)?;
-    // The R*Trees are packed on other threads (no SQLite there) while the tables are
-    // written on this one.
-    let node_sizes = (
-        rtree::node_size(&tx, "triangles_rtree")?,
-        rtree::node_size(&tx, "edges_rtree")?,
-    );
-    let data_box = bbox(p.points.iter().copied());
-    let triangle_entry = |i: usize| {
-        let t = &p.triangles[i];
-        let bb = bbox(t.v.map(|v| p.points[v as usize]));
-        rtree::entry(i as i64, bb, t.first_level, t.last_level)
-    };
-    let edge_entry = |i: usize| {
-        let e = &p.edges[i];
-        let bb = bbox([p.points[e.a as usize], p.points[e.b as usize]]);
-        rtree::entry(i as i64, bb, e.first_level, e.last_level)
-    };
-    std::thread::scope(|sc| {
-        let triangles_tree = sc
-            .spawn(move || rtree::pack(p.triangles.len(), triangle_entry, data_box, node_sizes.0));
-        let edges_tree =
-            sc.spawn(move || rtree::pack(p.edges.len(), edge_entry, data_box, node_sizes.1));
-        write_rows(
-            &tx,
-            p,
-            progress,
-            (|| joined(triangles_tree), triangle_entry),
-            (|| joined(edges_tree), edge_entry),
-        )
-    })?;
+    write_points(&tx, p, progress)?;
+    write_triangles(&tx, p, progress)?;
+    write_edges(&tx, p, progress)?;
+    write_segments(&tx, p)?;
+    write_meta(&tx, p, progress)?;
     tx.commit()?;
     conn.close().map_err(|(_, e)| e)?;
     Ok(())
 }
 
-#[inline]
-fn tick(progress: &mut dyn FnMut(WriteStage, u64, u64), stage: WriteStage, done: u64, total: u64) {
-    if done & (PROGRESS_EVERY - 1) == 0 && done != total {
+/// `f(i)` for `i` in `range`, in order, computed on all cores.
+fn on_all_cores<T: Send>(
+    range: std::ops::Range<usize>,
+    f: &(impl Fn(usize) -> T + Sync),
+) -> Vec<T> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let n = range.len();
+    if threads < 2 || n < 2 {
+        return range.map(f).collect();
+    }
+    let per = n.div_ceil(threads);
+    std::thread::scope(|sc| {
+        let parts: Vec<_> = (0..threads)
+            .map(|t| {
+                let (a, b) = (
+                    range.start + (t * per).min(n),
+                    range.start + ((t + 1) * per).min(n),
+                );
+                sc.spawn(move || (a..b).map(f).collect::<Vec<T>>())
+            })
+            .collect();
+        parts
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    })
+}
+
+/// Reports `done` of `total` when it passed a multiple of [`PROGRESS_EVERY`] since `last`.
+fn tick(
+    progress: &mut dyn FnMut(WriteStage, u64, u64),
+    stage: WriteStage,
+    last: &mut u64,
+    done: u64,
+    total: u64,
+) {
+    if done / PROGRESS_EVERY > *last / PROGRESS_EVERY && done != total {
         progress(stage, done, total);
     }
+    *last = done;
 }
 
-/// The result of a thread, or its panic resumed.
-fn joined<T>(h: std::thread::ScopedJoinHandle<'_, T>) -> T {
-    h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))
-}
-
-/// Writes the rows of every table, meta last; the R*Trees come packed from the first
-/// closures of `triangles_tree` and `edges_tree`, called when their stage begins, with the
-/// entries their second closures make again.
-fn write_rows(
+/// The points in chunks of [`CHUNK_POINTS`] consecutive ids.
+fn write_points(
     tx: &Transaction,
     p: &Pyramid,
     progress: &mut dyn FnMut(WriteStage, u64, u64),
-    triangles_tree: (
-        impl FnOnce() -> rtree::Packed,
-        impl Fn(usize) -> rtree::Entry,
-    ),
-    edges_tree: (
-        impl FnOnce() -> rtree::Packed,
-        impl Fn(usize) -> rtree::Entry,
-    ),
 ) -> Result<(), StoreError> {
     let total = p.points.len() as u64;
     progress(WriteStage::Points, 0, total);
-    bulk::insert(
-        tx,
-        "points",
-        &["x", "y", "z", "first_level"],
-        bulk::Ids::Dense("id"),
-        p.points.len(),
-        |r, i| {
-            let q = p.points[i];
-            r.bind(q.x)?;
-            r.bind(q.y)?;
-            r.bind(q.z)?;
-            r.bind(p.point_first_level[i])
-        },
-        |done| tick(progress, WriteStage::Points, done, total),
-    )?;
+    let chunks = p.points.len().div_ceil(CHUNK_POINTS);
+    let mut st =
+        tx.prepare("INSERT INTO point_chunks(first_id, count, data) VALUES (?1, ?2, ?3)")?;
+    let mut last = 0;
+    for batch in (0..chunks).step_by(BATCH_BLOCKS) {
+        let range = batch..chunks.min(batch + BATCH_BLOCKS);
+        let blobs = on_all_cores(range.clone(), &|c| {
+            let first = c * CHUNK_POINTS;
+            let count = CHUNK_POINTS.min(p.points.len() - first);
+            (first, count, block::encode_points(p, first, count))
+        });
+        for (first, count, data) in blobs {
+            st.execute(params![first as i64, count as i64, data])?;
+            tick(
+                progress,
+                WriteStage::Points,
+                &mut last,
+                (first + count) as u64,
+                total,
+            );
+        }
+    }
     progress(WriteStage::Points, total, total);
+    Ok(())
+}
 
+/// One encoded triangle block, ready to insert.
+struct Encoded {
+    span: BlockSpan,
+    bbox: [f64; 4],
+    mesh: Vec<u8>,
+    children: Option<Vec<u8>>,
+}
+
+/// The triangle blocks ([`block::spans`]) with their meshes, children and R*Tree entries.
+fn write_triangles(
+    tx: &Transaction,
+    p: &Pyramid,
+    progress: &mut dyn FnMut(WriteStage, u64, u64),
+) -> Result<(), StoreError> {
     let total = p.triangles.len() as u64;
     progress(WriteStage::Triangles, 0, total);
-    bulk::insert(
-        tx,
-        "triangles",
-        &["a", "b", "c", "first_level", "last_level"],
-        bulk::Ids::Dense("id"),
-        p.triangles.len(),
-        |r, i| {
-            let t = &p.triangles[i];
-            for v in t.v {
-                r.bind(v)?;
-            }
-            r.bind(t.first_level)?;
-            r.bind(t.last_level)
-        },
-        |done| tick(progress, WriteStage::Triangles, done, total),
+    let spans = block::spans(p);
+    let links_of = |s: BlockSpan| -> &[Link] {
+        let a = p.links.partition_point(|l| l.parent < s.first_id);
+        let b = p.links.partition_point(|l| l.parent < s.first_id + s.count);
+        &p.links[a..b]
+    };
+    let encode = |i: usize| {
+        let span = spans[i];
+        let mesh = block::mesh_of(p, span);
+        Encoded {
+            span,
+            bbox: mesh.bbox(),
+            mesh: block::encode_mesh(&mesh),
+            children: block::encode_children(span, links_of(span)),
+        }
+    };
+    let mut row = tx.prepare(
+        "INSERT INTO triangle_blocks(first_id, count, first_level, last_level, mesh, children)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
     )?;
+    let mut entry =
+        tx.prepare("INSERT INTO triangle_blocks_rtree VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)")?;
+    let mut last = 0;
+    for batch in (0..spans.len()).step_by(BATCH_BLOCKS) {
+        for e in on_all_cores(batch..spans.len().min(batch + BATCH_BLOCKS), &encode) {
+            let s = e.span;
+            row.execute(params![
+                s.first_id,
+                s.count,
+                s.first_level,
+                s.last_level,
+                e.mesh,
+                e.children
+            ])?;
+            let b = outward(e.bbox);
+            entry.execute(params![
+                s.first_id,
+                b[0],
+                b[1],
+                b[2],
+                b[3],
+                s.first_level,
+                s.last_level
+            ])?;
+            let done = (s.first_id + s.count) as u64;
+            tick(progress, WriteStage::Triangles, &mut last, done, total);
+        }
+    }
     progress(WriteStage::Triangles, total, total);
+    Ok(())
+}
 
-    progress(WriteStage::TriangleIndex, 0, total);
-    let (tree, entry) = triangles_tree;
-    rtree::write(tx, "triangles_rtree", &tree(), entry, &mut |d, n| {
-        progress(WriteStage::TriangleIndex, d, n)
-    })?;
-    progress(WriteStage::TriangleIndex, total, total);
+/// `[min_x, max_x, min_y, max_y]` of the box `[min_x, min_y, max_x, max_y]`, each rounded
+/// outward to a float32 (an R*Tree entry holds float32s: so rounded, the stored box
+/// contains the exact one).
+fn outward(b: [f64; 4]) -> [f64; 4] {
+    [
+        f32_down(b[0]) as f64,
+        f32_up(b[2]) as f64,
+        f32_down(b[1]) as f64,
+        f32_up(b[3]) as f64,
+    ]
+}
 
+/// The largest f32 `<= d`.
+fn f32_down(d: f64) -> f32 {
+    let f = d as f32;
+    if (f as f64) > d {
+        next_down(f)
+    } else {
+        f
+    }
+}
+
+/// The smallest f32 `>= d`.
+fn f32_up(d: f64) -> f32 {
+    let f = d as f32;
+    if (f as f64) < d {
+        -next_down(-f)
+    } else {
+        f
+    }
+}
+
+/// The next f32 below `f` (`f32::next_down`, newer than the workspace's rust-version).
+fn next_down(f: f32) -> f32 {
+    if f.is_nan() || f == f32::NEG_INFINITY {
+        f
+    } else if f == 0.0 {
+        -f32::from_bits(1)
+    } else if f > 0.0 {
+        f32::from_bits(f.to_bits() - 1)
+    } else {
+        f32::from_bits(f.to_bits() + 1)
+    }
+}
+
+/// The constraint edges, with their end points' coordinates, and one R*Tree entry each.
+fn write_edges(
+    tx: &Transaction,
+    p: &Pyramid,
+    progress: &mut dyn FnMut(WriteStage, u64, u64),
+) -> Result<(), StoreError> {
     let total = p.edges.len() as u64;
     progress(WriteStage::Edges, 0, total);
+    let mut last = 0;
     bulk::insert(
         tx,
         "edges",
@@ -367,6 +457,12 @@ fn write_rows(
             "last_level",
             "line_ids",
             "path",
+            "ax",
+            "ay",
+            "az",
+            "bx",
+            "by",
+            "bz",
         ],
         bulk::Ids::Dense("id"),
         p.edges.len(),
@@ -378,37 +474,50 @@ fn write_rows(
             r.bind(e.first_level)?;
             r.bind(e.last_level)?;
             r.bind(serde_json::to_string(&e.line_ids).expect("a list of integers"))?;
-            r.bind(serde_json::to_string(&e.path).expect("a list of integers"))
+            r.bind(serde_json::to_string(&e.path).expect("a list of integers"))?;
+            for v in [e.a, e.b] {
+                let q = p.points[v as usize];
+                r.bind(q.x)?;
+                r.bind(q.y)?;
+                r.bind(q.z)?;
+            }
+            Ok(())
         },
-        |done| tick(progress, WriteStage::Edges, done, total),
+        |done| tick(progress, WriteStage::Edges, &mut last, done, total),
     )?;
-    progress(WriteStage::Edges, total, total);
-
-    progress(WriteStage::EdgeIndex, 0, total);
-    let (tree, entry) = edges_tree;
-    rtree::write(tx, "edges_rtree", &tree(), entry, &mut |d, n| {
-        progress(WriteStage::EdgeIndex, d, n)
-    })?;
-    progress(WriteStage::EdgeIndex, total, total);
-
-    let total = p.links.len() as u64;
-    progress(WriteStage::Links, 0, total);
-    // In key order (validated sorted), so the WITHOUT ROWID b-tree is appended to.
     bulk::insert(
         tx,
-        "links",
-        &["parent", "child"],
+        "edges_rtree",
+        &[
+            "id",
+            "min_x",
+            "max_x",
+            "min_y",
+            "max_y",
+            "min_level",
+            "max_level",
+        ],
         bulk::Ids::Bound,
-        p.links.len(),
+        p.edges.len(),
         |r, i| {
-            r.bind(p.links[i].parent)?;
-            r.bind(p.links[i].child)
+            let e = &p.edges[i];
+            let (a, b) = (p.points[e.a as usize], p.points[e.b as usize]);
+            let bb = outward([a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y)]);
+            r.bind(i as i64)?;
+            for v in bb {
+                r.bind(v)?;
+            }
+            r.bind(e.first_level)?;
+            r.bind(e.last_level)
         },
-        |done| tick(progress, WriteStage::Links, done, total),
+        |_| {},
     )?;
-    progress(WriteStage::Links, total, total);
+    progress(WriteStage::Edges, total, total);
+    Ok(())
+}
 
-    // The breakline segments (no stage of their own: they are few next to the points).
+/// The breakline segments (no stage of their own: they are few next to the points).
+fn write_segments(tx: &Transaction, p: &Pyramid) -> Result<(), StoreError> {
     bulk::insert(
         tx,
         "segments",
@@ -423,45 +532,50 @@ fn write_rows(
         },
         |_| {},
     )?;
+    Ok(())
+}
 
-    // Meta last: a file without it is not a pyramid.
+/// Meta last: a file without it is not a pyramid.
+fn write_meta(
+    tx: &Transaction,
+    p: &Pyramid,
+    progress: &mut dyn FnMut(WriteStage, u64, u64),
+) -> Result<(), StoreError> {
     progress(WriteStage::Finish, 0, 1);
-    {
-        let counts = serde_json::json!({
-            "points": p.points.len(),
-            "triangles": p.triangles.len(),
-            "edges": p.edges.len(),
-            "links": p.links.len(),
-            "segments": p.segments.len(),
-        })
-        .to_string();
-        let mut st = tx.prepare("INSERT INTO meta(key, value) VALUES (?, ?)")?;
-        let rows: Vec<(&str, Option<String>)> = vec![
-            ("format_version", Some(FORMAT_VERSION.to_string())),
-            ("application_id", Some(APPLICATION_ID.to_string())),
-            (
-                "generator",
-                Some(format!("cdp-store {}", env!("CARGO_PKG_VERSION"))),
-            ),
-            ("levels", Some(levels_to_json(&p.levels))),
-            ("bounds", Some(bounds_to_json(&p.bounds))),
-            ("crs", p.meta.crs.clone()),
-            (
-                "sources",
-                Some(serde_json::to_string(&p.meta.sources).expect("strings")),
-            ),
-            ("build_params", Some(p.meta.build_params.to_string())),
-            ("counts", Some(counts)),
-        ];
-        for (k, v) in rows {
-            if let Some(v) = v {
-                st.execute(params![k, v])?;
-            }
+    let counts = serde_json::json!({
+        "points": p.points.len(),
+        "triangles": p.triangles.len(),
+        "edges": p.edges.len(),
+        "links": p.links.len(),
+        "segments": p.segments.len(),
+    })
+    .to_string();
+    let mut st = tx.prepare("INSERT INTO meta(key, value) VALUES (?, ?)")?;
+    let rows: Vec<(&str, Option<String>)> = vec![
+        ("format_version", Some(FORMAT_VERSION.to_string())),
+        ("application_id", Some(APPLICATION_ID.to_string())),
+        (
+            "generator",
+            Some(format!("cdp-store {}", env!("CARGO_PKG_VERSION"))),
+        ),
+        ("levels", Some(levels_to_json(&p.levels))),
+        ("bounds", Some(bounds_to_json(&p.bounds))),
+        ("crs", p.meta.crs.clone()),
+        (
+            "sources",
+            Some(serde_json::to_string(&p.meta.sources).expect("strings")),
+        ),
+        ("build_params", Some(p.meta.build_params.to_string())),
+        ("counts", Some(counts)),
+    ];
+    for (k, v) in rows {
+        if let Some(v) = v {
+            st.execute(params![k, v])?;
         }
-        tx.execute(
-            "INSERT INTO meta(key, value) VALUES ('created_at', strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))",
-            [],
-        )?;
     }
+    tx.execute(
+        "INSERT INTO meta(key, value) VALUES ('created_at', strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))",
+        [],
+    )?;
     Ok(())
 }

@@ -178,7 +178,7 @@ fn open_refuses_what_is_not_a_complete_pyramid() {
     let snap = d.join("snapshot.cdp");
     let q = quadtree(6, 4, 3, 0.5);
     write_pyramid(&path, &q, &WriteOptions::default(), &mut |s, done, _| {
-        if s == WriteStage::Links && done == 0 {
+        if s == WriteStage::Edges && done == 0 {
             std::fs::copy(temp_path(&path), &snap).unwrap();
         }
     })
@@ -190,7 +190,8 @@ fn open_refuses_what_is_not_a_complete_pyramid() {
         ("nometa.cdp", "DELETE FROM meta"),
         ("nocounts.cdp", "DELETE FROM meta WHERE key = 'counts'"),
         ("nolevels.cdp", "DELETE FROM meta WHERE key = 'levels'"),
-        ("nolinks.cdp", "DROP TABLE links"),
+        ("noblocks.cdp", "DROP TABLE triangle_blocks"),
+        ("nochunks.cdp", "DROP TABLE point_chunks"),
         ("nosegments.cdp", "DROP TABLE segments"),
     ] {
         let f = altered(&path, &d.join(name), sql);
@@ -199,30 +200,30 @@ fn open_refuses_what_is_not_a_complete_pyramid() {
     }
 
     // Another format version.
-    let f = altered(&path, &d.join("v2.cdp"), "PRAGMA user_version = 2");
+    let f = altered(&path, &d.join("v3.cdp"), "PRAGMA user_version = 3");
     assert!(matches!(
         Store::open(&f),
         Err(StoreError::UnsupportedVersion {
-            found: 2,
-            supported: 1,
+            found: 3,
+            supported: 2,
             ..
         })
     ));
     let f = altered(
         &path,
-        &d.join("fv2.cdp"),
-        "UPDATE meta SET value = '2' WHERE key = 'format_version'",
+        &d.join("fv3.cdp"),
+        "UPDATE meta SET value = '3' WHERE key = 'format_version'",
     );
     assert!(matches!(
         Store::open(&f),
-        Err(StoreError::UnsupportedVersion { found: 2, .. })
+        Err(StoreError::UnsupportedVersion { found: 3, .. })
     ));
 
     // Counts that do not match the tables.
     let f = altered(
         &path,
         &d.join("badcounts.cdp"),
-        "PRAGMA foreign_keys = OFF; DELETE FROM triangles WHERE id = (SELECT max(id) FROM triangles)",
+        "DELETE FROM triangle_blocks WHERE first_id = (SELECT max(first_id) FROM triangle_blocks)",
     );
     assert!(matches!(Store::open(&f), Err(StoreError::Corrupt(_))));
     for (name, sql, msg) in [
@@ -287,4 +288,38 @@ fn opens_a_read_only_file() {
         p.levels[2].triangles
     );
     std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
+}
+
+#[test]
+fn a_file_of_format_1_is_refused_with_how_to_rebuild_it() {
+    // Written by cdp at format version 1 (main before issue 12): `cdp build tiny.xyz
+    // --levels 2,1` of a 6 × 6 grid.
+    let v1 = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/format-1.cdp");
+    let e = Store::open(&v1).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            StoreError::UnsupportedVersion {
+                found: 1,
+                supported: 2,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    let msg = e.to_string();
+    assert!(msg.contains("format version 1"), "{msg}");
+    assert!(
+        msg.contains("cdp build") && msg.contains("--force"),
+        "{msg}"
+    );
+    // Even with its version altered to this one, its tables are not taken for ours.
+    let dir = tempfile::tempdir().unwrap();
+    let f = altered(
+        &v1,
+        &dir.path().join("relabelled.cdp"),
+        "PRAGMA user_version = 2; UPDATE meta SET value = '2' WHERE key = 'format_version'",
+    );
+    let e = not_a_pyramid(Store::open(&f));
+    assert!(e.contains("incomplete"), "{e}");
 }

@@ -144,30 +144,62 @@ fn index_check_passes_on_written_files() {
 fn index_check_finds_corruption() {
     let dir = tempfile::tempdir().unwrap();
     let p = quadtree(5, 8, 4, 0.5);
-    let cases: [(&str, &str); 6] = [
+    let path = dir.path().join("q.cdp");
+    drop(write(&path, &p));
+    let blocks: Vec<i64> = {
+        let c = rusqlite::Connection::open(&path).unwrap();
+        let mut st = c
+            .prepare("SELECT first_id FROM triangle_blocks ORDER BY first_id")
+            .unwrap();
+        let ids = st.query_map([], |r| r.get(0)).unwrap();
+        ids.collect::<Result<_, _>>().unwrap()
+    };
+    assert!(blocks.len() >= 3 && p.edges.len() > 4, "{blocks:?}");
+    let (b0, b1, b2) = (blocks[0], blocks[1], blocks[2]);
+    let cases: Vec<(String, String)> = vec![
         (
-            "DELETE FROM triangles_rtree WHERE id = 17;",
-            "triangle 17: no entry in triangles_rtree",
+            format!("DELETE FROM triangle_blocks_rtree WHERE id = {b1};"),
+            format!("triangle block {b1}: no entry in triangle_blocks_rtree"),
         ),
         (
-            "UPDATE triangles SET last_level = last_level + 1 WHERE id = 23;",
-            "triangle 23: triangles_rtree level range",
+            format!("UPDATE triangle_blocks SET first_level = first_level + 1, last_level = last_level + 1 WHERE first_id = {b0};"),
+            format!("triangle block {b0}: triangle_blocks_rtree level range"),
         ),
         (
-            "UPDATE edges SET first_level = first_level + 1, last_level = last_level + 1 WHERE id = 4;",
-            "edge 4: edges_rtree level range",
+            format!("UPDATE triangle_blocks_rtree SET min_x = max_x WHERE id = {b2};"),
+            format!("triangle block {b2}: triangle_blocks_rtree box"),
         ),
         (
-            "DELETE FROM edges_rtree WHERE id = 2;",
-            "edge 2: no entry in edges_rtree",
+            "INSERT INTO triangle_blocks_rtree VALUES (1000000, 0, 1, 0, 1, 0, 0);".into(),
+            "triangle_blocks_rtree: entry 1000000 has no block".into(),
         ),
         (
-            "UPDATE points SET x = x + 1000 WHERE id = (SELECT a FROM triangles WHERE id = 5);",
-            "triangle 5: triangles_rtree box",
+            format!("DELETE FROM triangle_blocks WHERE first_id = {b1};"),
+            format!("triangle block {b2}: starts at {b2}, the blocks before end at {b1}"),
         ),
         (
-            "INSERT INTO triangles_rtree VALUES (1000000, 0, 1, 0, 1, 0, 0);",
-            "triangles_rtree: entry 1000000 has no row in triangles",
+            format!("UPDATE triangle_blocks SET mesh = x'00' WHERE first_id = {b0};"),
+            format!("triangle block {b0}: mesh: not a zstd frame"),
+        ),
+        (
+            format!("UPDATE triangle_blocks SET children = (SELECT children FROM triangle_blocks WHERE first_id = {b1}) WHERE first_id = {b0};"),
+            "the blocks hold".into(),
+        ),
+        (
+            "UPDATE point_chunks SET data = x'00' WHERE first_id = 0;".into(),
+            "point chunk 0: not a zstd frame".into(),
+        ),
+        (
+            "UPDATE edges SET first_level = first_level + 1, last_level = last_level + 1 WHERE id = 4;".into(),
+            "edge 4: edges_rtree level range".into(),
+        ),
+        (
+            "DELETE FROM edges_rtree WHERE id = 2;".into(),
+            "edge 2: no entry in edges_rtree".into(),
+        ),
+        (
+            "UPDATE edges SET ax = ax + 1000 WHERE id = 3;".into(),
+            "edge 3: end point".into(),
         ),
     ];
     for (i, (sql, want)) in cases.iter().enumerate() {
@@ -175,15 +207,9 @@ fn index_check_finds_corruption() {
         drop(write(&path, &p));
         corrupt(&path, sql);
         let msgs = Store::open(&path).unwrap().check_index().unwrap();
-        assert!(msgs.iter().any(|m| m.starts_with(want)), "{sql}: {msgs:#?}");
+        assert!(
+            msgs.iter().any(|m| m.starts_with(want.as_str())),
+            "{sql}: {msgs:#?}"
+        );
     }
-    // A deleted triangle row (in the middle: the largest id still matches the counts).
-    let path = dir.path().join("row.cdp");
-    drop(write(&path, &p));
-    corrupt(&path, "DELETE FROM triangles WHERE id = 9;");
-    let msgs = Store::open(&path).unwrap().check_index().unwrap();
-    assert_eq!(
-        msgs,
-        vec!["triangles_rtree: entry 9 has no row in triangles"]
-    );
 }

@@ -38,7 +38,7 @@ fn square_round_trip() {
             segments: 2,
         }
     );
-    assert_eq!(info.format_version, 1);
+    assert_eq!(info.format_version, 2);
     assert_eq!(info.file_size, std::fs::metadata(&path).unwrap().len());
     assert_eq!(info.created_at.len(), "2026-01-01T00:00:00Z".len());
     assert!(info.generator.as_deref().unwrap().starts_with("cdp-store"));
@@ -156,8 +156,14 @@ fn awkward_floats_round_trip() {
     write(&path, &p);
     let back = Store::open(&path).unwrap().read_pyramid().unwrap();
     assert_eq!(back, p);
-    // SQLite stores integral REALs as integers: -0.0 reads back as +0.0 (== holds).
-    assert_eq!(back.points[1].z.to_bits(), 0.0f64.to_bits());
+    // Coordinates are stored as their bits: even -0.0 comes back as it was, from the
+    // point chunks and from the blocks.
+    assert_eq!(back.points[1].z.to_bits(), (-0.0f64).to_bits());
+    let s = Store::open(&path).unwrap();
+    let m = s.level_window(0, None).unwrap();
+    let (_, q) = m.vertices.iter().find(|v| v.0 == 1).unwrap();
+    assert_eq!(q.z.to_bits(), (-0.0f64).to_bits());
+    assert_eq!(q.x.to_bits(), p.points[1].x.to_bits());
 }
 
 #[test]
@@ -279,10 +285,7 @@ fn progress_is_reported() {
     let stages = [
         (WriteStage::Points, p.points.len()),
         (WriteStage::Triangles, p.triangles.len()),
-        (WriteStage::TriangleIndex, p.triangles.len()),
         (WriteStage::Edges, p.edges.len()),
-        (WriteStage::EdgeIndex, p.edges.len()),
-        (WriteStage::Links, p.links.len()),
         (WriteStage::Finish, 1),
     ];
     for (st, n) in stages {
@@ -294,7 +297,7 @@ fn progress_is_reported() {
 }
 
 #[test]
-fn progress_every_65536_rows() {
+fn progress_at_least_every_65536_rows() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("q.cdp");
     let mut p = quadtree(5, 20, 4, 1.0);
@@ -308,31 +311,36 @@ fn progress_every_65536_rows() {
         seen.push((s, d, t))
     })
     .unwrap();
-    // Start, every 65536 rows, end; the R*Trees report a multiple of 65536 equal to the
-    // total as well.
-    let stage = |st: WriteStage, n: usize, index: bool| {
+    // Each stage: from 0 to its total, ascending, no step longer than 65536 rows (plus
+    // the last block's), in the order of the stages.
+    let order = [
+        (WriteStage::Points, p.points.len()),
+        (WriteStage::Triangles, p.triangles.len()),
+        (WriteStage::Edges, p.edges.len()),
+        (WriteStage::Finish, 1),
+    ];
+    let mut at = 0;
+    for (st, n) in order {
         let n = n as u64;
-        let mut v = vec![(st, 0, n)];
-        let mut k = 65536;
-        while k < n || (index && k == n) {
-            v.push((st, k, n));
-            k += 65536;
-        }
-        v.push((st, n, n));
-        v
-    };
-    let want: Vec<(WriteStage, u64, u64)> = [
-        stage(WriteStage::Points, p.points.len(), false),
-        stage(WriteStage::Triangles, p.triangles.len(), false),
-        stage(WriteStage::TriangleIndex, p.triangles.len(), true),
-        stage(WriteStage::Edges, p.edges.len(), false),
-        stage(WriteStage::EdgeIndex, p.edges.len(), true),
-        stage(WriteStage::Links, p.links.len(), false),
-        vec![(WriteStage::Finish, 0, 1), (WriteStage::Finish, 1, 1)],
-    ]
-    .concat();
-    assert!(p.triangles.len() > 65536 && p.links.len() > 65536);
-    assert_eq!(seen, want);
+        let mine: Vec<u64> = seen[at..]
+            .iter()
+            .take_while(|s| s.0 == st)
+            .map(|s| {
+                assert_eq!(s.2, n, "{st:?} total");
+                s.1
+            })
+            .collect();
+        at += mine.len();
+        assert_eq!(mine.first(), Some(&0), "{st:?} starts at 0");
+        assert_eq!(mine.last(), Some(&n), "{st:?} ends at its total");
+        assert!(
+            mine.windows(2)
+                .all(|w| w[0] < w[1] && w[1] - w[0] <= 65536 + 1024),
+            "{st:?}: {mine:?}"
+        );
+    }
+    assert_eq!(at, seen.len());
+    assert!(p.triangles.len() > 65536 && p.points.len() > 65536);
     assert_eq!(Store::open(&path).unwrap().read_pyramid().unwrap(), p);
 }
 
@@ -366,9 +374,8 @@ fn stores_are_send_and_work_from_threads() {
 }
 
 #[test]
-fn bulk_loaded_rtrees_are_valid_sqlite_rtrees() {
+fn rtrees_are_valid_sqlite_rtrees_with_one_entry_per_block_and_edge() {
     let dir = tempfile::tempdir().unwrap();
-    let mut max_depth = 0;
     for (name, p) in [
         ("square", square()),
         ("small", quadtree(2, 2, 2, 0.5)),
@@ -378,39 +385,30 @@ fn bulk_loaded_rtrees_are_valid_sqlite_rtrees() {
         let path = dir.path().join(format!("{name}.cdp"));
         write(&path, &p);
         let c = rusqlite::Connection::open(&path).unwrap();
-        let root: Vec<u8> = c
-            .query_row(
-                "SELECT data FROM triangles_rtree_node WHERE nodeno = 1",
-                [],
-                |r| r.get(0),
-            )
-            .unwrap();
-        max_depth = max_depth.max(u16::from_be_bytes([root[0], root[1]]));
-        for t in ["triangles_rtree", "edges_rtree"] {
+        let count = |sql: &str| -> i64 { c.query_row(sql, [], |r| r.get(0)).unwrap() };
+        for t in ["triangle_blocks_rtree", "edges_rtree"] {
             let check: String = c
                 .query_row(&format!("SELECT rtreecheck('{t}')"), [], |r| r.get(0))
                 .unwrap();
             assert_eq!(check, "ok", "{name} {t}");
-            let n: i64 = c
-                .query_row(&format!("SELECT count(*) FROM {t}"), [], |r| r.get(0))
-                .unwrap();
-            let want = if t == "triangles_rtree" {
-                p.triangles.len()
-            } else {
-                p.edges.len()
-            };
-            assert_eq!(n as usize, want, "{name} {t}");
         }
-        // SQLite's rtree module can go on modifying the packed tree.
-        c.execute_batch(
-            "DELETE FROM triangles_rtree WHERE id % 3 = 0;
-             INSERT INTO triangles_rtree VALUES (10000000, 0, 1, 0, 1, 0, 0);",
-        )
-        .unwrap();
-        let check: String = c
-            .query_row("SELECT rtreecheck('triangles_rtree')", [], |r| r.get(0))
-            .unwrap();
-        assert_eq!(check, "ok", "{name} after changes");
+        assert_eq!(
+            count("SELECT count(*) FROM triangle_blocks_rtree"),
+            count("SELECT count(*) FROM triangle_blocks"),
+            "{name}"
+        );
+        assert_eq!(
+            count("SELECT count(*) FROM triangle_blocks_rtree AS r JOIN triangle_blocks AS b ON b.first_id = r.id"),
+            count("SELECT count(*) FROM triangle_blocks"),
+            "{name}"
+        );
+        assert_eq!(
+            count("SELECT count(*) FROM edges_rtree") as usize,
+            p.edges.len()
+        );
+        assert_eq!(
+            count("SELECT coalesce(sum(count), 0) FROM triangle_blocks") as usize,
+            p.triangles.len()
+        );
     }
-    assert!(max_depth >= 2, "a tree of 3 levels or more was tested");
 }

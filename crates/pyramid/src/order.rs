@@ -1,0 +1,163 @@
+//! The storage order of a pyramid: triangles and constraint edges renumbered by lifetime,
+//! then along a Hilbert curve through their centres; links renumbered with them.
+//!
+//! The builder numbers triangles in creation order: grouped by first level, scattered in
+//! space within a level. In storage order the triangles of one lifetime
+//! `(first_level, last_level)` that are near each other have nearby ids, so a run of
+//! consecutive ids is a compact patch of one lifetime: the store cuts such runs into its
+//! blocks (`docs/FORMAT.md`), and the in-memory pyramid, the file and every query share the
+//! same ids. Points keep their ids (they are the input's tuple identifiers).
+//!
+//! The order is a pure renumbering: the same triangles, edges and links, so every property
+//! of the pyramid (`crate::check`) is untouched.
+
+use crate::model::{Link, Point3, Pyramid};
+
+/// Renumbers `p`'s triangles and constraint edges into storage order (sorted by
+/// `(first_level, last_level, Hilbert index of the centre of the bounding box, old id)`)
+/// and its links with them (sorted by `(parent, child)` again). Idempotent.
+pub fn into_storage_order(mut p: Pyramid) -> Pyramid {
+    let frame = Frame::of(&p.points);
+    let key = |lifetime: (u32, u32), corners: &mut dyn Iterator<Item = u32>| {
+        let mut b = [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for v in corners {
+            let q = p.points[v as usize];
+            b = [b[0].min(q.x), b[1].min(q.y), b[2].max(q.x), b[3].max(q.y)];
+        }
+        let d = frame.hilbert(0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3]));
+        ((lifetime.0 as u64) << 48) | ((lifetime.1 as u64) << 32) | d as u64
+    };
+
+    let tri_keys: Vec<u64> = p
+        .triangles
+        .iter()
+        .map(|t| key((t.first_level, t.last_level), &mut t.v.into_iter()))
+        .collect();
+    let tri_order = sorted_by_key(&tri_keys);
+    drop(tri_keys);
+    let edge_keys: Vec<u64> = p
+        .edges
+        .iter()
+        .map(|e| key((e.first_level, e.last_level), &mut [e.a, e.b].into_iter()))
+        .collect();
+    let edge_order = sorted_by_key(&edge_keys);
+
+    // new_id[old] for the triangles; the links follow.
+    let mut new_id = vec![0u32; tri_order.len()];
+    for (new, &old) in tri_order.iter().enumerate() {
+        new_id[old as usize] = new as u32;
+    }
+    p.triangles = tri_order.iter().map(|&i| p.triangles[i as usize]).collect();
+    let mut edges = std::mem::take(&mut p.edges);
+    p.edges = edge_order
+        .iter()
+        .map(|&i| std::mem::replace(&mut edges[i as usize], empty_edge()))
+        .collect();
+    for l in &mut p.links {
+        *l = Link {
+            parent: new_id[l.parent as usize],
+            child: new_id[l.child as usize],
+        };
+    }
+    p.links.sort_unstable();
+    p
+}
+
+fn empty_edge() -> crate::model::ConstraintEdge {
+    crate::model::ConstraintEdge {
+        a: 0,
+        b: 0,
+        kind: crate::model::EdgeKind::Real,
+        first_level: 0,
+        last_level: 0,
+        line_ids: Vec::new(),
+        path: Vec::new(),
+    }
+}
+
+/// The indices `0..keys.len()` sorted by `(keys[i], i)`.
+fn sorted_by_key(keys: &[u64]) -> Vec<u32> {
+    let mut order: Vec<u32> = (0..keys.len() as u32).collect();
+    order.sort_unstable_by_key(|&i| (keys[i as usize], i));
+    order
+}
+
+/// The points' bounding box, mapped onto the 2^16 × 2^16 cells of the Hilbert curve.
+struct Frame {
+    x0: f64,
+    y0: f64,
+    w: f64,
+    h: f64,
+}
+
+impl Frame {
+    fn of(points: &[Point3]) -> Frame {
+        let mut b = [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for q in points {
+            b = [b[0].min(q.x), b[1].min(q.y), b[2].max(q.x), b[3].max(q.y)];
+        }
+        Frame {
+            x0: b[0],
+            y0: b[1],
+            w: b[2] - b[0],
+            h: b[3] - b[1],
+        }
+    }
+
+    /// The Hilbert index of the cell of `(x, y)` (clamped into the box).
+    fn hilbert(&self, x: f64, y: f64) -> u32 {
+        let scale = |v: f64, lo: f64, len: f64| -> u32 {
+            if len > 0.0 && len.is_finite() {
+                (((v - lo) / len).clamp(0.0, 1.0) * 65535.0) as u32
+            } else {
+                0
+            }
+        };
+        hilbert_d(scale(x, self.x0, self.w), scale(y, self.y0, self.h))
+    }
+}
+
+/// The distance along the order-16 Hilbert curve of the cell (x, y), both < 2^16.
+fn hilbert_d(mut x: u32, mut y: u32) -> u32 {
+    let mut d: u32 = 0;
+    let mut s: u32 = 1 << 15;
+    while s > 0 {
+        let rx = u32::from(x & s != 0);
+        let ry = u32::from(y & s != 0);
+        d += s * s * ((3 * rx) ^ ry);
+        if ry == 0 {
+            if rx == 1 {
+                x = 0xffff - x;
+                y = 0xffff - y;
+            }
+            std::mem::swap(&mut x, &mut y);
+        }
+        s >>= 1;
+    }
+    d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hilbert_is_a_bijection_on_a_small_grid() {
+        // On the order-16 curve, the 4x4 corner block maps onto 16 consecutive indices.
+        let mut ds: Vec<u32> = (0..4)
+            .flat_map(|x| (0..4).map(move |y| hilbert_d(x, y)))
+            .collect();
+        ds.sort();
+        assert_eq!(ds, (0..16).collect::<Vec<_>>());
+    }
+}
