@@ -183,8 +183,11 @@ pub fn run(a: &Args) -> Result<()> {
     Ok(())
 }
 
-/// Median and p99 latency of window queries returning about 10,000 triangles, through the
-/// stored file's R*Tree.
+/// Median and p99 latency of window queries through the stored file
+/// (`Store::level_window`): 200 random square windows of the finest level sized for about
+/// 10,000 triangles (the figure the issues track), then at every level windows sized for
+/// about 1,000, 10,000 and 100,000 triangles (where the level has that many; 50 windows
+/// each, 20 for 100,000).
 fn window_queries(a: &Args) -> Result<()> {
     let cdp = a.out.join("fractal_2049.cdp");
     if !cdp.exists() {
@@ -195,15 +198,47 @@ fn window_queries(a: &Args) -> Result<()> {
     }
     let store = cdp_store::Store::open(&cdp)?;
     let info = store.info().clone();
-    let b = info.bounds;
+    let finest = (info.levels.len() - 1) as u32;
     let mut r = ChaCha8Rng::seed_from_u64(3);
-    let level = (info.levels.len() - 1) as u32;
+    window_case(&store, &cdp, "window_query", finest, 10_000.0, 200, &mut r)?;
+    for level in 0..info.levels.len() as u32 {
+        for (want, queries) in [(1_000.0, 50), (10_000.0, 50), (100_000.0, 20)] {
+            if (info.levels[level as usize].triangles as f64) < 2.0 * want {
+                continue;
+            }
+            window_case(
+                &store,
+                &cdp,
+                "window_query_by_level",
+                level,
+                want,
+                queries,
+                &mut r,
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// `queries` random square windows of `level` sized for about `want` triangles; prints the
+/// latency's median and p99 (the largest of fewer than 100 queries).
+fn window_case(
+    store: &cdp_store::Store,
+    cdp: &Path,
+    case: &str,
+    level: u32,
+    want: f64,
+    queries: usize,
+    r: &mut ChaCha8Rng,
+) -> Result<()> {
+    let info = store.info();
+    let b = info.bounds;
     let total = info.levels[level as usize].triangles as f64;
     let area = (b.max_x - b.min_x) * (b.max_y - b.min_y);
-    let side = (area * 10_000.0 / total).sqrt();
+    let side = (area * want / total).sqrt();
     let mut lat = Vec::new();
     let mut counts = Vec::new();
-    for _ in 0..200 {
+    for _ in 0..queries {
         let x = b.min_x + r.gen::<f64>() * (b.max_x - b.min_x - side);
         let y = b.min_y + r.gen::<f64>() * (b.max_y - b.min_y - side);
         let t = Instant::now();
@@ -213,17 +248,21 @@ fn window_queries(a: &Args) -> Result<()> {
     }
     let mut sorted = lat.clone();
     sorted.sort_by(f64::total_cmp);
+    let n = sorted.len();
+    let p99 = sorted[if n >= 100 { n * 99 / 100 - 1 } else { n - 1 }];
     println!(
         "{}",
         json!({
-            "case": "window_query",
+            "case": case,
             "file": cdp.display().to_string(),
+            "file_bytes": info.file_size,
             "level": level,
+            "target_triangles": want,
             "window_side": round(side, 1),
             "queries": lat.len(),
             "median_triangles": median(counts),
             "median_ms": round(median(lat), 2),
-            "p99_ms": round(sorted[(sorted.len() * 99) / 100 - 1], 2),
+            "p99_ms": round(p99, 2),
         })
     );
     Ok(())

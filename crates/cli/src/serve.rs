@@ -36,8 +36,8 @@ pub struct ServeArgs {
     #[arg(long, default_value = cdp_server::DEFAULT_ADDR, value_name = "IP:PORT")]
     pub addr: SocketAddr,
 
-    /// The largest window answered, in triangles (R*Tree entries meeting the window); a
-    /// larger one is refused with 413.
+    /// The largest window answered, in triangles (an upper bound counted from the
+    /// triangle blocks meeting the window); a larger one is refused with 413.
     #[arg(long, default_value_t = cdp_server::DEFAULT_MAX_TRIANGLES, value_name = "N")]
     pub max_triangles: u64,
 

@@ -12,8 +12,9 @@ use std::process::ExitCode;
 ///
 /// Reads the whole pyramid and checks it (each level a constrained Delaunay triangulation
 /// within its tolerance, lifetimes, links, the per-level figures, ...), and checks the
-/// R*Tree indexes against the tables (one entry per triangle and constraint edge, boxes
-/// containing their vertices, level ranges equal to the lifetimes, no entry without a
+/// blocks and R*Tree indexes (every triangle in exactly one block, every blob decoding to
+/// the points' coordinates, one entry per block and constraint edge, boxes containing
+/// their vertices, level ranges equal to the lifetimes, no entry without its block or
 /// row). Prints every violation, one per line (`level K: ...` for a level's, `index: ...`
 /// for the indexes'), then a summary line.
 #[derive(Args, Debug)]

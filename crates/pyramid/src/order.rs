@@ -150,6 +150,84 @@ fn hilbert_d(mut x: u32, mut y: u32) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::{build, check, BuildOptions};
+
+    /// A bumpy 40 × 40 grid's pyramid of three levels (the builder returns it in storage
+    /// order), and the same pyramid with its triangles and edges numbered backwards.
+    fn built_and_scrambled() -> (Pyramid, Pyramid) {
+        let pts: Vec<[f64; 3]> = (0..1600)
+            .map(|i| {
+                let (x, y) = ((i % 40) as f64, (i / 40) as f64);
+                [
+                    x,
+                    y,
+                    (x * 0.3).sin() * 5.0 + (y * 0.2).cos() * 3.0 + 0.01 * x * y,
+                ]
+            })
+            .collect();
+        let opts = BuildOptions {
+            levels: "10%,3%,1%".parse().unwrap(),
+            ..Default::default()
+        };
+        let p = build(&pts, &opts, &mut |_| {}).unwrap();
+        let mut q = p.clone();
+        let n = q.triangles.len() as u32;
+        q.triangles.reverse();
+        q.edges.reverse();
+        for l in &mut q.links {
+            *l = Link {
+                parent: n - 1 - l.parent,
+                child: n - 1 - l.child,
+            };
+        }
+        q.links.sort_unstable();
+        (p, q)
+    }
+
+    fn sorted<T: Ord + Clone>(v: &[T]) -> Vec<T> {
+        let mut v = v.to_vec();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn storage_order_renumbers_and_keeps_everything() {
+        let (p, scrambled) = built_and_scrambled();
+        let o = into_storage_order(scrambled.clone());
+        // Idempotent, and the builder's output is in storage order already.
+        assert_eq!(into_storage_order(o.clone()), o);
+        assert_eq!(into_storage_order(p.clone()), p);
+        // The same triangles (with their lifetimes), now grouped by lifetime.
+        let key = |t: &crate::Triangle| (t.first_level, t.last_level, t.v);
+        let keys: Vec<_> = o.triangles.iter().map(key).collect();
+        assert_eq!(
+            sorted(&keys),
+            sorted(&scrambled.triangles.iter().map(key).collect::<Vec<_>>())
+        );
+        assert!(o
+            .triangles
+            .windows(2)
+            .all(|w| (w[0].first_level, w[0].last_level) <= (w[1].first_level, w[1].last_level)));
+        // The links join the same triangles as before.
+        let joined = |p: &Pyramid| {
+            let v: Vec<_> = p
+                .links
+                .iter()
+                .map(|l| {
+                    (
+                        p.triangles[l.parent as usize].v,
+                        p.triangles[l.child as usize].v,
+                    )
+                })
+                .collect();
+            sorted(&v)
+        };
+        assert_eq!(joined(&o), joined(&scrambled));
+        assert!(o.links.windows(2).all(|w| w[0] < w[1]));
+        assert_eq!(o.edges.len(), scrambled.edges.len());
+        let violations = check(&o);
+        assert!(violations.is_empty(), "{violations:?}");
+    }
 
     #[test]
     fn hilbert_is_a_bijection_on_a_small_grid() {

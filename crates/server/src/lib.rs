@@ -2,7 +2,7 @@
 //! `cdp serve`: an HTTP server (axum on tokio) of constrained Delaunay pyramid files,
 //! read-only.
 //!
-//! Every answer comes from the file through its R*Trees ([`cdp_store::Store`]), on a
+//! Every answer comes from the file through its R*Trees and blocks ([`cdp_store::Store`]), on a
 //! blocking thread, from one open `Store` checked out of a small pool per file (`Store` is
 //! `Send` but not `Sync`). A file replaced on disk (a rebuild renames a new file over it)
 //! is picked up by the next request; requests in flight finish on the old file. The
@@ -32,7 +32,7 @@ pub use info::info_json;
 
 /// The default address: loopback only.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
-/// The default largest window, in R*Tree entries ([`cdp_store::Store::count_window`]).
+/// The default largest window, in triangles ([`cdp_store::Store::count_window`]).
 pub const DEFAULT_MAX_TRIANGLES: u64 = 200_000;
 /// The default bound of the cache of encoded window answers, in MiB.
 pub const DEFAULT_CACHE_MIB: u64 = 256;
@@ -42,8 +42,8 @@ pub const DEFAULT_CACHE_MIB: u64 = 256;
 pub struct Config {
     /// The pyramid files, served under their file stems.
     pub files: Vec<PathBuf>,
-    /// The largest window a triangles request may ask for, counted as R*Tree entries
-    /// meeting it; more is answered 413.
+    /// The largest window a triangles request may ask for, counted by
+    /// [`cdp_store::Store::count_window`] (an upper bound); more is answered 413.
     pub max_triangles: u64,
     /// The web viewer's directory (`None`: a built-in page saying it is not installed).
     pub web_dir: Option<PathBuf>,

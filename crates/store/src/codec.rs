@@ -138,39 +138,39 @@ impl<'a> Reader<'a> {
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
 
-    fn planar<W: Word>(
-        &mut self,
-        n: usize,
-        mut each: impl FnMut(u64) -> u64,
-    ) -> Result<Vec<W>, String> {
+    /// `n` values of `W::BYTES` byte planes, as u64s.
+    fn planar<W: Word>(&mut self, n: usize) -> Result<Vec<u64>, String> {
         let len = n
             .checked_mul(W::BYTES)
             .ok_or_else(|| format!("{n} values overflow"))?;
         let planes = self.take(len)?;
-        let mut out = Vec::with_capacity(n);
-        for i in 0..n {
-            let mut v = 0u64;
-            for j in 0..W::BYTES {
-                v |= (planes[j * n + i] as u64) << (8 * j);
+        let mut out = vec![0u64; n];
+        // Plane by plane: a loop the compiler vectorizes.
+        for (j, plane) in planes.chunks_exact(n.max(1)).enumerate() {
+            for (o, &b) in out.iter_mut().zip(plane) {
+                *o |= (b as u64) << (8 * j);
             }
-            out.push(W::from_u64(each(v)));
         }
         Ok(out)
     }
 
     /// `n` values written by [`put_plain`].
     pub(crate) fn plain<W: Word>(&mut self, n: usize) -> Result<Vec<W>, String> {
-        self.planar(n, |v| v)
+        Ok(self.planar::<W>(n)?.into_iter().map(W::from_u64).collect())
     }
 
     /// `n` values written by [`put_delta`].
     pub(crate) fn delta<W: Word>(&mut self, n: usize) -> Result<Vec<W>, String> {
         let m = mask(8 * W::BYTES as u32);
         let mut prev = 0u64;
-        self.planar(n, |z| {
-            prev = prev.wrapping_add(unzigzag(z)) & m;
-            prev
-        })
+        Ok(self
+            .planar::<W>(n)?
+            .into_iter()
+            .map(|z| {
+                prev = prev.wrapping_add(unzigzag(z)) & m;
+                W::from_u64(prev)
+            })
+            .collect())
     }
 
     /// `n` f64 values written by [`put_delta`] of their [`bits`].

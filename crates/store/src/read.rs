@@ -421,8 +421,13 @@ impl Store {
         for (first, mesh) in self.blocks(level, bbox)? {
             used.clear();
             used.resize(mesh.vertices.len(), false);
+            // A block inside the window is kept whole, unfiltered.
+            let filter = bbox.filter(|b| {
+                let m = mesh.bbox();
+                !(b[0] <= m[0] && m[2] <= b[2] && b[1] <= m[1] && m[3] <= b[3])
+            });
             for (i, c) in mesh.corners.iter().enumerate() {
-                let keep = match bbox {
+                let keep = match filter {
                     None => true,
                     Some(b) => triangle_meets_box(c.map(|c| xy(mesh.coords[c as usize])), b),
                 };
