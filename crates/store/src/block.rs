@@ -8,7 +8,7 @@ use cdp_pyramid::{Point3, Pyramid};
 /// Triangles per block at most: a block is a run of consecutive ids of one lifetime, cut
 /// into pieces of about this size (measured on the fractal's window queries: see
 /// BENCHMARKS.md, issue 12).
-pub(crate) const BLOCK_TRIANGLES: usize = 1024;
+pub(crate) const BLOCK_TRIANGLES: usize = 512;
 
 /// Points per chunk of the `point_chunks` table.
 pub(crate) const CHUNK_POINTS: usize = 65536;
