@@ -210,7 +210,21 @@ pub(crate) fn decompress(blob: &[u8]) -> Result<Vec<u8>, String> {
     if size > 1 << 30 {
         return Err(format!("zstd frame claims {size} bytes"));
     }
-    zstd::bulk::decompress(blob, size as usize).map_err(|e| format!("zstd: {e}"))
+    // One decompression context per thread, reused: making one costs more than
+    // decompressing a block.
+    thread_local! {
+        static DCTX: std::cell::RefCell<Option<zstd::bulk::Decompressor<'static>>> =
+            const { std::cell::RefCell::new(None) };
+    }
+    DCTX.with(|d| {
+        let mut d = d.borrow_mut();
+        if d.is_none() {
+            *d = Some(zstd::bulk::Decompressor::new().map_err(|e| format!("zstd: {e}"))?);
+        }
+        let d = d.as_mut().expect("made above");
+        d.decompress(blob, size as usize)
+            .map_err(|e| format!("zstd: {e}"))
+    })
 }
 
 #[cfg(test)]

@@ -466,11 +466,21 @@ impl Store {
                 edges.sort_unstable_by_key(|e| e.0);
             }
         }
-        // The edges' end points after the triangles' corners: the stable sort and dedup keep
-        // the blocks' coordinates (bit for bit; an edge row's REAL reads -0.0 as 0.0).
-        vertices.extend(edges.iter().flat_map(|e| [(e.1, e.4[0]), (e.2, e.4[1])]));
-        vertices.sort_by_key(|v| v.0);
+        // A vertex in several blocks has the same coordinates in each.
+        vertices.sort_unstable_by_key(|v| v.0);
         vertices.dedup_by_key(|v| v.0);
+        // The edges' end points that are no triangle's corner: the blocks' coordinates are
+        // kept where both have the point (bit for bit; an edge row's REAL reads -0.0 as 0.0).
+        let mut ends: Vec<(u32, Point3)> = edges
+            .iter()
+            .flat_map(|e| [(e.1, e.4[0]), (e.2, e.4[1])])
+            .filter(|(v, _)| vertices.binary_search_by_key(v, |w| w.0).is_err())
+            .collect();
+        if !ends.is_empty() {
+            vertices.append(&mut ends);
+            vertices.sort_unstable_by_key(|v| v.0);
+            vertices.dedup_by_key(|v| v.0);
+        }
         Ok(LevelMesh {
             level,
             epsilon: li.epsilon,
