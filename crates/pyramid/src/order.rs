@@ -11,6 +11,7 @@
 //! The order is a pure renumbering: the same triangles, edges and links, so every property
 //! of the pyramid (`crate::check`) is untouched.
 
+use crate::geom::bounds;
 use crate::model::{Link, Point3, Pyramid};
 
 /// Renumbers `p`'s triangles and constraint edges into storage order (sorted by
@@ -19,16 +20,7 @@ use crate::model::{Link, Point3, Pyramid};
 pub fn into_storage_order(mut p: Pyramid) -> Pyramid {
     let frame = Frame::of(&p.points);
     let key = |lifetime: (u32, u32), corners: &mut dyn Iterator<Item = u32>| {
-        let mut b = [
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        ];
-        for v in corners {
-            let q = p.points[v as usize];
-            b = [b[0].min(q.x), b[1].min(q.y), b[2].max(q.x), b[3].max(q.y)];
-        }
+        let b = point_box(corners.map(|v| p.points[v as usize]));
         let d = frame.hilbert(0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3]));
         ((lifetime.0 as u64) << 48) | ((lifetime.1 as u64) << 32) | d as u64
     };
@@ -80,6 +72,11 @@ fn empty_edge() -> crate::model::ConstraintEdge {
     }
 }
 
+/// `[min_x, min_y, max_x, max_y]` of the points.
+fn point_box(points: impl Iterator<Item = Point3>) -> [f64; 4] {
+    bounds(points.map(|q| [q.x, q.y, q.x, q.y]))
+}
+
 /// The indices `0..keys.len()` sorted by `(keys[i], i)`.
 fn sorted_by_key(keys: &[u64]) -> Vec<u32> {
     let mut order: Vec<u32> = (0..keys.len() as u32).collect();
@@ -97,15 +94,7 @@ struct Frame {
 
 impl Frame {
     fn of(points: &[Point3]) -> Frame {
-        let mut b = [
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        ];
-        for q in points {
-            b = [b[0].min(q.x), b[1].min(q.y), b[2].max(q.x), b[3].max(q.y)];
-        }
+        let b = point_box(points.iter().copied());
         Frame {
             x0: b[0],
             y0: b[1],

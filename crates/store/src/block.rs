@@ -13,6 +13,25 @@ pub(crate) const BLOCK_TRIANGLES: usize = 512;
 /// Points per chunk of the `point_chunks` table.
 pub(crate) const CHUNK_POINTS: usize = 65536;
 
+/// Appends the x, y and z columns of `points` (f64 bits, delta, one column each).
+fn put_coords(out: &mut Vec<u8>, points: &[Point3]) {
+    put_delta(out, &bits(points.iter().map(|q| q.x)));
+    put_delta(out, &bits(points.iter().map(|q| q.y)));
+    put_delta(out, &bits(points.iter().map(|q| q.z)));
+}
+
+/// `n` points written by [`put_coords`].
+fn read_coords(r: &mut Reader, n: usize) -> Result<Vec<Point3>, String> {
+    let (x, y, z) = (r.f64s(n)?, r.f64s(n)?, r.f64s(n)?);
+    Ok((0..n)
+        .map(|i| Point3 {
+            x: x[i],
+            y: y[i],
+            z: z[i],
+        })
+        .collect())
+}
+
 /// The triangles `first_id .. first_id + count` of a pyramid: one row of
 /// `triangle_blocks`, all of one lifetime.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -102,9 +121,7 @@ pub(crate) fn encode_mesh(m: &Mesh) -> Vec<u8> {
     let mut out = Vec::with_capacity(4 + n * 28 + m.corners.len() * 6);
     put_u32(&mut out, n as u32);
     put_delta(&mut out, &m.vertices);
-    put_delta(&mut out, &bits(m.coords.iter().map(|q| q.x)));
-    put_delta(&mut out, &bits(m.coords.iter().map(|q| q.y)));
-    put_delta(&mut out, &bits(m.coords.iter().map(|q| q.z)));
+    put_coords(&mut out, &m.coords);
     let flat: Vec<u16> = m.corners.iter().flatten().copied().collect();
     put_delta(&mut out, &flat);
     compress(&out)
@@ -117,19 +134,12 @@ pub(crate) fn decode_mesh(blob: &[u8], count: u32) -> Result<Mesh, String> {
     let mut r = Reader::new(&data);
     let n = r.u32()? as usize;
     let vertices: Vec<u32> = r.delta(n)?;
-    let (x, y, z) = (r.f64s(n)?, r.f64s(n)?, r.f64s(n)?);
+    let coords = read_coords(&mut r, n)?;
     let flat: Vec<u16> = r.delta(3 * count as usize)?;
     r.end()?;
     if let Some(c) = flat.iter().find(|&&c| c as usize >= n) {
         return Err(format!("corner index {c} but {n} vertices"));
     }
-    let coords = (0..n)
-        .map(|i| Point3 {
-            x: x[i],
-            y: y[i],
-            z: z[i],
-        })
-        .collect();
     let corners = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     Ok(Mesh {
         vertices,
@@ -198,9 +208,7 @@ pub(crate) fn decode_children(blob: Option<&[u8]>, count: u32) -> Result<Childre
 pub(crate) fn encode_points(p: &Pyramid, first: usize, count: usize) -> Vec<u8> {
     let pts = &p.points[first..first + count];
     let mut out = Vec::with_capacity(count * 28);
-    put_delta(&mut out, &bits(pts.iter().map(|q| q.x)));
-    put_delta(&mut out, &bits(pts.iter().map(|q| q.y)));
-    put_delta(&mut out, &bits(pts.iter().map(|q| q.z)));
+    put_coords(&mut out, pts);
     let levels: Vec<u32> = p.point_first_level[first..first + count]
         .iter()
         .map(|l| l.map_or(0, |l| l + 1))
@@ -216,15 +224,8 @@ pub(crate) fn decode_points(
 ) -> Result<(Vec<Point3>, Vec<Option<u32>>), String> {
     let data = decompress(blob)?;
     let mut r = Reader::new(&data);
-    let (x, y, z) = (r.f64s(count)?, r.f64s(count)?, r.f64s(count)?);
+    let pts = read_coords(&mut r, count)?;
     let levels: Vec<u32> = r.plain(count)?;
     r.end()?;
-    let pts = (0..count)
-        .map(|i| Point3 {
-            x: x[i],
-            y: y[i],
-            z: z[i],
-        })
-        .collect();
     Ok((pts, levels.iter().map(|&l| l.checked_sub(1)).collect()))
 }

@@ -18,35 +18,21 @@ pub(crate) trait Word: Copy {
     fn from_u64(v: u64) -> Self;
 }
 
-impl Word for u16 {
-    const BYTES: usize = 2;
-    fn to_u64(self) -> u64 {
-        self as u64
-    }
-    fn from_u64(v: u64) -> Self {
-        v as u16
-    }
+macro_rules! word {
+    ($($t:ty),*) => {$(
+        impl Word for $t {
+            const BYTES: usize = std::mem::size_of::<$t>();
+            fn to_u64(self) -> u64 {
+                self as u64
+            }
+            fn from_u64(v: u64) -> Self {
+                v as $t
+            }
+        }
+    )*};
 }
 
-impl Word for u32 {
-    const BYTES: usize = 4;
-    fn to_u64(self) -> u64 {
-        self as u64
-    }
-    fn from_u64(v: u64) -> Self {
-        v as u32
-    }
-}
-
-impl Word for u64 {
-    const BYTES: usize = 8;
-    fn to_u64(self) -> u64 {
-        self
-    }
-    fn from_u64(v: u64) -> Self {
-        v
-    }
-}
+word!(u16, u32, u64);
 
 /// `d mod 2^bits` zigzag mapped: 0, -1, 1, -2, ... become 0, 1, 2, 3, ...
 fn zigzag(d: u64, bits: u32) -> u64 {

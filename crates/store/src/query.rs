@@ -1,7 +1,7 @@
 //! Point queries and the consistency check of the blocks and their R*Tree indexes.
 
 use crate::block;
-use crate::read::{blob, opt_blob, xy};
+use crate::read::{blob, opt_blob, BLOCKS_IN_ORDER_SQL};
 use crate::{Store, StoreError};
 use cdp_pyramid::geom::height_in_triangle;
 use cdp_pyramid::Point3;
@@ -142,10 +142,7 @@ impl Store {
         let mut entries = self.entries("triangle_blocks_rtree")?;
         let mut next = 0i64;
         let mut links = 0u64;
-        let mut st = self.conn.prepare(
-            "SELECT first_id, count, first_level, last_level, mesh, children
-             FROM triangle_blocks ORDER BY first_id",
-        )?;
+        let mut st = self.conn.prepare(BLOCKS_IN_ORDER_SQL)?;
         let mut rows = st.query([])?;
         while let Some(r) = rows.next()? {
             let (first, count): (i64, i64) = (r.get(0)?, r.get(1)?);
@@ -201,13 +198,7 @@ impl Store {
                     )),
                     _ => out.push(format!("{name}: vertex {v} is not a point")),
                 }
-                let p = xy(*q);
-                exact = [
-                    exact[0].min(p.x),
-                    exact[1].min(p.y),
-                    exact[2].max(p.x),
-                    exact[3].max(p.y),
-                ];
+                exact = grow(exact, q.x, q.y);
             }
             let e = match entries.remove(&first).as_deref() {
                 None | Some([]) => {
@@ -237,13 +228,7 @@ impl Store {
                 c.links
             ));
         }
-        let mut orphans: Vec<i64> = entries.into_keys().collect();
-        orphans.sort_unstable();
-        out.extend(
-            orphans
-                .into_iter()
-                .map(|id| format!("triangle_blocks_rtree: entry {id} has no block")),
-        );
+        orphans(entries, "triangle_blocks_rtree", "has no block", out);
         Ok(())
     }
 
@@ -278,12 +263,7 @@ impl Store {
                                 "{name}: end point {v} at {row:?}, the point is at {p:?}"
                             ));
                         }
-                        exact = [
-                            exact[0].min(p.x),
-                            exact[1].min(p.y),
-                            exact[2].max(p.x),
-                            exact[3].max(p.y),
-                        ];
+                        exact = grow(exact, p.x, p.y);
                     }
                     _ => out.push(format!("{name}: end point {v} is not a point")),
                 }
@@ -297,15 +277,24 @@ impl Store {
                 )),
             }
         }
-        let mut orphans: Vec<i64> = entries.into_keys().collect();
-        orphans.sort_unstable();
-        out.extend(
-            orphans
-                .into_iter()
-                .map(|id| format!("edges_rtree: entry {id} has no row in edges")),
-        );
+        orphans(entries, "edges_rtree", "has no row in edges", out);
         Ok(())
     }
+}
+
+/// One message per entry left in `entries` (those nothing claimed), by id.
+fn orphans(entries: HashMap<i64, Vec<Box6>>, tree: &str, what: &str, out: &mut Vec<String>) {
+    let mut ids: Vec<i64> = entries.into_keys().collect();
+    ids.sort_unstable();
+    out.extend(
+        ids.into_iter()
+            .map(|id| format!("{tree}: entry {id} {what}")),
+    );
+}
+
+/// `b` grown to hold the point `(x, y)`.
+fn grow(b: [f64; 4], x: f64, y: f64) -> [f64; 4] {
+    [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)]
 }
 
 /// Checks one R*Tree entry `e` against the exact box `[min_x, min_y, max_x, max_y]` of what

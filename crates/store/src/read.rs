@@ -120,6 +120,10 @@ pub(crate) const BLOCK_RTREE_SQL: &str = "SELECT b.first_id, b.count, b.mesh
      WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
        AND r.min_level <= ?5 AND r.max_level >= ?5
        AND b.first_level <= ?5 AND b.last_level >= ?5";
+/// Every block, whole, in id order.
+pub(crate) const BLOCKS_IN_ORDER_SQL: &str =
+    "SELECT first_id, count, first_level, last_level, mesh, children
+     FROM triangle_blocks ORDER BY first_id";
 const BLOCK_LEVEL_SQL: &str = "SELECT first_id, count, mesh FROM triangle_blocks
      WHERE first_level <= ?1 AND last_level >= ?1 ORDER BY first_id";
 const EDGE_RTREE_SQL: &str = "SELECT e.id, e.a, e.b, e.kind, e.ax, e.ay, e.az, e.bx, e.by, e.bz
@@ -611,10 +615,7 @@ impl Store {
         let mut triangles = Vec::with_capacity(c.triangles as usize);
         let mut links = Vec::with_capacity(c.links as usize);
         {
-            let mut st = self.conn.prepare(
-                "SELECT first_id, count, first_level, last_level, mesh, children
-                 FROM triangle_blocks ORDER BY first_id",
-            )?;
+            let mut st = self.conn.prepare(BLOCKS_IN_ORDER_SQL)?;
             let mut rows = st.query([])?;
             while let Some(r) = rows.next()? {
                 let (first, count): (u32, u32) = (r.get(0)?, r.get(1)?);
