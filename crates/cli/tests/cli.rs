@@ -504,34 +504,45 @@ fn corrupted(dir: &Path, name: &str, sql: &str) -> PathBuf {
 #[test]
 fn validate_reports_a_corrupt_file() {
     let dir = tempfile::tempdir().unwrap();
-    // Triangle 10 gets a vertex far away: a different triangle, an R*Tree box that no
-    // longer holds it.
+    // Two blocks of one lifetime and size, far apart in id (so in space), swap their
+    // meshes: other triangles in each place, R*Tree boxes that no longer hold them.
     let c: rusqlite::Connection = rusqlite::Connection::open(shared_file()).unwrap();
-    let far: i64 = c
+    let (a, b): (i64, i64) = c
         .query_row(
-            "SELECT id FROM points WHERE first_level IS NOT NULL ORDER BY id DESC LIMIT 1",
+            "SELECT x.first_id, y.first_id FROM triangle_blocks AS x JOIN triangle_blocks AS y
+               ON x.count = y.count AND x.first_level = y.first_level
+              AND x.last_level = y.last_level AND x.first_id < y.first_id
+             ORDER BY y.first_id - x.first_id DESC LIMIT 1",
             [],
-            |r| r.get(0),
+            |r| Ok((r.get(0)?, r.get(1)?)),
         )
         .unwrap();
-    let t: i64 = c
+    let (second, finest_end): (i64, i64) = c
         .query_row(
-            "SELECT id FROM triangles WHERE a <> ?1 AND b <> ?1 AND c <> ?1 ORDER BY id LIMIT 1",
-            [far],
-            |r| r.get(0),
+            "SELECT (SELECT first_id FROM triangle_blocks ORDER BY first_id LIMIT 1 OFFSET 1),
+                    (SELECT first_id FROM triangle_blocks WHERE last_level < 5 ORDER BY first_id LIMIT 1)",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?)),
         )
         .unwrap();
     drop(c);
     let bad = corrupted(
         dir.path(),
-        "vertex.cdp",
-        &format!("UPDATE triangles SET a = {far} WHERE id = {t};"),
+        "swapped.cdp",
+        &format!(
+            "UPDATE triangle_blocks SET mesh = CASE first_id
+                WHEN {a} THEN (SELECT mesh FROM triangle_blocks WHERE first_id = {b})
+                ELSE (SELECT mesh FROM triangle_blocks WHERE first_id = {a}) END
+             WHERE first_id IN ({a}, {b});"
+        ),
     );
     let o = cdp(&["validate", s(&bad)]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let out = stdout(&o);
     assert!(
-        out.contains(&format!("index: triangle {t}: triangles_rtree box")),
+        out.contains(&format!(
+            "index: triangle block {a}: triangle_blocks_rtree box"
+        )),
         "{out}"
     );
     assert!(out.lines().any(|l| l.starts_with("level ")), "{out}");
@@ -545,27 +556,30 @@ fn validate_reports_a_corrupt_file() {
     let bad = corrupted(
         dir.path(),
         "rtree.cdp",
-        "DELETE FROM triangles_rtree WHERE id = 42;",
+        &format!("DELETE FROM triangle_blocks_rtree WHERE id = {second};"),
     );
     let o = cdp(&["validate", s(&bad)]);
     assert_eq!(o.status.code(), Some(1));
     let out = stdout(&o);
     assert_eq!(
         out.lines().next().unwrap(),
-        "index: triangle 42: no entry in triangles_rtree",
+        format!("index: triangle block {second}: no entry in triangle_blocks_rtree"),
         "{out}"
     );
     // A lifetime changed in the table only.
     let bad = corrupted(
         dir.path(),
         "life.cdp",
-        "UPDATE triangles SET first_level = first_level + 1 WHERE id = 7 AND first_level < last_level;
-         UPDATE triangles SET last_level = last_level + 1 WHERE id = 7 AND last_level < 5;",
+        &format!(
+            "UPDATE triangle_blocks SET last_level = last_level + 1 WHERE first_id = {finest_end};"
+        ),
     );
     let o = cdp(&["validate", s(&bad)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
-        stdout(&o).contains("index: triangle 7: triangles_rtree level range"),
+        stdout(&o).contains(&format!(
+            "index: triangle block {finest_end}: triangle_blocks_rtree level range"
+        )),
         "{}",
         stdout(&o)
     );
