@@ -50,13 +50,20 @@ pub fn into_storage_order(mut p: Pyramid) -> Pyramid {
         .iter()
         .map(|&i| std::mem::replace(&mut edges[i as usize], empty_edge()))
         .collect();
-    for l in &mut p.links {
+    // The renumbered links as (parent, child) packed in one u64: sorted in the same
+    // order, compared faster.
+    let mut packed: Vec<u64> = p
+        .links
+        .iter()
+        .map(|l| ((new_id[l.parent as usize] as u64) << 32) | new_id[l.child as usize] as u64)
+        .collect();
+    packed.sort_unstable();
+    for (l, k) in p.links.iter_mut().zip(packed) {
         *l = Link {
-            parent: new_id[l.parent as usize],
-            child: new_id[l.child as usize],
+            parent: (k >> 32) as u32,
+            child: k as u32,
         };
     }
-    p.links.sort_unstable();
     p
 }
 
@@ -79,9 +86,10 @@ fn point_box(points: impl Iterator<Item = Point3>) -> [f64; 4] {
 
 /// The indices `0..keys.len()` sorted by `(keys[i], i)`.
 fn sorted_by_key(keys: &[u64]) -> Vec<u32> {
-    let mut order: Vec<u32> = (0..keys.len() as u32).collect();
-    order.sort_unstable_by_key(|&i| (keys[i as usize], i));
-    order
+    // The pairs themselves sorted (not indices compared through `keys`: no cache misses).
+    let mut pairs: Vec<(u64, u32)> = keys.iter().zip(0..).map(|(&k, i)| (k, i)).collect();
+    pairs.sort_unstable();
+    pairs.into_iter().map(|(_, i)| i).collect()
 }
 
 /// The points' bounding box, mapped onto the 2^16 × 2^16 cells of the Hilbert curve.
