@@ -33,6 +33,7 @@ use crate::generalize::GeneralizeOptions;
 use crate::geom::convex_hull;
 use crate::levels::{LevelError, LevelSpec};
 use crate::model::{Bounds, LevelInfo, Meta, Point3, Pyramid, Segment};
+use crate::order::into_storage_order;
 use constraints::Constraints;
 use profile::Profile;
 pub use raster::GridLayout;
@@ -169,7 +170,8 @@ pub fn build_owned(
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
-    Ok(run(points, opts, progress, &Part::default())?.0)
+    let pyramid = run(points, opts, progress, &Part::default())?.0;
+    Ok(Profile::from_env().time(|| "order".into(), || into_storage_order(pyramid)))
 }
 
 /// Which part of a build to make (the whole by default): a tiled build makes the coarse

@@ -11,6 +11,7 @@ mod grid;
 pub mod levels;
 mod merge;
 pub mod model;
+pub mod order;
 pub mod query;
 pub mod tiled;
 
@@ -18,5 +19,6 @@ pub use build::{build, build_owned, BuildError, BuildOptions, GridLayout, Progre
 pub use check::{check, Violation};
 pub use levels::{LevelError, LevelSpec, Tolerance};
 pub use model::*;
+pub use order::into_storage_order;
 pub use query::Index;
 pub use tiled::{build_tiled, Tiling};

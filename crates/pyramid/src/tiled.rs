@@ -17,6 +17,7 @@ use crate::levels::{LevelSpec, Tolerance};
 use crate::merge::{merge, TilePyramid};
 use crate::model::LevelInfo;
 use crate::model::Pyramid;
+use crate::order::into_storage_order;
 
 /// The coarse levels of a tiled build are built for all the data at once while they have
 /// fewer vertices than this per tile: below it the tiles' own hulls and seams cost a level
@@ -203,7 +204,7 @@ pub fn build_tiled(
         build_part(points.clone(), &tile_opts, &coarse_part)?.0
     };
     if coarse.levels.len() == eps.len() {
-        return Ok(coarse);
+        return Ok(into_storage_order(coarse));
     }
     let forced: Vec<(u32, u32)> = coarse
         .point_first_level
@@ -263,7 +264,8 @@ pub fn build_tiled(
     if let Some(params) = meta.build_params.as_object_mut() {
         params.insert("tiles".into(), total.into());
     }
-    merge(points, built, coarse, &eps, bounds, meta, progress)
+    let merged = merge(points, built, coarse, &eps, bounds, meta, progress)?;
+    Ok(into_storage_order(merged))
 }
 
 /// The window of the grid `g` that the tile's points (ascending ids) are, if they are all
