@@ -125,7 +125,8 @@ pub struct BuildArgs {
 
     /// Divide & conquer (paper §3): build tiles of at most N × N points (N² points of
     /// scattered input) on their own and merge them level by level. A size larger than the
-    /// data means one tile, as without it. Not with breaklines yet.
+    /// data means one tile, as without it. Breakline segments that join two tiles become
+    /// constraints in the merge; generalized constraints are found within tiles only.
     #[arg(long, value_name = "N")]
     pub tile_size: Option<usize>,
 

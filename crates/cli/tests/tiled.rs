@@ -4,15 +4,17 @@ mod common;
 use common::*;
 
 #[test]
-fn a_tiled_build_validates_and_does_not_depend_on_the_threads() {
+fn a_tiled_build_with_breaklines_validates_and_does_not_depend_on_the_threads() {
     let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let mut levels = Vec::new();
     for threads in ["1", "2"] {
         let file = dir.path().join(format!("j{threads}.cdp"));
-        let input = data("jacksboro.tif");
+        let (input, lines) = (data("jacksboro.tif"), data("jacksboro-streams.geojson"));
         let args = [
             "build",
             s(&input),
+            "--breaklines",
+            s(&lines),
             "-o",
             s(&file),
             "--tile-size",
@@ -54,29 +56,14 @@ fn a_tiled_build_validates_and_does_not_depend_on_the_threads() {
 }
 
 #[test]
-fn tiles_with_breaklines_are_refused_clearly() {
+fn tiles_too_small_are_refused_clearly() {
     let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let file = dir.path().join("j.cdp");
-    let (input, lines) = (data("jacksboro.tif"), data("jacksboro-streams.geojson"));
-    let args = [
-        "build",
-        s(&input),
-        "--breaklines",
-        s(&lines),
-        "-o",
-        s(&file),
-        "--tile-size",
-        "100",
-    ];
-    let err = fails(&cdp(&args), 1);
-    assert!(
-        err.contains("not supported yet") && err.contains("--tile-size"),
-        "{err}"
-    );
-    assert!(!file.exists());
+    let input = data("jacksboro.tif");
     let err = fails(
         &cdp(&["build", s(&input), "-o", s(&file), "--tile-size", "1"]),
         1,
     );
     assert!(err.contains("--tile-size must be at least 2"), "{err}");
+    assert!(!file.exists());
 }

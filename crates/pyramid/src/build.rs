@@ -40,7 +40,7 @@ pub use raster::GridLayout;
 use raster::Raster;
 use records::{RecordFigures, Records, Vertices, TOP};
 use refine::Candidates;
-use rivers::ErrorWeights;
+pub(crate) use rivers::ErrorWeights;
 
 pub use rivers::{DEFAULT_LINE_TOLERANCE, DEFAULT_RIVER_TOLERANCE};
 
@@ -170,8 +170,38 @@ pub fn build_owned(
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
-    let pyramid = run(points, opts, progress, &Part::default())?.0;
+    let (points, segments) = prepared(points, opts, progress)?;
+    build_prepared(points, segments, opts, progress)
+}
+
+/// [`build_owned`] of points and segments [`prepared`] already.
+pub(crate) fn build_prepared(
+    points: Vec<[f64; 3]>,
+    segments: Vec<Segment>,
+    opts: &BuildOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Pyramid, BuildError> {
+    let pyramid = run(points, segments, opts, progress, &Part::default())?.0;
     Ok(Profile::from_env().time(|| "order".into(), || into_storage_order(pyramid)))
+}
+
+/// The points S and segments L of a build: the breaklines merged into the points (paper
+/// §2.1), checked first for non-finite points.
+pub(crate) fn prepared(
+    points: Vec<[f64; 3]>,
+    opts: &BuildOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(Vec<[f64; 3]>, Vec<Segment>), BuildError> {
+    if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+        return Err(BuildError::NonFinite { index });
+    }
+    if opts.breaklines.is_empty() {
+        return Ok((points, Vec::new()));
+    }
+    let prepared = prepare(&points, &opts.breaklines, &opts.breakline_options)?;
+    drop(points);
+    progress(&Progress::Breaklines(prepared.report.clone()));
+    Ok((prepared.points, prepared.segments))
 }
 
 /// Which part of a build to make (the whole by default): a tiled build makes the coarse
@@ -185,42 +215,58 @@ pub(crate) struct Part<'a> {
     pub(crate) forced: &'a [(u32, u32)],
     /// Stop after the first level this says yes to.
     pub(crate) stop: Option<&'a dyn Fn(&LevelInfo) -> bool>,
+    /// The error weights of the points (those of the whole build, for a tile), instead of
+    /// the weights of the part's own segments.
+    pub(crate) weights: Option<&'a ErrorWeights>,
 }
 
 /// A part of a build (see [`Part`]): the pyramid of its levels (those before `start` are
-/// not in it) and, if asked for, its records' figures (`None` where they are not kept per
-/// triangle: a grid with breaklines).
+/// not in it) and, if asked for, its records' figures.
+/// Its points and segments are prepared already ([`prepared`]).
 pub(crate) fn build_part(
     points: Vec<[f64; 3]>,
+    segments: Vec<Segment>,
     opts: &BuildOptions,
     part: &Part,
 ) -> Result<(Pyramid, Option<RecordFigures>), BuildError> {
-    run(points, opts, &mut |_| {}, part)
+    run(points, segments, opts, &mut |_| {}, part)
+}
+
+/// The weights of a build's points (see [`ErrorWeights`]).
+pub(crate) fn error_weights(
+    points: &[[f64; 3]],
+    segments: &[Segment],
+    eps: &[f64],
+    opts: &BuildOptions,
+) -> ErrorWeights {
+    let z: Vec<f64> = points.iter().map(|p| p[2]).collect();
+    ErrorWeights::new(
+        points.len(),
+        segments,
+        &z,
+        opts.line_tolerance,
+        opts.river_tolerance,
+        eps,
+    )
 }
 
 fn run(
     points: Vec<[f64; 3]>,
+    segments: Vec<Segment>,
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
     part: &Part,
 ) -> Result<(Pyramid, Option<RecordFigures>), BuildError> {
-    if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
-        return Err(BuildError::NonFinite { index });
-    }
-    let (points, segments): (Vec<[f64; 3]>, Vec<Segment>) = if opts.breaklines.is_empty() {
-        (points, Vec::new())
-    } else {
-        let prepared = prepare(&points, &opts.breaklines, &opts.breakline_options)?;
-        drop(points);
-        progress(&Progress::Breaklines(prepared.report.clone()));
-        (prepared.points, prepared.segments)
-    };
     let bounds = bounds_of(&points);
     let eps = opts.levels.resolve(bounds.max_z - bounds.min_z)?;
     let profile = Profile::from_env();
+    let weights = match part.weights {
+        Some(w) => w.clone(),
+        None => error_weights(&points, &segments, &eps, opts),
+    };
     let mut b = profile.time(
         || "init".into(),
-        || Builder::new(points, segments, &eps, opts),
+        || Builder::new(points, segments, weights, &eps, opts),
     )?;
     if part.record_figures {
         b.figures = Some(RecordFigures::default());
@@ -230,7 +276,7 @@ fn run(
     for (i, &e) in eps.iter().enumerate().skip(part.start) {
         let level = i as u32;
         let name = |phase: &str| format!("level {i}: {phase}");
-        profile.time(|| name("rivers"), || b.update_rivers(e))?;
+        profile.time(|| name("rivers"), || b.update_rivers(i))?;
         profile.time(|| name("refine"), || b.refine(level, e, progress))?;
         let (radius, gamma) = profile.time(
             || name("generalize"),
@@ -317,6 +363,7 @@ impl Builder {
     fn new(
         points: Vec<[f64; 3]>,
         segments: Vec<Segment>,
+        weights: ErrorWeights,
         eps: &[f64],
         opts: &BuildOptions,
     ) -> Result<Builder, BuildError> {
@@ -332,14 +379,6 @@ impl Builder {
         let raster = opts.grid.and_then(|g| Raster::new(g, &points));
         let n = points.len();
         drop(points);
-        let weights = ErrorWeights::new(
-            n,
-            &segments,
-            &z,
-            opts.line_tolerance,
-            opts.river_tolerance,
-            eps[0],
-        );
         let hull_ids: Vec<VertexId> = hull.iter().map(|&i| VertexId(i)).collect();
         let mut cdt = Cdt::from_convex_polygon(xy, z, &hull_ids)
             .map_err(|e| BuildError::Degenerate(e.to_string()))?;
@@ -378,13 +417,13 @@ impl Builder {
         self.records.grow(n);
     }
 
-    /// At the start of a level of tolerance `eps`: the lines that stop being rivers go back
-    /// to the line tolerance, and the triangles holding their vertices are looked at again.
-    fn update_rivers(&mut self, eps: f64) -> Result<(), BuildError> {
+    /// At the start of level `level`: the lines that stop being rivers go back to the line
+    /// tolerance, and the triangles holding their vertices are looked at again.
+    fn update_rivers(&mut self, level: usize) -> Result<(), BuildError> {
         if !self.weights.has_rivers() {
             return Ok(());
         }
-        let gone = self.weights.update(self.cdt.heights(), eps);
+        let gone = self.weights.update(level);
         self.rescan_around(gone.iter().flatten().copied())
     }
 
@@ -424,9 +463,12 @@ impl Builder {
             self.candidates
                 .figures(&self.cdt, &self.vertices, &live, has_lines);
         // For a tile, the figures of every live triangle (those of the new records are kept).
-        let live_figures: Option<Vec<(f64, f64)>> = self.figures.as_ref().and_then(|_| {
+        let live_figures: Option<Vec<f64>> = self.figures.as_ref().map(|_| {
             live.iter()
-                .map(|&t| self.candidates.triangle_figures(&self.cdt, t, has_lines))
+                .map(|&t| {
+                    self.candidates
+                        .triangle_figure(&self.cdt, &self.vertices, t, has_lines)
+                })
                 .collect()
         });
         if last {
@@ -434,25 +476,20 @@ impl Builder {
             self.vertices.free_bits();
         }
         let new = self.records.open(&self.cdt, &live, level);
-        match (&mut self.figures, live_figures) {
-            (Some(f), Some(live_figures)) => {
-                let rec = |i: usize| self.records.record_of(live[i].index());
-                f.of.resize(self.records.sizes().0, (0.0, 0.0));
-                for &i in &new {
-                    f.of[rec(i) as usize] = live_figures[i];
-                }
-                let mut order: Vec<usize> = (0..live.len()).collect();
-                let larger =
-                    |i: &usize, j: &usize| live_figures[*j].0.total_cmp(&live_figures[*i].0);
-                if order.len() > TOP {
-                    order.select_nth_unstable_by(TOP, larger);
-                    order.truncate(TOP);
-                }
-                order.sort_by(larger);
-                f.top.push(order.into_iter().map(rec).collect());
+        if let (Some(f), Some(live_figures)) = (&mut self.figures, live_figures) {
+            let rec = |i: usize| self.records.record_of(live[i].index());
+            f.of.resize(self.records.sizes().0, 0.0);
+            for &i in &new {
+                f.of[rec(i) as usize] = live_figures[i];
             }
-            (Some(_), None) => self.figures = None,
-            _ => {}
+            let mut order: Vec<usize> = (0..live.len()).collect();
+            let larger = |i: &usize, j: &usize| live_figures[*j].total_cmp(&live_figures[*i]);
+            if order.len() > TOP {
+                order.select_nth_unstable_by(TOP, larger);
+                order.truncate(TOP);
+            }
+            order.sort_by(larger);
+            f.top.push(order.into_iter().map(rec).collect());
         }
         self.records.link_replaced(&self.cdt, level);
         self.records

@@ -133,6 +133,43 @@ fn separates(a: [Point; 3], b: [Point; 3]) -> bool {
     })
 }
 
+/// Whether the closed segment pq meets the interior of the counter-clockwise triangle `t`
+/// (exact): no edge line of `t` has the segment in its closed outer half-plane and the
+/// segment's line does not have `t` in one of its closed half-planes.
+pub fn segment_crosses_triangle(t: [Point; 3], p: Point, q: Point) -> bool {
+    use Orientation::*;
+    let outside = (0..3).any(|k| {
+        let (a, b) = (t[k], t[(k + 1) % 3]);
+        orient(a, b, p) != CounterClockwise && orient(a, b, q) != CounterClockwise
+    });
+    if outside {
+        return false;
+    }
+    let sides = t.map(|v| orient(p, q, v));
+    !(sides.iter().all(|&o| o != CounterClockwise) || sides.iter().all(|&o| o != Clockwise))
+}
+
+/// Whether the closed segments ab and cd meet anywhere but at an end they share: a
+/// crossing, a touch, or an overlap along a common line (exact).
+pub fn segments_cross(a: Point, b: Point, c: Point, d: Point) -> bool {
+    let shared = [(a, b, c, d), (a, b, d, c), (b, a, c, d), (b, a, d, c)]
+        .into_iter()
+        .find(|(s, _, t, _)| s == t);
+    match shared {
+        // From the shared end s, the other ends u and w: they meet elsewhere only along one
+        // line in one direction (comparisons of floats are exact).
+        Some((s, u, _, w)) => {
+            let same = |x: f64, y: f64| {
+                (x > 0.0 && y > 0.0) || (x < 0.0 && y < 0.0) || (x == 0.0 && y == 0.0)
+            };
+            orient(s, u, w) == Orientation::Collinear
+                && same(u.x - s.x, w.x - s.x)
+                && same(u.y - s.y, w.y - s.y)
+        }
+        None => segments_meet(a, b, c, d),
+    }
+}
+
 /// The vertices of the convex hull of `points`, counter-clockwise, without collinear
 /// points, found with exact orientation tests. Fewer than three when the points do not
 /// span an area.

@@ -13,7 +13,21 @@
 //! region's. Its data points are measured against it: the **seam repair** makes the worst
 //! point of every region triangle above ε_i a vertex (of level i and, for nesting, of every
 //! finer one), drops the tile triangles whose circumcircles hold it, and triangulates the
-//! region again, until no data point is above ε_i.
+//! region again, until no data point is above ε_i (a breakline vertex's error weighted by
+//! its line or river tolerance, as the builder weighs it).
+//!
+//! # Constraints
+//! A tile holds the segments of L with both ends in it, and its CDT their constraints and
+//! its own generalized ones. Dropping a tile triangle for a foreign vertex ignores
+//! visibility, which only drops more. A segment of L with both ends possible vertices of
+//! the level that no tile holds **joins** (its ends are in two tiles, or a seam repair took
+//! one): the tile triangles it crosses are dropped, and the tiles' generalized edges it
+//! meets are discarded (paper §3), with every tile triangle whose circumcircle meets them
+//! (without the edge a point behind it may be seen from them; they are connected to the two
+//! triangles at it). The seam region is triangulated with the joining segments and the
+//! tiles' constraint edges inside it as constraints; a generalized edge that a vertex of the
+//! region splits is discarded too. Generalized constraints across seams are not searched
+//! for yet.
 //!
 //! # Across levels
 //! The work of a level is in proportion to what changes: a kept tile triangle carries a
@@ -28,18 +42,21 @@
 //! repair; it stays a vertex of every finer level (the region's vertices include those taken
 //! before, and a vertex a tile lacks drops the triangles around it).
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use cdp_cdt::{Cdt, Location, Point, TriangleId, VertexId};
 
 use crate::build::profile::Profile;
 use crate::build::records::{canonical, RecordFigures};
-use crate::build::{BuildError, Progress};
+use crate::build::{BuildError, ErrorWeights, Progress};
 use crate::geom::{
-    bbox, bounds, convex_hull, in_closed_triangle, interpolate, overlap, point_in_box, TriangleGrid,
+    bbox, bounds, convex_hull, in_closed_triangle, interpolate, overlap, point_in_box,
+    segment_crosses_triangle, segments_cross, TriangleGrid,
 };
 use crate::grid::{CellGrid, Layout};
-use crate::model::{Bounds, LevelInfo, Link, Meta, Point3, Pyramid, Triangle};
+use crate::model::{
+    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Segment, Triangle,
+};
 use cdp_cdt::predicates::{orient, Orientation};
 
 /// No point, no level, no record.
@@ -62,8 +79,11 @@ pub(crate) struct TilePyramid {
 /// # Errors
 /// [`BuildError::Degenerate`] if a seam region cannot be triangulated (it always can for
 /// valid tiles).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn merge(
     points: Vec<[f64; 3]>,
+    segments: Vec<Segment>,
+    weights: ErrorWeights,
     tiles: Vec<TilePyramid>,
     coarse: Pyramid,
     eps: &[f64],
@@ -74,25 +94,9 @@ pub(crate) fn merge(
     let profile = Profile::from_env();
     let mut m = profile.time(
         || "merge: init".into(),
-        || Merger::new(&points, &tiles, &coarse),
+        || Merger::new(&points, segments, weights, &tiles, &coarse),
     );
-    for (k, t) in tiles.iter().enumerate() {
-        for (i, info) in t
-            .pyramid
-            .levels
-            .iter()
-            .enumerate()
-            .skip(coarse.levels.len())
-        {
-            if info.max_error > eps[i] {
-                eprintln!(
-                    "DEBUG tile {k} level {i}: max {} > eps {}",
-                    info.max_error, eps[i]
-                );
-            }
-        }
-    }
-    let mut levels = coarse.levels;
+    let mut levels = coarse.levels.clone();
     for (i, &e) in eps.iter().enumerate().skip(levels.len()) {
         progress(&Progress::Merging {
             level: i,
@@ -119,6 +123,12 @@ pub(crate) fn merge(
     let mut links = std::mem::take(&mut m.links);
     links.sort_unstable();
     links.dedup();
+    let mut edges = std::mem::take(&mut m.edges);
+    for e in &mut edges {
+        if e.last_level == NONE {
+            e.last_level = last;
+        }
+    }
     Ok(Pyramid {
         levels,
         bounds: bounds_of_data,
@@ -133,9 +143,9 @@ pub(crate) fn merge(
             .collect(),
         point_first_level,
         triangles,
-        edges: Vec::new(),
+        edges,
         links,
-        segments: Vec::new(),
+        segments: m.segments,
     })
 }
 
@@ -161,6 +171,8 @@ struct Tile<'a> {
     merged: Vec<u32>,
     /// Per record: whether it is dropped at the level being merged.
     dropped: Vec<bool>,
+    /// The tile's constraint edges over data point ids, with their lifetimes.
+    edges: Vec<ConstraintEdge>,
 }
 
 impl<'a> Tile<'a> {
@@ -195,6 +207,17 @@ impl<'a> Tile<'a> {
         }
         let by_first = by_first.into_iter().map(|i| src.ids[i as usize]).collect();
         let n = tris.len();
+        let global = |v: u32| src.ids[v as usize];
+        let edges = p
+            .edges
+            .iter()
+            .map(|e| ConstraintEdge {
+                a: global(e.a),
+                b: global(e.b),
+                path: e.path.iter().map(|&v| global(v)).collect(),
+                ..e.clone()
+            })
+            .collect();
         Tile {
             src,
             hull: hull_boundary(&src.ids, xy),
@@ -207,6 +230,7 @@ impl<'a> Tile<'a> {
             start,
             merged: vec![NONE; n],
             dropped: vec![false; n],
+            edges,
         }
     }
 
@@ -265,6 +289,23 @@ fn hull_boundary(ids: &[u32], xy: &[Point]) -> Vec<u32> {
 /// and its tile and tile record when its tile ended it.
 type Ending = HashMap<[u32; 3], (u32, Option<(u32, u32)>)>;
 
+/// A constraint edge by what it is: its ends (smaller first), kind, lines and path (from the
+/// smaller end).
+type EdgeKey = (u32, u32, EdgeKind, Vec<i64>, Vec<u32>);
+
+fn edge_key(e: &ConstraintEdge) -> EdgeKey {
+    let mut path = e.path.clone();
+    if e.a > e.b {
+        path.reverse();
+    }
+    (e.a.min(e.b), e.a.max(e.b), e.kind, e.line_ids.clone(), path)
+}
+
+/// An undirected edge: its ends, smaller first.
+fn undirected(a: u32, b: u32) -> (u32, u32) {
+    (a.min(b), a.max(b))
+}
+
 /// The state of a merge.
 struct Merger<'a> {
     xy: Vec<Point>,
@@ -291,6 +332,21 @@ struct Merger<'a> {
     region_before: HashMap<[u32; 3], u32>,
     /// The tile records dropped at the level before: (tile, record).
     dropped_before: Vec<(u32, u32)>,
+    /// The breakline segments L and the error weights of the data points.
+    segments: Vec<Segment>,
+    weights: ErrorWeights,
+    /// The merged constraint edge records, and those alive at the level before by what
+    /// they are.
+    edges: Vec<ConstraintEdge>,
+    open_edges: HashMap<EdgeKey, u32>,
+    /// At the level being merged: the tiles' constraint edges alive there (tile, edge) by
+    /// their ends, the tiles' generalized edges discarded (they cross a joining segment or
+    /// are not one edge of the seam region), and the segments of L that join what the
+    /// tiles lack (ends in two tiles, or an end a seam repair took), each once.
+    tile_edges: HashMap<(u32, u32), (u32, u32)>,
+    discarded: HashSet<(u32, u32)>,
+    joins: Vec<u32>,
+    joined: Vec<bool>,
 }
 
 /// One round of a level: the seam region's triangulation and the data points in it.
@@ -303,13 +359,22 @@ struct Round {
     /// The data points of the region (in the closed tile triangles not kept), each once:
     /// its error in the region (0 for a vertex) and in its tile (0 for a tile vertex).
     measured: Vec<(f64, f64)>,
-    /// The worst data point of each region triangle above ε, by point id.
+    /// The worst data point of each region triangle above ε (its error weighted), by point id.
     over: Vec<u32>,
+    /// The tiles' generalized edges in the region that are not one edge of its mesh (a
+    /// vertex lies on them): to be discarded.
+    split: Vec<(u32, u32)>,
 }
 
 impl<'a> Merger<'a> {
     /// The merge of the tiles `src`, from the `coarse` levels of all the data on.
-    fn new(points: &[[f64; 3]], src: &'a [TilePyramid], coarse: &Pyramid) -> Self {
+    fn new(
+        points: &[[f64; 3]],
+        segments: Vec<Segment>,
+        weights: ErrorWeights,
+        src: &'a [TilePyramid],
+        coarse: &Pyramid,
+    ) -> Self {
         let n = points.len();
         let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
         let z = points.iter().map(|p| p[2]).collect();
@@ -351,6 +416,14 @@ impl<'a> Merger<'a> {
             links: Vec::new(),
             region_before: HashMap::new(),
             dropped_before: Vec::new(),
+            joined: vec![false; segments.len()],
+            segments,
+            weights,
+            edges: Vec::new(),
+            open_edges: HashMap::new(),
+            tile_edges: HashMap::new(),
+            discarded: HashSet::new(),
+            joins: Vec::new(),
         };
         // The corners of the data's hull are vertices of every level (they are their tiles'
         // too): the levels tile the hull of all the data even where the seam region reaches it.
@@ -376,6 +449,14 @@ impl<'a> Merger<'a> {
             m.records.push(t);
         }
         m.links.extend_from_slice(&coarse.links);
+        for e in &coarse.edges {
+            let mut e = e.clone();
+            if e.last_level == last {
+                e.last_level = NONE;
+                m.open_edges.insert(edge_key(&e), m.edges.len() as u32);
+            }
+            m.edges.push(e);
+        }
         // Tile vertices from before the first merged level not taken (the corners of the
         // tiles' hulls) wait for a kept triangle or the seam region.
         m.pending = (0..n as u32)
@@ -494,6 +575,9 @@ impl<'a> Merger<'a> {
                 self.drop_record(&mut dropped, k, r);
             }
         }
+        self.weights.update(l as usize);
+        self.tile_constraints(l);
+        self.join(l, &mut dropped);
         let repairs: Vec<u32> = self
             .repairs
             .iter()
@@ -516,6 +600,12 @@ impl<'a> Merger<'a> {
                     round.over.len()
                 )
             });
+            if !round.split.is_empty() {
+                for &key in &round.split {
+                    self.discard(key, l, &mut dropped);
+                }
+                continue;
+            }
             if round.over.is_empty() {
                 break round;
             }
@@ -526,12 +616,193 @@ impl<'a> Merger<'a> {
                     self.drop_around(&mut dropped, &seam, seam_grid.as_ref(), p, l);
                 }
             }
+            // A repair vertex may complete segments of L.
+            self.join(l, &mut dropped);
         };
         self.take_kept_vertices(l, &dropped);
-        let info = self.figures(l, eps, dropped.len(), &round);
+        let mut info = self.figures(l, eps, dropped.len(), &round);
+        (info.real_constraints, info.generalized_constraints) = self.edges_of_level(l);
+        for tile in &self.tiles {
+            let t = &tile.src.pyramid.levels[l as usize];
+            info.radius = info.radius.max(t.radius);
+            info.gamma = info.gamma.max(t.gamma);
+        }
         self.records_of_level(l, &dropped, &round);
         self.dropped_before = dropped;
         Ok(info)
+    }
+
+    /// The tiles' constraint edges alive at level `l`; nothing discarded or joined yet.
+    fn tile_constraints(&mut self, l: u32) {
+        self.tile_edges.clear();
+        self.discarded.clear();
+        self.joins.clear();
+        self.joined.fill(false);
+        for (k, tile) in self.tiles.iter().enumerate() {
+            for (i, e) in tile.edges.iter().enumerate() {
+                if e.first_level <= l && l <= e.last_level {
+                    self.tile_edges
+                        .insert(undirected(e.a, e.b), (k as u32, i as u32));
+                }
+            }
+        }
+    }
+
+    /// The segments of L with both ends possible vertices of level `l` that no tile holds as
+    /// a constraint (their ends are in two tiles, or a seam repair took one): each joins the
+    /// level, the tile triangles it crosses are dropped, and the tiles' generalized edges
+    /// it meets are discarded (paper §3: the joining real constraints go into both sides,
+    /// generalized ones that cross them go).
+    fn join(&mut self, l: u32, dropped: &mut Vec<(u32, u32)>) {
+        let mut new: Vec<u32> = Vec::new();
+        for (i, s) in self.segments.iter().enumerate() {
+            if self.joined[i] || !(self.candidate(s.a, l) && self.candidate(s.b, l)) {
+                continue;
+            }
+            let held = self
+                .tile_edges
+                .get(&undirected(s.a, s.b))
+                .is_some_and(|&(k, e)| {
+                    self.tiles[k as usize].edges[e as usize].kind == EdgeKind::Real
+                });
+            if !held {
+                new.push(i as u32);
+            }
+        }
+        for i in new {
+            self.joined[i as usize] = true;
+            self.joins.push(i);
+            let s = self.segments[i as usize];
+            let (p, q) = (self.xy[s.a as usize], self.xy[s.b as usize]);
+            let b = bbox([p, q, p]);
+            let mut hits: Vec<(u32, u32)> = Vec::new();
+            for (k, tile) in self.tiles.iter().enumerate() {
+                let r = tile.src.rect;
+                if b[2] < r[0] || b[0] > r[2] || b[3] < r[1] || b[1] > r[3] {
+                    continue;
+                }
+                for t in tile.finder.candidates_in_box(b) {
+                    if tile.alive(t, l)
+                        && segment_crosses_triangle(self.corners(tile.tris[t as usize]), p, q)
+                    {
+                        hits.push((k as u32, t));
+                    }
+                }
+            }
+            for (k, t) in hits {
+                self.drop_record(dropped, k, t);
+            }
+            let mut crossing: Vec<(u32, u32)> = self
+                .tile_edges
+                .iter()
+                .filter(|(key, &(k, e))| {
+                    let e = &self.tiles[k as usize].edges[e as usize];
+                    e.kind == EdgeKind::Generalized
+                        && !self.discarded.contains(key)
+                        && segments_cross(p, q, self.xy[e.a as usize], self.xy[e.b as usize])
+                })
+                .map(|(&key, _)| key)
+                .collect();
+            crossing.sort_unstable();
+            for key in crossing {
+                self.discard(key, l, dropped);
+            }
+        }
+    }
+
+    /// Discards the tile's generalized edge `key` at level `l`: the tile triangles whose
+    /// closed circumcircles meet it are dropped (without it a point behind it may be seen
+    /// from them; they are found from the two triangles at it, a connected set).
+    fn discard(&mut self, key: (u32, u32), l: u32, dropped: &mut Vec<(u32, u32)>) {
+        if !self.discarded.insert(key) {
+            return;
+        }
+        let (k, _) = self.tile_edges[&key];
+        let tile = &self.tiles[k as usize];
+        let (a, b) = key;
+        let (pa, pb) = (self.xy[a as usize], self.xy[b as usize]);
+        let mut stack: Vec<u32> = [
+            tile.with_edge(a, b, l, &self.xy),
+            tile.with_edge(b, a, l, &self.xy),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        let mut seen: HashSet<u32> = stack.iter().copied().collect();
+        let mut hits: Vec<(u32, u32)> = Vec::new();
+        while let Some(t) = stack.pop() {
+            let v = tile.tris[t as usize];
+            if !circle_meets_segment(self.corners(v), pa, pb) {
+                continue;
+            }
+            hits.push((k, t));
+            for j in 0..3 {
+                if let Some(u) = tile.with_edge(v[(j + 1) % 3], v[j], l, &self.xy) {
+                    if seen.insert(u) {
+                        stack.push(u);
+                    }
+                }
+            }
+        }
+        hits.sort_unstable();
+        for (k, t) in hits {
+            self.drop_record(dropped, k, t);
+        }
+    }
+
+    /// The constraint edge records of level `l`: the tiles' edges not discarded and the
+    /// joining segments; an edge alive at `l - 1` as it is continues its record. Returns the
+    /// numbers of real and generalized edges.
+    fn edges_of_level(&mut self, l: u32) -> (u64, u64) {
+        let mut keys: Vec<(u32, u32)> = self
+            .tile_edges
+            .keys()
+            .filter(|key| !self.discarded.contains(key))
+            .copied()
+            .collect();
+        keys.sort_unstable();
+        let mut present: Vec<ConstraintEdge> = keys
+            .iter()
+            .map(|key| {
+                let (k, e) = self.tile_edges[key];
+                self.tiles[k as usize].edges[e as usize].clone()
+            })
+            .collect();
+        present.extend(self.joins.iter().map(|&i| {
+            let s = self.segments[i as usize];
+            ConstraintEdge {
+                a: s.a,
+                b: s.b,
+                kind: EdgeKind::Real,
+                first_level: l,
+                last_level: NONE,
+                line_ids: vec![s.line_id],
+                path: Vec::new(),
+            }
+        }));
+        let (mut real, mut generalized) = (0, 0);
+        let mut open: HashMap<EdgeKey, u32> = HashMap::new();
+        for mut e in present {
+            match e.kind {
+                EdgeKind::Real => real += 1,
+                EdgeKind::Generalized => generalized += 1,
+            }
+            let key = edge_key(&e);
+            let rec = match self.open_edges.remove(&key) {
+                Some(rec) => rec,
+                None => {
+                    e.first_level = l;
+                    e.last_level = NONE;
+                    self.edges.push(e);
+                    self.edges.len() as u32 - 1
+                }
+            };
+            open.insert(key, rec);
+        }
+        for (_, rec) in std::mem::replace(&mut self.open_edges, open) {
+            self.edges[rec as usize].last_level = l - 1;
+        }
+        (real, generalized)
     }
 
     /// Drops the tile triangles whose closed circumcircles hold the vertex `r`, which its tile
@@ -645,6 +916,33 @@ impl<'a> Merger<'a> {
                 add(r, &mut self.stamp, &mut global);
             }
         }
+        // The constraints inside the region: the tiles' edges of dropped triangles (not
+        // discarded) and the joining segments.
+        let mut inner: Vec<(u32, u32)> = Vec::new();
+        for &(k, t) in dropped {
+            let v = self.tiles[k as usize].tris[t as usize];
+            for j in 0..3 {
+                let key = undirected(v[j], v[(j + 1) % 3]);
+                if self.tile_edges.get(&key).is_some_and(|&(k2, _)| k2 == k)
+                    && !self.discarded.contains(&key)
+                {
+                    inner.push(key);
+                }
+            }
+        }
+        inner.extend(self.joins.iter().map(|&i| {
+            let s = self.segments[i as usize];
+            undirected(s.a, s.b)
+        }));
+        inner.sort_unstable();
+        inner.dedup();
+        let on_boundary: HashSet<(u32, u32)> =
+            boundary.iter().map(|&(a, b)| undirected(a, b)).collect();
+        inner.retain(|key| !on_boundary.contains(key));
+        for &(a, b) in &inner {
+            add(a, &mut self.stamp, &mut global);
+            add(b, &mut self.stamp, &mut global);
+        }
         for &p in &global {
             self.take(p, l);
         }
@@ -658,8 +956,38 @@ impl<'a> Merger<'a> {
             .iter()
             .map(|&(a, b)| (local[&a], local[&b]))
             .collect();
-        let (cdt, _) = Cdt::bulk_with_constraints(local_xy, &segments)
+        let constraints: Vec<(u32, u32)> = segments
+            .iter()
+            .copied()
+            .chain(inner.iter().map(|&(a, b)| (local[&a], local[&b])))
+            .collect();
+        let (cdt, _) = Cdt::bulk_with_constraints(local_xy, &constraints)
             .map_err(|e| BuildError::Degenerate(format!("a seam region of level {l}: {e}")))?;
+        let mut split: Vec<(u32, u32)> = Vec::new();
+        for &(a, b) in &inner {
+            if cdt
+                .find_edge(VertexId(local[&a]), VertexId(local[&b]))
+                .is_some()
+            {
+                continue;
+            }
+            if self.tile_edges.contains_key(&(a, b)) {
+                split.push((a, b));
+            } else {
+                let s = self
+                    .joins
+                    .iter()
+                    .map(|&i| self.segments[i as usize])
+                    .find(|s| undirected(s.a, s.b) == (a, b))
+                    .expect("a joining segment");
+                return Err(BuildError::Constraint {
+                    a: s.a,
+                    b: s.b,
+                    line: s.line_id,
+                    reason: format!("it passes through another vertex of level {l}"),
+                });
+            }
+        }
         // The parts of the region's mesh inside kept triangles: from the kept side of every
         // boundary edge, up to the boundary.
         let mut outside = vec![false; cdt.triangle_slots()];
@@ -722,6 +1050,8 @@ impl<'a> Merger<'a> {
                 let lv = cdt.triangle(lt).map(|w| global[w.index()]);
                 let e = (self.z[p as usize] - interpolate(self.with_z(lv), q)).abs();
                 measured.push((e, in_tile));
+                // Breakline vertices are held to their line (or river) tolerance.
+                let e = e * self.weights.of(p);
                 if e > eps {
                     let w = worst.entry(lt.index()).or_insert((e, p));
                     if e > w.0 || (e == w.0 && p < w.1) {
@@ -738,6 +1068,7 @@ impl<'a> Merger<'a> {
             outside,
             measured,
             over,
+            split,
         })
     }
 
@@ -779,11 +1110,11 @@ impl<'a> Merger<'a> {
             let of = &tile.src.figures.of;
             let top = &tile.src.figures.top[l as usize];
             let kept_max = match top.iter().find(|&&r| !tile.dropped[r as usize]) {
-                Some(&r) => of[r as usize].0,
+                Some(&r) => of[r as usize],
                 // Every one of the largest is dropped: look at all of the level's.
                 None => (0..tile.tris.len() as u32)
                     .filter(|&r| tile.alive(r, l) && !tile.dropped[r as usize])
-                    .map(|r| of[r as usize].0)
+                    .map(|r| of[r as usize])
                     .fold(0.0, f64::max),
             };
             max_error = max_error.max(kept_max);
@@ -978,6 +1309,23 @@ fn circle_box(t: [Point; 3]) -> Option<[f64; 4]> {
     let r = r + slack;
     let b = [x - r, y - r, x + r, y + r];
     b.iter().all(|v| v.is_finite()).then_some(b)
+}
+
+/// Whether the closed circumcircle of the counter-clockwise triangle `t` may meet the closed
+/// segment ab: the distance from its centre to the segment is at most its radius, computed
+/// in floating point and widened well past its rounding (true for a triangle too flat to
+/// bound).
+fn circle_meets_segment(t: [Point; 3], a: Point, b: Point) -> bool {
+    let Some(c) = circle_box(t) else {
+        return true;
+    };
+    let (x, y, r) = (
+        0.5 * (c[0] + c[2]),
+        0.5 * (c[1] + c[3]),
+        0.5 * (c[2] - c[0]),
+    );
+    let d = crate::generalize::dist_to_segment(Point::new(x, y), a, b);
+    d <= r * (1.0 + 1e-9)
 }
 
 /// Whether the box `b` lies in the open interior of the half-open rectangle `rect`: no

@@ -10,13 +10,14 @@ use std::sync::mpsc;
 use cdp_cdt::Point;
 
 use crate::build::{
-    bounds_of, build_owned, build_part, BuildError, BuildOptions, GridLayout, Part, Progress,
+    bounds_of, build_part, build_prepared, error_weights, prepared, BuildError, BuildOptions,
+    ErrorWeights, GridLayout, Part, Progress,
 };
 use crate::geom::convex_hull;
 use crate::levels::{LevelSpec, Tolerance};
 use crate::merge::{merge, TilePyramid};
 use crate::model::LevelInfo;
-use crate::model::Pyramid;
+use crate::model::{Pyramid, Segment};
 use crate::order::into_storage_order;
 
 /// The coarse levels of a tiled build are built for all the data at once while they have
@@ -148,31 +149,27 @@ fn bounds_of_ids(points: &[[f64; 3]], ids: &[u32]) -> [f64; 4] {
 }
 
 /// Builds the pyramid of `points` by divide & conquer: the tiles of [`plan`] built on
-/// `tiling.threads` threads, then merged level by level. One tile is a plain [`build_owned`].
-/// The result does not depend on the number of threads.
+/// `tiling.threads` threads, then merged level by level. One tile is a plain build. The
+/// breaklines are merged into the points first; a tile holds the segments with both ends in
+/// it, the merge makes the others constraints (those joining tiles). The result does not
+/// depend on the number of threads.
 ///
 /// # Errors
-/// Those of [`build_owned`] (a tile's naming data point ids); breaklines are not tiled yet.
+/// Those of [`crate::build::build_owned`] (a tile's naming data point ids).
 pub fn build_tiled(
     points: Vec<[f64; 3]>,
     opts: &BuildOptions,
     tiling: Tiling,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
-    if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
-        return Err(BuildError::NonFinite { index });
-    }
+    let (points, segments) = prepared(points, opts, progress)?;
     let tiles = plan(&points, tiling.tile_points);
     if tiles.len() == 1 {
-        return build_owned(points, opts, progress);
-    }
-    if !opts.breaklines.is_empty() {
-        return Err(BuildError::Unsupported(
-            "breaklines in a tiled build (divide & conquer): build without --tile-size".into(),
-        ));
+        return build_prepared(points, segments, opts, progress);
     }
     let bounds = bounds_of(&points);
     let eps = opts.levels.resolve(bounds.max_z - bounds.min_z)?;
+    let weights = error_weights(&points, &segments, &eps, opts);
     let tile_opts = BuildOptions {
         levels: LevelSpec(eps.iter().map(|&e| Tolerance::Absolute(e)).collect()),
         ..opts.clone()
@@ -201,7 +198,7 @@ pub fn build_tiled(
         }
     } else {
         progress(&Progress::Coarse);
-        build_part(points.clone(), &tile_opts, &coarse_part)?.0
+        build_part(points.clone(), segments.clone(), &tile_opts, &coarse_part)?.0
     };
     if coarse.levels.len() == eps.len() {
         return Ok(into_storage_order(coarse));
@@ -219,11 +216,11 @@ pub fn build_tiled(
     let mut failure: Option<(usize, BuildError)> = None;
     std::thread::scope(|s| {
         for _ in 0..tiling.threads.clamp(1, total) {
-            let (sender, next, tiles, points, tile_opts, coarse, forced) = (
+            let (sender, next, tiles, input, tile_opts, coarse, forced) = (
                 sender.clone(),
                 &next,
                 &tiles,
-                &points,
+                (points.as_slice(), segments.as_slice(), &weights),
                 &tile_opts,
                 &coarse,
                 &forced,
@@ -233,7 +230,7 @@ pub fn build_tiled(
                 if k >= tiles.len() {
                     break;
                 }
-                let result = tile_pyramid(points, &tiles[k], tile_opts, coarse, forced);
+                let result = tile_pyramid(input, &tiles[k], tile_opts, coarse, forced);
                 if sender.send((k, result)).is_err() {
                     break;
                 }
@@ -264,23 +261,25 @@ pub fn build_tiled(
     if let Some(params) = meta.build_params.as_object_mut() {
         params.insert("tiles".into(), total.into());
     }
-    let merged = merge(points, built, coarse, &eps, bounds, meta, progress)?;
+    let merged = merge(
+        points, segments, weights, built, coarse, &eps, bounds, meta, progress,
+    )?;
     Ok(into_storage_order(merged))
 }
 
-/// The window of the grid `g` that the tile's points (ascending ids) are, if they are all
-/// the nodes of one: the builder then scans the tile's triangles over it (its checks of
-/// the nodes' positions stay).
+/// The window of the grid `g` that the tile's points (ascending ids) are, if those of them
+/// that are nodes of `g` are all the nodes of one (the others are breakline vertices): the
+/// builder then scans the tile's triangles over it (its checks of the nodes' positions stay).
 fn window(g: GridLayout, points: &[u32]) -> Option<GridLayout> {
-    let (&first, &last) = (points.first()?, points.last()?);
+    let nodes = &points[..points.partition_point(|&p| (p as usize) < g.cols * g.rows)];
+    let (&first, &last) = (nodes.first()?, nodes.last()?);
     let (first, last) = (first as usize, last as usize);
     let (c0, r0, c1, r1) = (first % g.cols, first / g.cols, last % g.cols, last / g.cols);
     let w = c1.checked_sub(c0)? + 1;
-    let rectangle = last < g.cols * g.rows
-        && points
-            .iter()
-            .enumerate()
-            .all(|(i, &p)| p as usize == (r0 + i / w) * g.cols + c0 + i % w);
+    let rectangle = nodes
+        .iter()
+        .enumerate()
+        .all(|(i, &p)| p as usize == (r0 + i / w) * g.cols + c0 + i % w);
     rectangle.then(|| g.window(c0, r0, w, r1 - r0 + 1))
 }
 
@@ -289,7 +288,7 @@ fn window(g: GridLayout, points: &[u32]) -> Option<GridLayout> {
 /// levels) in it from the start; its coarse levels are the `coarse` pyramid's figures, without
 /// triangles (errors name data point ids).
 fn tile_pyramid(
-    points: &[[f64; 3]],
+    (points, segments, weights): (&[[f64; 3]], &[Segment], &ErrorWeights),
     tile: &Tile,
     opts: &BuildOptions,
     coarse: &Pyramid,
@@ -300,6 +299,19 @@ fn tile_pyramid(
         grid: opts.grid.and_then(|g| window(g, &tile.points)),
         ..opts.clone()
     };
+    let local = |p: u32| tile.points.binary_search(&p).ok().map(|i| i as u32);
+    // The segments with both ends in the tile, by its own point ids.
+    let own_segments: Vec<Segment> = segments
+        .iter()
+        .filter_map(|s| {
+            Some(Segment {
+                a: local(s.a)?,
+                b: local(s.b)?,
+                line_id: s.line_id,
+            })
+        })
+        .collect();
+    let weights = weights.restrict(&tile.points);
     // The coarse vertices of the tile, by the tile's own point ids.
     let mut mine: Vec<(u32, u32)> = Vec::new();
     let mut f = forced.iter().peekable();
@@ -316,24 +328,31 @@ fn tile_pyramid(
         start: coarse.levels.len(),
         forced: &mine,
         stop: None,
+        weights: Some(&weights),
     };
-    let (mut pyramid, figures) = build_part(own, &opts, &part).map_err(|e| match e {
-        BuildError::Duplicate {
-            first,
-            second,
-            x,
-            y,
-        } => BuildError::Duplicate {
-            first: tile.points[first as usize],
-            second: tile.points[second as usize],
-            x,
-            y,
-        },
-        e => e,
-    })?;
-    let mut figures = figures.ok_or_else(|| {
-        BuildError::Unsupported("a tile without per-triangle figures (breaklines)".into())
-    })?;
+    let global = |p: u32| tile.points[p as usize];
+    let (mut pyramid, figures) =
+        build_part(own, own_segments, &opts, &part).map_err(|e| match e {
+            BuildError::Duplicate {
+                first,
+                second,
+                x,
+                y,
+            } => BuildError::Duplicate {
+                first: global(first),
+                second: global(second),
+                x,
+                y,
+            },
+            BuildError::Constraint { a, b, line, reason } => BuildError::Constraint {
+                a: global(a),
+                b: global(b),
+                line,
+                reason,
+            },
+            e => e,
+        })?;
+    let mut figures = figures.expect("a tile's figures are recorded");
     // Its levels line up with the pyramid's: the coarse ones first, with no records.
     let mut levels = coarse.levels.clone();
     levels.append(&mut pyramid.levels);
@@ -375,7 +394,7 @@ mod tests {
             stop: Some(&enough),
             ..Part::default()
         };
-        let (coarse, _) = build_part(pts.clone(), &opts, &coarse_part).unwrap();
+        let (coarse, _) = build_part(pts.clone(), Vec::new(), &opts, &coarse_part).unwrap();
         assert_eq!(coarse.levels.len(), 2);
         let forced: Vec<(u32, u32)> = coarse
             .point_first_level
@@ -388,9 +407,10 @@ mod tests {
             start: 2,
             forced: &forced,
             stop: None,
+            weights: None,
         };
-        let (p, _) = build_part(pts.clone(), &opts, &part).unwrap();
-        let whole = build_owned(pts, &opts, &mut |_| {}).unwrap();
+        let (p, _) = build_part(pts.clone(), Vec::new(), &opts, &part).unwrap();
+        let whole = crate::build::build_owned(pts, &opts, &mut |_| {}).unwrap();
         for (l, w) in p.levels.iter().zip(&whole.levels[2..]) {
             assert!(l.max_error <= l.epsilon, "{l:?}");
             assert!(

@@ -2,7 +2,7 @@
 mod common;
 
 use cdp_pyramid::{build, check, BuildOptions, LevelSpec};
-use common::{assert_checks, data};
+use common::{assert_checks, breaklines_of, data};
 use rand::{Rng, SeedableRng};
 
 fn opts(levels: &str) -> BuildOptions {
@@ -28,16 +28,6 @@ fn jacksboro_levels_pass_the_check() {
     let t = std::time::Instant::now();
     assert_checks(&p, "jacksboro");
     eprintln!("check {:?}", t.elapsed());
-}
-
-/// The lines of the sample breakline file `name`, as the builder takes them.
-fn breaklines_of(name: &str) -> Vec<cdp_pyramid::breaklines::Line> {
-    cdp_io::read_breaklines(&data(name))
-        .unwrap()
-        .lines
-        .into_iter()
-        .map(cdp_pyramid::breaklines::Line::from)
-        .collect()
 }
 
 #[test]

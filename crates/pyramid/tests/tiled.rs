@@ -4,7 +4,7 @@ mod common;
 
 use cdp_pyramid::tiled::plan;
 use cdp_pyramid::{build, build_tiled, BuildOptions, LevelSpec, Pyramid, Tiling};
-use common::{assert_checks, data, scattered};
+use common::{assert_checks, breaklines_of, data, scattered};
 
 fn opts(levels: &str) -> BuildOptions {
     BuildOptions {
@@ -132,6 +132,86 @@ fn very_small_tiles_pass_the_check() {
         for grid in [None, cloud.grid] {
             let p = tiled_grid(&cloud.points, grid, levels, merged_only(size, 2));
             assert_checks(&p, &format!("{name}, tiles of {size}², grid {grid:?}"));
+        }
+    }
+}
+
+/// The breakline segments of `p` whose ends lie in two tiles of the plan of `tile_points`
+/// (the plan is made on the points with the breakline vertices merged in, as the build's).
+fn segments_across_seams(p: &Pyramid, tile_points: usize) -> usize {
+    let pts: Vec<[f64; 3]> = p.points.iter().map(|q| [q.x, q.y, q.z]).collect();
+    let mut tile_of = vec![0usize; pts.len()];
+    for (k, t) in plan(&pts, tile_points).iter().enumerate() {
+        for &q in &t.points {
+            tile_of[q as usize] = k;
+        }
+    }
+    p.segments
+        .iter()
+        .filter(|s| tile_of[s.a as usize] != tile_of[s.b as usize])
+        .count()
+}
+
+#[test]
+fn tiled_breaklines_join_across_seams_and_pass_the_check() {
+    // The check asks every segment of L to be a real constraint wherever both its ends are
+    // vertices, the breakline vertices within their line and river tolerances, generalized
+    // edges within γ, and each level a CDT of its vertices with its constraints.
+    let levels = &cdp_pyramid::LevelSpec::default().to_string();
+    // The valley is small: its coarse levels of all the data stop at 64 (16) vertices a
+    // tile, so that its finest levels are merged, from tiles of about 150 (25) vertices at
+    // level 5: there the seams cost +13% (+29%) of its vertices, see BENCHMARKS.md; the +3%
+    // bound holds on jacksboro, with about 2,000 vertices a tile at its first merged level.
+    for (name, lines, size, coarse, bound) in [
+        (
+            "jacksboro.tif",
+            "jacksboro-streams.geojson",
+            128,
+            1024,
+            1.03,
+        ),
+        ("valley.tif", "valley-breaklines.geojson", 64, 64, 1.2),
+        ("valley.tif", "valley-breaklines.geojson", 24, 16, 1.4),
+    ] {
+        let cloud = cdp_io::read_points(&data(name), &Default::default()).unwrap();
+        let o = BuildOptions {
+            grid: cloud.grid,
+            breaklines: breaklines_of(lines),
+            ..opts(levels)
+        };
+        let whole = build(&cloud.points, &o, &mut |_| {}).unwrap();
+        let with_coarse = Tiling {
+            coarse_vertices_per_tile: coarse,
+            ..Tiling::new(size, 2)
+        };
+        for tiling in [merged_only(size, 2), with_coarse] {
+            let what = format!("{name} with {lines}, tiles of {size}², {tiling:?}");
+            let p = build_tiled(cloud.points.clone(), &o, tiling, &mut |_| {}).unwrap();
+            assert_checks(&p, &what);
+            let across = segments_across_seams(&p, tiling.tile_points);
+            assert!(across > 0, "{what}: no segment crosses a seam");
+            let one = build_tiled(
+                cloud.points.clone(),
+                &o,
+                Tiling {
+                    threads: 1,
+                    ..tiling
+                },
+                &mut |_| {},
+            )
+            .unwrap();
+            assert!(one == p, "{what}: --threads 1 and 2 give the same pyramid");
+            let ratios = vertex_ratios(&p, &whole);
+            eprintln!(
+                "{what}: {across} segments across seams, vertices tiled / untiled {ratios:?}"
+            );
+            if tiling.coarse_vertices_per_tile > 0 {
+                assert!(ratios.iter().all(|&r| r <= bound), "{what}: {ratios:?}");
+                assert!(
+                    ratios.last() != Some(&1.0),
+                    "{what}: the finest level was merged"
+                );
+            }
         }
     }
 }

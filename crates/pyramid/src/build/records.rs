@@ -78,12 +78,12 @@ pub(crate) fn canonical(v: [u32; 3]) -> [u32; 3] {
 /// How many records per level [`RecordFigures::top`] keeps.
 pub(crate) const TOP: usize = 32;
 
-/// For a tile of a tiled build (see `merge.rs`): every record's largest vertical error and
-/// sum of squared errors over the data points it owns, and per level the records of the
-/// largest errors, so that a merge can sum a level's figures without its data points.
+/// For a tile of a tiled build (see `merge.rs`): every record's largest vertical error over
+/// the data points in it, and per level the records of the largest errors, so that a merge
+/// can find a level's largest error without its data points.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub(crate) struct RecordFigures {
-    pub(crate) of: Vec<(f64, f64)>,
+    pub(crate) of: Vec<f64>,
     /// Per level: up to [`TOP`] records alive there, largest error first.
     pub(crate) top: Vec<Vec<u32>>,
 }

@@ -341,33 +341,18 @@ impl Candidates {
                 max_error = max_error.max(self.cand_err[t.index()]);
                 sum_sq += self.sse[t.index()];
             }
-        } else if let Some(r) = self.raster {
+        } else if let Some(r) = &self.raster {
             // With breaklines the per-triangle sums disagreed with the check on jacksboro
             // with its streams (a triangle left with a stale candidate, fixed in `refine`),
             // and sums measured in pixel space over triangles with corners that are not grid
             // nodes are not known to agree with it. Each node once instead, located exactly,
             // at its own coordinates, interpolated as the check does.
             let mut seen = vec![false; r.nodes as usize];
-            let z = cdt.heights();
             for &t in live {
-                let ids = cdt.triangle(t).map(|v| v.0);
-                let pix = ids.map(|v| r.pixel(v, cdt.point(VertexId(v))));
-                let hull = [0, 1, 2].map(|k| cdt.neighbor(t, k).is_none());
-                let world = corners(cdt, t);
-                let tri = world.map(|c| Point::new(c[0], c[1]));
-                r.scan(pix, hull, |first, count, _, _, _| {
-                    for id in first as usize..(first + count) as usize {
-                        let q = cdt.point(VertexId(id as u32));
-                        // In the closed triangle, exactly (the scan takes in a slack).
-                        if !seen[id] && in_closed_triangle(tri, q) {
-                            seen[id] = true;
-                            // Vertices have no error.
-                            if !vertices.is_vertex(id as u32) {
-                                let e = (z[id] - interpolate(world, q)).abs();
-                                max_error = max_error.max(e);
-                                sum_sq += e * e;
-                            }
-                        }
+                nodes_in(r, cdt, vertices, t, |id, e| {
+                    if !std::mem::replace(&mut seen[id as usize], true) {
+                        max_error = max_error.max(e);
+                        sum_sq += e * e;
                     }
                 });
             }
@@ -391,34 +376,34 @@ impl Candidates {
 
     /// Whether the per-triangle figures of [`Candidates::figures`] are used, so that stale
     /// candidates must be looked for again before the level is sealed.
-    /// The largest vertical error and the sum of squared errors of the data points that
-    /// live triangle `t` owns: a record's figures, which do not change while it lives.
-    /// `None` where they are not kept per triangle (a grid with breaklines).
-    pub(crate) fn triangle_figures(
+    /// The largest vertical error of the data points in live triangle `t` (in the closed
+    /// triangle; vertices have none): a record's figure, which does not change while it lives.
+    pub(crate) fn triangle_figure(
         &self,
         cdt: &Cdt,
+        vertices: &Vertices,
         t: TriangleId,
         has_lines: bool,
-    ) -> Option<(f64, f64)> {
+    ) -> f64 {
         if self.figures_from_candidates(has_lines) {
-            return Some((self.cand_err[t.index()].max(0.0), self.sse[t.index()]));
+            return self.cand_err[t.index()].max(0.0);
         }
-        if self.raster.is_some() || self.buckets.is_empty() {
-            return None;
+        let mut max_error = 0.0f64;
+        if let Some(r) = &self.raster {
+            nodes_in(r, cdt, vertices, t, |_, e| max_error = max_error.max(e));
         }
-        let c = corners(cdt, t);
-        let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
-        if self.buckets.first(t.index()) != NONE {
+        if !self.buckets.is_empty() && self.buckets.first(t.index()) != NONE {
+            let c = corners(cdt, t);
             for p in self.buckets.iter(t.index()) {
                 let q = cdt.point(VertexId(p));
-                let e = (cdt.height(VertexId(p)) - interpolate(c, q)).abs();
-                max_error = max_error.max(e);
-                sum_sq += e * e;
+                max_error = max_error.max((cdt.height(VertexId(p)) - interpolate(c, q)).abs());
             }
         }
-        Some((max_error, sum_sq))
+        max_error
     }
 
+    /// Whether the per-triangle figures of [`Candidates::figures`] are used, so that stale
+    /// candidates must be looked for again before the level is sealed.
     pub(crate) fn figures_from_candidates(&self, has_lines: bool) -> bool {
         self.raster.is_some() && self.buckets.is_empty() && !has_lines
     }
@@ -442,6 +427,33 @@ impl Candidates {
     pub(crate) fn heap_size(&self) -> (usize, usize) {
         (self.heap.len(), self.heap.capacity())
     }
+}
+
+/// Calls `f` with the id and the error of every grid node of `r` in the closed live triangle
+/// `t` that is not a vertex, located exactly at its own coordinates and interpolated as the
+/// check does.
+fn nodes_in(
+    r: &Raster,
+    cdt: &Cdt,
+    vertices: &Vertices,
+    t: TriangleId,
+    mut f: impl FnMut(u32, f64),
+) {
+    let z = cdt.heights();
+    let ids = cdt.triangle(t).map(|v| v.0);
+    let pix = ids.map(|v| r.pixel(v, cdt.point(VertexId(v))));
+    let hull = [0, 1, 2].map(|k| cdt.neighbor(t, k).is_none());
+    let world = corners(cdt, t);
+    let tri = world.map(|c| Point::new(c[0], c[1]));
+    r.scan(pix, hull, |first, count, _, _, _| {
+        for id in first..first + count {
+            let q = cdt.point(VertexId(id));
+            // In the closed triangle, exactly (the scan takes in a slack).
+            if in_closed_triangle(tri, q) && !vertices.is_vertex(id) {
+                f(id, (z[id as usize] - interpolate(world, q)).abs());
+            }
+        }
+    });
 }
 
 impl Builder {

@@ -18,6 +18,7 @@ pub const DEFAULT_LINE_TOLERANCE: f64 = 0.5;
 pub const DEFAULT_RIVER_TOLERANCE: f64 = 0.1;
 
 /// The weight on each point's error, and the rivers of the level being refined.
+#[derive(Clone, Debug)]
 pub(crate) struct ErrorWeights {
     /// 1 / the line tolerance (1 = none).
     line: f64,
@@ -25,9 +26,9 @@ pub(crate) struct ErrorWeights {
     river: f64,
     /// Bit p: point p is a breakline vertex (empty without weights).
     lines: Vec<u64>,
-    /// The rivers at the level being refined (chains of point ids, in file order), and a
-    /// bit per point on one of them.
-    rivers: Vec<Vec<u32>>,
+    /// The rivers at the level being refined (chains of point ids, in file order) with the
+    /// first level each is a river no longer, and a bit per point on one of them.
+    rivers: Vec<(Vec<u32>, usize)>,
     river_bits: Vec<u64>,
 }
 
@@ -49,16 +50,17 @@ impl ErrorWeights {
     }
 
     /// The weights of a build of `n` points with breakline `segments` (point ids into the
-    /// heights `z`): `line_tolerance` and `river_tolerance` as fractions of ε, the first
-    /// level's tolerance `first_eps` deciding which lines start as rivers. A river tolerance
-    /// at or above the line tolerance means no river rule.
+    /// heights `z`): `line_tolerance` and `river_tolerance` as fractions of ε, the levels'
+    /// tolerances `eps` deciding which lines are rivers at which levels (a line stops being
+    /// one at the first level where it is not, and stays so). A river tolerance at or above
+    /// the line tolerance means no river rule.
     pub(crate) fn new(
         n: usize,
         segments: &[Segment],
         z: &[f64],
         line_tolerance: f64,
         river_tolerance: f64,
-        first_eps: f64,
+        eps: &[f64],
     ) -> Self {
         let mut w = ErrorWeights::none();
         if segments.is_empty() {
@@ -73,12 +75,51 @@ impl ErrorWeights {
         }
         if river_tolerance < line_tolerance {
             w.river = 1.0 / river_tolerance;
-            // The rivers at the first level; `update` drops those that stop being.
             w.rivers = chains(segments)
                 .into_iter()
-                .filter(|c| is_river(c, z, first_eps))
+                .filter_map(|c| {
+                    let until = eps
+                        .iter()
+                        .position(|&e| !is_river(&c, z, e))
+                        .unwrap_or(eps.len());
+                    (until > 0).then_some((c, until))
+                })
                 .collect();
             w.river_bits = vec![0; n.div_ceil(64)];
+            w.mark_rivers();
+        }
+        w
+    }
+
+    /// The weights of the part of a build whose point `i` is point `ids[i]` of the whole
+    /// (ascending): every point keeps its weight at every level, a river its levels (a tile
+    /// of a tiled build sees its lines as the whole build does, not only its pieces of them).
+    pub(crate) fn restrict(&self, ids: &[u32]) -> Self {
+        let mut w = ErrorWeights {
+            line: self.line,
+            river: self.river,
+            lines: Vec::new(),
+            rivers: Vec::new(),
+            river_bits: Vec::new(),
+        };
+        if self.lines.is_empty() {
+            return w;
+        }
+        let local = |p: u32| ids.binary_search(&p).ok().map(|i| i as u32);
+        w.lines = vec![0; ids.len().div_ceil(64)];
+        for (i, &p) in ids.iter().enumerate() {
+            if bit(&self.lines, p) {
+                w.lines[i / 64] |= 1 << (i % 64);
+            }
+        }
+        if self.river > 0.0 {
+            w.rivers = self
+                .rivers
+                .iter()
+                .map(|(c, until)| (c.iter().filter_map(|&p| local(p)).collect(), *until))
+                .filter(|(c, _): &(Vec<u32>, usize)| !c.is_empty())
+                .collect();
+            w.river_bits = vec![0; ids.len().div_ceil(64)];
             w.mark_rivers();
         }
         w
@@ -124,22 +165,22 @@ impl ErrorWeights {
 
     /// Sets the river bit of every vertex of the rivers.
     fn mark_rivers(&mut self) {
-        for c in &self.rivers {
+        for (c, _) in &self.rivers {
             for &v in c {
                 self.river_bits[v as usize / 64] |= 1 << (v % 64);
             }
         }
     }
 
-    /// At the start of a level of tolerance `eps`: the rivers that climb more than ε/10
-    /// themselves are rivers no longer (thresholds only shrink); their vertices go back to
-    /// the line tolerance. Returns the chains that stopped being rivers, whose points'
-    /// weights changed.
-    pub(crate) fn update(&mut self, z: &[f64], eps: f64) -> Vec<Vec<u32>> {
-        let (keep, gone): (Vec<Vec<u32>>, Vec<Vec<u32>>) = std::mem::take(&mut self.rivers)
+    /// At the start of level `level`: the rivers that are rivers no longer (they climbed more
+    /// than ε/10 themselves; thresholds only shrink) go back to the line tolerance. Returns
+    /// the chains that stopped being rivers, whose points' weights changed.
+    pub(crate) fn update(&mut self, level: usize) -> Vec<Vec<u32>> {
+        let (keep, gone): (Vec<_>, Vec<_>) = std::mem::take(&mut self.rivers)
             .into_iter()
-            .partition(|c| is_river(c, z, eps));
+            .partition(|(_, until)| level < *until);
         self.rivers = keep;
+        let gone: Vec<Vec<u32>> = gone.into_iter().map(|(c, _)| c).collect();
         for c in &gone {
             for &v in c {
                 self.river_bits[v as usize / 64] &= !(1 << (v % 64));

@@ -9,6 +9,16 @@ pub fn data(name: &str) -> std::path::PathBuf {
         .join(name)
 }
 
+/// The lines of the sample breakline file `name`, as the builder takes them.
+pub fn breaklines_of(name: &str) -> Vec<cdp_pyramid::breaklines::Line> {
+    cdp_io::read_breaklines(&data(name))
+        .unwrap()
+        .lines
+        .into_iter()
+        .map(cdp_pyramid::breaklines::Line::from)
+        .collect()
+}
+
 /// The pyramid passes its check (the first violations in the message otherwise).
 #[track_caller]
 pub fn assert_checks(p: &Pyramid, what: &str) {
