@@ -126,7 +126,7 @@ pub struct BuildArgs {
     /// Divide & conquer (paper §3): build tiles of at most N × N points (N² points of
     /// scattered input) on their own and merge them level by level. A size larger than the
     /// data means one tile, as without it. Breakline segments that join two tiles become
-    /// constraints in the merge; generalized constraints are found within tiles only.
+    /// constraints in the merge, and generalized constraints are searched across seams too.
     #[arg(long, value_name = "N")]
     pub tile_size: Option<usize>,
 

@@ -26,8 +26,12 @@
 //! (without the edge a point behind it may be seen from them; they are connected to the two
 //! triangles at it). The seam region is triangulated with the joining segments and the
 //! tiles' constraint edges inside it as constraints; a generalized edge that a vertex of the
-//! region splits is discarded too. Generalized constraints across seams are not searched
-//! for yet.
+//! region splits is discarded too. Once the level's vertices are settled, the runs of L not
+//! in the level that cross seams are searched for **generalized constraints across seams**
+//! with §2.2's search graph over the level's vertices near them; one that meets no
+//! constraint of the level joins the region like a segment (its crossed triangles dropped),
+//! and the rounds of seam repair go on with it. The level's radius and γ are the largest of
+//! its tiles' (each tile generalizes with its own h).
 //!
 //! # Across levels
 //! The work of a level is in proportion to what changes: a kept tile triangle carries a
@@ -347,6 +351,15 @@ struct Merger<'a> {
     discarded: HashSet<(u32, u32)>,
     joins: Vec<u32>,
     joined: Vec<bool>,
+    /// The generalized constraints found across seams at the level being merged.
+    seam_generalized: Vec<ConstraintEdge>,
+}
+
+/// The seam triangles alive at a level: (tile, record), and a grid of their circumcircles'
+/// boxes.
+struct Seam {
+    triangles: Vec<(u32, u32)>,
+    grid: Option<CellGrid>,
 }
 
 /// One round of a level: the seam region's triangulation and the data points in it.
@@ -424,6 +437,7 @@ impl<'a> Merger<'a> {
             tile_edges: HashMap::new(),
             discarded: HashSet::new(),
             joins: Vec::new(),
+            seam_generalized: Vec::new(),
         };
         // The corners of the data's hull are vertices of every level (they are their tiles'
         // too): the levels tile the hull of all the data even where the seam region reaches it.
@@ -587,10 +601,42 @@ impl<'a> Merger<'a> {
         for r in repairs {
             self.drop_around(&mut dropped, &seam, seam_grid.as_ref(), r, l);
         }
-        // Rounds of the seam region and its repair.
+        let seam = Seam {
+            triangles: seam,
+            grid: seam_grid,
+        };
+        let mut round = self.rounds(l, eps, &mut dropped, &seam)?;
+        self.take_kept_vertices(l, &dropped);
+        let (mut radius, mut gamma) = (0.0f64, 0.0f64);
+        for tile in &self.tiles {
+            let t = &tile.src.pyramid.levels[l as usize];
+            radius = radius.max(t.radius);
+            gamma = gamma.max(t.gamma);
+        }
+        if self.generalize_across(l, radius, gamma, &mut dropped)? {
+            round = self.rounds(l, eps, &mut dropped, &seam)?;
+            self.take_kept_vertices(l, &dropped);
+        }
+        let mut info = self.figures(l, eps, dropped.len(), &round);
+        (info.real_constraints, info.generalized_constraints) = self.edges_of_level(l);
+        (info.radius, info.gamma) = (radius, gamma);
+        self.records_of_level(l, &dropped, &round);
+        self.dropped_before = dropped;
+        Ok(info)
+    }
+
+    /// Rounds of the seam region and its repair at level `l`, until no data point of the
+    /// region is above ε (weighted); returns the last.
+    fn rounds(
+        &mut self,
+        l: u32,
+        eps: f64,
+        dropped: &mut Vec<(u32, u32)>,
+        seam: &Seam,
+    ) -> Result<Round, BuildError> {
         let profile = Profile::from_env();
         let round = loop {
-            let round = self.round(l, eps, &dropped)?;
+            let round = self.round(l, eps, dropped)?;
             profile.note(|| {
                 format!(
                     "  round: {} tile triangles dropped, region {} vertices, {} points measured, {} over ε",
@@ -602,7 +648,12 @@ impl<'a> Merger<'a> {
             });
             if !round.split.is_empty() {
                 for &key in &round.split {
-                    self.discard(key, l, &mut dropped);
+                    let before = self.seam_generalized.len();
+                    self.seam_generalized
+                        .retain(|e| undirected(e.a, e.b) != key);
+                    if self.seam_generalized.len() == before {
+                        self.discard(key, l, dropped);
+                    }
                 }
                 continue;
             }
@@ -613,23 +664,13 @@ impl<'a> Merger<'a> {
                 self.take(p, l);
                 self.repairs.push(p);
                 if self.tile_first[p as usize] > l {
-                    self.drop_around(&mut dropped, &seam, seam_grid.as_ref(), p, l);
+                    self.drop_around(dropped, &seam.triangles, seam.grid.as_ref(), p, l);
                 }
             }
             // A repair vertex may complete segments of L.
-            self.join(l, &mut dropped);
+            self.join(l, dropped);
         };
-        self.take_kept_vertices(l, &dropped);
-        let mut info = self.figures(l, eps, dropped.len(), &round);
-        (info.real_constraints, info.generalized_constraints) = self.edges_of_level(l);
-        for tile in &self.tiles {
-            let t = &tile.src.pyramid.levels[l as usize];
-            info.radius = info.radius.max(t.radius);
-            info.gamma = info.gamma.max(t.gamma);
-        }
-        self.records_of_level(l, &dropped, &round);
-        self.dropped_before = dropped;
-        Ok(info)
+        Ok(round)
     }
 
     /// The tiles' constraint edges alive at level `l`; nothing discarded or joined yet.
@@ -638,6 +679,7 @@ impl<'a> Merger<'a> {
         self.discarded.clear();
         self.joins.clear();
         self.joined.fill(false);
+        self.seam_generalized.clear();
         for (k, tile) in self.tiles.iter().enumerate() {
             for (i, e) in tile.edges.iter().enumerate() {
                 if e.first_level <= l && l <= e.last_level {
@@ -674,24 +716,9 @@ impl<'a> Merger<'a> {
             self.joins.push(i);
             let s = self.segments[i as usize];
             let (p, q) = (self.xy[s.a as usize], self.xy[s.b as usize]);
-            let b = bbox([p, q, p]);
-            let mut hits: Vec<(u32, u32)> = Vec::new();
-            for (k, tile) in self.tiles.iter().enumerate() {
-                let r = tile.src.rect;
-                if b[2] < r[0] || b[0] > r[2] || b[3] < r[1] || b[1] > r[3] {
-                    continue;
-                }
-                for t in tile.finder.candidates_in_box(b) {
-                    if tile.alive(t, l)
-                        && segment_crosses_triangle(self.corners(tile.tris[t as usize]), p, q)
-                    {
-                        hits.push((k as u32, t));
-                    }
-                }
-            }
-            for (k, t) in hits {
-                self.drop_record(dropped, k, t);
-            }
+            self.drop_crossed(l, s.a, s.b, dropped);
+            self.seam_generalized
+                .retain(|e| !segments_cross(p, q, self.xy[e.a as usize], self.xy[e.b as usize]));
             let mut crossing: Vec<(u32, u32)> = self
                 .tile_edges
                 .iter()
@@ -708,6 +735,138 @@ impl<'a> Merger<'a> {
                 self.discard(key, l, dropped);
             }
         }
+    }
+
+    /// Drops the tile triangles alive at `l` whose interiors the segment between points `a`
+    /// and `b` crosses.
+    fn drop_crossed(&mut self, l: u32, a: u32, b: u32, dropped: &mut Vec<(u32, u32)>) {
+        let (p, q) = (self.xy[a as usize], self.xy[b as usize]);
+        let b = bbox([p, q, p]);
+        let mut hits: Vec<(u32, u32)> = Vec::new();
+        for (k, tile) in self.tiles.iter().enumerate() {
+            let r = tile.src.rect;
+            if b[2] < r[0] || b[0] > r[2] || b[3] < r[1] || b[1] > r[3] {
+                continue;
+            }
+            for t in tile.finder.candidates_in_box(b) {
+                if tile.alive(t, l)
+                    && segment_crosses_triangle(self.corners(tile.tris[t as usize]), p, q)
+                {
+                    hits.push((k as u32, t));
+                }
+            }
+        }
+        for (k, t) in hits {
+            self.drop_record(dropped, k, t);
+        }
+    }
+
+    /// Generalization across seams (paper §3, with §2.2's search): the runs of segments of L
+    /// not in level `l` whose ends lie in two tiles (or that pass through another) are
+    /// searched for generalized constraints over the level's vertices near them (U(·) of
+    /// `radius`, γ = `gamma`); one found with its ends and path not all in one tile and
+    /// meeting no constraint of the level becomes a constraint of the seam region, the tile
+    /// triangles it crosses dropped. Returns whether it found any.
+    fn generalize_across(
+        &mut self,
+        l: u32,
+        radius: f64,
+        gamma: f64,
+        dropped: &mut Vec<(u32, u32)>,
+    ) -> Result<bool, BuildError> {
+        if gamma <= 0.0 || self.segments.is_empty() {
+            return Ok(false);
+        }
+        let first = &self.first;
+        let in_level = |p: u32| first[p as usize] <= l;
+        // The runs of consecutive segments of one line not in the level.
+        let mut runs: Vec<Vec<Segment>> = Vec::new();
+        let mut prev: Option<Segment> = None;
+        for &s in &self.segments {
+            if in_level(s.a) && in_level(s.b) {
+                prev = None;
+                continue;
+            }
+            match (prev, runs.last_mut()) {
+                (Some(p), Some(run)) if p.line_id == s.line_id && p.b == s.a => run.push(s),
+                _ => runs.push(vec![s]),
+            }
+            prev = Some(s);
+        }
+        let tile_of = &self.tile_of;
+        runs.retain(|run| {
+            let k = tile_of[run[0].a as usize];
+            run.iter()
+                .any(|s| tile_of[s.a as usize] != k || tile_of[s.b as usize] != k)
+        });
+        if runs.is_empty() {
+            return Ok(false);
+        }
+        // The level's vertices near them, triangulated (the search asks the mesh for the
+        // vertices within the radius of a point).
+        let reach = 2.0 * (radius + gamma);
+        let mut near: Vec<u32> = Vec::new();
+        let mut open: Vec<Segment> = Vec::new();
+        for run in &runs {
+            let b = bounds(run.iter().flat_map(|s| {
+                [s.a, s.b].map(|p| {
+                    let q = self.xy[p as usize];
+                    [q.x, q.y, q.x, q.y]
+                })
+            }));
+            let b = [b[0] - reach, b[1] - reach, b[2] + reach, b[3] + reach];
+            near.extend(self.grid.in_box(b).filter(|&p| in_level(p)));
+            open.extend_from_slice(run);
+        }
+        near.sort_unstable();
+        near.dedup();
+        let mut mesh = Cdt::with_points(self.xy.clone(), self.z.clone())
+            .map_err(|e| BuildError::Degenerate(e.to_string()))?;
+        if mesh.insert_bulk(&near).is_err() {
+            // Too few vertices to span an area: nothing to generalize over.
+            return Ok(false);
+        }
+        let found = crate::generalize::find(&mesh, &open, &in_level, radius, gamma);
+        drop(mesh);
+        // The constraints of the level a generalized one must not meet: the tiles' (not
+        // discarded), the joining segments, those accepted before.
+        let mut blocking = self.kept_tile_edges();
+        blocking.extend(self.joins.iter().map(|&i| {
+            let s = self.segments[i as usize];
+            undirected(s.a, s.b)
+        }));
+        let mut added = false;
+        for c in found {
+            let one_tile = {
+                let k = self.tile_of[c.p as usize];
+                self.tile_of[c.q as usize] == k
+                    && c.path.iter().all(|&v| self.tile_of[v as usize] == k)
+            };
+            let key = undirected(c.p, c.q);
+            if one_tile || self.tile_edges.contains_key(&key) {
+                continue;
+            }
+            let (p, q) = (self.xy[c.p as usize], self.xy[c.q as usize]);
+            let meets = |&(a, b): &(u32, u32)| {
+                segments_cross(p, q, self.xy[a as usize], self.xy[b as usize])
+            };
+            if blocking.iter().any(meets) {
+                continue;
+            }
+            blocking.push(key);
+            self.drop_crossed(l, c.p, c.q, dropped);
+            self.seam_generalized.push(ConstraintEdge {
+                a: c.p,
+                b: c.q,
+                kind: EdgeKind::Generalized,
+                first_level: l,
+                last_level: NONE,
+                line_ids: c.line_ids,
+                path: c.path,
+            });
+            added = true;
+        }
+        Ok(added)
     }
 
     /// Discards the tile's generalized edge `key` at level `l`: the tile triangles whose
@@ -750,10 +909,9 @@ impl<'a> Merger<'a> {
         }
     }
 
-    /// The constraint edge records of level `l`: the tiles' edges not discarded and the
-    /// joining segments; an edge alive at `l - 1` as it is continues its record. Returns the
-    /// numbers of real and generalized edges.
-    fn edges_of_level(&mut self, l: u32) -> (u64, u64) {
+    /// The tiles' constraint edges alive at the level and not discarded, by their ends, in
+    /// order.
+    fn kept_tile_edges(&self) -> Vec<(u32, u32)> {
         let mut keys: Vec<(u32, u32)> = self
             .tile_edges
             .keys()
@@ -761,13 +919,22 @@ impl<'a> Merger<'a> {
             .copied()
             .collect();
         keys.sort_unstable();
-        let mut present: Vec<ConstraintEdge> = keys
+        keys
+    }
+
+    /// The constraint edge records of level `l`: the tiles' edges not discarded and the
+    /// joining segments; an edge alive at `l - 1` as it is continues its record. Returns the
+    /// numbers of real and generalized edges.
+    fn edges_of_level(&mut self, l: u32) -> (u64, u64) {
+        let mut present: Vec<ConstraintEdge> = self
+            .kept_tile_edges()
             .iter()
             .map(|key| {
                 let (k, e) = self.tile_edges[key];
                 self.tiles[k as usize].edges[e as usize].clone()
             })
             .collect();
+        present.extend(self.seam_generalized.iter().cloned());
         present.extend(self.joins.iter().map(|&i| {
             let s = self.segments[i as usize];
             ConstraintEdge {
@@ -934,6 +1101,7 @@ impl<'a> Merger<'a> {
             let s = self.segments[i as usize];
             undirected(s.a, s.b)
         }));
+        inner.extend(self.seam_generalized.iter().map(|e| undirected(e.a, e.b)));
         inner.sort_unstable();
         inner.dedup();
         let on_boundary: HashSet<(u32, u32)> =
@@ -971,7 +1139,11 @@ impl<'a> Merger<'a> {
             {
                 continue;
             }
-            if self.tile_edges.contains_key(&(a, b)) {
+            let seam_generalized = self
+                .seam_generalized
+                .iter()
+                .any(|e| undirected(e.a, e.b) == (a, b));
+            if self.tile_edges.contains_key(&(a, b)) || seam_generalized {
                 split.push((a, b));
             } else {
                 let s = self

@@ -137,8 +137,12 @@ fn very_small_tiles_pass_the_check() {
 }
 
 /// The breakline segments of `p` whose ends lie in two tiles of the plan of `tile_points`
-/// (the plan is made on the points with the breakline vertices merged in, as the build's).
-fn segments_across_seams(p: &Pyramid, tile_points: usize) -> usize {
+/// (the plan is made on the points with the breakline vertices merged in, as the build's),
+/// and its generalized edges alive at a merged level whose ends and path are not all in one
+/// tile. The coarse levels of all the data are those up to the first with at least
+/// `coarse_vertices_per_tile` vertices a tile (as `build_tiled` makes them).
+fn across_seams(p: &Pyramid, tiling: Tiling) -> (usize, usize) {
+    let tile_points = tiling.tile_points;
     let pts: Vec<[f64; 3]> = p.points.iter().map(|q| [q.x, q.y, q.z]).collect();
     let mut tile_of = vec![0usize; pts.len()];
     for (k, t) in plan(&pts, tile_points).iter().enumerate() {
@@ -146,10 +150,30 @@ fn segments_across_seams(p: &Pyramid, tile_points: usize) -> usize {
             tile_of[q as usize] = k;
         }
     }
-    p.segments
+    let segments = p
+        .segments
         .iter()
         .filter(|s| tile_of[s.a as usize] != tile_of[s.b as usize])
-        .count()
+        .count();
+    let tiles = plan(&pts, tile_points).len() as u64;
+    let merged = match tiling.coarse_vertices_per_tile {
+        0 => 0,
+        per_tile => p
+            .levels
+            .iter()
+            .position(|l| l.vertices >= per_tile as u64 * tiles)
+            .map_or(p.levels.len(), |i| i + 1),
+    };
+    let generalized = p
+        .edges
+        .iter()
+        .filter(|e| e.kind == cdp_pyramid::EdgeKind::Generalized && e.last_level as usize >= merged)
+        .filter(|e| {
+            let k = tile_of[e.a as usize];
+            tile_of[e.b as usize] != k || e.path.iter().any(|&v| tile_of[v as usize] != k)
+        })
+        .count();
+    (segments, generalized)
 }
 
 #[test]
@@ -188,8 +212,13 @@ fn tiled_breaklines_join_across_seams_and_pass_the_check() {
             let what = format!("{name} with {lines}, tiles of {size}², {tiling:?}");
             let p = build_tiled(cloud.points.clone(), &o, tiling, &mut |_| {}).unwrap();
             assert_checks(&p, &what);
-            let across = segments_across_seams(&p, tiling.tile_points);
+            let (across, generalized) = across_seams(&p, tiling);
             assert!(across > 0, "{what}: no segment crosses a seam");
+            // Every level merged: the coarse ones too, where most lines are generalized.
+            assert!(
+                generalized > 0 || tiling.coarse_vertices_per_tile > 0,
+                "{what}: no generalized constraint across a seam"
+            );
             let one = build_tiled(
                 cloud.points.clone(),
                 &o,
@@ -203,7 +232,7 @@ fn tiled_breaklines_join_across_seams_and_pass_the_check() {
             assert!(one == p, "{what}: --threads 1 and 2 give the same pyramid");
             let ratios = vertex_ratios(&p, &whole);
             eprintln!(
-                "{what}: {across} segments across seams, vertices tiled / untiled {ratios:?}"
+                "{what}: {across} segments and {generalized} generalized edges across seams, vertices tiled / untiled {ratios:?}"
             );
             if tiling.coarse_vertices_per_tile > 0 {
                 assert!(ratios.iter().all(|&r| r <= bound), "{what}: {ratios:?}");
