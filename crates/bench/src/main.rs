@@ -110,6 +110,9 @@ enum Command {
         tile_size: Option<usize>,
         #[arg(long, default_value_t = 1)]
         threads: usize,
+        /// Breaklines (GeoJSON or Shapefile).
+        #[arg(long)]
+        breaklines: Option<std::path::PathBuf>,
     },
     /// One measurement in this process (used by the other commands).
     #[command(hide = true)]
@@ -168,9 +171,15 @@ fn main() -> Result<()> {
             no_grid,
             tile_size,
             threads,
+            breaklines,
         } => {
             let tiling = tile_size.map(|n| cdp_pyramid::Tiling::new(n, threads));
-            let m = pyramid::one(&input, &levels, &out, !no_grid, tiling)?;
+            let build = pyramid::OneBuild {
+                grid: !no_grid,
+                tiling,
+                breaklines,
+            };
+            let m = pyramid::one(&input, &levels, &out, &build)?;
             println!("{}", serde_json::to_string(&m)?);
             Ok(())
         }

@@ -275,13 +275,17 @@ fn window_case(
 }
 
 /// The child side: read (or generate), build, write; prints timings.
-pub fn one(
-    input: &str,
-    levels: &str,
-    out: &Path,
-    grid: bool,
-    tiling: Option<cdp_pyramid::Tiling>,
-) -> Result<Value> {
+/// How `one-pyramid` builds.
+pub struct OneBuild {
+    /// Scan grids as grids (the builder's raster path).
+    pub grid: bool,
+    /// Divide & conquer.
+    pub tiling: Option<cdp_pyramid::Tiling>,
+    /// A breakline file.
+    pub breaklines: Option<std::path::PathBuf>,
+}
+
+pub fn one(input: &str, levels: &str, out: &Path, build: &OneBuild) -> Result<Value> {
     let t0 = Instant::now();
     let (points, layout, source) = if let Some(n) = input.strip_prefix("scattered:") {
         let n: usize = n.parse()?;
@@ -292,21 +296,30 @@ pub fn one(
             ..Default::default()
         };
         let pc = cdp_io::read_points(Path::new(input), &opts)?;
-        let layout = pc.grid.filter(|_| grid);
+        let layout = pc.grid.filter(|_| build.grid);
         (pc.points, layout, input.to_string())
+    };
+    let breaklines = match &build.breaklines {
+        Some(f) => cdp_io::read_breaklines(f)?
+            .lines
+            .into_iter()
+            .map(cdp_pyramid::breaklines::Line::from)
+            .collect(),
+        None => Vec::new(),
     };
     let read_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let opts = BuildOptions {
         levels: levels.parse()?,
         grid: layout,
+        breaklines,
         meta: cdp_pyramid::Meta {
             sources: vec![source],
             ..Default::default()
         },
         ..Default::default()
     };
-    let p = match tiling {
+    let p = match build.tiling {
         None => cdp_pyramid::build_owned(points, &opts, &mut |_| {})?,
         Some(t) => cdp_pyramid::build_tiled(points, &opts, t, &mut |_| {})?,
     };

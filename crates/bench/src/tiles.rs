@@ -1,7 +1,8 @@
 //! `cdp-bench tiles`: divide & conquer (`--tile-size`) against the untiled build, in the
 //! same run, each build a fresh process: the whole pyramid (read, build, write) untiled, then
-//! tiled on one thread and on two. Reported as ratios: two threads over one, tiled over
-//! untiled, and per level the tiled build's vertices over the untiled build's.
+//! tiled on one thread and on two, on jacksboro (also with its streams) and the 2049² fractal.
+//! Reported as ratios: two threads over one, tiled over untiled, and per level the tiled
+//! build's vertices over the untiled build's.
 
 use std::path::PathBuf;
 
@@ -17,7 +18,7 @@ pub struct Args {
     /// Runs per configuration; the median is reported.
     #[arg(long, default_value_t = 3)]
     pub runs: usize,
-    /// Only the cases whose name contains this (jacksboro, fractal_2049).
+    /// Only the cases whose name contains this (jacksboro, jacksboro_streams, fractal_2049).
     #[arg(long)]
     pub case: Option<String>,
     /// Hurst exponent of the fractal (as `cdp-bench pyramid`).
@@ -33,16 +34,18 @@ pub fn run(a: &Args) -> Result<()> {
     let want = |c: &str| a.case.as_deref().is_none_or(|w| c.contains(w));
     for (case, levels, tile_size) in [
         ("jacksboro", JACKSBORO_LEVELS, 128),
+        ("jacksboro_streams", JACKSBORO_LEVELS, 128),
         ("fractal_2049", FRACTAL_LEVELS, 512),
     ] {
         if !want(case) {
             continue;
         }
-        let tif = if case == "jacksboro" {
+        let tif = if case.starts_with("jacksboro") {
             peers::jacksboro_tif()
         } else {
             fractal_tif(&a.out, a.hurst)?
         };
+        let streams = peers::repo_root().join("data/jacksboro-streams.geojson");
         let file = a.out.join(format!("{case}-tiles.cdp"));
         let configs: [(&str, Option<usize>); 3] =
             [("untiled", None), ("1", Some(1)), ("2", Some(2))];
@@ -55,6 +58,9 @@ pub fn run(a: &Args) -> Result<()> {
                 "--out".into(),
                 file.display().to_string(),
             ];
+            if case == "jacksboro_streams" {
+                args.extend(["--breaklines".into(), streams.display().to_string()]);
+            }
             if let Some(t) = threads {
                 args.extend(["--tile-size".into(), tile_size.to_string()]);
                 args.extend(["--threads".into(), t.to_string()]);
