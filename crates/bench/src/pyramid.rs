@@ -393,8 +393,11 @@ mod tests {
             &peers::jacksboro_tif().display().to_string(),
             JACKSBORO_LEVELS,
             &dir.path().join("j.cdp"),
-            true,
-            None,
+            &OneBuild {
+                grid: true,
+                tiling: None,
+                breaklines: None,
+            },
         )
         .unwrap();
         let ours: Vec<f64> = m["vertices"]

@@ -133,6 +133,160 @@ pub struct BuildArgs {
     /// Tiles built at once (default: all cores). The pyramid does not depend on it.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+
+    /// Run one step of a tiled build (with --tile-size and --parts), so that the steps can
+    /// run apart, in other processes or on other machines: `plan` writes DIR/plan.json (the
+    /// tiles and the steps, in order), `coarse` DIR/coarse.part (the coarse levels), `tile:K`
+    /// DIR/tile-K.part (after `coarse`; the tiles in any order), `merge` the pyramid file
+    /// from them (-o). Every step takes the same input and options; the file is the one a
+    /// build without --step writes. A step run again rewrites its part whole.
+    #[arg(long, value_name = "STEP", requires_all = ["tile_size", "parts"])]
+    pub step: Option<Step>,
+
+    /// The directory of a tiled build's part files (see --step).
+    #[arg(long, value_name = "DIR")]
+    pub parts: Option<PathBuf>,
+}
+
+/// One step of a tiled build (`--step`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Step {
+    Plan,
+    Coarse,
+    Tile(usize),
+    Merge,
+}
+
+impl std::str::FromStr for Step {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "plan" => Ok(Step::Plan),
+            "coarse" => Ok(Step::Coarse),
+            "merge" => Ok(Step::Merge),
+            _ => s
+                .strip_prefix("tile:")
+                .and_then(|k| k.parse().ok())
+                .map(Step::Tile)
+                .ok_or_else(|| format!("expected plan, coarse, tile:K or merge, not {s:?}")),
+        }
+    }
+}
+
+impl std::fmt::Display for Step {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self {
+            Step::Plan => write!(f, "plan"),
+            Step::Coarse => write!(f, "coarse"),
+            Step::Tile(k) => write!(f, "tile:{k}"),
+            Step::Merge => write!(f, "merge"),
+        }
+    }
+}
+
+/// Reads the part file `path` that `step` writes (a missing one says to run the step).
+fn read_step_part<T: serde::de::DeserializeOwned>(path: &Path, step: Step) -> Result<T> {
+    if !path.exists() {
+        bail!("{} does not exist: run --step {step} first", path.display());
+    }
+    Ok(cdp_store::part::read_part(path)?)
+}
+
+/// The part file of the coarse levels, and of tile `k`, in the parts directory.
+fn coarse_part(dir: &Path) -> PathBuf {
+    dir.join("coarse.part")
+}
+
+fn tile_part(dir: &Path, k: usize) -> PathBuf {
+    dir.join(format!("tile-{k}.part"))
+}
+
+/// Runs a `step` other than `merge` of the tiled build `build` over the parts directory
+/// `dir`, printing what it wrote.
+fn run_step(
+    step: Step,
+    build: &cdp_pyramid::tiled::TiledBuild,
+    dir: &Path,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<()> {
+    use cdp_store::part::write_part;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let tiles = build.tiles().len();
+    let written = match step {
+        Step::Plan => {
+            let mut steps = vec![Step::Coarse.to_string()];
+            steps.extend((0..tiles).map(|k| Step::Tile(k).to_string()));
+            steps.push(Step::Merge.to_string());
+            let plan = serde_json::json!({
+                "tiles": build.tiles().iter().map(|t| serde_json::json!({
+                    // Infinite on the outer sides: null there.
+                    "rect": t.rect.map(|v| v.is_finite().then_some(v)),
+                    "points": t.points.len(),
+                })).collect::<Vec<_>>(),
+                "steps": steps,
+                "parts": steps.iter().map(|s| match s.parse::<Step>() {
+                    Ok(Step::Coarse) => Some(coarse_part(dir)),
+                    Ok(Step::Tile(k)) => Some(tile_part(dir, k)),
+                    _ => None,
+                }).collect::<Vec<_>>(),
+            });
+            let path = dir.join("plan.json");
+            let temp = cdp_store::temp_path(&path);
+            std::fs::write(&temp, serde_json::to_string_pretty(&plan)? + "\n")
+                .and_then(|()| std::fs::rename(&temp, &path))
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            path
+        }
+        Step::Coarse => {
+            let coarse = build.coarse(progress)?;
+            let path = coarse_part(dir);
+            write_part(&path, &coarse)?;
+            path
+        }
+        Step::Tile(k) => {
+            if k >= tiles {
+                bail!(
+                    "there is no tile {k}: the plan has {tiles} tile(s), 0 to {}",
+                    tiles - 1
+                );
+            }
+            let coarse: cdp_pyramid::Pyramid = read_step_part(&coarse_part(dir), Step::Coarse)?;
+            // No tile is built when the coarse levels are all the levels.
+            let tile = (!build.complete(&coarse))
+                .then(|| build.tile(&coarse, k))
+                .transpose()
+                .with_context(|| format!("cannot build tile {k}"))?;
+            let path = tile_part(dir, k);
+            write_part(&path, &tile)?;
+            path
+        }
+        Step::Merge => unreachable!("the merge writes the pyramid file"),
+    };
+    println!("{step}: wrote {}", written.display());
+    Ok(())
+}
+
+/// The merge step: the parts of `dir` merged into the pyramid of `build`.
+fn merge_parts(
+    build: cdp_pyramid::tiled::TiledBuild,
+    dir: &Path,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<cdp_pyramid::Pyramid> {
+    let coarse: cdp_pyramid::Pyramid = read_step_part(&coarse_part(dir), Step::Coarse)?;
+    let mut tiles = Vec::new();
+    if !build.complete(&coarse) {
+        for k in 0..build.tiles().len() {
+            let tile: Option<cdp_pyramid::tiled::TilePyramid> =
+                read_step_part(&tile_part(dir, k), Step::Tile(k))?;
+            tiles.push(tile.with_context(|| {
+                format!(
+                    "{} holds no tile: run --step tile:{k} again",
+                    tile_part(dir, k).display()
+                )
+            })?);
+        }
+    }
+    Ok(build.merge(coarse, tiles, progress)?)
 }
 
 /// `--breakline-z` values.
@@ -217,7 +371,9 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         Some(o) => o.clone(),
         None => default_output(&a.input)?,
     };
-    if !a.force && std::fs::symlink_metadata(&out).is_ok() {
+    // Only a build, or the merge step of one, writes the pyramid file.
+    let writes = matches!(a.step, None | Some(Step::Merge));
+    if writes && !a.force && std::fs::symlink_metadata(&out).is_ok() {
         bail!(
             "{} already exists (use --force to overwrite it, or -o to write elsewhere)",
             out.display()
@@ -351,11 +507,27 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     let points = std::mem::take(&mut cloud.points);
     let pyramid = {
         let mut bars = LevelBars::new(&mp);
-        let r = match a.tile_size {
-            None => cdp_pyramid::build_owned(points, &opts, &mut |p| bars.report(p)),
-            Some(n) => {
+        let r: Result<cdp_pyramid::Pyramid> = match (a.tile_size, a.step, &a.parts) {
+            (Some(n), Some(step), Some(dir)) => {
                 let tiling = cdp_pyramid::Tiling::new(n, threads);
-                cdp_pyramid::build_tiled(points, &opts, tiling, &mut |p| bars.report(p))
+                let build = cdp_pyramid::tiled::TiledBuild::new(points, &opts, tiling, &mut |p| {
+                    bars.report(p)
+                })?;
+                if step != Step::Merge {
+                    run_step(step, &build, dir, &mut |p| bars.report(p))?;
+                    bars.finish();
+                    return Ok(ExitCode::SUCCESS);
+                }
+                merge_parts(build, dir, &mut |p| bars.report(p))
+            }
+            (None, _, _) => Ok(cdp_pyramid::build_owned(points, &opts, &mut |p| {
+                bars.report(p)
+            })?),
+            (Some(n), _, _) => {
+                let tiling = cdp_pyramid::Tiling::new(n, threads);
+                Ok(cdp_pyramid::build_tiled(points, &opts, tiling, &mut |p| {
+                    bars.report(p)
+                })?)
             }
         };
         bars.finish();

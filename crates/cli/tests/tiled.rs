@@ -2,6 +2,7 @@
 mod common;
 
 use common::*;
+use std::path::Path;
 
 #[test]
 fn a_tiled_build_with_breaklines_validates_and_does_not_depend_on_the_threads() {
@@ -66,4 +67,66 @@ fn tiles_too_small_are_refused_clearly() {
     );
     assert!(err.contains("--tile-size must be at least 2"), "{err}");
     assert!(!file.exists());
+}
+
+#[test]
+fn the_steps_of_a_tiled_build_run_apart_give_the_same_file() {
+    // plan, coarse, the tiles in another order (one twice), merge: the levels of `cdp build`
+    // without --step, and a valid file.
+    let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
+    let parts = dir.path().join("parts");
+    let (input, lines) = (data("jacksboro.tif"), data("jacksboro-streams.geojson"));
+    let base = [
+        "build",
+        s(&input),
+        "--breaklines",
+        s(&lines),
+        "--tile-size",
+        "100",
+    ];
+    let step = |step: &str, out: Option<&Path>| {
+        let mut args: Vec<&str> = base.to_vec();
+        args.extend(["--parts", s(&parts), "--step", step]);
+        if let Some(o) = out {
+            args.extend(["-o", s(o)]);
+        }
+        cdp(&args)
+    };
+    let err = fails(&step("tile:0", None), 1);
+    assert!(err.contains("run --step coarse first"), "{err}");
+    ok(&step("plan", None));
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(parts.join("plan.json")).unwrap()).unwrap();
+    let steps: Vec<&str> = plan["steps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(steps.len(), 16 + 2, "{plan}");
+    assert_eq!((steps[0], steps[17]), ("coarse", "merge"));
+    ok(&step("coarse", None));
+    for k in (0..16).rev() {
+        ok(&step(&format!("tile:{k}"), None));
+    }
+    let first = std::fs::read(parts.join("tile-3.part")).unwrap();
+    ok(&step("tile:3", None));
+    assert!(
+        std::fs::read(parts.join("tile-3.part")).unwrap() == first,
+        "a tile built again is the same part"
+    );
+    let err = fails(&step("tile:16", None), 1);
+    assert!(err.contains("there is no tile 16"), "{err}");
+    let merged = dir.path().join("merged.cdp");
+    ok(&step("merge", Some(&merged)));
+    ok(&cdp(&["validate", s(&merged)]));
+    let direct = dir.path().join("direct.cdp");
+    let mut args: Vec<&str> = base.to_vec();
+    args.extend(["-o", s(&direct)]);
+    ok(&cdp(&args));
+    for k in 0..6 {
+        let k = k.to_string();
+        let level = |f: &Path| ok(&cdp(&["extract", s(f), "--level", &k, "--format", "json"]));
+        assert!(level(&merged) == level(&direct), "level {k}");
+    }
 }

@@ -66,8 +66,11 @@ use cdp_cdt::predicates::{orient, Orientation};
 /// No point, no level, no record.
 const NONE: u32 = u32::MAX;
 
-/// The pyramid of one tile, over the tile's own points.
-pub(crate) struct TilePyramid {
+/// The pyramid of one tile of a tiled build, over the tile's own points (the output of
+/// [`crate::tiled::TiledBuild::tile`], the input of its merge; serializable, to go through a
+/// file).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TilePyramid {
     /// Tile point `i` is data point `ids[i]`.
     pub(crate) ids: Vec<u32>,
     /// The part of the data space the tile holds: `[x0, y0, x1, y1]`, half-open

@@ -15,7 +15,8 @@ use crate::build::{
 };
 use crate::geom::convex_hull;
 use crate::levels::{LevelSpec, Tolerance};
-use crate::merge::{merge, TilePyramid};
+use crate::merge::merge;
+pub use crate::merge::TilePyramid;
 use crate::model::LevelInfo;
 use crate::model::{Pyramid, Segment};
 use crate::order::into_storage_order;
@@ -149,10 +150,9 @@ fn bounds_of_ids(points: &[[f64; 3]], ids: &[u32]) -> [f64; 4] {
 }
 
 /// Builds the pyramid of `points` by divide & conquer: the tiles of [`plan`] built on
-/// `tiling.threads` threads, then merged level by level. One tile is a plain build. The
-/// breaklines are merged into the points first; a tile holds the segments with both ends in
-/// it, the merge makes the others constraints (those joining tiles). The result does not
-/// depend on the number of threads.
+/// `tiling.threads` threads, then merged level by level; the steps of a [`TiledBuild`] in
+/// one process. One tile is a plain build. The result does not depend on the number of
+/// threads.
 ///
 /// # Errors
 /// Those of [`crate::build::build_owned`] (a tile's naming data point ids).
@@ -162,53 +162,12 @@ pub fn build_tiled(
     tiling: Tiling,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
-    let (points, segments) = prepared(points, opts, progress)?;
-    let tiles = plan(&points, tiling.tile_points);
-    if tiles.len() == 1 {
-        return build_prepared(points, segments, opts, progress);
+    let build = TiledBuild::new(points, opts, tiling, progress)?;
+    let coarse = build.coarse(progress)?;
+    let total = build.tiles.len();
+    if build.complete(&coarse) {
+        return build.merge(coarse, Vec::new(), progress);
     }
-    let bounds = bounds_of(&points);
-    let eps = opts.levels.resolve(bounds.max_z - bounds.min_z)?;
-    let weights = error_weights(&points, &segments, &eps, opts);
-    let tile_opts = BuildOptions {
-        levels: LevelSpec(eps.iter().map(|&e| Tolerance::Absolute(e)).collect()),
-        ..opts.clone()
-    };
-    // The coarse levels, of all the data at once, while a level has fewer than
-    // COARSE_VERTICES_PER_TILE vertices per tile: there the tiles would be small next to the
-    // level's triangles, and their own hulls and seams would cost it many vertices.
-    let total = tiles.len();
-    let per_tile = tiling.coarse_vertices_per_tile;
-    let enough = |info: &LevelInfo| info.vertices >= (per_tile * total) as u64;
-    let coarse_part = Part {
-        stop: Some(&enough),
-        ..Part::default()
-    };
-    let coarse = if per_tile == 0 {
-        Pyramid {
-            levels: Vec::new(),
-            bounds,
-            meta: opts.meta.clone(),
-            points: Vec::new(),
-            point_first_level: Vec::new(),
-            triangles: Vec::new(),
-            edges: Vec::new(),
-            links: Vec::new(),
-            segments: Vec::new(),
-        }
-    } else {
-        progress(&Progress::Coarse);
-        build_part(points.clone(), segments.clone(), &tile_opts, &coarse_part)?.0
-    };
-    if coarse.levels.len() == eps.len() {
-        return Ok(into_storage_order(coarse));
-    }
-    let forced: Vec<(u32, u32)> = coarse
-        .point_first_level
-        .iter()
-        .enumerate()
-        .filter_map(|(p, f)| f.map(|f| (p as u32, f)))
-        .collect();
     progress(&Progress::Tiles { done: 0, total });
     let next = AtomicUsize::new(0);
     let (sender, receiver) = mpsc::channel::<(usize, Result<TilePyramid, BuildError>)>();
@@ -216,21 +175,13 @@ pub fn build_tiled(
     let mut failure: Option<(usize, BuildError)> = None;
     std::thread::scope(|s| {
         for _ in 0..tiling.threads.clamp(1, total) {
-            let (sender, next, tiles, input, tile_opts, coarse, forced) = (
-                sender.clone(),
-                &next,
-                &tiles,
-                (points.as_slice(), segments.as_slice(), &weights),
-                &tile_opts,
-                &coarse,
-                &forced,
-            );
+            let (sender, next, build, coarse) = (sender.clone(), &next, &build, &coarse);
             s.spawn(move || loop {
                 let k = next.fetch_add(1, Ordering::Relaxed);
-                if k >= tiles.len() {
+                if k >= total {
                     break;
                 }
-                let result = tile_pyramid(input, &tiles[k], tile_opts, coarse, forced);
+                let result = build.tile(coarse, k);
                 if sender.send((k, result)).is_err() {
                     break;
                 }
@@ -257,14 +208,182 @@ pub fn build_tiled(
         .into_iter()
         .map(|t| t.expect("every tile built"))
         .collect();
-    let mut meta = opts.meta.clone();
-    if let Some(params) = meta.build_params.as_object_mut() {
-        params.insert("tiles".into(), total.into());
+    build.merge(coarse, built, progress)
+}
+
+/// A divide & conquer build as steps whose inputs and outputs can be files (the pyramid of
+/// the coarse levels, one [`TilePyramid`] per tile): [`TiledBuild::coarse`], then
+/// [`TiledBuild::tile`] for every tile (in any order, anywhere), then [`TiledBuild::merge`].
+/// Every step starts from the same `TiledBuild` (made again from the same input and options
+/// it is the same), so the steps may run in different processes.
+pub struct TiledBuild {
+    /// The points with the breaklines merged in (S) and the segments L.
+    points: Vec<[f64; 3]>,
+    segments: Vec<Segment>,
+    /// The tiles of [`plan`].
+    tiles: Vec<Tile>,
+    /// The levels' tolerances, resolved, and the options with them as absolute levels.
+    eps: Vec<f64>,
+    opts: BuildOptions,
+    tiling: Tiling,
+    weights: ErrorWeights,
+}
+
+impl TiledBuild {
+    /// The plan of a tiled build of `points` (the breaklines of `opts` are merged into them).
+    ///
+    /// # Errors
+    /// Non-finite points, bad breaklines, bad levels.
+    pub fn new(
+        points: Vec<[f64; 3]>,
+        opts: &BuildOptions,
+        tiling: Tiling,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<Self, BuildError> {
+        let (points, segments) = prepared(points, opts, progress)?;
+        let tiles = plan(&points, tiling.tile_points);
+        let bounds = bounds_of(&points);
+        let eps = opts.levels.resolve(bounds.max_z - bounds.min_z)?;
+        let weights = error_weights(&points, &segments, &eps, opts);
+        let opts = BuildOptions {
+            levels: LevelSpec(eps.iter().map(|&e| Tolerance::Absolute(e)).collect()),
+            ..opts.clone()
+        };
+        Ok(TiledBuild {
+            points,
+            segments,
+            tiles,
+            eps,
+            opts,
+            tiling,
+            weights,
+        })
     }
-    let merged = merge(
-        points, segments, weights, built, coarse, &eps, bounds, meta, progress,
-    )?;
-    Ok(into_storage_order(merged))
+
+    /// The tiles.
+    pub fn tiles(&self) -> &[Tile] {
+        &self.tiles
+    }
+
+    /// The first step: the coarse levels of all the data at once, while a level has fewer
+    /// than `coarse_vertices_per_tile` vertices per tile (there the tiles would be small next
+    /// to the level's triangles, and their own hulls and seams would cost it many vertices);
+    /// every level for one tile.
+    ///
+    /// # Errors
+    /// Those of a build.
+    pub fn coarse(&self, progress: &mut dyn FnMut(&Progress)) -> Result<Pyramid, BuildError> {
+        let total = self.tiles.len();
+        let per_tile = self.tiling.coarse_vertices_per_tile;
+        if total == 1 {
+            return build_prepared(
+                self.points.clone(),
+                self.segments.clone(),
+                &self.opts,
+                progress,
+            );
+        }
+        if per_tile == 0 {
+            return Ok(Pyramid {
+                levels: Vec::new(),
+                bounds: bounds_of(&self.points),
+                meta: self.opts.meta.clone(),
+                points: Vec::new(),
+                point_first_level: Vec::new(),
+                triangles: Vec::new(),
+                edges: Vec::new(),
+                links: Vec::new(),
+                segments: Vec::new(),
+            });
+        }
+        progress(&Progress::Coarse);
+        let enough = |info: &LevelInfo| info.vertices >= (per_tile * total) as u64;
+        let coarse_part = Part {
+            stop: Some(&enough),
+            ..Part::default()
+        };
+        Ok(build_part(
+            self.points.clone(),
+            self.segments.clone(),
+            &self.opts,
+            &coarse_part,
+        )?
+        .0)
+    }
+
+    /// Whether the `coarse` levels are all the levels: no tile is built then.
+    pub fn complete(&self, coarse: &Pyramid) -> bool {
+        coarse.levels.len() == self.eps.len()
+    }
+
+    /// The second step, for tile `k`: its pyramid from the level after the `coarse` ones on.
+    ///
+    /// # Errors
+    /// Those of a build, naming data point ids.
+    pub fn tile(&self, coarse: &Pyramid, k: usize) -> Result<TilePyramid, BuildError> {
+        let forced: Vec<(u32, u32)> = coarse
+            .point_first_level
+            .iter()
+            .enumerate()
+            .filter_map(|(p, f)| f.map(|f| (p as u32, f)))
+            .collect();
+        let input = (
+            self.points.as_slice(),
+            self.segments.as_slice(),
+            &self.weights,
+        );
+        tile_pyramid(input, &self.tiles[k], &self.opts, coarse, &forced)
+    }
+
+    /// The last step: the tiles (all of them, in the plan's order) merged level by level
+    /// onto the `coarse` levels, in storage order; the coarse pyramid itself when it is
+    /// [`complete`](TiledBuild::complete).
+    ///
+    /// # Errors
+    /// [`BuildError::Unsupported`] when the tiles are not those of the plan; those of the
+    /// merge.
+    pub fn merge(
+        self,
+        coarse: Pyramid,
+        tiles: Vec<TilePyramid>,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<Pyramid, BuildError> {
+        if self.complete(&coarse) {
+            return Ok(if self.tiles.len() == 1 {
+                // Already in storage order.
+                coarse
+            } else {
+                into_storage_order(coarse)
+            });
+        }
+        let fits = tiles.len() == self.tiles.len()
+            && tiles
+                .iter()
+                .zip(&self.tiles)
+                .all(|(t, plan)| t.ids == plan.points && t.rect == plan.rect);
+        if !fits {
+            return Err(BuildError::Unsupported(
+                "tiles that are not those of this plan".into(),
+            ));
+        }
+        let mut meta = self.opts.meta.clone();
+        if let Some(params) = meta.build_params.as_object_mut() {
+            params.insert("tiles".into(), self.tiles.len().into());
+        }
+        let bounds = bounds_of(&self.points);
+        let merged = merge(
+            self.points,
+            self.segments,
+            self.weights,
+            tiles,
+            coarse,
+            &self.eps,
+            bounds,
+            meta,
+            progress,
+        )?;
+        Ok(into_storage_order(merged))
+    }
 }
 
 /// The window of the grid `g` that the tile's points (ascending ids) are, if those of them

@@ -19,6 +19,9 @@ pub enum StoreError {
         found: i64,
         supported: u32,
     },
+    /// The file is not a part file of a tiled build this build reads.
+    #[error("{} is not a cdp part file: {reason}", .path.display())]
+    NotAPart { path: PathBuf, reason: String },
     /// The file opened as a pyramid but its content is inconsistent.
     #[error("corrupt pyramid file: {0}")]
     Corrupt(String),

@@ -9,6 +9,7 @@ mod bulk;
 mod codec;
 mod error;
 mod json;
+pub mod part;
 mod query;
 mod read;
 mod write;

@@ -81,7 +81,7 @@ pub(crate) const TOP: usize = 32;
 /// For a tile of a tiled build (see `merge.rs`): every record's largest vertical error over
 /// the data points in it, and per level the records of the largest errors, so that a merge
 /// can find a level's largest error without its data points.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub(crate) struct RecordFigures {
     pub(crate) of: Vec<f64>,
     /// Per level: up to [`TOP`] records alive there, largest error first.
