@@ -80,6 +80,7 @@ fi
 "${pip[@]}" install --disable-pip-version-check --only-binary=:all: -r "$req"
 
 satisfied || die "the requirements are still not satisfied in $venv after pip install"
-"$vpy" -c 'import numpy, pydelatin' || die "importing numpy and pydelatin failed in $venv"
+"$vpy" -c 'import numpy, pydelatin, distributed' ||
+    die "importing numpy, pydelatin and distributed failed in $venv"
 echo "setup-python: ready"
 echo "$vpy"

@@ -136,7 +136,7 @@ pub struct BuildArgs {
 
     /// Run one step of a tiled build (with --tile-size and --parts), so that the steps can
     /// run apart, in other processes or on other machines: `plan` writes DIR/plan.json (the
-    /// tiles and the steps, in order), `coarse` DIR/coarse.part (the coarse levels), `tile:K`
+    /// tiles, the steps in order, the arguments that run them: see `python -m cdp_dask`), `coarse` DIR/coarse.part (the coarse levels), `tile:K`
     /// DIR/tile-K.part (after `coarse`; the tiles in any order), `merge` the pyramid file
     /// from them (-o). Every step takes the same input and options; the file is the one a
     /// build without --step writes. A step run again rewrites its part whole.
@@ -217,7 +217,17 @@ fn run_step(
             let mut steps = vec![Step::Coarse.to_string()];
             steps.extend((0..tiles).map(|k| Step::Tile(k).to_string()));
             steps.push(Step::Merge.to_string());
+            // The build's own arguments without the step, and where they are relative to:
+            // what a driver runs for every step (`python -m cdp_dask`).
+            let mut args: Vec<String> = std::env::args().skip(1).collect();
+            if let Some(i) = args.iter().position(|a| a == "--step") {
+                args.drain(i..(i + 2).min(args.len()));
+            }
+            args.retain(|a| a != "--step=plan");
+            let cwd = std::env::current_dir().context("no current directory")?;
             let plan = serde_json::json!({
+                "cdp_args": args,
+                "cwd": cwd,
                 "tiles": build.tiles().iter().map(|t| serde_json::json!({
                     // Infinite on the outer sides: null there.
                     "rect": t.rect.map(|v| v.is_finite().then_some(v)),
