@@ -34,18 +34,8 @@ fn driver(plan: &Path, out: &Path, workers: &str) -> std::process::Output {
 fn a_tiled_build_on_a_dask_local_cluster_gives_the_file_of_cdp_build() {
     let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let parts = dir.path().join("parts");
-    let (input, lines) = (data("jacksboro.tif"), data("jacksboro-streams.geojson"));
-    let base = [
-        "build",
-        s(&input),
-        "--breaklines",
-        s(&lines),
-        "--tile-size",
-        "100",
-    ];
-    let mut args: Vec<&str> = base.to_vec();
-    args.extend(["--parts", s(&parts), "--step", "plan"]);
-    ok(&cdp(&args));
+    let base = jacksboro_streams_tiled();
+    build_with(&base, &["--parts", s(&parts), "--step", "plan"]);
     let plan = parts.join("plan.json");
     let merged = dir.path().join("dask.cdp");
     let out = driver(&plan, &merged, "2");
@@ -56,14 +46,8 @@ fn a_tiled_build_on_a_dask_local_cluster_gives_the_file_of_cdp_build() {
     );
     ok(&cdp(&["validate", s(&merged)]));
     let direct = dir.path().join("direct.cdp");
-    let mut args: Vec<&str> = base.to_vec();
-    args.extend(["-o", s(&direct)]);
-    ok(&cdp(&args));
-    for k in 0..6 {
-        let k = k.to_string();
-        let level = |f: &Path| ok(&cdp(&["extract", s(f), "--level", &k, "--format", "json"]));
-        assert!(level(&merged) == level(&direct), "level {k}");
-    }
+    build_with(&base, &["-o", s(&direct)]);
+    assert_same_levels(&merged, &direct, 6);
 
     // A tile whose step cannot run (its part directory unwritable): a clear error naming the
     // step, and no pyramid file.

@@ -75,17 +75,9 @@ fn the_steps_of_a_tiled_build_run_apart_give_the_same_file() {
     // without --step, and a valid file.
     let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let parts = dir.path().join("parts");
-    let (input, lines) = (data("jacksboro.tif"), data("jacksboro-streams.geojson"));
-    let base = [
-        "build",
-        s(&input),
-        "--breaklines",
-        s(&lines),
-        "--tile-size",
-        "100",
-    ];
+    let base = jacksboro_streams_tiled();
     let step = |step: &str, out: Option<&Path>| {
-        let mut args: Vec<&str> = base.to_vec();
+        let mut args: Vec<&str> = base.iter().map(String::as_str).collect();
         args.extend(["--parts", s(&parts), "--step", step]);
         if let Some(o) = out {
             args.extend(["-o", s(o)]);
@@ -121,12 +113,6 @@ fn the_steps_of_a_tiled_build_run_apart_give_the_same_file() {
     ok(&step("merge", Some(&merged)));
     ok(&cdp(&["validate", s(&merged)]));
     let direct = dir.path().join("direct.cdp");
-    let mut args: Vec<&str> = base.to_vec();
-    args.extend(["-o", s(&direct)]);
-    ok(&cdp(&args));
-    for k in 0..6 {
-        let k = k.to_string();
-        let level = |f: &Path| ok(&cdp(&["extract", s(f), "--level", &k, "--format", "json"]));
-        assert!(level(&merged) == level(&direct), "level {k}");
-    }
+    build_with(&base, &["-o", s(&direct)]);
+    assert_same_levels(&merged, &direct, 6);
 }

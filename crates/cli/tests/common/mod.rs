@@ -79,3 +79,41 @@ pub fn fails(o: &Output, code: i32) -> String {
 pub fn json(o: &Output) -> Value {
     serde_json::from_str(&ok(o)).expect("valid JSON")
 }
+
+/// The arguments of `cdp build` of jacksboro with its streams in tiles of 100².
+pub fn jacksboro_streams_tiled() -> Vec<String> {
+    let (input, lines) = (data("jacksboro.tif"), data("jacksboro-streams.geojson"));
+    [
+        "build",
+        s(&input),
+        "--breaklines",
+        s(&lines),
+        "--tile-size",
+        "100",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+/// `cdp build` with `base` and `extra` arguments, which must succeed.
+pub fn build_with(base: &[String], extra: &[&str]) -> String {
+    let mut args: Vec<&str> = base.iter().map(String::as_str).collect();
+    args.extend_from_slice(extra);
+    ok(&cdp(&args))
+}
+
+/// Every one of the first `levels` levels of the pyramid files `a` and `b` is the same
+/// (`cdp extract --format json`).
+#[track_caller]
+pub fn assert_same_levels(a: &Path, b: &Path, levels: usize) {
+    for k in 0..levels {
+        let k = k.to_string();
+        let level = |f: &Path| ok(&cdp(&["extract", s(f), "--level", &k, "--format", "json"]));
+        assert!(
+            level(a) == level(b),
+            "level {k} of {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
