@@ -24,51 +24,139 @@ pub fn kind_code(k: EdgeKind) -> u8 {
     }
 }
 
-/// A float as JSON, in shortest round-trip form (serde_json's, as `cdp extract` writes);
-/// `null` for a non-finite value (a level's numbers are finite in a valid file).
 /// The JSON of `cdp extract --format json` for a mesh, without a final newline:
 /// `{"level","epsilon","max_error","vertices":[[id,x,y,z]...],"triangles":[[a,b,c]...],
-/// "constraints":[[a,b,"real"|"generalized"]...]}` with point ids.
+/// "constraints":[[a,b,"real"|"generalized"]...]}` with point ids. Floats are in shortest
+/// round-trip form, as serde_json writes them (`null` for a non-finite value; a level's
+/// numbers are finite in a valid file).
 pub fn mesh_json(m: &LevelMesh) -> Vec<u8> {
-    let mut out = Vec::with_capacity(64 + m.vertices.len() * 60 + m.triangles.len() * 22);
-    write_mesh_json(&mut out, m).expect("writing to a Vec cannot fail");
-    out
+    let mut out = JsonText::with_capacity(json_size_estimate(m));
+    out.mesh(m, &mut |_| Ok(()))
+        .expect("writing to a Vec cannot fail");
+    out.buf
 }
 
 /// Writes [`mesh_json`]'s JSON piecewise to `w` (a level can hold millions of triangles):
 /// the one encoder behind both `cdp extract --format json` and the triangles route.
 pub fn write_mesh_json(w: &mut impl std::io::Write, m: &LevelMesh) -> std::io::Result<()> {
-    let f = |w: &mut dyn std::io::Write, v: f64| {
-        serde_json::to_writer(w, &v).map_err(std::io::Error::from)
-    };
-    write!(w, "{{\"level\":{},\"epsilon\":", m.level)?;
-    f(w, m.epsilon)?;
-    w.write_all(b",\"max_error\":")?;
-    f(w, m.max_error)?;
-    w.write_all(b",\"vertices\":[")?;
-    for (i, (id, p)) in m.vertices.iter().enumerate() {
-        write!(w, "{}[{id},", if i == 0 { "" } else { "," })?;
-        f(w, p.x)?;
-        w.write_all(b",")?;
-        f(w, p.y)?;
-        w.write_all(b",")?;
-        f(w, p.z)?;
-        w.write_all(b"]")?;
+    const PIECE: usize = 1 << 16;
+    let mut out = JsonText::with_capacity(PIECE + 256);
+    out.mesh(m, &mut |buf| {
+        if buf.len() >= PIECE {
+            w.write_all(buf)?;
+            buf.clear();
+        }
+        Ok(())
+    })?;
+    w.write_all(&out.buf)
+}
+
+/// About the bytes of a mesh's JSON: vertices of ~66 bytes (seven-digit ids, coordinates
+/// of 17 significant digits), triangles of ~26, constraints of ~30.
+fn json_size_estimate(m: &LevelMesh) -> usize {
+    96 + m.vertices.len() * 66 + m.triangles.len() * 26 + m.constraints.len() * 30
+}
+
+/// A JSON text written into a byte buffer, numbers formatted by `itoa` and `zmij` (the
+/// formatters serde_json itself uses, so the bytes are serde_json's).
+struct JsonText {
+    buf: Vec<u8>,
+    ints: itoa::Buffer,
+    floats: zmij::Buffer,
+}
+
+impl JsonText {
+    fn with_capacity(n: usize) -> JsonText {
+        JsonText {
+            buf: Vec::with_capacity(n),
+            ints: itoa::Buffer::new(),
+            floats: zmij::Buffer::new(),
+        }
     }
-    w.write_all(b"],\"triangles\":[")?;
-    for (i, (_, [a, b, c])) in m.triangles.iter().enumerate() {
-        write!(w, "{}[{a},{b},{c}]", if i == 0 { "" } else { "," })?;
+
+    fn raw(&mut self, s: &[u8]) {
+        self.buf.extend_from_slice(s);
     }
-    w.write_all(b"],\"constraints\":[")?;
-    for (i, (a, b, k)) in m.constraints.iter().enumerate() {
-        write!(
-            w,
-            "{}[{a},{b},\"{}\"]",
-            if i == 0 { "" } else { "," },
-            k.as_str()
-        )?;
+
+    fn uint(&mut self, v: u32) {
+        self.buf.extend_from_slice(self.ints.format(v).as_bytes());
     }
-    w.write_all(b"]}")
+
+    /// As `serde_json::to_writer(&v)`: shortest round-trip form, `null` if not finite.
+    fn float(&mut self, v: f64) {
+        if v.is_finite() {
+            self.buf
+                .extend_from_slice(self.floats.format_finite(v).as_bytes());
+        } else {
+            self.buf.extend_from_slice(b"null");
+        }
+    }
+
+    /// `[a,b,c,...]` of the items of `list`, each written by `item`, with `flush` called on
+    /// the buffer after each.
+    fn list<T>(
+        &mut self,
+        list: &[T],
+        flush: &mut dyn FnMut(&mut Vec<u8>) -> std::io::Result<()>,
+        mut item: impl FnMut(&mut JsonText, &T),
+    ) -> std::io::Result<()> {
+        self.raw(b"[");
+        for (i, t) in list.iter().enumerate() {
+            if i > 0 {
+                self.raw(b",");
+            }
+            item(self, t);
+            flush(&mut self.buf)?;
+        }
+        self.raw(b"]");
+        Ok(())
+    }
+
+    /// The mesh's JSON; `flush` may take the text written so far out of the buffer.
+    fn mesh(
+        &mut self,
+        m: &LevelMesh,
+        flush: &mut dyn FnMut(&mut Vec<u8>) -> std::io::Result<()>,
+    ) -> std::io::Result<()> {
+        self.raw(b"{\"level\":");
+        self.uint(m.level);
+        self.raw(b",\"epsilon\":");
+        self.float(m.epsilon);
+        self.raw(b",\"max_error\":");
+        self.float(m.max_error);
+        self.raw(b",\"vertices\":");
+        self.list(&m.vertices, flush, |o, (id, p)| {
+            o.raw(b"[");
+            o.uint(*id);
+            for v in [p.x, p.y, p.z] {
+                o.raw(b",");
+                o.float(v);
+            }
+            o.raw(b"]");
+        })?;
+        self.raw(b",\"triangles\":");
+        self.list(&m.triangles, flush, |o, (_, [a, b, c])| {
+            o.raw(b"[");
+            o.uint(*a);
+            o.raw(b",");
+            o.uint(*b);
+            o.raw(b",");
+            o.uint(*c);
+            o.raw(b"]");
+        })?;
+        self.raw(b",\"constraints\":");
+        self.list(&m.constraints, flush, |o, (a, b, k)| {
+            o.raw(b"[");
+            o.uint(*a);
+            o.raw(b",");
+            o.uint(*b);
+            o.raw(b",\"");
+            o.raw(k.as_str().as_bytes());
+            o.raw(b"\"]");
+        })?;
+        self.raw(b"}");
+        Ok(())
+    }
 }
 
 /// The index of point `id` in `m.vertices`, as the binary format's u32.
@@ -230,6 +318,112 @@ mod tests {
                 "triangles": [[3, 7, 9]],
                 "constraints": [[3, 7, "real"], [7, 9, "generalized"]]})
         );
+    }
+
+    /// The JSON text as the first encoder wrote it, through serde_json number by number:
+    /// the bytes the API has always sent.
+    fn serde_json_text(m: &LevelMesh) -> String {
+        let f = |v: f64| serde_json::to_string(&v).unwrap();
+        let vertices: Vec<String> = m
+            .vertices
+            .iter()
+            .map(|(id, p)| format!("[{id},{},{},{}]", f(p.x), f(p.y), f(p.z)))
+            .collect();
+        let triangles: Vec<String> = m
+            .triangles
+            .iter()
+            .map(|(_, [a, b, c])| format!("[{a},{b},{c}]"))
+            .collect();
+        let constraints: Vec<String> = m
+            .constraints
+            .iter()
+            .map(|(a, b, k)| format!("[{a},{b},\"{}\"]", k.as_str()))
+            .collect();
+        format!(
+            "{{\"level\":{},\"epsilon\":{},\"max_error\":{},\"vertices\":[{}],\"triangles\":[{}],\"constraints\":[{}]}}",
+            m.level,
+            f(m.epsilon),
+            f(m.max_error),
+            vertices.join(","),
+            triangles.join(","),
+            constraints.join(",")
+        )
+    }
+
+    /// Floats of every kind: the awkward ones, then bit patterns of every exponent.
+    fn floats() -> Vec<f64> {
+        let mut v = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.5,
+            0.1 + 0.2,
+            1e21,
+            1e22,
+            1e-7,
+            123456789012345680.0,
+            500530.0,
+            5201720.123456789,
+            371.156,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::EPSILON,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..20_000 {
+            // xorshift64*
+            x ^= x >> 12;
+            x ^= x << 25;
+            x ^= x >> 27;
+            v.push(f64::from_bits(x.wrapping_mul(0x2545_f491_4f6c_dd1d)));
+        }
+        v
+    }
+
+    #[test]
+    fn json_bytes_are_serde_jsons() {
+        let fl = floats();
+        let p = |i: usize| Point3 {
+            x: fl[i % fl.len()],
+            y: fl[(i + 7) % fl.len()],
+            z: fl[(i + 13) % fl.len()],
+        };
+        let n = fl.len() as u32;
+        let m = LevelMesh {
+            level: 4_000_000_000,
+            epsilon: fl[4],
+            max_error: f64::NAN,
+            vertices: (0..n).map(|i| (i * 211_111 % n, p(i as usize))).collect(),
+            triangles: (0..n).map(|i| (i, [i, u32::MAX - i, 7])).collect(),
+            constraints: vec![
+                (0, u32::MAX, EdgeKind::Real),
+                (9, 10, EdgeKind::Generalized),
+            ],
+        };
+        let want = serde_json_text(&m);
+        assert_eq!(String::from_utf8(mesh_json(&m)).unwrap(), want);
+        // Written piecewise (the vertices alone are several pieces), the same bytes.
+        let mut w = Vec::new();
+        write_mesh_json(&mut w, &m).unwrap();
+        assert!(w.len() > 4 << 16);
+        assert_eq!(String::from_utf8(w).unwrap(), want);
+        // And with nothing in the lists.
+        let empty = LevelMesh {
+            vertices: vec![],
+            triangles: vec![],
+            constraints: vec![],
+            ..mesh()
+        };
+        assert_eq!(
+            String::from_utf8(mesh_json(&empty)).unwrap(),
+            serde_json_text(&empty)
+        );
+        assert_eq!(serde_json_text(&mesh()).as_bytes(), &mesh_json(&mesh())[..]);
     }
 
     #[test]
