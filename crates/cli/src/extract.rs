@@ -167,17 +167,11 @@ fn write_obj(w: &mut impl Write, m: &LevelMesh) -> std::io::Result<()> {
     for (_, p) in &m.vertices {
         writeln!(w, "v {} {} {}", p.x, p.y, p.z)?;
     }
-    for (_, [a, b, c]) in &m.triangles {
-        writeln!(
-            w,
-            "f {} {} {}",
-            m.index_of(*a) + 1,
-            m.index_of(*b) + 1,
-            m.index_of(*c) + 1
-        )?;
+    for [a, b, c] in &m.triangle_corners {
+        writeln!(w, "f {} {} {}", a + 1, b + 1, c + 1)?;
     }
-    for (a, b, _) in &m.constraints {
-        writeln!(w, "l {} {}", m.index_of(*a) + 1, m.index_of(*b) + 1)?;
+    for [a, b] in &m.constraint_ends {
+        writeln!(w, "l {} {}", a + 1, b + 1)?;
     }
     Ok(())
 }
@@ -206,23 +200,11 @@ fn write_ply(w: &mut impl Write, m: &LevelMesh) -> std::io::Result<()> {
     for (id, p) in &m.vertices {
         writeln!(w, "{} {} {} {id}", p.x, p.y, p.z)?;
     }
-    for (_, [a, b, c]) in &m.triangles {
-        writeln!(
-            w,
-            "3 {} {} {}",
-            m.index_of(*a),
-            m.index_of(*b),
-            m.index_of(*c)
-        )?;
+    for [a, b, c] in &m.triangle_corners {
+        writeln!(w, "3 {a} {b} {c}")?;
     }
-    for (a, b, k) in &m.constraints {
-        writeln!(
-            w,
-            "{} {} {}",
-            m.index_of(*a),
-            m.index_of(*b),
-            cdp_server::encode::kind_code(*k)
-        )?;
+    for ([a, b], (_, _, k)) in m.constraint_ends.iter().zip(&m.constraints) {
+        writeln!(w, "{a} {b} {}", cdp_server::encode::kind_code(*k))?;
     }
     Ok(())
 }
@@ -303,6 +285,8 @@ mod tests {
             ],
             triangles: vec![(4, [3, 7, 9])],
             constraints: vec![(3, 7, EdgeKind::Real)],
+            triangle_corners: vec![[0, 1, 2]],
+            constraint_ends: vec![[0, 1]],
         }
     }
 

@@ -393,9 +393,12 @@ async fn window_body(
         let lease = checkout(&file)?;
         check_level(&file.name, lease.info(), level)?;
         let store = lease.store();
-        // The window cannot meet more triangles than the level has: count only when the
-        // level is larger than the limit.
-        let count = if lease.info().levels[level as usize].triangles > max {
+        // The window cannot meet more triangles than the level has, nor than its blocks
+        // hold: count (decoding the blocks on the window's boundary) only when both are
+        // larger than the limit.
+        let count = if lease.info().levels[level as usize].triangles > max
+            && store.count_window_blocks(level, bbox).map_err(store_error)? > max
+        {
             store.count_window(level, bbox).map_err(store_error)?
         } else {
             0

@@ -159,11 +159,6 @@ impl JsonText {
     }
 }
 
-/// The index of point `id` in `m.vertices`, as the binary format's u32.
-fn index_of(m: &LevelMesh, id: u32) -> u32 {
-    m.index_of(id) as u32
-}
-
 /// The binary `CDPM` encoding of a mesh (docs/API.md): a 40-byte header, then the
 /// vertices, the triangles and the constraints, little-endian, without padding. Triangles
 /// and constraints refer to vertices by their index in the vertex list.
@@ -186,14 +181,12 @@ pub fn mesh_bin(m: &LevelMesh) -> Vec<u8> {
         out.extend_from_slice(&p.y.to_le_bytes());
         out.extend_from_slice(&(p.z as f32).to_le_bytes());
     }
-    for (_, v) in &m.triangles {
-        for &id in v {
-            out.extend_from_slice(&index_of(m, id).to_le_bytes());
-        }
+    for c in m.triangle_corners.iter().flatten() {
+        out.extend_from_slice(&c.to_le_bytes());
     }
-    for &(a, b, k) in &m.constraints {
-        out.extend_from_slice(&index_of(m, a).to_le_bytes());
-        out.extend_from_slice(&index_of(m, b).to_le_bytes());
+    for (&[a, b], &(_, _, k)) in m.constraint_ends.iter().zip(&m.constraints) {
+        out.extend_from_slice(&a.to_le_bytes());
+        out.extend_from_slice(&b.to_le_bytes());
         out.push(kind_code(k));
     }
     out
@@ -305,6 +298,8 @@ mod tests {
             ],
             triangles: vec![(4, [3, 7, 9])],
             constraints: vec![(3, 7, EdgeKind::Real), (7, 9, EdgeKind::Generalized)],
+            triangle_corners: vec![[0, 1, 2]],
+            constraint_ends: vec![[0, 1], [1, 2]],
         }
     }
 
@@ -404,6 +399,8 @@ mod tests {
                 (0, u32::MAX, EdgeKind::Real),
                 (9, 10, EdgeKind::Generalized),
             ],
+            triangle_corners: vec![],
+            constraint_ends: vec![],
         };
         let want = serde_json_text(&m);
         assert_eq!(String::from_utf8(mesh_json(&m)).unwrap(), want);

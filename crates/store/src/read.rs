@@ -54,11 +54,17 @@ pub struct LevelMesh {
     /// `(a, b, kind)` of the constraint edges of the level meeting the window, sorted by
     /// edge id.
     pub constraints: Vec<(u32, u32, EdgeKind)>,
+    /// Per triangle (parallel to `triangles`), the indices of its corners in `vertices`.
+    pub triangle_corners: Vec<[u32; 3]>,
+    /// Per constraint edge (parallel to `constraints`), the indices of its end points in
+    /// `vertices`.
+    pub constraint_ends: Vec<[u32; 2]>,
 }
 
 impl LevelMesh {
     /// The index of point `id` in `vertices` (sorted by id): how the mesh encodings refer to
-    /// a vertex. Panics if the mesh does not hold that point.
+    /// a vertex (`triangle_corners` and `constraint_ends` hold those of the triangles and
+    /// edges). Panics if the mesh does not hold that point.
     pub fn index_of(&self, id: u32) -> usize {
         self.vertices
             .binary_search_by_key(&id, |v| v.0)
@@ -420,16 +426,22 @@ impl Store {
         }
         let k = level as i64;
         let mut triangles: Vec<(u32, [u32; 3])> = Vec::new();
-        let mut vertices: Vec<(u32, Point3)> = Vec::new();
-        let mut used: Vec<bool> = Vec::new();
+        // The vertices as the blocks (then the edges) hold them, a point of several blocks
+        // once per block, and the triangles' corners as indices into them; sorted and made
+        // unique below, with each entry's index in the result kept for the corners.
+        let mut found: Vec<(u32, Point3)> = Vec::new();
+        let mut corners: Vec<[u32; 3]> = Vec::new();
+        const UNUSED: u32 = u32::MAX;
+        let mut local: Vec<u32> = Vec::new();
         for (first, mesh) in self.blocks(level, bbox)? {
-            used.clear();
-            used.resize(mesh.vertices.len(), false);
             // A block inside the window is kept whole, unfiltered.
             let filter = bbox.filter(|b| {
                 let m = mesh.bbox();
                 !(b[0] <= m[0] && m[2] <= b[2] && b[1] <= m[1] && m[3] <= b[3])
             });
+            local.clear();
+            local.resize(mesh.vertices.len(), UNUSED);
+            let from = corners.len();
             for (i, c) in mesh.corners.iter().enumerate() {
                 let keep = match filter {
                     None => true,
@@ -437,16 +449,22 @@ impl Store {
                 };
                 if keep {
                     triangles.push((first + i as u32, mesh.triangle(i)));
+                    corners.push(c.map(|c| c as u32));
                     for &c in c {
-                        used[c as usize] = true;
+                        local[c as usize] = 0;
                     }
                 }
             }
-            vertices.extend(
-                (0..mesh.vertices.len())
-                    .filter(|&i| used[i])
-                    .map(|i| (mesh.vertices[i], mesh.coords[i])),
-            );
+            // The block's vertices in use, in their (ascending id) order.
+            for (i, l) in local.iter_mut().enumerate() {
+                if *l != UNUSED {
+                    *l = found.len() as u32;
+                    found.push((mesh.vertices[i], mesh.coords[i]));
+                }
+            }
+            for c in &mut corners[from..] {
+                *c = c.map(|c| local[c as usize]);
+            }
         }
 
         let mut edges: Vec<WindowEdge> = Vec::new();
@@ -470,29 +488,63 @@ impl Store {
                 edges.sort_unstable_by_key(|e| e.0);
             }
         }
-        // A vertex in several blocks has the same coordinates in each.
-        vertices.sort_unstable_by_key(|v| v.0);
-        vertices.dedup_by_key(|v| v.0);
-        // The edges' end points that are no triangle's corner: the blocks' coordinates are
-        // kept where both have the point (bit for bit; an edge row's REAL reads -0.0 as 0.0).
-        let mut ends: Vec<(u32, Point3)> = edges
-            .iter()
-            .flat_map(|e| [(e.1, e.4[0]), (e.2, e.4[1])])
-            .filter(|(v, _)| vertices.binary_search_by_key(v, |w| w.0).is_err())
-            .collect();
-        if !ends.is_empty() {
-            vertices.append(&mut ends);
-            vertices.sort_unstable_by_key(|v| v.0);
-            vertices.dedup_by_key(|v| v.0);
+        // The edges' end points after the blocks' vertices: where both have a point, the
+        // blocks' coordinates are kept (bit for bit; an edge row's REAL reads -0.0 as 0.0).
+        let mut ends: Vec<[u32; 2]> = Vec::with_capacity(edges.len());
+        for e in &edges {
+            let n = found.len() as u32;
+            found.extend([(e.1, e.4[0]), (e.2, e.4[1])]);
+            ends.push([n, n + 1]);
         }
+        // By point id, then by place in `found` (a block's entry before an edge's): a
+        // vertex in several blocks has the same coordinates in each. The keys are runs
+        // already sorted (each block's vertices), which the stable sort merges.
+        let mut order: Vec<u64> = found
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (v.0 as u64) << 32 | i as u64)
+            .collect();
+        order.sort();
+        let mut index = vec![0u32; found.len()];
+        let mut vertices: Vec<(u32, Point3)> = Vec::with_capacity(found.len());
+        for key in order {
+            let (id, i) = ((key >> 32) as u32, key as u32 as usize);
+            if vertices.last().map(|v| v.0) != Some(id) {
+                vertices.push(found[i]);
+            }
+            index[i] = vertices.len() as u32 - 1;
+        }
+        let at = |i: &u32| index[*i as usize];
         Ok(LevelMesh {
             level,
             epsilon: li.epsilon,
             max_error: li.max_error,
             vertices,
             triangles,
-            constraints: edges.into_iter().map(|e| (e.1, e.2, e.3)).collect(),
+            constraints: edges.iter().map(|e| (e.1, e.2, e.3)).collect(),
+            triangle_corners: corners.iter().map(|c| c.each_ref().map(at)).collect(),
+            constraint_ends: ends.iter().map(|e| e.each_ref().map(at)).collect(),
         })
+    }
+
+    /// The triangles of the level's blocks whose R*Tree box meets `bbox`: an upper bound
+    /// of [`Store::count_window`]'s (and so of the triangles [`Store::level_window`]
+    /// returns), read from the R*Tree and the blocks' rows without decoding any block.
+    pub fn count_window_blocks(&self, level: u32, bbox: [f64; 4]) -> Result<u64, StoreError> {
+        self.level_info(level)?;
+        check_window(bbox)?;
+        let mut st = self.conn.prepare_cached(
+            "SELECT coalesce(sum(b.count), 0)
+             FROM triangle_blocks_rtree AS r CROSS JOIN triangle_blocks AS b ON b.first_id = r.id
+             WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
+               AND r.min_level <= ?5 AND r.max_level >= ?5
+               AND b.first_level <= ?5 AND b.last_level >= ?5",
+        )?;
+        let n = st.query_row(
+            params![bbox[0], bbox[1], bbox[2], bbox[3], level as i64],
+            |r| r.get(0),
+        )?;
+        Ok(n)
     }
 
     /// An upper bound of the number of triangles [`Store::level_window`] returns for

@@ -88,7 +88,9 @@ fn assert_queries_match(name: &str, p: &Pyramid) {
             if let Some(b) = b {
                 let ids: Vec<u32> = m.triangles.iter().map(|t| t.0).collect();
                 assert_eq!(ids, index.window(k, b), "{name}: level {k} window {b:?}");
-                assert!(s.count_window(k, b).unwrap() >= ids.len() as u64);
+                let count = s.count_window(k, b).unwrap();
+                assert!(count >= ids.len() as u64);
+                assert!(s.count_window_blocks(k, b).unwrap() >= count);
             }
             let ids: Vec<u32> = m.vertices.iter().map(|v| v.0).collect();
             assert_eq!(ids, verts, "{name}: level {k} window {b:?}");
@@ -101,6 +103,7 @@ fn assert_queries_match(name: &str, p: &Pyramid) {
                 );
             }
             assert_eq!(m.constraints, cons, "{name}: level {k} window {b:?}");
+            common::assert_indices(&m, &format!("{name}: level {k} window {b:?}"));
             compared += m.triangles.len();
         }
         let edges: Vec<_> = p

@@ -1,7 +1,7 @@
 mod common;
 
 use cdp_store::{write_pyramid, Pyramid, Store, WriteOptions};
-use common::{brute_window, quadtree, square};
+use common::{assert_indices, brute_window, quadtree, square};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -20,8 +20,11 @@ fn check(s: &Store, p: &Pyramid, k: u32, b: Option<[f64; 4]>) -> usize {
     assert_eq!(m.constraints, cons, "level {k} window {b:?}");
     assert_eq!(m.epsilon, p.levels[k as usize].epsilon);
     assert_eq!(m.max_error, p.levels[k as usize].max_error);
+    assert_indices(&m, &format!("level {k} window {b:?}"));
     if let Some(b) = b {
-        assert!(s.count_window(k, b).unwrap() >= m.triangles.len() as u64);
+        let count = s.count_window(k, b).unwrap();
+        assert!(count >= m.triangles.len() as u64);
+        assert!(s.count_window_blocks(k, b).unwrap() >= count);
     }
     m.triangles.len()
 }

@@ -366,3 +366,19 @@ pub fn brute_window(p: &Pyramid, k: u32, b: Option<[f64; 4]>) -> Expected {
     verts.dedup();
     (tris, verts, edges)
 }
+
+/// The triangles' corners and the edges' end points of a window as indices into its
+/// vertices name the same points as its point ids.
+pub fn assert_indices(m: &cdp_store::LevelMesh, what: &str) {
+    let id = |i: u32| m.vertices[i as usize].0;
+    let corners: Vec<[u32; 3]> = m.triangle_corners.iter().map(|c| c.map(id)).collect();
+    let want: Vec<[u32; 3]> = m.triangles.iter().map(|t| t.1).collect();
+    assert_eq!(corners, want, "{what}: corners");
+    let ends: Vec<(u32, u32)> = m
+        .constraint_ends
+        .iter()
+        .map(|e| (id(e[0]), id(e[1])))
+        .collect();
+    let want: Vec<(u32, u32)> = m.constraints.iter().map(|c| (c.0, c.1)).collect();
+    assert_eq!(ends, want, "{what}: end points");
+}
