@@ -429,11 +429,16 @@ impl Store {
         // The vertices as the blocks (then the edges) hold them, a point of several blocks
         // once per block, and the triangles' corners as indices into them; sorted and made
         // unique below, with each entry's index in the result kept for the corners.
-        let mut found: Vec<(u32, Point3)> = Vec::new();
-        let mut corners: Vec<[u32; 3]> = Vec::new();
+        let blocks = self.blocks(level, bbox)?;
+        let (nt, nv) = blocks.iter().fold((0, 0), |(t, v), (_, m)| {
+            (t + m.corners.len(), v + m.vertices.len())
+        });
+        triangles.reserve(nt);
+        let mut corners: Vec<[u32; 3]> = Vec::with_capacity(nt);
+        let mut found: Vec<(u32, Point3)> = Vec::with_capacity(nv);
         const UNUSED: u32 = u32::MAX;
         let mut local: Vec<u32> = Vec::new();
-        for (first, mesh) in self.blocks(level, bbox)? {
+        for (first, mesh) in blocks {
             // A block inside the window is kept whole, unfiltered.
             let filter = bbox.filter(|b| {
                 let m = mesh.bbox();
