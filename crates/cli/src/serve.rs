@@ -50,12 +50,18 @@ pub struct ServeArgs {
     /// in MiB; 0 turns it off. A replaced file's entries are never served.
     #[arg(long, default_value_t = cdp_server::DEFAULT_CACHE_MIB, value_name = "MIB")]
     pub cache_mib: u64,
+
+    /// The bound of each served file's in-memory cache of decoded triangle blocks, in MiB
+    /// (shared by its window queries); 0 turns it off.
+    #[arg(long, default_value_t = cdp_server::DEFAULT_BLOCK_CACHE_MIB, value_name = "MIB")]
+    pub block_cache_mib: u64,
 }
 
 pub fn run(a: ServeArgs) -> Result<ExitCode> {
     let mut config = cdp_server::Config::new(a.files.clone());
     config.max_triangles = a.max_triangles;
     config.cache_bytes = a.cache_mib.saturating_mul(1 << 20);
+    config.block_cache_bytes = a.block_cache_mib.saturating_mul(1 << 20);
     config.web_dir = a.web.clone().or_else(cdp_server::web::default_web_dir);
     let app = cdp_server::App::new(&config)?;
     let rt = tokio::runtime::Builder::new_multi_thread()

@@ -36,6 +36,8 @@ pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
 pub const DEFAULT_MAX_TRIANGLES: u64 = 200_000;
 /// The default bound of the cache of encoded window answers, in MiB.
 pub const DEFAULT_CACHE_MIB: u64 = 256;
+/// The default bound of each file's cache of decoded triangle blocks, in MiB.
+pub const DEFAULT_BLOCK_CACHE_MIB: u64 = 64;
 
 /// What to serve, and the limits.
 #[derive(Clone, Debug)]
@@ -54,6 +56,9 @@ pub struct Config {
     /// The bound of the cache of encoded answers of the triangles route, in bytes (0: no
     /// cache). See [`cache`].
     pub cache_bytes: u64,
+    /// The bound of each file's cache of decoded triangle blocks, shared by its stores, in
+    /// bytes (0: none). See [`cdp_store::BlockCache`].
+    pub block_cache_bytes: u64,
 }
 
 impl Config {
@@ -68,6 +73,7 @@ impl Config {
             query_threads: cores.max(2),
             max_idle_stores: (2 * cores).max(2),
             cache_bytes: DEFAULT_CACHE_MIB << 20,
+            block_cache_bytes: DEFAULT_BLOCK_CACHE_MIB << 20,
         }
     }
 }
@@ -96,6 +102,16 @@ impl Monitor {
     /// What the answer cache holds and has done (`None` when it is off).
     pub fn cache(&self) -> Option<CacheStats> {
         self.0.cache.as_ref().map(cache::BodyCache::stats)
+    }
+
+    /// What the block cache of the current version of each served file holds and has
+    /// done, by pyramid name (`None` for a file without one). Blocking (a `stat` each).
+    pub fn block_caches(&self) -> Vec<(String, Option<cdp_store::BlockCacheStats>)> {
+        self.0
+            .pyramids
+            .iter()
+            .map(|(name, f)| (name.clone(), f.pool().blocks.as_ref().map(|c| c.stats())))
+            .collect()
     }
 }
 
@@ -127,8 +143,13 @@ impl App {
                     path.display()
                 );
             }
-            let file = PyramidFile::open(name.clone(), path.clone(), config.max_idle_stores)
-                .map_err(|e| anyhow::anyhow!("cannot serve {}: {e}", path.display()))?;
+            let file = PyramidFile::open(
+                name.clone(),
+                path.clone(),
+                config.max_idle_stores,
+                config.block_cache_bytes,
+            )
+            .map_err(|e| anyhow::anyhow!("cannot serve {}: {e}", path.display()))?;
             served.push((name.clone(), path.clone(), file.pool().info.levels.len()));
             pyramids.insert(name, Arc::new(file));
         }

@@ -6,7 +6,7 @@
 //! open file: a file renamed over the served path does not change what an open `Store`
 //! reads (the old inode stays readable while it is open), so no answer mixes two files.
 
-use cdp_store::{Store, StoredInfo};
+use cdp_store::{BlockCache, Store, StoredInfo};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
@@ -57,11 +57,25 @@ pub struct Pool {
     pub info_json: Arc<str>,
     /// Increases by one for each version of the file opened while the server runs.
     pub generation: u64,
+    /// The decoded blocks of this version, shared by its stores (`None`: no cache).
+    pub blocks: Option<Arc<BlockCache>>,
     idle: Mutex<Vec<Store>>,
     max_idle: usize,
 }
 
 impl Pool {
+    /// `store`, reading this pool's version of the file, made to share its block cache.
+    fn adopt(&self, mut store: Store) -> Store {
+        if let Some(c) = &self.blocks {
+            if let Err(e) = store.use_block_cache(c.clone()) {
+                // Not reached: the pool's stores read one version of the file. Served
+                // without the cache rather than refused.
+                eprintln!("cdp serve: {e}");
+            }
+        }
+        store
+    }
+
     fn give_back(&self, store: Store) {
         let mut idle = self.idle.lock().unwrap_or_else(|e| e.into_inner());
         if idle.len() < self.max_idle {
@@ -124,21 +138,29 @@ pub struct PyramidFile {
     pub path: PathBuf,
     current: Mutex<Current>,
     max_idle: usize,
+    block_cache_bytes: u64,
 }
 
 /// How often a checkout retries when the file changes while a `Store` is being opened.
 const RETRIES: usize = 8;
 
 impl PyramidFile {
-    /// Opens the file (it must be a pyramid) and makes its first pool.
-    pub fn open(name: String, path: PathBuf, max_idle: usize) -> Result<PyramidFile, String> {
+    /// Opens the file (it must be a pyramid) and makes its first pool, whose stores share
+    /// a cache of `block_cache_bytes` of decoded blocks (0: none).
+    pub fn open(
+        name: String,
+        path: PathBuf,
+        max_idle: usize,
+        block_cache_bytes: u64,
+    ) -> Result<PyramidFile, String> {
         let (store, id) = open_verified(&path)?;
-        let pool = new_pool(store, id, 1, max_idle);
+        let pool = new_pool(store, id, 1, max_idle, block_cache_bytes);
         Ok(PyramidFile {
             name,
             path,
             current: Mutex::new(Current { pool, failed: None }),
             max_idle: max_idle.max(1),
+            block_cache_bytes,
         })
     }
 
@@ -197,10 +219,11 @@ impl PyramidFile {
             // No idle store: open one more, for this pool only if it reads the same file.
             match open_verified(&self.path) {
                 Ok((store, id)) if id == pool.id => {
+                    let store = pool.adopt(store);
                     return Ok(Lease {
                         pool,
                         store: Some(store),
-                    })
+                    });
                 }
                 Ok((store, id)) => {
                     // The file was replaced meanwhile: this store starts the new pool.
@@ -226,10 +249,17 @@ impl PyramidFile {
     fn install(&self, store: Store, id: FileId) -> Arc<Pool> {
         let mut c = self.lock();
         if c.pool.id == id {
+            let store = c.pool.adopt(store);
             c.pool.give_back(store);
             return c.pool.clone();
         }
-        let pool = new_pool(store, id, c.pool.generation + 1, self.max_idle);
+        let pool = new_pool(
+            store,
+            id,
+            c.pool.generation + 1,
+            self.max_idle,
+            self.block_cache_bytes,
+        );
         c.pool = pool.clone();
         c.failed = None;
         pool
@@ -240,17 +270,27 @@ impl PyramidFile {
     }
 }
 
-fn new_pool(store: Store, id: FileId, generation: u64, max_idle: usize) -> Arc<Pool> {
+fn new_pool(
+    store: Store,
+    id: FileId,
+    generation: u64,
+    max_idle: usize,
+    block_cache_bytes: u64,
+) -> Arc<Pool> {
     let info = Arc::new(store.info().clone());
     let info_json: Arc<str> = crate::info::info_json(&info).into();
-    Arc::new(Pool {
+    let pool = Pool {
         id,
         info,
         info_json,
         generation,
-        idle: Mutex::new(vec![store]),
+        blocks: (block_cache_bytes > 0).then(|| Arc::new(BlockCache::new(block_cache_bytes))),
+        idle: Mutex::new(Vec::new()),
         max_idle: max_idle.max(1),
-    })
+    };
+    let store = pool.adopt(store);
+    pool.give_back(store);
+    Arc::new(pool)
 }
 
 /// Opens a `Store` and tells which version of the file it reads: the file's identity is

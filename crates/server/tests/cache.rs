@@ -315,3 +315,40 @@ async fn the_byte_bound_holds() {
     }
     assert_eq!(stats(&s).not_kept, 2);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn decoded_blocks_are_shared_and_answer_the_same_bytes() {
+    let store = Store::open(&sample_file()).unwrap();
+    // No answer cache: every request reads its window, from the blocks kept or not.
+    let blocks = start(with_cache(sample_file(), 0)).await;
+    let mut config = with_cache(sample_file(), 0);
+    config.block_cache_bytes = 0;
+    let none = start(config).await;
+    let block_stats = |s: &Running| {
+        let m = s.monitor.clone();
+        async move {
+            tokio::task::spawn_blocking(move || m.block_caches())
+                .await
+                .unwrap()
+        }
+    };
+    assert_eq!(block_stats(&none).await, vec![("valley".to_string(), None)]);
+    for round in 0..2 {
+        for level in [1u32, 4, 5] {
+            for (fx, fy, fs) in [(0.0, 0.0, 1.0), (0.1, 0.5, 0.2), (0.4, 0.4, 0.3)] {
+                let bb = window(&store, fx, fy, fs);
+                for (format, bin) in [("&format=json", false), ("&format=bin", true)] {
+                    let path = triangles_path(level, bb, format);
+                    let want = expected(&store, level, bb, bin);
+                    assert_eq!(ok(&blocks, &path, None).await.body, want, "{path}");
+                    assert_eq!(ok(&none, &path, None).await.body, want, "{path}");
+                }
+            }
+        }
+        let s = block_stats(&blocks).await[0].1.expect("on by default");
+        assert!(s.misses > 0, "{s:?}");
+        // The second round (and the second format of each window) finds them decoded.
+        assert!(s.hits >= s.misses, "round {round}: {s:?}");
+        assert!(s.bytes <= s.capacity_bytes, "{s:?}");
+    }
+}

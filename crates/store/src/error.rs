@@ -39,6 +39,9 @@ pub enum StoreError {
         #[source]
         source: std::io::Error,
     },
+    /// A [`crate::BlockCache`] that holds the blocks of another file than the store's.
+    #[error("{}: the block cache holds the blocks of another file", .path.display())]
+    BlockCacheOfAnotherFile { path: PathBuf },
     #[error("sqlite: {0}")]
     Sqlite(#[from] rusqlite::Error),
 }

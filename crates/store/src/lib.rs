@@ -6,6 +6,7 @@
 
 mod block;
 mod bulk;
+mod cache;
 mod codec;
 mod error;
 mod json;
@@ -13,6 +14,7 @@ mod query;
 mod read;
 mod write;
 
+pub use cache::{BlockCache, BlockCacheStats};
 pub use cdp_pyramid::{
     Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Segment, Triangle,
 };

@@ -1,6 +1,7 @@
 //! Reading a pyramid file: opening it, and the queries that decode its triangle blocks.
 
 use crate::block::{self, Mesh};
+use crate::cache::BlockCache;
 use crate::json::{bounds_from_json, levels_from_json};
 use crate::{StoreError, APPLICATION_ID, FORMAT_VERSION};
 use cdp_pyramid::geom::{segment_meets_box, triangle_meets_box, Point};
@@ -10,6 +11,7 @@ use cdp_pyramid::{
 use rusqlite::{params, Connection, OpenFlags, OptionalExtension};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Row counts of the tables of a pyramid file.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -77,6 +79,8 @@ impl LevelMesh {
 pub struct Store {
     pub(crate) conn: Connection,
     info: StoredInfo,
+    /// Where window queries find their decoded blocks, if shared ([`Store::use_block_cache`]).
+    pub(crate) block_cache: Option<Arc<BlockCache>>,
 }
 
 const TABLES: [&str; 7] = [
@@ -126,6 +130,15 @@ pub(crate) const BLOCK_RTREE_SQL: &str = "SELECT b.first_id, b.count, b.mesh
      WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
        AND r.min_level <= ?5 AND r.max_level >= ?5
        AND b.first_level <= ?5 AND b.last_level >= ?5";
+/// The first ids of the blocks of [`BLOCK_RTREE_SQL`].
+const BLOCK_RTREE_IDS_SQL: &str = "SELECT b.first_id
+     FROM triangle_blocks_rtree AS r CROSS JOIN triangle_blocks AS b ON b.first_id = r.id
+     WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
+       AND r.min_level <= ?5 AND r.max_level >= ?5
+       AND b.first_level <= ?5 AND b.last_level >= ?5";
+/// One block, as [`block_from_row`] reads it.
+const BLOCK_BY_ID_SQL: &str =
+    "SELECT first_id, count, mesh FROM triangle_blocks WHERE first_id = ?1";
 /// Every block, whole, in id order.
 pub(crate) const BLOCKS_IN_ORDER_SQL: &str =
     "SELECT first_id, count, first_level, last_level, mesh, children
@@ -361,7 +374,11 @@ impl Store {
             counts,
             file_size: md.len(),
         };
-        Ok(Store { conn, info })
+        Ok(Store {
+            conn,
+            info,
+            block_cache: None,
+        })
     }
 
     pub fn info(&self) -> &StoredInfo {
@@ -379,31 +396,52 @@ impl Store {
     }
 
     /// The decoded blocks of level `level` whose R*Tree box meets `bbox` (all of the
-    /// level's if `None`), sorted by first id.
+    /// level's if `None`), sorted by first id; those of a window from the block cache if
+    /// the store has one.
     pub(crate) fn blocks(
         &self,
         level: u32,
         bbox: Option<[f64; 4]>,
-    ) -> Result<Vec<(u32, Mesh)>, StoreError> {
+    ) -> Result<Vec<(u32, Arc<Mesh>)>, StoreError> {
         let k = level as i64;
         let mut out = Vec::new();
-        match bbox {
-            None => {
+        match (bbox, &self.block_cache) {
+            (None, _) => {
                 let mut st = self.conn.prepare_cached(BLOCK_LEVEL_SQL)?;
                 let mut rows = st.query(params![k])?;
                 while let Some(r) = rows.next()? {
-                    out.push(block_from_row(r)?);
+                    let (first, mesh) = block_from_row(r)?;
+                    out.push((first, Arc::new(mesh)));
                 }
             }
-            Some(b) => {
+            (Some(b), None) => {
                 let mut st = self.conn.prepare_cached(BLOCK_RTREE_SQL)?;
                 let mut rows = st.query(params![b[0], b[1], b[2], b[3], k])?;
                 while let Some(r) = rows.next()? {
-                    out.push(block_from_row(r)?);
+                    let (first, mesh) = block_from_row(r)?;
+                    out.push((first, Arc::new(mesh)));
                 }
-                out.sort_unstable_by_key(|b| b.0);
+            }
+            (Some(b), Some(cache)) => {
+                let ids: Vec<u32> = self
+                    .conn
+                    .prepare_cached(BLOCK_RTREE_IDS_SQL)?
+                    .query_map(params![b[0], b[1], b[2], b[3], k], |r| r.get(0))?
+                    .collect::<Result<_, _>>()?;
+                let mut st = self.conn.prepare_cached(BLOCK_BY_ID_SQL)?;
+                for first in ids {
+                    let mesh = cache.get_or_decode(first, || {
+                        let mut rows = st.query(params![first])?;
+                        let r = rows
+                            .next()?
+                            .ok_or_else(|| corrupt(format!("triangle block {first} is missing")))?;
+                        Ok(block_from_row(r)?.1)
+                    })?;
+                    out.push((first, mesh));
+                }
             }
         }
+        out.sort_unstable_by_key(|b| b.0);
         Ok(out)
     }
 

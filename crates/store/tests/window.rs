@@ -1,9 +1,10 @@
 mod common;
 
-use cdp_store::{write_pyramid, Pyramid, Store, WriteOptions};
+use cdp_store::{write_pyramid, BlockCache, Pyramid, Store, StoreError, WriteOptions};
 use common::{assert_indices, brute_window, quadtree, square};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
 
 fn check(s: &Store, p: &Pyramid, k: u32, b: Option<[f64; 4]>) -> usize {
     let m = s.level_window(k, b).unwrap();
@@ -61,6 +62,16 @@ fn random_windows_match_brute_force() {
     assert!(p.triangles.len() > 5000, "{}", p.triangles.len());
     write_pyramid(&path, &p, &WriteOptions::default(), &mut |_, _, _| {}).unwrap();
     let s = Store::open(&path).unwrap();
+    // The same queries through a cache of decoded blocks, small enough to evict, shared
+    // by two stores.
+    let cache = Arc::new(BlockCache::new(256 << 10));
+    let cached: Vec<Store> = (0..2)
+        .map(|_| {
+            let mut c = Store::open(&path).unwrap();
+            c.use_block_cache(cache.clone()).unwrap();
+            c
+        })
+        .collect();
     let b = p.bounds;
     let (w, h) = (b.max_x - b.min_x, b.max_y - b.min_y);
     let mut rng = ChaCha8Rng::seed_from_u64(11);
@@ -102,6 +113,13 @@ fn random_windows_match_brute_force() {
                 }
             };
             let n = check(&s, &p, k, Some(bbox));
+            let c = &cached[i % 2];
+            assert_eq!(check(c, &p, k, Some(bbox)), n);
+            let (x, y) = (bbox[0], bbox[1]);
+            assert_eq!(
+                c.height(k, x, y).unwrap().map(f64::to_bits),
+                s.height(k, x, y).unwrap().map(f64::to_bits)
+            );
             if n > 0 {
                 nonempty += 1;
             }
@@ -109,6 +127,41 @@ fn random_windows_match_brute_force() {
         }
     }
     assert!(nonempty > 1000, "{nonempty}");
+    let st = cache.stats();
+    assert!(st.hits > 0 && st.misses > 0, "{st:?}");
+    assert!(st.bytes <= st.capacity_bytes, "{st:?}");
+    // Fewer blocks kept than decoded: the bound evicted some.
+    assert!((st.blocks as u64) < st.misses, "{st:?}");
     // The float32 boxes are coarse here: the exact filter had work to do.
     assert!(extra_candidates > 0);
+}
+
+#[test]
+fn a_block_cache_serves_one_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.cdp"), dir.path().join("b.cdp"));
+    write_pyramid(&a, &square(), &WriteOptions::default(), &mut |_, _, _| {}).unwrap();
+    let q = quadtree(4, 16, 3, 0.45);
+    write_pyramid(&b, &q, &WriteOptions::default(), &mut |_, _, _| {}).unwrap();
+    let cache = Arc::new(BlockCache::new(1 << 20));
+    let mut sa = Store::open(&a).unwrap();
+    sa.use_block_cache(cache.clone()).unwrap();
+    // Another store of the same file shares it; a store of another file is refused.
+    Store::open(&a)
+        .unwrap()
+        .use_block_cache(cache.clone())
+        .unwrap();
+    let e = Store::open(&b).unwrap().use_block_cache(cache.clone());
+    assert!(
+        matches!(e, Err(StoreError::BlockCacheOfAnotherFile { .. })),
+        "{e:?}"
+    );
+    let w = [0.0, 0.0, 5.0, 5.0];
+    let first = sa.level_window(1, Some(w)).unwrap();
+    let misses = cache.stats().misses;
+    assert!(misses > 0 && cache.stats().hits == 0);
+    // Asked again: the same answer, from the blocks kept.
+    assert_eq!(sa.level_window(1, Some(w)).unwrap(), first);
+    assert_eq!(cache.stats().misses, misses);
+    assert_eq!(cache.stats().hits, misses);
 }
