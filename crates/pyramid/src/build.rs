@@ -123,6 +123,19 @@ pub enum Progress {
     Merging { level: usize, levels: usize },
 }
 
+impl Progress {
+    /// Level `level` is sealed with the figures `info`.
+    pub(crate) fn level_done(level: usize, info: &LevelInfo) -> Self {
+        Progress::LevelDone {
+            level,
+            epsilon: info.epsilon,
+            vertices: info.vertices as usize,
+            triangles: info.triangles as usize,
+            max_error: info.max_error,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BuildError {
     #[error(transparent)]
@@ -288,13 +301,7 @@ fn run(
             || b.seal(level, e, radius, gamma, i + 1 == eps.len()),
         );
         profile.note(|| name(&b.sizes()));
-        progress(&Progress::LevelDone {
-            level: i,
-            epsilon: e,
-            vertices: info.vertices as usize,
-            triangles: info.triangles as usize,
-            max_error: info.max_error,
-        });
+        progress(&Progress::level_done(i, &info));
         levels.push(info);
         if part
             .stop

@@ -103,20 +103,14 @@ pub(crate) fn merge(
         || "merge: init".into(),
         || Merger::new(&points, segments, weights, &tiles, &coarse),
     );
-    let mut levels = coarse.levels.clone();
+    let mut levels = coarse.levels;
     for (i, &e) in eps.iter().enumerate().skip(levels.len()) {
         progress(&Progress::Merging {
             level: i,
             levels: eps.len(),
         });
         let info = profile.time(|| format!("merge level {i}"), || m.level(i as u32, e))?;
-        progress(&Progress::LevelDone {
-            level: i,
-            epsilon: e,
-            vertices: info.vertices as usize,
-            triangles: info.triangles as usize,
-            max_error: info.max_error,
-        });
+        progress(&Progress::level_done(i, &info));
         levels.push(info);
     }
     let last = eps.len() as u32 - 1;

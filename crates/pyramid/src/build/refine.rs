@@ -514,8 +514,6 @@ impl Builder {
         Ok(())
     }
 
-    /// Inserts worst points until the worst error is at most `eps` (level `level`); each
-    /// new vertex brings in the breakline segments it completes.
     /// Makes the points `forced` vertices, each with its first level, before any level is
     /// refined: the tile of a tiled build starts from the coarse levels built for all the
     /// data (a point that is a vertex already, a corner of the tile's hull, stays as it is).
@@ -525,30 +523,44 @@ impl Builder {
             if self.vertices.is_vertex(p) {
                 continue;
             }
-            let q = self.cdt.point(VertexId(p));
-            let ins = self
-                .cdt
-                .insert_vertex(VertexId(p), hint)
-                .expect("stored point");
-            if ins.existed {
-                return Err(BuildError::Duplicate {
-                    first: ins.vertex.0,
-                    second: p,
-                    x: q.x,
-                    y: q.y,
-                });
-            }
-            self.destroyed.clear();
-            self.destroyed.extend_from_slice(&ins.change.destroyed);
-            self.created.clear();
-            self.created.extend_from_slice(&ins.change.created);
+            self.insert_point(p, hint, level)?;
             hint = self.created.first().copied();
-            self.vertices.mark(p, level);
             self.apply_change(level)?;
         }
         Ok(())
     }
 
+    /// Makes point `p` a vertex of level `level` (located from `hint`), its change report in
+    /// `self.destroyed` / `self.created` for [`Builder::apply_change`].
+    fn insert_point(
+        &mut self,
+        p: u32,
+        hint: Option<TriangleId>,
+        level: u32,
+    ) -> Result<(), BuildError> {
+        let q = self.cdt.point(VertexId(p));
+        let ins = self
+            .cdt
+            .insert_vertex(VertexId(p), hint)
+            .expect("stored point");
+        if ins.existed {
+            return Err(BuildError::Duplicate {
+                first: ins.vertex.0,
+                second: p,
+                x: q.x,
+                y: q.y,
+            });
+        }
+        self.destroyed.clear();
+        self.destroyed.extend_from_slice(&ins.change.destroyed);
+        self.created.clear();
+        self.created.extend_from_slice(&ins.change.created);
+        self.vertices.mark(p, level);
+        Ok(())
+    }
+
+    /// Inserts worst points until the worst error is at most `eps` (level `level`); each
+    /// new vertex brings in the breakline segments it completes.
     pub(super) fn refine(
         &mut self,
         level: u32,
@@ -564,24 +576,7 @@ impl Builder {
                 self.rescan(t)?;
                 continue;
             }
-            let q = self.cdt.point(VertexId(p));
-            let ins = self
-                .cdt
-                .insert_vertex(VertexId(p), Some(t))
-                .expect("stored point");
-            if ins.existed {
-                return Err(BuildError::Duplicate {
-                    first: ins.vertex.0,
-                    second: p,
-                    x: q.x,
-                    y: q.y,
-                });
-            }
-            self.destroyed.clear();
-            self.destroyed.extend_from_slice(&ins.change.destroyed);
-            self.created.clear();
-            self.created.extend_from_slice(&ins.change.created);
-            self.vertices.mark(p, level);
+            self.insert_point(p, Some(t), level)?;
             // Its own candidate may lie in a neighbour by exact location (a grid node on
             // this triangle's edge in pixel space, a hair outside it in world coordinates):
             // then this triangle lives on, its heap entry spent, and must look again.
