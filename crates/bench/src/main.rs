@@ -108,8 +108,10 @@ enum Command {
         /// A tiled build (divide & conquer) with tiles of at most N² points.
         #[arg(long)]
         tile_size: Option<usize>,
-        #[arg(long, default_value_t = 1)]
-        threads: usize,
+        /// Threads for the tiles and the parallel parts of the build and the write
+        /// [default: all cores, as `cdp build`].
+        #[arg(long)]
+        threads: Option<usize>,
         /// Breaklines (GeoJSON or Shapefile).
         #[arg(long)]
         breaklines: Option<std::path::PathBuf>,
@@ -173,6 +175,13 @@ fn main() -> Result<()> {
             threads,
             breaklines,
         } => {
+            // As `cdp build --threads`: the parallel parts of the build and the write.
+            let threads = threads.unwrap_or_else(|| {
+                std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+            });
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build_global()?;
             let tiling = tile_size.map(|n| cdp_pyramid::Tiling::new(n, threads));
             let build = pyramid::OneBuild {
                 grid: !no_grid,

@@ -408,6 +408,11 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     let threads = a.threads.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
     });
+    // Every parallel part of the build and the write runs on these threads.
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .context("setting up the build's threads")?;
     let mp = format::progress(a.quiet);
 
     // Read.

@@ -100,9 +100,27 @@ pub(crate) struct CellGrid {
 
 impl CellGrid {
     pub(crate) fn new(layout: Layout, boxes: &[[f64; 4]]) -> Self {
+        Self::fill(layout, boxes.len(), |i| layout.cells_of_box(boxes[i]))
+    }
+
+    /// Points `0..points.len()` in buckets: point `i` in the cell of `points[i]` (the grid
+    /// [`CellGrid::new`] makes of their one-point boxes, without the boxes).
+    pub(crate) fn of_points(layout: Layout, points: &[cdp_cdt::Point]) -> Self {
+        Self::fill(layout, points.len(), |i| {
+            let (c, r) = layout.cell_of(points[i].x, points[i].y);
+            std::iter::once(r * layout.cols + c)
+        })
+    }
+
+    /// Items `0..n` in buckets, item `i` in the cells `cells(i)`.
+    fn fill<C: Iterator<Item = usize>>(
+        layout: Layout,
+        n: usize,
+        cells: impl Fn(usize) -> C,
+    ) -> Self {
         let mut start = vec![0u32; layout.len() + 1];
-        for b in boxes {
-            for cell in layout.cells_of_box(*b) {
+        for i in 0..n {
+            for cell in cells(i) {
                 start[cell + 1] += 1;
             }
         }
@@ -111,8 +129,8 @@ impl CellGrid {
         }
         let mut fill = start.clone();
         let mut items = vec![0; *start.last().unwrap() as usize];
-        for (i, b) in boxes.iter().enumerate() {
-            for cell in layout.cells_of_box(*b) {
+        for i in 0..n {
+            for cell in cells(i) {
                 items[fill[cell] as usize] = i as u32;
                 fill[cell] += 1;
             }
@@ -145,14 +163,6 @@ impl CellGrid {
             .into_iter()
             .flatten()
             .flat_map(move |cell| self.bucket(cell).iter().copied())
-    }
-
-    /// The grid with every item `i` replaced by `f(i)`.
-    pub(crate) fn map_items(mut self, f: impl Fn(u32) -> u32) -> Self {
-        for i in &mut self.items {
-            *i = f(*i);
-        }
-        self
     }
 
     /// Every cell's items.
@@ -193,5 +203,19 @@ mod tests {
             &[],
         );
         assert!(empty.at(0.0, 0.0).is_empty() && empty.in_box([0.0, 0.0, 1.0, 1.0]).count() == 0);
+    }
+
+    #[test]
+    fn a_grid_of_points_is_the_grid_of_their_one_point_boxes() {
+        let pts: Vec<cdp_cdt::Point> = (0..200)
+            .map(|i| cdp_cdt::Point::new((i * 37 % 101) as f64 * 0.1, (i * 53 % 97) as f64))
+            .collect();
+        let boxes: Vec<[f64; 4]> = pts.iter().map(|p| [p.x, p.y, p.x, p.y]).collect();
+        let layout = Layout::by_count(bounds(boxes.iter().copied()), 100.0, 64, f64::MIN_POSITIVE);
+        let (a, b) = (
+            CellGrid::new(layout, &boxes),
+            CellGrid::of_points(layout, &pts),
+        );
+        assert_eq!((a.start, a.items), (b.start, b.items));
     }
 }

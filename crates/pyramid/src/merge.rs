@@ -46,9 +46,9 @@
 //! repair; it stays a vertex of every finer level (the region's vertices include those taken
 //! before, and a vertex a tile lacks drops the triangles around it).
 
-use std::collections::{HashMap, HashSet};
-
 use cdp_cdt::{Cdt, Location, Point, TriangleId, VertexId};
+use rayon::prelude::*;
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 use crate::build::profile::Profile;
 use crate::build::records::{canonical, RecordFigures};
@@ -76,6 +76,7 @@ pub struct TilePyramid {
     /// The part of the data space the tile holds: `[x0, y0, x1, y1]`, half-open
     /// (`x0 <= x < x1`, `y0 <= y < y1`), infinite on the outer sides.
     pub(crate) rect: [f64; 4],
+    /// Without its points (they are the data points of `ids`).
     pub(crate) pyramid: Pyramid,
     pub(crate) figures: RecordFigures,
 }
@@ -103,6 +104,8 @@ pub(crate) fn merge(
         || "merge: init".into(),
         || Merger::new(&points, segments, weights, &tiles, &coarse),
     );
+    // The merger keeps the points as positions and heights.
+    drop(points);
     let mut levels = coarse.levels;
     for (i, &e) in eps.iter().enumerate().skip(levels.len()) {
         progress(&Progress::Merging {
@@ -134,13 +137,11 @@ pub(crate) fn merge(
         levels,
         bounds: bounds_of_data,
         meta,
-        points: points
+        points: m
+            .xy
             .iter()
-            .map(|p| Point3 {
-                x: p[0],
-                y: p[1],
-                z: p[2],
-            })
+            .zip(&m.z)
+            .map(|(q, &z)| Point3 { x: q.x, y: q.y, z })
             .collect(),
         point_first_level,
         triangles,
@@ -389,17 +390,7 @@ impl<'a> Merger<'a> {
         let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
         let z = points.iter().map(|p| p[2]).collect();
         let levels = src.first().map_or(0, |t| t.pyramid.levels.len());
-        let tiles: Vec<Tile> = std::thread::scope(|s| {
-            let xy = &xy;
-            let handles: Vec<_> = src
-                .iter()
-                .map(|t| s.spawn(move || Tile::new(t, xy, levels)))
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().expect("tile"))
-                .collect()
-        });
+        let tiles: Vec<Tile> = src.par_iter().map(|t| Tile::new(t, &xy, levels)).collect();
         let (mut tile_of, mut tile_first) = (vec![NONE; n], vec![NONE; n]);
         for (k, tile) in src.iter().enumerate() {
             for (local, &g) in tile.ids.iter().enumerate() {
@@ -407,10 +398,19 @@ impl<'a> Merger<'a> {
                 tile_first[g as usize] = tile.pyramid.point_first_level[local].unwrap_or(NONE);
             }
         }
-        let all: Vec<u32> = (0..n as u32).collect();
-        let hull = convex_hull(&xy);
+        // The corners of the data's hull are corners of their tiles' hulls.
+        let on_tile_hulls: Vec<u32> = tiles.iter().flat_map(|t| t.hull.iter().copied()).collect();
+        let hull: Vec<u32> = convex_hull(
+            &on_tile_hulls
+                .iter()
+                .map(|&p| xy[p as usize])
+                .collect::<Vec<_>>(),
+        )
+        .into_iter()
+        .map(|i| on_tile_hulls[i as usize])
+        .collect();
         let mut m = Merger {
-            grid: point_grid(&xy, &all),
+            grid: point_grid(&xy),
             xy,
             z,
             tiles,
@@ -424,15 +424,15 @@ impl<'a> Merger<'a> {
             epoch: 0,
             records: Vec::new(),
             links: Vec::new(),
-            region_before: HashMap::new(),
+            region_before: HashMap::default(),
             dropped_before: Vec::new(),
             joined: vec![false; segments.len()],
             segments,
             weights,
             edges: Vec::new(),
-            open_edges: HashMap::new(),
-            tile_edges: HashMap::new(),
-            discarded: HashSet::new(),
+            open_edges: HashMap::default(),
+            tile_edges: HashMap::default(),
+            discarded: HashSet::default(),
             joins: Vec::new(),
             seam_generalized: Vec::new(),
         };
@@ -548,40 +548,35 @@ impl<'a> Merger<'a> {
         for (k, r) in flat {
             self.drop_record(&mut dropped, k, r);
         }
-        let seam_grid = (!seam_boxes.is_empty()).then(|| {
-            let layout = Layout::by_count(
-                bounds(seam_boxes.iter().copied()),
-                (seam_boxes.len() / 2).max(1) as f64,
-                4096,
-                f64::MIN_POSITIVE,
-            );
-            CellGrid::new(layout, &seam_boxes)
-        });
+        let seam_grid = (!seam_boxes.is_empty()).then(|| box_grid(&seam_boxes));
         // A seam triangle with a possible vertex of the level that its tile lacks in its
         // closed circumcircle is dropped: each possible vertex meets the seam triangles of
         // its cell of the grid.
         if let Some(grid) = &seam_grid {
-            let mut hits: Vec<(u32, u32)> = Vec::new();
-            let possible = self
+            let possible: Vec<&[u32]> = self
                 .tiles
                 .iter()
-                .flat_map(|t| t.by_first[..t.start[l as usize + 1]].iter())
-                .chain(self.repairs.iter());
-            for &p in possible {
-                let q = self.xy[p as usize];
-                for &i in grid.at(q.x, q.y) {
-                    let (k, r) = seam[i as usize];
-                    if point_in_box(q, seam_boxes[i as usize])
-                        && self.foreign(p, k, l)
-                        && in_closed_circle(
-                            self.corners(self.tiles[k as usize].tris[r as usize]),
-                            q,
-                        )
-                    {
-                        hits.push((k, r));
-                    }
-                }
-            }
+                .map(|t| &t.by_first[..t.start[l as usize + 1]])
+                .chain([self.repairs.as_slice()])
+                .collect();
+            let (this, seam, seam_boxes) = (&*self, &seam, &seam_boxes);
+            let hits: Vec<(u32, u32)> = possible
+                .par_iter()
+                .flat_map_iter(|ps| ps.iter())
+                .flat_map_iter(|&p| {
+                    let q = this.xy[p as usize];
+                    grid.at(q.x, q.y).iter().filter_map(move |&i| {
+                        let (k, r) = seam[i as usize];
+                        (point_in_box(q, seam_boxes[i as usize])
+                            && this.foreign(p, k, l)
+                            && in_closed_circle(
+                                this.corners(this.tiles[k as usize].tris[r as usize]),
+                                q,
+                            ))
+                        .then_some((k, r))
+                    })
+                })
+                .collect();
             for (k, r) in hits {
                 self.drop_record(&mut dropped, k, r);
             }
@@ -945,7 +940,7 @@ impl<'a> Merger<'a> {
             }
         }));
         let (mut real, mut generalized) = (0, 0);
-        let mut open: HashMap<EdgeKey, u32> = HashMap::new();
+        let mut open: HashMap<EdgeKey, u32> = HashMap::default();
         for mut e in present {
             match e.kind {
                 EdgeKind::Real => real += 1,
@@ -1183,7 +1178,7 @@ impl<'a> Merger<'a> {
         // The data points of the region (in the tile triangles not kept), measured.
         let epoch = self.next_epoch();
         let mut measured: Vec<(f64, f64)> = Vec::new();
-        let mut worst: HashMap<usize, (f64, u32)> = HashMap::new();
+        let mut worst: HashMap<usize, (f64, u32)> = HashMap::default();
         let mut hint: Option<TriangleId> = None;
         let mut near: Vec<u32> = Vec::new();
         for &(k, t) in dropped {
@@ -1335,7 +1330,7 @@ impl<'a> Merger<'a> {
         // ended at l - 1 (with the tile record), of tile triangles kept then and dropped now,
         // and the region's of l - 1. A triangle of level l with the vertices of one of them
         // continues it.
-        let mut ending: Ending = HashMap::new();
+        let mut ending: Ending = HashMap::default();
         for &(k, r) in dropped {
             let tile = &mut self.tiles[k as usize];
             let rec = std::mem::replace(&mut tile.merged[r as usize], NONE);
@@ -1378,7 +1373,7 @@ impl<'a> Merger<'a> {
             self.tiles[k as usize].merged[r as usize] = rec;
         }
         // The region's triangles.
-        let mut region_now: HashMap<[u32; 3], u32> = HashMap::new();
+        let mut region_now: HashMap<[u32; 3], u32> = HashMap::default();
         for (t, v) in round.cdt.triangles() {
             if round.outside[t.index()] {
                 continue;
@@ -1399,9 +1394,8 @@ impl<'a> Merger<'a> {
     /// overlap it: the tile's links when every tile child is kept and born, exact overlap
     /// tests otherwise.
     fn link(&mut self, l: u32, born: &[u32], replaced: &[(u32, Option<(u32, u32)>)]) {
-        let children: Vec<[u32; 3]> = born.iter().map(|&r| self.records[r as usize].v).collect();
-        let finder = TriangleGrid::new(&self.xy, &children);
-        let mut found: Vec<u32> = Vec::new();
+        // The replaced records the tiles' links do not settle, by the boxes of their corners.
+        let mut unsettled: Vec<u32> = Vec::new();
         for &(rec, from_tile) in replaced {
             self.records[rec as usize].last_level = l - 1;
             if let Some((k, r)) = from_tile {
@@ -1422,41 +1416,64 @@ impl<'a> Merger<'a> {
                     continue;
                 }
             }
-            let parent = self.corners(self.records[rec as usize].v);
+            unsettled.push(rec);
+        }
+        if unsettled.is_empty() {
+            return;
+        }
+        let boxes: Vec<[f64; 4]> = unsettled
+            .iter()
+            .map(|&rec| bbox(self.corners(self.records[rec as usize].v)))
+            .collect();
+        let parents = box_grid(&boxes);
+        // Each born record against the unsettled ones whose boxes share a cell with its box,
+        // by exact overlap tests.
+        let mut found: Vec<u32> = Vec::new();
+        for &child in born {
+            let c = self.corners(self.records[child as usize].v);
+            let b = bbox(c);
             found.clear();
-            found.extend(finder.candidates_in_box(bbox(parent)));
+            found.extend(
+                parents
+                    .in_box(b)
+                    .filter(|&i| boxes_meet(boxes[i as usize], b)),
+            );
             found.sort_unstable();
             found.dedup();
             for &i in &found {
-                if overlap(parent, self.corners(children[i as usize])) {
-                    self.links.push(Link {
-                        parent: rec,
-                        child: born[i as usize],
-                    });
+                let parent = unsettled[i as usize];
+                if overlap(self.corners(self.records[parent as usize].v), c) {
+                    self.links.push(Link { parent, child });
                 }
             }
         }
     }
 }
 
-/// A grid of the data points `ids` by position (about two per cell).
-fn point_grid(xy: &[Point], ids: &[u32]) -> CellGrid {
-    let boxes: Vec<[f64; 4]> = ids
-        .iter()
-        .map(|&p| {
-            let q = xy[p as usize];
-            [q.x, q.y, q.x, q.y]
-        })
-        .collect();
+/// A grid of the items `boxes`, about two a cell.
+fn box_grid(boxes: &[[f64; 4]]) -> CellGrid {
     let layout = Layout::by_count(
         bounds(boxes.iter().copied()),
-        (ids.len() / 2).max(1) as f64,
+        (boxes.len() / 2).max(1) as f64,
         4096,
         f64::MIN_POSITIVE,
     );
-    let grid = CellGrid::new(layout, &boxes);
-    // The grid's items are indices into `ids`: make them point ids.
-    grid.map_items(|i| ids[i as usize])
+    CellGrid::new(layout, boxes)
+}
+
+fn boxes_meet(a: [f64; 4], b: [f64; 4]) -> bool {
+    a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]
+}
+
+/// A grid of the data points by position (about two per cell).
+fn point_grid(xy: &[Point]) -> CellGrid {
+    let layout = Layout::by_count(
+        bounds(xy.iter().map(|q| [q.x, q.y, q.x, q.y])),
+        (xy.len() / 2).max(1) as f64,
+        4096,
+        f64::MIN_POSITIVE,
+    );
+    CellGrid::of_points(layout, xy)
 }
 
 /// A box that holds the closed circumcircle of the counter-clockwise triangle `t` (computed

@@ -11,6 +11,8 @@
 //! The order is a pure renumbering: the same triangles, edges and links, so every property
 //! of the pyramid (`crate::check`) is untouched.
 
+use rayon::prelude::*;
+
 use crate::geom::bounds;
 use crate::model::{Link, Point3, Pyramid};
 
@@ -19,7 +21,7 @@ use crate::model::{Link, Point3, Pyramid};
 /// and its links with them (sorted by `(parent, child)` again). Idempotent.
 pub fn into_storage_order(mut p: Pyramid) -> Pyramid {
     let frame = Frame::of(&p.points);
-    let key = |lifetime: (u32, u32), corners: &mut dyn Iterator<Item = u32>| {
+    let key = |lifetime: (u32, u32), corners: &mut dyn Iterator<Item = u32>| -> u64 {
         let b = point_box(corners.map(|v| p.points[v as usize]));
         let d = frame.hilbert(0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3]));
         ((lifetime.0 as u64) << 48) | ((lifetime.1 as u64) << 32) | d as u64
@@ -27,14 +29,14 @@ pub fn into_storage_order(mut p: Pyramid) -> Pyramid {
 
     let tri_keys: Vec<u64> = p
         .triangles
-        .iter()
+        .par_iter()
         .map(|t| key((t.first_level, t.last_level), &mut t.v.into_iter()))
         .collect();
     let tri_order = sorted_by_key(&tri_keys);
     drop(tri_keys);
     let edge_keys: Vec<u64> = p
         .edges
-        .iter()
+        .par_iter()
         .map(|e| key((e.first_level, e.last_level), &mut [e.a, e.b].into_iter()))
         .collect();
     let edge_order = sorted_by_key(&edge_keys);
@@ -44,7 +46,10 @@ pub fn into_storage_order(mut p: Pyramid) -> Pyramid {
     for (new, &old) in tri_order.iter().enumerate() {
         new_id[old as usize] = new as u32;
     }
-    p.triangles = tri_order.iter().map(|&i| p.triangles[i as usize]).collect();
+    p.triangles = tri_order
+        .par_iter()
+        .map(|&i| p.triangles[i as usize])
+        .collect();
     let mut edges = std::mem::take(&mut p.edges);
     p.edges = edge_order
         .iter()
@@ -54,10 +59,10 @@ pub fn into_storage_order(mut p: Pyramid) -> Pyramid {
     // order, compared faster.
     let mut packed: Vec<u64> = p
         .links
-        .iter()
+        .par_iter()
         .map(|l| ((new_id[l.parent as usize] as u64) << 32) | new_id[l.child as usize] as u64)
         .collect();
-    packed.sort_unstable();
+    packed.par_sort_unstable();
     for (l, k) in p.links.iter_mut().zip(packed) {
         *l = Link {
             parent: (k >> 32) as u32,
@@ -88,8 +93,8 @@ fn point_box(points: impl Iterator<Item = Point3>) -> [f64; 4] {
 fn sorted_by_key(keys: &[u64]) -> Vec<u32> {
     // The pairs themselves sorted (not indices compared through `keys`: no cache misses).
     let mut pairs: Vec<(u64, u32)> = keys.iter().zip(0..).map(|(&k, i)| (k, i)).collect();
-    pairs.sort_unstable();
-    pairs.into_iter().map(|(_, i)| i).collect()
+    pairs.par_sort_unstable();
+    pairs.into_par_iter().map(|(_, i)| i).collect()
 }
 
 /// The points' bounding box, mapped onto the 2^16 × 2^16 cells of the Hilbert curve.

@@ -9,17 +9,18 @@ use std::sync::mpsc;
 
 use cdp_cdt::Point;
 
+use crate::build::profile::Profile;
 use crate::build::{
     bounds_of, build_part, build_prepared, error_weights, prepared, BuildError, BuildOptions,
     ErrorWeights, GridLayout, Part, Progress,
 };
-use crate::geom::convex_hull;
 use crate::levels::{LevelSpec, Tolerance};
 use crate::merge::merge;
 pub use crate::merge::TilePyramid;
 use crate::model::LevelInfo;
 use crate::model::{Pyramid, Segment};
 use crate::order::into_storage_order;
+use cdp_cdt::predicates::{orient, Orientation};
 
 /// The coarse levels of a tiled build are built for all the data at once while they have
 /// fewer vertices than this per tile: below it the tiles' own hulls and seams cost a level
@@ -98,36 +99,40 @@ fn split(points: &[[f64; 3]], rect: [f64; 4], ids: Vec<u32>, max: usize, out: &m
 }
 
 /// The cut of `ids` across `axis` at the median: the value `s` and the points below it and
-/// at or above it, if both sides can be triangulated.
+/// at or above it, if both sides can be triangulated. `s` is the median if some points lie
+/// below it, the next larger value otherwise (found by selection, in linear time).
 fn cut(points: &[[f64; 3]], ids: &[u32], axis: usize) -> Option<(f64, Vec<u32>, Vec<u32>)> {
     let mut coords: Vec<f64> = ids.iter().map(|&p| points[p as usize][axis]).collect();
-    coords.sort_unstable_by(f64::total_cmp);
     let n = coords.len();
-    // The first index at or after the median (or before it) where the value changes.
-    let mut m = n / 2;
-    while m > 0 && coords[m - 1] == coords[m] {
-        m -= 1;
-    }
-    if m == 0 {
-        m = n / 2;
-        while m < n && coords[m - 1] == coords[m] {
-            m += 1;
-        }
-    }
-    if m == 0 || m == n {
-        return None;
-    }
-    let s = coords[m];
+    let (below, &mut median, _) = coords.select_nth_unstable_by(n / 2, f64::total_cmp);
+    let s = if below.iter().any(|&c| c < median) {
+        median
+    } else {
+        // Everything before the median equals it: cut above its run of equal values.
+        coords
+            .iter()
+            .copied()
+            .filter(|&c| c > median)
+            .min_by(f64::total_cmp)?
+    };
     let (low, high): (Vec<u32>, Vec<u32>) =
         ids.iter().partition(|&&p| points[p as usize][axis] < s);
-    let spans = |side: &[u32]| {
-        let xy: Vec<Point> = side
-            .iter()
-            .map(|&p| Point::new(points[p as usize][0], points[p as usize][1]))
-            .collect();
-        convex_hull(&xy).len() >= 3
+    let xy = |p: u32| Point::new(points[p as usize][0], points[p as usize][1]);
+    (spans_area(&low, xy) && spans_area(&high, xy)).then_some((s, low, high))
+}
+
+/// Whether the points `ids` do not all lie on one line (exact orientation tests): they can
+/// be triangulated.
+fn spans_area(ids: &[u32], xy: impl Fn(u32) -> Point) -> bool {
+    let Some(&first) = ids.first() else {
+        return false;
     };
-    (spans(&low) && spans(&high)).then_some((s, low, high))
+    let a = xy(first);
+    let Some(b) = ids.iter().map(|&p| xy(p)).find(|&q| q != a) else {
+        return false;
+    };
+    ids.iter()
+        .any(|&p| orient(a, b, xy(p)) != Orientation::Collinear)
 }
 
 fn bounds_of_ids(points: &[[f64; 3]], ids: &[u32]) -> [f64; 4] {
@@ -162,8 +167,13 @@ pub fn build_tiled(
     tiling: Tiling,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
-    let build = TiledBuild::new(points, opts, tiling, progress)?;
-    let coarse = build.coarse(progress)?;
+    let profile = Profile::from_env();
+    let build = profile.time(
+        || "tiled: prepare and plan".into(),
+        || TiledBuild::new(points, opts, tiling, progress),
+    )?;
+    let coarse = profile.time(|| "tiled: coarse levels".into(), || build.coarse(progress))?;
+    let tiles_started = std::time::Instant::now();
     let total = build.tiles.len();
     if build.complete(&coarse) {
         return build.merge(coarse, Vec::new(), progress);
@@ -208,6 +218,7 @@ pub fn build_tiled(
         .into_iter()
         .map(|t| t.expect("every tile built"))
         .collect();
+    profile.note(|| format!("tiled: tiles {:?}", tiles_started.elapsed()));
     build.merge(coarse, built, progress)
 }
 
@@ -382,7 +393,7 @@ impl TiledBuild {
             meta,
             progress,
         )?;
-        Ok(into_storage_order(merged))
+        Ok(Profile::from_env().time(|| "order".into(), || into_storage_order(merged)))
     }
 }
 
@@ -471,6 +482,8 @@ fn tile_pyramid(
             },
             e => e,
         })?;
+    // The merge takes the points from the data.
+    pyramid.points = Vec::new();
     let mut figures = figures.expect("a tile's figures are recorded");
     // Its levels line up with the pyramid's: the coarse ones first, with no records.
     let mut levels = coarse.levels.clone();

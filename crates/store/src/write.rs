@@ -248,32 +248,14 @@ fn write_file(
     Ok(())
 }
 
-/// `f(i)` for `i` in `range`, in order, computed on all cores.
+/// `f(i)` for `i` in `range`, in order, computed on the threads of the current rayon pool
+/// (the global one: all cores, or `--threads`).
 fn on_all_cores<T: Send>(
     range: std::ops::Range<usize>,
     f: &(impl Fn(usize) -> T + Sync),
 ) -> Vec<T> {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let n = range.len();
-    if threads < 2 || n < 2 {
-        return range.map(f).collect();
-    }
-    let per = n.div_ceil(threads);
-    std::thread::scope(|sc| {
-        let parts: Vec<_> = (0..threads)
-            .map(|t| {
-                let (a, b) = (
-                    range.start + (t * per).min(n),
-                    range.start + ((t + 1) * per).min(n),
-                );
-                sc.spawn(move || (a..b).map(f).collect::<Vec<T>>())
-            })
-            .collect();
-        parts
-            .into_iter()
-            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .collect()
-    })
+    use rayon::prelude::*;
+    range.into_par_iter().map(f).collect()
 }
 
 /// Reports `done` of `total` when it passed a multiple of [`PROGRESS_EVERY`] since `last`.
