@@ -41,8 +41,8 @@ pub struct ServeArgs {
     #[arg(long, default_value_t = cdp_server::DEFAULT_MAX_TRIANGLES, value_name = "N")]
     pub max_triangles: u64,
 
-    /// The web viewer's directory (index.html and its files). [default: web/ in the
-    /// current directory if there is one, else a page saying the viewer is not installed]
+    /// The web viewer's directory (index.html and its files), instead of the viewer built
+    /// into cdp (e.g. `--web web/` in the repository to try edits without rebuilding).
     #[arg(long, value_name = "DIR")]
     pub web: Option<PathBuf>,
 
@@ -62,7 +62,7 @@ pub fn run(a: ServeArgs) -> Result<ExitCode> {
     config.max_triangles = a.max_triangles;
     config.cache_bytes = a.cache_mib.saturating_mul(1 << 20);
     config.block_cache_bytes = a.block_cache_mib.saturating_mul(1 << 20);
-    config.web_dir = a.web.clone().or_else(cdp_server::web::default_web_dir);
+    config.web_dir = a.web.clone();
     let app = cdp_server::App::new(&config)?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -81,9 +81,7 @@ pub fn run(a: ServeArgs) -> Result<ExitCode> {
         }
         match &config.web_dir {
             Some(d) => eprintln!("web viewer from {} at http://{addr}/", d.display()),
-            None => eprintln!(
-                "no web viewer installed (--web DIR); the API is at http://{addr}/api/pyramids"
-            ),
+            None => eprintln!("web viewer at http://{addr}/"),
         }
         app.serve(listener, async {
             let _ = tokio::signal::ctrl_c().await;

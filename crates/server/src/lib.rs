@@ -47,7 +47,7 @@ pub struct Config {
     /// The largest window a triangles request may ask for, counted by
     /// [`cdp_store::Store::count_window`] (an upper bound); more is answered 413.
     pub max_triangles: u64,
-    /// The web viewer's directory (`None`: a built-in page saying it is not installed).
+    /// The web viewer's directory (`None`: the viewer built into the binary).
     pub web_dir: Option<PathBuf>,
     /// How many queries run at once (on blocking threads); more wait their turn.
     pub query_threads: usize,
@@ -156,6 +156,9 @@ impl App {
         if let Some(d) = &config.web_dir {
             if !d.is_dir() {
                 anyhow::bail!("--web {}: not a directory", d.display());
+            }
+            if !d.join("index.html").is_file() {
+                anyhow::bail!("--web {}: no index.html in it", d.display());
             }
         }
         let state = Arc::new(Shared {

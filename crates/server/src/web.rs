@@ -1,29 +1,19 @@
-//! The web viewer's files, served at run time from a directory (so that the viewer can be
-//! edited without rebuilding the server), and a built-in page when there is none.
+//! The web viewer's files: built into the binary (the repository's `web/index.html` and
+//! `web/static/`, so that an installed `cdp serve` shows the viewer from any directory), or
+//! served at run time from a directory given with `--web DIR` (so that the viewer can be
+//! edited without rebuilding the server).
 
 use axum::body::Body;
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
+use include_dir::{include_dir, Dir};
 use std::path::{Component, Path, PathBuf};
 
-/// The page served at `/` when no viewer is installed.
-pub const NOT_INSTALLED_HTML: &str = "<!doctype html>
-<html lang=\"en\"><head><meta charset=\"utf-8\"><title>cdp serve</title></head>
-<body style=\"font-family: sans-serif; max-width: 40em; margin: 3em auto\">
-<h1>cdp serve</h1>
-<p>The web viewer is not installed: start the server with <code>--web DIR</code> (a
-directory with the viewer's <code>index.html</code>), or from the repository's root, where
-<code>web/</code> holds it.</p>
-<p>The API is running: <a href=\"/api/pyramids\">/api/pyramids</a> lists the pyramids,
-<a href=\"/openapi.json\">/openapi.json</a> describes every route.</p>
-</body></html>
-";
+/// The viewer's page, built in.
+pub const EMBEDDED_INDEX: &[u8] = include_bytes!("../../../web/index.html");
 
-/// `web/` in the current directory, if it is a directory.
-pub fn default_web_dir() -> Option<PathBuf> {
-    let p = PathBuf::from("web");
-    p.is_dir().then_some(p)
-}
+/// The viewer's assets (`/static/...`), built in.
+pub static EMBEDDED_STATIC: Dir<'static> = include_dir!("$CARGO_MANIFEST_DIR/../../web/static");
 
 /// The content type of a file, by its extension.
 pub fn content_type(path: &Path) -> &'static str {
@@ -58,13 +48,7 @@ pub fn content_type(path: &Path) -> &'static str {
 /// (starting with `.`), backslashes, NUL and anything that is not a plain relative path;
 /// then resolves symbolic links and refuses a file that ends up outside `root`.
 pub fn safe_join(root: &Path, rel: &str) -> Option<PathBuf> {
-    if rel.is_empty() || rel.contains('\\') || rel.contains('\0') || rel.contains(':') {
-        return None;
-    }
-    if rel
-        .split('/')
-        .any(|s| s.is_empty() || s.starts_with('.') || s == "..")
-    {
+    if !plain_relative(rel) {
         return None;
     }
     let joined = root.join(rel);
@@ -80,17 +64,39 @@ pub fn safe_join(root: &Path, rel: &str) -> Option<PathBuf> {
     (file.starts_with(&root) && file.is_file()).then_some(file)
 }
 
+/// Whether `rel` is a plain relative path: not empty, `/`-separated names, none empty, `.`,
+/// `..` or hidden (starting with `.`), no backslash, NUL or colon.
+fn plain_relative(rel: &str) -> bool {
+    let bad_char = rel.contains('\\') || rel.contains('\0') || rel.contains(':');
+    let bad_name = rel
+        .split('/')
+        .any(|s| s.is_empty() || s.starts_with('.') || s == "..");
+    !(rel.is_empty() || bad_char || bad_name)
+}
+
 fn no_cache(r: axum::http::response::Builder) -> axum::http::response::Builder {
     r.header(header::CACHE_CONTROL, "no-cache")
 }
 
-/// Serves `rel` from `dir` (`None`: no viewer installed).
+fn file_response(path: &Path, bytes: impl Into<Body>) -> Response {
+    no_cache(Response::builder())
+        .header(header::CONTENT_TYPE, content_type(path))
+        .body(bytes.into())
+        .expect("valid response")
+}
+
+/// Serves `rel` from `dir` (`None`: the built-in viewer).
 pub async fn serve_file(dir: Option<&Path>, rel: &str) -> Response {
     let Some(dir) = dir else {
-        return crate::ApiError::not_found(format!(
-            "no such file: /static/{rel} (the web viewer is not installed)"
-        ))
-        .into_response();
+        return match EMBEDDED_STATIC
+            .get_file(rel)
+            .filter(|_| plain_relative(rel))
+        {
+            Some(f) => file_response(f.path(), f.contents()),
+            None => {
+                crate::ApiError::not_found(format!("no such file: /static/{rel}")).into_response()
+            }
+        };
     };
     // /static/P is DIR/P, or DIR/static/P if the viewer keeps its assets in a static/
     // folder.
@@ -99,10 +105,7 @@ pub async fn serve_file(dir: Option<&Path>, rel: &str) -> Response {
         return crate::ApiError::not_found(format!("no such file: /static/{rel}")).into_response();
     };
     match tokio::fs::read(&path).await {
-        Ok(bytes) => no_cache(Response::builder())
-            .header(header::CONTENT_TYPE, content_type(&path))
-            .body(Body::from(bytes))
-            .expect("valid response"),
+        Ok(bytes) => file_response(&path, bytes),
         Err(e) => crate::ApiError::new(
             StatusCode::INTERNAL_SERVER_ERROR,
             format!("cannot read /static/{rel}: {e}"),
@@ -111,20 +114,21 @@ pub async fn serve_file(dir: Option<&Path>, rel: &str) -> Response {
     }
 }
 
-/// Serves the viewer's `index.html`, or the built-in page if there is none.
+/// Serves the viewer's `index.html`: `dir`'s (`None`: the built-in one).
 pub async fn serve_index(dir: Option<&Path>) -> Response {
-    if let Some(path) = dir.and_then(|d| safe_join(d, "index.html")) {
-        if let Ok(bytes) = tokio::fs::read(&path).await {
-            return no_cache(Response::builder())
-                .header(header::CONTENT_TYPE, "text/html; charset=utf-8")
-                .body(Body::from(bytes))
-                .expect("valid response");
-        }
+    let page = Path::new("index.html");
+    let Some(dir) = dir else {
+        return file_response(page, EMBEDDED_INDEX);
+    };
+    let read = match safe_join(dir, "index.html") {
+        Some(path) => tokio::fs::read(&path).await.ok(),
+        None => None,
+    };
+    match read {
+        Some(bytes) => file_response(page, bytes),
+        None => crate::ApiError::not_found(format!("no index.html in {}", dir.display()))
+            .into_response(),
     }
-    no_cache(Response::builder())
-        .header(header::CONTENT_TYPE, "text/html; charset=utf-8")
-        .body(Body::from(NOT_INSTALLED_HTML))
-        .expect("valid response")
 }
 
 #[cfg(test)]

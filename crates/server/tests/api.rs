@@ -387,12 +387,42 @@ async fn serves_the_viewer_files_and_nothing_else() {
         a.json();
     }
 
-    // Without a viewer: the built-in page.
+    // Without --web: the viewer built into the binary, byte for byte the repository's
+    // web/ (this test runs from crates/server, where there is no web/ directory).
+    assert!(!std::path::Path::new("web").exists());
+    let web = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../web");
     let s2 = start(config()).await;
     let a = s2.get("/").await;
     assert_eq!(a.status, 200);
-    assert!(String::from_utf8_lossy(&a.body).contains("not installed"));
-    s2.get("/static/app.js").await.error(404);
+    assert_eq!(a.body, std::fs::read(web.join("index.html")).unwrap());
+    for (rel, kind) in [
+        ("viewer.js", "text/javascript"),
+        ("style.css", "text/css"),
+        ("vendor/three.module.min.js", "text/javascript"),
+    ] {
+        let a = s2.get(&format!("/static/{rel}")).await;
+        assert_eq!(a.status, 200, "{rel}");
+        assert_eq!(
+            a.body,
+            std::fs::read(web.join("static").join(rel)).unwrap(),
+            "{rel}"
+        );
+        assert!(
+            a.content_type().starts_with(kind),
+            "{rel}: {}",
+            a.content_type()
+        );
+    }
+    for bad in [
+        "/static/app.js",
+        "/static/../index.html",
+        "/static/vendor/../viewer.js",
+        "/static/.gitignore",
+        "/static/vendor",
+    ] {
+        let a = s2.get(bad).await;
+        assert!(a.status == 404 || a.status == 400, "{bad}: {}", a.status);
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
