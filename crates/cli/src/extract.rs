@@ -1,6 +1,7 @@
-//! `cdp extract`: one level (optionally in a window) as JSON, OBJ, PLY or GeoJSON.
+//! `cdp extract`: one level (optionally in a window) as JSON, OBJ, PLY, GeoJSON or LandXML.
 
 use crate::format;
+use crate::landxml::{write_landxml, SurfaceInfo};
 use anyhow::{Context, Result};
 use cdp_store::LevelMesh;
 use clap::{Args, ValueEnum};
@@ -26,6 +27,11 @@ Formats:
            vertex2, kind: 1 real, 2 generalized) elements
   geojson  FeatureCollection: a Polygon per triangle (closed ring, properties id and level),
            a LineString per constraint edge (properties kind and level); coordinates x, y, z
+           (QGIS, GDAL/OGR, web maps)
+  landxml  LandXML 1.2 TIN Surface (Civil 3D, 12d Model, Trimble Business Center): Pnts with
+           \"northing easting elevation\" (y before x) and id = point id + 1, Faces (counter-
+           clockwise), the constraint edges as SourceData/Breaklines chained into polylines,
+           desc \"real\" or \"generalized\"; units metres, the CRS as epsgCode or ogcWktCode
 
 Examples:
   cdp extract jb.cdp --level 0
@@ -44,8 +50,8 @@ pub struct ExtractArgs {
     #[arg(long, value_name = "MINX,MINY,MAXX,MAXY", value_parser = parse_bbox, allow_hyphen_values = true)]
     pub bbox: Option<[f64; 4]>,
 
-    /// The output format. [default: from OUT's extension (.json, .obj, .ply, .geojson),
-    /// else json]
+    /// The output format. [default: from OUT's extension (.json, .obj, .ply, .geojson,
+    /// .xml), else json]
     #[arg(short, long, value_enum, value_name = "FORMAT")]
     pub format: Option<Format>,
 
@@ -64,6 +70,8 @@ pub enum Format {
     Ply,
     /// GeoJSON FeatureCollection.
     Geojson,
+    /// LandXML 1.2 TIN surface.
+    Landxml,
 }
 
 /// Parses `MINX,MINY,MAXX,MAXY`: four finite numbers with min <= max.
@@ -102,6 +110,7 @@ fn format_from_extension(path: &Path) -> Option<Format> {
         "obj" => Format::Obj,
         "ply" => Format::Ply,
         "geojson" => Format::Geojson,
+        "xml" | "landxml" => Format::Landxml,
         _ => return None,
     })
 }
@@ -116,15 +125,25 @@ pub fn run(a: ExtractArgs) -> Result<ExitCode> {
         .format
         .or_else(|| a.output.as_deref().and_then(format_from_extension))
         .unwrap_or(Format::Json);
+    let stem = a
+        .file
+        .file_stem()
+        .map_or("pyramid".into(), |s| s.to_string_lossy());
+    let name = format!("{stem} level {}", a.level);
+    let surface = SurfaceInfo {
+        name: &name,
+        crs: store.info().meta.crs.as_deref(),
+        created_at: &store.info().created_at,
+    };
     match &a.output {
         None => {
             let mut w = BufWriter::new(std::io::stdout().lock());
-            write_mesh(&mut w, &mesh, fmt).context("cannot write to standard output")?;
+            write_mesh(&mut w, &mesh, fmt, &surface).context("cannot write to standard output")?;
         }
         Some(path) => {
             let written = (|| -> std::io::Result<()> {
                 let mut w = BufWriter::new(std::fs::File::create(path)?);
-                write_mesh(&mut w, &mesh, fmt)?;
+                write_mesh(&mut w, &mesh, fmt, &surface)?;
                 w.into_inner().map_err(|e| e.into_error())?.sync_all()
             })();
             if let Err(e) = written {
@@ -136,12 +155,18 @@ pub fn run(a: ExtractArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-pub fn write_mesh(w: &mut impl Write, m: &LevelMesh, fmt: Format) -> std::io::Result<()> {
+pub fn write_mesh(
+    w: &mut impl Write,
+    m: &LevelMesh,
+    fmt: Format,
+    surface: &SurfaceInfo,
+) -> std::io::Result<()> {
     match fmt {
         Format::Json => write_json(w, m),
         Format::Obj => write_obj(w, m),
         Format::Ply => write_ply(w, m),
         Format::Geojson => write_geojson(w, m),
+        Format::Landxml => write_landxml(w, m, surface),
     }?;
     w.flush()
 }
@@ -292,7 +317,12 @@ mod tests {
 
     fn render(fmt: Format) -> String {
         let mut v = Vec::new();
-        write_mesh(&mut v, &mesh(), fmt).unwrap();
+        let surface = SurfaceInfo {
+            name: "test",
+            crs: Some("EPSG:32633"),
+            created_at: "2026-12-17T06:00:00Z",
+        };
+        write_mesh(&mut v, &mesh(), fmt, &surface).unwrap();
         String::from_utf8(v).unwrap()
     }
 

@@ -12,6 +12,7 @@ mod fidelity;
 mod format;
 mod height;
 mod info;
+mod landxml;
 mod serve;
 mod validate;
 
