@@ -2,14 +2,19 @@
 //! same run, each build a fresh process: the whole pyramid (read, build, write) untiled, then
 //! tiled on one thread and on two, on jacksboro (also with its streams) and the 2049² fractal.
 //! Reported as ratios: two threads over one, tiled over untiled, and per level the tiled
-//! build's vertices over the untiled build's.
+//! build's vertices over the untiled build's; and against pydelatin in the same run: the
+//! tiled two-thread build (the whole pyramid with the file) over pydelatin's finest level
+//! alone, and over pydelatin run fresh at each of the levels (what a pydelatin user does to
+//! get them), both without the grid load.
 
 use std::path::PathBuf;
 
 use anyhow::Result;
 use serde_json::{json, Value};
 
-use crate::measure::round;
+use cdp_pyramid::LevelSpec;
+
+use crate::measure::{median, round};
 use crate::peers;
 use crate::pyramid::{child, fractal_tif, summarize, FRACTAL_LEVELS, JACKSBORO_LEVELS};
 
@@ -67,6 +72,25 @@ pub fn run(a: &Args) -> Result<()> {
             }
             results.push((0..a.runs).map(|_| child(&args)).collect::<Result<_>>()?);
         }
+        // pydelatin on the same grid: the finest level alone (median of the runs) and the
+        // levels one after the other, each fresh (the sum).
+        let raw = if case.starts_with("jacksboro") {
+            peers::jacksboro_raw(&a.out.join("jacksboro.f32"))?
+        } else {
+            peers::grid_raw(&tif, &a.out.join("fractal.f32"))?
+        };
+        let eps = levels
+            .parse::<LevelSpec>()?
+            .resolve(raw.z_max - raw.z_min)?;
+        let mut finest = Vec::new();
+        let mut each = Vec::new();
+        if !case.ends_with("streams") {
+            for _ in 0..a.runs {
+                let runs = peers::pydelatin(&raw.path, raw.width, raw.height, &eps)?;
+                finest.push(runs.last().map_or(f64::NAN, |r| r.seconds));
+                each.push(runs.iter().map(|r| r.seconds).sum::<f64>());
+            }
+        }
         let total = |i: usize| summarize(&results[i], "total_s");
         let build = |i: usize| summarize(&results[i], "build_s");
         let peak = |i: usize| {
@@ -100,6 +124,14 @@ pub fn run(a: &Args) -> Result<()> {
                 "tiled_2_over_untiled": round(total(2) / total(0), 3),
                 "peak_rss_mib": [round(peak(0), 1), round(peak(1), 1), round(peak(2), 1)],
                 "vertices_tiled_over_untiled": ratios,
+                "pydelatin_finest_s": (!finest.is_empty()).then(|| round(median(finest.clone()), 3)),
+                "pydelatin_each_level_s": (!each.is_empty()).then(|| round(median(each.clone()), 3)),
+                "tiled_2_over_pydelatin_finest": (!finest.is_empty())
+                    .then(|| round(total(2) / median(finest.clone()), 3)),
+                "tiled_2_over_pydelatin_each_level": (!each.is_empty())
+                    .then(|| round(total(2) / median(each.clone()), 3)),
+                "untiled_over_pydelatin_finest": (!finest.is_empty())
+                    .then(|| round(total(0) / median(finest.clone()), 3)),
             })
         );
     }
