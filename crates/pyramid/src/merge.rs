@@ -812,13 +812,44 @@ impl<'a> Merger<'a> {
         }
         near.sort_unstable();
         near.dedup();
-        let mut mesh = Cdt::with_points(self.xy.clone(), self.z.clone())
-            .map_err(|e| BuildError::Degenerate(e.to_string()))?;
+        // The search runs on a mesh of those points and the runs' ends alone, numbered in the
+        // order of their data point ids (so that every tie the search breaks by id goes the
+        // same way), and its findings are mapped back.
+        let mut ids: Vec<u32> = near.clone();
+        ids.extend(open.iter().flat_map(|s| [s.a, s.b]));
+        ids.sort_unstable();
+        ids.dedup();
+        let local = |p: u32| ids.binary_search(&p).expect("a point of the search") as u32;
+        let mut mesh = Cdt::with_points(
+            ids.iter().map(|&p| self.xy[p as usize]).collect(),
+            ids.iter().map(|&p| self.z[p as usize]).collect(),
+        )
+        .map_err(|e| BuildError::Degenerate(e.to_string()))?;
+        let near: Vec<u32> = near.iter().map(|&p| local(p)).collect();
         if mesh.insert_bulk(&near).is_err() {
             // Too few vertices to span an area: nothing to generalize over.
             return Ok(false);
         }
-        let found = crate::generalize::find(&mesh, &open, &in_level, radius, gamma);
+        let open: Vec<Segment> = open
+            .iter()
+            .map(|s| Segment {
+                a: local(s.a),
+                b: local(s.b),
+                line_id: s.line_id,
+            })
+            .collect();
+        let in_mesh_level = |v: u32| in_level(ids[v as usize]);
+        let global = |v: u32| ids[v as usize];
+        let found: Vec<crate::generalize::Candidate> =
+            crate::generalize::find(&mesh, &open, &in_mesh_level, radius, gamma)
+                .into_iter()
+                .map(|c| crate::generalize::Candidate {
+                    p: global(c.p),
+                    q: global(c.q),
+                    path: c.path.into_iter().map(global).collect(),
+                    line_ids: c.line_ids,
+                })
+                .collect();
         drop(mesh);
         // The constraints of the level a generalized one must not meet: the tiles' (not
         // discarded), the joining segments, those accepted before.
