@@ -202,11 +202,13 @@ fn tile_part(dir: &Path, k: usize) -> PathBuf {
 }
 
 /// Runs a `step` other than `merge` of the tiled build `build` over the parts directory
-/// `dir`, printing what it wrote.
+/// `dir`, printing what it wrote. `out` and `force` are the merge's pyramid file and
+/// `--force`, recorded in the plan.
 fn run_step(
     step: Step,
     build: &cdp_pyramid::tiled::TiledBuild,
     dir: &Path,
+    (out, force): (&Path, bool),
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<()> {
     use cdp_store::part::write_part;
@@ -228,6 +230,9 @@ fn run_step(
             let plan = serde_json::json!({
                 "cdp_args": args,
                 "cwd": cwd,
+                // The merge's pyramid file (relative to cwd) and whether it may replace one.
+                "output": out,
+                "force": force,
                 "tiles": build.tiles().iter().map(|t| serde_json::json!({
                     // Infinite on the outer sides: null there.
                     "rect": t.rect.map(|v| v.is_finite().then_some(v)),
@@ -524,7 +529,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
                     bars.report(p)
                 })?;
                 if step != Step::Merge {
-                    run_step(step, &build, dir, &mut |p| bars.report(p))?;
+                    run_step(step, &build, dir, (&out, a.force), &mut |p| bars.report(p))?;
                     bars.finish();
                     return Ok(ExitCode::SUCCESS);
                 }

@@ -5,7 +5,10 @@
 //! A part file is the 8 bytes `CDPPART` and a format byte ([`PART_VERSION`]), then one zstd
 //! frame of the value in MessagePack (serde, `rmp-serde`). It is written to a temporary file in
 //! the same directory and renamed over the destination: a step run again rewrites its output
-//! whole, and a reader never sees half of one.
+//! whole, and a reader never sees half of one. The temporary file's name is unique to the
+//! writing process and call ([`part_temp_path`]), so that two attempts of the same step at
+//! once (a retried task whose first attempt still runs, possibly on another machine of a shared
+//! file system, where process ids repeat) each write their own file and the last rename wins.
 
 use std::io::Write;
 use std::path::Path;
@@ -28,6 +31,24 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
     }
 }
 
+/// The temporary file [`write_part`] writes before renaming it to `path`:
+/// `.NAME.tmp-PID-NANOS-N` in its directory (the process id, the wall clock in nanoseconds
+/// and a per-process count), unique among the processes of every machine sharing the
+/// directory. A process killed midway leaves it behind; nothing reads it.
+pub fn part_temp_path(path: &Path) -> std::path::PathBuf {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static COUNT: AtomicU64 = AtomicU64::new(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "part".to_owned());
+    let n = COUNT.fetch_add(1, Ordering::Relaxed);
+    path.with_file_name(format!(".{name}.tmp-{}-{nanos}-{n}", std::process::id()))
+}
+
 /// Writes `value` to the part file `path` (replacing it atomically).
 ///
 /// # Errors
@@ -36,7 +57,7 @@ pub fn write_part<T: Serialize>(path: &Path, value: &T) -> Result<(), StoreError
     let bytes = rmp_serde::to_vec(value)
         .map_err(|e| StoreError::Invalid(format!("a part that does not encode: {e}")))?;
     let packed = zstd::bulk::compress(&bytes, 3).map_err(io(path))?;
-    let temp = crate::temp_path(path);
+    let temp = part_temp_path(path);
     let result = (|| {
         let mut f = std::fs::File::create(&temp)?;
         f.write_all(MAGIC)?;
@@ -99,6 +120,9 @@ mod tests {
         // Rewritten whole, no temporary file left.
         write_part(&path, &value).unwrap();
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        // Two writers never share a temporary file.
+        assert_ne!(part_temp_path(&path), part_temp_path(&path));
+        assert_eq!(part_temp_path(&path).parent(), Some(dir.path()));
         let mut data = std::fs::read(&path).unwrap();
         data.truncate(data.len() - 3);
         std::fs::write(&path, &data).unwrap();
