@@ -4,49 +4,155 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
+import time
+import uuid
 from pathlib import Path
+
+#: The topic of the events the tasks send to the client (`Worker.log_event`).
+TOPIC = "cdp-dask"
+
+#: `cdp build` options the driver sets itself on every step (dropped from the plan's arguments).
+OWN_FLAGS = {"-q", "--quiet", "--force", "--json"}
+OWN_VALUES = {"-o", "--output"}
 
 
 class StepFailed(RuntimeError):
     """A step of the build failed: its name and cdp's error."""
 
 
-def run_step(cdp: str, args: list[str], cwd: str, step: str, *after) -> str:
-    """Runs one step (`after` are the results it waits for, unused). Returns its output."""
-    extra = ["--step", step]
+def task_name(step: str) -> str:
+    """The Dask name of a step: `coarse`, `tile-K`, `merge`."""
+    return step.replace(":", "-")
+
+
+def step_args(args: list[str]) -> list[str]:
+    """The plan's `cdp build` arguments without those the driver sets itself."""
+    out, skip = [], False
+    for a in args:
+        if skip:
+            skip = False
+        elif a in OWN_VALUES:
+            skip = True
+        elif not (a in OWN_FLAGS or a.startswith("--output=") or (a.startswith("-o") and a != "-o")):
+            out.append(a)
+    return out
+
+
+def _event(**what) -> None:
+    """Tells the client (the terminal progress) what this task does; nothing outside Dask."""
+    try:
+        from distributed import get_worker
+
+        get_worker().log_event(TOPIC, {**what, "pid": os.getpid()})
+    except ValueError:  # not on a worker
+        pass
+
+
+def run_step(cdp: str, args: list[str], cwd: str, step: str, *after) -> dict:
+    """Runs one step (`after` are the results it waits for, unused).
+
+    Returns cdp's output and the wall time of its process in seconds (`out`, `seconds`).
+    """
+    _event(step=step, state="running")
+    t = time.perf_counter()
     done = subprocess.run(
-        [cdp, *args, *extra, "--quiet"], cwd=cwd, capture_output=True, text=True
+        [cdp, *args, "--step", step, "--quiet"], cwd=cwd, capture_output=True, text=True
     )
+    seconds = time.perf_counter() - t
     if done.returncode != 0:
         raise StepFailed(f"step {step} failed (exit {done.returncode}): {done.stderr.strip()}")
-    return done.stdout.strip()
+    return {"out": done.stdout.strip(), "seconds": seconds}
+
+
+class Progress:
+    """Prints the build's progress on stderr: each step running (and where), done, failed."""
+
+    def __init__(self, total: int, out=sys.stderr):
+        self.total, self.done, self.out = total, 0, out
+        self.attempts: dict[str, int] = {}
+        self.cdp_seconds = 0.0
+
+    def say(self, msg: str) -> None:
+        print(f"cdp_dask: {msg}", file=self.out, flush=True)
+
+    def event(self, event) -> None:
+        """A `log_event` of a task: (time, {"step", "state", "pid"})."""
+        _, e = event
+        name = task_name(e["step"])
+        n = self.attempts[name] = self.attempts.get(name, 0) + 1
+        again = f", attempt {n}" if n > 1 else ""
+        self.say(f"running {name} (worker pid {e['pid']}{again})")
+
+    def finished(self, name: str, seconds: float) -> None:
+        """Task `name` succeeded; its cdp process ran `seconds`."""
+        self.done += 1
+        self.cdp_seconds += seconds
+        self.say(f"[{self.done}/{self.total}] {name} done (cdp {seconds:.2f} s)")
 
 
 def build(plan_path: str | Path, client, cdp: str = "cdp", output: str | None = None,
-          retries: int = 2, progress=None) -> str:
+          force: bool = False, retries: int = 2, progress: Progress | None = None) -> str:
     """Runs the steps of `plan_path` on the Dask `client`; returns the merge's output.
 
-    `output` overrides the pyramid file of the plan's arguments (`-o`).
+    `output` overrides the pyramid file of the plan (its `-o`). An existing pyramid file is
+    an error before any task runs, unless `force` (or the plan's `--force`); the merge task
+    then replaces it, so that a merge retried after its rename does not fail. Raises
+    `StepFailed` naming the first task that failed; no pyramid file is written then.
     """
     plan = json.loads(Path(plan_path).read_text())
-    args = list(plan["cdp_args"])
-    if output is not None:
-        args += ["-o", str(output), "--force"]
     cwd = plan["cwd"]
-    steps = plan["steps"]
-    tiles = [s for s in steps if s.startswith("tile:")]
-    opts = dict(pure=False, retries=retries)
-    coarse = client.submit(run_step, cdp, args, cwd, "coarse", key="cdp-coarse", **opts)
-    parts = [
-        client.submit(run_step, cdp, args, cwd, s, coarse, key=f"cdp-{s.replace(':', '-')}", **opts)
-        for s in tiles
-    ]
+    out = Path(cwd, output if output is not None else plan["output"])
+    if out.exists() and not (force or plan.get("force")):
+        raise StepFailed(f"{out} already exists (use --force to replace it)")
+    args = step_args(plan["cdp_args"])
+    # Unique keys: two builds on one scheduler do not share tasks; the dashboard groups
+    # them by name (coarse, tile, merge).
+    run = uuid.uuid4().hex[:8]
+    from distributed import as_completed
+
+    def phase(steps: list[str], extra: tuple = ()) -> list[dict]:
+        """Runs `steps` as tasks at once and waits for them all; their results in order.
+
+        The steps hand their parts on through files, not through Dask: no task depends on
+        another's result, and each result is fetched and released as soon as it is done, so
+        that a lost worker costs only the task it ran (Dask recomputes every wanted result
+        that lived in a lost worker's memory).
+        """
+        names = {f"{task_name(s)}-{run}": task_name(s) for s in steps}
+        pending = {
+            key: client.submit(run_step, cdp, [*args, *extra], cwd, s, key=key, pure=False,
+                               retries=retries)
+            for key, s in zip(names, steps)
+        }
+        results = {}
+        try:
+            for f in as_completed(list(pending.values())):
+                name = names[f.key]
+                pending.pop(f.key)
+                if f.status != "finished":
+                    e = f.exception()
+                    detail = str(e) if isinstance(e, StepFailed) else f"{type(e).__name__}: {e}"
+                    raise StepFailed(f"{name} failed: {detail}")
+                results[name] = f.result()
+                f.release()
+                if progress is not None:
+                    progress.finished(name, results[name]["seconds"])
+            return [results[task_name(s)] for s in steps]
+        finally:
+            client.cancel(list(pending.values()))
+
     if progress is not None:
-        progress(parts)
-    merge = client.submit(run_step, cdp, args, cwd, "merge", *parts, key="cdp-merge", **opts)
-    return merge.result()
+        client.subscribe_topic(TOPIC, progress.event)
+    try:
+        phase(["coarse"])
+        phase([s for s in plan["steps"] if s.startswith("tile:")])
+        return phase(["merge"], ("-o", str(out), "--force"))[0]["out"]
+    finally:
+        if progress is not None:
+            client.unsubscribe_topic(TOPIC)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -60,20 +166,33 @@ def main(argv: list[str] | None = None) -> int:
                    help="without --scheduler: worker processes of a local cluster (default 2)")
     p.add_argument("--cdp", default="cdp", help="the cdp binary on the workers (default: cdp on PATH)")
     p.add_argument("-o", "--output", help="the pyramid file (default: the plan's -o)")
+    p.add_argument("--force", action="store_true", help="replace an existing pyramid file")
     p.add_argument("--retries", type=int, default=2, help="retries of a failed task (default 2)")
+    p.add_argument("--dashboard", default=":0",
+                   help="without --scheduler: the local cluster's dashboard address "
+                        "(default :0, a free port)")
     a = p.parse_args(argv)
-    from dask.distributed import Client, LocalCluster, progress
+    from dask.distributed import Client, LocalCluster
 
     if a.scheduler:
         client = Client(a.scheduler)
         cluster = None
     else:
         cluster = LocalCluster(n_workers=a.workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+                               dashboard_address=a.dashboard)
         client = Client(cluster)
     try:
-        show = (lambda fs: progress(fs)) if sys.stderr.isatty() else None
-        out = build(a.plan, client, cdp=a.cdp, output=a.output, retries=a.retries, progress=show)
+        plan = json.loads(Path(a.plan).read_text())
+        total = len(plan["steps"])
+        progress = Progress(total)
+        workers = len(client.scheduler_info()["workers"])
+        progress.say(f"{total} tasks (coarse, {total - 2} tiles, merge) on {workers} worker(s)")
+        progress.say(f"dashboard: {client.dashboard_link}")
+        t = time.perf_counter()
+        out = build(a.plan, client, cdp=a.cdp, output=a.output, force=a.force,
+                    retries=a.retries, progress=progress)
+        progress.say(f"{total} tasks done in {time.perf_counter() - t:.2f} s, "
+                     f"their cdp processes {progress.cdp_seconds:.2f} s in all")
         print(out)
         return 0
     except StepFailed as e:

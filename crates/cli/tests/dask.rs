@@ -1,10 +1,13 @@
 //! The Dask driver (`python -m cdp_dask`, python/cdp_dask): the steps of a tiled build run as
-//! tasks of a real `LocalCluster` of two worker processes give the file of `cdp build`.
+//! tasks of a real `LocalCluster` of two worker processes give the file of `cdp build`, also
+//! when a worker is killed in the middle of a tile; a step run again or twice at once rewrites
+//! its part whole; a failed step is named and publishes nothing.
 mod common;
 
 use common::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::time::{Duration, Instant};
 
 /// The repository's Python environment (scripts/setup-python.sh installs Dask into it).
 fn venv_python() -> PathBuf {
@@ -17,17 +20,195 @@ fn venv_python() -> PathBuf {
     py
 }
 
-fn driver(plan: &Path, out: &Path, workers: &str) -> std::process::Output {
-    Command::new(venv_python())
-        .args(["-m", "cdp_dask", s(plan), "--workers", workers, "--cdp"])
-        .arg(env!("CARGO_BIN_EXE_cdp"))
+/// A test-only stand-in for `cdp` on the workers (the driver's `--cdp`): it appends
+/// `STEP WORKER_PID` to $HOOK_DIR/log for every step (the worker process is the script's
+/// parent), then runs the real cdp ($CDP_REAL), except for the step $HOOK_STEP, where
+/// $HOOK_ACTION is
+/// - `hold`: on the first attempt, run the real cdp in the background, write the worker's pid
+///   to $HOOK_DIR/worker and keep the task running until that worker process is gone (the
+///   test kills it), then wait for cdp and write $HOOK_DIR/orphan-done;
+/// - `kill-after`: on the first attempt, run the real cdp, then kill the worker (SIGKILL), as
+///   a machine lost after the step's output was written but before Dask heard of it;
+/// - `elsewhere`: on every attempt, run the real cdp from the empty directory $HOOK_DIR/node,
+///   where the plan's input path (relative to the plan's directory) does not exist: a node
+///   that cannot read the input.
+const HOOK: &str = r#"#!/bin/sh
+step=""; prev=""
+for a in "$@"; do [ "$prev" = "--step" ] && step="$a"; prev="$a"; done
+echo "$step $PPID" >> "$HOOK_DIR/log"
+if [ "$step" = "$HOOK_STEP" ]; then
+  case "$HOOK_ACTION" in
+    hold) if mkdir "$HOOK_DIR/first" 2>/dev/null; then
+        "$CDP_REAL" "$@" & child=$!
+        echo "$PPID" > "$HOOK_DIR/worker.tmp" && mv "$HOOK_DIR/worker.tmp" "$HOOK_DIR/worker"
+        while kill -0 "$PPID" 2>/dev/null; do sleep 0.05; done
+        wait "$child"; echo done > "$HOOK_DIR/orphan-done"; exit 1
+      fi;;
+    kill-after) if mkdir "$HOOK_DIR/first" 2>/dev/null; then
+        "$CDP_REAL" "$@"; kill -9 "$PPID"; exit 1
+      fi;;
+    elsewhere) mkdir -p "$HOOK_DIR/node" && cd "$HOOK_DIR/node" || exit 1;;
+  esac
+fi
+exec "$CDP_REAL" "$@"
+"#;
+
+/// What the hook does (see [`HOOK`]): the step and the action.
+struct Hook<'a> {
+    dir: &'a Path,
+    step: &'a str,
+    action: &'a str,
+}
+
+impl Hook<'_> {
+    /// The steps the workers ran, in order, with the pid of the worker that ran each.
+    fn log(&self) -> Vec<(String, u32)> {
+        std::fs::read_to_string(self.dir.join("log"))
+            .unwrap_or_default()
+            .lines()
+            .map(|l| {
+                let (step, pid) = l.split_once(' ').unwrap();
+                (step.to_owned(), pid.parse().unwrap())
+            })
+            .collect()
+    }
+
+    /// The pids of the workers that ran `step`, in order.
+    fn runs(&self, step: &str) -> Vec<u32> {
+        let log = self.log().into_iter();
+        log.filter(|l| l.0 == step).map(|l| l.1).collect()
+    }
+}
+
+/// A build of [`planned`] in a directory of its own, through the hook doing `action` at `step`.
+struct Hooked {
+    dir: tempfile::TempDir,
+    hook_dir: PathBuf,
+    direct: PathBuf,
+    merged: PathBuf,
+    step: &'static str,
+    action: &'static str,
+}
+
+impl Hooked {
+    fn new(step: &'static str, action: &'static str) -> Hooked {
+        let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
+        let (_, direct) = planned(dir.path());
+        let merged = dir.path().join("dask.cdp");
+        Hooked {
+            hook_dir: dir.path().join("hook"),
+            dir,
+            direct,
+            merged,
+            step,
+            action,
+        }
+    }
+
+    fn hook(&self) -> Hook<'_> {
+        Hook {
+            dir: self.hook_dir.as_path(),
+            step: self.step,
+            action: self.action,
+        }
+    }
+
+    /// Starts the driver on two workers.
+    fn spawn(&self) -> std::process::Child {
+        let plan = self.dir.path().join("parts/plan.json");
+        spawn_driver(&plan, &self.merged, "2", Some(&self.hook()), &[])
+    }
+}
+
+/// The output of the driver `child` and its stderr.
+fn finish(child: std::process::Child) -> (std::process::Output, String) {
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    (out, err)
+}
+
+/// Starts `python -m cdp_dask PLAN --workers N -o OUT [extra]` (through `hook` if given).
+fn spawn_driver(
+    plan: &Path,
+    out: &Path,
+    workers: &str,
+    hook: Option<&Hook>,
+    extra: &[&str],
+) -> std::process::Child {
+    let mut c = Command::new(venv_python());
+    c.args(["-m", "cdp_dask", s(plan), "--workers", workers])
         .args(["-o", s(out)])
+        .args(extra)
         .env(
             "PYTHONPATH",
             Path::new(env!("CARGO_MANIFEST_DIR")).join("../../python"),
         )
-        .output()
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    match hook {
+        None => c.args(["--cdp", env!("CARGO_BIN_EXE_cdp")]),
+        Some(h) => {
+            std::fs::create_dir_all(h.dir).unwrap();
+            let script = h.dir.join("cdp-hook.sh");
+            std::fs::write(&script, HOOK).unwrap();
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+            c.arg("--cdp")
+                .arg(script)
+                .env("CDP_REAL", env!("CARGO_BIN_EXE_cdp"))
+                .env("HOOK_DIR", h.dir)
+                .env("HOOK_STEP", h.step)
+                .env("HOOK_ACTION", h.action)
+        }
+    };
+    c.spawn().unwrap()
+}
+
+fn driver(plan: &Path, out: &Path, workers: &str) -> std::process::Output {
+    spawn_driver(plan, out, workers, None, &[])
+        .wait_with_output()
         .unwrap()
+}
+
+/// Waits up to a minute for `path` to exist.
+fn wait_for(path: &Path) {
+    let start = Instant::now();
+    while !path.exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "{} did not appear",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The arguments of [`planned`]'s build: jacksboro with its streams in tiles of 100², the
+/// files relative to the directory it runs in.
+const RELATIVE: [&str; 6] = [
+    "build",
+    "jacksboro.tif",
+    "--breaklines",
+    "jacksboro-streams.geojson",
+    "--tile-size",
+    "100",
+];
+
+/// A plan of [`RELATIVE`] (16 tiles), run from `dir` with the input and breaklines copied
+/// there, and the direct build's file.
+fn planned(dir: &Path) -> (PathBuf, PathBuf) {
+    for f in ["jacksboro.tif", "jacksboro-streams.geojson"] {
+        std::fs::copy(data(f), dir.join(f)).unwrap();
+    }
+    let base = RELATIVE;
+    let parts = dir.join("parts");
+    let mut plan_args = base.to_vec();
+    plan_args.extend(["--parts", s(&parts), "--step", "plan"]);
+    ok(&run(Some(dir), &plan_args, None));
+    let mut direct_args = base.to_vec();
+    direct_args.extend(["-o", "direct.cdp"]);
+    ok(&run(Some(dir), &direct_args, None));
+    (parts.join("plan.json"), dir.join("direct.cdp"))
 }
 
 #[test]
@@ -39,17 +220,31 @@ fn a_tiled_build_on_a_dask_local_cluster_gives_the_file_of_cdp_build() {
     let plan = parts.join("plan.json");
     let merged = dir.path().join("dask.cdp");
     let out = driver(&plan, &merged, "2");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
     ok(&cdp(&["validate", s(&merged)]));
     let direct = dir.path().join("direct.cdp");
     build_with(&base, &["-o", s(&direct)]);
     assert_same_levels(&merged, &direct, 6);
+    // The progress on the terminal: the dashboard, every task running and done by name.
+    assert!(err.contains("dashboard: http://"), "{err}");
+    assert!(err.contains("18 tasks (coarse, 16 tiles, merge)"), "{err}");
+    for k in 0..16 {
+        assert!(err.contains(&format!("running tile-{k} ")), "{err}");
+    }
+    assert!(err.contains("] coarse done"), "{err}");
+    assert!(err.contains("[18/18] merge done"), "{err}");
 
-    // A tile whose step cannot run (its part directory unwritable): a clear error naming the
+    // An existing pyramid file: refused before any task runs, unless --force.
+    let before = std::fs::read(&merged).unwrap();
+    let out = driver(&plan, &merged, "2");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("already exists (use --force"), "{err}");
+    assert!(!err.contains("running coarse"), "{err}");
+    assert_eq!(std::fs::read(&merged).unwrap(), before);
+
+    // A step that cannot run (the coarse part's path a directory): a clear error naming the
     // step, and no pyramid file.
     let failing = dir.path().join("failing.cdp");
     std::fs::remove_file(parts.join("coarse.part")).unwrap();
@@ -57,6 +252,158 @@ fn a_tiled_build_on_a_dask_local_cluster_gives_the_file_of_cdp_build() {
     let out = driver(&plan, &failing, "2");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
-    assert!(err.contains("step coarse failed"), "{err}");
+    assert!(
+        err.contains("error: coarse failed: step coarse failed"),
+        "{err}"
+    );
     assert!(!failing.exists());
+}
+
+/// Every step writes a temporary file of its own and renames it: a step run again rewrites
+/// its part with the same bytes, two attempts at once both succeed with a whole part, and
+/// what a killed attempt left behind (its temporary file) changes nothing.
+#[test]
+fn a_step_run_again_or_twice_at_once_rewrites_its_part_whole() {
+    let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
+    let (plan, direct) = planned(dir.path());
+    let parts = plan.parent().unwrap();
+    let step = |step: &str, out: &str| {
+        let mut args = RELATIVE.to_vec();
+        args.extend(["--parts", s(parts), "--quiet", "--step", step, "-o", out]);
+        let mut c = Command::new(env!("CARGO_BIN_EXE_cdp"));
+        c.args(&args)
+            .current_dir(dir.path())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped());
+        c
+    };
+    let done = |c: &mut Command| ok(&c.output().unwrap());
+    done(&mut step("coarse", "x.cdp"));
+    let coarse = std::fs::read(parts.join("coarse.part")).unwrap();
+    done(&mut step("coarse", "x.cdp"));
+    assert_eq!(std::fs::read(parts.join("coarse.part")).unwrap(), coarse);
+
+    // The leftovers of a killed attempt: a half-written temporary file of tile 3.
+    let stale = parts.join(".tile-3.part.tmp-1-2-3");
+    std::fs::write(&stale, &coarse[..coarse.len() / 2]).unwrap();
+    for k in 0..16 {
+        done(&mut step(&format!("tile:{k}"), "x.cdp"));
+    }
+    let tile3 = std::fs::read(parts.join("tile-3.part")).unwrap();
+    // Two attempts of tile 3 at once (a retried task whose first attempt still runs).
+    let (mut a, mut b) = (step("tile:3", "x.cdp"), step("tile:3", "x.cdp"));
+    let (a, b) = (a.spawn().unwrap(), b.spawn().unwrap());
+    for c in [a, b] {
+        ok(&c.wait_with_output().unwrap());
+    }
+    assert_eq!(std::fs::read(parts.join("tile-3.part")).unwrap(), tile3);
+    let names: Vec<String> = std::fs::read_dir(parts)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert_eq!(
+        names,
+        [".tile-3.part.tmp-1-2-3"],
+        "only the planted leftover"
+    );
+
+    // The merge, run again over its own output with --force, writes the same pyramid.
+    done(&mut step("merge", "merged.cdp"));
+    done(step("merge", "merged.cdp").arg("--force"));
+    assert_same_levels(&dir.path().join("merged.cdp"), &direct, 6);
+}
+
+/// The merge's worker is lost after the merge renamed its pyramid file into place but before
+/// Dask heard of it: Dask runs the merge again on the other worker, which replaces the file
+/// (the driver checked for an existing one before the first task and runs the merge with
+/// --force), and the build succeeds with the file of `cdp build`. No other step runs again
+/// (the steps hand their parts on through files, not through the lost worker's memory).
+#[test]
+fn a_merge_run_again_after_it_published_succeeds() {
+    let build = Hooked::new("merge", "kill-after");
+    let (out, err) = finish(build.spawn());
+    assert!(out.status.success(), "{err}");
+    let (hook, merges) = (build.hook(), build.hook().runs("merge"));
+    assert_eq!(merges.len(), 2, "the merge ran twice: {merges:?}\n{err}");
+    assert_ne!(merges[0], merges[1], "on another worker");
+    assert_eq!(hook.log().len(), 1 + 16 + 2, "{:?}", hook.log());
+    assert!(err.contains("running merge (worker pid"), "{err}");
+    assert!(err.contains("attempt 2)"), "{err}");
+    assert_same_levels(&build.merged, &build.direct, 6);
+}
+
+/// A worker process killed (SIGKILL) while it runs tile 5: the task is held running by the
+/// hook until the test has killed the worker that runs it, so the kill always lands inside
+/// the task. Dask (its nanny and allowed-failures) runs the tile again on another worker
+/// while the killed worker's cdp still finishes writing the same part; the pyramid is the
+/// file of `cdp build`.
+#[test]
+fn a_worker_killed_while_it_runs_a_tile_changes_nothing() {
+    let build = Hooked::new("tile:5", "hold");
+    let hook = build.hook();
+    let child = build.spawn();
+    wait_for(&hook.dir.join("worker"));
+    let victim = std::fs::read_to_string(hook.dir.join("worker")).unwrap();
+    let victim: u32 = victim.trim().parse().unwrap();
+    // The pid is a worker of this build: it ran tile 5 according to the log.
+    assert_eq!(hook.runs("tile:5"), [victim]);
+    ok(&Command::new("kill")
+        .args(["-9", &victim.to_string()])
+        .output()
+        .unwrap());
+    let (out, err) = finish(child);
+    assert!(out.status.success(), "{err}");
+    let runs = hook.runs("tile:5");
+    assert_eq!(runs.len(), 2, "tile 5 ran twice: {runs:?}\n{err}");
+    assert_eq!(runs[0], victim);
+    assert_ne!(runs[1], victim, "again on a worker that lives");
+    // Every other step ran once, or twice if the killed worker held its result in the
+    // instant it was killed (the driver releases each result once it has it).
+    let log = hook.log();
+    for step in ["coarse", "merge"]
+        .map(String::from)
+        .into_iter()
+        .chain((0..16).map(|k| format!("tile:{k}")))
+    {
+        let runs = hook.runs(&step);
+        assert!(
+            runs.len() == 1 || (runs.len() == 2 && runs[0] == victim),
+            "{step}: {log:?}"
+        );
+    }
+    assert!(err.contains("running tile-5 (worker pid"), "{err}");
+    assert!(err.contains("[18/18] merge done"), "{err}");
+    ok(&cdp(&["validate", s(&build.merged)]));
+    assert_same_levels(&build.merged, &build.direct, 6);
+    // The killed worker's own cdp finished too (before the directory goes).
+    wait_for(&hook.dir.join("orphan-done"));
+}
+
+/// Tile 7's input cannot be read where its task runs (every attempt runs from a directory
+/// without the plan's relative input path, as on a node without the shared storage): the
+/// driver fails naming the tile and the file, and no pyramid file is written.
+#[test]
+fn a_tile_whose_input_is_unreadable_is_named_and_nothing_is_published() {
+    let build = Hooked::new("tile:7", "elsewhere");
+    let (out, err) = finish(build.spawn());
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(
+            "error: tile-7 failed: step tile:7 failed (exit 1): error: cannot read \
+             jacksboro.tif: No such file or directory"
+        ),
+        "{err}"
+    );
+    // Dask's retries (2) ran it three times; the merge never ran.
+    let hook = build.hook();
+    assert_eq!(hook.runs("tile:7").len(), 3, "{:?}", hook.log());
+    assert!(hook.runs("merge").is_empty(), "{:?}", hook.log());
+    assert!(!build.merged.exists());
+    let leftovers: Vec<_> = std::fs::read_dir(build.dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n.to_string_lossy().contains("dask.cdp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
 }
