@@ -5,6 +5,7 @@
 //! `one`), so that each peak RSS belongs to one run of one implementation.
 
 mod breaklines;
+mod dask;
 mod fractal;
 mod kernel;
 mod measure;
@@ -93,6 +94,10 @@ enum Command {
     /// Divide & conquer (`--tile-size`) against the untiled build in the same run: jacksboro
     /// and the 2049² fractal, untiled and tiled on 1 and 2 threads.
     Tiles(tiles::Args),
+    /// The divide & conquer build of the 4097² fractal through Dask (python -m cdp_dask) on
+    /// 1 and 2 workers against the local build with the same tiling on 1 and 2 threads; the
+    /// engine's overhead per task.
+    Dask(dask::Args),
     /// The HTTP server under load: ~10,000-triangle windows at 1, 16 and 64 clients, cold (every window new) and warm (64 hot windows, cached), against the same queries on the store.
     Serve(serve::ServeArgs),
     /// One pyramid run in this process (used by `pyramid`).
@@ -164,6 +169,7 @@ fn main() -> Result<()> {
         }),
         Command::Serve(a) => serve::run(&a),
         Command::Tiles(a) => tiles::run(&a),
+        Command::Dask(a) => dask::run(&a),
         Command::OnePyramid {
             input,
             levels,

@@ -52,9 +52,18 @@ pub(crate) fn summarize(runs: &[Value], key: &str) -> f64 {
 
 /// Writes the 2049² fractal of Hurst exponent `hurst` as `OUT/fractal.tif` and returns its path.
 pub(crate) fn fractal_tif(out: &Path, hurst: f64) -> Result<PathBuf> {
-    let n = fractal::fractal_side(11);
-    let z = fractal::fractal_dem_hurst(11, 1, hurst);
-    let tif = out.join("fractal.tif");
+    fractal_tif_sized(out, 11, hurst)
+}
+
+/// Writes the (2^`size_exp` + 1)² fractal of Hurst exponent `hurst` as `OUT/fractal.tif`
+/// (2049²) or `OUT/fractal_SIDE.tif` and returns its path.
+pub(crate) fn fractal_tif_sized(out: &Path, size_exp: u32, hurst: f64) -> Result<PathBuf> {
+    let n = fractal::fractal_side(size_exp);
+    let z = fractal::fractal_dem_hurst(size_exp, 1, hurst);
+    let tif = match size_exp {
+        11 => out.join("fractal.tif"),
+        _ => out.join(format!("fractal_{n}.tif")),
+    };
     fractal::write_geotiff(
         &tif,
         n,
