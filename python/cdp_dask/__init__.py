@@ -10,6 +10,6 @@ part file whole (a temporary file of its own, renamed), so Dask's retries and th
 a lost worker's task are safe. Progress goes to stderr. See docs/DASK.md.
 """
 
-from .driver import build, main
+from .driver import Progress, StepFailed, build, main
 
-__all__ = ["build", "main"]
+__all__ = ["Progress", "StepFailed", "build", "main"]

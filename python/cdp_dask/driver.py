@@ -42,7 +42,7 @@ def step_args(args: list[str]) -> list[str]:
 
 
 def _event(**what) -> None:
-    """Tells the client (the terminal progress) what this task does; nothing outside Dask."""
+    """Tells the driver (its `Progress`) what this task does, through the scheduler."""
     try:
         from distributed import get_worker
 
@@ -51,10 +51,11 @@ def _event(**what) -> None:
         pass
 
 
-def run_step(cdp: str, args: list[str], cwd: str, step: str, *after) -> dict:
-    """Runs one step (`after` are the results it waits for, unused).
+def run_step(cdp: str, args: list[str], cwd: str, step: str) -> dict:
+    """Runs one step: `cdp ARGS --step STEP --quiet` in `cwd`.
 
-    Returns cdp's output and the wall time of its process in seconds (`out`, `seconds`).
+    Returns cdp's output and the wall time of its process in seconds (`out`, `seconds`);
+    raises `StepFailed` with cdp's error if it fails.
     """
     _event(step=step, state="running")
     t = time.perf_counter()
@@ -63,12 +64,18 @@ def run_step(cdp: str, args: list[str], cwd: str, step: str, *after) -> dict:
     )
     seconds = time.perf_counter() - t
     if done.returncode != 0:
-        raise StepFailed(f"step {step} failed (exit {done.returncode}): {done.stderr.strip()}")
+        error = f"step {step} failed (exit {done.returncode}): {done.stderr.strip()}"
+        _event(step=step, state="failed", error=error)
+        raise StepFailed(error)
     return {"out": done.stdout.strip(), "seconds": seconds}
 
 
 class Progress:
-    """Prints the build's progress on stderr: each step running (and where), done, failed."""
+    """Prints the build's progress on stderr: each step running (and where), done, failed.
+
+    `event` takes the tasks' events (`Client.subscribe_topic(TOPIC, progress.event)`),
+    `finished` the results the driver has fetched.
+    """
 
     def __init__(self, total: int, out=sys.stderr):
         self.total, self.done, self.out = total, 0, out
@@ -79,9 +86,12 @@ class Progress:
         print(f"cdp_dask: {msg}", file=self.out, flush=True)
 
     def event(self, event) -> None:
-        """A `log_event` of a task: (time, {"step", "state", "pid"})."""
+        """A `log_event` of a task: (time, {"step", "state", "pid"[, "error"]})."""
         _, e = event
         name = task_name(e["step"])
+        if e["state"] == "failed":
+            self.say(f"{name} failed (attempt {self.attempts.get(name, 1)}): {e['error']}")
+            return
         n = self.attempts[name] = self.attempts.get(name, 0) + 1
         again = f", attempt {n}" if n > 1 else ""
         self.say(f"running {name} (worker pid {e['pid']}{again})")
@@ -161,27 +171,32 @@ def main(argv: list[str] | None = None) -> int:
         description="Run a tiled cdp build (cdp build ... --parts DIR --step plan) on Dask.",
     )
     p.add_argument("plan", help="the plan.json that `cdp build ... --step plan` wrote")
-    p.add_argument("--scheduler", help="address of a running Dask scheduler (tcp://host:8786)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", help="address of a running Dask scheduler (tcp://host:8786)")
+    where.add_argument("--scheduler-file", metavar="FILE",
+                       help="the file a running scheduler wrote (`dask scheduler --scheduler-file`)")
     p.add_argument("--workers", type=int, default=2,
-                   help="without --scheduler: worker processes of a local cluster (default 2)")
+                   help="without a scheduler: worker processes of a local cluster (default 2)")
     p.add_argument("--cdp", default="cdp", help="the cdp binary on the workers (default: cdp on PATH)")
     p.add_argument("-o", "--output", help="the pyramid file (default: the plan's -o)")
     p.add_argument("--force", action="store_true", help="replace an existing pyramid file")
     p.add_argument("--retries", type=int, default=2, help="retries of a failed task (default 2)")
     p.add_argument("--dashboard", default=":0",
-                   help="without --scheduler: the local cluster's dashboard address "
+                   help="without a scheduler: the local cluster's dashboard address "
                         "(default :0, a free port)")
     a = p.parse_args(argv)
     from dask.distributed import Client, LocalCluster
 
-    if a.scheduler:
-        client = Client(a.scheduler)
+    if a.scheduler or a.scheduler_file:
+        client = Client(a.scheduler, scheduler_file=a.scheduler_file)
         cluster = None
     else:
         cluster = LocalCluster(n_workers=a.workers, threads_per_worker=1, processes=True,
                                dashboard_address=a.dashboard)
         client = Client(cluster)
     try:
+        if cluster is None:
+            client.wait_for_workers(1)
         plan = json.loads(Path(a.plan).read_text())
         total = len(plan["steps"])
         progress = Progress(total)
@@ -195,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
                      f"their cdp processes {progress.cdp_seconds:.2f} s in all")
         print(out)
         return 0
-    except StepFailed as e:
+    except (StepFailed, OSError, ValueError) as e:  # a plan unreadable or not JSON too
         print(f"cdp_dask: error: {e}", file=sys.stderr)
         return 1
     finally:

@@ -194,8 +194,9 @@ const RELATIVE: [&str; 6] = [
     "100",
 ];
 
-/// A plan of [`RELATIVE`] (16 tiles), run from `dir` with the input and breaklines copied
-/// there, and the direct build's file.
+/// A plan of [`RELATIVE`] (16 tiles; with `--quiet -o planned.cdp`, which the driver's
+/// `-o` replaces), run from `dir` with the input and breaklines copied there, and the direct
+/// build's file.
 fn planned(dir: &Path) -> (PathBuf, PathBuf) {
     for f in ["jacksboro.tif", "jacksboro-streams.geojson"] {
         std::fs::copy(data(f), dir.join(f)).unwrap();
@@ -203,7 +204,9 @@ fn planned(dir: &Path) -> (PathBuf, PathBuf) {
     let base = RELATIVE;
     let parts = dir.join("parts");
     let mut plan_args = base.to_vec();
-    plan_args.extend(["--parts", s(&parts), "--step", "plan"]);
+    // --quiet and -o in the plan too: the driver sets its own on every step.
+    plan_args.extend(["--parts", s(&parts), "--step", "plan", "--quiet"]);
+    plan_args.extend(["-o", "planned.cdp"]);
     ok(&run(Some(dir), &plan_args, None));
     let mut direct_args = base.to_vec();
     direct_args.extend(["-o", "direct.cdp"]);
@@ -395,7 +398,14 @@ fn a_tile_whose_input_is_unreadable_is_named_and_nothing_is_published() {
         ),
         "{err}"
     );
-    // Dask's retries (2) ran it three times; the merge never ran.
+    // Each failed attempt on the terminal, named; Dask's retries (2) ran it three times; the
+    // merge never ran.
+    assert!(
+        err.contains("cdp_dask: tile-7 failed (attempt 1): step tile:7 failed"),
+        "{err}"
+    );
+    assert!(err.contains("running tile-7 (worker pid"), "{err}");
+    assert!(err.contains(", attempt 3)"), "{err}");
     let hook = build.hook();
     assert_eq!(hook.runs("tile:7").len(), 3, "{:?}", hook.log());
     assert!(hook.runs("merge").is_empty(), "{:?}", hook.log());
@@ -406,4 +416,65 @@ fn a_tile_whose_input_is_unreadable_is_named_and_nothing_is_published() {
         .filter(|n| n.to_string_lossy().contains("dask.cdp"))
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+/// Stops the processes it holds when dropped, last started first (the scheduler and the
+/// workers a test started): SIGTERM, on which `dask worker` also stops its worker processes.
+struct Started(Vec<std::process::Child>);
+
+impl Drop for Started {
+    fn drop(&mut self) {
+        for c in self.0.iter_mut().rev() {
+            let _ = Command::new("kill")
+                .args(["-TERM", &c.id().to_string()])
+                .status();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// A scheduler and a worker (two processes of one thread) started apart, as a batch job
+/// starts them (`dask scheduler --scheduler-file`, `dask worker --scheduler-file`; see
+/// docs/DASK.md): the driver given the scheduler file builds the file of `cdp build`.
+#[test]
+fn the_driver_uses_a_running_scheduler_through_its_scheduler_file() {
+    let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
+    let (plan, direct) = planned(dir.path());
+    let file = dir.path().join("scheduler.json");
+    let dask = venv_python().with_file_name("dask");
+    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../python");
+    let start = |args: &[&str]| {
+        Command::new(&dask)
+            .args(args)
+            .args(["--scheduler-file", s(&file)])
+            .env("PYTHONPATH", &python)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let mut started = Started(vec![start(&[
+        "scheduler",
+        "--port",
+        "0",
+        "--dashboard-address",
+        ":0",
+    ])]);
+    wait_for(&file);
+    started
+        .0
+        .push(start(&["worker", "--nthreads", "1", "--nworkers", "2"]));
+    let merged = dir.path().join("dask.cdp");
+    let mut c = Command::new(venv_python());
+    let out = c
+        .args(["-m", "cdp_dask", s(&plan), "--scheduler-file", s(&file)])
+        .args(["--cdp", env!("CARGO_BIN_EXE_cdp"), "-o", s(&merged)])
+        .env("PYTHONPATH", &python)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("[18/18] merge done"), "{err}");
+    assert_same_levels(&merged, &direct, 6);
+    drop(started);
 }
