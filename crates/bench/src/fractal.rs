@@ -5,11 +5,9 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-use anyhow::{bail, ensure, Context, Result};
+use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use tiff::encoder::{colortype, TiffEncoder};
-use tiff::tags::Tag;
 
 /// The Hurst exponent of [`fractal_dem`]: each halving of the feature size multiplies the
 /// random displacement by `2^-HURST`. Lower is rougher.
@@ -105,12 +103,8 @@ pub fn fractal_dem_hurst(size_exp: u32, seed: u64, hurst: f64) -> Vec<f32> {
         .collect()
 }
 
-/// Writes a single-band float32 GeoTIFF, uncompressed strips, pixel-is-area.
-///
-/// `geotransform` is GDAL's `(x0, dx, rx, y0, ry, dy)`, `(x0, y0)` the outer corner of cell
-/// (0, 0): unrotated north-up grids (`rx = ry = 0`, `dx > 0`, `dy < 0`) get ModelPixelScale +
-/// ModelTiepoint, others a ModelTransformation. `epsg` is written as ProjectedCSTypeGeoKey
-/// (GTModelType projected); `None` writes no CRS.
+/// Writes a single-band float32 GeoTIFF without no-data cells (see
+/// [`cdp_io::write_geotiff`]).
 pub fn write_geotiff(
     path: &Path,
     cols: usize,
@@ -119,41 +113,8 @@ pub fn write_geotiff(
     geotransform: [f64; 6],
     epsg: Option<u16>,
 ) -> Result<()> {
-    ensure!(
-        cols > 0 && rows > 0 && data.len() == cols * rows,
-        "write_geotiff: {} values for {cols} x {rows} cells",
-        data.len()
-    );
-    let (w, h) = (u32::try_from(cols)?, u32::try_from(rows)?);
-    let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut tiff = TiffEncoder::new(BufWriter::new(file))?;
-    let mut img = tiff.new_image::<colortype::Gray32Float>(w, h)?;
-    let dir = img.encoder();
-    let [x0, dx, rx, y0, ry, dy] = geotransform;
-    if rx == 0.0 && ry == 0.0 && dx > 0.0 && dy < 0.0 {
-        dir.write_tag(Tag::ModelPixelScaleTag, &[dx, -dy, 0.0][..])?;
-        dir.write_tag(Tag::ModelTiepointTag, &[0.0, 0.0, 0.0, x0, y0, 0.0][..])?;
-    } else {
-        let m = [
-            dx, rx, 0.0, x0, //
-            ry, dy, 0.0, y0, //
-            0.0, 0.0, 0.0, 0.0, //
-            0.0, 0.0, 0.0, 1.0,
-        ];
-        dir.write_tag(Tag::ModelTransformationTag, &m[..])?;
-    }
-    // GTModelTypeGeoKey = projected, GTRasterTypeGeoKey = PixelIsArea, ProjectedCSTypeGeoKey.
-    let mut keys: Vec<[u16; 4]> = vec![[1024, 0, 1, 1], [1025, 0, 1, 1]];
-    if let Some(code) = epsg {
-        keys.push([3072, 0, 1, code]);
-    }
-    let mut dirv: Vec<u16> = vec![1, 1, 0, keys.len() as u16];
-    for k in keys {
-        dirv.extend_from_slice(&k);
-    }
-    dir.write_tag(Tag::GeoKeyDirectoryTag, &dirv[..])?;
-    img.write_data(data)?;
-    Ok(())
+    cdp_io::write_geotiff(path, cols, rows, data, geotransform, epsg, None)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Writes `data` as headerless little-endian float32 (the layout the Python peers read with
@@ -189,7 +150,7 @@ pub fn write_raw_f32(path: &Path, cols: usize, rows: usize, data: &[f32]) -> Res
 #[cfg(test)]
 pub fn read_raw_f32(path: &Path, cols: usize, rows: usize) -> Result<Vec<f32>> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    ensure!(
+    anyhow::ensure!(
         bytes.len() == cols * rows * 4,
         "{} has {} bytes, not {cols} x {rows} x 4",
         path.display(),

@@ -68,6 +68,14 @@ pub struct BuildArgs {
     #[arg(long)]
     pub json: bool,
 
+    /// The surface of a grid with no-data cells: `outline` keeps the no-data cells outside
+    /// it — every level is bounded by the outline of the valid cells (the polygon through
+    /// the centres of the valid cells along it, see docs/FORMAT.md), kept as constraint
+    /// rings, and triangles outside are not stored; `hull` triangulates the convex hull of
+    /// the valid cells' points, across the no-data cells. Not with --tile-size yet.
+    #[arg(long, value_enum, default_value_t = FootprintArg::Outline, value_name = "outline|hull")]
+    pub footprint: FootprintArg,
+
     /// Breaklines (rivers, ridges, shores) to keep at every level: GeoJSON (LineString,
     /// MultiLineString; Polygon and MultiPolygon rings as closed lines) or ESRI Shapefile,
     /// 2D or 3D. Repeatable. Every breakline vertex becomes a data point; each segment
@@ -308,6 +316,15 @@ pub enum BreaklineZArg {
     Surface,
 }
 
+/// `--footprint` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FootprintArg {
+    /// The outline of a grid's valid cells bounds every level.
+    Outline,
+    /// The convex hull of the points.
+    Hull,
+}
+
 /// `on` / `off`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum OnOff {
@@ -452,6 +469,34 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         }
     }
 
+    // The footprint: the outline of a grid's valid cells.
+    let mut footprint = Vec::new();
+    if let (Some(grid), Some(valid), FootprintArg::Outline) =
+        (&cloud.grid, &cloud.valid, a.footprint)
+    {
+        let outline = cdp_pyramid::footprint::grid_outline(grid, valid, &cloud.points)
+            .with_context(|| format!("{}: no outline of the valid cells", a.input.display()))?;
+        if !a.quiet {
+            let vertices: usize = outline.rings.iter().map(Vec::len).sum();
+            let _ = mp.println(format!(
+                "footprint: {} ring(s), {} vertices, around {} no-data cell(s){}",
+                int(outline.rings.len() as u64),
+                int(vertices as u64),
+                int(valid.iter().filter(|&&v| !v).count() as u64),
+                if outline.dropped > 0 {
+                    format!(
+                        "; {} valid cell(s) dropped (alone or on a line one cell wide: no area)",
+                        int(outline.dropped as u64)
+                    )
+                } else {
+                    String::new()
+                }
+            ));
+        }
+        cloud.points = outline.points;
+        footprint = outline.rings;
+    }
+
     // Breaklines.
     let mut lines = Vec::new();
     for path in &a.breaklines {
@@ -488,6 +533,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         "line_tolerance": a.line_tolerance,
         "river_tolerance": a.river_tolerance,
         "tile_size": a.tile_size,
+        "footprint": format!("{:?}", a.footprint).to_lowercase(),
         "generator": format!("cdp {}", env!("CARGO_PKG_VERSION")),
     });
     let opts = BuildOptions {
@@ -513,6 +559,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         line_tolerance: a.line_tolerance,
         river_tolerance: a.river_tolerance,
         grid: cloud.grid,
+        footprint,
     };
     let points = std::mem::take(&mut cloud.points);
     let pyramid = {
@@ -587,6 +634,9 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             info.levels.len(),
             a.input.display()
         )?;
+        if let Some(f) = format::footprint_line(info) {
+            writeln!(w, "footprint: {f}")?;
+        }
         write!(w, "{}", format::levels_table(info))?;
         writeln!(
             w,

@@ -216,6 +216,9 @@ pub fn info_header(info: &StoredInfo) -> String {
         b.min_x, b.max_x, b.min_y, b.max_y, b.min_z, b.max_z
     );
     let _ = writeln!(out, "levels    {}", info.levels.len());
+    if let Some(f) = footprint_line(info) {
+        let _ = writeln!(out, "footprint {f}");
+    }
     let params = &info.meta.build_params;
     if let (Some(size), Some(tiles)) = (params["tile_size"].as_u64(), params["tiles"].as_u64()) {
         let _ = writeln!(
@@ -224,6 +227,18 @@ pub fn info_header(info: &StoredInfo) -> String {
         );
     }
     out
+}
+
+/// The footprint in words, if the file has one.
+pub fn footprint_line(info: &StoredInfo) -> Option<String> {
+    let c = info.counts;
+    (c.footprint_rings > 0).then(|| {
+        format!(
+            "{} ring(s), {} vertices at every level: the surface ends there (no-data cells outside)",
+            int(c.footprint_rings),
+            int(c.footprint_vertices)
+        )
+    })
 }
 
 /// Opens a pyramid file, with the file name in the error.

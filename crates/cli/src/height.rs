@@ -14,7 +14,9 @@ use std::process::ExitCode;
 /// included); at a vertex it is the vertex's z. With `-` instead of X Y, reads one point
 /// per line from standard input (`x y`, separated by whitespace or a comma; empty lines
 /// and lines starting with # are skipped) and prints `x y z` per point, z = nan for a
-/// point outside the level's triangulation (with a count of those on stderr).
+/// point outside the level's surface (with a count of those on stderr). A point is outside
+/// the surface when no triangle of the level holds it: outside the hull of the data, or,
+/// for a grid with no-data cells, outside the footprint (the outline of its valid cells).
 #[derive(Args, Debug)]
 #[command(allow_negative_numbers = true)]
 #[command(after_help = "\
@@ -61,7 +63,7 @@ pub fn run(a: HeightArgs) -> Result<ExitCode> {
                 None => {
                     let b = store.info().bounds;
                     bail!(
-                        "({x}, {y}) is outside the triangulation of level {} (data bounds x {} .. {}, y {} .. {})",
+                        "({x}, {y}) is outside the surface of level {} (in no triangle: outside the hull of the data or its footprint; data bounds x {} .. {}, y {} .. {})",
                         a.level,
                         b.min_x,
                         b.max_x,
@@ -111,7 +113,7 @@ fn batch(store: &Store, level: u32) -> Result<ExitCode> {
     out.flush()?;
     if outside > 0 {
         eprintln!(
-            "warning: {outside} of {total} point(s) are outside the triangulation of level {level}; their height is nan"
+            "warning: {outside} of {total} point(s) are outside the surface of level {level}; their height is nan"
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -19,7 +19,7 @@ JSON (--json):
   {\"file\", \"levels\": [{\"level\", \"epsilon\", \"vertices\", \"triangles\", \"constraints\",
   \"real_constraints\", \"generalized_constraints\", \"max_error\", \"rmse\"}, ...],
   \"totals\": {\"levels\", \"points\", \"vertices\", \"triangles\", \"level_triangles\",
-  \"constraints\", \"links\"}, \"bounds\": {\"min_x\", \"min_y\", \"min_z\", \"max_x\", \"max_y\",
+  \"constraints\", \"links\", \"footprint_rings\", \"footprint_vertices\"}, \"bounds\": {\"min_x\", \"min_y\", \"min_z\", \"max_x\", \"max_y\",
   \"max_z\"}, \"crs\", \"file_size\", \"format_version\", \"generator\", \"created_at\",
   \"sources\", \"build_params\"}
   constraints = real_constraints + generalized_constraints. In totals, triangles and

@@ -3,7 +3,7 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use crate::{invalid, Duplicates, InputFormat, PointCloud, Raw, ReadError};
+use crate::{invalid, Duplicates, InputFormat, OriginKind, PointCloud, Raw, ReadError};
 
 fn fmix64(mut k: u64) -> u64 {
     k ^= k >> 33;
@@ -157,6 +157,18 @@ pub(crate) fn finish(
             };
         }
     }
+    // A grid with cells left out (no data, or merged into an earlier cell): which cells
+    // gave the points, in the points' order (row order).
+    let valid = match (grid, kind) {
+        (Some(g), OriginKind::Pixel { .. }) if points.len() < g.cols * g.rows => {
+            let mut valid = vec![false; g.cols * g.rows];
+            for &o in &origins[..points.len()] {
+                valid[o as usize] = true;
+            }
+            Some(valid)
+        }
+        _ => None,
+    };
     drop(origins);
 
     check_spans_surface(path, &points)?;
@@ -165,6 +177,7 @@ pub(crate) fn finish(
         points,
         crs,
         grid,
+        valid,
         source: path.display().to_string(),
         format,
         merged_duplicates,

@@ -37,10 +37,12 @@ mod asc;
 mod breaklines;
 mod finish;
 mod geotiff;
+mod geotiff_write;
 mod lidar;
 mod xyz;
 
 pub use breaklines::{read_breaklines, Breakline, BreaklineFormat, BreaklineSet, FeaturePlace};
+pub use geotiff_write::write_geotiff;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -57,6 +59,10 @@ pub struct PointCloud {
     pub crs: Option<String>,
     /// The grid layout, for raster inputs (GeoTIFF, ESRI ASCII grid).
     pub grid: Option<GridLayout>,
+    /// For a grid some of whose cells gave no point (no-data cells): per cell
+    /// (`row * cols + col`), whether it gave one. The points are those cells in row order.
+    /// `None` for a grid whose every cell gave a point, and for other inputs.
+    pub valid: Option<Vec<bool>>,
     /// The file the points were read from, as given.
     pub source: String,
     /// The format the points were read as.

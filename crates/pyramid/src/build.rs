@@ -20,6 +20,7 @@
 //! Expected O(n log n) for n data points on terrain-like input; O(n) memory.
 
 mod constraints;
+mod footprint;
 pub(crate) mod profile;
 pub mod raster;
 pub(crate) mod records;
@@ -32,7 +33,7 @@ use crate::breaklines::{prepare, BreaklineError, BreaklineOptions, Line, Prepare
 use crate::generalize::GeneralizeOptions;
 use crate::geom::convex_hull;
 use crate::levels::{LevelError, LevelSpec};
-use crate::model::{Bounds, LevelInfo, Meta, Point3, Pyramid, Segment};
+use crate::model::{self, Bounds, LevelInfo, Meta, Point3, Pyramid, Segment};
 use crate::order::into_storage_order;
 use constraints::Constraints;
 use profile::Profile;
@@ -76,6 +77,12 @@ pub struct BuildOptions {
     /// layout: a triangle's bucket of grid nodes is then enumerated by rasterizing the
     /// triangle over the grid (the grid is its own spatial index) instead of kept as a list.
     pub grid: Option<GridLayout>,
+    /// The footprint (see [`crate::footprint`]): rings of `[x, y, z]` with the surface on
+    /// their left (outer rings counter-clockwise, holes clockwise), that do not cross each
+    /// other nor the breaklines. Their vertices are vertices of every level and their edges
+    /// constraints; triangles outside them are not part of any level. Every data point must
+    /// lie inside or on them. Empty: the surface is the convex hull of the points.
+    pub footprint: Vec<Vec<[f64; 3]>>,
 }
 
 impl Default for BuildOptions {
@@ -89,6 +96,7 @@ impl Default for BuildOptions {
             line_tolerance: DEFAULT_LINE_TOLERANCE,
             river_tolerance: DEFAULT_RIVER_TOLERANCE,
             grid: None,
+            footprint: Vec::new(),
         }
     }
 }
@@ -155,6 +163,8 @@ pub enum BuildError {
     Breakline(#[from] BreaklineError),
     #[error("not supported yet: {0}")]
     Unsupported(String),
+    #[error("footprint: {0}")]
+    Footprint(String),
     #[error("breakline segment {a}-{b} (line {line}) cannot enter the triangulation: {reason}")]
     Constraint {
         a: u32,
@@ -208,12 +218,18 @@ pub(crate) fn prepared(
     if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
         return Err(BuildError::NonFinite { index });
     }
-    if opts.breaklines.is_empty() {
+    if opts.breaklines.is_empty() && opts.footprint.is_empty() {
         return Ok((points, Vec::new()));
     }
-    let prepared = prepare(&points, &opts.breaklines, &opts.breakline_options)?;
+    // The footprint rings are lines of L of their own (see `footprint`).
+    let lines = footprint::lines_with_rings(opts);
+    let prepared = prepare(&points, &lines, &opts.breakline_options)?;
     drop(points);
-    progress(&Progress::Breaklines(prepared.report.clone()));
+    if !opts.breaklines.is_empty() {
+        let mut report = prepared.report.clone();
+        report.lines = opts.breaklines.len();
+        progress(&Progress::Breaklines(report));
+    }
     Ok((prepared.points, prepared.segments))
 }
 
@@ -277,6 +293,7 @@ fn run(
         Some(w) => w.clone(),
         None => error_weights(&points, &segments, &eps, opts),
     };
+    let rings = footprint::rings(&segments, &footprint::ring_ids(opts))?;
     let mut b = profile.time(
         || "init".into(),
         || Builder::new(points, segments, weights, &eps, opts),
@@ -285,6 +302,9 @@ fn run(
         b.figures = Some(RecordFigures::default());
     }
     b.force(part.forced)?;
+    if !rings.is_empty() {
+        profile.time(|| "footprint".into(), || b.keep_footprint(rings))?;
+    }
     let mut levels = Vec::with_capacity(eps.len());
     for (i, &e) in eps.iter().enumerate().skip(part.start) {
         let level = i as u32;
@@ -299,7 +319,7 @@ fn run(
         let info = profile.time(
             || name("seal"),
             || b.seal(level, e, radius, gamma, i + 1 == eps.len()),
-        );
+        )?;
         profile.note(|| name(&b.sizes()));
         progress(&Progress::level_done(i, &info));
         levels.push(info);
@@ -362,6 +382,8 @@ pub(crate) struct Builder {
     moving: Vec<u32>,
     /// For a tile: the records' figures, kept while `Some`.
     figures: Option<RecordFigures>,
+    /// The footprint, if the surface has one: only the triangles inside it are sealed.
+    footprint: Option<footprint::Footprint>,
 }
 
 impl Builder {
@@ -405,6 +427,7 @@ impl Builder {
             created: Vec::new(),
             moving: Vec::new(),
             figures: None,
+            footprint: None,
         };
         b.grow();
         for &v in &hull {
@@ -415,6 +438,36 @@ impl Builder {
             b.connect(v, 0)?;
         }
         Ok(b)
+    }
+
+    /// The footprint's ring vertices made vertices of level 0 and its ring segments
+    /// constraints there; from now on only the triangles inside the rings are sealed.
+    fn keep_footprint(&mut self, rings: Vec<model::Ring>) -> Result<(), BuildError> {
+        let f = footprint::Footprint::new(rings);
+        let vertices = f.vertices();
+        let forced: Vec<(u32, u32)> = vertices.iter().map(|&v| (v, 0)).collect();
+        self.force(&forced)?;
+        for &v in &vertices {
+            self.connect(v, 0)?;
+        }
+        // Every point lies inside the rings: the triangles outside hold none.
+        let live: Vec<TriangleId> = self.cdt.triangles().map(|(t, _)| t).collect();
+        let inside: std::collections::HashSet<TriangleId> =
+            f.inside(&self.cdt, live.clone())?.into_iter().collect();
+        if let Some(p) = live
+            .iter()
+            .filter(|t| !inside.contains(t))
+            .map(|&t| self.candidates.of(t).0)
+            .find(|&p| p != NONE)
+        {
+            let q = self.cdt.point(VertexId(p));
+            return Err(BuildError::Footprint(format!(
+                "point {p} at ({}, {}) lies outside the footprint (a breakline vertex over no-data cells, or rings that leave out data)",
+                q.x, q.y
+            )));
+        }
+        self.footprint = Some(f);
+        Ok(())
     }
 
     /// Makes room in every per-slot array for the kernel's triangle slots.
@@ -453,9 +506,19 @@ impl Builder {
     /// figures, records for its new triangles, links from the triangles it replaced. After
     /// the `last` level nothing is refined any more: the refinement's arrays are freed
     /// before the records and links of the finest level, the largest, are made.
-    fn seal(&mut self, level: u32, eps: f64, radius: f64, gamma: f64, last: bool) -> LevelInfo {
+    fn seal(
+        &mut self,
+        level: u32,
+        eps: f64,
+        radius: f64,
+        gamma: f64,
+        last: bool,
+    ) -> Result<LevelInfo, BuildError> {
         self.grow();
-        let live: Vec<TriangleId> = self.cdt.triangles().map(|(t, _)| t).collect();
+        let mut live: Vec<TriangleId> = self.cdt.triangles().map(|(t, _)| t).collect();
+        if let Some(f) = &self.footprint {
+            live = f.inside(&self.cdt, live)?;
+        }
         let has_lines = !self.constraints.segments().is_empty();
         if self.candidates.figures_from_candidates(has_lines) {
             // A candidate that became a vertex through a neighbour (see `refine`) is looked
@@ -503,7 +566,7 @@ impl Builder {
             .record_edges(&self.cdt, &self.constraints, level);
         let (real_constraints, generalized_constraints) = self.records.open_edge_counts();
         let n = self.vertices.len().max(1) as f64;
-        LevelInfo {
+        Ok(LevelInfo {
             epsilon: eps,
             max_error,
             rmse: (sum_sq / n).sqrt(),
@@ -515,7 +578,7 @@ impl Builder {
             gamma,
             line_tolerance: self.weights.line_tolerance(),
             river_tolerance: self.weights.river_tolerance(),
-        }
+        })
     }
 
     /// For the profile: the sizes of the build's largest parts.
@@ -553,6 +616,10 @@ impl Builder {
             edges,
             links,
             segments: self.constraints.into_segments(),
+            footprint: self
+                .footprint
+                .map(|f| f.rings().to_vec())
+                .unwrap_or_default(),
         }
     }
 }

@@ -22,7 +22,16 @@
 //! * `kernel` — the triangles rebuilt as a mesh pass the kernel's check (twins,
 //!   orientation, Euler, convex hull, locally Delaunay except across constraints, all
 //!   constraints present): **CDT_k** is a constrained Delaunay triangulation;
-//! * `tiles_hull` — the mesh's corners are the corners of the data's convex hull;
+//! * `tiles_hull` — the mesh's corners are the corners of the data's convex hull (a
+//!   pyramid without a footprint);
+//! * `footprint_kept` — with a footprint, every ring vertex is a vertex of the level and
+//!   every ring edge a real constraint edge of it;
+//! * `tiles_footprint` — with a footprint, the edges that bound the level (those of one
+//!   triangle only) are exactly the ring edges, each with its triangle on its left: as every
+//!   triangle is counter-clockwise, the level covers the points inside the rings once and
+//!   nothing outside them (a triangle covers a point once, and the triangles' boundaries add
+//!   up to the rings', whose winding number is 1 inside and 0 outside). The kernel check's
+//!   convex hull and Euler count do not apply then;
 //! * `locate` (no property: the measurement the next three judge) — every data point that
 //!   is not a vertex located afresh in the level's triangles, by its own grid, and its
 //!   vertical error measured;
@@ -135,8 +144,14 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
         counts_match(&level, &mut out);
         nested(p, &level, &mut out);
         breaklines_present(p, k, &mut out);
-        if let Some(mesh) = kernel(p, &data, &level, &mut out) {
-            tiles_hull(&data, k, &mesh, &mut out);
+        let mesh = kernel(p, &data, &level, &mut out);
+        if p.footprint.is_empty() {
+            if let Some(mesh) = mesh {
+                tiles_hull(&data, k, &mesh, &mut out);
+            }
+        } else {
+            footprint_kept(p, &level, &mut out);
+            tiles_footprint(p, &level, &mut out);
         }
         let finder = Finder::new(&data.xy, &level);
         let located = locate(&data, &level, &finder);
@@ -291,6 +306,20 @@ fn well_formed(p: &Pyramid, out: &mut Out) -> bool {
                 format!(
                     "segment {i} ({}-{}) refers to a point beyond the {n} points",
                     seg.a, seg.b
+                ),
+            );
+            sound = false;
+        }
+    }
+    for r in &p.footprint {
+        if r.points.len() < 3 || r.points.iter().any(|&v| v as usize >= n) {
+            out.push(
+                None,
+                "footprint",
+                format!(
+                    "footprint ring {} has {} points, or refers to a point beyond the {n} points",
+                    r.line_id,
+                    r.points.len()
                 ),
             );
             sound = false;
@@ -475,14 +504,18 @@ fn nested(p: &Pyramid, level: &Level, out: &mut Out) {
     }
 }
 
-/// L_k: every segment with both ends in S_k is a real constraint edge of level k.
-fn breaklines_present(p: &Pyramid, k: u32, out: &mut Out) {
-    let real: HashSet<(u32, u32)> = p
-        .edges
+/// The real constraint edges of level k, as (smaller end, larger end).
+fn real_edges(p: &Pyramid, k: u32) -> HashSet<(u32, u32)> {
+    p.edges
         .iter()
         .filter(|e| e.kind == EdgeKind::Real && e.first_level <= k && k <= e.last_level)
         .map(|e| (e.a.min(e.b), e.a.max(e.b)))
-        .collect();
+        .collect()
+}
+
+/// L_k: every segment with both ends in S_k is a real constraint edge of level k.
+fn breaklines_present(p: &Pyramid, k: u32, out: &mut Out) {
+    let real = real_edges(p, k);
     for s in &p.segments {
         let both = [s.a, s.b].iter().all(|&v| {
             p.point_first_level
@@ -513,7 +546,17 @@ fn kernel(p: &Pyramid, data: &Data, level: &Level, out: &mut Out) -> Option<Cdt>
             None
         }
         Ok(mesh) => {
+            // A footprint's level is no convex disc: `tiles_footprint` stands for these.
+            let holed = !p.footprint.is_empty();
             for v in mesh.check() {
+                if holed
+                    && matches!(
+                        v,
+                        cdp_cdt::Violation::Hull { .. } | cdp_cdt::Violation::Euler { .. }
+                    )
+                {
+                    continue;
+                }
                 out.push(Some(k), "mesh", format!("{v}"));
             }
             Some(mesh)
@@ -531,6 +574,84 @@ fn tiles_hull(data: &Data, k: u32, mesh: &Cdt, out: &mut Out) {
         .collect();
     if corners != data.hull {
         out.push(Some(k), "hull", format!("the level's boundary has {} corners, the data's convex hull {}: the level does not tile the hull", corners.len(), data.hull.len()));
+    }
+}
+
+/// Every ring vertex is a vertex of level k and every ring edge a real constraint edge of it.
+fn footprint_kept(p: &Pyramid, level: &Level, out: &mut Out) {
+    let k = level.k;
+    let real = real_edges(p, k);
+    for r in &p.footprint {
+        for (i, &a) in r.points.iter().enumerate() {
+            let b = r.points[(i + 1) % r.points.len()];
+            if !level.is_vertex[a as usize] {
+                out.push(
+                    Some(k),
+                    "footprint",
+                    format!(
+                        "point {a} of footprint ring {} is not a vertex of the level",
+                        r.line_id
+                    ),
+                );
+            }
+            if !real.contains(&(a.min(b), a.max(b))) {
+                out.push(
+                    Some(k),
+                    "footprint",
+                    format!(
+                        "edge {a}-{b} of footprint ring {} is not a real constraint edge of the level",
+                        r.line_id
+                    ),
+                );
+            }
+        }
+    }
+}
+
+/// The level's boundary (its directed edges whose reverse is no edge of the level) is the
+/// footprint's rings, each edge with the surface on its left.
+fn tiles_footprint(p: &Pyramid, level: &Level, out: &mut Out) {
+    let k = level.k;
+    let mut directed: HashSet<(u32, u32)> = HashSet::with_capacity(3 * level.tris.len());
+    for t in &level.tris {
+        for j in 0..3 {
+            directed.insert((t[j], t[(j + 1) % 3]));
+        }
+    }
+    let mut rings: HashSet<(u32, u32)> = HashSet::new();
+    for r in &p.footprint {
+        for (i, &a) in r.points.iter().enumerate() {
+            rings.insert((a, r.points[(i + 1) % r.points.len()]));
+        }
+    }
+    for &(a, b) in &rings {
+        if !directed.contains(&(a, b)) || directed.contains(&(b, a)) {
+            out.push(
+                Some(k),
+                "footprint",
+                format!(
+                    "footprint edge {a}->{b} does not bound the level with a triangle on its left {}",
+                    if directed.contains(&(b, a)) {
+                        "(the level covers its outer side)"
+                    } else {
+                        "(no triangle of the level has it)"
+                    }
+                ),
+            );
+        }
+    }
+    let mut extra: Vec<(u32, u32)> = directed
+        .iter()
+        .filter(|&&(a, b)| !directed.contains(&(b, a)) && !rings.contains(&(a, b)))
+        .copied()
+        .collect();
+    extra.sort_unstable();
+    for (a, b) in extra {
+        out.push(
+            Some(k),
+            "footprint",
+            format!("the edge {a}->{b} bounds the level but is no footprint edge: the level does not cover the footprint exactly"),
+        );
     }
 }
 

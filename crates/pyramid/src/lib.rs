@@ -5,6 +5,7 @@ pub mod breaklines;
 pub mod build;
 pub mod check;
 pub mod fidelity;
+pub mod footprint;
 pub mod generalize;
 pub mod geom;
 mod grid;

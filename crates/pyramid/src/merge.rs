@@ -147,6 +147,7 @@ pub(crate) fn merge(
         edges,
         links,
         segments: m.segments,
+        footprint: Vec::new(),
     })
 }
 

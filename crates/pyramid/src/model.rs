@@ -112,6 +112,16 @@ pub struct Link {
     pub child: u32,
 }
 
+/// A ring of the footprint (see [`crate::footprint`]): a closed sequence of point ids (the
+/// first not repeated) with the surface on its left — outer rings counter-clockwise, holes
+/// clockwise. Its edges are the segments of L with the id `line_id`, constraint edges of
+/// every level.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Ring {
+    pub line_id: i64,
+    pub points: Vec<u32>,
+}
+
 /// Axis-aligned bounds of the data points.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Bounds {
@@ -151,6 +161,10 @@ pub struct Pyramid {
     /// The breakline segments L (after splitting at points of S and at crossings).
     #[serde(default)]
     pub segments: Vec<Segment>,
+    /// The footprint: the rings that bound the surface of every level (empty: the surface
+    /// is the convex hull of the points). Triangles outside them are not stored.
+    #[serde(default)]
+    pub footprint: Vec<Ring>,
 }
 
 impl Pyramid {

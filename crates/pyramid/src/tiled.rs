@@ -240,6 +240,12 @@ impl TiledBuild {
         tiling: Tiling,
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<Self, BuildError> {
+        if !opts.footprint.is_empty() {
+            return Err(BuildError::Unsupported(
+                "a footprint (no-data cells) in a tiled build (--tile-size): build without tiles"
+                    .into(),
+            ));
+        }
         let (points, segments) = prepared(points, opts, progress)?;
         let tiles = plan(&points, tiling.tile_points);
         let bounds = bounds_of(&points);
@@ -294,6 +300,7 @@ impl TiledBuild {
                 edges: Vec::new(),
                 links: Vec::new(),
                 segments: Vec::new(),
+                footprint: Vec::new(),
             });
         }
         progress(&Progress::Coarse);

@@ -445,7 +445,7 @@ async fn height(State(state): St, p: Result<Path<String>, PathRejection>, q: Par
         match lease.store().height(level, x, y).map_err(store_error)? {
             Some(z) => Ok(json_value(json!({"x": x, "y": y, "level": level, "z": z}))),
             None => Err(ApiError::not_found(format!(
-                "({x}, {y}) is outside level {level} of pyramid {:?} (outside its triangulation's hull)",
+                "({x}, {y}) is outside the surface of level {level} of pyramid {:?} (in no triangle: outside the hull of its data, or outside its footprint)",
                 file.name
             ))
             .with("x", x)

@@ -29,6 +29,9 @@ struct TotalsJson {
     level_triangles: u64,
     constraints: u64,
     links: u64,
+    /// The footprint's rings and ring vertices (0 without a footprint).
+    footprint_rings: u64,
+    footprint_vertices: u64,
 }
 
 /// `cdp info --json`, in this key order.
@@ -77,6 +80,8 @@ pub fn info_json(info: &StoredInfo) -> String {
             level_triangles: info.levels.iter().map(|l| l.triangles).sum(),
             constraints: c.edges,
             links: c.links,
+            footprint_rings: c.footprint_rings,
+            footprint_vertices: c.footprint_vertices,
         },
         bounds: &info.bounds,
         crs: &info.meta.crs,

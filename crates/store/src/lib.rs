@@ -9,6 +9,7 @@ mod bulk;
 mod cache;
 mod codec;
 mod error;
+mod footprint;
 mod json;
 pub mod part;
 mod query;
@@ -17,7 +18,8 @@ mod write;
 
 pub use cache::{BlockCache, BlockCacheStats};
 pub use cdp_pyramid::{
-    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Segment, Triangle,
+    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Ring, Segment,
+    Triangle,
 };
 pub use error::StoreError;
 pub use read::{Counts, LevelMesh, Store, StoredInfo};
@@ -25,7 +27,7 @@ pub use write::{temp_path, write_pyramid, WriteOptions, WriteStage};
 
 /// The file format version this crate writes and reads (`PRAGMA user_version` and the
 /// `format_version` meta key).
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// `PRAGMA application_id` of a cdp pyramid file: "CDPY" in ASCII.
 pub const APPLICATION_ID: i32 = 0x4344_5059;

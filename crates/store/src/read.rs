@@ -21,6 +21,10 @@ pub struct Counts {
     pub edges: u64,
     pub links: u64,
     pub segments: u64,
+    /// The footprint's rings and their vertices (rows of `footprint`; 0 when the surface is
+    /// the convex hull of the points).
+    pub footprint_rings: u64,
+    pub footprint_vertices: u64,
 }
 
 /// What [`Store::open`] read from the meta table, plus the file's size.
@@ -83,7 +87,7 @@ pub struct Store {
     pub(crate) block_cache: Option<Arc<BlockCache>>,
 }
 
-const TABLES: [&str; 7] = [
+const TABLES: [&str; 8] = [
     "meta",
     "point_chunks",
     "triangle_blocks",
@@ -91,6 +95,7 @@ const TABLES: [&str; 7] = [
     "edges",
     "edges_rtree",
     "segments",
+    "footprint",
 ];
 
 const REQUIRED_META: [&str; 8] = [
@@ -331,6 +336,13 @@ impl Store {
             edges: count("edges")?,
             links: count("links")?,
             segments: count("segments")?,
+            footprint_rings: conn.query_row(
+                "SELECT count(DISTINCT line_id) FROM footprint",
+                [],
+                |r| r.get(0),
+            )?,
+            footprint_vertices: conn
+                .query_row("SELECT count(*) FROM footprint", [], |r| r.get(0))?,
         };
         // Ids are dense from 0: the end of the last block (chunk) or the largest id tells
         // the row count (cheaply, no scan).
@@ -763,7 +775,13 @@ impl Store {
             edges,
             links,
             segments: self.segments()?,
+            footprint: self.footprint()?,
         })
+    }
+
+    /// The footprint rings (empty when the surface is the convex hull of the points).
+    pub fn footprint(&self) -> Result<Vec<cdp_pyramid::Ring>, StoreError> {
+        crate::footprint::read(&self.conn)
     }
 
     /// The breakline segments L, in id order (all of them, whether or not their end points

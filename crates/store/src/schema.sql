@@ -1,4 +1,4 @@
--- cdp pyramid file, format version 2. See docs/FORMAT.md (the blobs' encoding is there).
+-- cdp pyramid file, format version 3. See docs/FORMAT.md (the blobs' encoding is there).
 -- Ids are 0-based and dense. Triangles are stored in blocks: runs of consecutive ids of
 -- one lifetime; points in chunks of consecutive ids.
 
@@ -62,3 +62,14 @@ CREATE TABLE segments(
     b       INTEGER NOT NULL,
     line_id INTEGER NOT NULL
 );
+
+-- The footprint (format 3): the rings that bound the surface of every level, one row per
+-- ring vertex, in order (seq from 0; the ring closes from the last back to the first), the
+-- surface on the left. line_id: the ring's segments in `segments`. Empty: the surface is the
+-- convex hull of the points.
+CREATE TABLE footprint(
+    line_id INTEGER NOT NULL,
+    seq     INTEGER NOT NULL,
+    point   INTEGER NOT NULL,
+    PRIMARY KEY (line_id, seq)
+) WITHOUT ROWID;

@@ -242,6 +242,7 @@ fn write_file(
     write_triangles(&tx, p, progress)?;
     write_edges(&tx, p, progress)?;
     write_segments(&tx, p)?;
+    crate::footprint::write(&tx, &p.footprint)?;
     write_meta(&tx, p, progress)?;
     tx.commit()?;
     conn.close().map_err(|(_, e)| e)?;

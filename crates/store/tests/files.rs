@@ -200,23 +200,23 @@ fn open_refuses_what_is_not_a_complete_pyramid() {
     }
 
     // Another format version.
-    let f = altered(&path, &d.join("v3.cdp"), "PRAGMA user_version = 3");
+    let f = altered(&path, &d.join("v4.cdp"), "PRAGMA user_version = 4");
     assert!(matches!(
         Store::open(&f),
         Err(StoreError::UnsupportedVersion {
-            found: 3,
-            supported: 2,
+            found: 4,
+            supported: 3,
             ..
         })
     ));
     let f = altered(
         &path,
-        &d.join("fv3.cdp"),
-        "UPDATE meta SET value = '3' WHERE key = 'format_version'",
+        &d.join("fv4.cdp"),
+        "UPDATE meta SET value = '4' WHERE key = 'format_version'",
     );
     assert!(matches!(
         Store::open(&f),
-        Err(StoreError::UnsupportedVersion { found: 3, .. })
+        Err(StoreError::UnsupportedVersion { found: 4, .. })
     ));
 
     // Counts that do not match the tables.
@@ -301,7 +301,7 @@ fn a_file_of_format_1_is_refused_with_how_to_rebuild_it() {
             e,
             StoreError::UnsupportedVersion {
                 found: 1,
-                supported: 2,
+                supported: 3,
                 ..
             }
         ),
@@ -318,7 +318,7 @@ fn a_file_of_format_1_is_refused_with_how_to_rebuild_it() {
     let f = altered(
         &v1,
         &dir.path().join("relabelled.cdp"),
-        "PRAGMA user_version = 2; UPDATE meta SET value = '2' WHERE key = 'format_version'",
+        "PRAGMA user_version = 3; UPDATE meta SET value = '3' WHERE key = 'format_version'",
     );
     let e = not_a_pyramid(Store::open(&f));
     assert!(e.contains("incomplete"), "{e}");

@@ -36,9 +36,11 @@ fn square_round_trip() {
             edges: 4,
             links: 4,
             segments: 2,
+            footprint_rings: 0,
+            footprint_vertices: 0,
         }
     );
-    assert_eq!(info.format_version, 2);
+    assert_eq!(info.format_version, 3);
     assert_eq!(info.file_size, std::fs::metadata(&path).unwrap().len());
     assert_eq!(info.created_at.len(), "2026-01-01T00:00:00Z".len());
     assert!(info.generator.as_deref().unwrap().starts_with("cdp-store"));
@@ -124,6 +126,7 @@ fn empty_pyramid_round_trip() {
         edges: vec![],
         links: vec![],
         segments: vec![],
+        footprint: vec![],
     };
     assert_eq!(p.bounds.min_x, f64::INFINITY);
     let s = write_open(&path, &p);
@@ -135,6 +138,27 @@ fn empty_pyramid_round_trip() {
             levels: 0
         })
     ));
+}
+
+#[test]
+fn footprint_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("fp.cdp");
+    let mut p = square();
+    p.footprint = vec![
+        cdp_store::Ring {
+            line_id: 7,
+            points: vec![0, 1, 2],
+        },
+        cdp_store::Ring {
+            line_id: -3,
+            points: vec![3, 2, 1, 0],
+        },
+    ];
+    let s = write_open(&path, &p);
+    let mut want = p.footprint.clone();
+    want.sort_by_key(|r| r.line_id);
+    assert_eq!(s.footprint().unwrap(), want);
 }
 
 #[test]

@@ -168,6 +168,7 @@ fn options(s: &Sample, c: Config, levels: &str) -> Result<BuildOptions> {
         line_tolerance,
         river_tolerance,
         grid: s.grid,
+        footprint: Vec::new(),
     })
 }
 

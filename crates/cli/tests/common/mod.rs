@@ -117,3 +117,63 @@ pub fn assert_same_levels(a: &Path, b: &Path, levels: usize) {
         );
     }
 }
+
+/// The grid of [`write_l_lake`]: its size, geotransform and which cells hold data.
+pub struct LLake {
+    pub cols: usize,
+    pub rows: usize,
+    pub geotransform: [f64; 6],
+    /// Per cell (`row * cols + col`): whether it holds data.
+    pub valid: Vec<bool>,
+}
+
+impl LLake {
+    /// The centre of cell (col, row) (pixel-is-area).
+    pub fn centre(&self, col: usize, row: usize) -> [f64; 2] {
+        let g = &self.geotransform;
+        [
+            g[0] + (col as f64 + 0.5) * g[1],
+            g[3] + (row as f64 + 0.5) * g[5],
+        ]
+    }
+}
+
+/// Writes issue 13's case as a float32 GeoTIFF (no-data -9999): an 80 × 60 grid of 5 m
+/// cells whose valid cells form an L (the north-east quarter is no data) with a round
+/// no-data lake (radius 8 cells) in its south-west part; heights a smooth hill.
+pub fn write_l_lake(path: &Path) -> LLake {
+    let (cols, rows) = (80usize, 60usize);
+    let geotransform = [600_000.0, 5.0, 0.0, 4_500_000.0, 0.0, -5.0];
+    let mut valid = vec![true; cols * rows];
+    let mut z = vec![0f32; cols * rows];
+    for r in 0..rows {
+        for c in 0..cols {
+            let (x, y) = (c as f64, r as f64);
+            let quarter = c >= cols / 2 && r < rows / 2;
+            let lake = (x - 20.0).powi(2) + (y - 40.0).powi(2) < 64.0;
+            let i = r * cols + c;
+            valid[i] = !(quarter || lake);
+            z[i] = if valid[i] {
+                (200.0 + 25.0 * (x / 11.0).sin() * (y / 8.0).cos() + 0.3 * y) as f32
+            } else {
+                -9999.0
+            };
+        }
+    }
+    cdp_io::write_geotiff(
+        path,
+        cols,
+        rows,
+        &z,
+        geotransform,
+        Some(32617),
+        Some(-9999.0),
+    )
+    .unwrap();
+    LLake {
+        cols,
+        rows,
+        geotransform,
+        valid,
+    }
+}

@@ -339,6 +339,7 @@ mod tests {
             created: Vec::new(),
             moving: Vec::new(),
             figures: None,
+            footprint: None,
         };
         b.grow();
         for v in 0..4 {

@@ -124,6 +124,7 @@ pub fn square() -> Pyramid {
                 line_id: 9,
             },
         ],
+        footprint: vec![],
     }
 }
 
@@ -276,6 +277,7 @@ pub fn quadtree(seed: u64, nb: u32, levels: u32, split: f64) -> Pyramid {
         edges,
         links,
         segments,
+        footprint: vec![],
     }
 }
 

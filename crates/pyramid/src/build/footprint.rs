@@ -1,0 +1,165 @@
+//! The footprint in the builder: its rings as segments of L (with line ids of their own),
+//! their vertices made vertices of level 0 and their segments constraints there, and at
+//! every seal the level's triangles inside them (a flood fill over the mesh that crosses a
+//! ring edge only to change sides).
+//!
+//! The rings' segments are real constraints from level 0 on and are never removed, so a
+//! triangle of the builder's mesh lies wholly inside or wholly outside the footprint.
+
+use std::collections::HashSet;
+
+use cdp_cdt::{Cdt, TriangleId};
+
+use crate::breaklines::Line;
+use crate::build::{BuildError, BuildOptions};
+use crate::model::{Ring, Segment};
+
+/// The line ids of the footprint rings of `opts`: one each, after the largest id of its
+/// breaklines (from 0 when there are none).
+pub(crate) fn ring_ids(opts: &BuildOptions) -> Vec<i64> {
+    let first = opts
+        .breaklines
+        .iter()
+        .map(|l| l.id.saturating_add(1))
+        .max()
+        .unwrap_or(0)
+        .max(0);
+    (0..opts.footprint.len() as i64)
+        .map(|k| first.saturating_add(k))
+        .collect()
+}
+
+/// The breaklines of `opts` followed by its footprint rings as closed lines.
+pub(crate) fn lines_with_rings(opts: &BuildOptions) -> Vec<Line> {
+    let mut lines = opts.breaklines.clone();
+    for (ring, id) in opts.footprint.iter().zip(ring_ids(opts)) {
+        lines.push(Line {
+            id,
+            vertices: ring.clone(),
+            closed: true,
+        });
+    }
+    lines
+}
+
+/// The footprint rings as point ids, read from the segments of L with their line ids (in
+/// order, each starting where the one before ends, the last ending at the first's start).
+pub(crate) fn rings(segments: &[Segment], ids: &[i64]) -> Result<Vec<Ring>, BuildError> {
+    ids.iter()
+        .map(|&id| {
+            let run: Vec<&Segment> = segments.iter().filter(|s| s.line_id == id).collect();
+            let closed = !run.is_empty()
+                && run.windows(2).all(|w| w[0].b == w[1].a)
+                && run.last().map(|s| s.b) == run.first().map(|s| s.a);
+            if !closed {
+                return Err(BuildError::Footprint(format!(
+                    "ring {id} is not a closed chain of segments after the breaklines were merged in"
+                )));
+            }
+            Ok(Ring {
+                line_id: id,
+                points: run.iter().map(|s| s.a).collect(),
+            })
+        })
+        .collect()
+}
+
+/// The rings' directed edges, the surface on their left.
+pub(crate) struct Footprint {
+    rings: Vec<Ring>,
+    edges: HashSet<(u32, u32)>,
+}
+
+impl Footprint {
+    pub(crate) fn new(rings: Vec<Ring>) -> Self {
+        let mut edges = HashSet::new();
+        for r in &rings {
+            for i in 0..r.points.len() {
+                edges.insert((r.points[i], r.points[(i + 1) % r.points.len()]));
+            }
+        }
+        Footprint { rings, edges }
+    }
+
+    /// The rings' vertices, each once, in ring order.
+    pub(crate) fn vertices(&self) -> Vec<u32> {
+        let mut seen = HashSet::new();
+        self.rings
+            .iter()
+            .flat_map(|r| r.points.iter().copied())
+            .filter(|&v| seen.insert(v))
+            .collect()
+    }
+
+    pub(crate) fn rings(&self) -> &[Ring] {
+        &self.rings
+    }
+
+    /// The triangles of `live` inside the footprint, in their order: those on the left of a
+    /// ring edge, and every triangle reached from one without crossing a ring edge.
+    ///
+    /// # Errors
+    /// A triangle reached as inside and as outside (rings that do not bound an area, or a
+    /// ring edge missing from the mesh).
+    pub(crate) fn inside(
+        &self,
+        cdt: &Cdt,
+        live: Vec<TriangleId>,
+    ) -> Result<Vec<TriangleId>, BuildError> {
+        const UNKNOWN: u8 = 0;
+        const IN: u8 = 1;
+        const OUT: u8 = 2;
+        let mut side = vec![UNKNOWN; cdt.triangle_slots()];
+        let mut stack: Vec<TriangleId> = Vec::new();
+        let edge = |t: TriangleId, k: usize| {
+            let v = cdt.triangle(t);
+            (v[k].0, v[(k + 1) % 3].0)
+        };
+        for &t in &live {
+            for k in 0..3 {
+                let (a, b) = edge(t, k);
+                let s = if self.edges.contains(&(a, b)) {
+                    IN
+                } else if self.edges.contains(&(b, a)) {
+                    OUT
+                } else {
+                    continue;
+                };
+                if side[t.index()] == UNKNOWN {
+                    side[t.index()] = s;
+                    stack.push(t);
+                } else if side[t.index()] != s {
+                    return Err(self.conflict(cdt, t));
+                }
+            }
+        }
+        while let Some(t) = stack.pop() {
+            let s = side[t.index()];
+            for k in 0..3 {
+                let (a, b) = edge(t, k);
+                if self.edges.contains(&(a, b)) || self.edges.contains(&(b, a)) {
+                    continue;
+                }
+                let Some(n) = cdt.neighbor(t, k) else {
+                    continue;
+                };
+                match side[n.index()] {
+                    UNKNOWN => {
+                        side[n.index()] = s;
+                        stack.push(n);
+                    }
+                    m if m != s => return Err(self.conflict(cdt, n)),
+                    _ => {}
+                }
+            }
+        }
+        Ok(live.into_iter().filter(|t| side[t.index()] == IN).collect())
+    }
+
+    fn conflict(&self, cdt: &Cdt, t: TriangleId) -> BuildError {
+        let v = cdt.triangle(t).map(|v| v.0);
+        BuildError::Footprint(format!(
+            "the triangle {v:?} is on both sides of the footprint: its rings do not bound an area"
+        ))
+    }
+}
