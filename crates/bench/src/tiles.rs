@@ -82,8 +82,7 @@ pub fn run(a: &Args) -> Result<()> {
         let eps = levels
             .parse::<LevelSpec>()?
             .resolve(raw.z_max - raw.z_min)?;
-        let mut finest = Vec::new();
-        let mut each = Vec::new();
+        let (mut finest, mut each) = (Vec::new(), Vec::new());
         if !case.ends_with("streams") {
             for _ in 0..a.runs {
                 let runs = peers::pydelatin(&raw.path, raw.width, raw.height, &eps)?;
@@ -91,6 +90,11 @@ pub fn run(a: &Args) -> Result<()> {
                 each.push(runs.iter().map(|r| r.seconds).sum::<f64>());
             }
         }
+        // None for the case pydelatin does not run (it takes no breaklines).
+        let (finest, each) = (
+            (!finest.is_empty()).then(|| median(finest)),
+            (!each.is_empty()).then(|| median(each)),
+        );
         let total = |i: usize| summarize(&results[i], "total_s");
         let build = |i: usize| summarize(&results[i], "build_s");
         let peak = |i: usize| {
@@ -124,14 +128,11 @@ pub fn run(a: &Args) -> Result<()> {
                 "tiled_2_over_untiled": round(total(2) / total(0), 3),
                 "peak_rss_mib": [round(peak(0), 1), round(peak(1), 1), round(peak(2), 1)],
                 "vertices_tiled_over_untiled": ratios,
-                "pydelatin_finest_s": (!finest.is_empty()).then(|| round(median(finest.clone()), 3)),
-                "pydelatin_each_level_s": (!each.is_empty()).then(|| round(median(each.clone()), 3)),
-                "tiled_2_over_pydelatin_finest": (!finest.is_empty())
-                    .then(|| round(total(2) / median(finest.clone()), 3)),
-                "tiled_2_over_pydelatin_each_level": (!each.is_empty())
-                    .then(|| round(total(2) / median(each.clone()), 3)),
-                "untiled_over_pydelatin_finest": (!finest.is_empty())
-                    .then(|| round(total(0) / median(finest.clone()), 3)),
+                "pydelatin_finest_s": finest.map(|f| round(f, 3)),
+                "pydelatin_each_level_s": each.map(|e| round(e, 3)),
+                "tiled_2_over_pydelatin_finest": finest.map(|f| round(total(2) / f, 3)),
+                "tiled_2_over_pydelatin_each_level": each.map(|e| round(total(2) / e, 3)),
+                "untiled_over_pydelatin_finest": finest.map(|f| round(total(0) / f, 3)),
             })
         );
     }
