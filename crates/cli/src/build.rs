@@ -4,7 +4,7 @@ use crate::format::{self, bytes, int, num, secs};
 use anyhow::{bail, Context, Result};
 use cdp_io::{Duplicates, ReadOptions};
 use cdp_pyramid::{BuildOptions, LevelSpec, Meta, Progress, Tolerance};
-use cdp_store::{write_pyramid, WriteOptions, WriteStage};
+use cdp_store::{write_pyramid_to, Location, WriteOptions, WriteStage};
 use clap::{Args, ValueEnum};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use std::collections::BTreeMap;
@@ -39,13 +39,15 @@ pub struct BuildArgs {
     #[arg(long, value_name = "EPS,...", allow_hyphen_values = true)]
     pub levels: Option<LevelSpec>,
 
-    /// The pyramid file to write. [default: INPUT's file stem + `.cdp`, in the current
-    /// directory]
+    /// The pyramid file to write, or a PostgreSQL + PostGIS database's pyramid:
+    /// `postgresql://USER@HOST:PORT/DB?pyramid=NAME` (password from PGPASSWORD or
+    /// ~/.pgpass as libpq finds it; docs/POSTGIS.md). [default: INPUT's file stem + `.cdp`,
+    /// in the current directory]
     #[arg(short, long, value_name = "OUT")]
     pub output: Option<PathBuf>,
 
-    /// Replace OUT if it exists (atomically, once the new file is complete). Without it, an
-    /// existing OUT is an error, reported before anything is read.
+    /// Replace OUT if it exists (atomically, once the new file or version is complete).
+    /// Without it, an existing OUT is an error, reported before anything is read.
     #[arg(long)]
     pub force: bool,
 
@@ -75,6 +77,19 @@ pub struct BuildArgs {
     /// the valid cells' points, across the no-data cells. Not with --tile-size yet.
     #[arg(long, value_enum, default_value_t = FootprintArg::Outline, value_name = "outline|hull")]
     pub footprint: FootprintArg,
+
+    /// Keep only the surface inside these polygons (GeoJSON or Shapefile Polygon and
+    /// MultiPolygon features, with holes): the footprint is the grid's outline (or the
+    /// points' convex hull) intersected with them, its boundary kept as constraint rings at
+    /// every level, whose new vertices take their heights from the surface of all the data;
+    /// the points outside are dropped. Repeatable (their union). See docs/FORMAT.md.
+    #[arg(long, value_name = "POLYGONS")]
+    pub clip: Vec<PathBuf>,
+
+    /// Cut these polygons out of the surface (holes; GeoJSON or Shapefile polygons, as
+    /// --clip). Repeatable.
+    #[arg(long, value_name = "POLYGONS")]
+    pub erase: Vec<PathBuf>,
 
     /// Breaklines (rivers, ridges, shores) to keep at every level: GeoJSON (LineString,
     /// MultiLineString; Polygon and MultiPolygon rings as closed lines) or ESRI Shapefile,
@@ -144,10 +159,13 @@ pub struct BuildArgs {
 
     /// Run one step of a tiled build (with --tile-size and --parts), so that the steps can
     /// run apart, in other processes or on other machines: `plan` writes DIR/plan.json (the
-    /// tiles, the steps in order, the arguments that run them: see `python -m cdp_dask`), `coarse` DIR/coarse.part (the coarse levels), `tile:K`
-    /// DIR/tile-K.part (after `coarse`; the tiles in any order), `merge` the pyramid file
+    /// tiles, the steps in order, the arguments that run them: see `python -m cdp_dask`) and
+    /// each tile's part of the data (DIR/input-K.part), `coarse` DIR/coarse.part (the coarse
+    /// levels), `tile:K` DIR/tile-K.part (after `coarse`, from DIR/input-K.part and
+    /// DIR/coarse.part only, not the input; the tiles in any order), `merge` the pyramid file
     /// from them (-o). Every step takes the same input and options; the file is the one a
-    /// build without --step writes. A step run again rewrites its part whole.
+    /// build without --step writes. A step run again rewrites its part whole; a part of
+    /// another plan (other input or options) is refused.
     #[arg(long, value_name = "STEP", requires_all = ["tile_size", "parts"])]
     pub step: Option<Step>,
 
@@ -209,6 +227,11 @@ fn tile_part(dir: &Path, k: usize) -> PathBuf {
     dir.join(format!("tile-{k}.part"))
 }
 
+/// The part file of tile `k`'s input (written by the plan step).
+fn input_part(dir: &Path, k: usize) -> PathBuf {
+    dir.join(format!("input-{k}.part"))
+}
+
 /// Runs a `step` other than `merge` of the tiled build `build` over the parts directory
 /// `dir`, printing what it wrote. `out` and `force` are the merge's pyramid file and
 /// `--force`, recorded in the plan.
@@ -220,6 +243,7 @@ fn run_step(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<()> {
     use cdp_store::part::write_part;
+    use rayon::prelude::*;
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let tiles = build.tiles().len();
     let written = match step {
@@ -253,6 +277,10 @@ fn run_step(
                     _ => None,
                 }).collect::<Vec<_>>(),
             });
+            // Each tile's input, so that a tile step reads only its own part of the data.
+            (0..tiles)
+                .into_par_iter()
+                .try_for_each(|k| write_part(&input_part(dir, k), &build.tile_input(k)))?;
             let path = dir.join("plan.json");
             let temp = cdp_store::temp_path(&path);
             std::fs::write(&temp, serde_json::to_string_pretty(&plan)? + "\n")
@@ -263,29 +291,58 @@ fn run_step(
         Step::Coarse => {
             let coarse = build.coarse(progress)?;
             let path = coarse_part(dir);
-            write_part(&path, &coarse)?;
+            write_part(&path, &build.coarse_part(coarse))?;
             path
         }
-        Step::Tile(k) => {
-            if k >= tiles {
-                bail!(
-                    "there is no tile {k}: the plan has {tiles} tile(s), 0 to {}",
-                    tiles - 1
-                );
-            }
-            let coarse: cdp_pyramid::Pyramid = read_step_part(&coarse_part(dir), Step::Coarse)?;
-            // No tile is built when the coarse levels are all the levels.
-            let tile = (!build.complete(&coarse))
-                .then(|| build.tile(&coarse, k))
-                .transpose()
-                .with_context(|| format!("cannot build tile {k}"))?;
-            let path = tile_part(dir, k);
-            write_part(&path, &tile)?;
-            path
-        }
-        Step::Merge => unreachable!("the merge writes the pyramid file"),
+        Step::Tile(_) | Step::Merge => unreachable!("run without the input's build"),
     };
     println!("{step}: wrote {}", written.display());
+    Ok(())
+}
+
+/// What to say of a part of another plan than the step's (other data or options).
+fn another_plan(path: &Path) -> String {
+    format!(
+        "{} is of another plan (other input or options): run the steps again from --step plan",
+        path.display()
+    )
+}
+
+/// The tile step `k` over the parts directory `dir`: tile `k`'s input from the plan step and
+/// the coarse levels from the coarse step, and nothing else (not the input file).
+fn tile_step(k: usize, dir: &Path) -> Result<()> {
+    use cdp_pyramid::tiled::{CoarsePart, TileInput, TilePyramid};
+    let input_path = input_part(dir, k);
+    if !input_path.exists() {
+        let plan: Option<serde_json::Value> = std::fs::read(dir.join("plan.json"))
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok());
+        if let Some(n) = plan.and_then(|p| p["tiles"].as_array().map(Vec::len)) {
+            if k >= n {
+                bail!(
+                    "there is no tile {k}: the plan has {n} tile(s), 0 to {}",
+                    n.saturating_sub(1)
+                );
+            }
+        }
+    }
+    let input: TileInput = read_step_part(&input_path, Step::Plan)?;
+    let coarse: CoarsePart = read_step_part(&coarse_part(dir), Step::Coarse)?;
+    if coarse.vertices().key() != input.key() {
+        bail!(
+            "{} and {} are of different plans: run the steps again from --step plan",
+            coarse_part(dir).display(),
+            input_path.display()
+        );
+    }
+    // No tile is built when the coarse levels are all the levels.
+    let tile: Option<TilePyramid> = (!coarse.complete())
+        .then(|| input.build(coarse.vertices()))
+        .transpose()
+        .with_context(|| format!("cannot build tile {k}"))?;
+    let path = tile_part(dir, k);
+    cdp_store::part::write_part(&path, &tile)?;
+    println!("{}: wrote {}", Step::Tile(k), path.display());
     Ok(())
 }
 
@@ -295,18 +352,26 @@ fn merge_parts(
     dir: &Path,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<cdp_pyramid::Pyramid> {
-    let coarse: cdp_pyramid::Pyramid = read_step_part(&coarse_part(dir), Step::Coarse)?;
+    let path = coarse_part(dir);
+    let coarse = build
+        .coarse_from_part(read_step_part(&path, Step::Coarse)?)
+        .with_context(|| another_plan(&path))?;
     let mut tiles = Vec::new();
     if !build.complete(&coarse) {
         for k in 0..build.tiles().len() {
+            let path = tile_part(dir, k);
             let tile: Option<cdp_pyramid::tiled::TilePyramid> =
-                read_step_part(&tile_part(dir, k), Step::Tile(k))?;
-            tiles.push(tile.with_context(|| {
+                read_step_part(&path, Step::Tile(k))?;
+            let tile = tile.with_context(|| {
                 format!(
                     "{} holds no tile: run --step tile:{k} again",
-                    tile_part(dir, k).display()
+                    path.display()
                 )
-            })?);
+            })?;
+            if tile.key() != build.key() {
+                bail!(another_plan(&path));
+            }
+            tiles.push(tile);
         }
     }
     Ok(build.merge(coarse, tiles, progress)?)
@@ -364,6 +429,23 @@ impl From<DupPolicy> for Duplicates {
     }
 }
 
+/// Fails before any work if the destination exists and `force` is not set; for a
+/// PostgreSQL database, also if it cannot be reached or the URL names no pyramid.
+fn check_destination(at: &Location, force: bool) -> Result<()> {
+    let exists = match at {
+        Location::File(path) => std::fs::symlink_metadata(path).is_ok(),
+        Location::Pg(pg) => {
+            let name = pg.required_pyramid()?;
+            let live = cdp_store::pg::list_pyramids(pg)?;
+            live.iter().any(|(n, _)| n == name)
+        }
+    };
+    if exists && !force {
+        bail!("{at} already exists (use --force to overwrite it, or -o to write elsewhere)");
+    }
+    Ok(())
+}
+
 /// The default output: INPUT's stem + `.cdp` in the current directory.
 fn default_output(input: &Path) -> Result<PathBuf> {
     let stem = input
@@ -405,11 +487,9 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     };
     // Only a build, or the merge step of one, writes the pyramid file.
     let writes = matches!(a.step, None | Some(Step::Merge));
-    if writes && !a.force && std::fs::symlink_metadata(&out).is_ok() {
-        bail!(
-            "{} already exists (use --force to overwrite it, or -o to write elsewhere)",
-            out.display()
-        );
+    let at = format::location(&out)?;
+    if writes {
+        check_destination(&at, a.force)?;
     }
     let spec = a.levels.clone().unwrap_or_default();
     check_levels_early(&spec)?;
@@ -436,6 +516,11 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         .build_global()
         .context("setting up the build's threads")?;
     let mp = format::progress(a.quiet);
+    // A tile step reads its parts only.
+    if let (Some(Step::Tile(k)), Some(dir)) = (a.step, &a.parts) {
+        tile_step(k, dir)?;
+        return Ok(ExitCode::SUCCESS);
+    }
 
     // Read.
     let t0 = Instant::now();
@@ -479,33 +564,21 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         }
     }
 
-    // The footprint: the outline of a grid's valid cells.
-    let mut footprint = Vec::new();
-    if let (Some(grid), Some(valid), FootprintArg::Outline) =
-        (&cloud.grid, &cloud.valid, a.footprint)
-    {
-        let outline = cdp_pyramid::footprint::grid_outline(grid, valid, &cloud.points)
-            .with_context(|| format!("{}: no outline of the valid cells", a.input.display()))?;
-        if !a.quiet {
-            let vertices: usize = outline.rings.iter().map(Vec::len).sum();
-            let _ = mp.println(format!(
-                "footprint: {} ring(s), {} vertices, around {} no-data cell(s){}",
-                int(outline.rings.len() as u64),
-                int(vertices as u64),
-                int(valid.iter().filter(|&&v| !v).count() as u64),
-                if outline.dropped > 0 {
-                    format!(
-                        "; {} valid cell(s) dropped (alone or on a line one cell wide: no area)",
-                        int(outline.dropped as u64)
-                    )
-                } else {
-                    String::new()
-                }
-            ));
-        }
-        cloud.points = outline.points;
-        footprint = outline.rings;
-    }
+    // The footprint: the outline of a grid's valid cells, cut by the user's polygons.
+    let footprint = crate::footprint::footprint(
+        &crate::footprint::FootprintInput {
+            input: &a.input,
+            outline: a.footprint == FootprintArg::Outline,
+            clip: &a.clip,
+            erase: &a.erase,
+        },
+        &mut cloud,
+        &mut |line| {
+            if !a.quiet {
+                let _ = mp.println(line);
+            }
+        },
+    )?;
 
     // Breaklines.
     let mut lines = Vec::new();
@@ -528,7 +601,16 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     // Build.
     let t1 = Instant::now();
     let mut sources = vec![a.input.display().to_string()];
-    sources.extend(a.breaklines.iter().map(|p| p.display().to_string()));
+    sources.extend(
+        a.breaklines
+            .iter()
+            .chain(&a.clip)
+            .chain(&a.erase)
+            .map(|p| p.display().to_string()),
+    );
+    let names = |files: &[PathBuf]| -> Vec<String> {
+        files.iter().map(|p| p.display().to_string()).collect()
+    };
     let build_params = serde_json::json!({
         "levels": spec.to_string(),
         "duplicates": ropts.duplicates.name(),
@@ -544,6 +626,8 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         "river_tolerance": a.river_tolerance,
         "tile_size": a.tile_size,
         "footprint": format!("{:?}", a.footprint).to_lowercase(),
+        "clip": names(&a.clip),
+        "erase": names(&a.erase),
         "generator": format!("cdp {}", env!("CARGO_PKG_VERSION")),
     });
     let opts = BuildOptions {
@@ -612,8 +696,8 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     ));
     write_bar.set_prefix("writing");
     let mut stage = None;
-    let written = write_pyramid(
-        &out,
+    let written = write_pyramid_to(
+        &at,
         &pyramid,
         &WriteOptions { force: a.force },
         &mut |s, done, total| {
@@ -626,7 +710,9 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         },
     );
     write_bar.finish_and_clear();
-    written.with_context(|| format!("cannot write {}", out.display()))?;
+    written.with_context(|| format!("cannot write {at}"))?;
+    // The footprint areas of the levels, measured on the pyramid as written.
+    let areas = cdp_pyramid::footprint::area::level_areas(&pyramid);
     drop(pyramid);
     let t_write = t2.elapsed();
 
@@ -634,12 +720,12 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     let info = store.info();
     let mut w = std::io::stdout().lock();
     if a.json {
-        writeln!(w, "{}", format::info_json(info))?;
+        writeln!(w, "{}", format::info_json(info, areas.as_deref()))?;
     } else {
         writeln!(
             w,
             "wrote {}, {}: {} level(s) from {}",
-            out.display(),
+            at,
             bytes(info.file_size),
             info.levels.len(),
             a.input.display()
@@ -648,6 +734,9 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             writeln!(w, "footprint: {f}")?;
         }
         write!(w, "{}", format::levels_table(info))?;
+        if let Some(areas) = &areas {
+            write!(w, "{}", format::footprint_table(areas))?;
+        }
         writeln!(
             w,
             "time: read {}, build {}, write {}, total {}",

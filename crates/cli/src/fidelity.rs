@@ -6,6 +6,7 @@ use cdp_pyramid::breaklines::Line;
 use cdp_pyramid::fidelity::{
     fidelity, FidelityOptions, LevelFidelity, DEFAULT_SAMPLES_PER_SEGMENT, MIN_SAMPLES_PER_SEGMENT,
 };
+use cdp_pyramid::footprint::area::LevelArea;
 use clap::Args;
 use serde::Serialize;
 use std::io::Write;
@@ -35,11 +36,14 @@ JSON (--json):
   \"epsilon\", \"triangles\", \"real_constraints\", \"generalized_constraints\",
   \"max_deviation\", \"rms_deviation\", \"samples\", \"outside_samples\", \"covered_share\",
   \"gamma\", \"lines\", \"skipped_lines\", \"length\", \"falling_lines\", \"uphill_steps\",
-  \"rough_lines\"}, ...]}
+  \"rough_lines\"}, ...], \"footprint\": null or [{\"outside\", \"uncovered\"}, ...]}
   covered_share is 0..1; gamma and length are in x/y units, deviations in z units.
-  skipped_lines: lines with a 2D vertex where the pyramid has no point.")]
+  skipped_lines: lines with a 2D vertex where the pyramid has no point. footprint: per
+  level the area covered outside the footprint and the footprint's area left uncovered
+  (square x/y units), measured from the triangles and the rings.")]
 pub struct FidelityArgs {
-    /// The pyramid file.
+    /// The pyramid file. Or a PostgreSQL pyramid:
+    /// `postgresql://USER@HOST:PORT/DB?pyramid=NAME`.
     #[arg(value_name = "FILE")]
     pub file: PathBuf,
 
@@ -63,6 +67,8 @@ struct FidelityJson<'a> {
     breaklines: Vec<String>,
     samples_per_segment: u64,
     levels: &'a [LevelFidelity],
+    /// With a footprint: per level the area outside it and the area of it left uncovered.
+    footprint: Option<&'a [LevelArea]>,
 }
 
 /// Reads the breaklines of one file, with the file name in the error.
@@ -80,22 +86,25 @@ fn read_lines(path: &Path) -> Result<Vec<Line>> {
 
 pub fn run(a: FidelityArgs) -> Result<ExitCode> {
     let store = format::open_store(&a.file)?;
+    // The file, or the URL without its password.
+    let shown = store.info().path.display().to_string();
     let mut lines = Vec::new();
     for path in &a.breaklines {
         lines.extend(read_lines(path)?);
     }
     let pyramid = store
         .read_pyramid()
-        .with_context(|| format!("cannot read {}", a.file.display()))?;
+        .with_context(|| format!("cannot read {}", shown))?;
     let opts = FidelityOptions {
         samples_per_segment: a.samples as usize,
         ..Default::default()
     };
     let levels = fidelity(&pyramid, &lines, &opts);
+    let areas = cdp_pyramid::footprint::area::level_areas(&pyramid);
     let mut out = std::io::stdout().lock();
     if a.json {
         let j = FidelityJson {
-            file: a.file.display().to_string(),
+            file: shown.clone(),
             breaklines: a
                 .breaklines
                 .iter()
@@ -103,23 +112,27 @@ pub fn run(a: FidelityArgs) -> Result<ExitCode> {
                 .collect(),
             samples_per_segment: a.samples,
             levels: &levels,
+            footprint: areas.as_deref(),
         };
         writeln!(out, "{}", serde_json::to_string_pretty(&j)?)?;
         return Ok(ExitCode::SUCCESS);
     }
-    write!(out, "{}", report(&a, &levels, lines.len()))?;
+    write!(out, "{}", report(&a, &shown, &levels, lines.len()))?;
+    if let Some(areas) = &areas {
+        write!(out, "\nfootprint\n{}", format::footprint_table(areas))?;
+    }
     Ok(ExitCode::SUCCESS)
 }
 
 /// The text report: a header and one table row per level.
-fn report(a: &FidelityArgs, levels: &[LevelFidelity], read: usize) -> String {
+fn report(a: &FidelityArgs, shown: &str, levels: &[LevelFidelity], read: usize) -> String {
     let mut s = String::new();
     let files: Vec<String> = a
         .breaklines
         .iter()
         .map(|p| p.display().to_string())
         .collect();
-    s.push_str(&format!("file        {}\n", a.file.display()));
+    s.push_str(&format!("file        {}\n", shown));
     s.push_str(&format!("breaklines  {}\n", files.join(", ")));
     if let Some(l) = levels.first() {
         s.push_str(&format!(

@@ -1,6 +1,7 @@
 //! Output formatting shared by the commands: numbers, tables, the info summary (text and
 //! JSON), progress bars.
 
+use cdp_pyramid::footprint::area::LevelArea;
 use cdp_store::{Store, StoredInfo};
 use indicatif::{MultiProgress, ProgressDrawTarget};
 use std::fmt::Write as _;
@@ -112,8 +113,28 @@ impl Table {
 
 /// The JSON of `cdp info --json` (and `cdp build --json`): the server's
 /// `GET /api/pyramids/{name}` answers the same.
-pub fn info_json(info: &StoredInfo) -> String {
-    cdp_server::info_json(info)
+pub fn info_json(info: &StoredInfo, areas: Option<&[LevelArea]>) -> String {
+    cdp_server::info_json_with(info, areas)
+}
+
+/// The footprint areas of every level of `store` (measured from its triangles and rings), or
+/// `None` without a footprint.
+pub fn footprint_areas(store: &Store) -> anyhow::Result<Option<Vec<LevelArea>>> {
+    if store.info().counts.footprint_rings == 0 {
+        return Ok(None);
+    }
+    let p = store.read_pyramid()?;
+    Ok(cdp_pyramid::footprint::area::level_areas(&p))
+}
+
+/// Per level, the area covered outside the footprint and the footprint's area left
+/// uncovered.
+pub fn footprint_table(areas: &[LevelArea]) -> String {
+    let mut t = Table::new(&["level", "area outside the footprint", "footprint uncovered"]);
+    for (k, a) in areas.iter().enumerate() {
+        t.row(vec![k.to_string(), num(a.outside), num(a.uncovered)]);
+    }
+    t.render()
 }
 
 /// The vertices of the finest level: every point that is a vertex of some level.
@@ -234,17 +255,24 @@ pub fn footprint_line(info: &StoredInfo) -> Option<String> {
     let c = info.counts;
     (c.footprint_rings > 0).then(|| {
         format!(
-            "{} ring(s), {} vertices at every level: the surface ends there (no-data cells outside)",
+            "{} ring(s), {} vertices at every level: the surface ends there (no-data cells, clipped and erased areas outside)",
             int(c.footprint_rings),
             int(c.footprint_vertices)
         )
     })
 }
 
-/// Opens a pyramid file, with the file name in the error.
+/// Where a pyramid argument points: a file, or a `postgresql://` URL.
+pub fn location(path: &std::path::Path) -> anyhow::Result<cdp_store::Location> {
+    Ok(cdp_store::Location::from_path(path)?)
+}
+
+/// Opens a pyramid file or a PostgreSQL pyramid, with the file name (the URL without its
+/// password) in the error.
 pub fn open_store(path: &std::path::Path) -> anyhow::Result<Store> {
-    Store::open(path).map_err(|e| {
-        let shown = path.display().to_string();
+    let at = location(path)?;
+    Store::open_location(&at).map_err(|e| {
+        let shown = at.to_string();
         if e.to_string().contains(&shown) {
             anyhow::Error::new(e)
         } else {

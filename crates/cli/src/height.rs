@@ -24,7 +24,8 @@ Examples:
   cdp height jb.cdp --level 5 -84.2 36.35
   printf '-84.2 36.35\\n-84.25,36.3\\n' | cdp height jb.cdp --level 5 -")]
 pub struct HeightArgs {
-    /// The pyramid file.
+    /// The pyramid file. Or a PostgreSQL pyramid:
+    /// `postgresql://USER@HOST:PORT/DB?pyramid=NAME`.
     #[arg(value_name = "FILE")]
     pub file: PathBuf,
 

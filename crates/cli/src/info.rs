@@ -12,21 +12,26 @@ use std::process::ExitCode;
 /// Per level: the tolerance ε, vertices, triangles, constraint edges (real and
 /// generalized), the largest vertical error and the RMSE over all data points; then the
 /// stored totals (each triangle and constraint edge is stored once for all the levels it
-/// lives through), the bounds, the CRS and the file size.
+/// lives through), the bounds, the CRS and the file size. With a footprint, per level the
+/// area it covers outside the footprint and the footprint's area it leaves uncovered,
+/// measured from the stored triangles and rings (0 and 0 when the rings are kept exactly).
 #[derive(Args, Debug)]
 #[command(after_help = "\
 JSON (--json):
   {\"file\", \"levels\": [{\"level\", \"epsilon\", \"vertices\", \"triangles\", \"constraints\",
-  \"real_constraints\", \"generalized_constraints\", \"max_error\", \"rmse\"}, ...],
+  \"real_constraints\", \"generalized_constraints\", \"max_error\", \"rmse\"[, \"outside_area\",
+  \"uncovered_area\"]}, ...],
   \"totals\": {\"levels\", \"points\", \"vertices\", \"triangles\", \"level_triangles\",
   \"constraints\", \"links\", \"footprint_rings\", \"footprint_vertices\"}, \"bounds\": {\"min_x\", \"min_y\", \"min_z\", \"max_x\", \"max_y\",
   \"max_z\"}, \"crs\", \"file_size\", \"format_version\", \"generator\", \"created_at\",
   \"sources\", \"build_params\"}
   constraints = real_constraints + generalized_constraints. In totals, triangles and
   constraints count stored rows, level_triangles the sum over the levels, vertices the
-  vertices of the finest level, points all data points (vertices or not).")]
+  vertices of the finest level, points all data points (vertices or not). outside_area and
+  uncovered_area (square x/y units) only with a footprint.")]
 pub struct InfoArgs {
-    /// The pyramid file (written by `cdp build`).
+    /// The pyramid file (written by `cdp build`). Or a PostgreSQL pyramid:
+    /// `postgresql://USER@HOST:PORT/DB?pyramid=NAME`.
     #[arg(value_name = "FILE")]
     pub file: PathBuf,
 
@@ -38,9 +43,10 @@ pub struct InfoArgs {
 pub fn run(a: InfoArgs) -> Result<ExitCode> {
     let store = format::open_store(&a.file)?;
     let info = store.info();
+    let areas = format::footprint_areas(&store)?;
     let mut out = std::io::stdout().lock();
     if a.json {
-        writeln!(out, "{}", format::info_json(info))?;
+        writeln!(out, "{}", format::info_json(info, areas.as_deref()))?;
     } else {
         write!(
             out,
@@ -48,6 +54,9 @@ pub fn run(a: InfoArgs) -> Result<ExitCode> {
             format::info_header(info),
             format::levels_table(info)
         )?;
+        if let Some(areas) = &areas {
+            write!(out, "\n{}", format::footprint_table(areas))?;
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -3,29 +3,20 @@
 //!
 //! The level's vertices are the `Pnts` (`P` text is "northing easting elevation", y before
 //! x, with the pyramid's point id + 1 as the `id`, so ids are stable across levels and
-//! windows), its triangles the `Faces` (counter-clockwise, `F` text the three point ids), and
+//! windows), its triangles the `Faces` (counter-clockwise, `F` text the three point ids, `n`
+//! the 1-based indices of the faces across its three sides, 0 for none in the file), and
 //! its constraint edges the `SourceData/Breaklines`: chained into polylines of one kind, a
 //! `Breakline` with `desc="real"` (a part of the input's breaklines) or `desc="generalized"`
 //! (the paper's generalized constraints of a coarse level). Units are metres (LandXML needs
 //! them; cdp does not know the CRS's units) and the CRS is named when the pyramid has one
 //! (`epsgCode` for `EPSG:N`, `ogcWktCode` for WKT).
 
+use crate::extract::{ends_of_kind, SurfaceInfo};
 use cdp_store::{EdgeKind, LevelMesh};
 use quick_xml::events::{BytesDecl, BytesText, Event};
 use quick_xml::Writer;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::io::Write;
-
-/// What the file says about the surface besides the level's mesh.
-pub struct SurfaceInfo<'a> {
-    /// The surface's name (e.g. the pyramid's file stem and the level).
-    pub name: &'a str,
-    /// The pyramid's CRS (`EPSG:N` or WKT), if known.
-    pub crs: Option<&'a str>,
-    /// When the pyramid was built, `YYYY-MM-DDTHH:MM:SSZ` (the file's `created_at`): the
-    /// document's date and time.
-    pub created_at: &'a str,
-}
 
 /// Writes the level `m` as a LandXML 1.2 document.
 pub fn write_landxml(w: &mut impl Write, m: &LevelMesh, info: &SurfaceInfo) -> std::io::Result<()> {
@@ -138,14 +129,17 @@ fn surface<W: Write>(x: &mut Writer<W>, m: &LevelMesh) -> std::io::Result<()> {
             Ok(())
         })?;
         within(x, "Faces", &[], |x| {
-            for c in &m.triangle_corners {
+            let n = neighbours(m);
+            for (c, n) in m.triangle_corners.iter().zip(&n) {
                 let text = format!(
                     "{} {} {}",
                     id(c[0] as usize),
                     id(c[1] as usize),
                     id(c[2] as usize)
                 );
+                let n = format!("{} {} {}", n[0], n[1], n[2]);
                 x.create_element("F")
+                    .with_attribute(("n", n.as_str()))
                     .write_text_content(BytesText::new(&text))?;
             }
             Ok(())
@@ -153,6 +147,23 @@ fn surface<W: Write>(x: &mut Writer<W>, m: &LevelMesh) -> std::io::Result<()> {
         Ok(())
     })?;
     Ok(())
+}
+
+/// Per face, LandXML's `n`: the 1-based index in the Faces of the face across each side
+/// (first to second corner, second to third, third to first), 0 where no face of `m` is
+/// there (the surface's boundary, or the window's).
+fn neighbours(m: &LevelMesh) -> Vec<[usize; 3]> {
+    let sides = |c: &[u32; 3]| [[c[0], c[1]], [c[1], c[2]], [c[2], c[0]]];
+    let mut face_of: HashMap<[u32; 2], usize> = HashMap::with_capacity(3 * m.triangles.len());
+    for (f, c) in m.triangle_corners.iter().enumerate() {
+        for side in sides(c) {
+            face_of.insert(side, f + 1);
+        }
+    }
+    m.triangle_corners
+        .iter()
+        .map(|c| sides(c).map(|[a, b]| face_of.get(&[b, a]).copied().unwrap_or(0)))
+        .collect()
 }
 
 /// Writes the element `name` with `attrs` around what `inner` writes.
@@ -181,13 +192,7 @@ fn push_point(text: &mut String, a: f64, b: f64, c: f64) {
 fn chains(m: &LevelMesh) -> Vec<(EdgeKind, Vec<u32>)> {
     let mut out = Vec::new();
     for kind in [EdgeKind::Real, EdgeKind::Generalized] {
-        let edges: Vec<[u32; 2]> = m
-            .constraint_ends
-            .iter()
-            .zip(&m.constraints)
-            .filter(|(_, c)| c.2 == kind)
-            .map(|(e, _)| *e)
-            .collect();
+        let edges: Vec<[u32; 2]> = ends_of_kind(m, kind).collect();
         let mut at: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
         for (i, e) in edges.iter().enumerate() {
             at.entry(e[0]).or_default().push(i);

@@ -4,15 +4,19 @@
 //!
 //! Thin: argument parsing, progress bars and output formatting. The work is done by
 //! `cdp-io` (reading terrain files), `cdp-pyramid` (building and checking) and `cdp-store`
-//! (the SQLite pyramid file).
+//! (the SQLite pyramid file, or a PostgreSQL + PostGIS database).
 
 mod build;
 mod extract;
 mod fidelity;
+mod footprint;
 mod format;
+mod gltf;
+mod gpkg;
 mod height;
 mod info;
 mod landxml;
+mod list;
 mod serve;
 mod validate;
 
@@ -27,7 +31,9 @@ Constrained Delaunay pyramids: multi-resolution terrain TINs.
 A pyramid holds several triangulations (levels) of one terrain, from coarse to fine:
 level k approximates every data point within its tolerance ε_k (ε_0 > ε_1 > ...), and
 each triangle is stored once for all the levels it lives through. `cdp build` makes a
-pyramid file (SQLite) from a terrain file; the other commands read it.";
+pyramid file (SQLite) from a terrain file, or a pyramid in a PostgreSQL + PostGIS
+database (-o postgresql://USER@HOST:PORT/DB?pyramid=NAME); the other commands read
+either.";
 
 const AFTER_HELP: &str = "\
 Examples:
@@ -39,6 +45,9 @@ Examples:
   cdp validate jacksboro.cdp
   cdp fidelity valley.cdp --breaklines data/valley-breaklines.geojson
   cdp serve valley.cdp                            # HTTP API and viewer on 127.0.0.1:8080
+  cdp build data/valley.tif -o 'postgresql://me@db:5432/gis?pyramid=valley'
+  cdp info 'postgresql://me@db:5432/gis?pyramid=valley'
+  cdp list postgresql://me@db:5432/gis            # the pyramids of a database
 
 Exit status: 0 on success, 1 on an error (or, for validate, on a violation), 2 on a
 command-line usage error.";
@@ -59,6 +68,7 @@ enum Command {
     Height(height::HeightArgs),
     Validate(validate::ValidateArgs),
     Fidelity(fidelity::FidelityArgs),
+    List(list::ListArgs),
     Serve(serve::ServeArgs),
 }
 
@@ -71,6 +81,7 @@ fn main() -> ExitCode {
         Command::Height(a) => height::run(a),
         Command::Validate(a) => validate::run(a),
         Command::Fidelity(a) => fidelity::run(a),
+        Command::List(a) => list::run(a),
         Command::Serve(a) => serve::run(a),
     };
     match result {

@@ -1,5 +1,6 @@
 //! `cdp serve`: the HTTP server of pyramid files (`cdp-server`).
 
+use crate::format;
 use anyhow::{Context, Result};
 use clap::Args;
 use std::net::SocketAddr;
@@ -58,6 +59,15 @@ pub struct ServeArgs {
 }
 
 pub fn run(a: ServeArgs) -> Result<ExitCode> {
+    if let Some(url) = a
+        .files
+        .iter()
+        .find(|f| f.to_str().is_some_and(cdp_store::pg::is_pg_url))
+    {
+        // Shown without its password.
+        let shown = format::location(url)?;
+        anyhow::bail!("{shown}: cdp serve serves pyramid files only; PostgreSQL pyramids are not served yet (docs/POSTGIS.md)");
+    }
     let mut config = cdp_server::Config::new(a.files.clone());
     config.max_triangles = a.max_triangles;
     config.cache_bytes = a.cache_mib.saturating_mul(1 << 20);

@@ -25,7 +25,8 @@ JSON (--json):
 
 Exit status: 0 if the file is valid, 1 if there is a violation or the file cannot be read.")]
 pub struct ValidateArgs {
-    /// The pyramid file.
+    /// The pyramid file. Or a PostgreSQL pyramid:
+    /// `postgresql://USER@HOST:PORT/DB?pyramid=NAME`.
     #[arg(value_name = "FILE")]
     pub file: PathBuf,
 
@@ -36,12 +37,14 @@ pub struct ValidateArgs {
 
 pub fn run(a: ValidateArgs) -> Result<ExitCode> {
     let store = format::open_store(&a.file)?;
+    // The file, or the URL without its password.
+    let shown = store.info().path.display().to_string();
     let index = store
         .check_index()
-        .with_context(|| format!("cannot check the indexes of {}", a.file.display()))?;
+        .with_context(|| format!("cannot check the indexes of {}", shown))?;
     let pyramid = store
         .read_pyramid()
-        .with_context(|| format!("cannot read {}", a.file.display()))?;
+        .with_context(|| format!("cannot read {}", shown))?;
     let violations = cdp_pyramid::check(&pyramid);
     let valid = violations.is_empty() && index.is_empty();
     let mut out = std::io::stdout().lock();
@@ -56,7 +59,7 @@ pub fn run(a: ValidateArgs) -> Result<ExitCode> {
             )
             .collect();
         let j = json!({
-            "file": a.file.display().to_string(),
+            "file": shown.clone(),
             "valid": valid,
             "violations": list,
             "pyramid_violations": violations.len(),
@@ -74,7 +77,7 @@ pub fn run(a: ValidateArgs) -> Result<ExitCode> {
             writeln!(
                 out,
                 "{}: valid ({} levels, {} points, {} triangles, {} constraint edges, {} links)",
-                a.file.display(),
+                shown,
                 pyramid.levels.len(),
                 int(pyramid.points.len() as u64),
                 int(pyramid.triangles.len() as u64),
@@ -85,7 +88,7 @@ pub fn run(a: ValidateArgs) -> Result<ExitCode> {
             writeln!(
                 out,
                 "{}: INVALID: {} violation(s) ({} in the pyramid, {} in the indexes)",
-                a.file.display(),
+                shown,
                 violations.len() + index.len(),
                 violations.len(),
                 index.len()

@@ -29,9 +29,7 @@ fn venv_python() -> PathBuf {
 ///   test kills it), then wait for cdp and write $HOOK_DIR/orphan-done;
 /// - `kill-after`: on the first attempt, run the real cdp, then kill the worker (SIGKILL), as
 ///   a machine lost after the step's output was written but before Dask heard of it;
-/// - `elsewhere`: on every attempt, run the real cdp from the empty directory $HOOK_DIR/node,
-///   where the plan's input path (relative to the plan's directory) does not exist: a node
-///   that cannot read the input.
+/// - anything else: nothing more.
 const HOOK: &str = r#"#!/bin/sh
 step=""; prev=""
 for a in "$@"; do [ "$prev" = "--step" ] && step="$a"; prev="$a"; done
@@ -47,7 +45,6 @@ if [ "$step" = "$HOOK_STEP" ]; then
     kill-after) if mkdir "$HOOK_DIR/first" 2>/dev/null; then
         "$CDP_REAL" "$@"; kill -9 "$PPID"; exit 1
       fi;;
-    elsewhere) mkdir -p "$HOOK_DIR/node" && cd "$HOOK_DIR/node" || exit 1;;
   esac
 fi
 exec "$CDP_REAL" "$@"
@@ -383,21 +380,22 @@ fn a_worker_killed_while_it_runs_a_tile_changes_nothing() {
     wait_for(&hook.dir.join("orphan-done"));
 }
 
-/// Tile 7's input cannot be read where its task runs (every attempt runs from a directory
-/// without the plan's relative input path, as on a node without the shared storage): the
-/// driver fails naming the tile and the file, and no pyramid file is written.
+/// Tile 7's input (the part the plan step wrote for it, all a tile step reads) cannot be read
+/// where its task runs (a directory in its place, as on shared storage that lost the file):
+/// the driver fails naming the tile and the file, and no pyramid file is written.
 #[test]
 fn a_tile_whose_input_is_unreadable_is_named_and_nothing_is_published() {
-    let build = Hooked::new("tile:7", "elsewhere");
+    let build = Hooked::new("tile:7", "log");
+    let input = build.dir.path().join("parts/input-7.part");
+    std::fs::remove_file(&input).unwrap();
+    std::fs::create_dir(&input).unwrap();
     let (out, err) = finish(build.spawn());
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains(
-            "error: tile-7 failed: step tile:7 failed (exit 1): error: cannot read \
-             jacksboro.tif: No such file or directory"
-        ),
-        "{err}"
+    let named = format!(
+        "error: tile-7 failed: step tile:7 failed (exit 1): error: {}: Is a directory",
+        input.display()
     );
+    assert!(err.contains(&named), "{err}");
     // Each failed attempt on the terminal, named; Dask's retries (2) ran it three times; the
     // merge never ran.
     assert!(

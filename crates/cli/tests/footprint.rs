@@ -3,42 +3,7 @@
 
 mod common;
 
-use std::collections::HashMap;
-
 use common::*;
-use robust::{orient2d, Coord};
-
-/// Whether q lies in the closed triangle t (counter-clockwise), exactly.
-fn in_closed(t: [[f64; 2]; 3], q: [f64; 2]) -> bool {
-    let c = |p: [f64; 2]| Coord { x: p[0], y: p[1] };
-    (0..3).all(|k| orient2d(c(t[k]), c(t[(k + 1) % 3]), c(q)) >= 0.0)
-}
-
-/// The triangles of level `k` as extracted (`cdp extract --format json`).
-fn triangles(file: &str, k: u32) -> Vec<[[f64; 2]; 3]> {
-    let j = json(&cdp(&["extract", file, "--level", &k.to_string()]));
-    let at: HashMap<u64, [f64; 2]> = j["vertices"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| {
-            (
-                v[0].as_u64().unwrap(),
-                [v[1].as_f64().unwrap(), v[2].as_f64().unwrap()],
-            )
-        })
-        .collect();
-    j["triangles"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|t| [0, 1, 2].map(|i| at[&t[i].as_u64().unwrap()]))
-        .collect()
-}
-
-fn area(t: [[f64; 2]; 3]) -> f64 {
-    ((t[1][0] - t[0][0]) * (t[2][1] - t[0][1]) - (t[2][0] - t[0][0]) * (t[1][1] - t[0][1])) / 2.0
-}
 
 #[test]
 fn an_l_shaped_grid_with_a_lake_is_built_validated_extracted_and_queried_without_its_no_data() {
@@ -55,58 +20,30 @@ fn an_l_shaped_grid_with_a_lake_is_built_validated_extracted_and_queried_without
     assert!(v.contains("valid ("), "{v}");
     let info = json(&cdp(&["info", file, "--json"]));
     assert_eq!(info["totals"]["footprint_rings"], 2);
-    let nodata: Vec<[f64; 2]> = (0..grid.rows)
-        .flat_map(|r| (0..grid.cols).map(move |c| (c, r)))
-        .filter(|&(c, r)| !grid.valid[r * grid.cols + c])
-        .map(|(c, r)| grid.centre(c, r))
-        .collect();
+    let nodata = grid.nodata_centres();
     // The polygon through the valid cells' centres: the L's outline less the lake's.
     let mut covered = Vec::new();
     for k in 0..4u32 {
-        let tris = triangles(file, k);
+        let tris = level_triangles(file, k);
         assert_eq!(
             tris.len() as u64,
             info["levels"][k as usize]["triangles"].as_u64().unwrap(),
             "level {k}"
         );
-        for t in &tris {
-            for q in &nodata {
-                assert!(!in_closed(*t, *q), "level {k}: {t:?} holds no-data {q:?}");
-            }
-        }
-        covered.push(tris.iter().map(|&t| area(t)).sum::<f64>());
+        covered.push(level_area_without(k, &tris, &nodata));
     }
     // Every level covers the same area (the footprint), less than the L's bounding box.
-    for a in &covered {
-        assert!((a - covered[3]).abs() <= 1e-6 * covered[3], "{covered:?}");
-    }
+    assert_same_area(&covered);
     let hull_area = (79.0 * 5.0) * (59.0 * 5.0) - (39.0 * 5.0) * (29.0 * 5.0);
     assert!(covered[3] < hull_area, "{covered:?} vs the L's {hull_area}");
 
     // Heights: inside a number, in the lake and in the missing quarter outside the surface.
     let inside = grid.centre(60, 45);
-    let z = ok(&cdp(&[
-        "height",
-        file,
-        "--level",
-        "3",
-        &inside[0].to_string(),
-        &inside[1].to_string(),
-    ]));
+    let z = ok(&height_at(file, 3, inside));
     assert!(z.trim().parse::<f64>().unwrap().is_finite(), "{z}");
     for (c, r) in [(20, 40), (60, 10)] {
         let q = grid.centre(c, r);
-        let e = fails(
-            &cdp(&[
-                "height",
-                file,
-                "--level",
-                "0",
-                &q[0].to_string(),
-                &q[1].to_string(),
-            ]),
-            1,
-        );
+        let e = fails(&height_at(file, 0, q), 1);
         assert!(e.contains("outside the surface of level 0"), "{e}");
     }
     let lake = grid.centre(20, 40);
@@ -135,14 +72,13 @@ fn an_l_shaped_grid_with_a_lake_is_built_validated_extracted_and_queried_without
         "hull",
     ]));
     ok(&cdp(&["validate", s(&hull)]));
-    ok(&cdp(&[
-        "height",
-        s(&hull),
-        "--level",
-        "0",
-        &lake[0].to_string(),
-        &lake[1].to_string(),
-    ]));
+    ok(&height_at(s(&hull), 0, lake));
+    // Without a footprint no area outside it is reported.
+    let hull_info = json(&cdp(&["info", s(&hull), "--json"]));
+    assert!(
+        hull_info["levels"][0].get("outside_area").is_none(),
+        "{hull_info}"
+    );
 }
 
 #[test]

@@ -25,21 +25,9 @@ fn numbers(text: Option<&str>) -> Vec<f64> {
 #[test]
 fn landxml_is_the_level_with_y_before_x_and_its_breaklines() {
     let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
-    let file = dir.path().join("valley.cdp");
-    ok(&cdp(&[
-        "build",
-        s(&data("valley.tif")),
-        "--breaklines",
-        s(&data("valley-breaklines.geojson")),
-        "-o",
-        s(&file),
-    ]));
+    let file = build_valley(dir.path());
     let mut kinds_seen = HashSet::new();
-    for (level, window) in [
-        ("1", None),
-        ("5", None),
-        ("3", Some("--bbox=500500,5200500,501500,5201500")),
-    ] {
+    for (level, window) in VALLEY_EXTRACTS {
         let mut args = vec!["extract", s(&file), "--level", level];
         args.extend(window);
         let j = json(&cdp(&[&args[..], &["--format", "json"]].concat()));
@@ -66,15 +54,7 @@ fn landxml_is_the_level_with_y_before_x_and_its_breaklines() {
         assert_eq!(def.attribute("surfType"), Some("TIN"));
 
         // Points: id = point id + 1, unique; "northing easting elevation" bit for bit.
-        let vertices: HashMap<u64, [f64; 3]> = j["vertices"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| {
-                let f = |i: usize| v[i].as_f64().unwrap();
-                (v[0].as_u64().unwrap(), [f(1), f(2), f(3)])
-            })
-            .collect();
+        let vertices: HashMap<u64, [f64; 3]> = json_vertices(&j).into_iter().collect();
         let mut ids = HashSet::new();
         let pnts: Vec<_> = child(def, "Pnts")
             .children()
@@ -121,6 +101,43 @@ fn landxml_is_the_level_with_y_before_x_and_its_breaklines() {
         assert!(!faces.is_empty());
         assert_eq!(faces, triangles);
 
+        // Neighbours: side i of face f (corner i to corner i + 1) is shared with face n_i
+        // (1-based), the other way round; 0 exactly where no other face has that side.
+        let mut sharing: HashMap<[u64; 2], Vec<usize>> = HashMap::new();
+        for (f, c) in faces.iter().enumerate() {
+            for i in 0..3 {
+                let (a, b) = (c[i], c[(i + 1) % 3]);
+                sharing.entry([a.min(b), a.max(b)]).or_default().push(f + 1);
+            }
+        }
+        let ns: Vec<Vec<f64>> = child(def, "Faces")
+            .children()
+            .filter(|c| c.is_element())
+            .map(|f| numbers(f.attribute("n")))
+            .collect();
+        let mut inner = 0;
+        for (f, (c, n)) in faces.iter().zip(&ns).enumerate() {
+            assert_eq!(n.len(), 3);
+            for i in 0..3 {
+                let (a, b) = (c[i], c[(i + 1) % 3]);
+                let others: Vec<usize> = sharing[&[a.min(b), a.max(b)]]
+                    .iter()
+                    .copied()
+                    .filter(|&g| g != f + 1)
+                    .collect();
+                match n[i] as usize {
+                    0 => assert!(others.is_empty(), "face {} side {i}", f + 1),
+                    g => {
+                        assert_eq!(others, [g], "face {} side {i}", f + 1);
+                        let d = &faces[g - 1];
+                        assert!((0..3).any(|k| d[k] == b && d[(k + 1) % 3] == a));
+                        inner += 1;
+                    }
+                }
+            }
+        }
+        assert!(inner > faces.len(), "most sides are shared");
+
         // Breaklines: every constraint edge once, in a polyline of its kind.
         let at: HashMap<[u64; 2], u64> = vertices
             .iter()
@@ -149,17 +166,8 @@ fn landxml_is_the_level_with_y_before_x_and_its_breaklines() {
                 kinds_seen.insert(kind);
             }
         }
-        let mut want: Vec<(u64, u64, String)> = j["constraints"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|c| {
-                let (a, b) = (c[0].as_u64().unwrap(), c[1].as_u64().unwrap());
-                (a.min(b), a.max(b), c[2].as_str().unwrap().to_string())
-            })
-            .collect();
+        let want = json_constraints(&j);
         edges.sort();
-        want.sort();
         assert!(!want.is_empty(), "level {level} has constraints");
         assert_eq!(edges, want, "level {level}");
     }

@@ -71,22 +71,28 @@ fn tiles_too_small_are_refused_clearly() {
 
 #[test]
 fn the_steps_of_a_tiled_build_run_apart_give_the_same_file() {
-    // plan, coarse, the tiles in another order (one twice), merge: the levels of `cdp build`
-    // without --step, and a valid file.
+    // plan, coarse, the tiles in another order (one twice) with the input files gone (a tile
+    // step reads only its parts), merge: the levels of `cdp build` without --step, and a valid
+    // file.
     let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let parts = dir.path().join("parts");
-    let base = jacksboro_streams_tiled();
-    let step = |step: &str, out: Option<&Path>| {
+    let (input, lines) = (dir.path().join("j.tif"), dir.path().join("j.geojson"));
+    std::fs::copy(data("jacksboro.tif"), &input).unwrap();
+    std::fs::copy(data("jacksboro-streams.geojson"), &lines).unwrap();
+    let base = tiled_args(&input, &lines);
+    let step_with = |step: &str, extra: &[&str]| {
         let mut args: Vec<&str> = base.iter().map(String::as_str).collect();
         args.extend(["--parts", s(&parts), "--step", step]);
-        if let Some(o) = out {
-            args.extend(["-o", s(o)]);
-        }
+        args.extend_from_slice(extra);
         cdp(&args)
     };
-    let err = fails(&step("tile:0", None), 1);
-    assert!(err.contains("run --step coarse first"), "{err}");
-    ok(&step("plan", None));
+    let step = |step: &str| step_with(step, &[]);
+    let err = fails(&step("tile:0"), 1);
+    assert!(
+        err.contains("input-0.part does not exist: run --step plan first"),
+        "{err}"
+    );
+    ok(&step("plan"));
     let plan: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(parts.join("plan.json")).unwrap()).unwrap();
     let steps: Vec<&str> = plan["steps"]
@@ -97,22 +103,48 @@ fn the_steps_of_a_tiled_build_run_apart_give_the_same_file() {
         .collect();
     assert_eq!(steps.len(), 16 + 2, "{plan}");
     assert_eq!((steps[0], steps[17]), ("coarse", "merge"));
-    ok(&step("coarse", None));
+    let err = fails(&step("tile:0"), 1);
+    assert!(err.contains("run --step coarse first"), "{err}");
+    ok(&step("coarse"));
+    let away = |from: &Path| std::path::PathBuf::from(format!("{}.away", s(from)));
+    for f in [&input, &lines] {
+        std::fs::rename(f, away(f)).unwrap();
+    }
     for k in (0..16).rev() {
-        ok(&step(&format!("tile:{k}"), None));
+        ok(&step(&format!("tile:{k}")));
     }
     let first = std::fs::read(parts.join("tile-3.part")).unwrap();
-    ok(&step("tile:3", None));
+    ok(&step("tile:3"));
     assert!(
         std::fs::read(parts.join("tile-3.part")).unwrap() == first,
         "a tile built again is the same part"
     );
-    let err = fails(&step("tile:16", None), 1);
-    assert!(err.contains("there is no tile 16"), "{err}");
+    let err = fails(&step("tile:16"), 1);
+    assert!(
+        err.contains("there is no tile 16: the plan has 16 tile(s)"),
+        "{err}"
+    );
+    for f in [&input, &lines] {
+        std::fs::rename(away(f), f).unwrap();
+    }
     let merged = dir.path().join("merged.cdp");
-    ok(&step("merge", Some(&merged)));
+    ok(&step_with("merge", &["-o", s(&merged)]));
     ok(&cdp(&["validate", s(&merged)]));
     let direct = dir.path().join("direct.cdp");
     build_with(&base, &["-o", s(&direct)]);
     assert_same_levels(&merged, &direct, 6);
+    // Parts of one plan are never merged with other options: the merge names the part.
+    let other = dir.path().join("other.cdp");
+    let err = fails(
+        &step_with(
+            "merge",
+            &["-o", s(&other), "--levels", "4%,2%,1%,0.5%,0.2%,0.1%"],
+        ),
+        1,
+    );
+    assert!(
+        err.contains("coarse.part is of another plan (other input or options): run the steps again from --step plan"),
+        "{err}"
+    );
+    assert!(!other.exists());
 }

@@ -49,6 +49,19 @@ pub struct Breakline {
     /// Whether the line returns to `vertices[0]` after its last vertex (polygon rings, and lines
     /// whose last vertex had the `(x, y)` of the first one).
     pub closed: bool,
+    /// For a ring of a polygon (GeoJSON Polygon or MultiPolygon, shapefile polygon), which
+    /// ring it is; `None` for a line, closed or not.
+    pub ring: Option<RingRole>,
+}
+
+/// Which ring of its polygon a polygon ring is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RingRole {
+    /// The first ring of a polygon (GeoJSON), a shapefile's outer ring.
+    Exterior,
+    /// A later ring of the polygon (GeoJSON), a shapefile's inner ring: a hole in the last
+    /// exterior ring before it.
+    Hole,
 }
 
 impl Breakline {
@@ -250,8 +263,9 @@ fn make_line(
     label: &Option<String>,
     mut vertices: Vec<[f64; 3]>,
     has_z: bool,
-    ring: bool,
+    role: Option<RingRole>,
 ) -> Result<Breakline, ReadError> {
+    let ring = role.is_some();
     const NAMES: [&str; 3] = ["x", "y", "z"];
     let dims = if has_z { 3 } else { 2 };
     for (i, v) in vertices.iter().enumerate() {
@@ -309,6 +323,7 @@ fn make_line(
         vertices,
         has_z,
         closed,
+        ring: role,
     })
 }
 
@@ -589,11 +604,12 @@ impl GeoJsonReader<'_> {
             return Ok(());
         }
         // Nesting depth of the line arrays within `coordinates`, and whether they are rings.
+        let polygon = Some(RingRole::Exterior);
         let (depth, ring) = match t {
-            "LineString" => (0, false),
-            "MultiLineString" => (1, false),
-            "Polygon" => (1, true),
-            "MultiPolygon" => (2, true),
+            "LineString" => (0, None),
+            "MultiLineString" => (1, None),
+            "Polygon" => (1, polygon),
+            "MultiPolygon" => (2, polygon),
             "Point" | "MultiPoint" => {
                 return Err(feature_err(
                     path,
@@ -621,7 +637,7 @@ impl GeoJsonReader<'_> {
         t: &str,
         coords: &Value,
         depth: usize,
-        ring: bool,
+        ring: Option<RingRole>,
         part: &mut usize,
     ) -> Result<(), ReadError> {
         let path = self.path;
@@ -633,8 +649,15 @@ impl GeoJsonReader<'_> {
             )
         })?;
         if depth > 0 {
-            for c in arr {
-                self.lines_at(ctx, t, c, depth - 1, ring, part)?;
+            for (k, c) in arr.iter().enumerate() {
+                // A polygon's rings: the first is its exterior, the others holes.
+                let role = match (ring, depth) {
+                    (None, _) => None,
+                    (Some(_), 1) if k > 0 => Some(RingRole::Hole),
+                    (Some(_), 1) => Some(RingRole::Exterior),
+                    (Some(r), _) => Some(r),
+                };
+                self.lines_at(ctx, t, c, depth - 1, role, part)?;
             }
             return Ok(());
         }
@@ -774,21 +797,23 @@ fn read_shapefile(path: &Path) -> Result<BreaklineSet, ReadError> {
         let shape = shape.map_err(|e| shp_err(path, Some(i), e))?;
         let place = FeaturePlace::feature(i, None);
         let label = names.get(i).cloned().flatten();
-        let xy = |parts: Vec<Vec<[f64; 3]>>, ring: bool, has_z: bool| {
+        let xy = |parts: Vec<(Vec<[f64; 3]>, Option<RingRole>)>, has_z: bool| {
             parts
                 .into_iter()
                 .enumerate()
-                .map(|(k, v)| make_line(path, place.part(k), i as i64, &label, v, has_z, ring))
+                .map(|(k, (v, role))| {
+                    make_line(path, place.part(k), i as i64, &label, v, has_z, role)
+                })
                 .collect::<Result<Vec<_>, _>>()
         };
         let got = match shape {
             Shape::NullShape => continue,
-            Shape::Polyline(p) => xy(parts2(p.parts(), |q| [q.x, q.y, f64::NAN]), false, false)?,
-            Shape::PolylineM(p) => xy(parts2(p.parts(), |q| [q.x, q.y, f64::NAN]), false, false)?,
-            Shape::PolylineZ(p) => xy(parts2(p.parts(), |q| [q.x, q.y, q.z]), false, true)?,
-            Shape::Polygon(p) => xy(rings2(p.rings(), |q| [q.x, q.y, f64::NAN]), true, false)?,
-            Shape::PolygonM(p) => xy(rings2(p.rings(), |q| [q.x, q.y, f64::NAN]), true, false)?,
-            Shape::PolygonZ(p) => xy(rings2(p.rings(), |q| [q.x, q.y, q.z]), true, true)?,
+            Shape::Polyline(p) => xy(parts2(p.parts(), |q| [q.x, q.y, f64::NAN]), false)?,
+            Shape::PolylineM(p) => xy(parts2(p.parts(), |q| [q.x, q.y, f64::NAN]), false)?,
+            Shape::PolylineZ(p) => xy(parts2(p.parts(), |q| [q.x, q.y, q.z]), true)?,
+            Shape::Polygon(p) => xy(rings2(p.rings(), |q| [q.x, q.y, f64::NAN]), false)?,
+            Shape::PolygonM(p) => xy(rings2(p.rings(), |q| [q.x, q.y, f64::NAN]), false)?,
+            Shape::PolygonZ(p) => xy(rings2(p.rings(), |q| [q.x, q.y, q.z]), true)?,
             other => {
                 let t = other.shapetype();
                 let what = if matches!(t, shapefile::ShapeType::Multipatch) {
@@ -808,16 +833,24 @@ fn read_shapefile(path: &Path) -> Result<BreaklineSet, ReadError> {
     })
 }
 
-fn parts2<P>(parts: &[Vec<P>], f: impl Fn(&P) -> [f64; 3]) -> Vec<Vec<[f64; 3]>> {
-    parts.iter().map(|p| p.iter().map(&f).collect()).collect()
+type Parts = Vec<(Vec<[f64; 3]>, Option<RingRole>)>;
+
+fn parts2<P>(parts: &[Vec<P>], f: impl Fn(&P) -> [f64; 3]) -> Parts {
+    parts
+        .iter()
+        .map(|p| (p.iter().map(&f).collect(), None))
+        .collect()
 }
 
-fn rings2<P>(
-    rings: &[shapefile::PolygonRing<P>],
-    f: impl Fn(&P) -> [f64; 3],
-) -> Vec<Vec<[f64; 3]>> {
+fn rings2<P>(rings: &[shapefile::PolygonRing<P>], f: impl Fn(&P) -> [f64; 3]) -> Parts {
     rings
         .iter()
-        .map(|r| r.points().iter().map(&f).collect())
+        .map(|r| {
+            let role = match r {
+                shapefile::PolygonRing::Outer(_) => RingRole::Exterior,
+                shapefile::PolygonRing::Inner(_) => RingRole::Hole,
+            };
+            (r.points().iter().map(&f).collect(), Some(role))
+        })
         .collect()
 }

@@ -29,7 +29,8 @@
 //!
 //! [`read_breaklines`] reads breaklines (lines the surface must follow) from GeoJSON
 //! (`.geojson`, `.json`) or an ESRI shapefile (`.shp`) into a [`BreaklineSet`]; see
-//! [`read_breaklines`] for what it reads and checks.
+//! [`read_breaklines`] for what it reads and checks. [`read_polygons`] reads the polygons of
+//! such a file (with their holes) for the footprint's `--clip` and `--erase`.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
@@ -39,10 +40,14 @@ mod finish;
 mod geotiff;
 mod geotiff_write;
 mod lidar;
+mod polygons;
 mod xyz;
 
-pub use breaklines::{read_breaklines, Breakline, BreaklineFormat, BreaklineSet, FeaturePlace};
+pub use breaklines::{
+    read_breaklines, Breakline, BreaklineFormat, BreaklineSet, FeaturePlace, RingRole,
+};
 pub use geotiff_write::write_geotiff;
+pub use polygons::{epsg_code, read_polygons, Polygon, PolygonSet};
 
 use std::fmt;
 use std::path::{Path, PathBuf};

@@ -10,9 +10,9 @@
 use std::collections::HashMap;
 
 use cdp_cdt::predicates::{orient, Orientation};
-use cdp_cdt::{Cdt, Location, Point};
+use cdp_cdt::Point;
 
-use crate::geom::{self, convex_hull, Plane};
+use crate::geom::{self, convex_hull, Tin};
 use crate::grid::{CellGrid, Layout};
 use crate::model::Segment;
 
@@ -209,11 +209,7 @@ pub fn prepare(
     let needs_surface = lines.iter().flat_map(|l| &l.vertices).any(|v| {
         (opts.z == BreaklineZ::Surface || v[2].is_nan()) && !index.contains_key(&key(v[0], v[1]))
     });
-    let surface = if needs_surface {
-        Cdt::bulk(xy.clone()).ok()
-    } else {
-        None
-    };
+    let surface = if needs_surface { Tin::new(data) } else { None };
     let mut segs: Vec<Seg> = Vec::new();
     for (li, line) in lines.iter().enumerate() {
         let mut ids = Vec::with_capacity(line.vertices.len());
@@ -236,7 +232,7 @@ pub fn prepare(
                         report.interpolated_z += 1;
                         surface
                             .as_ref()
-                            .map_or(f64::NAN, |s| interpolate(s, Point::new(v[0], v[1])))
+                            .map_or(f64::NAN, |s| s.height(Point::new(v[0], v[1])))
                     } else {
                         v[2]
                     };
@@ -408,20 +404,6 @@ pub fn prepare(
 
 fn lerp(a: f64, b: f64, t: f64) -> f64 {
     a + t * (b - a)
-}
-
-fn interpolate(surface: &Cdt, p: Point) -> f64 {
-    let t = match surface.locate(p, None) {
-        Location::InTriangle(t) => t,
-        Location::OnEdge(e) => e.triangle(),
-        Location::OnVertex(v) => return surface.height(v),
-        _ => return f64::NAN,
-    };
-    let c = surface.triangle(t).map(|v| {
-        let q = surface.point(v);
-        [q.x, q.y, surface.height(v)]
-    });
-    Plane::new(c[0], c[1], c[2]).at(p.x, p.y)
 }
 
 fn strictly_between(a: Point, b: Point, q: Point) -> bool {

@@ -20,7 +20,7 @@
 //! Expected O(n log n) for n data points on terrain-like input; O(n) memory.
 
 mod constraints;
-mod footprint;
+pub(crate) mod footprint;
 pub(crate) mod profile;
 pub mod raster;
 pub(crate) mod records;
@@ -220,6 +220,25 @@ pub(crate) fn prepared(
     }
     if opts.breaklines.is_empty() && opts.footprint.is_empty() {
         return Ok((points, Vec::new()));
+    }
+    // The footprint's ring vertices are points of S (those that are no data point are added
+    // here, so that the rings bound the hull the breaklines are checked against: clip
+    // polygons leave ring vertices outside the hull of the data points).
+    let mut points = points;
+    if !opts.footprint.is_empty() {
+        let key = |p: &[f64; 3]| ((p[0] + 0.0).to_bits(), (p[1] + 0.0).to_bits());
+        let mut have: std::collections::HashSet<(u64, u64)> = points.iter().map(key).collect();
+        for v in opts.footprint.iter().flatten() {
+            if !(v[0].is_finite() && v[1].is_finite() && v[2].is_finite()) {
+                return Err(BuildError::Footprint(format!(
+                    "the ring vertex ({}, {}, {}) is not finite",
+                    v[0], v[1], v[2]
+                )));
+            }
+            if have.insert(key(v)) {
+                points.push(*v);
+            }
+        }
     }
     // The footprint rings are lines of L of their own (see `footprint`).
     let lines = footprint::lines_with_rings(opts);

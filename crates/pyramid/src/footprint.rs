@@ -21,8 +21,17 @@
 //! cell wide) lies in no surface of positive area: it is dropped from the points, and
 //! counted ([`GridOutline::dropped`]).
 //!
+//! # User polygons ([`clip`])
+//! `--clip` and `--erase` polygons cut the outline (or the points' convex hull): see
+//! [`clip::clip`] for the rule.
+//!
+//! How much a level covers outside its footprint, and leaves uncovered: [`area`].
+//!
 //! # Complexity
 //! O(cells) time; the edge table holds about one row of edges at a time plus the outline.
+
+pub mod area;
+pub mod clip;
 
 use std::collections::HashMap;
 
@@ -158,6 +167,18 @@ pub fn grid_outline(
         dropped: points.len() - kept.len(),
         points: kept,
     })
+}
+
+/// The signed area of a ring of `[x, y]` (positive counter-clockwise), taken about its first
+/// vertex.
+pub(crate) fn signed_area(r: &[[f64; 2]]) -> f64 {
+    (0..r.len())
+        .map(|i| {
+            let (a, b) = (r[i], r[(i + 1) % r.len()]);
+            (a[0] - r[0][0]) * (b[1] - r[0][1]) - (b[0] - r[0][0]) * (a[1] - r[0][1])
+        })
+        .sum::<f64>()
+        / 2.0
 }
 
 /// The directed boundary edges linked into rings. At a vertex with more than one way out, a

@@ -36,7 +36,7 @@ use crate::model::Segment;
 
 /// Generalization settings, as multiples of the level's typical edge length
 /// h = sqrt(4 A / (√3 T)) (the side of an equilateral triangle of the level's mean area).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GeneralizeOptions {
     pub enabled: bool,
     /// The radius of U(·), in units of h.

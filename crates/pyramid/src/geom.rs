@@ -69,6 +69,52 @@ pub fn interpolate(t: [[f64; 3]; 3], q: Point) -> f64 {
     (w[0] * t[0][2] + w[1] * t[1][2] + w[2] * t[2][2]) / total
 }
 
+/// The full-resolution surface of a point set: the Delaunay triangulation of its points,
+/// with their heights, linear in each triangle. It gives heights where there is no data
+/// point (breakline and footprint vertices).
+pub(crate) struct Tin(cdp_cdt::Cdt);
+
+impl Tin {
+    /// The surface of `points` (`[x, y, z]`), or `None` if they span no area.
+    pub(crate) fn new(points: &[[f64; 3]]) -> Option<Tin> {
+        let xy = points.iter().map(|p| Point::new(p[0], p[1])).collect();
+        let z = points.iter().map(|p| p[2]).collect();
+        let mut cdt = cdp_cdt::Cdt::with_points(xy, z).ok()?;
+        let ids: Vec<u32> = (0..points.len() as u32).collect();
+        cdt.insert_bulk(&ids).ok()?;
+        (cdt.num_triangles() > 0).then_some(Tin(cdt))
+    }
+
+    /// The height of the surface at `p` ([`interpolate`] in the triangle that holds it): a
+    /// data point's own z on it, NaN outside the points' convex hull.
+    pub(crate) fn height(&self, p: Point) -> f64 {
+        self.height_at(p, false)
+    }
+
+    /// [`Tin::height`], but outside the hull the plane of the hull triangle that sees `p`
+    /// continued there: for points that are off the hull by a rounding only.
+    pub(crate) fn height_extended(&self, p: Point) -> f64 {
+        self.height_at(p, true)
+    }
+
+    fn height_at(&self, p: Point, extend: bool) -> f64 {
+        use cdp_cdt::Location;
+        let s = &self.0;
+        let t = match s.locate(p, None) {
+            Location::InTriangle(t) => t,
+            Location::OnEdge(e) => e.triangle(),
+            Location::OnVertex(v) => return s.height(v),
+            Location::Outside(e) if extend => e.triangle(),
+            _ => return f64::NAN,
+        };
+        let c = s.triangle(t).map(|v| {
+            let q = s.point(v);
+            [q.x, q.y, s.height(v)]
+        });
+        interpolate(c, p)
+    }
+}
+
 /// The height at `q` of the triangle `t` (corners x, y, z; either orientation) if the
 /// closed triangle contains `q`; `None` if it does not or if `t` is degenerate.
 ///

@@ -71,6 +71,8 @@ const NONE: u32 = u32::MAX;
 /// file).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TilePyramid {
+    /// The [`crate::tiled::TiledBuild::key`] of the build it is a tile of.
+    pub(crate) key: u64,
     /// Tile point `i` is data point `ids[i]`.
     pub(crate) ids: Vec<u32>,
     /// The part of the data space the tile holds: `[x0, y0, x1, y1]`, half-open
@@ -79,6 +81,13 @@ pub struct TilePyramid {
     /// Without its points (they are the data points of `ids`).
     pub(crate) pyramid: Pyramid,
     pub(crate) figures: RecordFigures,
+}
+
+impl TilePyramid {
+    /// The [`crate::tiled::TiledBuild::key`] of the build it is a tile of.
+    pub fn key(&self) -> u64 {
+        self.key
+    }
 }
 
 /// Merges the `tiles` of `points` (x, y, z) level by level, from the level after the

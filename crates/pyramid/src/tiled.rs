@@ -14,6 +14,7 @@ use crate::build::{
     bounds_of, build_part, build_prepared, error_weights, prepared, BuildError, BuildOptions,
     ErrorWeights, GridLayout, Part, Progress,
 };
+use crate::generalize::GeneralizeOptions;
 use crate::levels::{LevelSpec, Tolerance};
 use crate::merge::merge;
 pub use crate::merge::TilePyramid;
@@ -179,19 +180,20 @@ pub fn build_tiled(
         return build.merge(coarse, Vec::new(), progress);
     }
     progress(&Progress::Tiles { done: 0, total });
+    let vertices = build.coarse_vertices(&coarse);
     let next = AtomicUsize::new(0);
     let (sender, receiver) = mpsc::channel::<(usize, Result<TilePyramid, BuildError>)>();
     let mut built: Vec<Option<TilePyramid>> = (0..total).map(|_| None).collect();
     let mut failure: Option<(usize, BuildError)> = None;
     std::thread::scope(|s| {
         for _ in 0..tiling.threads.clamp(1, total) {
-            let (sender, next, build, coarse) = (sender.clone(), &next, &build, &coarse);
+            let (sender, next, build, vertices) = (sender.clone(), &next, &build, &vertices);
             s.spawn(move || loop {
                 let k = next.fetch_add(1, Ordering::Relaxed);
                 if k >= total {
                     break;
                 }
-                let result = build.tile(coarse, k);
+                let result = build.tile(vertices, k);
                 if sender.send((k, result)).is_err() {
                     break;
                 }
@@ -238,6 +240,8 @@ pub struct TiledBuild {
     opts: BuildOptions,
     tiling: Tiling,
     weights: ErrorWeights,
+    /// What the build's result depends on, hashed ([`TiledBuild::key`]).
+    key: u64,
 }
 
 impl TiledBuild {
@@ -266,6 +270,7 @@ impl TiledBuild {
             levels: LevelSpec(eps.iter().map(|&e| Tolerance::Absolute(e)).collect()),
             ..opts.clone()
         };
+        let key = plan_key(&points, &segments, &eps, &opts, tiling);
         Ok(TiledBuild {
             points,
             segments,
@@ -274,7 +279,15 @@ impl TiledBuild {
             opts,
             tiling,
             weights,
+            key,
         })
+    }
+
+    /// A hash of everything the build's steps depend on (the points with the breaklines
+    /// merged in, the segments, the levels, the options that shape a level, the tiling): the
+    /// parts of one plan carry it, so that a step never mixes parts of two plans.
+    pub fn key(&self) -> u64 {
+        self.key
     }
 
     /// The tiles.
@@ -334,23 +347,101 @@ impl TiledBuild {
         coarse.levels.len() == self.eps.len()
     }
 
+    /// The input of tile `k`'s build: its points, the segments with both ends in it, their
+    /// error weights and the options, everything [`TileInput::build`] needs, so that a tile
+    /// step can run from it alone (a plan step writes one per tile).
+    pub fn tile_input(&self, k: usize) -> TileInput {
+        let tile = &self.tiles[k];
+        let local = |p: u32| tile.points.binary_search(&p).ok().map(|i| i as u32);
+        // The segments with both ends in the tile, by its own point ids.
+        let segments = self
+            .segments
+            .iter()
+            .filter_map(|s| {
+                Some(Segment {
+                    a: local(s.a)?,
+                    b: local(s.b)?,
+                    line_id: s.line_id,
+                })
+            })
+            .collect();
+        TileInput {
+            key: self.key,
+            ids: tile.points.clone(),
+            rect: tile.rect,
+            points: tile
+                .points
+                .iter()
+                .map(|&p| self.points[p as usize])
+                .collect(),
+            segments,
+            weights: self.weights.restrict(&tile.points),
+            grid: self.opts.grid.and_then(|g| window(g, &tile.points)),
+            eps: self.eps.clone(),
+            generalize: self.opts.generalize,
+            line_tolerance: self.opts.line_tolerance,
+            river_tolerance: self.opts.river_tolerance,
+        }
+    }
+
+    /// The `coarse` levels as a part to hand on through a file: what the tiles' builds take of
+    /// them, and the pyramid for the merge (without the points, which the merge takes from the
+    /// data, unless it is [`complete`](TiledBuild::complete)).
+    pub fn coarse_part(&self, mut coarse: Pyramid) -> CoarsePart {
+        let vertices = self.coarse_vertices(&coarse);
+        let complete = self.complete(&coarse);
+        if !complete {
+            coarse.points = Vec::new();
+            coarse.point_first_level = Vec::new();
+        }
+        CoarsePart {
+            vertices,
+            complete,
+            pyramid: coarse,
+        }
+    }
+
+    /// The coarse pyramid of a [`CoarsePart`] of this build.
+    ///
+    /// # Errors
+    /// [`BuildError::Unsupported`] for a part of another plan.
+    pub fn coarse_from_part(&self, part: CoarsePart) -> Result<Pyramid, BuildError> {
+        if part.vertices.key != self.key {
+            return Err(BuildError::Unsupported(
+                "coarse levels of another plan (other data or options)".into(),
+            ));
+        }
+        let mut coarse = part.pyramid;
+        if !part.complete {
+            let mut first = vec![None; self.points.len()];
+            for &(p, f) in &part.vertices.vertices {
+                first[p as usize] = Some(f);
+            }
+            coarse.point_first_level = first;
+        }
+        Ok(coarse)
+    }
+
+    /// What the tiles' builds take of the `coarse` levels.
+    pub fn coarse_vertices(&self, coarse: &Pyramid) -> CoarseVertices {
+        CoarseVertices {
+            key: self.key,
+            levels: coarse.levels.clone(),
+            vertices: coarse
+                .point_first_level
+                .iter()
+                .enumerate()
+                .filter_map(|(p, f)| f.map(|f| (p as u32, f)))
+                .collect(),
+        }
+    }
+
     /// The second step, for tile `k`: its pyramid from the level after the `coarse` ones on.
     ///
     /// # Errors
     /// Those of a build, naming data point ids.
-    pub fn tile(&self, coarse: &Pyramid, k: usize) -> Result<TilePyramid, BuildError> {
-        let forced: Vec<(u32, u32)> = coarse
-            .point_first_level
-            .iter()
-            .enumerate()
-            .filter_map(|(p, f)| f.map(|f| (p as u32, f)))
-            .collect();
-        let input = (
-            self.points.as_slice(),
-            self.segments.as_slice(),
-            &self.weights,
-        );
-        tile_pyramid(input, &self.tiles[k], &self.opts, coarse, &forced)
+    pub fn tile(&self, coarse: &CoarseVertices, k: usize) -> Result<TilePyramid, BuildError> {
+        self.tile_input(k).build(coarse)
     }
 
     /// The last step: the tiles (all of them, in the plan's order) merged level by level
@@ -378,7 +469,7 @@ impl TiledBuild {
             && tiles
                 .iter()
                 .zip(&self.tiles)
-                .all(|(t, plan)| t.ids == plan.points && t.rect == plan.rect);
+                .all(|(t, plan)| t.key == self.key && t.ids == plan.points && t.rect == plan.rect);
         if !fits {
             return Err(BuildError::Unsupported(
                 "tiles that are not those of this plan".into(),
@@ -420,91 +511,200 @@ fn window(g: GridLayout, points: &[u32]) -> Option<GridLayout> {
     rectangle.then(|| g.window(c0, r0, w, r1 - r0 + 1))
 }
 
-/// The pyramid of one tile over its own points, from the level after the `coarse` ones on,
-/// with the vertices of the coarse levels (`forced`: all of them, ascending, with their first
-/// levels) in it from the start; its coarse levels are the `coarse` pyramid's figures, without
-/// triangles (errors name data point ids).
-fn tile_pyramid(
-    (points, segments, weights): (&[[f64; 3]], &[Segment], &ErrorWeights),
-    tile: &Tile,
-    opts: &BuildOptions,
-    coarse: &Pyramid,
-    forced: &[(u32, u32)],
-) -> Result<TilePyramid, BuildError> {
-    let own: Vec<[f64; 3]> = tile.points.iter().map(|&p| points[p as usize]).collect();
-    let opts = BuildOptions {
-        grid: opts.grid.and_then(|g| window(g, &tile.points)),
-        ..opts.clone()
-    };
-    let local = |p: u32| tile.points.binary_search(&p).ok().map(|i| i as u32);
-    // The segments with both ends in the tile, by its own point ids.
-    let own_segments: Vec<Segment> = segments
-        .iter()
-        .filter_map(|s| {
-            Some(Segment {
-                a: local(s.a)?,
-                b: local(s.b)?,
-                line_id: s.line_id,
-            })
-        })
-        .collect();
-    let weights = weights.restrict(&tile.points);
-    // The coarse vertices of the tile, by the tile's own point ids.
-    let mut mine: Vec<(u32, u32)> = Vec::new();
-    let mut f = forced.iter().peekable();
-    for (local, &p) in tile.points.iter().enumerate() {
-        while f.next_if(|x| x.0 < p).is_some() {}
-        if let Some(&&(q, level)) = f.peek() {
-            if q == p {
-                mine.push((local as u32, level));
+/// The input of one tile's build ([`TiledBuild::tile_input`]): the tile's points (tile point
+/// `i` is data point `ids[i]`), the segments of L with both ends in it (by tile point ids),
+/// their error weights and the options of the build; serializable, to go through a file.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct TileInput {
+    /// The [`TiledBuild::key`] of the build it is a tile of.
+    key: u64,
+    ids: Vec<u32>,
+    rect: [f64; 4],
+    points: Vec<[f64; 3]>,
+    segments: Vec<Segment>,
+    weights: ErrorWeights,
+    /// The tile's window of the grid, when its grid points are one.
+    grid: Option<GridLayout>,
+    eps: Vec<f64>,
+    generalize: GeneralizeOptions,
+    line_tolerance: f64,
+    river_tolerance: f64,
+}
+
+impl TileInput {
+    /// The [`TiledBuild::key`] of the build it is a tile of.
+    pub fn key(&self) -> u64 {
+        self.key
+    }
+
+    /// The pyramid of the tile over its own points, from the level after the `coarse` ones
+    /// on, with the vertices of the coarse levels in it from the start; its coarse levels are
+    /// the `coarse` pyramid's figures, without triangles (errors name data point ids).
+    ///
+    /// # Errors
+    /// [`BuildError::Unsupported`] for coarse levels of another plan; those of a build,
+    /// naming data point ids.
+    pub fn build(&self, coarse: &CoarseVertices) -> Result<TilePyramid, BuildError> {
+        if coarse.key != self.key {
+            return Err(BuildError::Unsupported(
+                "coarse levels of another plan than the tile's".into(),
+            ));
+        }
+        let opts = BuildOptions {
+            levels: LevelSpec(self.eps.iter().map(|&e| Tolerance::Absolute(e)).collect()),
+            generalize: self.generalize,
+            line_tolerance: self.line_tolerance,
+            river_tolerance: self.river_tolerance,
+            grid: self.grid,
+            ..BuildOptions::default()
+        };
+        // The coarse vertices of the tile, by the tile's own point ids.
+        let mut mine: Vec<(u32, u32)> = Vec::new();
+        let mut f = coarse.vertices.iter().peekable();
+        for (local, &p) in self.ids.iter().enumerate() {
+            while f.next_if(|x| x.0 < p).is_some() {}
+            if let Some(&&(q, level)) = f.peek() {
+                if q == p {
+                    mine.push((local as u32, level));
+                }
             }
         }
+        let part = Part {
+            record_figures: true,
+            start: coarse.levels.len(),
+            forced: &mine,
+            stop: None,
+            weights: Some(&self.weights),
+        };
+        let global = |p: u32| self.ids[p as usize];
+        let (mut pyramid, figures) =
+            build_part(self.points.clone(), self.segments.clone(), &opts, &part).map_err(|e| {
+                match e {
+                    BuildError::Duplicate {
+                        first,
+                        second,
+                        x,
+                        y,
+                    } => BuildError::Duplicate {
+                        first: global(first),
+                        second: global(second),
+                        x,
+                        y,
+                    },
+                    BuildError::Constraint { a, b, line, reason } => BuildError::Constraint {
+                        a: global(a),
+                        b: global(b),
+                        line,
+                        reason,
+                    },
+                    e => e,
+                }
+            })?;
+        // The merge takes the points from the data.
+        pyramid.points = Vec::new();
+        let mut figures = figures.expect("a tile's figures are recorded");
+        // Its levels line up with the pyramid's: the coarse ones first, with no records.
+        let mut levels = coarse.levels.clone();
+        levels.append(&mut pyramid.levels);
+        pyramid.levels = levels;
+        let mut top = vec![Vec::new(); coarse.levels.len()];
+        top.append(&mut figures.top);
+        figures.top = top;
+        Ok(TilePyramid {
+            key: self.key,
+            ids: self.ids.clone(),
+            rect: self.rect,
+            pyramid,
+            figures,
+        })
     }
-    let part = Part {
-        record_figures: true,
-        start: coarse.levels.len(),
-        forced: &mine,
-        stop: None,
-        weights: Some(&weights),
+}
+
+/// What the tiles' builds take of the coarse levels ([`TiledBuild::coarse_vertices`]): their
+/// figures and their vertices with their first levels, ascending by point id; serializable,
+/// to go through a file.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct CoarseVertices {
+    /// The [`TiledBuild::key`] of the build.
+    key: u64,
+    levels: Vec<LevelInfo>,
+    vertices: Vec<(u32, u32)>,
+}
+
+impl CoarseVertices {
+    /// The [`TiledBuild::key`] of the build.
+    pub fn key(&self) -> u64 {
+        self.key
+    }
+}
+
+/// The coarse levels of a tiled build as a part file holds them ([`TiledBuild::coarse_part`]).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct CoarsePart {
+    vertices: CoarseVertices,
+    /// Whether the coarse levels are all the levels (no tile is built).
+    complete: bool,
+    pyramid: Pyramid,
+}
+
+impl CoarsePart {
+    /// What the tiles' builds take of the coarse levels.
+    pub fn vertices(&self) -> &CoarseVertices {
+        &self.vertices
+    }
+
+    /// Whether the coarse levels are all the levels: no tile is built then.
+    pub fn complete(&self) -> bool {
+        self.complete
+    }
+}
+
+/// The [`TiledBuild::key`] of a build: the FxHash (fixed, unseeded: the same on every run and
+/// machine) of its points' and tolerances' bits, its segments, the options that shape a
+/// level and the tiling.
+fn plan_key(
+    points: &[[f64; 3]],
+    segments: &[Segment],
+    eps: &[f64],
+    opts: &BuildOptions,
+    tiling: Tiling,
+) -> u64 {
+    use std::hash::Hasher;
+    let mut h = rustc_hash::FxHasher::default();
+    let floats = |h: &mut rustc_hash::FxHasher, v: &[f64]| {
+        h.write_usize(v.len());
+        for f in v {
+            h.write_u64(f.to_bits());
+        }
     };
-    let global = |p: u32| tile.points[p as usize];
-    let (mut pyramid, figures) =
-        build_part(own, own_segments, &opts, &part).map_err(|e| match e {
-            BuildError::Duplicate {
-                first,
-                second,
-                x,
-                y,
-            } => BuildError::Duplicate {
-                first: global(first),
-                second: global(second),
-                x,
-                y,
-            },
-            BuildError::Constraint { a, b, line, reason } => BuildError::Constraint {
-                a: global(a),
-                b: global(b),
-                line,
-                reason,
-            },
-            e => e,
-        })?;
-    // The merge takes the points from the data.
-    pyramid.points = Vec::new();
-    let mut figures = figures.expect("a tile's figures are recorded");
-    // Its levels line up with the pyramid's: the coarse ones first, with no records.
-    let mut levels = coarse.levels.clone();
-    levels.append(&mut pyramid.levels);
-    pyramid.levels = levels;
-    let mut top = vec![Vec::new(); coarse.levels.len()];
-    top.append(&mut figures.top);
-    figures.top = top;
-    Ok(TilePyramid {
-        ids: tile.points.clone(),
-        rect: tile.rect,
-        pyramid,
-        figures,
-    })
+    h.write_usize(points.len());
+    for p in points {
+        floats(&mut h, p);
+    }
+    h.write_usize(segments.len());
+    for s in segments {
+        h.write_u32(s.a);
+        h.write_u32(s.b);
+        h.write_i64(s.line_id);
+    }
+    floats(&mut h, eps);
+    let g = &opts.generalize;
+    h.write_u8(g.enabled as u8);
+    floats(
+        &mut h,
+        &[g.radius, g.gamma, opts.line_tolerance, opts.river_tolerance],
+    );
+    if let Some(grid) = &opts.grid {
+        h.write_usize(grid.cols);
+        h.write_usize(grid.rows);
+        floats(&mut h, &grid.geotransform);
+        h.write_u8(grid.pixel_is_point as u8);
+        h.write_usize(grid.origin[0]);
+        h.write_usize(grid.origin[1]);
+    }
+    h.write_usize(tiling.tile_points);
+    h.write_usize(tiling.coarse_vertices_per_tile);
+    h.finish()
 }
 
 #[cfg(test)]

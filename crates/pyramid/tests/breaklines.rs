@@ -202,3 +202,25 @@ fn generalized_and_crossing_real_lines_pass_the_check() {
         .collect();
     assert!(!gen.is_empty(), "the wiggle is generalized somewhere");
 }
+
+#[test]
+fn two_d_breakline_vertices_between_data_points_take_the_surface_height_not_zero() {
+    // Regression: the interpolating surface was built without the points' heights.
+    let a = line(3, &[(2.5, 2.5), (30.5, 12.5)], false);
+    let p = prepare(&grid(), &[a], &opts()).unwrap();
+    let data = grid().len();
+    assert_eq!(p.report.interpolated_z, 2);
+    for q in &p.points[data..] {
+        // Between the four grid nodes around it, bilinear-ish: within the nodes' range.
+        let (i, j) = (q[0].floor() as usize, q[1].floor() as usize);
+        let z: Vec<f64> = [(i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1)]
+            .iter()
+            .map(|&(c, r)| grid()[r * 41 + c][2])
+            .collect();
+        let (lo, hi) = (
+            z.iter().cloned().fold(f64::INFINITY, f64::min),
+            z.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+        );
+        assert!(lo <= q[2] && q[2] <= hi, "{q:?} not within {lo}..{hi}");
+    }
+}

@@ -16,13 +16,7 @@ const ROWS: usize = 48;
 /// round no-data lake in the south-west, a one-cell hole, a diagonal coast cutting the
 /// south-west corner, and a lone valid cell in the no-data quarter; heights a smooth hill.
 fn holed_grid() -> (GridLayout, Vec<bool>, Vec<[f64; 3]>) {
-    let layout = GridLayout {
-        cols: COLS,
-        rows: ROWS,
-        geotransform: [500_000.0, 10.0, 0.0, 4_000_000.0, 0.0, -10.0],
-        pixel_is_point: false,
-        origin: [0, 0],
-    };
+    let layout = common::layout_10m(COLS, ROWS);
     let mut valid = vec![false; COLS * ROWS];
     let mut points = Vec::new();
     for r in 0..ROWS {
@@ -68,19 +62,7 @@ fn holed_pyramid() -> (Pyramid, Vec<[f64; 2]>, f64) {
     let outline = grid_outline(&layout, &valid, &points).unwrap();
     assert_eq!(outline.dropped, 1, "the lone cell");
     // The rings' signed areas add up to the footprint's area.
-    let ring_area: f64 = outline
-        .rings
-        .iter()
-        .map(|r| {
-            (0..r.len())
-                .map(|i| {
-                    let (a, b) = (r[i], r[(i + 1) % r.len()]);
-                    (a[0] - r[0][0]) * (b[1] - r[0][1]) - (b[0] - r[0][0]) * (a[1] - r[0][1])
-                })
-                .sum::<f64>()
-                / 2.0
-        })
-        .sum();
+    let ring_area: f64 = outline.rings.iter().map(|r| common::ring_area(r)).sum();
     let p = build(&outline.points, &options(outline.rings), &mut |_| {}).unwrap();
     let nodata: Vec<[f64; 2]> = (0..ROWS)
         .flat_map(|r| (0..COLS).map(move |c| (c, r)))
@@ -188,4 +170,46 @@ fn a_breakline_over_the_lake_is_refused_naming_its_point() {
     };
     let e = build(&outline.points, &opts, &mut |_| {}).unwrap_err();
     assert!(e.to_string().contains("lies outside the footprint"), "{e}");
+}
+
+#[test]
+fn the_area_outside_the_footprint_is_measured_per_level() {
+    use cdp_pyramid::footprint::area::level_areas;
+    let (p, _, ring_area) = holed_pyramid();
+    let areas = level_areas(&p).unwrap();
+    assert_eq!(areas.len(), p.levels.len());
+    assert!(
+        areas.iter().all(|a| a.outside == 0.0 && a.uncovered == 0.0),
+        "{areas:?}"
+    );
+    // A finest-level triangle dropped leaves its area uncovered.
+    let mut q = p.clone();
+    let last = q.levels.len() as u32 - 1;
+    let t = q.level_triangles(last).last().unwrap() as usize;
+    let dropped = area(corners(&q, t as u32));
+    q.triangles[t].last_level = q.triangles[t].first_level.max(1) - 1;
+    q.triangles[t].first_level = q.triangles[t].last_level;
+    let a = level_areas(&q).unwrap()[last as usize];
+    assert_eq!(a.outside, 0.0);
+    assert!(
+        (a.uncovered - dropped).abs() <= 1e-6 * dropped,
+        "{a:?} vs {dropped}"
+    );
+    // The same points built over their hull cover the lake and the missing quarter: measured
+    // against the outline's rings, the outside area is the hull's less the footprint's.
+    let (layout, valid, points) = holed_grid();
+    let outline = grid_outline(&layout, &valid, &points).unwrap();
+    let mut hull = build(&outline.points, &options(Vec::new()), &mut |_| {}).unwrap();
+    hull.footprint = p.footprint.clone();
+    assert_eq!(hull.points, p.points[..hull.points.len()].to_vec());
+    let covered = common::level_area(&hull, 0);
+    let a = level_areas(&hull).unwrap()[0];
+    assert!(
+        (a.outside - (covered - ring_area)).abs() <= 1e-6 * covered,
+        "{a:?}, {covered} - {ring_area}"
+    );
+    assert!(
+        a.outside > 0.1 * ring_area && a.uncovered.abs() <= 1e-6 * ring_area,
+        "{a:?}"
+    );
 }

@@ -1,6 +1,7 @@
 //! The summary of a pyramid file as JSON: what `cdp info --json` prints and
 //! `GET /api/pyramids/{name}` answers.
 
+use cdp_pyramid::footprint::area::LevelArea;
 use cdp_store::{Bounds, StoredInfo};
 use serde::Serialize;
 use serde_json::Value;
@@ -17,6 +18,12 @@ struct LevelJson {
     generalized_constraints: u64,
     max_error: f64,
     rmse: f64,
+    /// With a footprint, when measured (`cdp info`): the area the level covers outside it
+    /// and the area of it the level leaves uncovered.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    outside_area: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    uncovered_area: Option<f64>,
 }
 
 /// The totals of `cdp info --json`.
@@ -53,6 +60,12 @@ struct InfoJson<'a> {
 /// The JSON of `cdp info --json` (and `cdp build --json`, and `GET /api/pyramids/{name}`),
 /// pretty-printed, without a final newline.
 pub fn info_json(info: &StoredInfo) -> String {
+    info_json_with(info, None)
+}
+
+/// [`info_json`] with the footprint areas of every level measured from the file
+/// (`cdp_pyramid::footprint::area`), as `outside_area` and `uncovered_area` of each level.
+pub fn info_json_with(info: &StoredInfo, areas: Option<&[LevelArea]>) -> String {
     let c = info.counts;
     let j = InfoJson {
         file: info.path.display().to_string(),
@@ -70,6 +83,8 @@ pub fn info_json(info: &StoredInfo) -> String {
                 generalized_constraints: l.generalized_constraints,
                 max_error: l.max_error,
                 rmse: l.rmse,
+                outside_area: areas.map(|a| a[k].outside),
+                uncovered_area: areas.map(|a| a[k].uncovered),
             })
             .collect(),
         totals: TotalsJson {

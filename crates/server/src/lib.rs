@@ -28,7 +28,7 @@ use std::sync::Arc;
 
 pub use cache::CacheStats;
 pub use encode::{decode_mesh_bin, mesh_bin, mesh_json, BinMesh};
-pub use info::info_json;
+pub use info::{info_json, info_json_with};
 
 /// The default address: loopback only.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";

@@ -3,7 +3,8 @@ use std::path::PathBuf;
 /// Everything that can go wrong writing or reading a pyramid file.
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
-    /// The destination exists and `force` was not given.
+    /// The destination (a file, or a pyramid of a database shown by its URL) exists and
+    /// `force` was not given.
     #[error("{} already exists (overwrite it with force)", .0.display())]
     Exists(PathBuf),
     /// The pyramid to write is inconsistent (a dangling id, a bad lifetime, ...).
@@ -45,6 +46,19 @@ pub enum StoreError {
     /// A [`crate::BlockCache`] that holds the blocks of another file than the store's.
     #[error("{}: the block cache holds the blocks of another file", .path.display())]
     BlockCacheOfAnotherFile { path: PathBuf },
+    /// A `postgresql://` location that cannot be used as given (shown without password).
+    #[error("{url}: {reason}")]
+    BadUrl { url: String, reason: String },
+    /// PostgreSQL failed: the server cannot be reached, refused the login, or a statement
+    /// failed (the URL is shown without its password).
+    #[error("{url}: {message}")]
+    Pg { url: String, message: String },
+    /// The database has no pyramid of that name.
+    #[error("{url}: no pyramid {name} in this database (`cdp list` lists them)")]
+    NoSuchPyramid { url: String, name: String },
+    /// The database lacks the PostGIS extension a pyramid's level views need.
+    #[error("{url}: the database has no PostGIS (as a superuser: CREATE EXTENSION postgis)")]
+    NoPostgis { url: String },
     #[error("sqlite: {0}")]
     Sqlite(#[from] rusqlite::Error),
 }

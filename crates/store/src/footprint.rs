@@ -1,6 +1,6 @@
 //! The footprint rings of a pyramid (table `footprint`, format 3): one row per ring vertex.
 
-use rusqlite::{Connection, Transaction};
+use rusqlite::Transaction;
 
 use crate::{bulk, StoreError};
 use cdp_pyramid::Ring;
@@ -28,14 +28,11 @@ pub(crate) fn write(tx: &Transaction, rings: &[Ring]) -> Result<(), StoreError> 
     Ok(())
 }
 
-/// The rings, by line id, each vertex in order (seq from 0 without gaps).
-pub(crate) fn read(conn: &Connection) -> Result<Vec<Ring>, StoreError> {
-    let mut st =
-        conn.prepare_cached("SELECT line_id, seq, point FROM footprint ORDER BY line_id, seq")?;
-    let mut rows = st.query([])?;
+/// The rings of the rows `(line_id, seq, point)` sorted by line id and place, each vertex
+/// in order (seq from 0 without gaps).
+pub(crate) fn rings(rows: Vec<(i64, i64, i64)>) -> Result<Vec<Ring>, StoreError> {
     let mut rings: Vec<Ring> = Vec::new();
-    while let Some(r) = rows.next()? {
-        let (line_id, seq, point): (i64, i64, u32) = (r.get(0)?, r.get(1)?, r.get(2)?);
+    for (line_id, seq, point) in rows {
         if !matches!(rings.last(), Some(g) if g.line_id == line_id) {
             rings.push(Ring {
                 line_id,
@@ -49,6 +46,8 @@ pub(crate) fn read(conn: &Connection) -> Result<Vec<Ring>, StoreError> {
                 ring.points.len()
             )));
         }
+        let point = u32::try_from(point)
+            .map_err(|_| StoreError::Corrupt(format!("footprint ring {line_id}: point {point}")))?;
         ring.points.push(point);
     }
     Ok(rings)

@@ -3,17 +3,24 @@
 //! [`Pyramid`] atomically, [`Store`] opens a written file read-only and answers level and
 //! window queries through the R*Tree of its triangle blocks. The file format is described
 //! in `docs/FORMAT.md`: `block.rs` makes and reads its blobs, `codec.rs` their columns.
+//! The same layout and queries in PostgreSQL + PostGIS are in `pg/` (`docs/POSTGIS.md`):
+//! [`write_pyramid_to`] and [`Store::open_location`] take either place ([`Location`]), and
+//! `source.rs` holds the queries of both backends.
 
 mod block;
 mod bulk;
 mod cache;
 mod codec;
+mod encode;
 mod error;
 mod footprint;
 mod json;
+mod location;
 pub mod part;
+pub mod pg;
 mod query;
 mod read;
+mod source;
 mod write;
 
 pub use cache::{BlockCache, BlockCacheStats};
@@ -22,8 +29,10 @@ pub use cdp_pyramid::{
     Triangle,
 };
 pub use error::StoreError;
+pub use location::Location;
+pub use pg::PgLocation;
 pub use read::{Counts, LevelMesh, Store, StoredInfo};
-pub use write::{temp_path, write_pyramid, WriteOptions, WriteStage};
+pub use write::{temp_path, write_pyramid, write_pyramid_to, WriteOptions, WriteStage};
 
 /// The file format version this crate writes and reads (`PRAGMA user_version` and the
 /// `format_version` meta key).

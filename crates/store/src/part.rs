@@ -22,7 +22,7 @@ use crate::StoreError;
 const MAGIC: &[u8; 7] = b"CDPPART";
 
 /// The format of the part files this build writes and reads.
-pub const PART_VERSION: u8 = 1;
+pub const PART_VERSION: u8 = 2;
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
     move |source| StoreError::Io {

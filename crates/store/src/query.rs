@@ -1,14 +1,11 @@
 //! Point queries and the consistency check of the blocks and their R*Tree indexes.
 
 use crate::block;
-use crate::read::{blob, opt_blob, BLOCKS_IN_ORDER_SQL};
+use crate::source::{Box6, Tree};
 use crate::{Store, StoreError};
 use cdp_pyramid::geom::height_in_triangle;
 use cdp_pyramid::Point3;
 use std::collections::HashMap;
-
-/// One R*Tree entry as read back: min_x, max_x, min_y, max_y, min_level, max_level.
-type Box6 = [f64; 6];
 
 impl Store {
     /// The height of level `level` at `(x, y)`: the linear interpolation on a triangle of
@@ -56,15 +53,7 @@ impl Store {
     /// Each message names the block (first triangle id) or edge. Fails only if the file
     /// cannot be read.
     pub fn check_index(&self) -> Result<Vec<String>, StoreError> {
-        let mut out = Vec::new();
-        for tree in ["triangle_blocks_rtree", "edges_rtree"] {
-            let verdict: String =
-                self.conn
-                    .query_row(&format!("SELECT rtreecheck('{tree}')"), [], |r| r.get(0))?;
-            if verdict != "ok" {
-                out.extend(verdict.lines().map(|l| format!("{tree}: rtreecheck: {l}")));
-            }
-        }
+        let mut out = self.source.index_structure()?;
         let points = self.checked_points(&mut out)?;
         self.check_blocks(&points, &mut out)?;
         self.check_edges(&points, &mut out)?;
@@ -77,19 +66,14 @@ impl Store {
         let n = self.info().counts.points as usize;
         let mut points = vec![None; n];
         let mut next = 0i64;
-        let mut st = self
-            .conn
-            .prepare("SELECT first_id, count, data FROM point_chunks ORDER BY first_id")?;
-        let mut rows = st.query([])?;
-        while let Some(r) = rows.next()? {
-            let (first, count): (i64, i64) = (r.get(0)?, r.get(1)?);
+        self.source.point_chunks(&mut |first, count, data| {
             if first != next {
                 out.push(format!(
                     "point chunk {first}: starts at {first}, the chunks before end at {next}"
                 ));
             }
             next = first + count;
-            match block::decode_points(blob(r, 2)?, count as usize) {
+            match block::decode_points(data, count as usize) {
                 Err(e) => out.push(format!("point chunk {first}: {e}")),
                 Ok((p, _)) => {
                     for (i, q) in p.into_iter().enumerate() {
@@ -102,34 +86,14 @@ impl Store {
                     }
                 }
             }
-        }
+            Ok(())
+        })?;
         if next != n as i64 {
             out.push(format!(
                 "point chunks end at {next}, the meta counts {n} points"
             ));
         }
         Ok(points)
-    }
-
-    /// The R*Tree entries of `tree` by id; entries with the same id are all kept.
-    fn entries(&self, tree: &str) -> Result<HashMap<i64, Vec<Box6>>, StoreError> {
-        let mut map: HashMap<i64, Vec<Box6>> = HashMap::new();
-        let mut st = self.conn.prepare(&format!(
-            "SELECT id, min_x, max_x, min_y, max_y, min_level, max_level FROM \"{tree}\""
-        ))?;
-        let mut rows = st.query([])?;
-        while let Some(r) = rows.next()? {
-            let b: Box6 = [
-                r.get(1)?,
-                r.get(2)?,
-                r.get(3)?,
-                r.get(4)?,
-                r.get(5)?,
-                r.get(6)?,
-            ];
-            map.entry(r.get(0)?).or_default().push(b);
-        }
-        Ok(map)
     }
 
     fn check_blocks(
@@ -139,14 +103,12 @@ impl Store {
     ) -> Result<(), StoreError> {
         let c = self.info().counts;
         let levels = self.info().levels.len() as u32;
-        let mut entries = self.entries("triangle_blocks_rtree")?;
+        let mut entries = self.source.index_entries(Tree::Blocks)?;
         let mut next = 0i64;
         let mut links = 0u64;
-        let mut st = self.conn.prepare(BLOCKS_IN_ORDER_SQL)?;
-        let mut rows = st.query([])?;
-        while let Some(r) = rows.next()? {
-            let (first, count): (i64, i64) = (r.get(0)?, r.get(1)?);
-            let (fl, ll): (i64, i64) = (r.get(2)?, r.get(3)?);
+        self.source.blocks_in_order(&mut |b| {
+            let (first, count) = (b.first, b.count);
+            let [fl, ll] = b.life;
             let name = format!("triangle block {first}");
             if first != next {
                 out.push(format!(
@@ -163,7 +125,7 @@ impl Store {
                 ));
             }
             let count = count.max(0) as u32;
-            match block::decode_children(opt_blob(r, 5)?, count) {
+            match block::decode_children(b.children.as_deref(), count) {
                 Err(e) => out.push(format!("{name}: children: {e}")),
                 Ok(ch) => {
                     links += ch.children.len() as u64;
@@ -172,10 +134,10 @@ impl Store {
                     }
                 }
             }
-            let mesh = match block::decode_mesh(blob(r, 4)?, count) {
+            let mesh = match block::decode_mesh(&b.mesh, count) {
                 Err(e) => {
                     out.push(format!("{name}: mesh: {e}"));
-                    continue;
+                    return Ok(());
                 }
                 Ok(m) => m,
             };
@@ -203,7 +165,7 @@ impl Store {
             let e = match entries.remove(&first).as_deref() {
                 None | Some([]) => {
                     out.push(format!("{name}: no entry in triangle_blocks_rtree"));
-                    continue;
+                    return Ok(());
                 }
                 Some([e]) => *e,
                 Some(more) => {
@@ -215,7 +177,8 @@ impl Store {
                 }
             };
             check_entry(&name, "triangle_blocks_rtree", e, exact, [fl, ll], out);
-        }
+            Ok(())
+        })?;
         if next != c.triangles as i64 {
             out.push(format!(
                 "triangle blocks end at {next}, the meta counts {} triangles",
@@ -237,16 +200,12 @@ impl Store {
         points: &[Option<Point3>],
         out: &mut Vec<String>,
     ) -> Result<(), StoreError> {
-        let mut entries = self.entries("edges_rtree")?;
-        let mut st = self.conn.prepare(
-            "SELECT id, a, b, first_level, last_level, ax, ay, az, bx, by, bz FROM edges ORDER BY id",
-        )?;
-        let mut rows = st.query([])?;
-        while let Some(r) = rows.next()? {
-            let id: i64 = r.get(0)?;
+        let mut entries = self.source.index_entries(Tree::Edges)?;
+        for row in self.source.edge_ends()? {
+            let id = row.id;
             let name = format!("edge {id}");
-            let ends: [i64; 2] = [r.get(1)?, r.get(2)?];
-            let life: [i64; 2] = [r.get(3)?, r.get(4)?];
+            let ends = row.ends;
+            let life = row.life;
             let mut exact = [
                 f64::INFINITY,
                 f64::INFINITY,
@@ -254,7 +213,7 @@ impl Store {
                 f64::NEG_INFINITY,
             ];
             for (k, &v) in ends.iter().enumerate() {
-                let row: [f64; 3] = [r.get(5 + 3 * k)?, r.get(6 + 3 * k)?, r.get(7 + 3 * k)?];
+                let row = row.coords[k];
                 match usize::try_from(v).ok().and_then(|i| points.get(i)) {
                     Some(Some(p)) => {
                         // REAL columns read -0.0 back as 0.0: compared as values.

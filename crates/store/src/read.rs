@@ -3,12 +3,13 @@
 use crate::block::{self, Mesh};
 use crate::cache::BlockCache;
 use crate::json::{bounds_from_json, levels_from_json};
+use crate::source::{Source, WindowEdge};
 use crate::{StoreError, APPLICATION_ID, FORMAT_VERSION};
 use cdp_pyramid::geom::{segment_meets_box, triangle_meets_box, Point};
 use cdp_pyramid::{
     Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Segment, Triangle,
 };
-use rusqlite::{params, Connection, OpenFlags, OptionalExtension};
+use rusqlite::{Connection, OpenFlags};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -81,7 +82,7 @@ impl LevelMesh {
 /// A pyramid file opened read-only. `Send`: each thread may open (or be handed) its own.
 #[derive(Debug)]
 pub struct Store {
-    pub(crate) conn: Connection,
+    pub(crate) source: Source,
     info: StoredInfo,
     /// Where window queries find their decoded blocks, if shared ([`Store::use_block_cache`]).
     pub(crate) block_cache: Option<Arc<BlockCache>>,
@@ -121,111 +122,10 @@ fn check_window(b: [f64; 4]) -> Result<(), StoreError> {
     }
 }
 
-fn parse_kind(s: &str) -> Result<EdgeKind, StoreError> {
-    match s {
-        "real" => Ok(EdgeKind::Real),
-        "generalized" => Ok(EdgeKind::Generalized),
-        _ => Err(corrupt(format!("unknown edge kind {s:?}"))),
-    }
-}
-
-/// The blocks of level ?5 whose R*Tree box meets the box `[?1, ?2, ?3, ?4]`.
-pub(crate) const BLOCK_RTREE_SQL: &str = "SELECT b.first_id, b.count, b.mesh
-     FROM triangle_blocks_rtree AS r CROSS JOIN triangle_blocks AS b ON b.first_id = r.id
-     WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
-       AND r.min_level <= ?5 AND r.max_level >= ?5
-       AND b.first_level <= ?5 AND b.last_level >= ?5";
-/// The first ids of the blocks of [`BLOCK_RTREE_SQL`].
-const BLOCK_RTREE_IDS_SQL: &str = "SELECT b.first_id
-     FROM triangle_blocks_rtree AS r CROSS JOIN triangle_blocks AS b ON b.first_id = r.id
-     WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
-       AND r.min_level <= ?5 AND r.max_level >= ?5
-       AND b.first_level <= ?5 AND b.last_level >= ?5";
-/// One block, as [`block_from_row`] reads it.
-const BLOCK_BY_ID_SQL: &str =
-    "SELECT first_id, count, mesh FROM triangle_blocks WHERE first_id = ?1";
-/// Every block, whole, in id order.
-pub(crate) const BLOCKS_IN_ORDER_SQL: &str =
-    "SELECT first_id, count, first_level, last_level, mesh, children
-     FROM triangle_blocks ORDER BY first_id";
-const BLOCK_LEVEL_SQL: &str = "SELECT first_id, count, mesh FROM triangle_blocks
-     WHERE first_level <= ?1 AND last_level >= ?1 ORDER BY first_id";
-const EDGE_RTREE_SQL: &str = "SELECT e.id, e.a, e.b, e.kind, e.ax, e.ay, e.az, e.bx, e.by, e.bz
-     FROM edges_rtree AS r CROSS JOIN edges AS e ON e.id = r.id
-     WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
-       AND r.min_level <= ?5 AND r.max_level >= ?5
-       AND e.first_level <= ?5 AND e.last_level >= ?5";
-const EDGE_LEVEL_SQL: &str = "SELECT id, a, b, kind, ax, ay, az, bx, by, bz FROM edges
-     WHERE first_level <= ?1 AND last_level >= ?1 ORDER BY id";
-/// The columns of a whole edge row, as [`edge_from_row`] reads them.
-const EDGE_COLUMNS: &str = "id, a, b, kind, first_level, last_level, line_ids, path";
-
-/// An edge row selected with [`EDGE_COLUMNS`]: its id and the edge.
-fn edge_from_row(r: &rusqlite::Row) -> Result<(i64, ConstraintEdge), StoreError> {
-    let id: i64 = r.get(0)?;
-    let kind: String = r.get(3)?;
-    let line_ids: String = r.get(6)?;
-    let path: String = r.get(7)?;
-    Ok((
-        id,
-        ConstraintEdge {
-            a: r.get(1)?,
-            b: r.get(2)?,
-            kind: parse_kind(&kind)?,
-            first_level: r.get(4)?,
-            last_level: r.get(5)?,
-            line_ids: serde_json::from_str(&line_ids)
-                .map_err(|e| corrupt(format!("edge {id}: line_ids: {e}")))?,
-            path: serde_json::from_str(&path)
-                .map_err(|e| corrupt(format!("edge {id}: path: {e}")))?,
-        },
-    ))
-}
-
-/// An edge of a window query: id, end points, kind, and the end points' coordinates.
-type WindowEdge = (u32, u32, u32, EdgeKind, [Point3; 2]);
-
-/// A row of [`EDGE_RTREE_SQL`] or [`EDGE_LEVEL_SQL`].
-fn window_edge(r: &rusqlite::Row) -> Result<WindowEdge, StoreError> {
-    let kind: String = r.get(3)?;
-    let at = |i: usize| -> rusqlite::Result<Point3> {
-        Ok(Point3 {
-            x: r.get(i)?,
-            y: r.get(i + 1)?,
-            z: r.get(i + 2)?,
-        })
-    };
-    Ok((
-        r.get(0)?,
-        r.get(1)?,
-        r.get(2)?,
-        parse_kind(&kind)?,
-        [at(4)?, at(7)?],
-    ))
-}
-
-/// A block as selected by [`BLOCK_RTREE_SQL`] or [`BLOCK_LEVEL_SQL`], decoded.
-pub(crate) fn block_from_row(r: &rusqlite::Row) -> Result<(u32, Mesh), StoreError> {
-    let first: u32 = r.get(0)?;
-    let count: u32 = r.get(1)?;
-    let data = blob(r, 2)?;
-    let mesh = block::decode_mesh(data, count)
-        .map_err(|e| corrupt(format!("triangle block {first}: mesh: {e}")))?;
-    Ok((first, mesh))
-}
-
-/// Column `i` of `r`, a BLOB.
-pub(crate) fn blob<'r>(r: &'r rusqlite::Row, i: usize) -> Result<&'r [u8], StoreError> {
-    r.get_ref(i)?
-        .as_blob()
-        .map_err(|e| corrupt(format!("column {i}: {e}")))
-}
-
-/// Column `i` of `r`, a BLOB or NULL.
-pub(crate) fn opt_blob<'r>(r: &'r rusqlite::Row, i: usize) -> Result<Option<&'r [u8]>, StoreError> {
-    r.get_ref(i)?
-        .as_blob_or_null()
-        .map_err(|e| corrupt(format!("column {i}: {e}")))
+/// A block's mesh blob decoded.
+pub(crate) fn decode_block(first: u32, count: u32, data: &[u8]) -> Result<Mesh, StoreError> {
+    block::decode_mesh(data, count)
+        .map_err(|e| corrupt(format!("triangle block {first}: mesh: {e}")))
 }
 
 pub(crate) fn xy(q: Point3) -> Point {
@@ -239,6 +139,101 @@ fn dense(table: &str, i: usize, id: i64) -> Result<(), StoreError> {
     } else {
         Err(corrupt(format!("{table}: id {id} where {i} was expected")))
     }
+}
+
+/// The [`StoredInfo`] of a pyramid from its meta rows (refused if a required key is
+/// missing, of another version, or malformed) and the row ends of its tables.
+fn stored_info(
+    path: PathBuf,
+    meta: &HashMap<String, Option<String>>,
+    source: &Source,
+    size: u64,
+) -> Result<StoredInfo, StoreError> {
+    let not = |reason: String| StoreError::NotAPyramid {
+        path: path.clone(),
+        reason,
+    };
+    if let Some(k) = REQUIRED_META
+        .iter()
+        .find(|k| !matches!(meta.get(**k), Some(Some(_))))
+    {
+        return Err(not(format!(
+            "incomplete: meta key {k} is missing (an interrupted write?)"
+        )));
+    }
+    let get = |k: &str| meta[k].as_deref().expect("checked above");
+    let fv = get("format_version");
+    if fv != FORMAT_VERSION.to_string() {
+        return Err(StoreError::UnsupportedVersion {
+            path: path.clone(),
+            found: fv.parse().unwrap_or(-1),
+            supported: FORMAT_VERSION,
+        });
+    }
+    if get("application_id") != APPLICATION_ID.to_string() {
+        return Err(not(format!(
+            "meta application_id is {:?}, expected {APPLICATION_ID}",
+            get("application_id")
+        )));
+    }
+    let bad = |k: &str, e: String| corrupt(format!("meta {k}: {e}"));
+    let levels = levels_from_json(get("levels")).map_err(|e| bad("levels", e))?;
+    let bounds = bounds_from_json(get("bounds")).map_err(|e| bad("bounds", e))?;
+    let sources: Vec<String> =
+        serde_json::from_str(get("sources")).map_err(|e| bad("sources", e.to_string()))?;
+    let build_params: serde_json::Value = serde_json::from_str(get("build_params"))
+        .map_err(|e| bad("build_params", e.to_string()))?;
+    let cv: serde_json::Value =
+        serde_json::from_str(get("counts")).map_err(|e| bad("counts", e.to_string()))?;
+    let count = |k: &str| {
+        cv.get(k)
+            .and_then(serde_json::Value::as_u64)
+            .ok_or_else(|| bad("counts", format!("no integer {k:?}")))
+    };
+    let (footprint_rings, footprint_vertices) = source.footprint_counts()?;
+    let counts = Counts {
+        points: count("points")?,
+        triangles: count("triangles")?,
+        edges: count("edges")?,
+        links: count("links")?,
+        segments: count("segments")?,
+        footprint_rings,
+        footprint_vertices,
+    };
+    // Ids are dense from 0: the end of the last block (chunk) or the largest id tells
+    // the row count (cheaply, no scan).
+    let ends = source.last_ends()?;
+    for (i, (table, n)) in [
+        ("point_chunks", counts.points),
+        ("triangle_blocks", counts.triangles),
+        ("edges", counts.edges),
+        ("segments", counts.segments),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        if ends[i] != n as i64 {
+            return Err(corrupt(format!(
+                "meta counts {n} rows of {table} but its last row ends at id {}",
+                ends[i]
+            )));
+        }
+    }
+    Ok(StoredInfo {
+        path,
+        format_version: FORMAT_VERSION,
+        generator: meta.get("generator").cloned().flatten(),
+        created_at: get("created_at").to_owned(),
+        levels,
+        bounds,
+        meta: Meta {
+            crs: meta.get("crs").cloned().flatten(),
+            sources,
+            build_params,
+        },
+        counts,
+        file_size: size,
+    })
 }
 
 impl Store {
@@ -293,104 +288,39 @@ impl Store {
             .prepare("SELECT key, value FROM meta")?
             .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
             .collect::<Result<_, _>>()?;
-        if let Some(k) = REQUIRED_META
-            .iter()
-            .find(|k| !matches!(meta.get(**k), Some(Some(_))))
-        {
-            return Err(not(format!(
-                "incomplete: meta key {k} is missing (an interrupted write?)"
-            )));
-        }
-        let get = |k: &str| meta[k].as_deref().expect("checked above");
-        let fv = get("format_version");
-        if fv != FORMAT_VERSION.to_string() {
-            return Err(StoreError::UnsupportedVersion {
-                path: path.to_owned(),
-                found: fv.parse().unwrap_or(-1),
-                supported: FORMAT_VERSION,
-            });
-        }
-        if get("application_id") != APPLICATION_ID.to_string() {
-            return Err(not(format!(
-                "meta application_id is {:?}, expected {APPLICATION_ID}",
-                get("application_id")
-            )));
-        }
-        let bad = |k: &str, e: String| corrupt(format!("meta {k}: {e}"));
-        let levels = levels_from_json(get("levels")).map_err(|e| bad("levels", e))?;
-        let bounds = bounds_from_json(get("bounds")).map_err(|e| bad("bounds", e))?;
-        let sources: Vec<String> =
-            serde_json::from_str(get("sources")).map_err(|e| bad("sources", e.to_string()))?;
-        let build_params: serde_json::Value = serde_json::from_str(get("build_params"))
-            .map_err(|e| bad("build_params", e.to_string()))?;
-        let cv: serde_json::Value =
-            serde_json::from_str(get("counts")).map_err(|e| bad("counts", e.to_string()))?;
-        let count = |k: &str| {
-            cv.get(k)
-                .and_then(serde_json::Value::as_u64)
-                .ok_or_else(|| bad("counts", format!("no integer {k:?}")))
-        };
-        let counts = Counts {
-            points: count("points")?,
-            triangles: count("triangles")?,
-            edges: count("edges")?,
-            links: count("links")?,
-            segments: count("segments")?,
-            footprint_rings: conn.query_row(
-                "SELECT count(DISTINCT line_id) FROM footprint",
-                [],
-                |r| r.get(0),
-            )?,
-            footprint_vertices: conn
-                .query_row("SELECT count(*) FROM footprint", [], |r| r.get(0))?,
-        };
-        // Ids are dense from 0: the end of the last block (chunk) or the largest id tells
-        // the row count (cheaply, no scan).
-        for (table, end, n) in [
-            ("point_chunks", "first_id + count", counts.points),
-            ("triangle_blocks", "first_id + count", counts.triangles),
-            ("edges", "id + 1", counts.edges),
-            ("segments", "id + 1", counts.segments),
-        ] {
-            let key = if table == "edges" || table == "segments" {
-                "id"
-            } else {
-                "first_id"
-            };
-            let next: i64 = conn
-                .query_row(
-                    &format!("SELECT {end} FROM {table} ORDER BY {key} DESC LIMIT 1"),
-                    [],
-                    |r| r.get(0),
-                )
-                .optional()?
-                .unwrap_or(0);
-            if next != n as i64 {
-                return Err(corrupt(format!(
-                    "meta counts {n} rows of {table} but its last row ends at id {next}"
-                )));
-            }
-        }
-        let info = StoredInfo {
-            path: path.to_owned(),
-            format_version: FORMAT_VERSION,
-            generator: meta.get("generator").cloned().flatten(),
-            created_at: get("created_at").to_owned(),
-            levels,
-            bounds,
-            meta: Meta {
-                crs: meta.get("crs").cloned().flatten(),
-                sources,
-                build_params,
-            },
-            counts,
-            file_size: md.len(),
-        };
+        let source = Source::Sqlite(conn);
+        let info = stored_info(path.to_owned(), &meta, &source, md.len())?;
         Ok(Store {
-            conn,
+            source,
             info,
             block_cache: None,
         })
+    }
+
+    /// Opens the pyramid a `postgresql://USER@HOST:PORT/DB?pyramid=NAME` URL names: its live
+    /// version, read with the same queries and checks as a file ([`Store::open`]). Fails
+    /// with [`StoreError::Pg`] if the server cannot be reached or refuses the login, with
+    /// [`StoreError::NoSuchPyramid`] if the database has no such pyramid.
+    pub fn open_pg(at: &crate::PgLocation) -> Result<Store, StoreError> {
+        let mut reader = crate::pg::read::Reader::open(at)?;
+        let meta = reader.meta()?;
+        let size = reader.size()?;
+        let shown = PathBuf::from(reader.location().to_string());
+        let source = Source::Pg(Box::new(std::cell::RefCell::new(reader)));
+        let info = stored_info(shown, &meta, &source, size)?;
+        Ok(Store {
+            source,
+            info,
+            block_cache: None,
+        })
+    }
+
+    /// Opens a file, or the pyramid of a `postgresql://` URL ([`crate::Location`]).
+    pub fn open_location(at: &crate::Location) -> Result<Store, StoreError> {
+        match at {
+            crate::Location::File(path) => Store::open(path),
+            crate::Location::Pg(pg) => Store::open_pg(pg),
+        }
     }
 
     pub fn info(&self) -> &StoredInfo {
@@ -415,44 +345,30 @@ impl Store {
         level: u32,
         bbox: Option<[f64; 4]>,
     ) -> Result<Vec<(u32, Arc<Mesh>)>, StoreError> {
-        let k = level as i64;
-        let mut out = Vec::new();
-        match (bbox, &self.block_cache) {
-            (None, _) => {
-                let mut st = self.conn.prepare_cached(BLOCK_LEVEL_SQL)?;
-                let mut rows = st.query(params![k])?;
-                while let Some(r) = rows.next()? {
-                    let (first, mesh) = block_from_row(r)?;
-                    out.push((first, Arc::new(mesh)));
-                }
-            }
-            (Some(b), None) => {
-                let mut st = self.conn.prepare_cached(BLOCK_RTREE_SQL)?;
-                let mut rows = st.query(params![b[0], b[1], b[2], b[3], k])?;
-                while let Some(r) = rows.next()? {
-                    let (first, mesh) = block_from_row(r)?;
-                    out.push((first, Arc::new(mesh)));
-                }
-            }
+        let decoded = |rows: Vec<crate::source::RawBlock>| {
+            rows.into_iter()
+                .map(|b| Ok((b.first, Arc::new(decode_block(b.first, b.count, &b.mesh)?))))
+                .collect::<Result<Vec<_>, StoreError>>()
+        };
+        let mut out = match (bbox, &self.block_cache) {
+            (None, _) => decoded(self.source.blocks_of_level(level)?)?,
+            (Some(b), None) => decoded(self.source.blocks_window(level, b)?)?,
             (Some(b), Some(cache)) => {
-                let ids: Vec<u32> = self
-                    .conn
-                    .prepare_cached(BLOCK_RTREE_IDS_SQL)?
-                    .query_map(params![b[0], b[1], b[2], b[3], k], |r| r.get(0))?
-                    .collect::<Result<_, _>>()?;
-                let mut st = self.conn.prepare_cached(BLOCK_BY_ID_SQL)?;
+                let ids = self.source.block_ids_window(level, b)?;
+                let mut out = Vec::with_capacity(ids.len());
                 for first in ids {
                     let mesh = cache.get_or_decode(first, || {
-                        let mut rows = st.query(params![first])?;
-                        let r = rows
-                            .next()?
+                        let b = self
+                            .source
+                            .block_by_id(first)?
                             .ok_or_else(|| corrupt(format!("triangle block {first} is missing")))?;
-                        Ok(block_from_row(r)?.1)
+                        decode_block(first, b.count, &b.mesh)
                     })?;
                     out.push((first, mesh));
                 }
+                out
             }
-        }
+        };
         out.sort_unstable_by_key(|b| b.0);
         Ok(out)
     }
@@ -474,7 +390,6 @@ impl Store {
         if let Some(b) = bbox {
             check_window(b)?;
         }
-        let k = level as i64;
         let mut triangles: Vec<(u32, [u32; 3])> = Vec::new();
         // The vertices as the blocks (then the edges) hold them, a point of several blocks
         // once per block, and the triangles' corners as indices into them; sorted and made
@@ -522,26 +437,10 @@ impl Store {
             }
         }
 
-        let mut edges: Vec<WindowEdge> = Vec::new();
-        match bbox {
-            None => {
-                let mut st = self.conn.prepare_cached(EDGE_LEVEL_SQL)?;
-                let mut rows = st.query(params![k])?;
-                while let Some(r) = rows.next()? {
-                    edges.push(window_edge(r)?);
-                }
-            }
-            Some(b) => {
-                let mut st = self.conn.prepare_cached(EDGE_RTREE_SQL)?;
-                let mut rows = st.query(params![b[0], b[1], b[2], b[3], k])?;
-                while let Some(r) = rows.next()? {
-                    let e = window_edge(r)?;
-                    if segment_meets_box(xy(e.4[0]), xy(e.4[1]), b) {
-                        edges.push(e);
-                    }
-                }
-                edges.sort_unstable_by_key(|e| e.0);
-            }
+        let mut edges: Vec<WindowEdge> = self.source.window_edges(level, bbox)?;
+        if let Some(b) = bbox {
+            edges.retain(|e| segment_meets_box(xy(e.4[0]), xy(e.4[1]), b));
+            edges.sort_unstable_by_key(|e| e.0);
         }
         // The edges' end points after the blocks' vertices: where both have a point, the
         // blocks' coordinates are kept (bit for bit; an edge row's REAL reads -0.0 as 0.0).
@@ -588,17 +487,7 @@ impl Store {
     pub fn count_window_blocks(&self, level: u32, bbox: [f64; 4]) -> Result<u64, StoreError> {
         self.level_info(level)?;
         check_window(bbox)?;
-        let mut st = self.conn.prepare_cached(
-            "SELECT coalesce(sum(b.count), 0)
-             FROM triangle_blocks_rtree AS r CROSS JOIN triangle_blocks AS b ON b.first_id = r.id
-             WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
-               AND r.min_level <= ?5 AND r.max_level >= ?5
-               AND b.first_level <= ?5 AND b.last_level >= ?5",
-        )?;
-        let n = st.query_row(
-            params![bbox[0], bbox[1], bbox[2], bbox[3], level as i64],
-            |r| r.get(0),
-        )?;
+        let n = self.source.count_window_blocks(level, bbox)?;
         Ok(n)
     }
 
@@ -609,23 +498,13 @@ impl Store {
     pub fn count_window(&self, level: u32, bbox: [f64; 4]) -> Result<u64, StoreError> {
         self.level_info(level)?;
         check_window(bbox)?;
-        let mut st = self.conn.prepare_cached(
-            "SELECT b.first_id, b.count, CASE WHEN r.min_x >= ?1 AND r.max_x <= ?3
-                    AND r.min_y >= ?2 AND r.max_y <= ?4 THEN NULL ELSE b.mesh END
-             FROM triangle_blocks_rtree AS r CROSS JOIN triangle_blocks AS b ON b.first_id = r.id
-             WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
-               AND r.min_level <= ?5 AND r.max_level >= ?5
-               AND b.first_level <= ?5 AND b.last_level >= ?5",
-        )?;
-        let mut rows = st.query(params![bbox[0], bbox[1], bbox[2], bbox[3], level as i64])?;
         let mut n = 0u64;
-        while let Some(r) = rows.next()? {
-            let count: u64 = r.get(1)?;
-            if opt_blob(r, 2)?.is_none() {
-                n += count;
+        for (first, count, mesh) in self.source.blocks_window_unless_inside(level, bbox)? {
+            let Some(data) = mesh else {
+                n += count as u64;
                 continue;
-            }
-            let (_, mesh) = block_from_row(r)?;
+            };
+            let mesh = decode_block(first, count, &data)?;
             let apart = |t: [Point3; 3]| {
                 let b = cdp_pyramid::geom::bbox(t.map(xy));
                 b[2] < bbox[0] || b[0] > bbox[2] || b[3] < bbox[1] || b[1] > bbox[3]
@@ -647,23 +526,22 @@ impl Store {
         if id as u64 >= self.info.counts.triangles {
             return Ok(None);
         }
-        let mut st = self.conn.prepare_cached(
-            "SELECT first_id, count, first_level, last_level, mesh, children FROM triangle_blocks
-             WHERE first_id <= ?1 ORDER BY first_id DESC LIMIT 1",
-        )?;
-        let mut rows = st.query(params![id])?;
-        let Some(r) = rows.next()? else {
+        let Some(b) = self.source.block_containing(id)? else {
             return Err(corrupt(format!("no triangle block holds triangle {id}")));
         };
-        let (first, count): (u32, u32) = (r.get(0)?, r.get(1)?);
+        let id32 = |v: i64| {
+            u32::try_from(v)
+                .map_err(|_| corrupt(format!("triangle block {}: {v} out of range", b.first)))
+        };
+        let (first, count) = (id32(b.first)?, id32(b.count)?);
         if id - first >= count {
             return Err(corrupt(format!(
                 "no triangle block holds triangle {id} (the one before ends at {})",
                 first as u64 + count as u64
             )));
         }
-        let life = [r.get(2)?, r.get(3)?];
-        read(first, count, life, blob(r, 4)?, opt_blob(r, 5)?).map(Some)
+        let life = [id32(b.life[0])?, id32(b.life[1])?];
+        read(first, count, life, &b.mesh, b.children.as_deref()).map(Some)
     }
 
     /// The children of a triangle (the triangles of the next level it overlaps, if it is
@@ -700,18 +578,14 @@ impl Store {
     pub(crate) fn points(&self) -> Result<(Vec<Point3>, Vec<Option<u32>>), StoreError> {
         let n = self.info.counts.points as usize;
         let (mut points, mut first_levels) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        let mut st = self
-            .conn
-            .prepare("SELECT first_id, count, data FROM point_chunks ORDER BY first_id")?;
-        let mut rows = st.query([])?;
-        while let Some(r) = rows.next()? {
-            let (first, count): (i64, usize) = (r.get(0)?, r.get(1)?);
+        self.source.point_chunks(&mut |first, count, data| {
             dense("point_chunks", points.len(), first)?;
-            let (p, l) = block::decode_points(blob(r, 2)?, count)
+            let (p, l) = block::decode_points(data, count as usize)
                 .map_err(|e| corrupt(format!("point chunk {first}: {e}")))?;
             points.extend(p);
             first_levels.extend(l);
-        }
+            Ok(())
+        })?;
         Ok((points, first_levels))
     }
 
@@ -721,42 +595,34 @@ impl Store {
         let (points, point_first_level) = self.points()?;
         let mut triangles = Vec::with_capacity(c.triangles as usize);
         let mut links = Vec::with_capacity(c.links as usize);
-        {
-            let mut st = self.conn.prepare(BLOCKS_IN_ORDER_SQL)?;
-            let mut rows = st.query([])?;
-            while let Some(r) = rows.next()? {
-                let (first, count): (u32, u32) = (r.get(0)?, r.get(1)?);
-                dense("triangle_blocks", triangles.len(), first as i64)?;
-                let bad =
-                    |what: &str, e: String| corrupt(format!("triangle block {first}: {what}: {e}"));
-                let mesh = block::decode_mesh(blob(r, 4)?, count).map_err(|e| bad("mesh", e))?;
-                let children = block::decode_children(opt_blob(r, 5)?, count)
-                    .map_err(|e| bad("children", e))?;
-                let (first_level, last_level) = (r.get(2)?, r.get(3)?);
-                for i in 0..count as usize {
-                    triangles.push(Triangle {
-                        v: mesh.triangle(i),
-                        first_level,
-                        last_level,
-                    });
-                    links.extend(children.of(i).iter().map(|&child| Link {
-                        parent: first + i as u32,
-                        child,
-                    }));
-                }
+        self.source.blocks_in_order(&mut |b| {
+            let first = u32::try_from(b.first)
+                .map_err(|_| corrupt(format!("triangle block {}: bad first id", b.first)))?;
+            let count = b.count as u32;
+            dense("triangle_blocks", triangles.len(), b.first)?;
+            let bad =
+                |what: &str, e: String| corrupt(format!("triangle block {first}: {what}: {e}"));
+            let mesh = block::decode_mesh(&b.mesh, count).map_err(|e| bad("mesh", e))?;
+            let children = block::decode_children(b.children.as_deref(), count)
+                .map_err(|e| bad("children", e))?;
+            let (first_level, last_level) = (b.life[0] as u32, b.life[1] as u32);
+            for i in 0..count as usize {
+                triangles.push(Triangle {
+                    v: mesh.triangle(i),
+                    first_level,
+                    last_level,
+                });
+                links.extend(children.of(i).iter().map(|&child| Link {
+                    parent: first + i as u32,
+                    child,
+                }));
             }
-        }
+            Ok(())
+        })?;
         let mut edges = Vec::with_capacity(c.edges as usize);
-        {
-            let mut st = self
-                .conn
-                .prepare(&format!("SELECT {EDGE_COLUMNS} FROM edges ORDER BY id"))?;
-            let mut rows = st.query([])?;
-            while let Some(r) = rows.next()? {
-                let (id, e) = edge_from_row(r)?;
-                dense("edges", edges.len(), id)?;
-                edges.push(e);
-            }
+        for (id, e) in self.source.edges(None)? {
+            dense("edges", edges.len(), id)?;
+            edges.push(e);
         }
         if links.len() as u64 != c.links {
             return Err(corrupt(format!(
@@ -781,23 +647,21 @@ impl Store {
 
     /// The footprint rings (empty when the surface is the convex hull of the points).
     pub fn footprint(&self) -> Result<Vec<cdp_pyramid::Ring>, StoreError> {
-        crate::footprint::read(&self.conn)
+        crate::footprint::rings(self.source.footprint()?)
     }
 
     /// The breakline segments L, in id order (all of them, whether or not their end points
     /// are vertices of some level).
     pub fn segments(&self) -> Result<Vec<Segment>, StoreError> {
         let mut out = Vec::with_capacity(self.info.counts.segments as usize);
-        let mut st = self
-            .conn
-            .prepare_cached("SELECT id, a, b, line_id FROM segments ORDER BY id")?;
-        let mut rows = st.query([])?;
-        while let Some(r) = rows.next()? {
-            dense("segments", out.len(), r.get(0)?)?;
+        for (id, [a, b, line_id]) in self.source.segments()? {
+            dense("segments", out.len(), id)?;
+            let id32 =
+                |v: i64| u32::try_from(v).map_err(|_| corrupt(format!("segment {id}: point {v}")));
             out.push(Segment {
-                a: r.get(1)?,
-                b: r.get(2)?,
-                line_id: r.get(3)?,
+                a: id32(a)?,
+                b: id32(b)?,
+                line_id,
             });
         }
         Ok(out)
@@ -808,15 +672,12 @@ impl Store {
     /// [`StoreError::NoSuchLevel`] for a level that is not in the file.
     pub fn edges_of_level(&self, level: u32) -> Result<Vec<ConstraintEdge>, StoreError> {
         self.level_info(level)?;
-        let mut st = self.conn.prepare_cached(&format!(
-            "SELECT {EDGE_COLUMNS} FROM edges
-             WHERE first_level <= ?1 AND last_level >= ?1 ORDER BY id"
-        ))?;
-        let mut rows = st.query(params![level as i64])?;
-        let mut out = Vec::new();
-        while let Some(r) = rows.next()? {
-            out.push(edge_from_row(r)?.1);
-        }
+        let out = self
+            .source
+            .edges(Some(level))?
+            .into_iter()
+            .map(|e| e.1)
+            .collect();
         Ok(out)
     }
 }

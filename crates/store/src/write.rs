@@ -1,9 +1,8 @@
 //! Writing a pyramid file atomically.
 
-use crate::block::{self, BlockSpan, CHUNK_POINTS};
 use crate::json::{bounds_to_json, levels_to_json};
-use crate::{bulk, StoreError, APPLICATION_ID, FORMAT_VERSION, SCHEMA_SQL};
-use cdp_pyramid::{Link, Pyramid};
+use crate::{bulk, encode, StoreError, APPLICATION_ID, FORMAT_VERSION, SCHEMA_SQL};
+use cdp_pyramid::Pyramid;
 use rusqlite::{params, Connection, OpenFlags, Transaction};
 use std::path::{Path, PathBuf};
 
@@ -30,9 +29,6 @@ pub enum WriteStage {
 
 /// How many rows (points, triangles, edges) between two progress reports at least.
 const PROGRESS_EVERY: u64 = 1 << 16;
-
-/// Blocks (or chunks) encoded on all cores at a time, then inserted.
-const BATCH_BLOCKS: usize = 256;
 
 /// The temporary file [`write_pyramid`] writes before renaming it to `dest`:
 /// `.NAME.tmp-PID` in the directory of `dest`.
@@ -107,6 +103,20 @@ pub fn write_pyramid(
     Ok(())
 }
 
+/// Writes `p` to a file ([`write_pyramid`]) or a PostgreSQL database
+/// ([`crate::pg::write_pyramid_pg`]).
+pub fn write_pyramid_to(
+    at: &crate::Location,
+    p: &Pyramid,
+    opts: &WriteOptions,
+    progress: &mut dyn FnMut(WriteStage, u64, u64),
+) -> Result<(), StoreError> {
+    match at {
+        crate::Location::File(path) => write_pyramid(path, p, opts, progress),
+        crate::Location::Pg(pg) => crate::pg::write_pyramid_pg(pg, p, opts, progress),
+    }
+}
+
 /// Makes the rename durable where the platform allows opening a directory.
 fn sync_dir(path: &Path) {
     let dir = match path.parent() {
@@ -123,7 +133,7 @@ fn invalid(msg: String) -> StoreError {
 }
 
 /// Checks everything the file relies on before a byte is written.
-fn validate(p: &Pyramid) -> Result<(), StoreError> {
+pub(crate) fn validate(p: &Pyramid) -> Result<(), StoreError> {
     let levels = p.levels.len() as u64;
     let max_ids = u32::MAX as u64 + 1;
     let n = p.points.len() as u64;
@@ -249,16 +259,6 @@ fn write_file(
     Ok(())
 }
 
-/// `f(i)` for `i` in `range`, in order, computed on the threads of the current rayon pool
-/// (the global one: all cores, or `--threads`).
-fn on_all_cores<T: Send>(
-    range: std::ops::Range<usize>,
-    f: &(impl Fn(usize) -> T + Sync),
-) -> Vec<T> {
-    use rayon::prelude::*;
-    range.into_par_iter().map(f).collect()
-}
-
 /// Reports `done` of `total` when it passed a multiple of [`PROGRESS_EVERY`] since `last`.
 fn tick(
     progress: &mut dyn FnMut(WriteStage, u64, u64),
@@ -273,7 +273,7 @@ fn tick(
     *last = done;
 }
 
-/// The points in chunks of [`CHUNK_POINTS`] consecutive ids.
+/// The points in chunks of [`crate::block::CHUNK_POINTS`] consecutive ids.
 fn write_points(
     tx: &Transaction,
     p: &Pyramid,
@@ -281,41 +281,21 @@ fn write_points(
 ) -> Result<(), StoreError> {
     let total = p.points.len() as u64;
     progress(WriteStage::Points, 0, total);
-    let chunks = p.points.len().div_ceil(CHUNK_POINTS);
     let mut st =
         tx.prepare("INSERT INTO point_chunks(first_id, count, data) VALUES (?1, ?2, ?3)")?;
     let mut last = 0;
-    for batch in (0..chunks).step_by(BATCH_BLOCKS) {
-        let range = batch..chunks.min(batch + BATCH_BLOCKS);
-        let blobs = on_all_cores(range.clone(), &|c| {
-            let first = c * CHUNK_POINTS;
-            let count = CHUNK_POINTS.min(p.points.len() - first);
-            (first, count, block::encode_points(p, first, count))
-        });
-        for (first, count, data) in blobs {
-            st.execute(params![first as i64, count as i64, data])?;
-            tick(
-                progress,
-                WriteStage::Points,
-                &mut last,
-                (first + count) as u64,
-                total,
-            );
-        }
-    }
+    encode::point_chunks(p, &mut |first, count, data| {
+        st.execute(params![first as i64, count as i64, data])?;
+        let done = (first + count) as u64;
+        tick(progress, WriteStage::Points, &mut last, done, total);
+        Ok(())
+    })?;
     progress(WriteStage::Points, total, total);
     Ok(())
 }
 
-/// One encoded triangle block, ready to insert.
-struct Encoded {
-    span: BlockSpan,
-    bbox: [f64; 4],
-    mesh: Vec<u8>,
-    children: Option<Vec<u8>>,
-}
-
-/// The triangle blocks ([`block::spans`]) with their meshes, children and R*Tree entries.
+/// The triangle blocks ([`crate::block::spans`]) with their meshes, children and R*Tree
+/// entries.
 fn write_triangles(
     tx: &Transaction,
     p: &Pyramid,
@@ -323,22 +303,6 @@ fn write_triangles(
 ) -> Result<(), StoreError> {
     let total = p.triangles.len() as u64;
     progress(WriteStage::Triangles, 0, total);
-    let spans = block::spans(p);
-    let links_of = |s: BlockSpan| -> &[Link] {
-        let a = p.links.partition_point(|l| l.parent < s.first_id);
-        let b = p.links.partition_point(|l| l.parent < s.first_id + s.count);
-        &p.links[a..b]
-    };
-    let encode = |i: usize| {
-        let span = spans[i];
-        let mesh = block::mesh_of(p, span);
-        Encoded {
-            span,
-            bbox: mesh.bbox(),
-            mesh: block::encode_mesh(&mesh),
-            children: block::encode_children(span, links_of(span)),
-        }
-    };
     let mut row = tx.prepare(
         "INSERT INTO triangle_blocks(first_id, count, first_level, last_level, mesh, children)
          VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
@@ -346,31 +310,30 @@ fn write_triangles(
     let mut entry =
         tx.prepare("INSERT INTO triangle_blocks_rtree VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)")?;
     let mut last = 0;
-    for batch in (0..spans.len()).step_by(BATCH_BLOCKS) {
-        for e in on_all_cores(batch..spans.len().min(batch + BATCH_BLOCKS), &encode) {
-            let s = e.span;
-            row.execute(params![
-                s.first_id,
-                s.count,
-                s.first_level,
-                s.last_level,
-                e.mesh,
-                e.children
-            ])?;
-            let b = outward(e.bbox);
-            entry.execute(params![
-                s.first_id,
-                b[0],
-                b[1],
-                b[2],
-                b[3],
-                s.first_level,
-                s.last_level
-            ])?;
-            let done = (s.first_id + s.count) as u64;
-            tick(progress, WriteStage::Triangles, &mut last, done, total);
-        }
-    }
+    encode::triangle_blocks(p, &mut |e| {
+        let s = e.span;
+        row.execute(params![
+            s.first_id,
+            s.count,
+            s.first_level,
+            s.last_level,
+            e.mesh,
+            e.children
+        ])?;
+        let b = outward(e.bbox);
+        entry.execute(params![
+            s.first_id,
+            b[0],
+            b[1],
+            b[2],
+            b[3],
+            s.first_level,
+            s.last_level
+        ])?;
+        let done = (s.first_id + s.count) as u64;
+        tick(progress, WriteStage::Triangles, &mut last, done, total);
+        Ok(())
+    })?;
     progress(WriteStage::Triangles, total, total);
     Ok(())
 }
@@ -525,6 +488,21 @@ fn write_meta(
     progress: &mut dyn FnMut(WriteStage, u64, u64),
 ) -> Result<(), StoreError> {
     progress(WriteStage::Finish, 0, 1);
+    let mut st = tx.prepare("INSERT INTO meta(key, value) VALUES (?, ?)")?;
+    let rows = meta_rows(p);
+    for (k, v) in rows {
+        st.execute(params![k, v])?;
+    }
+    tx.execute(
+        "INSERT INTO meta(key, value) VALUES ('created_at', strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))",
+        [],
+    )?;
+    Ok(())
+}
+
+/// The meta rows of `p` but `created_at` (which the backend's clock writes), the absent
+/// `crs` left out.
+pub(crate) fn meta_rows(p: &Pyramid) -> Vec<(&'static str, String)> {
     let counts = serde_json::json!({
         "points": p.points.len(),
         "triangles": p.triangles.len(),
@@ -533,7 +511,6 @@ fn write_meta(
         "segments": p.segments.len(),
     })
     .to_string();
-    let mut st = tx.prepare("INSERT INTO meta(key, value) VALUES (?, ?)")?;
     let rows: Vec<(&str, Option<String>)> = vec![
         ("format_version", Some(FORMAT_VERSION.to_string())),
         ("application_id", Some(APPLICATION_ID.to_string())),
@@ -551,14 +528,7 @@ fn write_meta(
         ("build_params", Some(p.meta.build_params.to_string())),
         ("counts", Some(counts)),
     ];
-    for (k, v) in rows {
-        if let Some(v) = v {
-            st.execute(params![k, v])?;
-        }
-    }
-    tx.execute(
-        "INSERT INTO meta(key, value) VALUES ('created_at', strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))",
-        [],
-    )?;
-    Ok(())
+    rows.into_iter()
+        .filter_map(|(k, v)| v.map(|v| (k, v)))
+        .collect()
 }

@@ -18,7 +18,23 @@ pub fn s(p: &Path) -> &str {
 
 /// Runs `cdp` in `dir` (the current directory if `None`) with `stdin` as its input.
 pub fn run(dir: Option<&Path>, args: &[&str], stdin: Option<&str>) -> Output {
+    run_with_env(dir, args, stdin, &[])
+}
+
+/// [`run`] with these environment variables set (`None`: removed).
+pub fn run_with_env(
+    dir: Option<&Path>,
+    args: &[&str],
+    stdin: Option<&str>,
+    env: &[(&str, Option<&str>)],
+) -> Output {
     let mut c = Command::new(env!("CARGO_BIN_EXE_cdp"));
+    for (k, v) in env {
+        match v {
+            Some(v) => c.env(k, v),
+            None => c.env_remove(k),
+        };
+    }
     c.args(args)
         .stdin(if stdin.is_some() {
             Stdio::piped()
@@ -80,14 +96,68 @@ pub fn json(o: &Output) -> Value {
     serde_json::from_str(&ok(o)).expect("valid JSON")
 }
 
+/// Builds the valley with its breaklines into `dir`/valley.cdp (six levels, EPSG:32633).
+pub fn build_valley(dir: &Path) -> PathBuf {
+    let file = dir.join("valley.cdp");
+    ok(&cdp(&[
+        "build",
+        s(&data("valley.tif")),
+        "--breaklines",
+        s(&data("valley-breaklines.geojson")),
+        "-o",
+        s(&file),
+    ]));
+    file
+}
+
+/// Levels (and a window) of the valley that the export tests extract: a coarse level, the
+/// finest, and a window of a middle one; each has real and generalized constraint edges.
+pub const VALLEY_EXTRACTS: [(&str, Option<&str>); 3] = [
+    ("1", None),
+    ("5", None),
+    ("3", Some("--bbox=500500,5200500,501500,5201500")),
+];
+
+/// The `vertices` of `cdp extract --format json`: (point id, [x, y, z]), in id order.
+pub fn json_vertices(j: &Value) -> Vec<(u64, [f64; 3])> {
+    j["vertices"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| {
+            let f = |i: usize| v[i].as_f64().unwrap();
+            (v[0].as_u64().unwrap(), [f(1), f(2), f(3)])
+        })
+        .collect()
+}
+
+/// The `constraints` of `cdp extract --format json` as (smaller id, larger id, kind), sorted.
+pub fn json_constraints(j: &Value) -> Vec<(u64, u64, String)> {
+    let mut out: Vec<(u64, u64, String)> = j["constraints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            let (a, b) = (c[0].as_u64().unwrap(), c[1].as_u64().unwrap());
+            (a.min(b), a.max(b), c[2].as_str().unwrap().to_string())
+        })
+        .collect();
+    out.sort();
+    out
+}
+
 /// The arguments of `cdp build` of jacksboro with its streams in tiles of 100².
 pub fn jacksboro_streams_tiled() -> Vec<String> {
-    let (input, lines) = (data("jacksboro.tif"), data("jacksboro-streams.geojson"));
+    tiled_args(&data("jacksboro.tif"), &data("jacksboro-streams.geojson"))
+}
+
+/// `cdp build INPUT --breaklines LINES --tile-size 100`.
+pub fn tiled_args(input: &Path, lines: &Path) -> Vec<String> {
     [
         "build",
-        s(&input),
+        s(input),
         "--breaklines",
-        s(&lines),
+        s(lines),
         "--tile-size",
         "100",
     ]
@@ -128,6 +198,15 @@ pub struct LLake {
 }
 
 impl LLake {
+    /// The centres of the no-data cells.
+    pub fn nodata_centres(&self) -> Vec<[f64; 2]> {
+        (0..self.rows)
+            .flat_map(|r| (0..self.cols).map(move |c| (c, r)))
+            .filter(|&(c, r)| !self.valid[r * self.cols + c])
+            .map(|(c, r)| self.centre(c, r))
+            .collect()
+    }
+
     /// The centre of cell (col, row) (pixel-is-area).
     pub fn centre(&self, col: usize, row: usize) -> [f64; 2] {
         let g = &self.geotransform;
@@ -175,5 +254,73 @@ pub fn write_l_lake(path: &Path) -> LLake {
         rows,
         geotransform,
         valid,
+    }
+}
+
+/// `cdp height FILE --level K X Y`.
+pub fn height_at(file: &str, level: u32, q: [f64; 2]) -> Output {
+    cdp(&[
+        "height",
+        file,
+        "--level",
+        &level.to_string(),
+        &q[0].to_string(),
+        &q[1].to_string(),
+    ])
+}
+
+/// The triangles of level `k` as extracted (`cdp extract --format json`), by their
+/// corners' x, y.
+pub fn level_triangles(file: &str, k: u32) -> Vec<[[f64; 2]; 3]> {
+    let j = json(&cdp(&["extract", file, "--level", &k.to_string()]));
+    let at: std::collections::HashMap<u64, [f64; 2]> = j["vertices"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| {
+            (
+                v[0].as_u64().unwrap(),
+                [v[1].as_f64().unwrap(), v[2].as_f64().unwrap()],
+            )
+        })
+        .collect();
+    j["triangles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| [0, 1, 2].map(|i| at[&t[i].as_u64().unwrap()]))
+        .collect()
+}
+
+/// The signed area of a triangle (positive counter-clockwise).
+pub fn triangle_area(t: [[f64; 2]; 3]) -> f64 {
+    ((t[1][0] - t[0][0]) * (t[2][1] - t[0][1]) - (t[2][0] - t[0][0]) * (t[1][1] - t[0][1])) / 2.0
+}
+
+/// Whether q lies in the closed counter-clockwise triangle t, exactly.
+pub fn in_closed_triangle(t: [[f64; 2]; 3], q: [f64; 2]) -> bool {
+    let c = |p: [f64; 2]| robust::Coord { x: p[0], y: p[1] };
+    (0..3).all(|k| robust::orient2d(c(t[k]), c(t[(k + 1) % 3]), c(q)) >= 0.0)
+}
+
+/// Asserts that no triangle of level `k` holds one of `points` (closed triangles), and
+/// returns the level's area.
+pub fn level_area_without(k: u32, tris: &[[[f64; 2]; 3]], points: &[[f64; 2]]) -> f64 {
+    for t in tris {
+        for q in points {
+            assert!(
+                !in_closed_triangle(*t, *q),
+                "level {k}: {t:?} holds no-data {q:?}"
+            );
+        }
+    }
+    tris.iter().map(|&t| triangle_area(t)).sum()
+}
+
+/// Asserts that the levels cover the same area as the finest.
+pub fn assert_same_area(covered: &[f64]) {
+    let last = covered[covered.len() - 1];
+    for a in covered {
+        assert!((a - last).abs() <= 1e-6 * last, "{covered:?}");
     }
 }

@@ -91,6 +91,11 @@ impl Footprint {
             .collect()
     }
 
+    /// Whether `a`-`b` is a ring edge, either way.
+    pub(crate) fn is_ring_edge(&self, a: u32, b: u32) -> bool {
+        self.edges.contains(&(a, b)) || self.edges.contains(&(b, a))
+    }
+
     pub(crate) fn rings(&self) -> &[Ring] {
         &self.rings
     }

@@ -12,7 +12,7 @@ const NONE: u32 = u32::MAX;
 /// The layout of a grid of points (the one definition: the readers of `cdp-io` return it
 /// and the builder takes it): point `row * cols + col` is the node (col, row) at
 /// [`GridLayout::cell_point`].
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GridLayout {
     /// Number of columns (west to east for a north-up grid).
     pub cols: usize,

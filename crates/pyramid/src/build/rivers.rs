@@ -18,7 +18,7 @@ pub const DEFAULT_LINE_TOLERANCE: f64 = 0.5;
 pub const DEFAULT_RIVER_TOLERANCE: f64 = 0.1;
 
 /// The weight on each point's error, and the rivers of the level being refined.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub(crate) struct ErrorWeights {
     /// 1 / the line tolerance (1 = none).
     line: f64,

@@ -73,3 +73,36 @@ pub fn scattered(n: usize, seed: u64) -> Vec<[f64; 3]> {
         })
         .collect()
 }
+
+/// The signed area of a ring of `[x, y, z]` (positive counter-clockwise), taken about its
+/// first vertex.
+pub fn ring_area(r: &[[f64; 3]]) -> f64 {
+    (0..r.len())
+        .map(|i| {
+            let (a, b) = (r[i], r[(i + 1) % r.len()]);
+            (a[0] - r[0][0]) * (b[1] - r[0][1]) - (b[0] - r[0][0]) * (a[1] - r[0][1])
+        })
+        .sum::<f64>()
+        / 2.0
+}
+
+/// The area of the level-`k` triangles of `p` (their signed areas added).
+pub fn level_area(p: &Pyramid, k: u32) -> f64 {
+    p.level_triangles(k)
+        .map(|t| {
+            let v = p.triangles[t as usize].v.map(|v| p.points[v as usize]);
+            ((v[1].x - v[0].x) * (v[2].y - v[0].y) - (v[2].x - v[0].x) * (v[1].y - v[0].y)) / 2.0
+        })
+        .sum()
+}
+
+/// A north-up grid of `cols × rows` 10 m cells (pixel-is-area) from (500000, 4000000).
+pub fn layout_10m(cols: usize, rows: usize) -> cdp_pyramid::GridLayout {
+    cdp_pyramid::GridLayout {
+        cols,
+        rows,
+        geotransform: [500_000.0, 10.0, 0.0, 4_000_000.0, 0.0, -10.0],
+        pixel_is_point: false,
+        origin: [0, 0],
+    }
+}

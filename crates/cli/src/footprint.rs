@@ -1,0 +1,97 @@
+//! `cdp build`'s footprint: the outline of a grid's valid cells (`--footprint outline`) cut
+//! by the `--clip` and `--erase` polygons, and what the build says about it.
+
+use crate::format::int;
+use anyhow::{bail, Context, Result};
+use cdp_io::PointCloud;
+use cdp_pyramid::footprint::clip::Polygon;
+use std::path::{Path, PathBuf};
+
+/// Where the footprint comes from.
+pub struct FootprintInput<'a> {
+    /// The terrain file (for messages).
+    pub input: &'a Path,
+    /// Whether a grid's no-data cells are outside the surface (`--footprint outline`).
+    pub outline: bool,
+    pub clip: &'a [PathBuf],
+    pub erase: &'a [PathBuf],
+}
+
+/// The footprint rings of `cloud` (empty: the convex hull), its points reduced to those in
+/// the surface. `say` prints a line of the build's summary.
+pub fn footprint(
+    f: &FootprintInput,
+    cloud: &mut PointCloud,
+    say: &mut dyn FnMut(String),
+) -> Result<Vec<Vec<[f64; 3]>>> {
+    let mut rings = Vec::new();
+    if let (Some(grid), Some(valid), true) = (&cloud.grid, &cloud.valid, f.outline) {
+        let outline = cdp_pyramid::footprint::grid_outline(grid, valid, &cloud.points)
+            .with_context(|| format!("{}: no outline of the valid cells", f.input.display()))?;
+        let vertices: usize = outline.rings.iter().map(Vec::len).sum();
+        say(format!(
+            "footprint: {} ring(s), {} vertices, around {} no-data cell(s){}",
+            int(outline.rings.len() as u64),
+            int(vertices as u64),
+            int(valid.iter().filter(|&&v| !v).count() as u64),
+            if outline.dropped > 0 {
+                format!(
+                    "; {} valid cell(s) dropped (alone or on a line one cell wide: no area)",
+                    int(outline.dropped as u64)
+                )
+            } else {
+                String::new()
+            }
+        ));
+        cloud.points = outline.points;
+        rings = outline.rings;
+    }
+    if f.clip.is_empty() && f.erase.is_empty() {
+        return Ok(rings);
+    }
+    let clip = polygons(f.clip, cloud.crs.as_deref(), f.input)?;
+    let erase = polygons(f.erase, cloud.crs.as_deref(), f.input)?;
+    let points = std::mem::take(&mut cloud.points);
+    let base = (!rings.is_empty()).then_some(rings.as_slice());
+    let cut = cdp_pyramid::footprint::clip::clip(base, points, &clip, &erase)
+        .context("cannot make the footprint of the --clip and --erase polygons")?;
+    let vertices: usize = cut.rings.iter().map(Vec::len).sum();
+    say(format!(
+        "footprint: {} clip and {} erase polygon(s): {} ring(s), {} vertices; {} point(s) outside dropped",
+        int(clip.len() as u64),
+        int(erase.len() as u64),
+        int(cut.rings.len() as u64),
+        int(vertices as u64),
+        int(cut.dropped as u64)
+    ));
+    cloud.points = cut.points;
+    Ok(cut.rings)
+}
+
+/// The polygons of `files`, refusing a file whose CRS is known to differ from the data's.
+fn polygons(files: &[PathBuf], crs: Option<&str>, input: &Path) -> Result<Vec<Polygon>> {
+    let mut out = Vec::new();
+    for path in files {
+        let set = cdp_io::read_polygons(path)?;
+        if let (Some(theirs), Some(ours)) = (set.crs.as_deref(), crs) {
+            if let (Some(a), Some(b)) = (cdp_io::epsg_code(theirs), cdp_io::epsg_code(ours)) {
+                if a != b {
+                    bail!(
+                        "{}: the polygons are in EPSG:{a} but {} is in EPSG:{b} (reproject them first)",
+                        path.display(),
+                        input.display()
+                    );
+                }
+            }
+        }
+        out.extend(set.polygons.iter().map(|p| {
+            let xy = |r: &[[f64; 3]]| r.iter().map(|v| [v[0], v[1]]).collect();
+            Polygon {
+                place: p.place(&set.source),
+                exterior: xy(&p.exterior),
+                holes: p.holes.iter().map(|h| xy(h)).collect(),
+            }
+        }));
+    }
+    Ok(out)
+}

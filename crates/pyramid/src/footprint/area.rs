@@ -1,0 +1,125 @@
+//! How well a level keeps its footprint, measured from its triangles and the rings: the area
+//! it covers outside the footprint and the area of the footprint it leaves uncovered.
+//!
+//! # Method
+//! The boundary of a level (the union of its triangles) is the set of its triangles' directed
+//! edges whose reverse is no edge of another of its triangles. When that set is exactly the
+//! rings' directed edges, the level covers the footprint exactly: both areas are 0 (an exact
+//! comparison of point ids). Otherwise the boundary is linked into closed contours and
+//! overlaid with the rings (`i_overlay`, non-zero rule: `level − footprint` and `footprint −
+//! level`), and the areas are those of the results, to the overlay's lattice (about 2⁻³⁰ of
+//! the box's size).
+
+use std::collections::{HashMap, HashSet};
+
+use i_overlay::core::fill_rule::FillRule;
+use i_overlay::core::overlay_rule::OverlayRule;
+use i_overlay::float::single::SingleFloatOverlay;
+
+use serde::Serialize;
+
+use crate::model::{Point3, Pyramid, Ring};
+
+/// The footprint figures of one level, in square x/y units.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct LevelArea {
+    /// The area the level's triangles cover outside the footprint.
+    pub outside: f64,
+    /// The area of the footprint that no triangle of the level covers.
+    pub uncovered: f64,
+}
+
+/// The [`LevelArea`] of every level of `p`, or `None` when it has no footprint (its
+/// surface is then the convex hull of its points by definition).
+pub fn level_areas(p: &Pyramid) -> Option<Vec<LevelArea>> {
+    if p.footprint.is_empty() {
+        return None;
+    }
+    Some(
+        (0..p.levels.len() as u32)
+            .map(|k| {
+                let tris: Vec<[u32; 3]> = p
+                    .level_triangles(k)
+                    .map(|t| p.triangles[t as usize].v)
+                    .collect();
+                level_area(&p.points, &tris, &p.footprint)
+            })
+            .collect(),
+    )
+}
+
+/// The [`LevelArea`] of the triangles `tris` (counter-clockwise point ids into `points`)
+/// against the footprint `rings`.
+pub fn level_area(points: &[Point3], tris: &[[u32; 3]], rings: &[Ring]) -> LevelArea {
+    let mut edges: HashSet<(u32, u32)> = HashSet::with_capacity(3 * tris.len());
+    for t in tris {
+        for k in 0..3 {
+            edges.insert((t[k], t[(k + 1) % 3]));
+        }
+    }
+    let boundary: Vec<(u32, u32)> = edges
+        .iter()
+        .copied()
+        .filter(|&(a, b)| !edges.contains(&(b, a)))
+        .collect();
+    let ring_edges: HashSet<(u32, u32)> = rings
+        .iter()
+        .flat_map(|r| {
+            (0..r.points.len()).map(|i| (r.points[i], r.points[(i + 1) % r.points.len()]))
+        })
+        .collect();
+    if boundary.len() == ring_edges.len() && boundary.iter().all(|e| ring_edges.contains(e)) {
+        return LevelArea {
+            outside: 0.0,
+            uncovered: 0.0,
+        };
+    }
+    let xy = |v: u32| {
+        let q = points[v as usize];
+        [q.x, q.y]
+    };
+    let level = contours(&boundary, xy);
+    let footprint: Vec<Vec<[f64; 2]>> = rings
+        .iter()
+        .map(|r| r.points.iter().map(|&v| xy(v)).collect())
+        .collect();
+    let area = |subject: &Vec<Vec<[f64; 2]>>, clip: &Vec<Vec<[f64; 2]>>| -> f64 {
+        subject
+            .overlay(clip, OverlayRule::Difference, FillRule::NonZero)
+            .iter()
+            .flatten()
+            .map(|c| super::signed_area(c))
+            .sum()
+    };
+    LevelArea {
+        outside: area(&level, &footprint),
+        uncovered: area(&footprint, &level),
+    }
+}
+
+/// The directed edges `boundary` linked into closed walks (at a vertex with several ways
+/// out, any: the walks' winding numbers add up to the same region).
+fn contours(boundary: &[(u32, u32)], xy: impl Fn(u32) -> [f64; 2]) -> Vec<Vec<[f64; 2]>> {
+    let mut out: HashMap<u32, Vec<u32>> = HashMap::new();
+    for &(a, b) in boundary {
+        out.entry(a).or_default().push(b);
+    }
+    let mut starts: Vec<u32> = out.keys().copied().collect();
+    starts.sort_unstable();
+    let mut walks = Vec::new();
+    for s in starts {
+        while let Some(next) = out.get_mut(&s).and_then(Vec::pop) {
+            let mut walk = vec![xy(s)];
+            let mut at = next;
+            while at != s {
+                walk.push(xy(at));
+                match out.get_mut(&at).and_then(Vec::pop) {
+                    Some(n) => at = n,
+                    None => break, // not closed (not a level's boundary): ends here
+                }
+            }
+            walks.push(walk);
+        }
+    }
+    walks
+}

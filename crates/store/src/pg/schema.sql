@@ -1,0 +1,67 @@
+-- A cdp pyramid in PostgreSQL (docs/POSTGIS.md): the tables of the SQLite file
+-- (docs/FORMAT.md, format 3) with the same rows and blobs, in one schema per version of a
+-- pyramid, `cdp_NAME_VERSION`; the catalog cdp.pyramids says which version is live.
+-- {s} is the version's schema, {srid} the SRID of the pyramid's CRS (0 if unknown).
+
+CREATE SCHEMA {s};
+
+CREATE TABLE {s}.meta(
+    key   text PRIMARY KEY,
+    value text
+);
+
+CREATE TABLE {s}.point_chunks(
+    first_id bigint PRIMARY KEY,
+    count    integer NOT NULL,
+    data     bytea NOT NULL
+);
+
+-- The blocks with their exact xy box (the R*Tree entry of the file), indexed by GiST
+-- over the box and the lifetime below.
+CREATE TABLE {s}.triangle_blocks(
+    first_id    bigint PRIMARY KEY,
+    count       integer NOT NULL,
+    first_level integer NOT NULL,
+    last_level  integer NOT NULL,
+    min_x double precision NOT NULL, min_y double precision NOT NULL,
+    max_x double precision NOT NULL, max_y double precision NOT NULL,
+    mesh        bytea NOT NULL,
+    children    bytea
+);
+
+CREATE TABLE {s}.edges(
+    id          bigint PRIMARY KEY,
+    a           bigint NOT NULL,
+    b           bigint NOT NULL,
+    kind        text NOT NULL CHECK (kind IN ('real', 'generalized')),
+    first_level integer NOT NULL,
+    last_level  integer NOT NULL,
+    line_ids    text NOT NULL,
+    path        text NOT NULL,
+    ax double precision NOT NULL, ay double precision NOT NULL, az double precision NOT NULL,
+    bx double precision NOT NULL, by double precision NOT NULL, bz double precision NOT NULL,
+    geom        geometry(LineStringZ, {srid}) NOT NULL
+);
+
+CREATE TABLE {s}.segments(
+    id      bigint PRIMARY KEY,
+    a       bigint NOT NULL,
+    b       bigint NOT NULL,
+    line_id bigint NOT NULL
+);
+
+CREATE TABLE {s}.footprint(
+    line_id bigint NOT NULL,
+    seq     integer NOT NULL,
+    point   bigint NOT NULL,
+    PRIMARY KEY (line_id, seq)
+);
+
+-- For GIS clients (the level views): every triangle once, with its lifetime, as a
+-- POLYGON Z (its three corners, counter-clockwise, and the first again).
+CREATE TABLE {s}.triangles(
+    id          bigint PRIMARY KEY,
+    first_level integer NOT NULL,
+    last_level  integer NOT NULL,
+    geom        geometry(PolygonZ, {srid}) NOT NULL
+);
