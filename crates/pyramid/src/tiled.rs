@@ -544,7 +544,7 @@ impl TileInput {
     /// # Errors
     /// [`BuildError::Unsupported`] for coarse levels of another plan; those of a build,
     /// naming data point ids.
-    pub fn build(&self, coarse: &CoarseVertices) -> Result<TilePyramid, BuildError> {
+    pub fn build(self, coarse: &CoarseVertices) -> Result<TilePyramid, BuildError> {
         if coarse.key != self.key {
             return Err(BuildError::Unsupported(
                 "coarse levels of another plan than the tile's".into(),
@@ -576,29 +576,28 @@ impl TileInput {
             stop: None,
             weights: Some(&self.weights),
         };
-        let global = |p: u32| self.ids[p as usize];
+        let ids = self.ids;
+        let global = |p: u32| ids[p as usize];
         let (mut pyramid, figures) =
-            build_part(self.points.clone(), self.segments.clone(), &opts, &part).map_err(|e| {
-                match e {
-                    BuildError::Duplicate {
-                        first,
-                        second,
-                        x,
-                        y,
-                    } => BuildError::Duplicate {
-                        first: global(first),
-                        second: global(second),
-                        x,
-                        y,
-                    },
-                    BuildError::Constraint { a, b, line, reason } => BuildError::Constraint {
-                        a: global(a),
-                        b: global(b),
-                        line,
-                        reason,
-                    },
-                    e => e,
-                }
+            build_part(self.points, self.segments, &opts, &part).map_err(|e| match e {
+                BuildError::Duplicate {
+                    first,
+                    second,
+                    x,
+                    y,
+                } => BuildError::Duplicate {
+                    first: global(first),
+                    second: global(second),
+                    x,
+                    y,
+                },
+                BuildError::Constraint { a, b, line, reason } => BuildError::Constraint {
+                    a: global(a),
+                    b: global(b),
+                    line,
+                    reason,
+                },
+                e => e,
             })?;
         // The merge takes the points from the data.
         pyramid.points = Vec::new();
@@ -612,7 +611,7 @@ impl TileInput {
         figures.top = top;
         Ok(TilePyramid {
             key: self.key,
-            ids: self.ids.clone(),
+            ids,
             rect: self.rect,
             pyramid,
             figures,
