@@ -82,8 +82,8 @@ pub struct ExtractArgs {
     #[arg(short, long, value_enum, value_name = "FORMAT")]
     pub format: Option<Format>,
 
-    /// Write to this file instead of standard output (replaced if it exists; a GeoPackage
-    /// is written to a temporary file and renamed).
+    /// Write to this file instead of standard output (replaced if it exists; written to a
+    /// temporary file beside it and renamed, so a failed extract leaves the old file).
     #[arg(short, long, value_name = "OUT")]
     pub output: Option<PathBuf>,
 }
@@ -270,21 +270,26 @@ pub fn ends_of_kind(m: &LevelMesh, kind: EdgeKind) -> impl Iterator<Item = [u32;
         .map(|(e, _)| *e)
 }
 
-/// Writes `path` (replaced if it exists) with `write`; no file is left where it failed.
+/// Writes `path` with `write`, atomically: into a temporary file beside it, renamed over
+/// `path` once whole and synced, so a failed write leaves `path` as it was (or absent).
 fn write_file(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
     let written = (|| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(path)?;
-        write(&mut f)?;
-        f.sync_all()
+        let mut f = tempfile::Builder::new()
+            .prefix(".cdp-extract-")
+            .tempfile_in(dir)?;
+        write(f.as_file_mut())?;
+        f.as_file().sync_all()?;
+        f.persist(path).map_err(|e| e.error)?;
+        Ok(())
     })();
-    if let Err(e) = written {
-        let _ = std::fs::remove_file(path);
-        return Err(e).with_context(|| format!("cannot write {}", path.display()));
-    }
-    Ok(())
+    written.with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Writes `m` in one file of format `fmt` (not gltf, whose buffer is a file of its own).

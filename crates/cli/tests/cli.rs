@@ -386,6 +386,41 @@ fn extract_refuses_bad_levels_and_windows() {
     }
 }
 
+/// `extract -o` replaces a file whole, through a temporary file beside it: nothing else is
+/// left in the directory, and a file that cannot be written is named in the error.
+#[test]
+fn extract_to_a_file_replaces_it_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("level2.obj");
+    std::fs::write(&out, "old").unwrap();
+    ok(&cdp(&[
+        "extract",
+        shared_file(),
+        "--level",
+        "2",
+        "-o",
+        s(&out),
+    ]));
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        extract(2, &["--format", "obj"])
+    );
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names, ["level2.obj"], "only the output is left");
+    let missing = dir.path().join("no-such-dir").join("level2.obj");
+    let e = fails(
+        &cdp(&["extract", shared_file(), "--level", "2", "-o", s(&missing)]),
+        1,
+    );
+    assert!(
+        e.contains("cannot write") && e.contains("no-such-dir"),
+        "{e}"
+    );
+}
+
 #[test]
 fn height_agrees_with_extract() {
     let j = extract_json(3, &[]);
