@@ -8,7 +8,9 @@
 # extension, and runs CMD with
 #   CDP_TEST_PG_URL=postgresql://postgres:PASSWORD@127.0.0.1:PORT/cdp_test
 # (the superuser; the tests make their own roles and databases from it). The cluster is
-# stopped and its directory removed when CMD ends, however it ends.
+# stopped and its directory removed when CMD ends, however it ends. It runs with
+# fsync=off (fast tests) unless CDP_PG_FSYNC=on (benchmarks: commits as durable as a
+# file's).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -66,7 +68,7 @@ rm -f "$DIR/pw"
 # A free loopback port (the kernel's choice), then the server on it only.
 PORT="$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
 "${RUN[@]}" "$BIN/pg_ctl" -D "$DIR/data" -l "$DIR/server.log" -w -t 60 \
-  -o "-c listen_addresses=127.0.0.1 -p $PORT -k $DIR -c fsync=off -c max_connections=200" start >/dev/null \
+  -o "-c listen_addresses=127.0.0.1 -p $PORT -k $DIR -c fsync=${CDP_PG_FSYNC:-off} -c max_connections=200" start >/dev/null \
   || { cat "$DIR/server.log" >&2; exit 1; }
 
 psql_admin() {

@@ -10,6 +10,7 @@ mod fractal;
 mod kernel;
 mod measure;
 mod peers;
+mod pg;
 mod pyramid;
 mod serve;
 mod tiles;
@@ -100,6 +101,9 @@ enum Command {
     Dask(dask::Args),
     /// The HTTP server under load: ~10,000-triangle windows at 1, 16 and 64 clients, cold (every window new) and warm (64 hot windows, cached), against the same queries on the store.
     Serve(serve::ServeArgs),
+    /// A pyramid in PostgreSQL against its SQLite file (issue 16): write times and sizes of
+    /// the fractal and jacksboro, cold windows direct and with 64 clients through the server.
+    Pg(pg::Args),
     /// One pyramid run in this process (used by `pyramid`).
     #[command(hide = true)]
     OnePyramid {
@@ -172,6 +176,7 @@ fn main() -> Result<()> {
         Command::Serve(a) => serve::run(&a),
         Command::Tiles(a) => tiles::run(&a),
         Command::Dask(a) => dask::run(&a),
+        Command::Pg(a) => pg::run(&a),
         Command::OnePyramid {
             input,
             levels,

@@ -337,7 +337,10 @@ pub fn one(input: &str, levels: &str, out: &Path, build: &OneBuild) -> Result<Va
     cdp_store::write_pyramid(
         out,
         &p,
-        &cdp_store::WriteOptions { force: true },
+        &cdp_store::WriteOptions {
+            force: true,
+            ..Default::default()
+        },
         &mut |stage, done, _| {
             if done == 0 && std::env::var_os("CDP_PROFILE").is_some() {
                 eprintln!("  write {stage:?} from {:?}", t2.elapsed());

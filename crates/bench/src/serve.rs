@@ -113,7 +113,10 @@ fn pick_file(a: &ServeArgs) -> Result<PathBuf> {
     cdp_store::write_pyramid(
         &valley,
         &p,
-        &cdp_store::WriteOptions { force: true },
+        &cdp_store::WriteOptions {
+            force: true,
+            ..Default::default()
+        },
         &mut |_, _, _| {},
     )?;
     Ok(valley)
@@ -121,9 +124,9 @@ fn pick_file(a: &ServeArgs) -> Result<PathBuf> {
 
 /// Where the windows are taken: the level, the side of a window and the bounds.
 #[derive(Clone, Copy)]
-struct Windows {
-    level: u32,
-    side: f64,
+pub(crate) struct Windows {
+    pub level: u32,
+    pub side: f64,
     min: [f64; 2],
     size: [f64; 2],
 }
@@ -131,7 +134,7 @@ struct Windows {
 impl Windows {
     /// The window of a seeded random position: `seed` 0..64 are the hot windows, every
     /// other seed a window asked once (the cold setting).
-    fn at(&self, seed: u64) -> [f64; 4] {
+    pub fn at(&self, seed: u64) -> [f64; 4] {
         let mut r = ChaCha8Rng::seed_from_u64(seed);
         let x = self.min[0] + r.gen::<f64>() * (self.size[0] - self.side).max(0.0);
         let y = self.min[1] + r.gen::<f64>() * (self.size[1] - self.side).max(0.0);
@@ -144,7 +147,7 @@ const HOT: u64 = 64;
 
 /// The finest level with at least three times `want` triangles (else the finest), and
 /// the side of a window returning about `want` triangles (the median of the 64 hot ones).
-fn windows(store: &Store, want: usize) -> Result<Windows> {
+pub(crate) fn windows(store: &Store, want: usize) -> Result<Windows> {
     let info = store.info();
     let levels = &info.levels;
     if levels.is_empty() {
@@ -181,7 +184,7 @@ fn windows(store: &Store, want: usize) -> Result<Windows> {
     Ok(wins)
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
+pub(crate) fn percentile(sorted: &[f64], p: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
     }
@@ -208,12 +211,12 @@ fn cpu_secs() -> f64 {
     (ticks(11) + ticks(12)) / 100.0
 }
 
-struct Stats {
+pub(crate) struct Stats {
     cpu_ms_per_request: f64,
     requests: usize,
     seconds: f64,
-    p50_ms: f64,
-    p99_ms: f64,
+    pub p50_ms: f64,
+    pub p99_ms: f64,
     mean_triangles: Option<f64>,
     mean_bytes: f64,
 }
@@ -239,7 +242,7 @@ impl Stats {
         }
     }
 
-    fn json(&self) -> serde_json::Value {
+    pub fn json(&self) -> serde_json::Value {
         json!({
             "requests": self.requests,
             "cpu_ms_per_request": round(self.cpu_ms_per_request, 2),
@@ -253,15 +256,21 @@ impl Stats {
     }
 }
 
-/// The same queries on a `Store` in this thread, one at a time (the hot windows in turn):
+/// The same queries on a `Store` in this thread, one at a time (`ask`'s windows in turn):
 /// `level_window` alone, and `level_window` plus the JSON encoding the server does.
-fn direct(store: &Store, wins: &Windows, a: &ServeArgs, encode: bool) -> Result<Stats> {
+pub(crate) fn direct(
+    store: &Store,
+    wins: &Windows,
+    ask: Ask,
+    a: &ServeArgs,
+    encode: bool,
+) -> Result<Stats> {
     let t0 = Instant::now();
     let c0 = cpu_secs();
     let limit = Duration::from_secs_f64(a.seconds);
     let (mut lat, mut tris, mut bytes) = (Vec::new(), 0, 0);
     while lat.len() < a.requests && t0.elapsed() < limit {
-        let bb = wins.at(lat.len() as u64 % HOT);
+        let bb = wins.at(ask.seed(lat.len()));
         let t = Instant::now();
         let m = store.level_window(wins.level, Some(bb))?;
         if encode {
@@ -281,7 +290,7 @@ fn direct(store: &Store, wins: &Windows, a: &ServeArgs, encode: bool) -> Result<
 
 /// Which windows a setting asks.
 #[derive(Clone, Copy)]
-enum Ask {
+pub(crate) enum Ask {
     /// The hot windows in turn.
     Hot,
     /// Windows never asked before: the seeds from this one on (each request its own).
@@ -300,21 +309,23 @@ impl Ask {
 /// The first seed of cold windows not used yet (seeds below `HOT` are the hot windows).
 static NEXT_COLD: AtomicU64 = AtomicU64::new(1_000_000);
 
-fn cold(requests: usize) -> Ask {
+pub(crate) fn cold(requests: usize) -> Ask {
     Ask::Cold(NEXT_COLD.fetch_add(requests as u64 + 1, Ordering::Relaxed))
 }
 
-fn uri(base: &str, level: u32, bb: [f64; 4], format: &str) -> String {
+fn uri(base: &str, name: &str, level: u32, bb: [f64; 4], format: &str) -> String {
     format!(
-        "{base}/api/pyramids/bench/levels/{level}/triangles?bbox={},{},{},{}&format={format}",
+        "{base}/api/pyramids/{name}/levels/{level}/triangles?bbox={},{},{},{}&format={format}",
         bb[0], bb[1], bb[2], bb[3]
     )
 }
 
-/// `clients` concurrent clients asking windows over HTTP until the setting's request count
-/// or time is used up; also the share of answers the server says came from its cache.
-async fn http(
+/// `clients` concurrent clients asking windows of pyramid `name` over HTTP until the
+/// setting's request count or time is used up; also the share of answers the server says
+/// came from its cache.
+pub(crate) async fn http(
     base: &str,
+    name: &str,
     wins: Windows,
     ask: Ask,
     a: &ServeArgs,
@@ -332,6 +343,7 @@ async fn http(
     for _ in 0..clients {
         let (client, next) = (client.clone(), next.clone());
         let (base, requests, format) = (base.to_string(), a.requests, format.to_string());
+        let name = name.to_string();
         tasks.push(tokio::spawn(async move {
             let (mut lat, mut tris, mut bytes, mut hits) = (Vec::new(), 0usize, 0usize, 0usize);
             loop {
@@ -339,7 +351,7 @@ async fn http(
                 if i >= requests || Instant::now() >= deadline {
                     break;
                 }
-                let uri = uri(&base, wins.level, wins.at(ask.seed(i)), &format);
+                let uri = uri(&base, &name, wins.level, wins.at(ask.seed(i)), &format);
                 let t = Instant::now();
                 let r = client.get(uri.parse()?).await?;
                 let status = r.status();
@@ -397,9 +409,9 @@ pub fn run(a: &ServeArgs) -> Result<()> {
     std::fs::copy(&file, &served)?;
 
     // Warm the page cache, then the baseline.
-    direct(&store, &wins, a, false)?;
-    let d = direct(&store, &wins, a, false)?;
-    let de = direct(&store, &wins, a, true)?;
+    direct(&store, &wins, Ask::Hot, a, false)?;
+    let d = direct(&store, &wins, Ask::Hot, a, false)?;
+    let de = direct(&store, &wins, Ask::Hot, a, true)?;
     let mut line = json!({"case": "serve_direct", "file": file.display().to_string(),
         "level": level, "window_side": round(wins.side, 1), "encode": false});
     merge(&mut line, d.json());
@@ -444,6 +456,7 @@ pub fn run(a: &ServeArgs) -> Result<()> {
                 // hot window once (so they are cached).
                 http(
                     &base,
+                    "bench",
                     wins,
                     ask.unwrap_or_else(|| cold(HOT as usize)),
                     &warm_up,
@@ -453,7 +466,7 @@ pub fn run(a: &ServeArgs) -> Result<()> {
                 .await?;
                 for &clients in &a.clients {
                     let ask = ask.unwrap_or_else(|| cold(a.requests));
-                    let (s, hit_rate) = http(&base, wins, ask, a, clients, format).await?;
+                    let (s, hit_rate) = http(&base, "bench", wins, ask, a, clients, format).await?;
                     let mut line = json!({"case": "serve_http", "cache": setting,
                         "format": format, "clients": clients, "level": level});
                     merge(&mut line, s.json());
@@ -483,7 +496,7 @@ pub fn run(a: &ServeArgs) -> Result<()> {
             let t = Instant::now();
             let m = store.level_window(level, Some(bb))?;
             dl.push(t.elapsed().as_secs_f64() * 1e3);
-            let uri = uri(&base, level, bb, "json");
+            let uri = uri(&base, "bench", level, bb, "json");
             let t = Instant::now();
             let r = client.get(uri.parse()?).await?;
             hits += r.headers().get("x-cache").is_some_and(|v| v == "hit") as usize;
@@ -563,7 +576,7 @@ fn cache_line(
     line
 }
 
-fn merge(into: &mut serde_json::Value, from: serde_json::Value) {
+pub(crate) fn merge(into: &mut serde_json::Value, from: serde_json::Value) {
     if let (Some(a), serde_json::Value::Object(b)) = (into.as_object_mut(), from) {
         a.extend(b);
     }

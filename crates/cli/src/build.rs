@@ -51,6 +51,14 @@ pub struct BuildArgs {
     #[arg(long)]
     pub force: bool,
 
+    /// For a postgresql:// OUT: also write every triangle as a PostGIS POLYGON Z and the
+    /// per-level views cdp_NAME.level_K_triangles over them, for QGIS and SQL
+    /// (docs/POSTGIS.md). Without it the pyramid has the level views of its constraint
+    /// edges only; with it, the write takes several times longer and the pyramid is many
+    /// times larger in the database.
+    #[arg(long)]
+    pub pg_triangle_views: bool,
+
     /// What to do with points that share x and y but differ in z. Exact duplicates (same
     /// z) are always merged silently.
     #[arg(long, value_enum, default_value_t = DupPolicy::Error, value_name = "POLICY")]
@@ -488,6 +496,12 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     // Only a build, or the merge step of one, writes the pyramid file.
     let writes = matches!(a.step, None | Some(Step::Merge));
     let at = format::location(&out)?;
+    if a.pg_triangle_views && matches!(at, Location::File(_)) {
+        bail!(
+            "{}: --pg-triangle-views is for a postgresql:// output (a file has no views)",
+            out.display()
+        );
+    }
     if writes {
         check_destination(&at, a.force)?;
     }
@@ -699,7 +713,10 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     let written = write_pyramid_to(
         &at,
         &pyramid,
-        &WriteOptions { force: a.force },
+        &WriteOptions {
+            force: a.force,
+            triangle_views: a.pg_triangle_views,
+        },
         &mut |s, done, total| {
             if stage != Some(s) {
                 stage = Some(s);

@@ -1,18 +1,22 @@
-//! `cdp serve`: the HTTP server of pyramid files (`cdp-server`).
+//! `cdp serve`: the HTTP server of pyramid files and PostgreSQL pyramids (`cdp-server`).
 
-use crate::format;
 use anyhow::{Context, Result};
 use clap::Args;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// Serve pyramid files over HTTP, read-only: windows of levels (JSON or binary), heights,
-/// the level for a screen resolution, a triangle's children, and the web viewer.
+/// Serve pyramid files and PostgreSQL pyramids over HTTP, read-only: windows of levels
+/// (JSON or binary), heights, the level for a screen resolution, a triangle's children,
+/// and the web viewer.
 ///
-/// Each file is served under its file stem (`valley.cdp` as `valley`). Answers come from
-/// the file through its R*Trees; a file replaced on disk (rebuilt with `cdp build --force`)
-/// is served anew from the next request on, without a restart. Stop with Ctrl-C.
+/// Each file is served under its file stem (`valley.cdp` as `valley`), each
+/// `postgresql://USER@HOST:PORT/DB?pyramid=NAME` under its pyramid name (the password as
+/// for `cdp build`: PGPASSWORD or ~/.pgpass). Answers come from the pyramid through its
+/// spatial index; a file replaced on disk (rebuilt with `cdp build --force`), or a new
+/// version published in PostgreSQL, is served from the next request on, without a
+/// restart. Every answer names the version it was read from in its X-Cdp-Version header.
+/// Stop with Ctrl-C.
 #[derive(Args, Debug)]
 #[command(after_help = "\
 Routes (docs/API.md; the OpenAPI description at /openapi.json):
@@ -26,10 +30,12 @@ Routes (docs/API.md; the OpenAPI description at /openapi.json):
 
 Examples:
   cdp serve valley.cdp
-  cdp serve valley.cdp jacksboro.cdp --addr 127.0.0.1:9000 --web web/")]
+  cdp serve valley.cdp jacksboro.cdp --addr 127.0.0.1:9000 --web web/
+  cdp serve valley.cdp 'postgresql://reader@db.example:5432/terrain?pyramid=jacksboro'")]
 pub struct ServeArgs {
-    /// The pyramid files to serve (two files with the same stem are an error).
-    #[arg(value_name = "FILE", required = true)]
+    /// The pyramids to serve: files, and postgresql:// URLs with ?pyramid=NAME (two with the
+    /// same name are an error).
+    #[arg(value_name = "FILE|URL", required = true)]
     pub files: Vec<PathBuf>,
 
     /// The address to listen on. The default is loopback only; give e.g. 0.0.0.0:8080 to
@@ -48,31 +54,30 @@ pub struct ServeArgs {
     pub web: Option<PathBuf>,
 
     /// The bound of the in-memory cache of encoded window answers (the triangles route),
-    /// in MiB; 0 turns it off. A replaced file's entries are never served.
+    /// in MiB; 0 turns it off. The entries of a replaced version are never served.
     #[arg(long, default_value_t = cdp_server::DEFAULT_CACHE_MIB, value_name = "MIB")]
     pub cache_mib: u64,
 
-    /// The bound of each served file's in-memory cache of decoded triangle blocks, in MiB
-    /// (shared by its window queries); 0 turns it off.
+    /// The bound of each served pyramid's in-memory cache of decoded triangle blocks, in
+    /// MiB (shared by its window queries); 0 turns it off.
     #[arg(long, default_value_t = cdp_server::DEFAULT_BLOCK_CACHE_MIB, value_name = "MIB")]
     pub block_cache_mib: u64,
+
+    /// The most connections open at once to one PostgreSQL database, shared by the
+    /// pyramids served from it (default: twice the cores, at least 4).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub pg_connections: Option<u32>,
 }
 
 pub fn run(a: ServeArgs) -> Result<ExitCode> {
-    if let Some(url) = a
-        .files
-        .iter()
-        .find(|f| f.to_str().is_some_and(cdp_store::pg::is_pg_url))
-    {
-        // Shown without its password.
-        let shown = format::location(url)?;
-        anyhow::bail!("{shown}: cdp serve serves pyramid files only; PostgreSQL pyramids are not served yet (docs/POSTGIS.md)");
-    }
     let mut config = cdp_server::Config::new(a.files.clone());
     config.max_triangles = a.max_triangles;
     config.cache_bytes = a.cache_mib.saturating_mul(1 << 20);
     config.block_cache_bytes = a.block_cache_mib.saturating_mul(1 << 20);
     config.web_dir = a.web.clone();
+    if let Some(n) = a.pg_connections {
+        config.pg_connections = n as usize;
+    }
     let app = cdp_server::App::new(&config)?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -83,10 +88,9 @@ pub fn run(a: ServeArgs) -> Result<ExitCode> {
             .await
             .with_context(|| format!("cannot listen on {}", a.addr))?;
         let addr = listener.local_addr()?;
-        for (name, path, levels) in app.served() {
+        for (name, location, levels) in app.served() {
             eprintln!(
-                "serving {name} ({}, {levels} level(s)) at http://{addr}/api/pyramids/{name}",
-                path.display()
+                "serving {name} ({location}, {levels} level(s)) at http://{addr}/api/pyramids/{name}"
             );
         }
         match &config.web_dir {

@@ -12,10 +12,12 @@ use std::process::ExitCode;
 ///
 /// Reads the whole pyramid and checks it (each level a constrained Delaunay triangulation
 /// within its tolerance, lifetimes, links, the per-level figures, ...), and checks the
-/// blocks and R*Tree indexes (every triangle in exactly one block, every blob decoding to
+/// blocks and spatial indexes (every triangle in exactly one block, every blob decoding to
 /// the points' coordinates, one entry per block and constraint edge, boxes containing
 /// their vertices, level ranges equal to the lifetimes, no entry without its block or
-/// row). Prints every violation, one per line (`level K: ...` for a level's, `index: ...`
+/// row): a file's R*Trees, whose messages name them (triangle_blocks_rtree, edges_rtree),
+/// or for PostgreSQL the rows' own boxes that its GiST indexes index (named
+/// triangle_blocks_window, edges_window). Prints every violation, one per line (`level K: ...` for a level's, `index: ...`
 /// for the indexes'), then a summary line.
 #[derive(Args, Debug)]
 #[command(after_help = "\

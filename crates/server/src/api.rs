@@ -1,12 +1,12 @@
 //! The routes.
 
 use crate::encode::{mesh_bin, mesh_json, xyz};
-use crate::pool::{CheckoutError, Lease, PyramidFile};
+use crate::pool::{CheckoutError, Lease, Pool, Pyramid, RETRIES};
 use crate::{web, ApiError, Shared, OPENAPI_JSON};
 use axum::body::{Body, Bytes};
 use axum::extract::rejection::{PathRejection, QueryRejection};
 use axum::extract::{Path, Query, State};
-use axum::http::{header, HeaderMap, Method, StatusCode, Uri};
+use axum::http::{header, HeaderMap, HeaderValue, Method, StatusCode, Uri};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
@@ -119,7 +119,40 @@ where
     }
 }
 
-fn find(state: &Shared, name: &str) -> Result<Arc<PyramidFile>, ApiError> {
+/// The header naming the version of the pyramid an answer was read from (docs/API.md).
+pub(crate) const VERSION_HEADER: &str = "x-cdp-version";
+
+/// `r` with the [`VERSION_HEADER`] of `pool`'s version.
+fn versioned(mut r: Response, pool: &Pool) -> Response {
+    let v = HeaderValue::from_str(&pool.id.to_string()).expect("a version id is ASCII");
+    r.headers_mut().insert(VERSION_HEADER, v);
+    r
+}
+
+/// `f` with a store of the pyramid's current version, and again with one of the new
+/// version if the version it read was dropped meanwhile (a PostgreSQL pyramid republished
+/// while it was read), up to [`RETRIES`] times: every answer is wholly from one version.
+/// Blocking.
+fn read<T>(file: &Pyramid, f: impl Fn(&Lease) -> Result<T, ApiError>) -> Result<T, ApiError> {
+    let mut tries = 0;
+    loop {
+        let lease = checkout(file)?;
+        match f(&lease) {
+            Err(e) if e.body["replaced"] == json!(true) && tries < RETRIES => tries += 1,
+            r => return r,
+        }
+    }
+}
+
+/// [`read`] of an answer, which gets the version header of the store's version.
+fn read_response(
+    file: &Pyramid,
+    f: impl Fn(&Lease) -> Result<Response, ApiError>,
+) -> Result<Response, ApiError> {
+    read(file, |lease| Ok(versioned(f(lease)?, lease.pool())))
+}
+
+fn find(state: &Shared, name: &str) -> Result<Arc<Pyramid>, ApiError> {
     state.pyramids.get(name).cloned().ok_or_else(|| {
         let known: Vec<&str> = state.pyramids.keys().map(String::as_str).collect();
         ApiError::not_found(format!(
@@ -133,7 +166,7 @@ fn find(state: &Shared, name: &str) -> Result<Arc<PyramidFile>, ApiError> {
     })
 }
 
-fn checkout(file: &PyramidFile) -> Result<Lease, ApiError> {
+fn checkout(file: &Pyramid) -> Result<Lease, ApiError> {
     file.checkout().map_err(|e| match e {
         CheckoutError::Unavailable(msg) => {
             ApiError::new(StatusCode::SERVICE_UNAVAILABLE, msg).with("pyramid", file.name.clone())
@@ -147,6 +180,10 @@ fn store_error(e: StoreError) -> ApiError {
         | StoreError::InvalidWindow(_)
         | StoreError::InvalidPoint { .. } => ApiError::bad_request(e.to_string()),
         StoreError::NoSuchTriangle { .. } => ApiError::not_found(e.to_string()),
+        // Answered again from the new version by `read`.
+        StoreError::VersionGone { .. } => {
+            ApiError::new(StatusCode::SERVICE_UNAVAILABLE, e.to_string()).with("replaced", true)
+        }
         e => ApiError::internal(format!("cannot read the pyramid: {e}")),
     }
 }
@@ -251,6 +288,7 @@ async fn list_pyramids(State(state): St) -> Response {
                 let pool = f.pool();
                 json!({
                     "name": f.name,
+                    "version": pool.id.to_string(),
                     "levels": pool.info.levels.len(),
                     "bounds": bounds_json(&pool.info),
                     "crs": pool.info.meta.crs,
@@ -268,7 +306,11 @@ async fn pyramid_info(State(state): St, p: Result<Path<String>, PathRejection>) 
         Err(e) => return e.into_response(),
     };
     blocking(&state, move || {
-        Ok(json_response(file.pool().info_json.as_bytes().to_vec()))
+        let pool = file.pool();
+        Ok(versioned(
+            json_response(pool.info_json.as_bytes().to_vec()),
+            &pool,
+        ))
     })
     .await
 }
@@ -302,8 +344,8 @@ enum CacheUse {
     Miss,
 }
 
-fn mesh_response(fmt: Format, body: Bytes, cached: CacheUse) -> Response {
-    let mut r = Response::builder().header(
+fn mesh_response(fmt: Format, body: Bytes, cached: CacheUse, version: &str) -> Response {
+    let mut r = Response::builder().header(VERSION_HEADER, version).header(
         header::CONTENT_TYPE,
         match fmt {
             Format::Json => "application/json",
@@ -339,12 +381,13 @@ async fn level_triangles(
     };
     let Some(cache) = &state.cache else {
         return match window_body(&state, file, level, bbox, fmt).await {
-            Ok((_, body)) => mesh_response(fmt, body, CacheUse::Off),
+            Ok((_, version, body)) => mesh_response(fmt, body, CacheUse::Off, &version),
             Err(r) => r,
         };
     };
-    // The version of the file to answer from: found with one `stat` if it is open already,
-    // else opened on a blocking thread (or found not to open: the open one answers).
+    // The version to answer from: found with one `stat` if it is a file open already, else
+    // on a blocking thread (a file opened, or found not to open: the open one answers; a
+    // PostgreSQL pyramid's catalog asked). No store is held while the cache is awaited.
     let pool = match file.pool_if_current() {
         Some(p) => p,
         None => {
@@ -359,11 +402,12 @@ async fn level_triangles(
         return e.into_response();
     }
     let key = Key::new(&file.name, pool.generation, level, bbox, fmt);
+    let version = pool.id.to_string();
     drop(pool);
     match cache.lookup(&key).await {
-        Lookup::Found(body) => mesh_response(fmt, body, CacheUse::Hit),
+        Lookup::Found(body) => mesh_response(fmt, body, CacheUse::Hit, &version),
         Lookup::Compute(guard) => match window_body(&state, file, level, bbox, fmt).await {
-            Ok((generation, body)) => {
+            Ok((generation, version, body)) => {
                 if generation == key.generation() {
                     cache.fill(guard, body.clone());
                 } else {
@@ -371,7 +415,7 @@ async fn level_triangles(
                     drop(guard);
                     cache.put(key.with_generation(generation), body.clone());
                 }
-                mesh_response(fmt, body, CacheUse::Miss)
+                mesh_response(fmt, body, CacheUse::Miss, &version)
             }
             // Not cached; a request waiting for this one computes its own.
             Err(r) => r,
@@ -379,48 +423,50 @@ async fn level_triangles(
     }
 }
 
-/// The encoded answer of a window, from the current version of the file, and that
-/// version's generation; or the error answer (413 for a window too big, ...).
+/// The encoded answer of a window, from the current version of the pyramid, that
+/// version's generation and id; or the error answer (413 for a window too big, ...).
 async fn window_body(
     state: &Arc<Shared>,
-    file: Arc<PyramidFile>,
+    file: Arc<Pyramid>,
     level: u32,
     bbox: [f64; 4],
     fmt: Format,
-) -> Result<(u64, Bytes), Response> {
+) -> Result<(u64, String, Bytes), Response> {
     let max = state.max_triangles;
     blocking_value(state, move || {
-        let lease = checkout(&file)?;
-        check_level(&file.name, lease.info(), level)?;
-        let store = lease.store();
-        // The window cannot meet more triangles than the level has, nor than its blocks
-        // hold: count (decoding the blocks on the window's boundary) only when both are
-        // larger than the limit.
-        let count = if lease.info().levels[level as usize].triangles > max
-            && store.count_window_blocks(level, bbox).map_err(store_error)? > max
-        {
-            store.count_window(level, bbox).map_err(store_error)?
-        } else {
-            0
-        };
-        if count > max {
-            return Err(ApiError::new(
-                StatusCode::PAYLOAD_TOO_LARGE,
-                format!(
-                    "the window meets {count} triangles of level {level}, more than the {max} this server answers at once: ask for a smaller window or a coarser level"
-                ),
-            )
-            .with("count", count)
-            .with("max", max));
-        }
-        let mesh = store.level_window(level, Some(bbox)).map_err(store_error)?;
-        let generation = lease.pool().generation;
-        drop(lease);
-        let body = match fmt {
-            Format::Json => mesh_json(&mesh),
-            Format::Bin => mesh_bin(&mesh),
-        };
-        Ok((generation, Bytes::from(body)))
+        read(&file, |lease| {
+            check_level(&file.name, lease.info(), level)?;
+            let store = lease.store();
+            // The window cannot meet more triangles than the level has, nor than its
+            // blocks hold: count (decoding the blocks on the window's boundary) only when
+            // both are larger than the limit.
+            let count = if lease.info().levels[level as usize].triangles > max
+                && store.count_window_blocks(level, bbox).map_err(store_error)? > max
+            {
+                store.count_window(level, bbox).map_err(store_error)?
+            } else {
+                0
+            };
+            if count > max {
+                return Err(ApiError::new(
+                    StatusCode::PAYLOAD_TOO_LARGE,
+                    format!(
+                        "the window meets {count} triangles of level {level}, more than the {max} this server answers at once: ask for a smaller window or a coarser level"
+                    ),
+                )
+                .with("count", count)
+                .with("max", max));
+            }
+            let mesh = store.level_window(level, Some(bbox)).map_err(store_error)?;
+            Ok((mesh, lease.pool().generation, lease.pool().id.to_string()))
+        })
+        .map(|(mesh, generation, version)| {
+            let body = match fmt {
+                Format::Json => mesh_json(&mesh),
+                Format::Bin => mesh_bin(&mesh),
+            };
+            (generation, version, Bytes::from(body))
+        })
     })
     .await
 }
@@ -440,7 +486,7 @@ async fn height(State(state): St, p: Result<Path<String>, PathRejection>, q: Par
         Err(e) => return e.into_response(),
     };
     blocking(&state, move || {
-        let lease = checkout(&file)?;
+        read_response(&file, |lease| {
         check_level(&file.name, lease.info(), level)?;
         match lease.store().height(level, x, y).map_err(store_error)? {
             Some(z) => Ok(json_value(json!({"x": x, "y": y, "level": level, "z": z}))),
@@ -452,6 +498,7 @@ async fn height(State(state): St, p: Result<Path<String>, PathRejection>, q: Par
             .with("y", y)
             .with("level", level)),
         }
+        })
     })
     .await
 }
@@ -506,11 +553,14 @@ async fn level_for(
                 file.name
             )));
         };
-        Ok(json_value(json!({
-            "level": level,
-            "epsilon": epsilon,
-            "units_per_pixel": upp,
-        })))
+        Ok(versioned(
+            json_value(json!({
+                "level": level,
+                "epsilon": epsilon,
+                "units_per_pixel": upp,
+            })),
+            &pool,
+        ))
     })
     .await
 }
@@ -529,32 +579,33 @@ async fn children(State(state): St, p: Result<Path<(String, String)>, PathReject
         Err(e) => return e.into_response(),
     };
     blocking(&state, move || {
-        let lease = checkout(&file)?;
-        let store = lease.store();
-        let Some((t, _)) = store.triangle(id).map_err(store_error)? else {
-            return Err(ApiError::not_found(format!(
-                "no triangle {id} in pyramid {:?}: it has {} triangle(s)",
-                file.name,
-                lease.info().counts.triangles
-            )));
-        };
-        let mut out = Vec::new();
-        for c in store.children(id).map_err(store_error)? {
-            let (ct, pts) = store.triangle(c).map_err(store_error)?.ok_or_else(|| {
-                ApiError::internal(format!("corrupt pyramid: child {c} of {id} is missing"))
-            })?;
-            out.push(json!({
-                "id": c,
-                "vertices": pts.map(xyz),
-                "first_level": ct.first_level,
-                "last_level": ct.last_level,
-            }));
-        }
-        Ok(json_value(json!({
-            "triangle": id,
-            "level_range": [t.first_level, t.last_level],
-            "children": out,
-        })))
+        read_response(&file, |lease| {
+            let store = lease.store();
+            let Some((t, _)) = store.triangle(id).map_err(store_error)? else {
+                return Err(ApiError::not_found(format!(
+                    "no triangle {id} in pyramid {:?}: it has {} triangle(s)",
+                    file.name,
+                    lease.info().counts.triangles
+                )));
+            };
+            let mut out = Vec::new();
+            for c in store.children(id).map_err(store_error)? {
+                let (ct, pts) = store.triangle(c).map_err(store_error)?.ok_or_else(|| {
+                    ApiError::internal(format!("corrupt pyramid: child {c} of {id} is missing"))
+                })?;
+                out.push(json!({
+                    "id": c,
+                    "vertices": pts.map(xyz),
+                    "first_level": ct.first_level,
+                    "last_level": ct.last_level,
+                }));
+            }
+            Ok(json_value(json!({
+                "triangle": id,
+                "level_range": [t.first_level, t.last_level],
+                "children": out,
+            })))
+        })
     })
     .await
 }

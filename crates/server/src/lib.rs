@@ -1,14 +1,16 @@
 #![forbid(unsafe_code)]
-//! `cdp serve`: an HTTP server (axum on tokio) of constrained Delaunay pyramid files,
-//! read-only.
+//! `cdp serve`: an HTTP server (axum on tokio) of constrained Delaunay pyramids, read-only:
+//! pyramid files and pyramids of PostgreSQL databases, side by side.
 //!
-//! Every answer comes from the file through its R*Trees and blocks ([`cdp_store::Store`]), on a
-//! blocking thread, from one open `Store` checked out of a small pool per file (`Store` is
-//! `Send` but not `Sync`). A file replaced on disk (a rebuild renames a new file over it)
-//! is picked up by the next request; requests in flight finish on the old file. The
-//! encoded answers of the triangles route are kept in a bounded cache ([`cache`]), keyed
-//! by the version of the file they were read from. The routes
-//! and their answers are documented in `docs/API.md` and served at `/openapi.json`.
+//! Every answer comes from the pyramid through its spatial index and blocks
+//! ([`cdp_store::Store`]), on a blocking thread, from one open `Store` checked out of a
+//! small pool per version of each pyramid (`Store` is `Send` but not `Sync`; [`pool`]). A
+//! file replaced on disk (a rebuild renames a new file over it), or a new version published
+//! in PostgreSQL, is picked up by the next request; requests in flight finish on the old
+//! version. Every answer names the version it was read from (`X-Cdp-Version`). The
+//! encoded answers of the triangles route are kept in a bounded cache ([`cache`]), keyed by
+//! that version. The routes and their answers are documented in `docs/API.md` and served
+//! at `/openapi.json`.
 
 mod api;
 pub mod cache;
@@ -19,7 +21,8 @@ pub mod web;
 
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
-use pool::PyramidFile;
+use cdp_store::Location;
+use pool::{Database, Pyramid};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::future::Future;
@@ -42,7 +45,8 @@ pub const DEFAULT_BLOCK_CACHE_MIB: u64 = 64;
 /// What to serve, and the limits.
 #[derive(Clone, Debug)]
 pub struct Config {
-    /// The pyramid files, served under their file stems.
+    /// The pyramids: files, served under their file stems, and `postgresql://` URLs with
+    /// `?pyramid=NAME`, served under their pyramid names.
     pub files: Vec<PathBuf>,
     /// The largest window a triangles request may ask for, counted by
     /// [`cdp_store::Store::count_window`] (an upper bound); more is answered 413.
@@ -56,9 +60,12 @@ pub struct Config {
     /// The bound of the cache of encoded answers of the triangles route, in bytes (0: no
     /// cache). See [`cache`].
     pub cache_bytes: u64,
-    /// The bound of each file's cache of decoded triangle blocks, shared by its stores, in
-    /// bytes (0: none). See [`cdp_store::BlockCache`].
+    /// The bound of each pyramid's cache of decoded triangle blocks, shared by its stores,
+    /// in bytes (0: none). See [`cdp_store::BlockCache`].
     pub block_cache_bytes: u64,
+    /// The most connections open at once to one PostgreSQL database, shared by the
+    /// pyramids served from it (each store is one connection).
+    pub pg_connections: usize,
 }
 
 impl Config {
@@ -72,6 +79,7 @@ impl Config {
             // than cores only adds contention.
             query_threads: cores.max(2),
             max_idle_stores: (2 * cores).max(2),
+            pg_connections: (2 * cores).max(4),
             cache_bytes: DEFAULT_CACHE_MIB << 20,
             block_cache_bytes: DEFAULT_BLOCK_CACHE_MIB << 20,
         }
@@ -80,7 +88,7 @@ impl Config {
 
 /// The shared state of the routes.
 pub(crate) struct Shared {
-    pub pyramids: BTreeMap<String, Arc<PyramidFile>>,
+    pub pyramids: BTreeMap<String, Arc<Pyramid>>,
     pub max_triangles: u64,
     pub web_dir: Option<PathBuf>,
     pub queries: tokio::sync::Semaphore,
@@ -90,7 +98,7 @@ pub(crate) struct Shared {
 /// A server ready to be bound: the router and what it serves.
 pub struct App {
     router: axum::Router,
-    served: Vec<(String, PathBuf, usize)>,
+    served: Vec<(String, String, usize)>,
     state: Arc<Shared>,
 }
 
@@ -104,8 +112,9 @@ impl Monitor {
         self.0.cache.as_ref().map(cache::BodyCache::stats)
     }
 
-    /// What the block cache of the current version of each served file holds and has
-    /// done, by pyramid name (`None` for a file without one). Blocking (a `stat` each).
+    /// What the block cache of the current version of each served pyramid holds and has
+    /// done, by pyramid name (`None` for one without). Blocking (a `stat` of each file, a
+    /// query of each PostgreSQL pyramid's catalog).
     pub fn block_caches(&self) -> Vec<(String, Option<cdp_store::BlockCacheStats>)> {
         self.0
             .pyramids
@@ -116,42 +125,57 @@ impl Monitor {
 }
 
 impl App {
-    /// Opens every file of `config` (each must be a pyramid; two files with the same stem
-    /// are an error) and builds the router. Blocking (it opens the files).
+    /// Opens every pyramid of `config` (each file must be a pyramid, each URL must name a
+    /// pyramid of its database; two with the same name are an error) and builds the
+    /// router. Blocking (it opens the files and connects to the databases).
     pub fn new(config: &Config) -> anyhow::Result<App> {
         if config.files.is_empty() {
-            anyhow::bail!("no pyramid file to serve");
+            anyhow::bail!("no pyramid to serve");
         }
-        let mut pyramids: BTreeMap<String, Arc<PyramidFile>> = BTreeMap::new();
+        let mut pyramids: BTreeMap<String, Arc<Pyramid>> = BTreeMap::new();
+        let mut databases: BTreeMap<String, Arc<Database>> = BTreeMap::new();
         let mut served = Vec::new();
         for path in &config.files {
-            let name = path
-                .file_stem()
-                .and_then(|s| s.to_str())
-                .filter(|s| !s.is_empty())
-                .ok_or_else(|| {
-                    anyhow::anyhow!(
-                        "{}: the file name has no UTF-8 stem to serve it under",
-                        path.display()
-                    )
-                })?
-                .to_string();
+            let location = Location::from_path(path)?;
+            let (name, db) = match &location {
+                Location::File(path) => {
+                    let stem = path
+                        .file_stem()
+                        .and_then(|s| s.to_str())
+                        .filter(|s| !s.is_empty())
+                        .ok_or_else(|| {
+                            anyhow::anyhow!(
+                                "{}: the file name has no UTF-8 stem to serve it under",
+                                path.display()
+                            )
+                        })?;
+                    (stem.to_string(), None)
+                }
+                Location::Pg(at) => {
+                    let db = databases
+                        .entry(at.database_url().to_owned())
+                        .or_insert_with(|| Database::new(config.pg_connections))
+                        .clone();
+                    (at.required_pyramid()?.to_owned(), Some(db))
+                }
+            };
             if let Some(other) = pyramids.get(&name) {
                 anyhow::bail!(
-                    "{} and {} would both be served as {name:?}: rename one (pyramids are named by file stem)",
-                    other.path.display(),
-                    path.display()
+                    "{} and {location} would both be served as {name:?}: rename one (files are served under their stem, PostgreSQL pyramids under their name)",
+                    other.location
                 );
             }
-            let file = PyramidFile::open(
+            let shown = location.to_string();
+            let pyramid = Pyramid::open(
                 name.clone(),
-                path.clone(),
+                location,
                 config.max_idle_stores,
                 config.block_cache_bytes,
+                db,
             )
-            .map_err(|e| anyhow::anyhow!("cannot serve {}: {e}", path.display()))?;
-            served.push((name.clone(), path.clone(), file.pool().info.levels.len()));
-            pyramids.insert(name, Arc::new(file));
+            .map_err(|e| anyhow::anyhow!("cannot serve {shown}: {e}"))?;
+            served.push((name.clone(), shown, pyramid.pool().info.levels.len()));
+            pyramids.insert(name, Arc::new(pyramid));
         }
         if let Some(d) = &config.web_dir {
             if !d.is_dir() {
@@ -175,8 +199,9 @@ impl App {
         })
     }
 
-    /// `(name, path, number of levels)` of each served pyramid, in the order given.
-    pub fn served(&self) -> &[(String, PathBuf, usize)] {
+    /// `(name, location, number of levels)` of each served pyramid, in the order given (the
+    /// location a path, or a URL without its password).
+    pub fn served(&self) -> &[(String, String, usize)] {
         &self.served
     }
 

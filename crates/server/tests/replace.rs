@@ -81,7 +81,7 @@ async fn replaced_under_concurrent_reads(cache_bytes: u64) {
     // Readers: each asks the questions in turn until told to stop (bounded in time and in
     // count), recording when each request started and which file answered it.
     let stop = Arc::new(AtomicBool::new(false));
-    let log: Arc<Mutex<Vec<(Instant, Which)>>> = Arc::default();
+    let log: Arc<Mutex<Vec<(Instant, Which, String)>>> = Arc::default();
     let mut readers = Vec::new();
     for r in 0..8 {
         let (s, q, stop, log) = (s.clone(), questions.clone(), stop.clone(), log.clone());
@@ -110,7 +110,8 @@ async fn replaced_under_concurrent_reads(cache_bytes: u64) {
                         got["epsilon"]
                     );
                 };
-                log.lock().unwrap().push((started, which));
+                let version = a.headers["x-cdp-version"].to_str().unwrap().to_owned();
+                log.lock().unwrap().push((started, which, version));
                 i += 1;
                 n += 1;
             }
@@ -144,6 +145,23 @@ async fn replaced_under_concurrent_reads(cache_bytes: u64) {
     let log = log.lock().unwrap().clone();
     let old = log.iter().filter(|e| e.1 == Which::Old).count();
     let new = log.iter().filter(|e| e.1 == Which::New).count();
+    // Each file's answers name one version of their own.
+    for which in [Which::Old, Which::New] {
+        let mut versions: Vec<&str> = log
+            .iter()
+            .filter(|e| e.1 == which)
+            .map(|e| e.2.as_str())
+            .collect();
+        versions.dedup();
+        versions.sort();
+        versions.dedup();
+        assert_eq!(versions.len(), 1, "{versions:?}");
+        assert!(versions[0].starts_with("file-"), "{versions:?}");
+    }
+    assert_ne!(
+        log.iter().find(|e| e.1 == Which::Old).unwrap().2,
+        log.iter().find(|e| e.1 == Which::New).unwrap().2
+    );
     eprintln!(
         "{old} answers from the old file, {new} from the new one; cache: {:?}",
         s.monitor.cache()

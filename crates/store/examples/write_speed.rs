@@ -71,7 +71,10 @@ fn main() {
     write_pyramid(
         &path,
         &p,
-        &WriteOptions { force: true },
+        &WriteOptions {
+            force: true,
+            ..Default::default()
+        },
         &mut |stage, done, total| {
             if done == 0 {
                 stage_start = Instant::now();

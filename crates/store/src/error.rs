@@ -53,6 +53,10 @@ pub enum StoreError {
     /// failed (the URL is shown without its password).
     #[error("{url}: {message}")]
     Pg { url: String, message: String },
+    /// The version of a PostgreSQL pyramid being read was dropped meanwhile (a new version
+    /// was published, which drops the previous one): read the live version anew.
+    #[error("{url}: the version read ({schema}) was replaced by a newer one while it was read")]
+    VersionGone { url: String, schema: String },
     /// The database has no pyramid of that name.
     #[error("{url}: no pyramid {name} in this database (`cdp list` lists them)")]
     NoSuchPyramid { url: String, name: String },

@@ -104,6 +104,7 @@ impl Store {
         let c = self.info().counts;
         let levels = self.info().levels.len() as u32;
         let mut entries = self.source.index_entries(Tree::Blocks)?;
+        let tree = self.source.index_name(Tree::Blocks);
         let mut next = 0i64;
         let mut links = 0u64;
         self.source.blocks_in_order(&mut |b| {
@@ -164,19 +165,19 @@ impl Store {
             }
             let e = match entries.remove(&first).as_deref() {
                 None | Some([]) => {
-                    out.push(format!("{name}: no entry in triangle_blocks_rtree"));
+                    out.push(format!("{name}: no entry in {tree}"));
                     return Ok(());
                 }
                 Some([e]) => *e,
                 Some(more) => {
                     out.push(format!(
-                        "{name}: {} entries in triangle_blocks_rtree, expected 1",
+                        "{name}: {} entries in {tree}, expected 1",
                         more.len()
                     ));
                     more[0]
                 }
             };
-            check_entry(&name, "triangle_blocks_rtree", e, exact, [fl, ll], out);
+            check_entry(&name, tree, e, exact, [fl, ll], out);
             Ok(())
         })?;
         if next != c.triangles as i64 {
@@ -191,7 +192,7 @@ impl Store {
                 c.links
             ));
         }
-        orphans(entries, "triangle_blocks_rtree", "has no block", out);
+        orphans(entries, tree, "has no block", out);
         Ok(())
     }
 
@@ -201,6 +202,7 @@ impl Store {
         out: &mut Vec<String>,
     ) -> Result<(), StoreError> {
         let mut entries = self.source.index_entries(Tree::Edges)?;
+        let tree = self.source.index_name(Tree::Edges);
         for row in self.source.edge_ends()? {
             let id = row.id;
             let name = format!("edge {id}");
@@ -228,15 +230,15 @@ impl Store {
                 }
             }
             match entries.remove(&id).as_deref() {
-                None | Some([]) => out.push(format!("{name}: no entry in edges_rtree")),
-                Some([e]) => check_entry(&name, "edges_rtree", *e, exact, life, out),
+                None | Some([]) => out.push(format!("{name}: no entry in {tree}")),
+                Some([e]) => check_entry(&name, tree, *e, exact, life, out),
                 Some(more) => out.push(format!(
-                    "{name}: {} entries in edges_rtree, expected 1",
+                    "{name}: {} entries in {tree}, expected 1",
                     more.len()
                 )),
             }
         }
-        orphans(entries, "edges_rtree", "has no row in edges", out);
+        orphans(entries, tree, "has no row in edges", out);
         Ok(())
     }
 }

@@ -315,6 +315,30 @@ impl Store {
         })
     }
 
+    /// The version a PostgreSQL store reads: the number of its version schema
+    /// (`cdpdata_VERSION`, the `cdp.versions` number its build took); `None` for a file.
+    pub fn pg_version(&self) -> Option<i64> {
+        match &self.source {
+            Source::Pg(r) => crate::pg::version_of_schema(r.borrow().schema()),
+            Source::Sqlite(_) => None,
+        }
+    }
+
+    /// The live version of a PostgreSQL store's pyramid now, read from the database's
+    /// catalog (one query): `Ok(None)` if the pyramid is gone, and for a file. A store
+    /// goes on reading its own version ([`Store::pg_version`]) until that is dropped;
+    /// then its queries fail with [`StoreError::VersionGone`].
+    pub fn pg_live_version(&self) -> Result<Option<i64>, StoreError> {
+        match &self.source {
+            Source::Pg(r) => Ok(r
+                .borrow_mut()
+                .live_schema()?
+                .as_deref()
+                .and_then(crate::pg::version_of_schema)),
+            Source::Sqlite(_) => Ok(None),
+        }
+    }
+
     /// Opens a file, or the pyramid of a `postgresql://` URL ([`crate::Location`]).
     pub fn open_location(at: &crate::Location) -> Result<Store, StoreError> {
         match at {

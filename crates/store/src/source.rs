@@ -55,7 +55,7 @@ pub(crate) enum Tree {
 }
 
 impl Tree {
-    /// The SQLite file's R*Tree (and the name the check's messages use).
+    /// The SQLite file's R*Tree.
     pub(crate) fn name(self) -> &'static str {
         match self {
             Tree::Blocks => "triangle_blocks_rtree",
@@ -463,6 +463,16 @@ impl Source {
             }
         }
         Ok(map)
+    }
+
+    /// The name of `tree` in the check's messages: the file's R*Tree, or in PostgreSQL
+    /// the GiST index over the rows' own boxes and lifetimes (`pg/indexes.sql`).
+    pub(crate) fn index_name(&self, tree: Tree) -> &'static str {
+        match (self, tree) {
+            (Source::Sqlite(_), _) => tree.name(),
+            (Source::Pg(_), Tree::Blocks) => "triangle_blocks_window (the rows' boxes)",
+            (Source::Pg(_), Tree::Edges) => "edges_window (the rows' boxes)",
+        }
     }
 
     /// The index structures' own checks: SQLite's `rtreecheck()` of both trees; nothing

@@ -6,11 +6,16 @@ use cdp_pyramid::Pyramid;
 use rusqlite::{params, Connection, OpenFlags, Transaction};
 use std::path::{Path, PathBuf};
 
-/// How [`write_pyramid`] treats an existing destination.
+/// How [`write_pyramid`] treats an existing destination, and what a PostgreSQL write adds.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct WriteOptions {
     /// Replace an existing destination (atomically, once the new file is complete).
     pub force: bool,
+    /// PostgreSQL only: also write every triangle as a PostGIS `POLYGON Z` (the table
+    /// `triangles`, with a GiST index) and the per-level views `level_K_triangles` over it
+    /// (docs/POSTGIS.md). Off, a pyramid has the views of its edges only; on, its write
+    /// takes several times longer and its size is many times the file's.
+    pub triangle_views: bool,
 }
 
 /// What [`write_pyramid`] is doing, as reported to its progress callback.

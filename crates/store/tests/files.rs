@@ -5,7 +5,15 @@ use common::{quadtree, square};
 use std::path::{Path, PathBuf};
 
 fn write(path: &Path, p: &Pyramid, force: bool) -> Result<(), StoreError> {
-    write_pyramid(path, p, &WriteOptions { force }, &mut |_, _, _| {})
+    write_pyramid(
+        path,
+        p,
+        &WriteOptions {
+            force,
+            ..Default::default()
+        },
+        &mut |_, _, _| {},
+    )
 }
 
 fn entries(dir: &Path) -> Vec<String> {
@@ -54,9 +62,15 @@ fn refuses_to_overwrite_without_force() {
     let (dir, path, before) = square_file();
     let q = quadtree(1, 3, 3, 0.5);
     let mut called = false;
-    let r = write_pyramid(&path, &q, &WriteOptions { force: false }, &mut |_, _, _| {
-        called = true
-    });
+    let r = write_pyramid(
+        &path,
+        &q,
+        &WriteOptions {
+            force: false,
+            ..Default::default()
+        },
+        &mut |_, _, _| called = true,
+    );
     assert!(
         matches!(r, Err(StoreError::Exists(ref p)) if p == &path),
         "{r:?}"
@@ -129,12 +143,20 @@ fn a_write_dying_midway_leaves_no_temp_and_the_old_file() {
     let q = quadtree(5, 4, 3, 0.5);
     let tmp = temp_path(&path);
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        write_pyramid(&path, &q, &WriteOptions { force: true }, &mut |s, _, _| {
-            if s == WriteStage::Edges {
-                assert!(tmp.exists(), "writing to the temporary file");
-                panic!("killed");
-            }
-        })
+        write_pyramid(
+            &path,
+            &q,
+            &WriteOptions {
+                force: true,
+                ..Default::default()
+            },
+            &mut |s, _, _| {
+                if s == WriteStage::Edges {
+                    assert!(tmp.exists(), "writing to the temporary file");
+                    panic!("killed");
+                }
+            },
+        )
     }));
     assert!(r.is_err());
     assert_untouched(dir.path(), &path, &before);

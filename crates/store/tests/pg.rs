@@ -128,9 +128,19 @@ fn level_views_are_polygons_and_lines_with_the_crs_srid() {
     let Some(url) = server() else { return };
     let mut p = pyramid_of("valley.tif", Some("valley-breaklines.geojson"));
     p.meta.crs = Some("EPSG:32633".into());
+    let mut c = admin(&url);
+    // Without the option: the edge views only, no triangle table.
     let loc = at(&url, "valley_views");
     write(&loc, &p, true).unwrap();
-    let mut c = admin(&url);
+    let r = c
+        .query_one(
+            "SELECT to_regclass('cdp_valley_views.level_0_triangles') IS NULL,
+                    to_regclass('cdp_valley_views.level_0_edges') IS NOT NULL",
+            &[],
+        )
+        .unwrap();
+    assert!(r.get::<_, bool>(0) && r.get::<_, bool>(1));
+    write_with(&loc, &p, true, true).unwrap();
     for k in 0..p.levels.len() as u32 {
         let r = c
             .query_one(
@@ -350,7 +360,7 @@ fn a_read_only_role_reads_and_cannot_write() {
     ))
     .unwrap();
     let p = common::quadtree(7, 4, 3, 0.5);
-    write(&at(&url, "shared"), &p, true).unwrap();
+    write_with(&at(&url, "shared"), &p, true, true).unwrap();
     let reader = with_password(&url, "reader-pw").replacen("postgres:", "cdp_reader:", 1);
     let s = Store::open_pg(&at(&reader, "shared")).unwrap();
     assert_eq!(s.read_pyramid().unwrap(), p);

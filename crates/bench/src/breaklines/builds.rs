@@ -208,7 +208,10 @@ pub fn time_builds(s: &Sample, runs: usize, dir: &Path) -> Result<Vec<Timed>> {
             cdp_store::write_pyramid(
                 &file,
                 &p,
-                &cdp_store::WriteOptions { force: true },
+                &cdp_store::WriteOptions {
+                    force: true,
+                    ..Default::default()
+                },
                 &mut |_, _, _| {},
             )
             .with_context(|| format!("writing {}", file.display()))?;

@@ -56,7 +56,10 @@ pub fn write(path: &Path, p: &Pyramid) {
     cdp_store::write_pyramid(
         path,
         p,
-        &cdp_store::WriteOptions { force: true },
+        &cdp_store::WriteOptions {
+            force: true,
+            ..Default::default()
+        },
         &mut |_, _, _| {},
     )
     .expect("write the pyramid");

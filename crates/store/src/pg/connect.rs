@@ -141,13 +141,19 @@ impl PgLocation {
         })
     }
 
+    /// The URL of the database, without its password and its parameters: the same for
+    /// every pyramid of one database.
+    pub fn database_url(&self) -> &str {
+        self.shown.split_once('?').map_or(&*self.shown, |(b, _)| b)
+    }
+
     /// The same database with another pyramid.
     pub fn with_pyramid(&self, name: &str) -> Result<PgLocation, StoreError> {
         check_name(name).map_err(|reason| StoreError::BadUrl {
             url: self.shown.clone(),
             reason,
         })?;
-        let base = self.shown.split_once('?').map_or(&*self.shown, |(b, _)| b);
+        let base = self.database_url();
         Ok(PgLocation {
             config: self.config.clone(),
             pyramid: Some(name.to_owned()),

@@ -6,6 +6,5 @@ CREATE INDEX triangle_blocks_window ON {s}.triangle_blocks
 CREATE INDEX edges_window ON {s}.edges
     USING gist (box(point(ax, ay), point(bx, by)), int4range(first_level, last_level, '[]'));
 -- GIS clients' windows on the level views.
-CREATE INDEX triangles_geom ON {s}.triangles USING gist (geom);
 CREATE INDEX edges_geom ON {s}.edges USING gist (geom);
-ANALYZE {s}.point_chunks, {s}.triangle_blocks, {s}.edges, {s}.segments, {s}.footprint, {s}.triangles;
+ANALYZE {s}.point_chunks, {s}.triangle_blocks, {s}.edges, {s}.segments, {s}.footprint;

@@ -11,3 +11,11 @@ mod write;
 pub use connect::{check_name, is_pg_url, PgLocation, MAX_NAME};
 pub use read::list_pyramids;
 pub use write::{srid_of, write_pyramid_pg};
+
+/// The version number of a version schema's name `cdpdata_VERSION`.
+pub fn version_of_schema(schema: &str) -> Option<i64> {
+    schema
+        .strip_prefix("cdpdata_")
+        .filter(|v| !v.is_empty() && v.bytes().all(|c| c.is_ascii_digit()))
+        .and_then(|v| v.parse().ok())
+}

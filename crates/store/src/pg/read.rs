@@ -49,6 +49,7 @@ fn list(client: &mut Client, at: &PgLocation) -> Result<Vec<(String, String)>, S
         .collect())
 }
 
+const LIVE_SCHEMA: &str = "SELECT schema FROM cdp.pyramids WHERE name = $1";
 const BLOCKS_WINDOW: &str = "SELECT first_id, count, mesh FROM {s}.triangle_blocks
      WHERE box(point(min_x, min_y), point(max_x, max_y)) && box(point($1, $2), point($3, $4))
        AND int4range(first_level, last_level, '[]') @> $5::int4";
@@ -142,8 +143,31 @@ impl Reader {
         &self.at
     }
 
+    /// The error of a statement: [`StoreError::VersionGone`] if the version's tables are
+    /// gone (a newer version was published meanwhile, dropping this one).
     fn error(&self, e: postgres::Error) -> StoreError {
-        self.at.error(explain(&e))
+        use postgres::error::SqlState;
+        match e.code() {
+            Some(c) if *c == SqlState::UNDEFINED_TABLE || *c == SqlState::INVALID_SCHEMA_NAME => {
+                StoreError::VersionGone {
+                    url: self.at.to_string(),
+                    schema: self.schema.clone(),
+                }
+            }
+            _ => self.at.error(explain(&e)),
+        }
+    }
+
+    /// The version schema this reader reads (`cdpdata_VERSION`).
+    pub(crate) fn schema(&self) -> &str {
+        &self.schema
+    }
+
+    /// The schema of the live version of the reader's pyramid now (`None`: the pyramid is
+    /// gone from the catalog): one query of the catalog.
+    pub(crate) fn live_schema(&mut self) -> Result<Option<String>, StoreError> {
+        let name = self.at.required_pyramid()?.to_owned();
+        Ok(self.rows(LIVE_SCHEMA, &[&name])?.first().map(|r| r.get(0)))
     }
 
     /// The rows of one of this module's queries (`{s}` standing for the schema).

@@ -56,12 +56,3 @@ CREATE TABLE {s}.footprint(
     point   bigint NOT NULL,
     PRIMARY KEY (line_id, seq)
 );
-
--- For GIS clients (the level views): every triangle once, with its lifetime, as a
--- POLYGON Z (its three corners, counter-clockwise, and the first again).
-CREATE TABLE {s}.triangles(
-    id          bigint PRIMARY KEY,
-    first_level integer NOT NULL,
-    last_level  integer NOT NULL,
-    geom        geometry(PolygonZ, {srid}) NOT NULL
-);

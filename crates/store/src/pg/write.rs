@@ -17,6 +17,10 @@ use postgres::Transaction;
 pub(crate) const CATALOG_SQL: &str = include_str!("catalog.sql");
 const SCHEMA_SQL: &str = include_str!("schema.sql");
 const INDEXES_SQL: &str = include_str!("indexes.sql");
+/// The table of the triangle views (`WriteOptions::triangle_views`), and its index.
+const TRIANGLES_SQL: &str = include_str!("triangles.sql");
+const TRIANGLES_INDEX_SQL: &str = "CREATE INDEX triangles_geom ON {s}.triangles USING gist (geom);
+     ANALYZE {s}.triangles;";
 
 /// How many rows between two progress reports at least.
 const PROGRESS_EVERY: u64 = 1 << 16;
@@ -119,7 +123,10 @@ pub fn write_pyramid_pg(
         .clone();
     copy_points(at, &mut tx, &schema, p, progress)?;
     copy_blocks(at, &mut tx, &schema, p, progress)?;
-    copy_triangles(at, &mut tx, &schema, p, srid, &geometry)?;
+    if opts.triangle_views {
+        tx.batch_execute(&fill(TRIANGLES_SQL)).map_err(e)?;
+        copy_triangles(at, &mut tx, &schema, p, srid, &geometry)?;
+    }
     progress(WriteStage::Edges, 0, p.edges.len() as u64);
     copy_edges(at, &mut tx, &schema, p, srid, &geometry)?;
     copy_small(at, &mut tx, &schema, p)?;
@@ -145,7 +152,10 @@ pub fn write_pyramid_pg(
     )
     .map_err(e)?;
     tx.batch_execute(&fill(INDEXES_SQL)).map_err(e)?;
-    publish(at, &mut tx, &name, &schema, p.levels.len(), opts.force)?;
+    if opts.triangle_views {
+        tx.batch_execute(&fill(TRIANGLES_INDEX_SQL)).map_err(e)?;
+    }
+    publish(at, &mut tx, &name, &schema, p.levels.len(), opts)?;
     tx.commit().map_err(e)?;
     progress(WriteStage::Finish, 1, 1);
     Ok(())
@@ -393,16 +403,18 @@ fn copy_small(
 }
 
 /// Makes `schema` the live version of pyramid `name`: the catalog row (locked, so that
-/// two writers of one name publish one after the other), the level views in `cdp_NAME`,
-/// read access for the roles that read the catalog, and the previous version dropped.
+/// two writers of one name publish one after the other), the level views in `cdp_NAME`
+/// (of the triangles only if `opts.triangle_views`), read access for the roles that read
+/// the catalog, and the previous version dropped.
 fn publish(
     at: &PgLocation,
     tx: &mut Transaction,
     name: &str,
     schema: &str,
     levels: usize,
-    force: bool,
+    opts: &WriteOptions,
 ) -> Result<(), StoreError> {
+    let force = opts.force;
     let pe = |e: postgres::Error| at.error(explain(&e));
     let old: Option<String> = tx
         .query_opt(
@@ -423,21 +435,22 @@ fn publish(
     let views = format!("cdp_{name}");
     let mut ddl = format!("DROP SCHEMA IF EXISTS {views} CASCADE; CREATE SCHEMA {views};");
     for k in 0..levels {
+        if opts.triangle_views {
+            ddl.push_str(&format!(
+                "CREATE VIEW {views}.level_{k}_triangles AS
+                   SELECT id, geom FROM {schema}.triangles
+                   WHERE first_level <= {k} AND last_level >= {k};"
+            ));
+        }
         ddl.push_str(&format!(
-            "CREATE VIEW {views}.level_{k}_triangles AS
-               SELECT id, geom FROM {schema}.triangles
-               WHERE first_level <= {k} AND last_level >= {k};
-             CREATE VIEW {views}.level_{k}_edges AS
+            "CREATE VIEW {views}.level_{k}_edges AS
                SELECT id, kind, line_ids, geom FROM {schema}.edges
                WHERE first_level <= {k} AND last_level >= {k};"
         ));
     }
     if let Some(old) = &old {
         // A name from the catalog, written by `write_pyramid_pg` only: cdpdata_DIGITS.
-        if !old
-            .strip_prefix("cdpdata_")
-            .is_some_and(|v| !v.is_empty() && v.bytes().all(|c| c.is_ascii_digit()))
-        {
+        if super::version_of_schema(old).is_none() {
             return Err(StoreError::Corrupt(format!(
                 "cdp.pyramids: pyramid {name} has the schema {old:?}, not one of cdp's"
             )));
