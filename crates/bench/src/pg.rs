@@ -35,6 +35,9 @@ pub struct Args {
     /// Cold windows per store and setting.
     #[arg(long, default_value_t = 1_000)]
     pub requests: usize,
+    /// Only the windows of the fractal (its pyramids already written by an earlier run).
+    #[arg(long)]
+    pub windows_only: bool,
     /// The longest a window setting runs, in seconds.
     #[arg(long, default_value_t = 10.0)]
     pub seconds: f64,
@@ -108,10 +111,30 @@ fn write_secs(to: &Location, p: &cdp_pyramid::Pyramid, triangle_views: bool) -> 
 
 const MIB: f64 = 1048576.0;
 
+/// The password of `postgresql://USER:PASSWORD@...`, if the URL has one.
+fn password_of(url: &str) -> Option<&str> {
+    let rest = url.split_once("://")?.1;
+    let authority = &rest[..rest.find(['/', '?']).unwrap_or(rest.len())];
+    let (user, _) = authority.rsplit_once('@')?;
+    user.split_once(':').map(|(_, pw)| pw)
+}
+
 pub fn run(a: &Args) -> Result<()> {
     std::fs::create_dir_all(&a.out)?;
     let db = PgLocation::parse(&a.url)?;
+    // The server of the window settings is given the URL without its password (as `cdp
+    // serve` is): it finds the password where libpq would.
+    if let Some(pw) = password_of(&a.url) {
+        if std::env::var_os("PGPASSWORD").is_none() {
+            std::env::set_var("PGPASSWORD", pw);
+        }
+    }
     let mut windows_of = None;
+    if a.windows_only {
+        let case = "fractal_2049";
+        let file = a.out.join(format!("pg_bench_{case}.cdp"));
+        return windows(a, &file, &db.with_pyramid(&format!("bench_{case}"))?);
+    }
     for case in &a.cases {
         let p = pyramid(case, a)?;
         let file = a.out.join(format!("pg_bench_{case}.cdp"));

@@ -29,10 +29,23 @@ fn admin(url: &str) -> Client {
 }
 
 fn write(at: &PgLocation, p: &Pyramid, force: bool) -> Result<(), StoreError> {
+    write_with(at, p, force, false)
+}
+
+/// [`write`], with the triangle views if `triangle_views`.
+fn write_with(
+    at: &PgLocation,
+    p: &Pyramid,
+    force: bool,
+    triangle_views: bool,
+) -> Result<(), StoreError> {
     write_pyramid_to(
         &Location::Pg(Box::new(at.clone())),
         p,
-        &WriteOptions { force },
+        &WriteOptions {
+            force,
+            triangle_views,
+        },
         &mut |_, _, _| {},
     )
 }
