@@ -208,6 +208,21 @@ impl Pool {
     }
 }
 
+impl Drop for Pool {
+    /// Closes the idle stores; those of PostgreSQL on a thread of their own: closing a
+    /// connection blocks (the synchronous client runs its own runtime), which must not
+    /// happen on the async runtime's threads, where the last reference to a pool may go (a
+    /// handler's, after a new version was installed; the server's state at shutdown).
+    fn drop(&mut self) {
+        let idle = std::mem::take(self.idle.get_mut().unwrap_or_else(|e| e.into_inner()));
+        if self.db.is_some() && !idle.is_empty() {
+            let _ = std::thread::Builder::new()
+                .name("cdp-pg-close".into())
+                .spawn(move || drop(idle));
+        }
+    }
+}
+
 /// A `Store` checked out of a pool; it goes back to its pool when dropped. The pool is the
 /// one of the version the store reads, even if a newer version has replaced it since.
 pub struct Lease {
@@ -358,7 +373,12 @@ impl Pyramid {
     pub fn checkout(&self) -> Result<Lease, CheckoutError> {
         let mut last_err = String::new();
         for _ in 0..RETRIES {
-            let pool = self.lock().pool.clone();
+            // A file's current version is its version on disk (a `stat`, an open if it
+            // was replaced); PostgreSQL's is asked of the catalog below.
+            let pool = match self.db {
+                None => self.pool(),
+                Some(_) => self.lock().pool.clone(),
+            };
             if let Some(p) = pool.take() {
                 if self.db.is_none() {
                     return Ok(Lease {

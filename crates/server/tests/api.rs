@@ -52,10 +52,18 @@ async fn lists_and_describes_the_pyramids() {
     let store = Store::open(&sample_file()).unwrap();
     let info = store.info();
     let list = s.get_json("/api/pyramids").await;
+    // The file's version: its device, inode, mtime (ns) and size.
+    let version = {
+        use std::os::unix::fs::MetadataExt;
+        let md = std::fs::metadata(sample_file()).unwrap();
+        let mtime = md.mtime() as i128 * 1_000_000_000 + md.mtime_nsec() as i128;
+        format!("file-{}.{}.{mtime}.{}", md.dev(), md.ino(), md.len())
+    };
     assert_eq!(
         list,
         json!([{
             "name": "valley",
+            "version": version,
             "levels": info.levels.len(),
             "bounds": serde_json::to_value(info.bounds).unwrap(),
             "crs": info.meta.crs,
@@ -68,6 +76,7 @@ async fn lists_and_describes_the_pyramids() {
     let a = s.get("/api/pyramids/valley").await;
     assert_eq!(a.status, 200);
     assert_eq!(a.content_type(), "application/json");
+    assert_eq!(a.headers["x-cdp-version"], version.as_str());
     assert_eq!(
         std::str::from_utf8(&a.body).unwrap(),
         cdp_server::info_json(info)

@@ -155,7 +155,11 @@ async fn replaced_under_concurrent_reads(cache_bytes: u64) {
         versions.dedup();
         versions.sort();
         versions.dedup();
-        assert_eq!(versions.len(), 1, "{versions:?}");
+        assert_eq!(
+            versions.len(),
+            1,
+            "{which:?}: {versions:?} ({old} old, {new} new)"
+        );
         assert!(versions[0].starts_with("file-"), "{versions:?}");
     }
     assert_ne!(
