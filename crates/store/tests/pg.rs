@@ -400,12 +400,23 @@ fn a_store_of_a_replaced_version_fails_clearly_and_a_new_one_reads_the_new_versi
     write(&loc, &p, true).unwrap();
     let old = Store::open_pg(&loc).unwrap();
     assert_eq!(old.read_pyramid().unwrap(), p);
+    let v = old.pg_version().unwrap();
+    assert_eq!(old.pg_live_version().unwrap(), Some(v));
     write(&loc, &q, true).unwrap();
+    // The old store still reads its version's number, and sees a newer one live.
+    assert_eq!(old.pg_version(), Some(v));
+    let live = old.pg_live_version().unwrap().unwrap();
+    assert!(live > v, "{live} after {v}");
     let e = old.level_window(0, None).unwrap_err();
+    assert!(matches!(e, StoreError::VersionGone { .. }), "{e:?}");
     let m = message(e, &password(&url));
     assert!(
-        m.contains("pyramid=swapped") && m.contains("does not exist"),
+        m.contains("pyramid=swapped")
+            && m.contains(&format!("cdpdata_{v}"))
+            && m.contains("replaced by a newer one"),
         "{m}"
     );
-    assert_eq!(Store::open_pg(&loc).unwrap().read_pyramid().unwrap(), q);
+    let new = Store::open_pg(&loc).unwrap();
+    assert_eq!(new.pg_version(), Some(live));
+    assert_eq!(new.read_pyramid().unwrap(), q);
 }
