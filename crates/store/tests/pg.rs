@@ -29,10 +29,23 @@ fn admin(url: &str) -> Client {
 }
 
 fn write(at: &PgLocation, p: &Pyramid, force: bool) -> Result<(), StoreError> {
+    write_with(at, p, force, false)
+}
+
+/// [`write`], with the triangle views if `triangle_views`.
+fn write_with(
+    at: &PgLocation,
+    p: &Pyramid,
+    force: bool,
+    triangle_views: bool,
+) -> Result<(), StoreError> {
     write_pyramid_to(
         &Location::Pg(Box::new(at.clone())),
         p,
-        &WriteOptions { force },
+        &WriteOptions {
+            force,
+            triangle_views,
+        },
         &mut |_, _, _| {},
     )
 }
@@ -128,9 +141,19 @@ fn level_views_are_polygons_and_lines_with_the_crs_srid() {
     let Some(url) = server() else { return };
     let mut p = pyramid_of("valley.tif", Some("valley-breaklines.geojson"));
     p.meta.crs = Some("EPSG:32633".into());
+    let mut c = admin(&url);
+    // Without the option: the edge views only, no triangle table.
     let loc = at(&url, "valley_views");
     write(&loc, &p, true).unwrap();
-    let mut c = admin(&url);
+    let r = c
+        .query_one(
+            "SELECT to_regclass('cdp_valley_views.level_0_triangles') IS NULL,
+                    to_regclass('cdp_valley_views.level_0_edges') IS NOT NULL",
+            &[],
+        )
+        .unwrap();
+    assert!(r.get::<_, bool>(0) && r.get::<_, bool>(1));
+    write_with(&loc, &p, true, true).unwrap();
     for k in 0..p.levels.len() as u32 {
         let r = c
             .query_one(
@@ -350,7 +373,7 @@ fn a_read_only_role_reads_and_cannot_write() {
     ))
     .unwrap();
     let p = common::quadtree(7, 4, 3, 0.5);
-    write(&at(&url, "shared"), &p, true).unwrap();
+    write_with(&at(&url, "shared"), &p, true, true).unwrap();
     let reader = with_password(&url, "reader-pw").replacen("postgres:", "cdp_reader:", 1);
     let s = Store::open_pg(&at(&reader, "shared")).unwrap();
     assert_eq!(s.read_pyramid().unwrap(), p);
@@ -377,12 +400,23 @@ fn a_store_of_a_replaced_version_fails_clearly_and_a_new_one_reads_the_new_versi
     write(&loc, &p, true).unwrap();
     let old = Store::open_pg(&loc).unwrap();
     assert_eq!(old.read_pyramid().unwrap(), p);
+    let v = old.pg_version().unwrap();
+    assert_eq!(old.pg_live_version().unwrap(), Some(v));
     write(&loc, &q, true).unwrap();
+    // The old store still reads its version's number, and sees a newer one live.
+    assert_eq!(old.pg_version(), Some(v));
+    let live = old.pg_live_version().unwrap().unwrap();
+    assert!(live > v, "{live} after {v}");
     let e = old.level_window(0, None).unwrap_err();
+    assert!(matches!(e, StoreError::VersionGone { .. }), "{e:?}");
     let m = message(e, &password(&url));
     assert!(
-        m.contains("pyramid=swapped") && m.contains("does not exist"),
+        m.contains("pyramid=swapped")
+            && m.contains(&format!("cdpdata_{v}"))
+            && m.contains("replaced by a newer one"),
         "{m}"
     );
-    assert_eq!(Store::open_pg(&loc).unwrap().read_pyramid().unwrap(), q);
+    let new = Store::open_pg(&loc).unwrap();
+    assert_eq!(new.pg_version(), Some(live));
+    assert_eq!(new.read_pyramid().unwrap(), q);
 }
