@@ -80,7 +80,7 @@ fi
 "${pip[@]}" install --disable-pip-version-check --only-binary=:all: -r "$req"
 
 satisfied || die "the requirements are still not satisfied in $venv after pip install"
-"$vpy" -c 'import numpy, pydelatin, distributed, bokeh' ||
-    die "importing numpy, pydelatin, distributed and bokeh failed in $venv"
+"$vpy" -c 'import numpy, pydelatin, distributed, bokeh, quantized_mesh_tile' ||
+    die "importing numpy, pydelatin, distributed, bokeh and quantized_mesh_tile failed in $venv"
 echo "setup-python: ready"
 echo "$vpy"

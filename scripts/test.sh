@@ -33,6 +33,15 @@ if ! command -v ogrinfo >/dev/null || ! /usr/bin/python3 -c "import osgeo_utils.
   as_root apt-get install -y -qq gdal-bin python3-gdal >/dev/null
 fi
 
+# PROJ's cs2cs (Debian proj-bin): the independent reprojection of the Cesium terrain test
+# (crates/cli/tests/terrain.rs).
+if ! command -v cs2cs >/dev/null; then
+  echo "test: installing Debian's proj-bin" >&2
+  export DEBIAN_FRONTEND=noninteractive
+  as_root apt-get update -qq
+  as_root apt-get install -y -qq proj-bin >/dev/null
+fi
+
 # A throwaway PostgreSQL + PostGIS cluster for the PostgreSQL tests (CDP_TEST_PG_URL),
 # installed from Debian's packages if missing, removed when the tests end.
 exec scripts/with-pg.sh cargo test --workspace --release "$@"

@@ -18,6 +18,7 @@ mod info;
 mod landxml;
 mod list;
 mod serve;
+mod tiles;
 mod validate;
 
 use clap::{Parser, Subcommand};
@@ -45,6 +46,7 @@ Examples:
   cdp validate jacksboro.cdp
   cdp fidelity valley.cdp --breaklines data/valley-breaklines.geojson
   cdp serve valley.cdp                            # HTTP API and viewer on 127.0.0.1:8080
+  cdp tiles valley.cdp -o valley-terrain/         # Cesium terrain for static hosting
   cdp build data/valley.tif -o 'postgresql://me@db:5432/gis?pyramid=valley'
   cdp info 'postgresql://me@db:5432/gis?pyramid=valley'
   cdp list postgresql://me@db:5432/gis            # the pyramids of a database
@@ -70,6 +72,7 @@ enum Command {
     Fidelity(fidelity::FidelityArgs),
     List(list::ListArgs),
     Serve(serve::ServeArgs),
+    Tiles(tiles::TilesArgs),
 }
 
 fn main() -> ExitCode {
@@ -83,6 +86,7 @@ fn main() -> ExitCode {
         Command::Fidelity(a) => fidelity::run(a),
         Command::List(a) => list::run(a),
         Command::Serve(a) => serve::run(a),
+        Command::Tiles(a) => tiles::run(a),
     };
     match result {
         Ok(code) => code,

@@ -8,7 +8,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Serve pyramid files over HTTP, read-only: windows of levels (JSON or binary), heights,
-/// the level for a screen resolution, a triangle's children, and the web viewer.
+/// the level for a screen resolution, a triangle's children, Cesium terrain tiles
+/// (quantized-mesh-1.0) and the web viewer.
 ///
 /// Each file is served under its file stem (`valley.cdp` as `valley`). Answers come from
 /// the file through its R*Trees; a file replaced on disk (rebuilt with `cdp build --force`)
@@ -22,6 +23,8 @@ Routes (docs/API.md; the OpenAPI description at /openapi.json):
   GET /api/pyramids/{name}/height?x=X&y=Y&level=K
   GET /api/pyramids/{name}/level-for?bbox=...&width=PIXELS[&tolerance=PIXELS]
   GET /api/pyramids/{name}/triangles/{id}/children
+  GET /tiles/{name}/layer.json                                Cesium terrain (quantized-mesh)
+  GET /tiles/{name}/{z}/{x}/{y}.terrain                       (the pyramid needs a CRS)
   GET /  and  /static/*                                      the web viewer
 
 Examples:

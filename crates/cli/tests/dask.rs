@@ -9,17 +9,6 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// The repository's Python environment (scripts/setup-python.sh installs Dask into it).
-fn venv_python() -> PathBuf {
-    let py = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python");
-    assert!(
-        py.exists(),
-        "{} is missing: run scripts/setup-python.sh",
-        py.display()
-    );
-    py
-}
-
 /// A test-only stand-in for `cdp` on the workers (the driver's `--cdp`): it appends
 /// `STEP WORKER_PID` to $HOOK_DIR/log for every step (the worker process is the script's
 /// parent), then runs the real cdp ($CDP_REAL), except for the step $HOOK_STEP, where

@@ -4,44 +4,12 @@
 mod common;
 
 use common::*;
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::TcpStream;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 
-/// Kills the server when the test ends, passed or not.
-struct Server(Child);
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-/// GET `path` from `addr` (HTTP/1.1, connection closed after): status and body.
+/// GET `path` from `addr`: status and body.
 fn get(addr: &str, path: &str) -> (u16, Vec<u8>) {
-    let mut s = TcpStream::connect(addr).unwrap();
-    write!(
-        s,
-        "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
-    )
-    .unwrap();
-    let mut answer = Vec::new();
-    s.read_to_end(&mut answer).unwrap();
-    let end = answer
-        .windows(4)
-        .position(|w| w == b"\r\n\r\n")
-        .expect("an HTTP head");
-    let head = String::from_utf8_lossy(&answer[..end]).to_string();
-    assert!(
-        !head
-            .to_ascii_lowercase()
-            .contains("transfer-encoding: chunked"),
-        "{head}"
-    );
-    let status = head.split_whitespace().nth(1).unwrap().parse().unwrap();
-    (status, answer[end + 4..].to_vec())
+    let (status, _, body) = http_get(addr, path, &[]);
+    (status, body)
 }
 
 /// Every file below `dir`, as paths relative to it.
@@ -75,26 +43,10 @@ fn installed_cdp_serves_the_viewer_from_an_empty_directory() {
         s(&file),
     ]));
 
-    let child = Command::new(&cdp_bin)
-        .args(["serve", s(&file), "--addr", "127.0.0.1:0"])
-        .current_dir(&empty)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut server = Server(child);
-    let mut lines = BufReader::new(server.0.stderr.take().unwrap()).lines();
-    let addr = loop {
-        let line = lines
-            .next()
-            .expect("cdp serve says where the viewer is")
-            .unwrap();
-        if let Some(rest) = line.strip_prefix("web viewer at http://") {
-            break rest.trim_end_matches('/').to_string();
-        }
+    let (_server, addr, before) = start_serve(&cdp_bin, &[&file], &empty);
+    for line in before {
         assert!(!line.contains("web viewer from"), "{line}");
-    };
+    }
     assert!(std::fs::read_dir(&empty).unwrap().next().is_none());
 
     let web = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../web");

@@ -31,6 +31,8 @@ pub(crate) fn router(state: Arc<Shared>) -> Router {
             "/api/pyramids/{name}/triangles/{id}/children",
             get(children),
         )
+        .route("/tiles/{name}/layer.json", get(crate::terrain::layer_json))
+        .route("/tiles/{name}/{z}/{x}/{file}", get(crate::terrain::tile))
         .route("/openapi.json", get(openapi))
         .route("/", get(index))
         .route("/static/{*path}", get(static_file))
@@ -84,7 +86,7 @@ fn json_value(v: Value) -> Response {
     json_response(serde_json::to_vec(&v).expect("serializable"))
 }
 
-fn path_error(e: PathRejection) -> ApiError {
+pub(crate) fn path_error(e: PathRejection) -> ApiError {
     ApiError::bad_request(format!("bad path: {}", e.body_text()))
 }
 
@@ -93,7 +95,7 @@ fn query_error(e: QueryRejection) -> ApiError {
 }
 
 /// Runs `f` on a blocking thread, at most `query_threads` at once; a panic becomes a 500.
-async fn blocking<F>(state: &Shared, f: F) -> Response
+pub(crate) async fn blocking<F>(state: &Shared, f: F) -> Response
 where
     F: FnOnce() -> Result<Response, ApiError> + Send + 'static,
 {
@@ -103,7 +105,7 @@ where
 }
 
 /// [`blocking`] for a value other than a response; an error is its answer.
-async fn blocking_value<T, F>(state: &Shared, f: F) -> Result<T, Response>
+pub(crate) async fn blocking_value<T, F>(state: &Shared, f: F) -> Result<T, Response>
 where
     T: Send + 'static,
     F: FnOnce() -> Result<T, ApiError> + Send + 'static,
@@ -119,7 +121,7 @@ where
     }
 }
 
-fn find(state: &Shared, name: &str) -> Result<Arc<PyramidFile>, ApiError> {
+pub(crate) fn find(state: &Shared, name: &str) -> Result<Arc<PyramidFile>, ApiError> {
     state.pyramids.get(name).cloned().ok_or_else(|| {
         let known: Vec<&str> = state.pyramids.keys().map(String::as_str).collect();
         ApiError::not_found(format!(
@@ -133,7 +135,7 @@ fn find(state: &Shared, name: &str) -> Result<Arc<PyramidFile>, ApiError> {
     })
 }
 
-fn checkout(file: &PyramidFile) -> Result<Lease, ApiError> {
+pub(crate) fn checkout(file: &PyramidFile) -> Result<Lease, ApiError> {
     file.checkout().map_err(|e| match e {
         CheckoutError::Unavailable(msg) => {
             ApiError::new(StatusCode::SERVICE_UNAVAILABLE, msg).with("pyramid", file.name.clone())
@@ -141,7 +143,7 @@ fn checkout(file: &PyramidFile) -> Result<Lease, ApiError> {
     })
 }
 
-fn store_error(e: StoreError) -> ApiError {
+pub(crate) fn store_error(e: StoreError) -> ApiError {
     match e {
         StoreError::NoSuchLevel { .. }
         | StoreError::InvalidWindow(_)

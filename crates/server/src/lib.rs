@@ -15,6 +15,7 @@ pub mod cache;
 pub mod encode;
 pub mod info;
 pub mod pool;
+mod terrain;
 pub mod web;
 
 use axum::http::StatusCode;
@@ -85,6 +86,7 @@ pub(crate) struct Shared {
     pub web_dir: Option<PathBuf>,
     pub queries: tokio::sync::Semaphore,
     pub cache: Option<cache::BodyCache>,
+    pub terrains: terrain::Terrains,
 }
 
 /// A server ready to be bound: the router and what it serves.
@@ -167,6 +169,7 @@ impl App {
             web_dir: config.web_dir.clone(),
             queries: tokio::sync::Semaphore::new(config.query_threads.max(1)),
             cache: cache::BodyCache::new(config.cache_bytes),
+            terrains: terrain::Terrains::default(),
         });
         Ok(App {
             router: api::router(state.clone()),

@@ -294,6 +294,8 @@ async fn openapi_describes_every_route() {
         "/openapi.json",
         "/",
         "/static/{path}",
+        "/tiles/{name}/layer.json",
+        "/tiles/{name}/{z}/{x}/{y}.terrain",
     ] {
         assert!(paths[p]["get"]["responses"]["200"].is_object(), "{p}");
     }

@@ -324,3 +324,81 @@ pub fn assert_same_area(covered: &[f64]) {
         assert!((a - last).abs() <= 1e-6 * last, "{covered:?}");
     }
 }
+
+/// The repository's Python environment (scripts/setup-python.sh installs Dask and the
+/// quantized-mesh decoder into it).
+pub fn venv_python() -> PathBuf {
+    let py = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python");
+    assert!(
+        py.exists(),
+        "{} is missing: run scripts/setup-python.sh",
+        py.display()
+    );
+    py
+}
+
+/// Kills a started `cdp serve` when the test ends, passed or not.
+pub struct Server(pub std::process::Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts `BIN serve FILES --addr 127.0.0.1:0` in `dir`: the server, its address (from the
+/// line `web viewer at http://...`) and the lines it printed before that one.
+pub fn start_serve(bin: &Path, files: &[&Path], dir: &Path) -> (Server, String, Vec<String>) {
+    use std::io::BufRead;
+    let mut args = vec!["serve"];
+    args.extend(files.iter().map(|f| s(f)));
+    args.extend(["--addr", "127.0.0.1:0"]);
+    let child = Command::new(bin)
+        .args(&args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut server = Server(child);
+    let mut lines = std::io::BufReader::new(server.0.stderr.take().unwrap()).lines();
+    let mut before = Vec::new();
+    loop {
+        let line = lines
+            .next()
+            .expect("cdp serve says where the viewer is")
+            .unwrap();
+        if let Some(rest) = line.strip_prefix("web viewer at http://") {
+            return (server, rest.trim_end_matches('/').to_string(), before);
+        }
+        before.push(line);
+    }
+}
+
+/// GET `path` from `addr` with extra `headers` (HTTP/1.1, connection closed after): status,
+/// head (lower case) and body. The answer is never chunked.
+pub fn http_get(addr: &str, path: &str, headers: &[(&str, &str)]) -> (u16, String, Vec<u8>) {
+    use std::io::Read;
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    let extra: String = headers
+        .iter()
+        .map(|(k, v)| format!("{k}: {v}\r\n"))
+        .collect();
+    write!(
+        s,
+        "GET {path} HTTP/1.1\r\nHost: {addr}\r\n{extra}Connection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut answer = Vec::new();
+    s.read_to_end(&mut answer).unwrap();
+    let end = answer
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .expect("an HTTP head");
+    let head = String::from_utf8_lossy(&answer[..end]).to_ascii_lowercase();
+    assert!(!head.contains("transfer-encoding: chunked"), "{head}");
+    let status = head.split_whitespace().nth(1).unwrap().parse().unwrap();
+    (status, head, answer[end + 4..].to_vec())
+}

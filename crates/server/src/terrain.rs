@@ -1,0 +1,215 @@
+//! The Cesium terrain routes: `GET /tiles/{name}/layer.json` and
+//! `GET /tiles/{name}/{z}/{x}/{y}.terrain` (quantized-mesh-1.0, `cdp-terrain`).
+//!
+//! A tile has the `octvertexnormals` extension when the request's `Accept` names it
+//! (`application/vnd.quantized-mesh;extensions=octvertexnormals`, as `CesiumTerrainProvider`
+//! sends it with `requestVertexNormals`), and is gzipped when `Accept-Encoding` allows gzip.
+//! A pyramid without a CRS (or with one that does not reproject) is refused with 422 on
+//! both routes. The [`Terrain`] of each file version is made once and kept.
+
+use crate::api::{blocking, checkout, find, path_error, store_error};
+use crate::pool::Pool;
+use crate::{ApiError, Shared};
+use axum::body::Body;
+use axum::extract::rejection::PathRejection;
+use axum::extract::{Path, State};
+use axum::http::{header, HeaderMap, StatusCode};
+use axum::response::{IntoResponse, Response};
+use cdp_terrain::{Encoding, Terrain, TerrainError};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+/// A file version's terrain, or why it has none.
+type Made = Arc<Result<Terrain, String>>;
+
+/// The [`Terrain`] of the current version of each served file, with that version's
+/// generation.
+#[derive(Default)]
+pub(crate) struct Terrains {
+    by_name: Mutex<HashMap<String, (u64, Made)>>,
+}
+
+impl Terrains {
+    /// The terrain of pyramid `name` as read from `pool`'s version of its file.
+    fn get(&self, name: &str, pool: &Pool) -> Made {
+        let mut m = self.by_name.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((generation, t)) = m.get(name) {
+            if *generation == pool.generation {
+                return t.clone();
+            }
+        }
+        let t = Arc::new(Terrain::new(name, &pool.info).map_err(|e| e.to_string()));
+        m.insert(name.to_string(), (pool.generation, t.clone()));
+        t
+    }
+}
+
+fn terrain_error(e: TerrainError) -> ApiError {
+    match e {
+        TerrainError::NoSuchTile { .. } => ApiError::not_found(e.to_string()),
+        TerrainError::Store(e) => store_error(e),
+        e => ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, e.to_string()),
+    }
+}
+
+/// Whether the `Accept` header asks for the `octvertexnormals` extension.
+fn wants_normals(h: &HeaderMap) -> bool {
+    h.get_all(header::ACCEPT)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .flat_map(|m| m.split(';').skip(1))
+        .filter_map(|p| p.trim().strip_prefix("extensions="))
+        .any(|list| list.split('-').any(|e| e.trim() == "octvertexnormals"))
+}
+
+/// Whether `Accept-Encoding` allows gzip (named without `q=0`).
+fn accepts_gzip(h: &HeaderMap) -> bool {
+    h.get_all(header::ACCEPT_ENCODING)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .any(|c| {
+            let mut parts = c.split(';').map(str::trim);
+            matches!(parts.next(), Some(e) if e.eq_ignore_ascii_case("gzip") || e == "*")
+                && !parts.any(|p| {
+                    p.strip_prefix("q=")
+                        .and_then(|q| q.parse::<f64>().ok())
+                        .is_some_and(|q| q == 0.0)
+                })
+        })
+}
+
+fn with_terrain<T>(
+    state: &Shared,
+    name: &str,
+    f: impl FnOnce(&Terrain, &cdp_store::Store) -> Result<T, ApiError>,
+) -> Result<T, ApiError> {
+    let file = find(state, name)?;
+    let lease = checkout(&file)?;
+    let terrain = state.terrains.get(name, lease.pool());
+    let terrain = terrain
+        .as_ref()
+        .as_ref()
+        .map_err(|e| ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, e.clone()))?;
+    f(terrain, lease.store())
+}
+
+pub(crate) async fn layer_json(
+    State(state): State<Arc<Shared>>,
+    p: Result<Path<String>, PathRejection>,
+) -> Response {
+    let name = match p {
+        Ok(Path(n)) => n,
+        Err(e) => return path_error(e).into_response(),
+    };
+    let st = state.clone();
+    blocking(&state, move || {
+        let body = with_terrain(&st, &name, |t, _| Ok(t.layer_json(&name)))?;
+        Ok(Response::builder()
+            .header(header::CONTENT_TYPE, "application/json")
+            .header(header::ACCESS_CONTROL_ALLOW_ORIGIN, "*")
+            .body(Body::from(serde_json::to_vec(&body).expect("serializable")))
+            .expect("valid response"))
+    })
+    .await
+}
+
+fn parse_tile(z: &str, x: &str, file: &str) -> Result<(u32, u32, u32), ApiError> {
+    let bad = |what: &str, s: &str| {
+        ApiError::bad_request(format!(
+            "{what} is {s:?}, not a tile number (the route is /tiles/NAME/Z/X/Y.terrain)"
+        ))
+    };
+    let y = file.strip_suffix(".terrain").ok_or_else(|| {
+        ApiError::not_found(format!(
+            "no such tile file {file:?}: tiles are Y.terrain (the route is /tiles/NAME/Z/X/Y.terrain)"
+        ))
+    })?;
+    Ok((
+        z.parse().map_err(|_| bad("z", z))?,
+        x.parse().map_err(|_| bad("x", x))?,
+        y.parse().map_err(|_| bad("y", y))?,
+    ))
+}
+
+pub(crate) async fn tile(
+    State(state): State<Arc<Shared>>,
+    p: Result<Path<(String, String, String, String)>, PathRejection>,
+    h: HeaderMap,
+) -> Response {
+    let (name, z, x, file) = match p {
+        Ok(Path(v)) => v,
+        Err(e) => return path_error(e).into_response(),
+    };
+    let (z, x, y) = match parse_tile(&z, &x, &file) {
+        Ok(v) => v,
+        Err(e) => return e.into_response(),
+    };
+    let how = Encoding {
+        normals: wants_normals(&h),
+        gzip: accepts_gzip(&h),
+    };
+    let st = state.clone();
+    blocking(&state, move || {
+        let body = with_terrain(&st, &name, |t, store| {
+            let id = t.tile_id(z, x, y).map_err(terrain_error)?;
+            t.tile(store, id, how).map_err(terrain_error)
+        })?;
+        let mut r = Response::builder()
+            .header(
+                header::CONTENT_TYPE,
+                if how.normals {
+                    "application/vnd.quantized-mesh;extensions=octvertexnormals"
+                } else {
+                    "application/vnd.quantized-mesh"
+                },
+            )
+            .header(header::ACCESS_CONTROL_ALLOW_ORIGIN, "*")
+            .header(header::VARY, "Accept, Accept-Encoding");
+        if how.gzip {
+            r = r.header(header::CONTENT_ENCODING, "gzip");
+        }
+        Ok(r.body(Body::from(body)).expect("valid response"))
+    })
+    .await
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use axum::http::HeaderValue;
+
+    fn headers(pairs: &[(header::HeaderName, &str)]) -> HeaderMap {
+        let mut h = HeaderMap::new();
+        for (k, v) in pairs {
+            h.append(k.clone(), HeaderValue::from_str(v).unwrap());
+        }
+        h
+    }
+
+    #[test]
+    fn normals_when_the_accept_header_names_them() {
+        let cesium = "application/vnd.quantized-mesh;extensions=octvertexnormals-watermask,application/octet-stream;q=0.9,*/*;q=0.01";
+        assert!(wants_normals(&headers(&[(header::ACCEPT, cesium)])));
+        let plain = "application/vnd.quantized-mesh,application/octet-stream;q=0.9";
+        assert!(!wants_normals(&headers(&[(header::ACCEPT, plain)])));
+        let other = "application/vnd.quantized-mesh;extensions=watermask";
+        assert!(!wants_normals(&headers(&[(header::ACCEPT, other)])));
+        assert!(!wants_normals(&HeaderMap::new()));
+    }
+
+    #[test]
+    fn gzip_when_accept_encoding_allows_it() {
+        assert!(accepts_gzip(&headers(&[(
+            header::ACCEPT_ENCODING,
+            "gzip, deflate, br"
+        )])));
+        assert!(!accepts_gzip(&headers(&[(
+            header::ACCEPT_ENCODING,
+            "gzip;q=0, br"
+        )])));
+        assert!(!accepts_gzip(&headers(&[(header::ACCEPT_ENCODING, "br")])));
+        assert!(!accepts_gzip(&HeaderMap::new()));
+    }
+}
