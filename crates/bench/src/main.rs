@@ -12,6 +12,7 @@ mod measure;
 mod peers;
 mod pyramid;
 mod serve;
+mod terrain;
 mod tiles;
 
 use anyhow::Result;
@@ -100,6 +101,9 @@ enum Command {
     Dask(dask::Args),
     /// The HTTP server under load: ~10,000-triangle windows at 1, 16 and 64 clients, cold (every window new) and warm (64 hot windows, cached), against the same queries on the store.
     Serve(serve::ServeArgs),
+    /// Cesium terrain: tiles per second served cold and warm (every tile of the set, 16
+    /// clients), and the time of `cdp tiles` on the same pyramid (default the 2049² fractal).
+    Terrain(terrain::TerrainArgs),
     /// One pyramid run in this process (used by `pyramid`).
     #[command(hide = true)]
     OnePyramid {
@@ -170,6 +174,7 @@ fn main() -> Result<()> {
             docs,
         }),
         Command::Serve(a) => serve::run(&a),
+        Command::Terrain(a) => terrain::run(&a),
         Command::Tiles(a) => tiles::run(&a),
         Command::Dask(a) => dask::run(&a),
         Command::OnePyramid {

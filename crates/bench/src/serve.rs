@@ -382,19 +382,25 @@ async fn http(
     ))
 }
 
+/// `file` served as "bench", whatever it is called, through a symbolic link (a copy
+/// elsewhere) in a temporary directory, so that the request paths are the same for every
+/// file: the directory (keep it while serving) and the link.
+pub(crate) fn served_as_bench(file: &Path) -> Result<(tempfile::TempDir, PathBuf)> {
+    let dir = tempfile::tempdir()?;
+    let served = dir.path().join("bench.cdp");
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(std::fs::canonicalize(file)?, &served)?;
+    #[cfg(not(unix))]
+    std::fs::copy(file, &served)?;
+    Ok((dir, served))
+}
+
 pub fn run(a: &ServeArgs) -> Result<()> {
     let file = pick_file(a)?;
     let store = Store::open(&file).with_context(|| format!("cannot open {}", file.display()))?;
     let wins = windows(&store, a.triangles)?;
     let level = wins.level;
-    // Served as "bench", whatever the file is called, through a symbolic link (a copy
-    // elsewhere), so that the request paths are the same for every file.
-    let dir = tempfile::tempdir()?;
-    let served = dir.path().join("bench.cdp");
-    #[cfg(unix)]
-    std::os::unix::fs::symlink(std::fs::canonicalize(&file)?, &served)?;
-    #[cfg(not(unix))]
-    std::fs::copy(&file, &served)?;
+    let (_dir, served) = served_as_bench(&file)?;
 
     // Warm the page cache, then the baseline.
     direct(&store, &wins, a, false)?;
