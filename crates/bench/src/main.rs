@@ -13,6 +13,7 @@ mod peers;
 mod pg;
 mod pyramid;
 mod serve;
+mod terrain;
 mod tiles;
 
 use anyhow::Result;
@@ -104,6 +105,9 @@ enum Command {
     /// A pyramid in PostgreSQL against its SQLite file (issue 16): write times and sizes of
     /// the fractal and jacksboro, cold windows direct and with 64 clients through the server.
     Pg(pg::Args),
+    /// Cesium terrain: tiles per second served cold and warm (every tile of the set, 16
+    /// clients), and the time of `cdp tiles` on the same pyramid (default the 2049² fractal).
+    Terrain(terrain::TerrainArgs),
     /// One pyramid run in this process (used by `pyramid`).
     #[command(hide = true)]
     OnePyramid {
@@ -174,6 +178,7 @@ fn main() -> Result<()> {
             docs,
         }),
         Command::Serve(a) => serve::run(&a),
+        Command::Terrain(a) => terrain::run(&a),
         Command::Tiles(a) => tiles::run(&a),
         Command::Dask(a) => dask::run(&a),
         Command::Pg(a) => pg::run(&a),

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 
 /// Serve pyramid files and PostgreSQL pyramids over HTTP, read-only: windows of levels
 /// (JSON or binary), heights, the level for a screen resolution, a triangle's children,
-/// and the web viewer.
+/// Cesium terrain tiles (quantized-mesh-1.0) and the web viewer.
 ///
 /// Each file is served under its file stem (`valley.cdp` as `valley`), each
 /// `postgresql://USER@HOST:PORT/DB?pyramid=NAME` under its pyramid name (the password as
@@ -26,6 +26,8 @@ Routes (docs/API.md; the OpenAPI description at /openapi.json):
   GET /api/pyramids/{name}/height?x=X&y=Y&level=K
   GET /api/pyramids/{name}/level-for?bbox=...&width=PIXELS[&tolerance=PIXELS]
   GET /api/pyramids/{name}/triangles/{id}/children
+  GET /tiles/{name}/layer.json                                Cesium terrain (quantized-mesh)
+  GET /tiles/{name}/{z}/{x}/{y}.terrain                       (the pyramid needs a CRS)
   GET /  and  /static/*                                      the web viewer
 
 Examples:
