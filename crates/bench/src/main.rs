@@ -6,6 +6,7 @@
 
 mod breaklines;
 mod dask;
+mod footprint;
 mod fractal;
 mod kernel;
 mod measure;
@@ -98,6 +99,10 @@ enum Command {
     /// 1 and 2 workers against the local build with the same tiling on 1 and 2 threads; the
     /// engine's overhead per task.
     Dask(dask::Args),
+    /// Footprints (issue 13): jacksboro with no-data regions, its outline against the convex
+    /// hull and the filled grid (no-data area covered, vertices, build time); the LAZ sample
+    /// with --max-edge against its hull.
+    Footprint(footprint::Args),
     /// The HTTP server under load: ~10,000-triangle windows at 1, 16 and 64 clients, cold (every window new) and warm (64 hot windows, cached), against the same queries on the store.
     Serve(serve::ServeArgs),
     /// One pyramid run in this process (used by `pyramid`).
@@ -172,6 +177,7 @@ fn main() -> Result<()> {
         Command::Serve(a) => serve::run(&a),
         Command::Tiles(a) => tiles::run(&a),
         Command::Dask(a) => dask::run(&a),
+        Command::Footprint(a) => footprint::run(&a),
         Command::OnePyramid {
             input,
             levels,

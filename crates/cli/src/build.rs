@@ -78,6 +78,15 @@ pub struct BuildArgs {
     #[arg(long, value_enum, default_value_t = FootprintArg::Outline, value_name = "outline|hull")]
     pub footprint: FootprintArg,
 
+    /// Scattered points (LAS/LAZ, XYZ): bound the surface by their concave outline instead
+    /// of their convex hull — the Delaunay triangulation less the boundary triangles whose
+    /// edge on the boundary is longer than LENGTH (longest first, never pinching the outline
+    /// at a point; docs/FORMAT.md). The outline runs through data points, kept as a
+    /// constraint ring at every level; no point is dropped. Not for grids (their footprint
+    /// is the outline of the valid cells).
+    #[arg(long, value_name = "LENGTH")]
+    pub max_edge: Option<f64>,
+
     /// Keep only the surface inside these polygons (GeoJSON or Shapefile Polygon and
     /// MultiPolygon features, with holes): the footprint is the grid's outline (or the
     /// points' convex hull) intersected with them, its boundary kept as constraint rings at
@@ -90,6 +99,16 @@ pub struct BuildArgs {
     /// --clip). Repeatable.
     #[arg(long, value_name = "POLYGONS")]
     pub erase: Vec<PathBuf>,
+
+    /// Flat water: inside these polygons (GeoJSON or Shapefile, as --clip; holes are
+    /// islands) the surface is flat at the polygon's height, taken from its attribute
+    /// `elevation`, `height` or `z`, or from its Z coordinates when all are equal (all that
+    /// are given must agree). The data points inside or on a polygon take its height (they
+    /// are the data points there, for E ≤ ε), and its rings are constraint rings at every
+    /// level. Each polygon must lie in the surface (after --clip and --erase) and not overlap
+    /// another. Repeatable. See docs/FORMAT.md.
+    #[arg(long, value_name = "POLYGONS")]
+    pub replace: Vec<PathBuf>,
 
     /// Breaklines (rivers, ridges, shores) to keep at every level: GeoJSON (LineString,
     /// MultiLineString; Polygon and MultiPolygon rings as closed lines) or ESRI Shapefile,
@@ -569,8 +588,10 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         &crate::footprint::FootprintInput {
             input: &a.input,
             outline: a.footprint == FootprintArg::Outline,
+            max_edge: a.max_edge,
             clip: &a.clip,
             erase: &a.erase,
+            replace: &a.replace,
         },
         &mut cloud,
         &mut |line| {
@@ -606,6 +627,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             .iter()
             .chain(&a.clip)
             .chain(&a.erase)
+            .chain(&a.replace)
             .map(|p| p.display().to_string()),
     );
     let names = |files: &[PathBuf]| -> Vec<String> {
@@ -626,8 +648,10 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         "river_tolerance": a.river_tolerance,
         "tile_size": a.tile_size,
         "footprint": format!("{:?}", a.footprint).to_lowercase(),
+        "max_edge": a.max_edge,
         "clip": names(&a.clip),
         "erase": names(&a.erase),
+        "replace": names(&a.replace),
         "generator": format!("cdp {}", env!("CARGO_PKG_VERSION")),
     });
     let opts = BuildOptions {
@@ -653,7 +677,8 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         line_tolerance: a.line_tolerance,
         river_tolerance: a.river_tolerance,
         grid: cloud.grid,
-        footprint,
+        footprint: footprint.rings,
+        flat: footprint.flat,
     };
     let points = std::mem::take(&mut cloud.points);
     let pyramid = {
@@ -732,6 +757,9 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         )?;
         if let Some(f) = format::footprint_line(info) {
             writeln!(w, "footprint: {f}")?;
+        }
+        if let Some(f) = format::flat_line(info) {
+            writeln!(w, "replace: {f}")?;
         }
         write!(w, "{}", format::levels_table(info))?;
         if let Some(areas) = &areas {

@@ -1,10 +1,12 @@
 //! `cdp build`'s footprint: the outline of a grid's valid cells (`--footprint outline`) cut
-//! by the `--clip` and `--erase` polygons, and what the build says about it.
+//! by the `--clip` and `--erase` polygons, the `--replace` polygons (flat water) inside it,
+//! and what the build says about them.
 
 use crate::format::int;
 use anyhow::{bail, Context, Result};
 use cdp_io::PointCloud;
 use cdp_pyramid::footprint::clip::Polygon;
+use cdp_pyramid::footprint::flat::{FlatRings, Replace};
 use std::path::{Path, PathBuf};
 
 /// Where the footprint comes from.
@@ -13,18 +15,73 @@ pub struct FootprintInput<'a> {
     pub input: &'a Path,
     /// Whether a grid's no-data cells are outside the surface (`--footprint outline`).
     pub outline: bool,
+    /// For scattered points: the concave outline by this maximum edge length (`--max-edge`).
+    pub max_edge: Option<f64>,
     pub clip: &'a [PathBuf],
     pub erase: &'a [PathBuf],
+    pub replace: &'a [PathBuf],
+}
+
+/// The footprint of a build: its rings (empty: the convex hull) and the replace areas.
+pub struct Surface {
+    pub rings: Vec<Vec<[f64; 3]>>,
+    pub flat: Vec<FlatRings>,
+}
+
+/// The footprint of `cloud` and its replace areas, its points reduced to those in the
+/// surface. `say` prints a line of the build's summary.
+pub fn footprint(
+    f: &FootprintInput,
+    cloud: &mut PointCloud,
+    say: &mut dyn FnMut(String),
+) -> Result<Surface> {
+    let rings = outline(f, cloud, say)?;
+    if f.replace.is_empty() {
+        return Ok(Surface {
+            rings,
+            flat: Vec::new(),
+        });
+    }
+    let mut replace = Vec::new();
+    for (set, p) in polygons(f.replace, cloud.crs.as_deref(), f.input)? {
+        let height = p.file.height(&set)?;
+        replace.push(Replace {
+            polygon: p.polygon,
+            height,
+        });
+    }
+    let base = (!rings.is_empty()).then_some(rings.as_slice());
+    let flat = cdp_pyramid::footprint::flat::flat_rings(base, &cloud.points, &replace)
+        .context("cannot make the replace areas of the --replace polygons")?;
+    say(format!(
+        "replace: {} polygon(s), flat at their heights",
+        int(flat.len() as u64)
+    ));
+    Ok(Surface { rings, flat })
 }
 
 /// The footprint rings of `cloud` (empty: the convex hull), its points reduced to those in
-/// the surface. `say` prints a line of the build's summary.
-pub fn footprint(
+/// the surface.
+fn outline(
     f: &FootprintInput,
     cloud: &mut PointCloud,
     say: &mut dyn FnMut(String),
 ) -> Result<Vec<Vec<[f64; 3]>>> {
     let mut rings = Vec::new();
+    if let Some(length) = f.max_edge {
+        if cloud.grid.is_some() {
+            bail!(
+                "{}: --max-edge is for scattered points (LAS/LAZ, XYZ); a grid's footprint is the outline of its valid cells (--footprint)",
+                f.input.display()
+            );
+        }
+        rings = cdp_pyramid::footprint::concave::max_edge_outline(&cloud.points, length)
+            .with_context(|| format!("{}: no outline by --max-edge", f.input.display()))?;
+        say(format!(
+            "footprint: the outline by --max-edge {length}: {} vertices",
+            int(rings[0].len() as u64)
+        ));
+    }
     if let (Some(grid), Some(valid), true) = (&cloud.grid, &cloud.valid, f.outline) {
         let outline = cdp_pyramid::footprint::grid_outline(grid, valid, &cloud.points)
             .with_context(|| format!("{}: no outline of the valid cells", f.input.display()))?;
@@ -49,8 +106,13 @@ pub fn footprint(
     if f.clip.is_empty() && f.erase.is_empty() {
         return Ok(rings);
     }
-    let clip = polygons(f.clip, cloud.crs.as_deref(), f.input)?;
-    let erase = polygons(f.erase, cloud.crs.as_deref(), f.input)?;
+    let plain = |files| -> Result<Vec<Polygon>> {
+        Ok(polygons(files, cloud.crs.as_deref(), f.input)?
+            .into_iter()
+            .map(|(_, p)| p.polygon)
+            .collect())
+    };
+    let (clip, erase) = (plain(f.clip)?, plain(f.erase)?);
     let points = std::mem::take(&mut cloud.points);
     let base = (!rings.is_empty()).then_some(rings.as_slice());
     let cut = cdp_pyramid::footprint::clip::clip(base, points, &clip, &erase)
@@ -68,8 +130,15 @@ pub fn footprint(
     Ok(cut.rings)
 }
 
-/// The polygons of `files`, refusing a file whose CRS is known to differ from the data's.
-fn polygons(files: &[PathBuf], crs: Option<&str>, input: &Path) -> Result<Vec<Polygon>> {
+/// A polygon as read, and as the footprint takes it.
+struct Read {
+    file: cdp_io::Polygon,
+    polygon: Polygon,
+}
+
+/// The polygons of `files` with their files' names, refusing a file whose CRS is known to
+/// differ from the data's.
+fn polygons(files: &[PathBuf], crs: Option<&str>, input: &Path) -> Result<Vec<(String, Read)>> {
     let mut out = Vec::new();
     for path in files {
         let set = cdp_io::read_polygons(path)?;
@@ -86,11 +155,18 @@ fn polygons(files: &[PathBuf], crs: Option<&str>, input: &Path) -> Result<Vec<Po
         }
         out.extend(set.polygons.iter().map(|p| {
             let xy = |r: &[[f64; 3]]| r.iter().map(|v| [v[0], v[1]]).collect();
-            Polygon {
+            let polygon = Polygon {
                 place: p.place(&set.source),
                 exterior: xy(&p.exterior),
                 holes: p.holes.iter().map(|h| xy(h)).collect(),
-            }
+            };
+            (
+                set.source.clone(),
+                Read {
+                    file: p.clone(),
+                    polygon,
+                },
+            )
         }));
     }
     Ok(out)

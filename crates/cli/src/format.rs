@@ -240,6 +240,9 @@ pub fn info_header(info: &StoredInfo) -> String {
     if let Some(f) = footprint_line(info) {
         let _ = writeln!(out, "footprint {f}");
     }
+    if let Some(f) = flat_line(info) {
+        let _ = writeln!(out, "replace   {f}");
+    }
     let params = &info.meta.build_params;
     if let (Some(size), Some(tiles)) = (params["tile_size"].as_u64(), params["tiles"].as_u64()) {
         let _ = writeln!(
@@ -258,6 +261,18 @@ pub fn footprint_line(info: &StoredInfo) -> Option<String> {
             "{} ring(s), {} vertices at every level: the surface ends there (no-data cells, clipped and erased areas outside)",
             int(c.footprint_rings),
             int(c.footprint_vertices)
+        )
+    })
+}
+
+/// The replace areas (flat water) in words, if the file has some.
+pub fn flat_line(info: &StoredInfo) -> Option<String> {
+    (!info.flat.is_empty()).then(|| {
+        let heights: Vec<String> = info.flat.iter().map(|a| a.height.to_string()).collect();
+        format!(
+            "{} area(s) flat at every level, at {}",
+            int(info.flat.len() as u64),
+            heights.join(", ")
         )
     })
 }

@@ -62,7 +62,7 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    Build(build::BuildArgs),
+    Build(Box<build::BuildArgs>),
     Info(info::InfoArgs),
     Extract(extract::ExtractArgs),
     Height(height::HeightArgs),
@@ -75,7 +75,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Build(a) => build::run(a),
+        Command::Build(a) => build::run(*a),
         Command::Info(a) => info::run(a),
         Command::Extract(a) => extract::run(a),
         Command::Height(a) => height::run(a),

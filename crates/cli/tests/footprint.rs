@@ -94,3 +94,73 @@ fn a_tiled_build_of_a_grid_with_no_data_is_refused_and_writes_nothing() {
     assert!(e.contains("tiled build") && e.contains("footprint"), "{e}");
     assert!(!out.exists());
 }
+
+/// `cdp build ... --max-edge` on the LAZ sample's ground points (feet).
+fn build_autzen(out: &std::path::Path, extra: &[&str]) -> String {
+    let laz = data("autzen_trim.laz");
+    let mut args = vec![
+        "build",
+        s(&laz),
+        "-o",
+        s(out),
+        "--classes",
+        "2",
+        "--duplicates",
+        "mean",
+        "--levels",
+        "5%,2%,1%,0.5%",
+    ];
+    args.extend(extra);
+    ok(&cdp(&args))
+}
+
+#[test]
+fn the_laz_sample_with_max_edge_is_bounded_by_its_concave_outline_and_covers_every_point() {
+    let d = tempfile::tempdir().unwrap();
+    let cut = d.path().join("max-edge.cdp");
+    let built = build_autzen(&cut, &["--max-edge", "30"]);
+    assert!(built.contains("footprint: 1 ring(s)"), "{built}");
+    // The check: the outline's ring kept at every level, the level's boundary exactly the
+    // ring, every data point covered (none is dropped), E ≤ ε over all of them.
+    let v = ok(&cdp(&["validate", s(&cut)]));
+    assert!(v.contains("valid ("), "{v}");
+    let hull = d.path().join("hull.cdp");
+    build_autzen(&hull, &[]);
+    let (a, b) = (
+        json(&cdp(&["info", s(&cut), "--json"])),
+        json(&cdp(&["info", s(&hull), "--json"])),
+    );
+    assert_eq!(a["totals"]["footprint_rings"], 1, "{a}");
+    assert_eq!(
+        a["totals"]["points"], b["totals"]["points"],
+        "no point dropped"
+    );
+    for k in 0..4u32 {
+        let area = |f: &std::path::Path| -> f64 {
+            level_triangles(s(f), k)
+                .into_iter()
+                .map(triangle_area)
+                .sum()
+        };
+        let (inner, outer) = (area(&cut), area(&hull));
+        assert!(
+            inner < 0.99 * outer,
+            "level {k}: the outline covers {inner}, the hull {outer}"
+        );
+        assert_eq!(a["levels"][k as usize]["outside_area"], 0.0, "{a}");
+    }
+    // A grid has its own outline.
+    let tif = data("jacksboro.tif");
+    let e = fails(
+        &cdp(&[
+            "build",
+            s(&tif),
+            "-o",
+            s(&d.path().join("g.cdp")),
+            "--max-edge",
+            "30",
+        ]),
+        1,
+    );
+    assert!(e.contains("--max-edge is for scattered points"), "{e}");
+}

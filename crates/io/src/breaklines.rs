@@ -52,6 +52,20 @@ pub struct Breakline {
     /// For a ring of a polygon (GeoJSON Polygon or MultiPolygon, shapefile polygon), which
     /// ring it is; `None` for a line, closed or not.
     pub ring: Option<RingRole>,
+    /// The feature's height attributes, in file order: its properties (GeoJSON) or `.dbf`
+    /// fields (shapefile) named `elevation`, `height` or `z` (any case) that are not null,
+    /// each with its number, or the value as written when it is not a number. What
+    /// `cdp build --replace` takes a polygon's height from.
+    pub heights: Vec<(String, Result<f64, String>)>,
+}
+
+/// The names of the attributes that give a feature's height (see [`Breakline::heights`]).
+pub const HEIGHT_ATTRIBUTES: [&str; 3] = ["elevation", "height", "z"];
+
+fn is_height_attribute(name: &str) -> bool {
+    HEIGHT_ATTRIBUTES
+        .iter()
+        .any(|h| name.eq_ignore_ascii_case(h))
 }
 
 /// Which ring of its polygon a polygon ring is.
@@ -324,6 +338,7 @@ fn make_line(
         has_z,
         closed,
         ring: role,
+        heights: Vec::new(),
     })
 }
 
@@ -499,6 +514,7 @@ fn read_geojson(path: &Path) -> Result<BreaklineSet, ReadError> {
                 place: FeaturePlace::feature(0, None),
                 id: 0,
                 label: None,
+                heights: Vec::new(),
             };
             let mut part = 0;
             r.geometry(&ctx, &value, &mut part)?;
@@ -523,6 +539,7 @@ struct Ctx {
     place: FeaturePlace,
     id: i64,
     label: Option<String>,
+    heights: Vec<(String, Result<f64, String>)>,
 }
 
 struct GeoJsonReader<'a> {
@@ -565,10 +582,17 @@ impl GeoJsonReader<'_> {
                     .filter(|s| s.trim().parse::<i64>().is_err())
             })
             .map(str::to_string);
+        let heights = props
+            .into_iter()
+            .flatten()
+            .filter(|(k, v)| is_height_attribute(k) && !v.is_null())
+            .map(|(k, v)| (k.clone(), v.as_f64().ok_or_else(|| short(&v.to_string()))))
+            .collect();
         let ctx = Ctx {
             place: FeaturePlace::feature(index, id),
             id: id.unwrap_or(index as i64),
             label,
+            heights,
         };
         let mut part = 0;
         match obj.get("geometry") {
@@ -703,7 +727,8 @@ impl GeoJsonReader<'_> {
             }
             vertices.push(v);
         }
-        let line = make_line(path, place, ctx.id, &ctx.label, vertices, dims == 3, ring)?;
+        let mut line = make_line(path, place, ctx.id, &ctx.label, vertices, dims == 3, ring)?;
+        line.heights.clone_from(&ctx.heights);
         self.lines.push(line);
         *part += 1;
         Ok(())
@@ -749,8 +774,16 @@ fn sibling(path: &Path, ext: &str) -> Option<std::path::PathBuf> {
         .find(|p| p.is_file())
 }
 
-/// The `name` attribute of each record of the sibling `.dbf` file, if it has such a field.
-fn dbf_names(path: &Path) -> Result<Vec<Option<String>>, ReadError> {
+/// What a record of the sibling `.dbf` file says of its shape: the `name` attribute (any
+/// case) and the height attributes (see [`Breakline::heights`]).
+#[derive(Clone, Default)]
+struct Record {
+    name: Option<String>,
+    heights: Vec<(String, Result<f64, String>)>,
+}
+
+/// The [`Record`] of each record of the sibling `.dbf` file, if there is one.
+fn dbf_records(path: &Path) -> Result<Vec<Record>, ReadError> {
     use shapefile::dbase::{self, FieldValue};
     let Some(dbf) = sibling(path, "dbf") else {
         return Ok(Vec::new());
@@ -764,45 +797,74 @@ fn dbf_names(path: &Path) -> Result<Vec<Option<String>>, ReadError> {
         .with_encoding(dbase::encoding::UnicodeLossy)
         .open(&dbf)
         .map_err(|e| wrap(None, e))?;
-    let Some(field) = reader
+    let names: Vec<String> = reader
         .fields()
         .iter()
         .map(|f| f.name().to_string())
+        .collect();
+    let name_field = names
+        .iter()
         .find(|n| n.eq_ignore_ascii_case("name"))
-    else {
+        .cloned();
+    let height_fields: Vec<String> = names
+        .iter()
+        .filter(|n| is_height_attribute(n))
+        .cloned()
+        .collect();
+    if name_field.is_none() && height_fields.is_empty() {
         return Ok(Vec::new());
-    };
-    let mut names = Vec::new();
+    }
+    let mut records = Vec::new();
     for (i, rec) in reader.iter_records().enumerate() {
         let rec = rec.map_err(|e| wrap(Some(i), e))?;
-        let name = match rec.get(&field) {
+        let name = match name_field.as_ref().and_then(|f| rec.get(f)) {
             Some(FieldValue::Character(Some(s))) | Some(FieldValue::Memo(s)) => {
                 let s = s.trim();
                 (!s.is_empty()).then(|| s.to_string())
             }
             _ => None,
         };
-        names.push(name);
+        let heights = height_fields
+            .iter()
+            .filter_map(|f| {
+                let v = match rec.get(f)? {
+                    FieldValue::Numeric(Some(x)) | FieldValue::Double(x) => Ok(*x),
+                    FieldValue::Float(Some(x)) => Ok(f64::from(*x)),
+                    FieldValue::Integer(x) => Ok(f64::from(*x)),
+                    FieldValue::Currency(x) => Ok(*x),
+                    FieldValue::Numeric(None) | FieldValue::Float(None) => return None,
+                    FieldValue::Character(None) => return None,
+                    FieldValue::Character(Some(s)) if s.trim().is_empty() => return None,
+                    other => Err(short(&format!("{other:?}"))),
+                };
+                Some((f.clone(), v))
+            })
+            .collect();
+        records.push(Record { name, heights });
     }
-    Ok(names)
+    Ok(records)
 }
 
 fn read_shapefile(path: &Path) -> Result<BreaklineSet, ReadError> {
     use shapefile::Shape;
     let mut reader = shapefile::ShapeReader::from_path(path).map_err(|e| shp_err(path, None, e))?;
     let crs = crate::asc::read_prj(path)?;
-    let names = dbf_names(path)?;
+    let records = dbf_records(path)?;
     let mut lines = Vec::new();
     for (i, shape) in reader.iter_shapes().enumerate() {
         let shape = shape.map_err(|e| shp_err(path, Some(i), e))?;
         let place = FeaturePlace::feature(i, None);
-        let label = names.get(i).cloned().flatten();
+        let record = records.get(i).cloned().unwrap_or_default();
+        let label = record.name;
         let xy = |parts: Vec<(Vec<[f64; 3]>, Option<RingRole>)>, has_z: bool| {
             parts
                 .into_iter()
                 .enumerate()
                 .map(|(k, (v, role))| {
-                    make_line(path, place.part(k), i as i64, &label, v, has_z, role)
+                    let mut line =
+                        make_line(path, place.part(k), i as i64, &label, v, has_z, role)?;
+                    line.heights.clone_from(&record.heights);
+                    Ok::<_, ReadError>(line)
                 })
                 .collect::<Result<Vec<_>, _>>()
         };

@@ -5,6 +5,17 @@
 //! the same checks of each ring, the same places in errors) and groups the rings back into
 //! polygons: every exterior ring starts a polygon, and the holes that follow it are its
 //! holes. A file with lines that are not polygon rings, or with no polygon at all, is refused.
+//!
+//! # The height of a replace polygon ([`Polygon::height`], `cdp build --replace`)
+//! A replace polygon's height is given by its feature, in either or both of two ways:
+//! * an attribute named `elevation`, `height` or `z` (any case): a GeoJSON property or a
+//!   `.dbf` field that is a number (null and empty values count as absent);
+//! * Z coordinates (3D positions, shapefile PolygonZ), the same on every vertex of every
+//!   ring of the polygon.
+//!
+//! Every height given must be the same number; a polygon without any, with Z coordinates that
+//! differ, with an attribute that is not a number, or with two heights that differ is refused,
+//! naming the file and the feature.
 
 use std::path::Path;
 
@@ -26,6 +37,10 @@ pub struct Polygon {
     pub exterior: Vec<[f64; 3]>,
     /// The holes' vertices, in file order.
     pub holes: Vec<Vec<[f64; 3]>>,
+    /// Whether the rings have Z coordinates.
+    pub has_z: bool,
+    /// The feature's height attributes (see [`crate::Breakline::heights`]).
+    pub heights: Vec<(String, Result<f64, String>)>,
 }
 
 impl Polygon {
@@ -40,6 +55,68 @@ impl Polygon {
             "{source}, feature {}{id}, part {}",
             self.feature_index, self.part
         )
+    }
+
+    /// The height of the polygon as a replace polygon (see the module docs); `source` is its
+    /// file, for messages.
+    ///
+    /// # Errors
+    /// No height, Z coordinates that differ, an attribute that is not a number, two heights
+    /// that differ.
+    pub fn height(&self, source: &str) -> Result<f64, ReadError> {
+        let fail = |message: String| ReadError::Breakline {
+            path: source.into(),
+            place: FeaturePlace {
+                feature: self.feature_index,
+                id: (self.id != self.feature_index as i64).then_some(self.id),
+                part: Some(self.part),
+                vertex: None,
+            },
+            message,
+        };
+        let mut given: Vec<(String, f64)> = Vec::new();
+        for (name, v) in &self.heights {
+            match v {
+                Ok(h) if h.is_finite() => given.push((format!("the attribute {name}"), *h)),
+                Ok(h) => {
+                    return Err(fail(format!(
+                        "the attribute {name} is {h}, not a finite height"
+                    )))
+                }
+                Err(text) => {
+                    return Err(fail(format!(
+                        "the attribute {name} is {text}, not a number (a replace polygon's height)"
+                    )))
+                }
+            }
+        }
+        if self.has_z {
+            let z = self
+                .exterior
+                .iter()
+                .chain(self.holes.iter().flatten())
+                .map(|v| v[2]);
+            let (lo, hi) = z.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), z| {
+                (lo.min(z), hi.max(z))
+            });
+            if lo != hi {
+                return Err(fail(format!(
+                    "the Z coordinates of the replace polygon differ (from {lo} to {hi}): its height is ambiguous (make them equal, or drop them and give an elevation attribute)"
+                )));
+            }
+            given.push(("the Z coordinates".into(), lo));
+        }
+        let Some((first, h)) = given.first().cloned() else {
+            return Err(fail(
+                "the replace polygon has no height: give it an attribute elevation, height or z, or Z coordinates all equal".into(),
+            ));
+        };
+        if let Some((other, g)) = given.iter().find(|(_, g)| *g != h) {
+            return Err(fail(format!(
+                "the replace polygon's height is ambiguous: {first} says {h}, {other} {g}"
+            )));
+        }
+        Ok(h)
     }
 }
 
@@ -85,6 +162,8 @@ pub fn read_polygons(path: &Path) -> Result<PolygonSet, ReadError> {
                 part: line.part,
                 exterior: line.vertices,
                 holes: Vec::new(),
+                has_z: line.has_z,
+                heights: line.heights,
             }),
             Some(RingRole::Hole) => match polygons.last_mut() {
                 Some(p) if p.feature_index == line.feature_index => p.holes.push(line.vertices),

@@ -83,6 +83,11 @@ pub struct BuildOptions {
     /// constraints; triangles outside them are not part of any level. Every data point must
     /// lie inside or on them. Empty: the surface is the convex hull of the points.
     pub footprint: Vec<Vec<[f64; 3]>>,
+    /// The replace areas (flat water, see [`crate::footprint::flat`]): rings inside the
+    /// footprint that do not cross each other nor the breaklines, their vertices at their
+    /// area's height. Their vertices are vertices of every level and their edges
+    /// constraints; every point inside or on them takes their height.
+    pub flat: Vec<crate::footprint::flat::FlatRings>,
 }
 
 impl Default for BuildOptions {
@@ -97,6 +102,7 @@ impl Default for BuildOptions {
             river_tolerance: DEFAULT_RIVER_TOLERANCE,
             grid: None,
             footprint: Vec::new(),
+            flat: Vec::new(),
         }
     }
 }
@@ -218,17 +224,18 @@ pub(crate) fn prepared(
     if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
         return Err(BuildError::NonFinite { index });
     }
-    if opts.breaklines.is_empty() && opts.footprint.is_empty() {
+    if opts.breaklines.is_empty() && opts.footprint.is_empty() && opts.flat.is_empty() {
         return Ok((points, Vec::new()));
     }
     // The footprint's ring vertices are points of S (those that are no data point are added
     // here, so that the rings bound the hull the breaklines are checked against: clip
     // polygons leave ring vertices outside the hull of the data points).
     let mut points = points;
-    if !opts.footprint.is_empty() {
+    if !opts.footprint.is_empty() || !opts.flat.is_empty() {
         let key = |p: &[f64; 3]| ((p[0] + 0.0).to_bits(), (p[1] + 0.0).to_bits());
         let mut have: std::collections::HashSet<(u64, u64)> = points.iter().map(key).collect();
-        for v in opts.footprint.iter().flatten() {
+        let flat = opts.flat.iter().flat_map(|a| &a.rings);
+        for v in opts.footprint.iter().chain(flat).flatten() {
             if !(v[0].is_finite() && v[1].is_finite() && v[2].is_finite()) {
                 return Err(BuildError::Footprint(format!(
                     "the ring vertex ({}, {}, {}) is not finite",
@@ -249,7 +256,10 @@ pub(crate) fn prepared(
         report.lines = opts.breaklines.len();
         progress(&Progress::Breaklines(report));
     }
-    Ok((prepared.points, prepared.segments))
+    let (mut points, segments) = (prepared.points, prepared.segments);
+    // The points in replace areas take their heights.
+    footprint::flatten(&mut points, &segments, opts)?;
+    Ok((points, segments))
 }
 
 /// Which part of a build to make (the whole by default): a tiled build makes the coarse
@@ -313,6 +323,7 @@ fn run(
         None => error_weights(&points, &segments, &eps, opts),
     };
     let rings = footprint::rings(&segments, &footprint::ring_ids(opts))?;
+    let flat = footprint::flat_areas(&segments, opts)?;
     let mut b = profile.time(
         || "init".into(),
         || Builder::new(points, segments, weights, &eps, opts),
@@ -323,6 +334,9 @@ fn run(
     b.force(part.forced)?;
     if !rings.is_empty() {
         profile.time(|| "footprint".into(), || b.keep_footprint(rings))?;
+    }
+    if !flat.is_empty() {
+        profile.time(|| "replace areas".into(), || b.keep_flat(flat))?;
     }
     let mut levels = Vec::with_capacity(eps.len());
     for (i, &e) in eps.iter().enumerate().skip(part.start) {
@@ -403,6 +417,8 @@ pub(crate) struct Builder {
     figures: Option<RecordFigures>,
     /// The footprint, if the surface has one: only the triangles inside it are sealed.
     footprint: Option<footprint::Footprint>,
+    /// The replace areas, for the pyramid.
+    flat: Vec<model::FlatArea>,
 }
 
 impl Builder {
@@ -447,6 +463,7 @@ impl Builder {
             moving: Vec::new(),
             figures: None,
             footprint: None,
+            flat: Vec::new(),
         };
         b.grow();
         for &v in &hull {
@@ -463,12 +480,7 @@ impl Builder {
     /// constraints there; from now on only the triangles inside the rings are sealed.
     fn keep_footprint(&mut self, rings: Vec<model::Ring>) -> Result<(), BuildError> {
         let f = footprint::Footprint::new(rings);
-        let vertices = f.vertices();
-        let forced: Vec<(u32, u32)> = vertices.iter().map(|&v| (v, 0)).collect();
-        self.force(&forced)?;
-        for &v in &vertices {
-            self.connect(v, 0)?;
-        }
+        self.keep_rings(&f.vertices())?;
         // Every point lies inside the rings: the triangles outside hold none.
         let live: Vec<TriangleId> = self.cdt.triangles().map(|(t, _)| t).collect();
         let inside: std::collections::HashSet<TriangleId> =
@@ -486,6 +498,31 @@ impl Builder {
             )));
         }
         self.footprint = Some(f);
+        Ok(())
+    }
+
+    /// The vertices of rings made vertices of level 0, and the segments of L they complete
+    /// constraints there.
+    fn keep_rings(&mut self, vertices: &[u32]) -> Result<(), BuildError> {
+        let forced: Vec<(u32, u32)> = vertices.iter().map(|&v| (v, 0)).collect();
+        self.force(&forced)?;
+        for &v in vertices {
+            self.connect(v, 0)?;
+        }
+        Ok(())
+    }
+
+    /// The replace areas' ring vertices made vertices of level 0 and their segments
+    /// constraints there, kept for the pyramid.
+    fn keep_flat(&mut self, flat: Vec<model::FlatArea>) -> Result<(), BuildError> {
+        let mut seen = std::collections::HashSet::new();
+        let vertices: Vec<u32> = flat
+            .iter()
+            .flat_map(|a| a.rings.iter().flat_map(|r| r.points.iter().copied()))
+            .filter(|&v| seen.insert(v))
+            .collect();
+        self.keep_rings(&vertices)?;
+        self.flat = flat;
         Ok(())
     }
 
@@ -639,6 +676,7 @@ impl Builder {
                 .footprint
                 .map(|f| f.rings().to_vec())
                 .unwrap_or_default(),
+            flat: self.flat,
         }
     }
 }

@@ -11,6 +11,9 @@
 //! * `real_edges_are_segments` — a real constraint edge is a segment of L and lives from
 //!   the level both its ends enter S_i (**L_i**);
 //! * `generalized_within_gamma` — a generalized edge's path stays within **γ**(ε_i) of it;
+//! * `replace_areas_flat` — every data point inside or on a replace area (flat water; an
+//!   exact winding-number test of its rings) has exactly the area's height, so every vertex
+//!   of every level there has it;
 //!
 //! then per level k, on one `Level` (its triangles and vertices, gathered once):
 //!
@@ -25,7 +28,9 @@
 //! * `tiles_hull` — the mesh's corners are the corners of the data's convex hull (a
 //!   pyramid without a footprint);
 //! * `footprint_kept` — with a footprint, every ring vertex is a vertex of the level and
-//!   every ring edge a real constraint edge of it;
+//!   every ring edge a real constraint edge of it; the same for the replace areas' rings
+//!   (with `replace_areas_flat`: no triangle crosses them, so every triangle inside one has
+//!   its three corners at its height, a flat surface);
 //! * `tiles_footprint` — with a footprint, the edges that bound the level (those of one
 //!   triangle only) are exactly the ring edges, each with its triangle on its left: as every
 //!   triangle is counter-clockwise, the level covers the points inside the rings once and
@@ -61,7 +66,7 @@ use cdp_cdt::predicates::{orient, Orientation::CounterClockwise};
 use cdp_cdt::{Cdt, Point};
 
 use crate::geom::{bbox, convex_hull, in_closed_triangle, interpolate, overlap, TriangleGrid};
-use crate::model::{EdgeKind, LevelInfo, Pyramid, Segment};
+use crate::model::{EdgeKind, LevelInfo, Pyramid, Ring, Segment};
 
 /// One violation found by [`check`].
 #[derive(Clone, Debug, PartialEq)]
@@ -137,6 +142,7 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
     stored_once(p, &mut out);
     real_edges_are_segments(p, &mut out);
     generalized_within_gamma(p, &data, &mut out);
+    replace_areas_flat(p, &data, &mut out);
     let mut previous_error = f64::INFINITY;
     let mut finders = Vec::with_capacity(p.levels.len());
     for k in 0..p.levels.len() as u32 {
@@ -150,8 +156,11 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
                 tiles_hull(&data, k, &mesh, &mut out);
             }
         } else {
-            footprint_kept(p, &level, &mut out);
+            footprint_kept(p, &level, &p.footprint, "footprint", &mut out);
             tiles_footprint(p, &level, &mut out);
+        }
+        for a in &p.flat {
+            footprint_kept(p, &level, &a.rings, "replace area", &mut out);
         }
         let finder = Finder::new(&data.xy, &level);
         let located = locate(&data, &level, &finder);
@@ -222,6 +231,67 @@ fn is_river(chain: &[u32], z: &[f64], eps: f64) -> bool {
     let (first, last) = (chain[0], chain[chain.len() - 1]);
     let climbs = |run: &[u32]| h(run[run.len() - 1]) - h(run[0]) > eps / 10.0;
     first != last && h(first) > h(last) && !chain.chunk_by(|&a, &b| h(a) <= h(b)).any(climbs)
+}
+
+/// Every data point inside or on a replace area has exactly its height (the check's own
+/// point-in-polygon test: [`winding`]).
+fn replace_areas_flat(p: &Pyramid, data: &Data, out: &mut Out) {
+    for (i, a) in p.flat.iter().enumerate() {
+        let rings: Vec<Vec<Point>> = a
+            .rings
+            .iter()
+            .map(|r| r.points.iter().map(|&v| data.xy[v as usize]).collect())
+            .collect();
+        let b = crate::geom::bounds(rings.iter().flatten().map(|q| [q.x, q.y, q.x, q.y]));
+        let (mut wrong, mut example) = (0usize, None);
+        for (v, &q) in data.xy.iter().enumerate() {
+            if !crate::geom::point_in_box(q, b) || data.z[v] == a.height {
+                continue;
+            }
+            if winding(&rings, q).is_none_or(|w| w != 0) {
+                wrong += 1;
+                example.get_or_insert(v);
+            }
+        }
+        if let Some(v) = example {
+            out.push(
+                None,
+                "replace area",
+                format!(
+                    "{wrong} data points inside or on replace area {i} do not have its height {} (point {v} at ({}, {}) has {})",
+                    a.height, data.xy[v].x, data.xy[v].y, data.z[v]
+                ),
+            );
+        }
+    }
+}
+
+/// The winding number of `rings` (closed, the first vertex not repeated) about `q`, or
+/// `None` when `q` lies on one of them. Exact: orientation predicates and comparisons of
+/// coordinates only.
+fn winding(rings: &[Vec<Point>], q: Point) -> Option<i64> {
+    use cdp_cdt::predicates::Orientation::{Clockwise, Collinear};
+    let mut w = 0i64;
+    for r in rings {
+        for i in 0..r.len() {
+            let (a, b) = (r[i], r[(i + 1) % r.len()]);
+            let o = orient(a, b, q);
+            if o == Collinear
+                && a.x.min(b.x) <= q.x
+                && q.x <= a.x.max(b.x)
+                && a.y.min(b.y) <= q.y
+                && q.y <= a.y.max(b.y)
+            {
+                return None;
+            }
+            if a.y <= q.y && q.y < b.y && o == CounterClockwise {
+                w += 1;
+            } else if b.y <= q.y && q.y < a.y && o == Clockwise {
+                w -= 1;
+            }
+        }
+    }
+    Some(w)
 }
 
 /// The distance in the plane from `q` to the segment `ab`.
@@ -320,6 +390,20 @@ fn well_formed(p: &Pyramid, out: &mut Out) -> bool {
                     "footprint ring {} has {} points, or refers to a point beyond the {n} points",
                     r.line_id,
                     r.points.len()
+                ),
+            );
+            sound = false;
+        }
+    }
+    for (i, a) in p.flat.iter().enumerate() {
+        let bad_ring = |r: &Ring| r.points.len() < 3 || r.points.iter().any(|&v| v as usize >= n);
+        if a.rings.is_empty() || a.rings.iter().any(bad_ring) || !a.height.is_finite() {
+            out.push(
+                None,
+                "replace area",
+                format!(
+                    "replace area {i} (height {}) has no rings, a ring of fewer than 3 points, or one that refers to a point beyond the {n} points",
+                    a.height
                 ),
             );
             sound = false;
@@ -577,19 +661,20 @@ fn tiles_hull(data: &Data, k: u32, mesh: &Cdt, out: &mut Out) {
     }
 }
 
-/// Every ring vertex is a vertex of level k and every ring edge a real constraint edge of it.
-fn footprint_kept(p: &Pyramid, level: &Level, out: &mut Out) {
+/// Every vertex of the rings (of the footprint or a replace area: `what`) is a vertex of
+/// level k and every ring edge a real constraint edge of it.
+fn footprint_kept(p: &Pyramid, level: &Level, rings: &[Ring], what: &'static str, out: &mut Out) {
     let k = level.k;
     let real = real_edges(p, k);
-    for r in &p.footprint {
+    for r in rings {
         for (i, &a) in r.points.iter().enumerate() {
             let b = r.points[(i + 1) % r.points.len()];
             if !level.is_vertex[a as usize] {
                 out.push(
                     Some(k),
-                    "footprint",
+                    what,
                     format!(
-                        "point {a} of footprint ring {} is not a vertex of the level",
+                        "point {a} of {what} ring {} is not a vertex of the level",
                         r.line_id
                     ),
                 );
@@ -597,9 +682,9 @@ fn footprint_kept(p: &Pyramid, level: &Level, out: &mut Out) {
             if !real.contains(&(a.min(b), a.max(b))) {
                 out.push(
                     Some(k),
-                    "footprint",
+                    what,
                     format!(
-                        "edge {a}-{b} of footprint ring {} is not a real constraint edge of the level",
+                        "edge {a}-{b} of {what} ring {} is not a real constraint edge of the level",
                         r.line_id
                     ),
                 );
@@ -977,6 +1062,24 @@ mod tests {
         assert!(!is_river(&[0, 1, 4, 0], &z, 1.0));
         // Higher at the end than at the start.
         assert!(!is_river(&[1, 6], &z, 100.0));
+    }
+
+    /// A square with a square hole: inside the ring and outside the hole, on either ring,
+    /// in the hole, outside.
+    #[test]
+    fn winding_numbers_of_a_holed_square() {
+        let p = |x: f64, y: f64| Point::new(x, y);
+        let outer = vec![p(0.0, 0.0), p(4.0, 0.0), p(4.0, 4.0), p(0.0, 4.0)];
+        let hole = vec![p(1.0, 1.0), p(1.0, 3.0), p(3.0, 3.0), p(3.0, 1.0)];
+        let rings = [outer, hole];
+        assert_eq!(winding(&rings, p(0.5, 2.0)), Some(1));
+        assert_eq!(winding(&rings, p(2.0, 2.0)), Some(0));
+        assert_eq!(winding(&rings, p(5.0, 2.0)), Some(0));
+        assert_eq!(winding(&rings, p(4.0, 2.0)), None);
+        assert_eq!(winding(&rings, p(2.0, 3.0)), None);
+        assert_eq!(winding(&rings, p(0.0, 0.0)), None);
+        // On the line through an edge but beyond it.
+        assert_eq!(winding(&rings, p(6.0, 0.0)), Some(0));
     }
 
     #[test]

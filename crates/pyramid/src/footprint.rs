@@ -25,6 +25,11 @@
 //! `--clip` and `--erase` polygons cut the outline (or the points' convex hull): see
 //! [`clip::clip`] for the rule.
 //!
+//! Scattered points have no outline unless one is asked for: `--max-edge` gives the concave
+//! outline of [`concave`].
+//!
+//! `--replace` polygons (flat water) make the surface flat inside them: see [`flat`].
+//!
 //! How much a level covers outside its footprint, and leaves uncovered: [`area`].
 //!
 //! # Complexity
@@ -32,6 +37,8 @@
 
 pub mod area;
 pub mod clip;
+pub mod concave;
+pub mod flat;
 
 use std::collections::HashMap;
 
@@ -171,7 +178,7 @@ pub fn grid_outline(
 
 /// The signed area of a ring of `[x, y]` (positive counter-clockwise), taken about its first
 /// vertex.
-pub(crate) fn signed_area(r: &[[f64; 2]]) -> f64 {
+pub fn signed_area(r: &[[f64; 2]]) -> f64 {
     (0..r.len())
         .map(|i| {
             let (a, b) = (r[i], r[(i + 1) % r.len()]);

@@ -158,6 +158,7 @@ pub(crate) fn merge(
         links,
         segments: m.segments,
         footprint: Vec::new(),
+        flat: Vec::new(),
     })
 }
 

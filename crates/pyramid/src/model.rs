@@ -122,6 +122,17 @@ pub struct Ring {
     pub points: Vec<u32>,
 }
 
+/// A replace area (flat water, `cdp build --replace`; see [`crate::footprint::flat`]): a
+/// polygon whose surface is flat at `height`. Its rings (the exterior counter-clockwise,
+/// holes clockwise) are closed sequences of point ids whose edges are the segments of L with
+/// their `line_id`, real constraint edges of every level, and every data point inside or on
+/// them has the height `height` exactly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FlatArea {
+    pub height: f64,
+    pub rings: Vec<Ring>,
+}
+
 /// Axis-aligned bounds of the data points.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Bounds {
@@ -165,6 +176,9 @@ pub struct Pyramid {
     /// is the convex hull of the points). Triangles outside them are not stored.
     #[serde(default)]
     pub footprint: Vec<Ring>,
+    /// The replace areas (flat water), each flat at its height at every level.
+    #[serde(default)]
+    pub flat: Vec<FlatArea>,
 }
 
 impl Pyramid {

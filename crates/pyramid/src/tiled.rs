@@ -255,9 +255,9 @@ impl TiledBuild {
         tiling: Tiling,
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<Self, BuildError> {
-        if !opts.footprint.is_empty() {
+        if !opts.footprint.is_empty() || !opts.flat.is_empty() {
             return Err(BuildError::Unsupported(
-                "a footprint (no-data cells) in a tiled build (--tile-size): build without tiles"
+                "a footprint (no-data cells) or replace polygons in a tiled build (--tile-size): build without tiles"
                     .into(),
             ));
         }
@@ -325,6 +325,7 @@ impl TiledBuild {
                 links: Vec::new(),
                 segments: Vec::new(),
                 footprint: Vec::new(),
+                flat: Vec::new(),
             });
         }
         progress(&Progress::Coarse);

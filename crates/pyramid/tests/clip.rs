@@ -1,12 +1,14 @@
-//! Footprints cut by user polygons (`--clip`, `--erase`): the rings, the points kept, the
-//! levels built on them, and the errors.
+//! Footprints cut by user polygons (`--clip`, `--erase`) and replace polygons (`--replace`,
+//! flat water): the rings, the points kept or flattened, the levels built on them, and the
+//! errors.
 
 mod common;
 
 use cdp_pyramid::footprint::clip::{clip, ClipError, Polygon};
+use cdp_pyramid::footprint::flat::{flat_rings, FlatRings, Replace};
 use cdp_pyramid::footprint::grid_outline;
 use cdp_pyramid::{build, BuildOptions, GridLayout, LevelSpec, Pyramid};
-use geo::{Contains, Coord, LineString};
+use geo::{Contains, Coord, Intersects, LineString};
 
 use common::assert_checks;
 
@@ -243,4 +245,179 @@ fn bad_polygons_are_refused_naming_them() {
         &[],
     );
     assert!(matches!(run(&[], &[all]), ClipError::Empty(_)));
+}
+
+/// A replace polygon with an island, south-east of the lake, off the cell centres.
+fn lake_polygon() -> Polygon {
+    polygon(
+        "lake.geojson, feature 0",
+        &[(25.3, 15.2), (36.4, 16.1), (35.7, 26.3), (24.8, 25.6)],
+        &[&[(29.2, 19.1), (29.6, 22.4), (32.3, 22.0), (31.9, 19.3)]],
+    )
+}
+
+/// The grid with its outline and the replace polygon `lake` at height 80 built.
+fn build_flat(lake: &Polygon) -> (Pyramid, Vec<FlatRings>) {
+    let (layout, valid, points) = grid(true);
+    let outline = grid_outline(&layout, &valid, &points).unwrap();
+    let replace = [Replace {
+        polygon: lake.clone(),
+        height: 80.0,
+    }];
+    let flat = flat_rings(Some(&outline.rings), &outline.points, &replace).unwrap();
+    let opts = BuildOptions {
+        levels: "8,3,1,0.3".parse::<LevelSpec>().unwrap(),
+        footprint: outline.rings,
+        flat: flat.clone(),
+        ..Default::default()
+    };
+    (build(&outline.points, &opts, &mut |_| {}).unwrap(), flat)
+}
+
+#[test]
+fn a_replace_polygon_is_flat_at_its_height_at_every_level_and_its_island_is_not() {
+    let lake = lake_polygon();
+    let (p, _) = build_flat(&lake);
+    assert_checks(&p, "grid with a replace polygon");
+    assert_eq!(p.flat.len(), 1);
+    assert_eq!(p.flat[0].rings.len(), 2, "the exterior and the island");
+    let g = geo_polygon(&lake);
+    let island = geo::Polygon::new(g.interiors()[0].clone(), vec![]);
+    let at = |v: u32| Coord {
+        x: p.points[v as usize].x,
+        y: p.points[v as usize].y,
+    };
+    // Every data point in the closed polygon (its island excluded) has the height; every
+    // other one its own.
+    let mut flat = 0;
+    for (i, q) in p.points.iter().enumerate() {
+        if g.intersects(&at(i as u32)) {
+            assert_eq!(q.z, 80.0, "point {i}");
+            flat += 1;
+        } else {
+            assert_eq!(q.z, height(q.x, q.y, true), "point {i}");
+        }
+    }
+    assert!(flat > 50, "{flat} flat points");
+    for k in 0..p.levels.len() as u32 {
+        let (mut inside, mut on_island) = (0, 0);
+        for t in p.level_triangles(k) {
+            let v = p.triangles[t as usize].v;
+            let c = v.map(at);
+            let centroid = Coord {
+                x: (c[0].x + c[1].x + c[2].x) / 3.0,
+                y: (c[0].y + c[1].y + c[2].y) / 3.0,
+            };
+            if g.contains(&centroid) {
+                inside += 1;
+                assert!(
+                    v.iter().all(|&v| p.points[v as usize].z == 80.0),
+                    "level {k}: triangle {t} inside the replace polygon is not flat"
+                );
+            } else if island.contains(&centroid) {
+                on_island += 1;
+            }
+        }
+        assert!(
+            inside >= 4 && on_island >= 2,
+            "level {k}: {inside}, {on_island}"
+        );
+    }
+}
+
+#[test]
+fn the_check_finds_a_point_off_the_height_and_a_replace_ring_edge_missing() {
+    let (p, _) = build_flat(&lake_polygon());
+    let mut off = p.clone();
+    let v = off.flat[0].rings[0].points[0];
+    off.points[v as usize].z = 80.5;
+    let found = cdp_pyramid::check(&off);
+    assert!(
+        found
+            .iter()
+            .any(|v| v.message.contains("do not have its height 80")),
+        "{found:#?}"
+    );
+    // A ring that is not the level's constraints: the island's ring read backwards is the
+    // same edges, so move the exterior's first vertex to the island's.
+    let mut moved = p.clone();
+    let island = moved.flat[0].rings[1].points[0];
+    moved.flat[0].rings[0].points[0] = island;
+    let found = cdp_pyramid::check(&moved);
+    assert!(
+        found
+            .iter()
+            .any(|v| v.message.contains("of replace area ring")
+                && v.message.contains("not a real constraint edge")),
+        "{found:#?}"
+    );
+}
+
+#[test]
+fn bad_replace_polygons_are_refused_naming_them() {
+    let (layout, valid, points) = grid(true);
+    let outline = grid_outline(&layout, &valid, &points).unwrap();
+    let run = |ps: &[Polygon]| {
+        let r: Vec<Replace> = ps
+            .iter()
+            .map(|p| Replace {
+                polygon: p.clone(),
+                height: 80.0,
+            })
+            .collect();
+        flat_rings(Some(&outline.rings), &outline.points, &r).unwrap_err()
+    };
+    let bowtie = polygon(
+        "bow.geojson, feature 2",
+        &[(25.0, 15.0), (33.0, 23.0), (33.0, 15.0), (25.0, 23.0)],
+        &[],
+    );
+    let e = run(&[bowtie]);
+    assert!(
+        matches!(e, ClipError::Invalid { .. }) && e.to_string().contains("bow.geojson, feature 2"),
+        "{e}"
+    );
+    let far = polygon(
+        "far.geojson, feature 0",
+        &[(100.0, 100.0), (110.0, 100.0), (110.0, 110.0)],
+        &[],
+    );
+    assert_eq!(
+        run(&[far]),
+        ClipError::ReplaceMisses {
+            place: "far.geojson, feature 0".into()
+        }
+    );
+    // Across the no-data lake, and across the grid's edge.
+    for (name, ring) in [
+        (
+            "wet.geojson, feature 0",
+            [(9.2, 7.1), (15.3, 7.4), (15.1, 13.2), (9.4, 12.8)],
+        ),
+        (
+            "edge.geojson, feature 0",
+            [(35.2, 3.1), (41.3, 3.4), (41.1, 8.2), (35.4, 8.8)],
+        ),
+    ] {
+        let e = run(&[polygon(name, &ring, &[])]);
+        assert_eq!(e, ClipError::Beyond { place: name.into() }, "{e}");
+        assert!(e.to_string().contains("beyond the surface"), "{e}");
+    }
+    let a = polygon(
+        "a.geojson, feature 0",
+        &[(25.2, 15.1), (30.3, 15.4), (30.1, 20.2), (25.4, 20.8)],
+        &[],
+    );
+    let b = polygon(
+        "b.geojson, feature 1",
+        &[(28.2, 18.1), (33.3, 18.4), (33.1, 23.2), (28.4, 23.8)],
+        &[],
+    );
+    let e = run(&[a, b]);
+    assert!(matches!(e, ClipError::Overlap { .. }), "{e}");
+    assert!(
+        e.to_string().contains("a.geojson, feature 0")
+            && e.to_string().contains("b.geojson, feature 1"),
+        "{e}"
+    );
 }

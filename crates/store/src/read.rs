@@ -41,6 +41,8 @@ pub struct StoredInfo {
     pub bounds: Bounds,
     pub meta: Meta,
     pub counts: Counts,
+    /// The replace areas (flat water; meta key `flat_areas`, empty when absent).
+    pub flat: Vec<cdp_pyramid::FlatArea>,
     /// Size of the file in bytes.
     pub file_size: u64,
 }
@@ -190,6 +192,10 @@ fn stored_info(
             .and_then(serde_json::Value::as_u64)
             .ok_or_else(|| bad("counts", format!("no integer {k:?}")))
     };
+    let flat: Vec<cdp_pyramid::FlatArea> = match meta.get("flat_areas").cloned().flatten() {
+        Some(v) => serde_json::from_str(&v).map_err(|e| bad("flat_areas", e.to_string()))?,
+        None => Vec::new(),
+    };
     let (footprint_rings, footprint_vertices) = source.footprint_counts()?;
     let counts = Counts {
         points: count("points")?,
@@ -232,6 +238,7 @@ fn stored_info(
             build_params,
         },
         counts,
+        flat,
         file_size: size,
     })
 }
@@ -642,6 +649,7 @@ impl Store {
             links,
             segments: self.segments()?,
             footprint: self.footprint()?,
+            flat: self.info.flat.clone(),
         })
     }
 

@@ -208,6 +208,24 @@ pub(crate) fn validate(p: &Pyramid) -> Result<(), StoreError> {
             )));
         }
     }
+    for (k, a) in p.flat.iter().enumerate() {
+        if !a.height.is_finite() {
+            return Err(invalid(format!(
+                "replace area {k} has the height {}",
+                a.height
+            )));
+        }
+        if let Some(v) = a
+            .rings
+            .iter()
+            .flat_map(|r| &r.points)
+            .find(|&&v| v as u64 >= n)
+        {
+            return Err(invalid(format!(
+                "replace area {k} refers to point {v}, there are {n} points"
+            )));
+        }
+    }
     for (i, l) in p.links.iter().enumerate() {
         if l.parent as u64 >= nt || l.child as u64 >= nt {
             return Err(invalid(format!(
@@ -527,6 +545,10 @@ pub(crate) fn meta_rows(p: &Pyramid) -> Vec<(&'static str, String)> {
         ),
         ("build_params", Some(p.meta.build_params.to_string())),
         ("counts", Some(counts)),
+        (
+            "flat_areas",
+            (!p.flat.is_empty()).then(|| serde_json::to_string(&p.flat).expect("numbers")),
+        ),
     ];
     rows.into_iter()
         .filter_map(|(k, v)| v.map(|v| (k, v)))

@@ -127,6 +127,7 @@ fn empty_pyramid_round_trip() {
         links: vec![],
         segments: vec![],
         footprint: vec![],
+        flat: vec![],
     };
     assert_eq!(p.bounds.min_x, f64::INFINITY);
     let s = write_open(&path, &p);
@@ -159,6 +160,36 @@ fn footprint_round_trip() {
     let mut want = p.footprint.clone();
     want.sort_by_key(|r| r.line_id);
     assert_eq!(s.footprint().unwrap(), want);
+}
+
+#[test]
+fn replace_areas_round_trip_through_their_meta_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("flat.cdp");
+    let mut p = square();
+    p.flat = vec![cdp_pyramid::FlatArea {
+        height: 187.25,
+        rings: vec![cdp_store::Ring {
+            line_id: 4,
+            points: vec![0, 1, 2],
+        }],
+    }];
+    let s = write_open(&path, &p);
+    assert_eq!(s.info().flat, p.flat);
+    assert_eq!(s.read_pyramid().unwrap().flat, p.flat);
+    // Without replace areas the key is not written.
+    let plain = dir.path().join("plain.cdp");
+    let s = write_open(&plain, &square());
+    assert!(s.info().flat.is_empty());
+    let conn = rusqlite::Connection::open(&plain).unwrap();
+    let n: i64 = conn
+        .query_row(
+            "SELECT count(*) FROM meta WHERE key = 'flat_areas'",
+            [],
+            |r| r.get(0),
+        )
+        .unwrap();
+    assert_eq!(n, 0);
 }
 
 #[test]

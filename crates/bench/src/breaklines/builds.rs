@@ -169,6 +169,7 @@ fn options(s: &Sample, c: Config, levels: &str) -> Result<BuildOptions> {
         river_tolerance,
         grid: s.grid,
         footprint: Vec::new(),
+        flat: Vec::new(),
     })
 }
 

@@ -340,6 +340,7 @@ mod tests {
             moving: Vec::new(),
             figures: None,
             footprint: None,
+            flat: Vec::new(),
         };
         b.grow();
         for v in 0..4 {

@@ -3,6 +3,10 @@
 //! every seal the level's triangles inside them (a flood fill over the mesh that crosses a
 //! ring edge only to change sides).
 //!
+//! The replace areas' rings (flat water, [`crate::footprint::flat`]) are lines of L the same
+//! way, with line ids after the footprint's, their vertices vertices of level 0 and their
+//! segments constraints; they bound no part of the surface.
+//!
 //! The rings' segments are real constraints from level 0 on and are never removed, so a
 //! triangle of the builder's mesh lies wholly inside or wholly outside the footprint.
 
@@ -12,7 +16,7 @@ use cdp_cdt::{Cdt, TriangleId};
 
 use crate::breaklines::Line;
 use crate::build::{BuildError, BuildOptions};
-use crate::model::{Ring, Segment};
+use crate::model::{FlatArea, Ring, Segment};
 
 /// The line ids of the footprint rings of `opts`: one each, after the largest id of its
 /// breaklines (from 0 when there are none).
@@ -29,10 +33,41 @@ pub(crate) fn ring_ids(opts: &BuildOptions) -> Vec<i64> {
         .collect()
 }
 
-/// The breaklines of `opts` followed by its footprint rings as closed lines.
+/// The line ids of the rings of each replace area of `opts`: one per ring, after the
+/// footprint rings' ids.
+pub(crate) fn flat_ids(opts: &BuildOptions) -> Vec<Vec<i64>> {
+    let mut next = ring_ids(opts).last().map_or_else(
+        || {
+            opts.breaklines
+                .iter()
+                .map(|l| l.id.saturating_add(1))
+                .max()
+                .unwrap_or(0)
+                .max(0)
+        },
+        |&id| id.saturating_add(1),
+    );
+    opts.flat
+        .iter()
+        .map(|a| {
+            a.rings
+                .iter()
+                .map(|_| {
+                    next = next.saturating_add(1);
+                    next - 1
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The breaklines of `opts` followed by its footprint rings and the replace areas' rings as
+/// closed lines.
 pub(crate) fn lines_with_rings(opts: &BuildOptions) -> Vec<Line> {
     let mut lines = opts.breaklines.clone();
-    for (ring, id) in opts.footprint.iter().zip(ring_ids(opts)) {
+    let flat = opts.flat.iter().flat_map(|a| &a.rings);
+    let ids = ring_ids(opts).into_iter().chain(flat_ids(opts).concat());
+    for (ring, id) in opts.footprint.iter().chain(flat).zip(ids) {
         lines.push(Line {
             id,
             vertices: ring.clone(),
@@ -40,6 +75,59 @@ pub(crate) fn lines_with_rings(opts: &BuildOptions) -> Vec<Line> {
         });
     }
     lines
+}
+
+/// The replace areas of `opts` with their rings as point ids (read from `segments` as
+/// [`rings`] does).
+pub(crate) fn flat_areas(
+    segments: &[Segment],
+    opts: &BuildOptions,
+) -> Result<Vec<FlatArea>, BuildError> {
+    opts.flat
+        .iter()
+        .zip(flat_ids(opts))
+        .map(|(a, ids)| {
+            Ok(FlatArea {
+                height: a.height,
+                rings: rings(segments, &ids)?,
+            })
+        })
+        .collect()
+}
+
+/// The points inside or on the replace areas of `opts` (see [`flat_areas`]) given their
+/// heights (see [`crate::footprint::flat`]).
+pub(crate) fn flatten(
+    points: &mut [[f64; 3]],
+    segments: &[Segment],
+    opts: &BuildOptions,
+) -> Result<(), BuildError> {
+    let mut owner: Vec<Option<usize>> = vec![None; points.len()];
+    for (k, area) in flat_areas(segments, opts)?.into_iter().enumerate() {
+        let xy: Vec<Vec<[f64; 2]>> = area
+            .rings
+            .iter()
+            .map(|r| {
+                r.points
+                    .iter()
+                    .map(|&v| [points[v as usize][0], points[v as usize][1]])
+                    .collect()
+            })
+            .collect();
+        let inside = crate::footprint::clip::in_rings(&xy, points)
+            .map_err(|e| BuildError::Footprint(format!("replace area {k}: {e}")))?;
+        for (i, _) in inside.iter().enumerate().filter(|&(_, &m)| m) {
+            if let Some(other) = owner[i] {
+                return Err(BuildError::Footprint(format!(
+                    "point {i} at ({}, {}) lies in replace areas {other} and {k}",
+                    points[i][0], points[i][1]
+                )));
+            }
+            owner[i] = Some(k);
+            points[i][2] = area.height;
+        }
+    }
+    Ok(())
 }
 
 /// The footprint rings as point ids, read from the segments of L with their line ids (in

@@ -32,20 +32,21 @@ pub struct LevelArea {
 /// The [`LevelArea`] of every level of `p`, or `None` when it has no footprint (its
 /// surface is then the convex hull of its points by definition).
 pub fn level_areas(p: &Pyramid) -> Option<Vec<LevelArea>> {
-    if p.footprint.is_empty() {
-        return None;
-    }
-    Some(
-        (0..p.levels.len() as u32)
-            .map(|k| {
-                let tris: Vec<[u32; 3]> = p
-                    .level_triangles(k)
-                    .map(|t| p.triangles[t as usize].v)
-                    .collect();
-                level_area(&p.points, &tris, &p.footprint)
-            })
-            .collect(),
-    )
+    (!p.footprint.is_empty()).then(|| level_areas_against(p, &p.footprint))
+}
+
+/// The [`LevelArea`] of every level of `p` against the rings `rings` (point ids of `p`),
+/// whether or not they are its footprint.
+pub fn level_areas_against(p: &Pyramid, rings: &[Ring]) -> Vec<LevelArea> {
+    (0..p.levels.len() as u32)
+        .map(|k| {
+            let tris: Vec<[u32; 3]> = p
+                .level_triangles(k)
+                .map(|t| p.triangles[t as usize].v)
+                .collect();
+            level_area(&p.points, &tris, rings)
+        })
+        .collect()
 }
 
 /// The [`LevelArea`] of the triangles `tris` (counter-clockwise point ids into `points`)

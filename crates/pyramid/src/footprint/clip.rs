@@ -67,6 +67,12 @@ pub enum ClipError {
     Invalid { place: String, reason: String },
     #[error("{place}: the clip polygon misses the data (no part of it lies over the surface)")]
     Misses { place: String },
+    #[error("{place}: the replace polygon misses the data (no part of it lies over the surface)")]
+    ReplaceMisses { place: String },
+    #[error("{place}: the replace polygon reaches beyond the surface (outside the data's outline or hull, or the clip and erase polygons): cut it to the surface first")]
+    Beyond { place: String },
+    #[error("{first} and {second}: the replace polygons overlap (which height would hold where both do?)")]
+    Overlap { first: String, second: String },
     #[error("no surface is left: {0}")]
     Empty(String),
     #[error("the points do not span an area")]
@@ -89,23 +95,7 @@ pub fn clip(
     for p in clip.iter().chain(erase) {
         validate(p)?;
     }
-    let base: Vec<Vec<[f64; 2]>> = match base {
-        Some(rings) => rings
-            .iter()
-            .map(|r| r.iter().map(|v| [v[0], v[1]]).collect())
-            .collect(),
-        None => {
-            let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
-            let hull = convex_hull(&xy);
-            if hull.len() < 3 {
-                return Err(ClipError::Degenerate);
-            }
-            vec![hull
-                .iter()
-                .map(|&i| [xy[i as usize].x, xy[i as usize].y])
-                .collect()]
-        }
-    };
+    let base = region_of(base, &points)?;
     let oriented =
         |ps: &[Polygon]| -> Vec<Vec<[f64; 2]>> { ps.iter().flat_map(rings_of).collect() };
     let (clip_rings, erase_rings) = (oriented(clip), oriented(erase));
@@ -162,9 +152,33 @@ pub fn clip(
     })
 }
 
+/// The rings `base` in the plane, or for `None` the convex hull of `points`.
+pub(super) fn region_of(
+    base: Option<&[Vec<[f64; 3]>]>,
+    points: &[[f64; 3]],
+) -> Result<Vec<Vec<[f64; 2]>>, ClipError> {
+    Ok(match base {
+        Some(rings) => rings
+            .iter()
+            .map(|r| r.iter().map(|v| [v[0], v[1]]).collect())
+            .collect(),
+        None => {
+            let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
+            let hull = convex_hull(&xy);
+            if hull.len() < 3 {
+                return Err(ClipError::Degenerate);
+            }
+            vec![hull
+                .iter()
+                .map(|&i| [xy[i as usize].x, xy[i as usize].y])
+                .collect()]
+        }
+    })
+}
+
 /// Checks a polygon with `geo`'s validation (simple rings that do not cross, holes inside
 /// the exterior, at least three distinct vertices, finite coordinates).
-fn validate(p: &Polygon) -> Result<(), ClipError> {
+pub(super) fn validate(p: &Polygon) -> Result<(), ClipError> {
     let ring = |r: &[[f64; 2]]| {
         let mut c: Vec<geo::Coord<f64>> =
             r.iter().map(|v| geo::coord! {x: v[0], y: v[1]}).collect();
@@ -182,7 +196,7 @@ fn validate(p: &Polygon) -> Result<(), ClipError> {
 
 /// The rings of a polygon, the exterior counter-clockwise and the holes clockwise, so that
 /// the non-zero rule fills exactly its inside (and the union of several).
-fn rings_of(p: &Polygon) -> Vec<Vec<[f64; 2]>> {
+pub(super) fn rings_of(p: &Polygon) -> Vec<Vec<[f64; 2]>> {
     let oriented = |r: &[[f64; 2]], ccw: bool| {
         let mut r = r.to_vec();
         if (super::signed_area(&r) > 0.0) != ccw {
@@ -202,13 +216,13 @@ fn flatten(shapes: Shapes<[f64; 2]>) -> Vec<Vec<[f64; 2]>> {
 
 /// The overlay's integer lattice over the inputs' box, and the inputs' vertices by lattice
 /// point, so that every input vertex comes out with its own exact coordinates.
-struct Lattice {
+pub(super) struct Lattice {
     rect: FloatRect<f64>,
     exact: HashMap<(i32, i32), [f64; 2]>,
 }
 
 impl Lattice {
-    fn new<'a>(rings: impl Iterator<Item = &'a Vec<[f64; 2]>> + Clone) -> Self {
+    pub(super) fn new<'a>(rings: impl Iterator<Item = &'a Vec<[f64; 2]>> + Clone) -> Self {
         let rect = FloatRect::with_iter(rings.clone().flatten()).unwrap_or(FloatRect::zero());
         let adapter = FloatPointAdapter::<[f64; 2], f64>::new(rect.clone());
         let mut exact = HashMap::new();
@@ -222,7 +236,7 @@ impl Lattice {
     /// `subject RULE clip` (both sets of rings, non-zero fill), outer contours
     /// counter-clockwise and holes clockwise, every vertex on a straight run kept, input
     /// vertices with their exact coordinates.
-    fn overlay(
+    pub(super) fn overlay(
         &self,
         subject: &[Vec<[f64; 2]>],
         clip: &[Vec<[f64; 2]>],
@@ -250,12 +264,32 @@ impl Lattice {
     }
 }
 
-/// The points inside or on the rings, in their order: each located in the constrained
-/// Delaunay triangulation of the rings (exact predicates).
+/// The points inside or on the rings, in their order.
 fn inside(rings: &[Vec<[f64; 3]>], points: Vec<[f64; 3]>) -> Result<Vec<[f64; 3]>, ClipError> {
+    let bad =
+        |e: String| ClipError::Empty(format!("the footprint rings cannot be triangulated: {e}"));
+    let mask = in_rings(rings, &points).map_err(bad)?;
+    Ok(points
+        .into_iter()
+        .zip(mask)
+        .filter_map(|(p, m)| m.then_some(p))
+        .collect())
+}
+
+/// Per point of `points`, whether it lies inside or on the rings (`[x, y, ..]`, the region
+/// on their left: outer rings counter-clockwise, holes clockwise): each point located in the
+/// constrained Delaunay triangulation of the rings (exact predicates), whose triangles
+/// inside them are found by the footprint's flood fill.
+///
+/// # Errors
+/// Rings that cannot be triangulated (they cross), or that do not bound an area.
+pub(crate) fn in_rings<const D: usize>(
+    rings: &[Vec<[f64; D]>],
+    points: &[[f64; 3]],
+) -> Result<Vec<bool>, String> {
     let mut id: HashMap<(u64, u64), u32> = HashMap::new();
     let mut xy: Vec<Point> = Vec::new();
-    let key = |v: &[f64; 3]| ((v[0] + 0.0).to_bits(), (v[1] + 0.0).to_bits());
+    let key = |v: &[f64; D]| ((v[0] + 0.0).to_bits(), (v[1] + 0.0).to_bits());
     let rings: Vec<Ring> = rings
         .iter()
         .enumerate()
@@ -278,19 +312,17 @@ fn inside(rings: &[Vec<[f64; 3]>], points: Vec<[f64; 3]>) -> Result<Vec<[f64; 3]
             (0..r.points.len()).map(|i| (r.points[i], r.points[(i + 1) % r.points.len()]))
         })
         .collect();
-    let bad =
-        |e: String| ClipError::Empty(format!("the footprint rings cannot be triangulated: {e}"));
-    let (cdt, _) = Cdt::bulk_with_constraints(xy, &segments).map_err(|e| bad(e.to_string()))?;
+    let (cdt, _) = Cdt::bulk_with_constraints(xy, &segments).map_err(|e| e.to_string())?;
     let f = Footprint::new(rings);
     let live = cdt.triangles().map(|(t, _)| t).collect();
     let mut is_in = vec![false; cdt.triangle_slots()];
-    for t in f.inside(&cdt, live).map_err(|e| bad(e.to_string()))? {
+    for t in f.inside(&cdt, live).map_err(|e| e.to_string())? {
         is_in[t.index()] = true;
     }
     let mut hint = None;
     Ok(points
-        .into_iter()
-        .filter(|p| match cdt.locate(Point::new(p[0], p[1]), hint) {
+        .iter()
+        .map(|p| match cdt.locate(Point::new(p[0], p[1]), hint) {
             Location::InTriangle(t) => {
                 hint = Some(t);
                 is_in[t.index()]

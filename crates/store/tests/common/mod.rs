@@ -128,6 +128,7 @@ pub fn square() -> Pyramid {
             },
         ],
         footprint: vec![],
+        flat: vec![],
     }
 }
 
@@ -281,6 +282,7 @@ pub fn quadtree(seed: u64, nb: u32, levels: u32, split: f64) -> Pyramid {
         links,
         segments,
         footprint: vec![],
+        flat: vec![],
     }
 }
 
