@@ -219,12 +219,13 @@ fn grid_case(a: &Args) -> Result<Case> {
     Ok(Case {
         title: "jacksboro with issue 13's no-data regions".into(),
         note: format!(
-            "{cols} × {rows} cells, {nodata} no data (the north-east quarter, a round lake, a one-cell hole, a diagonal coast), {} valid cells kept, {} dropped (no area); the outline: {} ring(s), {} vertices. No-data area inside the points' convex hull: {} m². `filled` is the whole grid with its real heights (and the builder's raster scan, which a grid with no-data cells does without). Levels {}.",
+            "{cols} × {rows} cells, {nodata} no data (the north-east quarter, a round lake, a one-cell hole, a diagonal coast), {} valid cells kept, {} dropped (no area); the outline: {} ring(s), {} vertices. No-data area inside the points' convex hull: {:.4e} square units of the CRS ({}). `filled` is the whole grid with its real heights (and the builder's raster scan, which a grid with no-data cells does without). Levels {}.",
             outline.points.len(),
             outline.dropped,
             outline.rings.len(),
             outline.rings.iter().map(Vec::len).sum::<usize>(),
-            round(nodata_area, 0),
+            nodata_area,
+            cloud.crs.as_deref().unwrap_or("no CRS"),
             a.levels
         ),
         builds,

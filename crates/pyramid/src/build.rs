@@ -324,9 +324,17 @@ fn run(
     };
     let rings = footprint::rings(&segments, &footprint::ring_ids(opts))?;
     let flat = footprint::flat_areas(&segments, opts)?;
+    // The rings' vertices are vertices of level 0, inserted before the points are bucketed.
+    let mut seen = std::collections::HashSet::new();
+    let ring_vertices: Vec<u32> = rings
+        .iter()
+        .chain(flat.iter().flat_map(|a| &a.rings))
+        .flat_map(|r| r.points.iter().copied())
+        .filter(|&v| seen.insert(v))
+        .collect();
     let mut b = profile.time(
         || "init".into(),
-        || Builder::new(points, segments, weights, &eps, opts),
+        || Builder::new(points, segments, weights, &eps, opts, &ring_vertices),
     )?;
     if part.record_figures {
         b.figures = Some(RecordFigures::default());
@@ -335,9 +343,7 @@ fn run(
     if !rings.is_empty() {
         profile.time(|| "footprint".into(), || b.keep_footprint(rings))?;
     }
-    if !flat.is_empty() {
-        profile.time(|| "replace areas".into(), || b.keep_flat(flat))?;
-    }
+    b.flat = flat;
     let mut levels = Vec::with_capacity(eps.len());
     for (i, &e) in eps.iter().enumerate().skip(part.start) {
         let level = i as u32;
@@ -422,14 +428,16 @@ pub(crate) struct Builder {
 }
 
 impl Builder {
-    /// CDT_0: the triangulation of the convex hull of `points`, every other point in a
-    /// bucket (or found by the raster scan), and the segments of L between hull vertices.
+    /// CDT_0: the triangulation of the convex hull of `points` and the points `first` (the
+    /// footprint's and replace areas' ring vertices), every other point in a bucket (or
+    /// found by the raster scan), and the segments of L between those vertices.
     fn new(
         points: Vec<[f64; 3]>,
         segments: Vec<Segment>,
         weights: ErrorWeights,
         eps: &[f64],
         opts: &BuildOptions,
+        first: &[u32],
     ) -> Result<Builder, BuildError> {
         let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
         let hull = convex_hull(&xy);
@@ -450,6 +458,22 @@ impl Builder {
         cdt.reserve_triangles(2 * n);
         // Every insertion and location here starts from a triangle at hand.
         cdt.set_hint_grid(false);
+        // Before any point is bucketed: a vertex inserted later would move the points of
+        // the large triangles of CDT_0 from bucket to bucket, once per vertex.
+        let mut hint = None;
+        for &v in first {
+            let q = cdt.point(VertexId(v));
+            let ins = cdt.insert_vertex(VertexId(v), hint).expect("stored point");
+            if ins.existed && ins.vertex.0 != v {
+                return Err(BuildError::Duplicate {
+                    first: ins.vertex.0,
+                    second: v,
+                    x: q.x,
+                    y: q.y,
+                });
+            }
+            hint = ins.change.created.first().copied().or(hint);
+        }
         let floor = *eps.last().expect("levels are not empty");
         let mut b = Builder {
             cdt,
@@ -466,21 +490,25 @@ impl Builder {
             flat: Vec::new(),
         };
         b.grow();
-        for &v in &hull {
-            b.vertices.mark(v, 0);
+        for &v in hull.iter().chain(first) {
+            if !b.vertices.is_vertex(v) {
+                b.vertices.mark(v, 0);
+            }
         }
         b.bucket_everything()?;
-        for &v in &hull {
-            b.connect(v, 0)?;
+        let mut seen = std::collections::HashSet::new();
+        for &v in hull.iter().chain(first) {
+            if seen.insert(v) {
+                b.connect(v, 0)?;
+            }
         }
         Ok(b)
     }
 
-    /// The footprint's ring vertices made vertices of level 0 and its ring segments
-    /// constraints there; from now on only the triangles inside the rings are sealed.
+    /// The footprint (its ring vertices and segments are in CDT_0 already, see
+    /// [`Builder::new`]): from now on only the triangles inside the rings are sealed.
     fn keep_footprint(&mut self, rings: Vec<model::Ring>) -> Result<(), BuildError> {
         let f = footprint::Footprint::new(rings);
-        self.keep_rings(&f.vertices())?;
         // Every point lies inside the rings: the triangles outside hold none.
         let live: Vec<TriangleId> = self.cdt.triangles().map(|(t, _)| t).collect();
         let inside: std::collections::HashSet<TriangleId> =
@@ -498,31 +526,6 @@ impl Builder {
             )));
         }
         self.footprint = Some(f);
-        Ok(())
-    }
-
-    /// The vertices of rings made vertices of level 0, and the segments of L they complete
-    /// constraints there.
-    fn keep_rings(&mut self, vertices: &[u32]) -> Result<(), BuildError> {
-        let forced: Vec<(u32, u32)> = vertices.iter().map(|&v| (v, 0)).collect();
-        self.force(&forced)?;
-        for &v in vertices {
-            self.connect(v, 0)?;
-        }
-        Ok(())
-    }
-
-    /// The replace areas' ring vertices made vertices of level 0 and their segments
-    /// constraints there, kept for the pyramid.
-    fn keep_flat(&mut self, flat: Vec<model::FlatArea>) -> Result<(), BuildError> {
-        let mut seen = std::collections::HashSet::new();
-        let vertices: Vec<u32> = flat
-            .iter()
-            .flat_map(|a| a.rings.iter().flat_map(|r| r.points.iter().copied()))
-            .filter(|&v| seen.insert(v))
-            .collect();
-        self.keep_rings(&vertices)?;
-        self.flat = flat;
         Ok(())
     }
 

@@ -169,16 +169,6 @@ impl Footprint {
         Footprint { rings, edges }
     }
 
-    /// The rings' vertices, each once, in ring order.
-    pub(crate) fn vertices(&self) -> Vec<u32> {
-        let mut seen = HashSet::new();
-        self.rings
-            .iter()
-            .flat_map(|r| r.points.iter().copied())
-            .filter(|&v| seen.insert(v))
-            .collect()
-    }
-
     /// Whether `a`-`b` is a ring edge, either way.
     pub(crate) fn is_ring_edge(&self, a: u32, b: u32) -> bool {
         self.edges.contains(&(a, b)) || self.edges.contains(&(b, a))
