@@ -34,6 +34,10 @@ pub struct Args {
     /// The levels of every build.
     #[arg(long, default_value = "5%,2%,1%,0.5%,0.2%,0.1%")]
     pub levels: String,
+    /// Where the pictures of the holed jacksboro's levels 0 and 3 go (SVG; render them to
+    /// PNG with a browser). [default: none]
+    #[arg(long)]
+    pub pictures: Option<std::path::PathBuf>,
     /// The LAZ sample's maximum edge length (feet, as its CRS).
     #[arg(long, default_value_t = 30.0)]
     pub max_edge: f64,
@@ -215,6 +219,18 @@ fn grid_case(a: &Args) -> Result<Case> {
             Ok(build(&cloud.points, &o, &mut |_| {})?)
         })?,
     ];
+    if let Some(dir) = &a.pictures {
+        for k in [0, 3] {
+            let svg = crate::breaklines::footprint_picture(
+                "jacksboro with no-data regions",
+                cloud.crs.as_deref(),
+                &builds[0].pyramid,
+                k,
+            );
+            let path = dir.join(format!("jacksboro-holes-level{k}.svg"));
+            std::fs::write(&path, svg).with_context(|| format!("writing {}", path.display()))?;
+        }
+    }
     let nodata = valid.iter().filter(|&&v| !v).count();
     Ok(Case {
         title: "jacksboro with issue 13's no-data regions".into(),

@@ -51,6 +51,7 @@ mod line_tolerance;
 mod pictures;
 mod radius_gamma;
 mod svg;
+pub(crate) use svg::footprint_picture;
 mod sweep;
 mod times;
 

@@ -38,15 +38,18 @@ struct Page {
 
 impl Page {
     fn new(s: &Sample, p: &Pyramid) -> Page {
+        Page::of(s.crs.as_deref(), p)
+    }
+
+    fn of(crs: Option<&str>, p: &Pyramid) -> Page {
         let b = p.bounds;
         let (w, h) = (b.max_x - b.min_x, b.max_y - b.min_y);
-        let geographic =
-            s.crs.as_deref().is_some_and(|c| {
-                c == "EPSG:4326" || c.contains("CRS84") || c.starts_with("GEOGCS")
-            }) && b.min_x >= -180.0
-                && b.max_x <= 180.0
-                && b.min_y >= -90.0
-                && b.max_y <= 90.0;
+        let geographic = crs
+            .is_some_and(|c| c == "EPSG:4326" || c.contains("CRS84") || c.starts_with("GEOGCS"))
+            && b.min_x >= -180.0
+            && b.max_x <= 180.0
+            && b.min_y >= -90.0
+            && b.max_y <= 90.0;
         let mid_lat = (b.min_y + b.max_y) / 2.0;
         let kx = if geographic {
             mid_lat.to_radians().cos()
@@ -73,6 +76,16 @@ impl Page {
         HEADER + (self.bounds.max_y - y) * self.scale
     }
 
+    /// The start of the page's SVG document, on a white ground.
+    fn open(&self) -> String {
+        let height = self.height;
+        format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{WIDTH}\" height=\"{height}\" \
+             viewBox=\"0 0 {WIDTH} {height}\" font-family=\"sans-serif\">\n\
+             <rect width=\"{WIDTH}\" height=\"{height}\" fill=\"white\"/>\n"
+        )
+    }
+
     /// The range of heights (never 0).
     fn z_range(&self) -> f64 {
         (self.bounds.max_z - self.bounds.min_z).max(f64::MIN_POSITIVE)
@@ -90,20 +103,49 @@ impl Page {
 /// with the level's figures. About 900 px wide, y up.
 pub fn level_picture(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFidelity) -> String {
     let page = Page::new(s, p);
-    let height = page.height;
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{WIDTH}\" height=\"{height}\" \
-         viewBox=\"0 0 {WIDTH} {height}\" font-family=\"sans-serif\">"
-    );
-    let _ = writeln!(
-        out,
-        "<rect width=\"{WIDTH}\" height=\"{height}\" fill=\"white\"/>"
-    );
+    let mut out = page.open();
     triangles(&mut out, &page, p, k);
     lines_and_edges(&mut out, &page, s, p, k);
     title_and_legend(&mut out, &page, s, p, k, c, f);
+    out.push_str("</svg>\n");
+    out
+}
+
+/// A picture of level `k` of `p` with a footprint (`cdp-bench footprint`): the triangles
+/// shaded by height, the real constraint edges (the footprint's rings) in black, a title
+/// with the level's figures.
+pub fn footprint_picture(name: &str, crs: Option<&str>, p: &Pyramid, k: usize) -> String {
+    let page = Page::of(crs, p);
+    let mut out = page.open();
+    triangles(&mut out, &page, p, k);
+    let xy = |v: u32| page.xy(p, v);
+    let mut d = String::new();
+    let k32 = k as u32;
+    for e in p
+        .edges
+        .iter()
+        .filter(|e| e.kind == EdgeKind::Real && e.first_level <= k32 && k32 <= e.last_level)
+    {
+        let ((x0, y0), (x1, y1)) = (xy(e.a), xy(e.b));
+        let _ = write!(d, "M{x0:.1} {y0:.1}L{x1:.1} {y1:.1}");
+    }
+    let _ = writeln!(
+        out,
+        "<path fill=\"none\" stroke=\"black\" stroke-width=\"1.5\" stroke-linecap=\"round\" d=\"{d}\"/>"
+    );
+    let info = &p.levels[k];
+    let lines = [
+        format!(
+            "{name} — level {k}, ε = {} ({:.2}% of the z range)",
+            g4(info.epsilon),
+            100.0 * info.epsilon / page.z_range()
+        ),
+        format!(
+            "{} triangles, {} vertices; the footprint's rings (black) are constraint edges of every level; white: no data, outside the surface",
+            info.triangles, info.vertices
+        ),
+    ];
+    title(&mut out, &lines);
     out.push_str("</svg>\n");
     out
 }
@@ -217,6 +259,20 @@ fn lines_and_edges(out: &mut String, page: &Page, s: &Sample, p: &Pyramid, k: us
     }
 }
 
+/// The lines of a title, the first in bold.
+fn title(out: &mut String, lines: &[String]) {
+    for (i, t) in lines.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "<text x=\"{MARGIN}\" y=\"{}\" font-size=\"{}\"{}>{}</text>",
+            18 + 18 * i,
+            if i == 0 { 14 } else { 12 },
+            if i == 0 { " font-weight=\"bold\"" } else { "" },
+            esc(t)
+        );
+    }
+}
+
 /// The title (the level's figures) and the key of the colours.
 fn title_and_legend(
     out: &mut String,
@@ -273,16 +329,7 @@ fn title_and_legend(
             f.falling_lines
         ),
     ];
-    for (i, t) in lines.iter().enumerate() {
-        let _ = writeln!(
-            out,
-            "<text x=\"{MARGIN}\" y=\"{}\" font-size=\"{}\"{}>{}</text>",
-            18 + 18 * i,
-            if i == 0 { 14 } else { 12 },
-            if i == 0 { " font-weight=\"bold\"" } else { "" },
-            esc(t)
-        );
-    }
+    title(out, &lines);
     let key = [
         ("#8c8c8c", 0.8, "triangles (fill: height)"),
         ("#1f6fd0", 1.5, "input breaklines"),
