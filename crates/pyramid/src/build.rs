@@ -83,6 +83,11 @@ pub struct BuildOptions {
     /// constraints; triangles outside them are not part of any level. Every data point must
     /// lie inside or on them. Empty: the surface is the convex hull of the points.
     pub footprint: Vec<Vec<[f64; 3]>>,
+    /// The replace areas (flat water, see [`crate::footprint::flat`]): rings inside the
+    /// footprint that do not cross each other nor the breaklines, their vertices at their
+    /// area's height. Their vertices are vertices of every level and their edges
+    /// constraints; every point inside or on them takes their height.
+    pub flat: Vec<crate::footprint::flat::FlatRings>,
 }
 
 impl Default for BuildOptions {
@@ -97,6 +102,7 @@ impl Default for BuildOptions {
             river_tolerance: DEFAULT_RIVER_TOLERANCE,
             grid: None,
             footprint: Vec::new(),
+            flat: Vec::new(),
         }
     }
 }
@@ -218,17 +224,18 @@ pub(crate) fn prepared(
     if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
         return Err(BuildError::NonFinite { index });
     }
-    if opts.breaklines.is_empty() && opts.footprint.is_empty() {
+    if opts.breaklines.is_empty() && opts.footprint.is_empty() && opts.flat.is_empty() {
         return Ok((points, Vec::new()));
     }
     // The footprint's ring vertices are points of S (those that are no data point are added
     // here, so that the rings bound the hull the breaklines are checked against: clip
     // polygons leave ring vertices outside the hull of the data points).
     let mut points = points;
-    if !opts.footprint.is_empty() {
+    if !opts.footprint.is_empty() || !opts.flat.is_empty() {
         let key = |p: &[f64; 3]| ((p[0] + 0.0).to_bits(), (p[1] + 0.0).to_bits());
         let mut have: std::collections::HashSet<(u64, u64)> = points.iter().map(key).collect();
-        for v in opts.footprint.iter().flatten() {
+        let flat = opts.flat.iter().flat_map(|a| &a.rings);
+        for v in opts.footprint.iter().chain(flat).flatten() {
             if !(v[0].is_finite() && v[1].is_finite() && v[2].is_finite()) {
                 return Err(BuildError::Footprint(format!(
                     "the ring vertex ({}, {}, {}) is not finite",
@@ -249,7 +256,10 @@ pub(crate) fn prepared(
         report.lines = opts.breaklines.len();
         progress(&Progress::Breaklines(report));
     }
-    Ok((prepared.points, prepared.segments))
+    let (mut points, segments) = (prepared.points, prepared.segments);
+    // The points in replace areas take their heights.
+    footprint::flatten(&mut points, &segments, opts)?;
+    Ok((points, segments))
 }
 
 /// Which part of a build to make (the whole by default): a tiled build makes the coarse
@@ -313,9 +323,18 @@ fn run(
         None => error_weights(&points, &segments, &eps, opts),
     };
     let rings = footprint::rings(&segments, &footprint::ring_ids(opts))?;
+    let flat = footprint::flat_areas(&segments, opts)?;
+    // The rings' vertices are vertices of level 0, inserted before the points are bucketed.
+    let mut seen = std::collections::HashSet::new();
+    let ring_vertices: Vec<u32> = rings
+        .iter()
+        .chain(flat.iter().flat_map(|a| &a.rings))
+        .flat_map(|r| r.points.iter().copied())
+        .filter(|&v| seen.insert(v))
+        .collect();
     let mut b = profile.time(
         || "init".into(),
-        || Builder::new(points, segments, weights, &eps, opts),
+        || Builder::new(points, segments, weights, &eps, opts, &ring_vertices),
     )?;
     if part.record_figures {
         b.figures = Some(RecordFigures::default());
@@ -324,6 +343,7 @@ fn run(
     if !rings.is_empty() {
         profile.time(|| "footprint".into(), || b.keep_footprint(rings))?;
     }
+    b.flat = flat;
     let mut levels = Vec::with_capacity(eps.len());
     for (i, &e) in eps.iter().enumerate().skip(part.start) {
         let level = i as u32;
@@ -403,17 +423,21 @@ pub(crate) struct Builder {
     figures: Option<RecordFigures>,
     /// The footprint, if the surface has one: only the triangles inside it are sealed.
     footprint: Option<footprint::Footprint>,
+    /// The replace areas, for the pyramid.
+    flat: Vec<model::FlatArea>,
 }
 
 impl Builder {
-    /// CDT_0: the triangulation of the convex hull of `points`, every other point in a
-    /// bucket (or found by the raster scan), and the segments of L between hull vertices.
+    /// CDT_0: the triangulation of the convex hull of `points` and the points `first` (the
+    /// footprint's and replace areas' ring vertices), every other point in a bucket (or
+    /// found by the raster scan), and the segments of L between those vertices.
     fn new(
         points: Vec<[f64; 3]>,
         segments: Vec<Segment>,
         weights: ErrorWeights,
         eps: &[f64],
         opts: &BuildOptions,
+        first: &[u32],
     ) -> Result<Builder, BuildError> {
         let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
         let hull = convex_hull(&xy);
@@ -434,6 +458,22 @@ impl Builder {
         cdt.reserve_triangles(2 * n);
         // Every insertion and location here starts from a triangle at hand.
         cdt.set_hint_grid(false);
+        // Before any point is bucketed: a vertex inserted later would move the points of
+        // the large triangles of CDT_0 from bucket to bucket, once per vertex.
+        let mut hint = None;
+        for &v in first {
+            let q = cdt.point(VertexId(v));
+            let ins = cdt.insert_vertex(VertexId(v), hint).expect("stored point");
+            if ins.existed && ins.vertex.0 != v {
+                return Err(BuildError::Duplicate {
+                    first: ins.vertex.0,
+                    second: v,
+                    x: q.x,
+                    y: q.y,
+                });
+            }
+            hint = ins.change.created.first().copied().or(hint);
+        }
         let floor = *eps.last().expect("levels are not empty");
         let mut b = Builder {
             cdt,
@@ -447,28 +487,28 @@ impl Builder {
             moving: Vec::new(),
             figures: None,
             footprint: None,
+            flat: Vec::new(),
         };
         b.grow();
-        for &v in &hull {
-            b.vertices.mark(v, 0);
+        for &v in hull.iter().chain(first) {
+            if !b.vertices.is_vertex(v) {
+                b.vertices.mark(v, 0);
+            }
         }
         b.bucket_everything()?;
-        for &v in &hull {
-            b.connect(v, 0)?;
+        let mut seen = std::collections::HashSet::new();
+        for &v in hull.iter().chain(first) {
+            if seen.insert(v) {
+                b.connect(v, 0)?;
+            }
         }
         Ok(b)
     }
 
-    /// The footprint's ring vertices made vertices of level 0 and its ring segments
-    /// constraints there; from now on only the triangles inside the rings are sealed.
+    /// The footprint (its ring vertices and segments are in CDT_0 already, see
+    /// [`Builder::new`]): from now on only the triangles inside the rings are sealed.
     fn keep_footprint(&mut self, rings: Vec<model::Ring>) -> Result<(), BuildError> {
         let f = footprint::Footprint::new(rings);
-        let vertices = f.vertices();
-        let forced: Vec<(u32, u32)> = vertices.iter().map(|&v| (v, 0)).collect();
-        self.force(&forced)?;
-        for &v in &vertices {
-            self.connect(v, 0)?;
-        }
         // Every point lies inside the rings: the triangles outside hold none.
         let live: Vec<TriangleId> = self.cdt.triangles().map(|(t, _)| t).collect();
         let inside: std::collections::HashSet<TriangleId> =
@@ -639,6 +679,7 @@ impl Builder {
                 .footprint
                 .map(|f| f.rings().to_vec())
                 .unwrap_or_default(),
+            flat: self.flat,
         }
     }
 }
