@@ -42,7 +42,7 @@ pub struct ServeArgs {
     /// counted first, `Store::count_window`).
     #[arg(long, default_value_t = cdp_server::DEFAULT_MAX_TRIANGLES)]
     pub max_triangles: u64,
-    /// Queries the server runs at once. [default: the server's, 2 × cores]
+    /// Queries the server runs at once. [default: the server's, cores + 1]
     #[arg(long)]
     pub query_threads: Option<usize>,
     /// The answer formats to measure, comma-separated (json, bin).

@@ -76,9 +76,11 @@ impl Config {
             files,
             max_triangles: DEFAULT_MAX_TRIANGLES,
             web_dir: None,
-            // The queries are CPU-bound (SQLite page reads from the OS cache): more at once
-            // than cores only adds contention.
-            query_threads: cores.max(2),
+            // The queries are CPU-bound (SQLite page reads from the OS cache), but each
+            // answer's encoding and sending happen outside them: one more than the cores
+            // keeps the cores busy (64 cold JSON clients on 2 cores: p99 114.6 ms with 2,
+            // 79.3 ms with 3, 90.7 ms with 4; BENCHMARKS.md, issue 12).
+            query_threads: cores.max(2) + 1,
             max_idle_stores: (2 * cores).max(2),
             pg_connections: (2 * cores).max(4),
             cache_bytes: DEFAULT_CACHE_MIB << 20,
