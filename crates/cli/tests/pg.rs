@@ -12,8 +12,7 @@ mod pgserver;
 
 use common::{data, fails, json, ok, run_with_env, s, stdout};
 use pgserver::{server, split};
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::TcpStream;
+use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -160,26 +159,12 @@ fn a_wrong_password_or_an_unreachable_server_fails_before_the_build() {
 /// GET `path` from `addr` (HTTP/1.1, connection closed after): status, the
 /// `X-Cdp-Version` header (empty if none) and body.
 fn get(addr: &str, path: &str) -> (u16, String, Vec<u8>) {
-    let mut s = TcpStream::connect(addr).unwrap();
-    write!(
-        s,
-        "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
-    )
-    .unwrap();
-    let mut answer = Vec::new();
-    s.read_to_end(&mut answer).unwrap();
-    let end = answer
-        .windows(4)
-        .position(|w| w == b"\r\n\r\n")
-        .expect("an HTTP head");
-    let head = String::from_utf8_lossy(&answer[..end]).to_ascii_lowercase();
-    assert!(!head.contains("transfer-encoding: chunked"), "{head}");
-    let status = head.split_whitespace().nth(1).unwrap().parse().unwrap();
+    let (status, head, body) = common::http_get(addr, path, &[]);
     let version = head
         .lines()
         .find_map(|l| l.strip_prefix("x-cdp-version:"))
         .map_or(String::new(), |v| v.trim().to_owned());
-    (status, version, answer[end + 4..].to_vec())
+    (status, version, body)
 }
 
 /// A `cdp serve` process, killed when the test ends, passed or not.
