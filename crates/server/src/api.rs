@@ -390,9 +390,10 @@ async fn level_triangles(
             Err(r) => r,
         };
     };
-    // The version to answer from: found with one `stat` if it is a file open already, else
-    // on a blocking thread (a file opened, or found not to open: the open one answers; a
-    // PostgreSQL pyramid's catalog asked). No store is held while the cache is awaited.
+    // The version to answer from: found with one `stat` if it is a file open already, or
+    // for PostgreSQL if the catalog named it live within `LIVE_FOR`; else on a blocking
+    // thread (a file opened, or found not to open: the open one answers; a PostgreSQL
+    // pyramid's catalog asked). No store is held while the cache is awaited.
     let pool = match file.pool_if_current() {
         Some(p) => p,
         None => {

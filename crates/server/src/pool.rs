@@ -19,7 +19,7 @@
 use cdp_store::{BlockCache, Location, PgLocation, Store, StoreError, StoredInfo};
 use std::path::Path;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, Weak};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// What identifies one version of a file on disk: device, inode, modification time and
 /// size. A rebuild (a new file renamed over the old one) changes the inode.
@@ -176,9 +176,27 @@ pub struct Pool {
     idle: Mutex<Vec<Pooled>>,
     max_idle: usize,
     db: Option<Arc<Database>>,
+    /// When the catalog last named this version live (a PostgreSQL pool's store opened
+    /// or checked out; `None` for a file).
+    confirmed: Mutex<Option<Instant>>,
 }
 
+/// How long [`Pyramid::pool_if_current`] takes a PostgreSQL version for the live one after
+/// the catalog last said so (the answer cache's lookups; every checkout still asks).
+pub const LIVE_FOR: Duration = Duration::from_secs(1);
+
 impl Pool {
+    fn confirm(&self) {
+        *self.confirmed.lock().unwrap_or_else(|e| e.into_inner()) = Some(Instant::now());
+    }
+
+    fn confirmed_within(&self, d: Duration) -> bool {
+        self.confirmed
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .is_some_and(|t| t.elapsed() < d)
+    }
+
     /// `store`, reading this pool's version, made to share its block cache.
     fn adopt(&self, mut p: Pooled) -> Pooled {
         if let Some(c) = &self.blocks {
@@ -353,12 +371,15 @@ impl Pyramid {
     /// The pool [`Pyramid::pool`] would return, if that needs no open and no query: the
     /// file on disk is the version already open (or is missing, or is a version that
     /// failed to open, and the open one goes on answering). `None` if the file was
-    /// replaced by a version not opened yet, and always for PostgreSQL (whose current
-    /// version is known by a query only). One `stat` of the file: quick enough for the
-    /// async threads (the cache's hits of files do not go to a blocking thread).
+    /// replaced by a version not opened yet. For PostgreSQL (whose current version is
+    /// known by a query only) the current pool if the catalog named it live within
+    /// [`LIVE_FOR`], else `None`: a cached answer may be of the version published up to
+    /// that long before, never of a mix. One `stat` of the file: quick enough for the
+    /// async threads (the cache's hits do not go to a blocking thread).
     pub fn pool_if_current(&self) -> Option<Arc<Pool>> {
         let Location::File(path) = &self.location else {
-            return None;
+            let c = self.lock();
+            return c.pool.confirmed_within(LIVE_FOR).then(|| c.pool.clone());
         };
         let on_disk = FileId::of(path).ok();
         let c = self.lock();
@@ -388,10 +409,11 @@ impl Pyramid {
                 }
                 match p.store.pg_live_version() {
                     Ok(Some(v)) if VersionId::Pg(v) == pool.id => {
+                        pool.confirm();
                         return Ok(Lease {
                             pool,
                             store: Some(p),
-                        })
+                        });
                     }
                     // A newer version is live: open it below.
                     Ok(Some(_)) => {}
@@ -412,6 +434,9 @@ impl Pyramid {
             // it reads the same version.
             match open_store(&self.location, self.db.as_ref()) {
                 Ok((store, id)) if id == pool.id => {
+                    if self.db.is_some() {
+                        pool.confirm();
+                    }
                     let store = pool.adopt(store);
                     return Ok(Lease {
                         pool,
@@ -523,6 +548,7 @@ fn new_pool(
         idle: Mutex::new(Vec::new()),
         max_idle,
         db: db.cloned(),
+        confirmed: Mutex::new(db.is_some().then(Instant::now)),
     });
     if let Some(db) = db {
         db.register(&pool);

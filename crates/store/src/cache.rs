@@ -114,20 +114,19 @@ impl BlockCache {
         }
     }
 
-    /// The decoded block `first`, from the cache or made by `decode` (and kept).
-    pub(crate) fn get_or_decode(
-        &self,
-        first: u32,
-        decode: impl FnOnce() -> Result<Mesh, StoreError>,
-    ) -> Result<Arc<Mesh>, StoreError> {
-        if let Some(m) = self.inner.get(&first) {
-            self.hits.fetch_add(1, Ordering::Relaxed);
-            return Ok(m);
-        }
+    /// The decoded block `first` if the cache has it (a hit).
+    pub(crate) fn get(&self, first: u32) -> Option<Arc<Mesh>> {
+        let m = self.inner.get(&first)?;
+        self.hits.fetch_add(1, Ordering::Relaxed);
+        Some(m)
+    }
+
+    /// Keeps the block `first`, just read and decoded (a miss).
+    pub(crate) fn keep(&self, first: u32, mesh: Mesh) -> Arc<Mesh> {
         self.misses.fetch_add(1, Ordering::Relaxed);
-        let m = Arc::new(decode()?);
+        let m = Arc::new(mesh);
         self.inner.insert(first, m.clone());
-        Ok(m)
+        m
     }
 }
 

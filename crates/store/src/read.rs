@@ -90,6 +90,9 @@ pub struct Store {
     pub(crate) block_cache: Option<Arc<BlockCache>>,
 }
 
+/// A decoded block of a window or a level: its first id and mesh.
+pub(crate) type Decoded = (u32, Arc<Mesh>);
+
 const TABLES: [&str; 8] = [
     "meta",
     "point_chunks",
@@ -375,33 +378,62 @@ impl Store {
         &self,
         level: u32,
         bbox: Option<[f64; 4]>,
-    ) -> Result<Vec<(u32, Arc<Mesh>)>, StoreError> {
-        let decoded = |rows: Vec<crate::source::RawBlock>| {
-            rows.into_iter()
-                .map(|b| Ok((b.first, Arc::new(decode_block(b.first, b.count, &b.mesh)?))))
-                .collect::<Result<Vec<_>, StoreError>>()
+    ) -> Result<Vec<Decoded>, StoreError> {
+        Ok(self.blocks_and_edges(level, bbox, false)?.0)
+    }
+
+    /// [`Store::blocks`], and if `edges` the level's edges whose R*Tree box meets `bbox`
+    /// (all of the level's if `None`), unfiltered. A window of a PostgreSQL store is one
+    /// statement (one round trip), and one more for the blocks missing from the block
+    /// cache if the store has one.
+    fn blocks_and_edges(
+        &self,
+        level: u32,
+        bbox: Option<[f64; 4]>,
+        edges: bool,
+    ) -> Result<(Vec<Decoded>, Vec<WindowEdge>), StoreError> {
+        let decode = |b: &crate::source::RawBlock| decode_block(b.first, b.count, &b.mesh);
+        let Some(bb) = bbox else {
+            let blocks = self.source.blocks_of_level(level)?;
+            let blocks = blocks
+                .iter()
+                .map(|b| Ok((b.first, Arc::new(decode(b)?))))
+                .collect::<Result<Vec<_>, StoreError>>()?;
+            let edges = match edges {
+                true => self.source.window_edges(level, None)?,
+                false => Vec::new(),
+            };
+            return Ok((blocks, edges));
         };
-        let mut out = match (bbox, &self.block_cache) {
-            (None, _) => decoded(self.source.blocks_of_level(level)?)?,
-            (Some(b), None) => decoded(self.source.blocks_window(level, b)?)?,
-            (Some(b), Some(cache)) => {
-                let ids = self.source.block_ids_window(level, b)?;
-                let mut out = Vec::with_capacity(ids.len());
-                for first in ids {
-                    let mesh = cache.get_or_decode(first, || {
-                        let b = self
-                            .source
-                            .block_by_id(first)?
-                            .ok_or_else(|| corrupt(format!("triangle block {first} is missing")))?;
-                        decode_block(first, b.count, &b.mesh)
-                    })?;
-                    out.push((first, mesh));
+        let cache = self.block_cache.as_ref();
+        let (rows, edges) = self.source.window(level, bb, cache.is_none(), edges)?;
+        let mut out = Vec::with_capacity(rows.len());
+        match cache {
+            None => {
+                for b in &rows {
+                    out.push((b.first, Arc::new(decode(b)?)));
                 }
-                out
             }
-        };
+            Some(cache) => {
+                let mut missing = Vec::new();
+                for b in &rows {
+                    match cache.get(b.first) {
+                        Some(mesh) => out.push((b.first, mesh)),
+                        None => missing.push(b.first),
+                    }
+                }
+                for b in self.source.blocks_by_ids(&missing)? {
+                    out.push((b.first, cache.keep(b.first, decode(&b)?)));
+                }
+                if out.len() != rows.len() {
+                    let read: std::collections::HashSet<u32> = out.iter().map(|b| b.0).collect();
+                    let gone = missing.iter().find(|f| !read.contains(f)).unwrap_or(&0);
+                    return Err(corrupt(format!("triangle block {gone} is missing")));
+                }
+            }
+        }
         out.sort_unstable_by_key(|b| b.0);
-        Ok(out)
+        Ok((out, edges))
     }
 
     /// The triangles of level `level` meeting the closed window `bbox`
@@ -425,7 +457,7 @@ impl Store {
         // The vertices as the blocks (then the edges) hold them, a point of several blocks
         // once per block, and the triangles' corners as indices into them; sorted and made
         // unique below, with each entry's index in the result kept for the corners.
-        let blocks = self.blocks(level, bbox)?;
+        let (blocks, mut edges) = self.blocks_and_edges(level, bbox, true)?;
         let (nt, nv) = blocks.iter().fold((0, 0), |(t, v), (_, m)| {
             (t + m.corners.len(), v + m.vertices.len())
         });
@@ -468,7 +500,6 @@ impl Store {
             }
         }
 
-        let mut edges: Vec<WindowEdge> = self.source.window_edges(level, bbox)?;
         if let Some(b) = bbox {
             edges.retain(|e| segment_meets_box(xy(e.4[0]), xy(e.4[1]), b));
             edges.sort_unstable_by_key(|e| e.0);

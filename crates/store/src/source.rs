@@ -108,8 +108,8 @@ const BLOCK_RTREE_SQL: &str = "SELECT b.first_id, b.count, b.mesh
      WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
        AND r.min_level <= ?5 AND r.max_level >= ?5
        AND b.first_level <= ?5 AND b.last_level >= ?5";
-/// The first ids of the blocks of [`BLOCK_RTREE_SQL`].
-const BLOCK_RTREE_IDS_SQL: &str = "SELECT b.first_id
+/// The first ids and counts of the blocks of [`BLOCK_RTREE_SQL`].
+const BLOCK_RTREE_IDS_SQL: &str = "SELECT b.first_id, b.count
      FROM triangle_blocks_rtree AS r CROSS JOIN triangle_blocks AS b ON b.first_id = r.id
      WHERE r.max_x >= ?1 AND r.min_x <= ?3 AND r.max_y >= ?2 AND r.min_y <= ?4
        AND r.min_level <= ?5 AND r.max_level >= ?5
@@ -210,31 +210,39 @@ fn sqlite_all<T>(
 }
 
 impl Source {
-    pub(crate) fn blocks_window(
+    /// The blocks of level `level` whose index box meets `b` (with their mesh blobs if
+    /// `mesh`, else with empty ones), and if `edges` the level's edges whose index box
+    /// meets `b` (as [`Source::window_edges`]). PostgreSQL answers both in one statement:
+    /// one round trip per window.
+    pub(crate) fn window(
         &self,
         level: u32,
         b: [f64; 4],
-    ) -> Result<Vec<RawBlock>, StoreError> {
+        mesh: bool,
+        edges: bool,
+    ) -> Result<(Vec<RawBlock>, Vec<WindowEdge>), StoreError> {
         match self {
-            Source::Sqlite(c) => sqlite_all(
-                c,
-                BLOCK_RTREE_SQL,
-                params![b[0], b[1], b[2], b[3], level as i64],
-                sqlite_raw,
-            ),
-            Source::Pg(r) => r.borrow_mut().blocks_window(level, b),
-        }
-    }
-
-    pub(crate) fn block_ids_window(&self, level: u32, b: [f64; 4]) -> Result<Vec<u32>, StoreError> {
-        match self {
-            Source::Sqlite(c) => sqlite_all(
-                c,
-                BLOCK_RTREE_IDS_SQL,
-                params![b[0], b[1], b[2], b[3], level as i64],
-                |r| Ok(r.get(0)?),
-            ),
-            Source::Pg(r) => r.borrow_mut().block_ids_window(level, b),
+            Source::Sqlite(c) => {
+                let p = params![b[0], b[1], b[2], b[3], level as i64];
+                let blocks = if mesh {
+                    sqlite_all(c, BLOCK_RTREE_SQL, p, sqlite_raw)?
+                } else {
+                    sqlite_all(c, BLOCK_RTREE_IDS_SQL, p, |r| {
+                        Ok(RawBlock {
+                            first: r.get(0)?,
+                            count: r.get(1)?,
+                            mesh: Vec::new(),
+                        })
+                    })?
+                };
+                let edges = if edges {
+                    self.window_edges(level, Some(b))?
+                } else {
+                    Vec::new()
+                };
+                Ok((blocks, edges))
+            }
+            Source::Pg(r) => r.borrow_mut().window(level, b, mesh, edges),
         }
     }
 
@@ -271,12 +279,18 @@ impl Source {
         }
     }
 
-    pub(crate) fn block_by_id(&self, first: u32) -> Result<Option<RawBlock>, StoreError> {
+    /// The blocks whose first ids are `ids`, in any order (none for an id that is no
+    /// block's): PostgreSQL in one statement.
+    pub(crate) fn blocks_by_ids(&self, ids: &[u32]) -> Result<Vec<RawBlock>, StoreError> {
         match self {
             Source::Sqlite(c) => {
-                Ok(sqlite_all(c, BLOCK_BY_ID_SQL, params![first], sqlite_raw)?.pop())
+                let mut out = Vec::with_capacity(ids.len());
+                for &first in ids {
+                    out.extend(sqlite_all(c, BLOCK_BY_ID_SQL, params![first], sqlite_raw)?);
+                }
+                Ok(out)
             }
-            Source::Pg(r) => r.borrow_mut().block_by_id(first),
+            Source::Pg(r) => r.borrow_mut().blocks_by_ids(ids),
         }
     }
 

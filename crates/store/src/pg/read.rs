@@ -50,11 +50,18 @@ fn list(client: &mut Client, at: &PgLocation) -> Result<Vec<(String, String)>, S
 }
 
 const LIVE_SCHEMA: &str = "SELECT schema FROM cdp.pyramids WHERE name = $1";
-const BLOCKS_WINDOW: &str = "SELECT first_id, count, mesh FROM {s}.triangle_blocks
+/// The blocks of level $5 whose box meets the window [$1, $2, $3, $4], with their mesh if
+/// $6, and if $7 the level's edges whose box meets it: both in one statement (one round
+/// trip per window). A block's row has no kind (column 4), an edge's no mesh (column 2).
+const WINDOW: &str = "SELECT first_id, count::int8, CASE WHEN $6 THEN mesh END, NULL::int8,
+            NULL::text, NULL::float8, NULL::float8, NULL::float8,
+            NULL::float8, NULL::float8, NULL::float8
+     FROM {s}.triangle_blocks
      WHERE box(point(min_x, min_y), point(max_x, max_y)) && box(point($1, $2), point($3, $4))
-       AND int4range(first_level, last_level, '[]') @> $5::int4";
-const BLOCK_IDS_WINDOW: &str = "SELECT first_id FROM {s}.triangle_blocks
-     WHERE box(point(min_x, min_y), point(max_x, max_y)) && box(point($1, $2), point($3, $4))
+       AND int4range(first_level, last_level, '[]') @> $5::int4
+     UNION ALL
+     SELECT id, a, NULL, b, kind, ax, ay, az, bx, by, bz FROM {s}.edges
+     WHERE $7 AND box(point(ax, ay), point(bx, by)) && box(point($1, $2), point($3, $4))
        AND int4range(first_level, last_level, '[]') @> $5::int4";
 const BLOCKS_WINDOW_UNLESS_INSIDE: &str = "SELECT first_id, count,
             CASE WHEN min_x >= $1 AND max_x <= $3 AND min_y >= $2 AND max_y <= $4
@@ -65,8 +72,8 @@ const BLOCKS_WINDOW_UNLESS_INSIDE: &str = "SELECT first_id, count,
 const COUNT_WINDOW_BLOCKS: &str = "SELECT coalesce(sum(count), 0)::int8 FROM {s}.triangle_blocks
      WHERE box(point(min_x, min_y), point(max_x, max_y)) && box(point($1, $2), point($3, $4))
        AND int4range(first_level, last_level, '[]') @> $5::int4";
-const BLOCK_BY_ID: &str =
-    "SELECT first_id, count, mesh FROM {s}.triangle_blocks WHERE first_id = $1";
+const BLOCKS_BY_IDS: &str =
+    "SELECT first_id, count, mesh FROM {s}.triangle_blocks WHERE first_id = ANY($1::int8[])";
 const BLOCKS_OF_LEVEL: &str = "SELECT first_id, count, mesh FROM {s}.triangle_blocks
      WHERE first_level <= $1 AND last_level >= $1 ORDER BY first_id";
 const BLOCK_CONTAINING: &str =
@@ -223,29 +230,38 @@ impl Reader {
             .collect()
     }
 
-    fn window(level: u32, b: [f64; 4]) -> ([f64; 4], i32) {
+    fn params(level: u32, b: [f64; 4]) -> ([f64; 4], i32) {
         (b, level as i32)
     }
 
-    pub(crate) fn blocks_window(
+    /// [`crate::source::Source::window`]: one statement.
+    pub(crate) fn window(
         &mut self,
         level: u32,
         b: [f64; 4],
-    ) -> Result<Vec<RawBlock>, StoreError> {
-        let (b, k) = Self::window(level, b);
-        Self::raw_blocks(self.rows(BLOCKS_WINDOW, &[&b[0], &b[1], &b[2], &b[3], &k])?)
-    }
-
-    pub(crate) fn block_ids_window(
-        &mut self,
-        level: u32,
-        b: [f64; 4],
-    ) -> Result<Vec<u32>, StoreError> {
-        let (b, k) = Self::window(level, b);
-        self.rows(BLOCK_IDS_WINDOW, &[&b[0], &b[1], &b[2], &b[3], &k])?
-            .iter()
-            .map(|r| u32_of(r, 0))
-            .collect()
+        mesh: bool,
+        edges: bool,
+    ) -> Result<(Vec<RawBlock>, Vec<WindowEdge>), StoreError> {
+        let (b, k) = Self::params(level, b);
+        let rows = self.rows(WINDOW, &[&b[0], &b[1], &b[2], &b[3], &k, &mesh, &edges])?;
+        let (mut blocks, mut found) = (Vec::new(), Vec::new());
+        for r in &rows {
+            match r.get::<_, Option<&str>>(4) {
+                None => blocks.push(RawBlock {
+                    first: u32_of(r, 0)?,
+                    count: u32_of(r, 1)?,
+                    mesh: r.get::<_, Option<Vec<u8>>>(2).unwrap_or_default(),
+                }),
+                Some(kind) => found.push((
+                    u32_of(r, 0)?,
+                    u32_of(r, 1)?,
+                    u32_of(r, 3)?,
+                    crate::source::parse_kind(kind)?,
+                    [point3(r, 5), point3(r, 8)],
+                )),
+            }
+        }
+        Ok((blocks, found))
     }
 
     pub(crate) fn blocks_window_unless_inside(
@@ -253,7 +269,7 @@ impl Reader {
         level: u32,
         b: [f64; 4],
     ) -> Result<Vec<CountedBlock>, StoreError> {
-        let (b, k) = Self::window(level, b);
+        let (b, k) = Self::params(level, b);
         self.rows(
             BLOCKS_WINDOW_UNLESS_INSIDE,
             &[&b[0], &b[1], &b[2], &b[3], &k],
@@ -268,14 +284,17 @@ impl Reader {
         level: u32,
         b: [f64; 4],
     ) -> Result<u64, StoreError> {
-        let (b, k) = Self::window(level, b);
+        let (b, k) = Self::params(level, b);
         let r = &self.rows(COUNT_WINDOW_BLOCKS, &[&b[0], &b[1], &b[2], &b[3], &k])?[0];
         Ok(r.get::<_, i64>(0) as u64)
     }
 
-    pub(crate) fn block_by_id(&mut self, first: u32) -> Result<Option<RawBlock>, StoreError> {
-        let rows = self.rows(BLOCK_BY_ID, &[&(first as i64)])?;
-        Ok(Self::raw_blocks(rows)?.pop())
+    pub(crate) fn blocks_by_ids(&mut self, ids: &[u32]) -> Result<Vec<RawBlock>, StoreError> {
+        if ids.is_empty() {
+            return Ok(Vec::new());
+        }
+        let ids: Vec<i64> = ids.iter().map(|&i| i as i64).collect();
+        Self::raw_blocks(self.rows(BLOCKS_BY_IDS, &[&ids])?)
     }
 
     pub(crate) fn blocks_of_level(&mut self, level: u32) -> Result<Vec<RawBlock>, StoreError> {

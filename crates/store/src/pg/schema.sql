@@ -28,6 +28,15 @@ CREATE TABLE {s}.triangle_blocks(
     mesh        bytea NOT NULL,
     children    bytea
 );
+-- A window reads the mesh of each block it meets: kept in the row (MAIN: not out of line
+-- unless the row would not fit a page), and the rows let grow to a page before the
+-- toaster moves anything out; the children, read only by the checks and the tree walks,
+-- go out of line (EXTERNAL). Neither is compressed by the server: both blobs are zstd
+-- frames already (docs/POSTGIS.md, "Storage of the blobs").
+ALTER TABLE {s}.triangle_blocks
+    ALTER COLUMN mesh SET STORAGE MAIN,
+    ALTER COLUMN children SET STORAGE EXTERNAL,
+    SET (toast_tuple_target = 8160);
 
 CREATE TABLE {s}.edges(
     id          bigint PRIMARY KEY,
