@@ -28,6 +28,7 @@ mod refine;
 mod rivers;
 
 use cdp_cdt::{Cdt, Point, TriangleId, VertexId};
+use rayon::prelude::*;
 
 use crate::breaklines::{prepare, BreaklineError, BreaklineOptions, Line, PrepareReport};
 use crate::generalize::GeneralizeOptions;
@@ -593,7 +594,7 @@ impl Builder {
                 .figures(&self.cdt, &self.vertices, &live, has_lines);
         // For a tile, the figures of every live triangle (those of the new records are kept).
         let live_figures: Option<Vec<f64>> = self.figures.as_ref().map(|_| {
-            live.iter()
+            live.par_iter()
                 .map(|&t| {
                     self.candidates
                         .triangle_figure(&self.cdt, &self.vertices, t, has_lines)

@@ -28,7 +28,7 @@
 
 use std::collections::{HashMap, HashSet};
 
-use cdp_cdt::{Cdt, Location, Point, VertexId};
+use cdp_cdt::{Cdt, Location, Point, TriangleId, VertexId};
 
 use crate::geom;
 use crate::grid::{CellGrid, Layout};
@@ -94,10 +94,13 @@ pub fn dist_to_segment(p: Point, a: Point, b: Point) -> f64 {
     dist2(p, Point::new(a.x + t * dx, a.y + t * dy)).sqrt()
 }
 
-/// Mesh vertices within `r` of `p`, nearest first.
-fn near_vertices(cdt: &Cdt, p: Point, r: f64, out: &mut Vec<u32>) {
+/// Mesh vertices within `r` of `p`, nearest first. The walk that finds `p` starts from
+/// `hint` (the triangle the previous call started from: the segments of G_c' come line by
+/// line, so the last one is near; a walk from anywhere else crosses the mesh) and leaves
+/// its own start there.
+fn near_vertices(cdt: &Cdt, p: Point, r: f64, hint: &mut Option<TriangleId>, out: &mut Vec<u32>) {
     out.clear();
-    let start = match cdt.locate(p, None) {
+    let start = match cdt.locate(p, *hint) {
         Location::InTriangle(t) => t,
         Location::OnEdge(e) => e.triangle(),
         Location::OnVertex(v) => match cdt.triangle_of_vertex(v) {
@@ -107,6 +110,7 @@ fn near_vertices(cdt: &Cdt, p: Point, r: f64, out: &mut Vec<u32>) {
         Location::Outside(e) => e.triangle(),
         Location::NoTriangle => return,
     };
+    *hint = Some(start);
     let mut seen = HashSet::new();
     let mut stack = vec![start];
     seen.insert(start);
@@ -136,8 +140,11 @@ fn near_vertices(cdt: &Cdt, p: Point, r: f64, out: &mut Vec<u32>) {
             }
         }
     }
+    // Ties by id, so that the order does not depend on where the walk started.
     out.sort_by(|&a, &b| {
-        dist2(cdt.point(VertexId(a)), p).total_cmp(&dist2(cdt.point(VertexId(b)), p))
+        dist2(cdt.point(VertexId(a)), p)
+            .total_cmp(&dist2(cdt.point(VertexId(b)), p))
+            .then(a.cmp(&b))
     });
 }
 
@@ -231,7 +238,7 @@ impl<'a> SearchGraph<'a> {
     /// Step 2a: each vertex a of G_c' in U(s) of a level vertex s is replaced by s (the
     /// nearest such s); level vertices and vertices far from every level vertex stay.
     fn step_2a(&mut self) {
-        let mut near = Vec::new();
+        let (mut near, mut hint) = (Vec::new(), None);
         for i in 0..self.open.len() {
             let s = self.open[i];
             for v in [s.a, s.b] {
@@ -241,7 +248,7 @@ impl<'a> SearchGraph<'a> {
                 let r = if self.is_marked(v) {
                     v
                 } else {
-                    near_vertices(self.cdt, self.pt(v), self.radius, &mut near);
+                    near_vertices(self.cdt, self.pt(v), self.radius, &mut hint, &mut near);
                     near.first().copied().unwrap_or(v)
                 };
                 self.rep.insert(v, r);
@@ -253,7 +260,7 @@ impl<'a> SearchGraph<'a> {
     /// through U(s) of a level vertex s becomes the edges as and sb; every other edge of
     /// G_c' enters SG between the vertices its ends became.
     fn step_2b(&mut self) {
-        let mut near = Vec::new();
+        let (mut near, mut hint) = (Vec::new(), None);
         for i in 0..self.open.len() {
             let s = self.open[i];
             let (ra, rb) = (self.rep[&s.a], self.rep[&s.b]);
@@ -262,7 +269,7 @@ impl<'a> SearchGraph<'a> {
                 let (a, b) = (self.pt(s.a), self.pt(s.b));
                 let mid = Point::new((a.x + b.x) / 2.0, (a.y + b.y) / 2.0);
                 let reach = self.radius + dist2(a, b).sqrt() / 2.0;
-                near_vertices(self.cdt, mid, reach, &mut near);
+                near_vertices(self.cdt, mid, reach, &mut hint, &mut near);
                 if let Some(&v) = near
                     .iter()
                     .find(|&&v| dist_to_segment(self.pt(v), a, b) <= self.radius)

@@ -15,6 +15,11 @@ use super::records::Vertices;
 use super::rivers::ErrorWeights;
 use super::{BuildError, Builder, Progress, NONE};
 use crate::geom::{in_closed_triangle, interpolate, Plane};
+use cdp_cdt::predicates::{orient, Orientation};
+use rayon::prelude::*;
+
+/// The triangles of one task of [`Candidates::figures`]' scan.
+const FIGURE_CHUNK: usize = 2048;
 
 /// A heap entry: triangle slot `t` had a candidate of error `err` when pushed. The entry is
 /// current while the slot is live with that same candidate error; if a later triangle in
@@ -347,14 +352,37 @@ impl Candidates {
             // and sums measured in pixel space over triangles with corners that are not grid
             // nodes are not known to agree with it. Each node once instead, located exactly,
             // at its own coordinates, interpolated as the check does.
+            // On the build's threads, in chunks of a fixed size whose sums are added in
+            // order, so that the figures do not depend on the number of threads. A node
+            // strictly inside a triangle is in no other; those on an edge are counted once
+            // afterwards, in order.
+            let chunks: Vec<(f64, f64, Vec<(u32, f64)>)> = live
+                .par_chunks(FIGURE_CHUNK)
+                .map(|part| {
+                    let (mut max_error, mut sum_sq, mut on_edge) = (0.0f64, 0.0f64, Vec::new());
+                    for &t in part {
+                        nodes_in(r, cdt, vertices, t, |id, e, inside| {
+                            if inside {
+                                max_error = max_error.max(e);
+                                sum_sq += e * e;
+                            } else {
+                                on_edge.push((id, e));
+                            }
+                        });
+                    }
+                    (max_error, sum_sq, on_edge)
+                })
+                .collect();
             let mut seen = vec![false; r.nodes as usize];
-            for &t in live {
-                nodes_in(r, cdt, vertices, t, |id, e| {
+            for (m, s, on_edge) in chunks {
+                max_error = max_error.max(m);
+                sum_sq += s;
+                for (id, e) in on_edge {
                     if !std::mem::replace(&mut seen[id as usize], true) {
                         max_error = max_error.max(e);
                         sum_sq += e * e;
                     }
-                });
+                }
             }
         }
         if !self.buckets.is_empty() {
@@ -390,7 +418,7 @@ impl Candidates {
         }
         let mut max_error = 0.0f64;
         if let Some(r) = &self.raster {
-            nodes_in(r, cdt, vertices, t, |_, e| max_error = max_error.max(e));
+            nodes_in(r, cdt, vertices, t, |_, e, _| max_error = max_error.max(e));
         }
         if !self.buckets.is_empty() && self.buckets.first(t.index()) != NONE {
             let c = corners(cdt, t);
@@ -432,12 +460,14 @@ impl Candidates {
 /// Calls `f` with the id and the error of every grid node of `r` in the closed live triangle
 /// `t` that is not a vertex, located exactly at its own coordinates and interpolated as the
 /// check does.
+/// The data points of the raster in the closed triangle `t` that are not vertices, with
+/// their errors and whether they are strictly inside it (not on an edge).
 fn nodes_in(
     r: &Raster,
     cdt: &Cdt,
     vertices: &Vertices,
     t: TriangleId,
-    mut f: impl FnMut(u32, f64),
+    mut f: impl FnMut(u32, f64, bool),
 ) {
     let z = cdt.heights();
     let ids = cdt.triangle(t).map(|v| v.0);
@@ -449,8 +479,13 @@ fn nodes_in(
         for id in first..first + count {
             let q = cdt.point(VertexId(id));
             // In the closed triangle, exactly (the scan takes in a slack).
-            if in_closed_triangle(tri, q) && !vertices.is_vertex(id) {
-                f(id, (z[id as usize] - interpolate(world, q)).abs());
+            if vertices.is_vertex(id) {
+                continue;
+            }
+            let sides = [(0, 1), (1, 2), (2, 0)].map(|(a, b)| orient(tri[a], tri[b], q));
+            if !sides.contains(&Orientation::Clockwise) {
+                let inside = !sides.contains(&Orientation::Collinear);
+                f(id, (z[id as usize] - interpolate(world, q)).abs(), inside);
             }
         }
     });
