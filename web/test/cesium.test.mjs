@@ -301,11 +301,11 @@ for (const name of Object.keys(pyramids)) {
     const metresPerDegree = 111320;
     let worst = null;
     let checked = 0;
+    const fails = [];
     // Each level at the deepest zoom cut from it (the finest u/v grid that level gets).
     for (const level of [...new Set(levels)]) {
       const zoom = levels.lastIndexOf(level);
       const got = await page.evaluate(([n, z, pts]) => window.cdpCesium.sample(n, z, pts), [name, zoom, lonLat]);
-      const want = cdpHeights(p.file, level, native);
       // The tolerance: quantized-mesh stores u and v on a grid of 32767 steps per tile and
       // heights in 32767 steps of the tile's height range; moving a vertex by half a grid step
       // moves the surface by at most about the local slope times that distance. The slope is
@@ -318,29 +318,33 @@ for (const name of Object.keys(pyramids)) {
         [x, y - step],
         [x, y + step],
       ]);
-      const zs = cdpHeights(p.file, level, around);
+      // The points and their neighbours in one `cdp height` call: the reference heights, and
+      // the slope from the same level's heights.
+      const all = cdpHeights(p.file, level, [...native, ...around]);
+      const want = all.slice(0, POINTS);
+      const zs = all.slice(POINTS);
       const heightStep = (b.max_z - b.min_z) / 32767;
-      const fails = [];
       for (let i = 0; i < POINTS; i++) {
         assert.ok(Number.isFinite(want[i]), `cdp height of point ${i} ${native[i]} at level ${level}`);
         assert.ok(got[i] !== null, `${name} zoom ${zoom}: Cesium gave no height at ${lonLat[i]}`);
         const slope = Math.max(...zs.slice(4 * i, 4 * i + 4).map((z) => Math.abs(z - want[i]) / step));
         // Half a step in u and in v: √2/2 of a step; doubled for the triangle's shape and the
         // reprojection's curvature (a tile of the valley is a few hundred metres).
-        const tol = heightStep + 2 * (Math.SQRT2 / 2) * step * slope + 0.01;
+        // And never more than the level's ε (the issue's bound), whichever is smaller.
+        const tol = Math.min(p.info.levels[level].epsilon, heightStep + 2 * (Math.SQRT2 / 2) * step * slope + 0.01);
         const err = Math.abs(got[i] - want[i]);
         const row = { level, zoom, point: i, at: lonLat[i], cesium: got[i], cdp: want[i], err, tol };
         if (!worst || err / tol > worst.err / worst.tol) worst = row;
         if (!(err <= tol)) fails.push(row);
         checked++;
       }
-      assert.deepEqual(fails, [], `${name}, level ${level} (zoom ${zoom}): heights off cdp height`);
     }
     console.log(
       `${name}: ${checked} heights (${POINTS} points at ${new Set(levels).size} zooms); worst ` +
         `|Cesium − cdp height| = ${worst.err.toFixed(4)} m (tolerance ${worst.tol.toFixed(4)} m) ` +
         `at level ${worst.level}, zoom ${worst.zoom}, (${worst.at.map((v) => v.toFixed(6))})`,
     );
+    assert.deepEqual(fails, [], `${name}: ${fails.length} of ${checked} heights off cdp height at their level`);
   });
 }
 
