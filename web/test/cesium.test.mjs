@@ -16,14 +16,14 @@
 // points: an independent reprojection, not the server's proj4rs.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { spawn, spawnSync } from 'node:child_process';
+import { spawnSync } from 'node:child_process';
 import fs from 'node:fs';
 import http from 'node:http';
-import net from 'node:net';
 import os from 'node:os';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { chromium } from 'playwright-core';
+import { CdpServe, freePort, sleep } from './serve.mjs';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
 const repo = path.resolve(here, '../..');
@@ -42,9 +42,7 @@ const pyramids = {
   },
 };
 
-let server = null;
-let serverExit = null;
-let serverLog = '';
+let server = null; // CdpServe
 let base = ''; // cdp serve
 let staticServer = null;
 let pageBase = ''; // the static server of the page and of Cesium's files
@@ -60,42 +58,6 @@ function runChecked(cmd, args, opts = {}) {
     throw new Error(`${cmd} ${args.join(' ')} failed with status ${r.status}:\n${r.stderr || ''}`);
   }
   return r.stdout;
-}
-
-function freePort() {
-  return new Promise((resolve, reject) => {
-    const s = net.createServer();
-    s.unref();
-    s.on('error', reject);
-    s.listen(0, '127.0.0.1', () => {
-      const { port } = s.address();
-      s.close(() => resolve(port));
-    });
-  });
-}
-
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-
-async function getJson(p) {
-  const res = await fetch(base + p);
-  const body = await res.json();
-  if (!res.ok) throw new Error(`${p}: ${res.status} ${JSON.stringify(body)}`);
-  return body;
-}
-
-async function waitForServer(timeoutMs) {
-  const t0 = Date.now();
-  while (Date.now() - t0 < timeoutMs) {
-    if (serverExit) throw new Error(`cdp serve exited (${serverExit}) before answering:\n${serverLog}`);
-    try {
-      const res = await fetch(`${base}/api/pyramids`);
-      if (res.ok) return;
-    } catch {
-      // not listening yet
-    }
-    await sleep(200);
-  }
-  throw new Error(`cdp serve did not answer /api/pyramids within ${timeoutMs / 1000} s:\n${serverLog}`);
 }
 
 const TYPES = {
@@ -195,18 +157,12 @@ before(async () => {
 
   const port = await freePort();
   base = `http://127.0.0.1:${port}`;
-  server = spawn(cdpBin, ['serve', ...Object.values(pyramids).map((p) => p.file), '--addr', `127.0.0.1:${port}`], {
-    cwd: tmp,
-    detached: true,
-    stdio: ['ignore', 'pipe', 'pipe'],
-  });
-  server.stdout.on('data', (b) => (serverLog += b));
-  server.stderr.on('data', (b) => (serverLog += b));
-  server.on('exit', (code, signal) => (serverExit = signal || `status ${code}`));
-  await waitForServer(60000);
+  const files = Object.values(pyramids).map((p) => p.file);
+  server = new CdpServe(base, cdpBin, ['serve', ...files, '--addr', `127.0.0.1:${port}`], { cwd: tmp });
+  await server.ready(60000);
   for (const [name, p] of Object.entries(pyramids)) {
-    p.info = await getJson(`/api/pyramids/${name}`);
-    p.layer = await getJson(`/tiles/${name}/layer.json`);
+    p.info = await server.getJson(`/api/pyramids/${name}`);
+    p.layer = await server.getJson(`/tiles/${name}/layer.json`);
   }
 
   const staticPort = await freePort();
@@ -255,17 +211,9 @@ before(async () => {
 after(async () => {
   if (browser) await browser.close().catch(() => {});
   if (staticServer) staticServer.close();
-  if (server && !serverExit) {
-    try {
-      process.kill(-server.pid, 'SIGINT'); // cdp serve stops on Ctrl-C
-    } catch {
-      // already gone
-    }
-    for (let i = 0; i < 50 && !serverExit; i++) await sleep(100);
-    if (!serverExit) process.kill(-server.pid, 'SIGKILL');
-  }
+  if (server) await server.stop();
   if (process.env.CDP_TEST_KEEP) {
-    fs.writeFileSync(path.join(tmp, 'server.log'), serverLog);
+    if (server) fs.writeFileSync(path.join(tmp, 'server.log'), server.log);
     console.log(`kept ${tmp}`);
   } else {
     fs.rmSync(tmp, { recursive: true, force: true });
@@ -348,7 +296,7 @@ for (const name of Object.keys(pyramids)) {
   });
 }
 
-/** What the WebGL canvas shows: distinct colours and the share of non-background pixels. */
+/** How many distinct colours (5 bits a channel) the WebGL canvas shows. */
 function canvasStats() {
   return page.evaluate(() => {
     // The drawing buffer is cleared once shown: draw a frame and read it in the same task.

@@ -9,13 +9,13 @@
 // directory (pyramids, server log).
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { spawn, spawnSync } from 'node:child_process';
+import { spawnSync } from 'node:child_process';
 import fs from 'node:fs';
-import net from 'node:net';
 import os from 'node:os';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { chromium } from 'playwright-core';
+import { CdpServe, freePort, sleep } from './serve.mjs';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
 const repo = path.resolve(here, '../..');
@@ -25,9 +25,7 @@ const executablePath = process.env.CHROMIUM || '/usr/bin/chromium';
 // 413, and high enough for the whole of level 4 (about 4,400).
 const MAX_TRIANGLES = 6000;
 
-let server = null;
-let serverExit = null;
-let serverLog = '';
+let server = null; // CdpServe
 let base = '';
 let context = null;
 let page = null;
@@ -42,42 +40,6 @@ function cargoCdp(args, opts = {}) {
 function runChecked(cmd, args, opts) {
   const r = spawnSync(cmd, args, { stdio: ['ignore', 'inherit', 'inherit'], ...opts });
   if (r.status !== 0) throw new Error(`${cmd} ${args.join(' ')} failed with status ${r.status}`);
-}
-
-function freePort() {
-  return new Promise((resolve, reject) => {
-    const s = net.createServer();
-    s.unref();
-    s.on('error', reject);
-    s.listen(0, '127.0.0.1', () => {
-      const { port } = s.address();
-      s.close(() => resolve(port));
-    });
-  });
-}
-
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-
-async function getJson(p) {
-  const res = await fetch(base + p);
-  const body = await res.json();
-  if (!res.ok) throw new Error(`${p}: ${res.status} ${JSON.stringify(body)}`);
-  return body;
-}
-
-async function waitForServer(timeoutMs) {
-  const t0 = Date.now();
-  while (Date.now() - t0 < timeoutMs) {
-    if (serverExit) throw new Error(`cdp serve exited (${serverExit}) before answering:\n${serverLog}`);
-    try {
-      const res = await fetch(`${base}/api/pyramids`);
-      if (res.ok) return;
-    } catch {
-      // not listening yet
-    }
-    await sleep(250);
-  }
-  throw new Error(`cdp serve did not answer /api/pyramids within ${timeoutMs / 1000} s:\n${serverLog}`);
 }
 
 /** What the WebGL canvas shows: distinct colours, the share of non-background pixels, a hash. */
@@ -160,12 +122,9 @@ before(async () => {
     'serve', valley, valley3, '--addr', `127.0.0.1:${port}`, '--web', 'web', '--max-triangles', String(MAX_TRIANGLES),
   ]);
   // Its own process group, so that the server (under cargo) is stopped with it.
-  server = spawn(cmd, args, { ...opts, detached: true, stdio: ['ignore', 'pipe', 'pipe'] });
-  server.stdout.on('data', (b) => (serverLog += b));
-  server.stderr.on('data', (b) => (serverLog += b));
-  server.on('exit', (code, signal) => (serverExit = signal || `status ${code}`));
-  await waitForServer(180000);
-  info = await getJson('/api/pyramids/valley');
+  server = new CdpServe(base, cmd, args, opts);
+  await server.ready(180000);
+  info = await server.getJson('/api/pyramids/valley');
   assert.equal(info.levels.length, 6);
   assert.ok(
     info.levels[4].triangles <= MAX_TRIANGLES && info.levels[5].triangles > MAX_TRIANGLES,
@@ -202,17 +161,9 @@ before(async () => {
 
 after(async () => {
   if (context) await context.close().catch(() => {});
-  if (server && !serverExit) {
-    try {
-      process.kill(-server.pid, 'SIGINT'); // cdp serve stops on Ctrl-C
-    } catch {
-      // already gone
-    }
-    for (let i = 0; i < 50 && !serverExit; i++) await sleep(100);
-    if (!serverExit) process.kill(-server.pid, 'SIGKILL');
-  }
+  if (server) await server.stop();
   if (process.env.CDP_TEST_KEEP) {
-    fs.writeFileSync(path.join(tmp, 'server.log'), serverLog);
+    if (server) fs.writeFileSync(path.join(tmp, 'server.log'), server.log);
     console.log(`kept ${tmp}`);
   } else {
     fs.rmSync(tmp, { recursive: true, force: true });
@@ -378,7 +329,7 @@ test('the height under the cursor is shown', async () => {
   const [x, y, zMesh, zServer] = m.slice(1, 5).map(Number);
   assert.ok(x > info.bounds.min_x && x < info.bounds.max_x && y > info.bounds.min_y && y < info.bounds.max_y);
   assert.equal(Number(m[5]), s.level);
-  const h = await getJson(`/api/pyramids/valley/height?x=${s.cursor.x}&y=${s.cursor.y}&level=${s.level}`);
+  const h = await server.getJson(`/api/pyramids/valley/height?x=${s.cursor.x}&y=${s.cursor.y}&level=${s.level}`);
   assert.ok(Math.abs(h.z - zServer) < 0.01, `server z ${zServer} vs ${h.z}`);
   assert.ok(Math.abs(zMesh - zServer) < 0.05, `mesh z ${zMesh} vs server z ${zServer}`);
 });
