@@ -31,8 +31,14 @@ pub(crate) fn router(state: Arc<Shared>) -> Router {
             "/api/pyramids/{name}/triangles/{id}/children",
             get(children),
         )
-        .route("/tiles/{name}/layer.json", get(crate::terrain::layer_json))
-        .route("/tiles/{name}/{z}/{x}/{file}", get(crate::terrain::tile))
+        .route(
+            "/tiles/{name}/layer.json",
+            get(crate::terrain::layer_json).options(crate::terrain::preflight),
+        )
+        .route(
+            "/tiles/{name}/{z}/{x}/{file}",
+            get(crate::terrain::tile).options(crate::terrain::preflight),
+        )
         .route("/openapi.json", get(openapi))
         .route("/", get(index))
         .route("/static/{*path}", get(static_file))

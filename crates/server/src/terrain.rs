@@ -6,6 +6,10 @@
 //! sends it with `requestVertexNormals`), and is gzipped when `Accept-Encoding` allows gzip.
 //! A pyramid without a CRS (or with one that does not reproject) is refused with 422 on
 //! both routes. The [`Terrain`] of each file version is made once and kept.
+//!
+//! Every answer of these routes, errors included, has `Access-Control-Allow-Origin: *`
+//! (CesiumJS runs on sites of their own and fetches the tiles cross-origin), and `OPTIONS`
+//! answers a CORS preflight.
 
 use crate::api::{blocking, find, path_error, read, store_error, VERSION_HEADER};
 use crate::pool::Pool;
@@ -13,7 +17,7 @@ use crate::{ApiError, Shared};
 use axum::body::Body;
 use axum::extract::rejection::PathRejection;
 use axum::extract::{Path, State};
-use axum::http::{header, HeaderMap, StatusCode};
+use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use cdp_terrain::{Encoding, Terrain, TerrainError};
 use std::collections::HashMap;
@@ -99,7 +103,47 @@ fn with_terrain<T>(
     })
 }
 
+/// `r` readable by a page of any origin, and its version header too.
+fn cors(mut r: Response) -> Response {
+    let h = r.headers_mut();
+    h.insert(
+        header::ACCESS_CONTROL_ALLOW_ORIGIN,
+        HeaderValue::from_static("*"),
+    );
+    h.insert(
+        header::ACCESS_CONTROL_EXPOSE_HEADERS,
+        HeaderValue::from_static(VERSION_HEADER),
+    );
+    r
+}
+
+/// The answer to a CORS preflight (`OPTIONS`) of a terrain route: GET from any origin, with
+/// the request headers the page asked for.
+pub(crate) async fn preflight(h: HeaderMap) -> Response {
+    let mut r = StatusCode::NO_CONTENT.into_response();
+    let out = r.headers_mut();
+    out.insert(
+        header::ACCESS_CONTROL_ALLOW_METHODS,
+        HeaderValue::from_static("GET, HEAD, OPTIONS"),
+    );
+    if let Some(asked) = h.get(header::ACCESS_CONTROL_REQUEST_HEADERS) {
+        out.insert(header::ACCESS_CONTROL_ALLOW_HEADERS, asked.clone());
+    }
+    out.insert(
+        header::ACCESS_CONTROL_MAX_AGE,
+        HeaderValue::from_static("86400"),
+    );
+    cors(r)
+}
+
 pub(crate) async fn layer_json(
+    state: State<Arc<Shared>>,
+    p: Result<Path<String>, PathRejection>,
+) -> Response {
+    cors(layer_json_answer(state, p).await)
+}
+
+async fn layer_json_answer(
     State(state): State<Arc<Shared>>,
     p: Result<Path<String>, PathRejection>,
 ) -> Response {
@@ -113,7 +157,6 @@ pub(crate) async fn layer_json(
         Ok(Response::builder()
             .header(header::CONTENT_TYPE, "application/json")
             .header(VERSION_HEADER, version)
-            .header(header::ACCESS_CONTROL_ALLOW_ORIGIN, "*")
             .body(Body::from(serde_json::to_vec(&body).expect("serializable")))
             .expect("valid response"))
     })
@@ -139,6 +182,14 @@ fn parse_tile(z: &str, x: &str, file: &str) -> Result<(u32, u32, u32), ApiError>
 }
 
 pub(crate) async fn tile(
+    state: State<Arc<Shared>>,
+    p: Result<Path<(String, String, String, String)>, PathRejection>,
+    h: HeaderMap,
+) -> Response {
+    cors(tile_answer(state, p, h).await)
+}
+
+async fn tile_answer(
     State(state): State<Arc<Shared>>,
     p: Result<Path<(String, String, String, String)>, PathRejection>,
     h: HeaderMap,
@@ -170,7 +221,6 @@ pub(crate) async fn tile(
                     "application/vnd.quantized-mesh"
                 },
             )
-            .header(header::ACCESS_CONTROL_ALLOW_ORIGIN, "*")
             .header(header::VARY, "Accept, Accept-Encoding")
             .header(VERSION_HEADER, version);
         if how.gzip {

@@ -629,3 +629,61 @@ async fn serves_several_pyramids() {
     .await
     .error(400);
 }
+
+/// The terrain routes are fetched cross-origin (CesiumJS on a site of its own): every answer,
+/// errors included, is readable by any origin, and a preflight is answered.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn terrain_answers_any_origin_errors_and_preflights_included() {
+    let s = start(config()).await;
+    let origin = [("origin", "http://cesium.example")];
+    let layer = s
+        .request_with("GET", "/tiles/valley/layer.json", &origin)
+        .await;
+    assert_eq!(layer.status, 200);
+    let available = layer.json()["available"].clone();
+    let zoom1 = &available[1][0];
+    let beyond = zoom1["endX"].as_u64().unwrap() + 1;
+    for (path, status) in [
+        ("/tiles/valley/layer.json".to_string(), 200),
+        ("/tiles/valley/0/1/0.terrain".to_string(), 200),
+        // A column outside zoom 1's available range, an unknown pyramid, a bad tile name.
+        (format!("/tiles/valley/1/{beyond}/0.terrain"), 404),
+        ("/tiles/nosuch/layer.json".to_string(), 404),
+        ("/tiles/nosuch/0/0/0.terrain".to_string(), 404),
+        ("/tiles/valley/0/0/0.png".to_string(), 404),
+        ("/tiles/valley/z/0/0.terrain".to_string(), 400),
+    ] {
+        let a = s.request_with("GET", &path, &origin).await;
+        assert_eq!(a.status.as_u16(), status, "GET {path}");
+        assert_eq!(a.headers["access-control-allow-origin"], "*", "GET {path}");
+        assert_eq!(
+            a.headers["access-control-expose-headers"], "x-cdp-version",
+            "GET {path}"
+        );
+        if status != 200 {
+            a.error(status);
+        }
+    }
+    for path in ["/tiles/valley/layer.json", "/tiles/valley/3/8/5.terrain"] {
+        let a = s
+            .request_with(
+                "OPTIONS",
+                path,
+                &[
+                    ("origin", "http://cesium.example"),
+                    ("access-control-request-method", "GET"),
+                    ("access-control-request-headers", "authorization, x-app"),
+                ],
+            )
+            .await;
+        assert_eq!(a.status, 204, "OPTIONS {path}");
+        assert_eq!(a.headers["access-control-allow-origin"], "*");
+        let methods = a.headers["access-control-allow-methods"].to_str().unwrap();
+        assert!(methods.split(", ").any(|m| m == "GET"), "{methods}");
+        assert_eq!(
+            a.headers["access-control-allow-headers"],
+            "authorization, x-app"
+        );
+        assert!(a.body.is_empty());
+    }
+}

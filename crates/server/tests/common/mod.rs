@@ -162,11 +162,17 @@ impl Answer {
 
 impl Running {
     pub async fn request(&self, method: &str, path: &str, accept: Option<&str>) -> Answer {
+        let accept: Vec<(&str, &str)> = accept.map(|a| ("accept", a)).into_iter().collect();
+        self.request_with(method, path, &accept).await
+    }
+
+    /// `method` on `path` with the request headers `headers` (name, value).
+    pub async fn request_with(&self, method: &str, path: &str, headers: &[(&str, &str)]) -> Answer {
         let mut b = hyper::Request::builder()
             .method(method)
             .uri(format!("{}{path}", self.base));
-        if let Some(a) = accept {
-            b = b.header("accept", a);
+        for (k, v) in headers {
+            b = b.header(*k, *v);
         }
         let r = self
             .client
