@@ -30,6 +30,7 @@ mod rivers;
 use cdp_cdt::{Cdt, Point, TriangleId, VertexId};
 
 use crate::breaklines::{prepare, BreaklineError, BreaklineOptions, Line, PrepareReport};
+use crate::footprint::outline::Outline;
 use crate::generalize::GeneralizeOptions;
 use crate::geom::convex_hull;
 use crate::levels::{LevelError, LevelSpec};
@@ -324,30 +325,54 @@ fn run(
     };
     let rings = footprint::rings(&segments, &footprint::ring_ids(opts))?;
     let flat = footprint::flat_areas(&segments, opts)?;
-    // The rings' vertices are vertices of level 0, inserted before the points are bucketed.
+    // The replace areas' ring vertices are vertices of level 0, and so are those of the
+    // first level's outline, inserted before the points are bucketed.
     let mut seen = std::collections::HashSet::new();
-    let ring_vertices: Vec<u32> = rings
+    let flat_vertices: Vec<u32> = flat
         .iter()
-        .chain(flat.iter().flat_map(|a| &a.rings))
+        .flat_map(|a| &a.rings)
         .flat_map(|r| r.points.iter().copied())
         .filter(|&v| seen.insert(v))
         .collect();
+    let outline = (!rings.is_empty()).then(|| {
+        let xy = |v: u32| Point::new(points[v as usize][0], points[v as usize][1]);
+        let mut o = Outline::new(&rings, &xy, &flat_vertices);
+        // Before the first level is refined its outline has no tolerance: the fewest
+        // vertices that keep the rule (exact without generalization, or for one level).
+        let exact = !opts.generalize.enabled || part.start + 1 >= eps.len();
+        o.start(f64::INFINITY, exact);
+        o
+    });
     let mut b = profile.time(
         || "init".into(),
-        || Builder::new(points, segments, weights, &eps, opts, &ring_vertices),
+        || {
+            Builder::new(
+                points,
+                segments,
+                weights,
+                &eps,
+                opts,
+                &flat_vertices,
+                outline,
+            )
+        },
     )?;
     if part.record_figures {
         b.figures = Some(RecordFigures::default());
     }
     b.force(part.forced)?;
-    if !rings.is_empty() {
-        profile.time(|| "footprint".into(), || b.keep_footprint(rings))?;
+    if b.outline.is_some() {
+        profile.time(|| "footprint".into(), || b.keep_footprint())?;
     }
     b.flat = flat;
     let mut levels = Vec::with_capacity(eps.len());
     for (i, &e) in eps.iter().enumerate().skip(part.start) {
         let level = i as u32;
         let name = |phase: &str| format!("level {i}: {phase}");
+        if i + 1 == eps.len() && i > part.start {
+            // The finest level's outline is the footprint's, every ring vertex in.
+            profile.time(|| name("outline"), || b.exact_outline(level))?;
+        }
         profile.time(|| name("rivers"), || b.update_rivers(i))?;
         profile.time(|| name("refine"), || b.refine(level, e, progress))?;
         let (radius, gamma) = profile.time(
@@ -421,23 +446,29 @@ pub(crate) struct Builder {
     moving: Vec<u32>,
     /// For a tile: the records' figures, kept while `Some`.
     figures: Option<RecordFigures>,
-    /// The footprint, if the surface has one: only the triangles inside it are sealed.
-    footprint: Option<footprint::Footprint>,
+    /// The footprint's outline at the level, if the surface has one: only the triangles
+    /// inside its rings are sealed.
+    outline: Option<Outline>,
+    /// The outline's edges that stand for chains, in the mesh: (ends) -> kernel constraint.
+    outline_edges: std::collections::HashMap<(u32, u32), u32>,
     /// The replace areas, for the pyramid.
     flat: Vec<model::FlatArea>,
 }
 
 impl Builder {
-    /// CDT_0: the triangulation of the convex hull of `points` and the points `first` (the
-    /// footprint's and replace areas' ring vertices), every other point in a bucket (or
-    /// found by the raster scan), and the segments of L between those vertices.
+    /// CDT_0: the triangulation of the convex hull of `points`, the points `flat` (the
+    /// replace areas' ring vertices) and the vertices of the first level's `outline` (with
+    /// the hull's vertices on its rings), every other point in a bucket (or found by the
+    /// raster scan), and the segments of L between those vertices and the outline's edges.
+    #[allow(clippy::too_many_arguments)]
     fn new(
         points: Vec<[f64; 3]>,
         segments: Vec<Segment>,
         weights: ErrorWeights,
         eps: &[f64],
         opts: &BuildOptions,
-        first: &[u32],
+        flat: &[u32],
+        mut outline: Option<Outline>,
     ) -> Result<Builder, BuildError> {
         let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
         let hull = convex_hull(&xy);
@@ -447,6 +478,17 @@ impl Builder {
                 points.len()
             )));
         }
+        let mut first = flat.to_vec();
+        let mut edges = Vec::new();
+        if let Some(o) = &mut outline {
+            for &v in hull.iter().chain(flat) {
+                o.vertex(v);
+            }
+            let (joined, _, come) = o.take_changes();
+            first.extend(joined);
+            edges = come;
+        }
+        let first = &first;
         let z: Vec<f64> = points.iter().map(|p| p[2]).collect();
         let raster = opts.grid.and_then(|g| Raster::new(g, &points));
         let n = points.len();
@@ -486,7 +528,8 @@ impl Builder {
             created: Vec::new(),
             moving: Vec::new(),
             figures: None,
-            footprint: None,
+            outline,
+            outline_edges: std::collections::HashMap::new(),
             flat: Vec::new(),
         };
         b.grow();
@@ -502,22 +545,68 @@ impl Builder {
                 b.connect(v, 0)?;
             }
         }
+        for e in edges {
+            b.insert_outline_edge(e, 0)?;
+        }
         Ok(b)
     }
 
-    /// The footprint (its ring vertices and segments are in CDT_0 already, see
-    /// [`Builder::new`]): from now on only the triangles inside the rings are sealed.
-    fn keep_footprint(&mut self, rings: Vec<model::Ring>) -> Result<(), BuildError> {
-        let f = footprint::Footprint::new(rings);
-        // Every point lies inside the rings: the triangles outside hold none.
+    /// The footprint (the first level's outline is in CDT_0 already, see
+    /// [`Builder::new`]): from now on only the triangles inside its rings are sealed.
+    fn keep_footprint(&mut self) -> Result<(), BuildError> {
+        let outline = self.outline.as_ref().expect("an outline");
+        // Every point lies in the footprint's rings (a coarse level's outline holds more).
+        let fine: Vec<Vec<[f64; 2]>> = outline
+            .fine_rings()
+            .iter()
+            .map(|r| {
+                r.points
+                    .iter()
+                    .map(|&v| {
+                        let q = self.cdt.point(VertexId(v));
+                        [q.x, q.y]
+                    })
+                    .collect()
+            })
+            .collect();
+        let points: Vec<[f64; 3]> = (0..self.vertices.len() as u32)
+            .map(|v| {
+                let q = self.cdt.point(VertexId(v));
+                [q.x, q.y, 0.0]
+            })
+            .collect();
+        let inside =
+            crate::footprint::clip::in_rings(&fine, &points).map_err(BuildError::Footprint)?;
+        if let Some(p) = inside.iter().position(|&m| !m) {
+            let q = points[p];
+            return Err(BuildError::Footprint(format!(
+                "point {p} at ({}, {}) lies outside the footprint (a breakline vertex over no-data cells, or rings that leave out data)",
+                q[0], q[1]
+            )));
+        }
+        let f = footprint::Footprint::new(outline.rings());
+        // Every point lies inside the rings: the triangles outside hold none but on a ring
+        // edge (a vertex of the footprint's ring on an edge of the level's).
         let live: Vec<TriangleId> = self.cdt.triangles().map(|(t, _)| t).collect();
         let inside: std::collections::HashSet<TriangleId> =
             f.inside(&self.cdt, live.clone())?.into_iter().collect();
+        let on_ring = |t: TriangleId, p: u32| {
+            let v = self.cdt.triangle(t);
+            let q = self.cdt.point(VertexId(p));
+            (0..3).any(|k| {
+                let (a, b) = (v[k], v[(k + 1) % 3]);
+                f.is_ring_edge(a.0, b.0)
+                    && cdp_cdt::predicates::orient(self.cdt.point(a), self.cdt.point(b), q)
+                        == cdp_cdt::predicates::Orientation::Collinear
+            })
+        };
         if let Some(p) = live
             .iter()
             .filter(|t| !inside.contains(t))
-            .map(|&t| self.candidates.of(t).0)
-            .find(|&p| p != NONE)
+            .map(|&t| (t, self.candidates.of(t).0))
+            .filter(|&(_, p)| p != NONE)
+            .find(|&(t, p)| !on_ring(t, p))
+            .map(|(_, p)| p)
         {
             let q = self.cdt.point(VertexId(p));
             return Err(BuildError::Footprint(format!(
@@ -525,7 +614,6 @@ impl Builder {
                 q.x, q.y
             )));
         }
-        self.footprint = Some(f);
         Ok(())
     }
 
@@ -574,10 +662,11 @@ impl Builder {
         last: bool,
     ) -> Result<LevelInfo, BuildError> {
         self.grow();
-        let mut live: Vec<TriangleId> = self.cdt.triangles().map(|(t, _)| t).collect();
-        if let Some(f) = &self.footprint {
-            live = f.inside(&self.cdt, live)?;
-        }
+        let all: Vec<TriangleId> = self.cdt.triangles().map(|(t, _)| t).collect();
+        let live = match &self.outline {
+            Some(o) => footprint::Footprint::new(o.rings()).inside(&self.cdt, all.clone())?,
+            None => all.clone(),
+        };
         let has_lines = !self.constraints.segments().is_empty();
         if self.candidates.figures_from_candidates(has_lines) {
             // A candidate that became a vertex through a neighbour (see `refine`) is looked
@@ -589,8 +678,11 @@ impl Builder {
             }
         }
         let (max_error, sum_sq) =
+            // Over every triangle: a point on an outline edge may be in the bucket of the
+            // triangle outside it (the same interpolation along the edge).
             self.candidates
-                .figures(&self.cdt, &self.vertices, &live, has_lines);
+                .figures(&self.cdt, &self.vertices, &all, has_lines);
+        drop(all);
         // For a tile, the figures of every live triangle (those of the new records are kept).
         let live_figures: Option<Vec<f64>> = self.figures.as_ref().map(|_| {
             live.iter()
@@ -603,6 +695,9 @@ impl Builder {
         if last {
             self.candidates.free();
             self.vertices.free_bits();
+        }
+        if self.outline.is_some() && level > 0 {
+            self.records.end_left_out(&self.cdt, &live, level);
         }
         let new = self.records.open(&self.cdt, &live, level);
         if let (Some(f), Some(live_figures)) = (&mut self.figures, live_figures) {
@@ -675,10 +770,7 @@ impl Builder {
             edges,
             links,
             segments: self.constraints.into_segments(),
-            footprint: self
-                .footprint
-                .map(|f| f.rings().to_vec())
-                .unwrap_or_default(),
+            footprint: self.outline.map(|o| o.fine_rings()).unwrap_or_default(),
             flat: self.flat,
         }
     }

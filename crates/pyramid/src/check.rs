@@ -27,12 +27,22 @@
 //!   constraints present): **CDT_k** is a constrained Delaunay triangulation;
 //! * `tiles_hull` — the mesh's corners are the corners of the data's convex hull (a
 //!   pyramid without a footprint);
-//! * `footprint_kept` — with a footprint, every ring vertex is a vertex of the level and
-//!   every ring edge a real constraint edge of it; the same for the replace areas' rings
-//!   (with `replace_areas_flat`: no triangle crosses them, so every triangle inside one has
-//!   its three corners at its height, a flat surface);
+//! * `level_rings` (the reading the next two judge) — with a footprint, the level's rings:
+//!   each footprint ring through those of its vertices in S_k, in its order; a ring with
+//!   none is not in the level, one with one or two is a violation;
+//! * `outline_kept` — each edge of a level's ring is a constraint edge of the level: a real
+//!   one when its ends are neighbours on the footprint ring, else a generalized one whose
+//!   path is exactly the ring's vertices between its ends (so with
+//!   `generalized_within_gamma` the chain lies within **γ** of it); at the finest level
+//!   every ring vertex is a vertex (the level's rings are the footprint's);
+//! * `footprint_kept` — every vertex of a replace area's ring is a vertex of the level and
+//!   every ring edge a real constraint edge of it (with `replace_areas_flat`: no triangle
+//!   crosses them, so every triangle inside one has its three corners at its height, a flat
+//!   surface);
 //! * `tiles_footprint` — with a footprint, the edges that bound the level (those of one
-//!   triangle only) are exactly the ring edges, each with its triangle on its left: as every
+//!   triangle only) are exactly the level's ring edges, each with its triangle on its left
+//!   (with `covered_once`, every data point in a triangle: the level's rings contain the
+//!   footprint's data): as every
 //!   triangle is counter-clockwise, the level covers the points inside the rings once and
 //!   nothing outside them (a triangle covers a point once, and the triangles' boundaries add
 //!   up to the rings', whose winding number is 1 inside and 0 outside). The kernel check's
@@ -156,8 +166,9 @@ pub fn check(p: &Pyramid) -> Vec<Violation> {
                 tiles_hull(&data, k, &mesh, &mut out);
             }
         } else {
-            footprint_kept(p, &level, &p.footprint, "footprint", &mut out);
-            tiles_footprint(p, &level, &mut out);
+            let rings = level_rings(p, &level, &mut out);
+            outline_kept(p, &level, &rings, &mut out);
+            tiles_footprint(&level, &rings, &mut out);
         }
         for a in &p.flat {
             footprint_kept(p, &level, &a.rings, "replace area", &mut out);
@@ -661,8 +672,99 @@ fn tiles_hull(data: &Data, k: u32, mesh: &Cdt, out: &mut Out) {
     }
 }
 
-/// Every vertex of the rings (of the footprint or a replace area: `what`) is a vertex of
-/// level k and every ring edge a real constraint edge of it.
+/// A ring of level k as the check reads it: its line, its vertices in S_k (in the
+/// footprint ring's order) and, for each edge from the vertex at the same place, the ring
+/// vertices between its ends.
+struct LevelRing {
+    line_id: i64,
+    points: Vec<u32>,
+    chains: Vec<Vec<u32>>,
+}
+
+/// The level's rings: each footprint ring through its vertices in S_k; a ring with none
+/// is not in the level, one with one or two is a violation (and not in the level).
+fn level_rings(p: &Pyramid, level: &Level, out: &mut Out) -> Vec<LevelRing> {
+    let k = level.k;
+    let mut rings = Vec::new();
+    for r in &p.footprint {
+        let n = r.points.len();
+        let ins: Vec<usize> = (0..n)
+            .filter(|&i| level.is_vertex[r.points[i] as usize])
+            .collect();
+        match ins.len() {
+            0 => continue,
+            1 | 2 => {
+                out.push(Some(k), "footprint", format!("footprint ring {} has {} vertices in the level: a ring is in a level with three or more, or not at all", r.line_id, ins.len()));
+                continue;
+            }
+            _ => {}
+        }
+        let chains = (0..ins.len())
+            .map(|m| {
+                let (i, j) = (ins[m], ins[(m + 1) % ins.len()]);
+                let len = (j + n - i) % n;
+                (1..if len == 0 { n } else { len })
+                    .map(|d| r.points[(i + d) % n])
+                    .collect()
+            })
+            .collect();
+        rings.push(LevelRing {
+            line_id: r.line_id,
+            points: ins.iter().map(|&i| r.points[i]).collect(),
+            chains,
+        });
+    }
+    rings
+}
+
+/// Each edge of a level's ring is a constraint edge of level k: real between neighbours
+/// on the footprint ring, else generalized with the ring's vertices between its ends as
+/// its path. At the finest level every footprint ring vertex is a vertex.
+fn outline_kept(p: &Pyramid, level: &Level, rings: &[LevelRing], out: &mut Out) {
+    let k = level.k;
+    let real = real_edges(p, k);
+    let generalized: HashMap<(u32, u32), Vec<u32>> = p
+        .edges
+        .iter()
+        .filter(|e| e.kind == EdgeKind::Generalized && e.first_level <= k && k <= e.last_level)
+        .map(|e| ((e.a.min(e.b), e.a.max(e.b)), e.path.clone()))
+        .collect();
+    for r in rings {
+        for (m, &a) in r.points.iter().enumerate() {
+            let b = r.points[(m + 1) % r.points.len()];
+            let chain = &r.chains[m];
+            let kept = if chain.is_empty() {
+                real.contains(&(a.min(b), a.max(b)))
+            } else {
+                // A path is stored from one end or the other.
+                let reversed: Vec<u32> = chain.iter().rev().copied().collect();
+                generalized
+                    .get(&(a.min(b), a.max(b)))
+                    .is_some_and(|path| path == chain || *path == reversed)
+            };
+            if !kept {
+                out.push(Some(k), "footprint", format!("edge {a}-{b} of footprint ring {} ({} ring vertices between its ends) is not {} constraint edge of the level", r.line_id, chain.len(), if chain.is_empty() { "a real" } else { "a generalized" }));
+            }
+        }
+    }
+    if k + 1 == p.levels.len() as u32 {
+        for r in &p.footprint {
+            if let Some(v) = r.points.iter().find(|&&v| !level.is_vertex[v as usize]) {
+                out.push(
+                    Some(k),
+                    "footprint",
+                    format!(
+                        "point {v} of footprint ring {} is not a vertex of the finest level",
+                        r.line_id
+                    ),
+                );
+            }
+        }
+    }
+}
+
+/// Every vertex of the rings (of a replace area: `what`) is a vertex of level k and every
+/// ring edge a real constraint edge of it.
 fn footprint_kept(p: &Pyramid, level: &Level, rings: &[Ring], what: &'static str, out: &mut Out) {
     let k = level.k;
     let real = real_edges(p, k);
@@ -694,8 +796,8 @@ fn footprint_kept(p: &Pyramid, level: &Level, rings: &[Ring], what: &'static str
 }
 
 /// The level's boundary (its directed edges whose reverse is no edge of the level) is the
-/// footprint's rings, each edge with the surface on its left.
-fn tiles_footprint(p: &Pyramid, level: &Level, out: &mut Out) {
+/// level's rings, each edge with the surface on its left.
+fn tiles_footprint(level: &Level, level_rings: &[LevelRing], out: &mut Out) {
     let k = level.k;
     let mut directed: HashSet<(u32, u32)> = HashSet::with_capacity(3 * level.tris.len());
     for t in &level.tris {
@@ -704,7 +806,7 @@ fn tiles_footprint(p: &Pyramid, level: &Level, out: &mut Out) {
         }
     }
     let mut rings: HashSet<(u32, u32)> = HashSet::new();
-    for r in &p.footprint {
+    for r in level_rings {
         for (i, &a) in r.points.iter().enumerate() {
             rings.insert((a, r.points[(i + 1) % r.points.len()]));
         }

@@ -39,6 +39,7 @@ pub mod area;
 pub mod clip;
 pub mod concave;
 pub mod flat;
+pub(crate) mod outline;
 
 use std::collections::HashMap;
 

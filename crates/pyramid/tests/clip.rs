@@ -117,12 +117,21 @@ fn clip_and_erase_keep_exactly_the_points_inside_and_every_level_covers_the_foot
     assert_eq!(kept, expected);
     assert_eq!(dropped, all.len() - kept.len());
     assert!(valid.iter().any(|v| !v), "the grid has its lake");
-    // Every level covers the footprint's area exactly, and no triangle lies outside the
-    // clip polygon or inside the erase polygon.
+    // Every level covers the footprint (its outline contains the footprint's, issue 13);
+    // the finest covers its area exactly, and no triangle of it lies outside the clip
+    // polygon or inside the erase polygon.
     let area: f64 = rings.iter().map(|r| common::ring_area(r)).sum();
     assert!(area > 0.0);
-    for k in 0..p.levels.len() as u32 {
+    let last = p.levels.len() as u32 - 1;
+    for k in 0..=last {
         let covered = common::level_area(&p, k);
+        assert!(
+            covered >= area * (1.0 - 1e-9),
+            "level {k}: {covered} of {area}"
+        );
+        if k < last {
+            continue;
+        }
         for t in p.level_triangles(k) {
             let v = p.triangles[t as usize].v.map(|v| p.points[v as usize]);
             let centroid = Coord {

@@ -80,7 +80,11 @@ fn an_l_shaped_grid_with_a_lake_and_holes_keeps_its_outline_at_every_level() {
     for k in 0..p.levels.len() as u32 {
         let ids: Vec<u32> = p.level_triangles(k).collect();
         assert_eq!(ids.len() as u64, p.levels[k as usize].triangles);
-        // No triangle holds a no-data cell centre.
+        // No triangle of the finest level holds a no-data cell centre (coarse levels keep
+        // a generalized outline that contains the footprint, issue 13).
+        if k + 1 < p.levels.len() as u32 {
+            continue;
+        }
         for &t in &ids {
             let tri = corners(&p, t);
             for q in &nodata {
@@ -100,6 +104,13 @@ fn an_l_shaped_grid_with_a_lake_and_holes_keeps_its_outline_at_every_level() {
     // Coarse levels have fewer vertices than the finest.
     let v: Vec<u64> = p.levels.iter().map(|l| l.vertices).collect();
     assert!(v[0] < v[v.len() - 1], "{v:?}");
+    // The coarsest level's outline is generalized: fewer vertices in all than the
+    // footprint's rings have.
+    let ring_vertices: usize = p.footprint.iter().map(|r| r.points.len()).sum();
+    assert!(
+        (v[0] as usize) < ring_vertices,
+        "{v:?} against {ring_vertices}"
+    );
 }
 
 #[test]
@@ -178,10 +189,15 @@ fn the_area_outside_the_footprint_is_measured_per_level() {
     let (p, _, ring_area) = holed_pyramid();
     let areas = level_areas(&p).unwrap();
     assert_eq!(areas.len(), p.levels.len());
+    // No level leaves data uncovered; the coarse levels' outlines cover some no-data area,
+    // less at each finer level, none at the finest.
+    assert!(areas.iter().all(|a| a.uncovered <= 0.0), "{areas:?}");
+    assert!(areas[0].outside > 0.0, "{areas:?}");
     assert!(
-        areas.iter().all(|a| a.outside == 0.0 && a.uncovered == 0.0),
+        areas.windows(2).all(|w| w[1].outside <= w[0].outside),
         "{areas:?}"
     );
+    assert_eq!(areas.last().unwrap().outside, 0.0, "{areas:?}");
     // A finest-level triangle dropped leaves its area uncovered.
     let mut q = p.clone();
     let last = q.levels.len() as u32 - 1;

@@ -21,6 +21,9 @@ pub(crate) struct Kind {
     pub(crate) kind: EdgeKind,
     pub(crate) line_ids: Vec<i64>,
     pub(crate) path: Vec<u32>,
+    /// An edge of the footprint's outline standing for a chain of a ring (recorded as a
+    /// generalized edge; only the outline removes it).
+    pub(crate) outline: bool,
 }
 
 /// The breakline segments L and the constraints of the mesh.
@@ -86,7 +89,7 @@ impl Constraints {
     fn is_generalized(&self, c: u32) -> bool {
         self.kinds
             .get(&c)
-            .is_some_and(|k| k.kind == EdgeKind::Generalized)
+            .is_some_and(|k| k.kind == EdgeKind::Generalized && !k.outline)
     }
 }
 
@@ -114,10 +117,11 @@ impl Builder {
                 kind: EdgeKind::Real,
                 line_ids: vec![seg.line_id],
                 path: Vec::new(),
+                outline: false,
             };
             match self.insert_constraint(seg.a, seg.b, kind, level, true)? {
-                true => self.constraints.seg_in[s] = true,
-                false => unreachable!("a real constraint is never dropped"),
+                Some(_) => self.constraints.seg_in[s] = true,
+                None => unreachable!("a real constraint is never dropped"),
             }
         }
         Ok(())
@@ -125,15 +129,16 @@ impl Builder {
 
     /// Inserts the constraint a-b standing for `kind`. A generalized constraint it would
     /// cross is removed first. A generalized constraint that would cross a real one is
-    /// dropped (returns false); a real one that would is an error (L does not cross itself).
-    fn insert_constraint(
+    /// dropped (returns `None`); a real one that would is an error (L does not cross
+    /// itself). Returns the kernel's constraint id.
+    pub(super) fn insert_constraint(
         &mut self,
         a: u32,
         b: u32,
         kind: Kind,
         level: u32,
         real: bool,
-    ) -> Result<bool, BuildError> {
+    ) -> Result<Option<u32>, BuildError> {
         for _ in 0..1024 {
             match self.cdt.insert_constraint(VertexId(a), VertexId(b)) {
                 Ok((id, change)) => {
@@ -148,14 +153,14 @@ impl Builder {
                     }
                     self.constraints.kinds.insert(id.0, kind);
                     self.apply_change(level)?;
-                    return Ok(true);
+                    return Ok(Some(id.0));
                 }
                 Err(CdtError::ConstraintCrossing { existing, .. })
                     if self.constraints.is_generalized(existing.0) =>
                 {
                     self.remove_generalized(existing.0, level)?;
                 }
-                Err(_) if !real => return Ok(false),
+                Err(_) if !real => return Ok(None),
                 Err(e) => {
                     let line = kind.line_ids.first().copied().unwrap_or(-1);
                     return Err(BuildError::Constraint {
@@ -167,10 +172,11 @@ impl Builder {
                 }
             }
         }
-        Ok(false)
+        Ok(None)
     }
 
-    fn remove_generalized(&mut self, id: u32, level: u32) -> Result<(), BuildError> {
+    /// Removes the generalized constraint `id` (of a breakline, or an edge of the outline).
+    pub(super) fn remove_generalized(&mut self, id: u32, level: u32) -> Result<(), BuildError> {
         let (a, b) = self
             .cdt
             .constraint_ends(ConstraintId(id))
@@ -232,14 +238,24 @@ impl Builder {
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<(f64, f64), BuildError> {
         let (mut radius, mut gamma) = (0.0, 0.0);
-        if !opts.enabled || self.constraints.segments.is_empty() {
+        let lines = self
+            .constraints
+            .segments
+            .iter()
+            .any(|s| !self.outline.as_ref().is_some_and(|o| o.has_line(s.line_id)));
+        if !opts.enabled || !lines && self.outline.is_none() {
             return Ok((radius, gamma));
         }
         for _ in 0..GENERALIZE_ROUNDS {
             let h = generalize::typical_edge_length(&self.cdt);
             radius = opts.radius * h;
             gamma = opts.gamma * h;
-            if !self.generalize(level, radius, gamma)? {
+            // The outline keeps γ like the breaklines' generalized constraints.
+            let mut changed = self.outline_tolerance(gamma, level)?;
+            if lines {
+                changed |= self.generalize(level, radius, gamma)?;
+            }
+            if !changed {
                 break;
             }
             self.refine(level, eps, progress)?;
@@ -256,9 +272,21 @@ impl Builder {
         gamma: f64,
     ) -> Result<bool, BuildError> {
         let vertices = &self.vertices;
+        // The footprint's rings are generalized by the outline.
+        let segments: std::borrow::Cow<[Segment]> = match &self.outline {
+            Some(o) => self
+                .constraints
+                .segments
+                .iter()
+                .filter(|s| !o.has_line(s.line_id))
+                .copied()
+                .collect::<Vec<_>>()
+                .into(),
+            None => (&self.constraints.segments[..]).into(),
+        };
         let found = generalize::find(
             &self.cdt,
-            &self.constraints.segments,
+            &segments,
             &|v| vertices.is_vertex(v),
             radius,
             gamma,
@@ -298,8 +326,12 @@ impl Builder {
                 kind: EdgeKind::Generalized,
                 line_ids: c.line_ids,
                 path: c.path,
+                outline: false,
             };
-            if self.insert_constraint(c.p, c.q, kind, level, false)? {
+            if self
+                .insert_constraint(c.p, c.q, kind, level, false)?
+                .is_some()
+            {
                 changed = true;
                 // Through another vertex it would be several edges: not one straight edge
                 // standing for the path, so it goes again.
@@ -339,7 +371,8 @@ mod tests {
             created: Vec::new(),
             moving: Vec::new(),
             figures: None,
-            footprint: None,
+            outline: None,
+            outline_edges: HashMap::new(),
             flat: Vec::new(),
         };
         b.grow();

@@ -14,9 +14,11 @@ use std::collections::HashSet;
 
 use cdp_cdt::{Cdt, TriangleId};
 
+use super::constraints::Kind;
 use crate::breaklines::Line;
-use crate::build::{BuildError, BuildOptions};
-use crate::model::{FlatArea, Ring, Segment};
+use crate::build::{BuildError, BuildOptions, Builder};
+use crate::footprint::outline::OutlineEdge;
+use crate::model::{EdgeKind, FlatArea, Ring, Segment};
 
 /// The line ids of the footprint rings of `opts`: one each, after the largest id of its
 /// breaklines (from 0 when there are none).
@@ -154,7 +156,6 @@ pub(crate) fn rings(segments: &[Segment], ids: &[i64]) -> Result<Vec<Ring>, Buil
 
 /// The rings' directed edges, the surface on their left.
 pub(crate) struct Footprint {
-    rings: Vec<Ring>,
     edges: HashSet<(u32, u32)>,
 }
 
@@ -166,16 +167,12 @@ impl Footprint {
                 edges.insert((r.points[i], r.points[(i + 1) % r.points.len()]));
             }
         }
-        Footprint { rings, edges }
+        Footprint { edges }
     }
 
     /// Whether `a`-`b` is a ring edge, either way.
     pub(crate) fn is_ring_edge(&self, a: u32, b: u32) -> bool {
         self.edges.contains(&(a, b)) || self.edges.contains(&(b, a))
-    }
-
-    pub(crate) fn rings(&self) -> &[Ring] {
-        &self.rings
     }
 
     /// The triangles of `live` inside the footprint, in their order: those on the left of a
@@ -244,5 +241,100 @@ impl Footprint {
         BuildError::Footprint(format!(
             "the triangle {v:?} is on both sides of the footprint: its rings do not bound an area"
         ))
+    }
+}
+
+/// The outline in the mesh (see [`crate::footprint::outline`]): its changes made vertices
+/// and constraints.
+impl Builder {
+    /// The ring vertex `p` became a vertex of level `level`: it joins its ring.
+    pub(super) fn outline_vertex(&mut self, p: u32, level: u32) -> Result<(), BuildError> {
+        if let Some(o) = &mut self.outline {
+            o.vertex(p);
+            self.apply_outline(level)?;
+        }
+        Ok(())
+    }
+
+    /// The outline keeps the tolerance `tolerance` (γ of level `level`). Returns whether it
+    /// changed.
+    pub(super) fn outline_tolerance(
+        &mut self,
+        tolerance: f64,
+        level: u32,
+    ) -> Result<bool, BuildError> {
+        match &mut self.outline {
+            Some(o) => {
+                o.set_tolerance(tolerance);
+                self.apply_outline(level)
+            }
+            None => Ok(false),
+        }
+    }
+
+    /// The finest level's outline: every ring vertex in.
+    pub(super) fn exact_outline(&mut self, level: u32) -> Result<(), BuildError> {
+        if let Some(o) = &mut self.outline {
+            o.all_in();
+            self.apply_outline(level)?;
+        }
+        Ok(())
+    }
+
+    /// The outline's changes into the mesh: the edges gone out, the vertices that joined
+    /// in (with their segments of L), the new edges in. Returns whether anything changed.
+    fn apply_outline(&mut self, level: u32) -> Result<bool, BuildError> {
+        let Some(o) = &mut self.outline else {
+            return Ok(false);
+        };
+        let (joined, gone, come) = o.take_changes();
+        let changed = !(joined.is_empty() && gone.is_empty() && come.is_empty());
+        for ends in gone {
+            if let Some(id) = self.outline_edges.remove(&ends) {
+                self.remove_generalized(id, level)?;
+            }
+        }
+        for p in joined {
+            if !self.vertices.is_vertex(p) {
+                self.insert_point(p, None, level)?;
+                self.apply_change(level)?;
+                self.unsplit_generalized(p, level)?;
+                self.connect(p, level)?;
+            }
+        }
+        for e in come {
+            self.insert_outline_edge(e, level)?;
+        }
+        Ok(changed)
+    }
+
+    /// The outline's edge `e` as a constraint of the mesh, recorded as a generalized edge
+    /// standing for its chain.
+    pub(super) fn insert_outline_edge(
+        &mut self,
+        e: OutlineEdge,
+        level: u32,
+    ) -> Result<(), BuildError> {
+        let kind = Kind {
+            kind: EdgeKind::Generalized,
+            line_ids: vec![e.line_id],
+            path: e.path,
+            outline: true,
+        };
+        let id = self
+            .insert_constraint(e.a, e.b, kind, level, true)?
+            .expect("an outline edge is never dropped");
+        if self
+            .cdt
+            .find_edge(cdp_cdt::VertexId(e.a), cdp_cdt::VertexId(e.b))
+            .is_none()
+        {
+            return Err(BuildError::Footprint(format!(
+                "the outline edge {}-{} of ring {} runs through a vertex",
+                e.a, e.b, e.line_id
+            )));
+        }
+        self.outline_edges.insert((e.a, e.b), id);
+        Ok(())
     }
 }

@@ -170,6 +170,23 @@ impl Records {
         new
     }
 
+    /// Ends the records of the triangles of `cdt` that are not in `live` (the outline left
+    /// them out of the level without the mesh destroying them).
+    pub(crate) fn end_left_out(&mut self, cdt: &Cdt, live: &[TriangleId], level: u32) {
+        let mut is_live = vec![false; self.slot.len()];
+        for t in live {
+            is_live[t.index()] = true;
+        }
+        let left: Vec<usize> = cdt
+            .triangles()
+            .map(|(t, _)| t.index())
+            .filter(|&i| self.slot[i] != NONE && !is_live[i])
+            .collect();
+        for i in left {
+            self.end(i, level);
+        }
+    }
+
     /// The record of the triangle in slot `i` (`NONE` if it has none).
     pub(crate) fn record_of(&self, i: usize) -> u32 {
         self.slot[i]
@@ -318,10 +335,14 @@ fn link_children(cdt: &Cdt, records: &[Triangle], slot: &[u32], parents: &[u32])
             if !overlap(parent, tri) {
                 continue;
             }
-            links.push(Link {
-                parent: rec,
-                child: slot[t.index()],
-            });
+            // A triangle outside the footprint's outline has no record (a parent of a
+            // coarse level may reach over the no-data area the next level leaves out).
+            if slot[t.index()] != NONE {
+                links.push(Link {
+                    parent: rec,
+                    child: slot[t.index()],
+                });
+            }
             for k in 0..3 {
                 if let Some(n) = cdt.neighbor(t, k) {
                     if !seen.contains(&n) {

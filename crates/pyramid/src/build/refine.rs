@@ -532,7 +532,7 @@ impl Builder {
 
     /// Makes point `p` a vertex of level `level` (located from `hint`), its change report in
     /// `self.destroyed` / `self.created` for [`Builder::apply_change`].
-    fn insert_point(
+    pub(super) fn insert_point(
         &mut self,
         p: u32,
         hint: Option<TriangleId>,
@@ -585,6 +585,7 @@ impl Builder {
             if survived && self.cdt.is_live(t) && self.candidates.of(t).0 == p {
                 self.rescan(t)?;
             }
+            self.outline_vertex(p, level)?;
             self.unsplit_generalized(p, level)?;
             self.connect(p, level)?;
             since_report += 1;
