@@ -356,7 +356,7 @@ impl Candidates {
             // order, so that the figures do not depend on the number of threads. A node
             // strictly inside a triangle is in no other; those on an edge are counted once
             // afterwards, in order.
-            let chunks: Vec<(f64, f64, Vec<(u32, f64)>)> = live
+            let chunks: Vec<_> = live
                 .par_chunks(FIGURE_CHUNK)
                 .map(|part| {
                     let (mut max_error, mut sum_sq, mut on_edge) = (0.0f64, 0.0f64, Vec::new());
