@@ -93,23 +93,28 @@ fn clip_and_erase_polygons_cut_the_grid_outline_and_every_level_keeps_the_cut() 
     assert!(v.contains("valid ("), "{v}");
     let nodata = g.nodata_centres();
     let mut covered = Vec::new();
+    // The finest level is the footprint exactly; a coarser one's generalized outline
+    // contains it.
     for k in 0..4 {
         let tris = level_triangles(file, k);
-        for t in &tris {
-            let m = [0, 1].map(|i| (t[0][i] + t[1][i] + t[2][i]) / 3.0);
-            assert!(
-                in_convex(&clip_ring, m) && !in_convex(&hole, m) && !in_convex(&erase_ring, m),
-                "level {k}: the triangle {t:?} is outside the clip or inside the hole or the erase polygon"
-            );
+        if k == 3 {
+            for t in &tris {
+                let m = [0, 1].map(|i| (t[0][i] + t[1][i] + t[2][i]) / 3.0);
+                assert!(
+                    in_convex(&clip_ring, m) && !in_convex(&hole, m) && !in_convex(&erase_ring, m),
+                    "level {k}: the triangle {t:?} is outside the clip or inside the hole or the erase polygon"
+                );
+            }
+            assert_holds_none(k, &tris, &nodata);
         }
-        covered.push(level_area_without(k, &tris, &nodata));
+        covered.push(level_area(&tris));
     }
-    assert_same_area(&covered);
+    assert_levels_contain_finest(&covered);
     // A point in the erase polygon, in the clip's hole and outside the clip is outside the
     // surface; one inside has a height.
     for (c, r) in [(37.0, 56.0), (54.0, 44.0), (2.0, 58.0)] {
         let q = at(&g, c, r);
-        let e = fails(&height_at(file, 0, q), 1);
+        let e = fails(&height_at(file, 3, q), 1);
         assert!(e.contains("outside the surface"), "{e}");
     }
     let q = at(&g, 20.0, 20.0);
@@ -121,11 +126,13 @@ fn clip_and_erase_polygons_cut_the_grid_outline_and_every_level_keeps_the_cut() 
         sources.contains("clip.geojson") && sources.contains("erase.geojson"),
         "{sources}"
     );
-    // The area outside the footprint, measured per level: none, and none uncovered.
-    for l in info["levels"].as_array().unwrap() {
-        assert_eq!(l["outside_area"], 0.0, "{l}");
-        assert_eq!(l["uncovered_area"], 0.0, "{l}");
-    }
+    // The area outside the footprint, measured per level: shrinking to none at the finest
+    // level, and none uncovered.
+    assert_outside_shrinks_to_none(
+        info["levels"].as_array().unwrap(),
+        "outside_area",
+        "uncovered_area",
+    );
     let text = ok(&cdp(&["info", file]));
     assert!(text.contains("area outside the footprint"), "{text}");
     let line = d.path().join("line.geojson");
@@ -146,11 +153,7 @@ fn clip_and_erase_polygons_cut_the_grid_outline_and_every_level_keeps_the_cut() 
     ]));
     let fp = f["footprint"].as_array().unwrap();
     assert_eq!(fp.len(), 4);
-    assert!(
-        fp.iter()
-            .all(|l| l["outside"] == 0.0 && l["uncovered"] == 0.0),
-        "{fp:?}"
-    );
+    assert_outside_shrinks_to_none(fp, "outside", "uncovered");
 }
 
 #[test]

@@ -30,10 +30,14 @@ fn an_l_shaped_grid_with_a_lake_is_built_validated_extracted_and_queried_without
             info["levels"][k as usize]["triangles"].as_u64().unwrap(),
             "level {k}"
         );
-        covered.push(level_area_without(k, &tris, &nodata));
+        covered.push(level_area(&tris));
+        if k == 3 {
+            assert_holds_none(k, &tris, &nodata);
+        }
     }
-    // Every level covers the same area (the footprint), less than the L's bounding box.
-    assert_same_area(&covered);
+    // The finest level covers the footprint exactly, a coarser one at least that (its
+    // generalized outline contains it), the finest less than the L's bounding box.
+    assert_levels_contain_finest(&covered);
     let hull_area = (79.0 * 5.0) * (59.0 * 5.0) - (39.0 * 5.0) * (29.0 * 5.0);
     assert!(covered[3] < hull_area, "{covered:?} vs the L's {hull_area}");
 
@@ -43,13 +47,13 @@ fn an_l_shaped_grid_with_a_lake_is_built_validated_extracted_and_queried_without
     assert!(z.trim().parse::<f64>().unwrap().is_finite(), "{z}");
     for (c, r) in [(20, 40), (60, 10)] {
         let q = grid.centre(c, r);
-        let e = fails(&height_at(file, 0, q), 1);
-        assert!(e.contains("outside the surface of level 0"), "{e}");
+        let e = fails(&height_at(file, 3, q), 1);
+        assert!(e.contains("outside the surface of level 3"), "{e}");
     }
     let lake = grid.centre(20, 40);
     let batch = ok(&run(
         None,
-        &["height", file, "--level", "2", "-"],
+        &["height", file, "--level", "3", "-"],
         Some(&format!(
             "{} {}\n{} {}\n",
             inside[0], inside[1], lake[0], lake[1]
@@ -135,20 +139,22 @@ fn the_laz_sample_with_max_edge_is_bounded_by_its_concave_outline_and_covers_eve
         a["totals"]["points"], b["totals"]["points"],
         "no point dropped"
     );
+    // The finest level is bounded by the outline itself, a coarser one by a generalized
+    // outline through some of its vertices (data points: inside the hull).
     for k in 0..4u32 {
-        let area = |f: &std::path::Path| -> f64 {
-            level_triangles(s(f), k)
-                .into_iter()
-                .map(triangle_area)
-                .sum()
-        };
+        let area = |f: &std::path::Path| level_area(&level_triangles(s(f), k));
         let (inner, outer) = (area(&cut), area(&hull));
+        let bound = if k == 3 { 0.99 * outer } else { outer };
         assert!(
-            inner < 0.99 * outer,
+            inner < bound,
             "level {k}: the outline covers {inner}, the hull {outer}"
         );
-        assert_eq!(a["levels"][k as usize]["outside_area"], 0.0, "{a}");
     }
+    assert_outside_shrinks_to_none(
+        a["levels"].as_array().unwrap(),
+        "outside_area",
+        "uncovered_area",
+    );
     // A grid has its own outline.
     let tif = data("jacksboro.tif");
     let e = fails(

@@ -303,9 +303,8 @@ pub fn in_closed_triangle(t: [[f64; 2]; 3], q: [f64; 2]) -> bool {
     (0..3).all(|k| robust::orient2d(c(t[k]), c(t[(k + 1) % 3]), c(q)) >= 0.0)
 }
 
-/// Asserts that no triangle of level `k` holds one of `points` (closed triangles), and
-/// returns the level's area.
-pub fn level_area_without(k: u32, tris: &[[[f64; 2]; 3]], points: &[[f64; 2]]) -> f64 {
+/// Asserts that no triangle of level `k` holds one of `points` (closed triangles).
+pub fn assert_holds_none(k: u32, tris: &[[[f64; 2]; 3]], points: &[[f64; 2]]) {
     for t in tris {
         for q in points {
             assert!(
@@ -314,15 +313,44 @@ pub fn level_area_without(k: u32, tris: &[[[f64; 2]; 3]], points: &[[f64; 2]]) -
             );
         }
     }
+}
+
+/// The area of a level's triangles.
+pub fn level_area(tris: &[[[f64; 2]; 3]]) -> f64 {
     tris.iter().map(|&t| triangle_area(t)).sum()
 }
 
-/// Asserts that the levels cover the same area as the finest.
-pub fn assert_same_area(covered: &[f64]) {
+/// Asserts that every level covers at least the finest level's area (the footprint: a
+/// coarse level's generalized outline contains it) and never more than the level before.
+pub fn assert_levels_contain_finest(covered: &[f64]) {
     let last = covered[covered.len() - 1];
-    for a in covered {
-        assert!((a - last).abs() <= 1e-6 * last, "{covered:?}");
+    for (k, a) in covered.iter().enumerate() {
+        assert!(*a >= last * (1.0 - 1e-9), "level {k}: {covered:?}");
+        if k > 0 {
+            assert!(
+                *a <= covered[k - 1] * (1.0 + 1e-9),
+                "level {k}: {covered:?}"
+            );
+        }
     }
+}
+
+/// Asserts the per-level areas of `cdp info --json` (`outside_area`, `uncovered_area`) or of
+/// `cdp fidelity --json` (`outside`, `uncovered`): nothing uncovered at any level, the area
+/// outside the footprint never growing and none at the finest level.
+pub fn assert_outside_shrinks_to_none(
+    levels: &[serde_json::Value],
+    outside: &str,
+    uncovered: &str,
+) {
+    let mut before = f64::INFINITY;
+    for l in levels {
+        assert_eq!(l[uncovered], 0.0, "{l}");
+        let o = l[outside].as_f64().unwrap();
+        assert!(o >= 0.0 && o <= before * (1.0 + 1e-9), "{levels:?}");
+        before = o;
+    }
+    assert_eq!(levels[levels.len() - 1][outside], 0.0, "{levels:?}");
 }
 
 /// The repository's Python environment (scripts/setup-python.sh installs Dask and the
