@@ -459,9 +459,7 @@ impl Candidates {
 
 /// Calls `f` with the id and the error of every grid node of `r` in the closed live triangle
 /// `t` that is not a vertex, located exactly at its own coordinates and interpolated as the
-/// check does.
-/// The data points of the raster in the closed triangle `t` that are not vertices, with
-/// their errors and whether they are strictly inside it (not on an edge).
+/// check does, and whether the node is strictly inside `t` (not on an edge).
 fn nodes_in(
     r: &Raster,
     cdt: &Cdt,
