@@ -141,17 +141,21 @@ pub fn run(a: &Args) -> Result<()> {
         let file_at = Location::File(file.clone());
         let pg = db.with_pyramid(&format!("bench_{case}"))?;
         let pg_at = Location::Pg(Box::new(pg.clone()));
-        // In turn, so that both see the same load from the rest of the machine: the file,
-        // PostgreSQL without and with the triangle views.
+        // The file and PostgreSQL in turn, so that both see the same load from the rest of
+        // the machine, each PostgreSQL write replacing a version of its own kind; the writes
+        // with the triangle views (ten times the data) afterwards, so that the checkpoint
+        // their WAL sets off does not fall into a plain write.
         let (mut f, mut plain, mut views) = (Vec::new(), Vec::new(), Vec::new());
         let mut sizes = [0u64; 2];
         for _ in 0..a.runs.max(1) {
             f.push(write_secs(&file_at, &p, false)?);
-            views.push(write_secs(&pg_at, &p, true)?);
-            sizes[1] = Store::open_pg(&pg)?.info().file_size;
             plain.push(write_secs(&pg_at, &p, false)?);
         }
         sizes[0] = Store::open_pg(&pg)?.info().file_size;
+        for _ in 0..a.runs.max(1) {
+            views.push(write_secs(&pg_at, &p, true)?);
+        }
+        sizes[1] = Store::open_pg(&pg)?.info().file_size;
         let file_bytes = std::fs::metadata(&file)?.len();
         let (f, plain, views) = (median(f), median(plain), median(views));
         println!(
