@@ -112,27 +112,22 @@ pub fn level_picture(s: &Sample, p: &Pyramid, k: usize, c: Config, f: &LevelFide
 }
 
 /// A picture of level `k` of `p` with a footprint (`cdp-bench footprint`): the triangles
-/// shaded by height, the real constraint edges (the footprint's rings) in black, a title
-/// with the level's figures.
+/// shaded by height, the level's rings (its real constraint edges in black, its generalized
+/// ones in red), a title with the level's figures.
 pub fn footprint_picture(name: &str, crs: Option<&str>, p: &Pyramid, k: usize) -> String {
     let page = Page::of(crs, p);
     let mut out = page.open();
     triangles(&mut out, &page, p, k);
-    let xy = |v: u32| page.xy(p, v);
-    let mut d = String::new();
-    let k32 = k as u32;
-    for e in p
-        .edges
-        .iter()
-        .filter(|e| e.kind == EdgeKind::Real && e.first_level <= k32 && k32 <= e.last_level)
-    {
-        let ((x0, y0), (x1, y1)) = (xy(e.a), xy(e.b));
-        let _ = write!(d, "M{x0:.1} {y0:.1}L{x1:.1} {y1:.1}");
+    for (kind, colour) in [
+        (EdgeKind::Generalized, "#d62728"),
+        (EdgeKind::Real, "black"),
+    ] {
+        let d = edge_path(&page, p, k, kind);
+        let _ = writeln!(
+            out,
+            "<path fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\" stroke-linecap=\"round\" d=\"{d}\"/>"
+        );
     }
-    let _ = writeln!(
-        out,
-        "<path fill=\"none\" stroke=\"black\" stroke-width=\"1.5\" stroke-linecap=\"round\" d=\"{d}\"/>"
-    );
     let info = &p.levels[k];
     let lines = [
         format!(
@@ -141,7 +136,7 @@ pub fn footprint_picture(name: &str, crs: Option<&str>, p: &Pyramid, k: usize) -
             100.0 * info.epsilon / page.z_range()
         ),
         format!(
-            "{} triangles, {} vertices; the footprint's rings (black) are constraint edges of every level; white: no data, outside the surface",
+            "{} triangles, {} vertices; the level's rings: real edges black, generalized ones (within γ of the ring they skip) red; white: outside the surface",
             info.triangles, info.vertices
         ),
     ];
@@ -202,24 +197,26 @@ fn triangles(out: &mut String, page: &Page, p: &Pyramid, k: usize) {
     let _ = writeln!(out, "</g>");
 }
 
+/// The constraint edges of `kind` of level `k`, as an SVG path.
+fn edge_path(page: &Page, p: &Pyramid, k: usize, kind: EdgeKind) -> String {
+    let k32 = k as u32;
+    let mut d = String::new();
+    for e in p
+        .edges
+        .iter()
+        .filter(|e| e.kind == kind && e.first_level <= k32 && k32 <= e.last_level)
+    {
+        let ((x0, y0), (x1, y1)) = (page.xy(p, e.a), page.xy(p, e.b));
+        let _ = write!(d, "M{x0:.1} {y0:.1}L{x1:.1} {y1:.1}");
+    }
+    d
+}
+
 /// The constraint edges of level `k` and the input breaklines.
 fn lines_and_edges(out: &mut String, page: &Page, s: &Sample, p: &Pyramid, k: usize) {
     let px = |x: f64| page.px(x);
     let py = |y: f64| page.py(y);
-    let xy = |v: u32| page.xy(p, v);
-    let k32 = k as u32;
-    let edges = |kind: EdgeKind| {
-        let mut d = String::new();
-        for e in p
-            .edges
-            .iter()
-            .filter(|e| e.kind == kind && e.first_level <= k32 && k32 <= e.last_level)
-        {
-            let ((x0, y0), (x1, y1)) = (xy(e.a), xy(e.b));
-            let _ = write!(d, "M{x0:.1} {y0:.1}L{x1:.1} {y1:.1}");
-        }
-        d
-    };
+    let edges = |kind: EdgeKind| edge_path(page, p, k, kind);
     // Generalized edges (red, thick) under the input lines (blue) under real edges (black).
     let gen = edges(EdgeKind::Generalized);
     if !gen.is_empty() {
