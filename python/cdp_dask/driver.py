@@ -16,7 +16,7 @@ TOPIC = "cdp-dask"
 
 #: `cdp build` options the driver sets itself on every step (dropped from the plan's arguments).
 OWN_FLAGS = {"-q", "--quiet", "--force", "--json"}
-OWN_VALUES = {"-o", "--output"}
+OWN_VALUES = {"-o", "--output", "--threads"}
 
 
 class StepFailed(RuntimeError):
@@ -36,7 +36,8 @@ def step_args(args: list[str]) -> list[str]:
             skip = False
         elif a in OWN_VALUES:
             skip = True
-        elif not (a in OWN_FLAGS or a.startswith("--output=") or (a.startswith("-o") and a != "-o")):
+        elif not (a in OWN_FLAGS or a.startswith(("--output=", "--threads="))
+                  or (a.startswith("-o") and a != "-o")):
             out.append(a)
     return out
 
@@ -51,16 +52,30 @@ def _event(**what) -> None:
         pass
 
 
-def run_step(cdp: str, args: list[str], cwd: str, step: str) -> dict:
-    """Runs one step: `cdp ARGS --step STEP --quiet` in `cwd`.
+def worker_threads() -> int:
+    """The threads of the worker running this task (the machine's cores off a worker)."""
+    try:
+        from distributed import get_worker
 
-    Returns cdp's output and the wall time of its process in seconds (`out`, `seconds`);
-    raises `StepFailed` with cdp's error if it fails.
+        return get_worker().state.nthreads
+    except ValueError:  # not on a worker
+        return os.cpu_count() or 1
+
+
+def run_step(cdp: str, args: list[str], cwd: str, step: str, threads: int | None = None) -> dict:
+    """Runs one step: `cdp ARGS --step STEP --threads N --quiet` in `cwd`.
+
+    `threads` is the step's `--threads` (default: the threads of the worker it runs on, so
+    that the steps of a worker together use the cores the worker was given). Returns cdp's
+    output and the wall time of its process in seconds (`out`, `seconds`); raises
+    `StepFailed` with cdp's error if it fails.
     """
     _event(step=step, state="running")
+    threads = threads if threads is not None else worker_threads()
     t = time.perf_counter()
     done = subprocess.run(
-        [cdp, *args, "--step", step, "--quiet"], cwd=cwd, capture_output=True, text=True
+        [cdp, *args, "--step", step, "--threads", str(threads), "--quiet"],
+        cwd=cwd, capture_output=True, text=True
     )
     seconds = time.perf_counter() - t
     if done.returncode != 0:
@@ -103,6 +118,26 @@ class Progress:
         self.say(f"[{self.done}/{self.total}] {name} done (cdp {seconds:.2f} s)")
 
 
+def placement(client) -> tuple[list[str] | None, int | None]:
+    """Where a step that runs alone goes: the workers of the host with the most worker
+    threads (ties: the first host by name), and those threads together as its `--threads`.
+
+    Nothing else runs while it does, so the threads the cluster has on that host are free;
+    `(None, None)` (any worker, its own threads) when the scheduler knows no worker yet. If
+    those workers are lost the task may run elsewhere (`allow_other_workers`), with the same
+    result: a step's output does not depend on its threads.
+    """
+    hosts: dict[str, tuple[list[str], int]] = {}
+    for addr, w in client.scheduler_info()["workers"].items():
+        addrs, n = hosts.get(w["host"], ([], 0))
+        hosts[w["host"]] = ([*addrs, addr], n + w["nthreads"])
+    if not hosts:
+        return None, None
+    host = max(sorted(hosts), key=lambda h: hosts[h][1])
+    addrs, n = hosts[host]
+    return sorted(addrs), n
+
+
 def build(plan_path: str | Path, client, cdp: str = "cdp", output: str | None = None,
           force: bool = False, retries: int = 2, progress: Progress | None = None) -> str:
     """Runs the steps of `plan_path` on the Dask `client`; returns the merge's output.
@@ -123,18 +158,22 @@ def build(plan_path: str | Path, client, cdp: str = "cdp", output: str | None = 
     run = uuid.uuid4().hex[:8]
     from distributed import as_completed
 
-    def phase(steps: list[str], extra: tuple = ()) -> list[dict]:
+    def phase(steps: list[str], extra: tuple = (), alone: bool = False) -> list[dict]:
         """Runs `steps` as tasks at once and waits for them all; their results in order.
 
         The steps hand their parts on through files, not through Dask: no task depends on
         another's result, and each result is fetched and released as soon as it is done, so
         that a lost worker costs only the task it ran (Dask recomputes every wanted result
-        that lived in a lost worker's memory).
+        that lived in a lost worker's memory). A step that runs `alone` (the coarse levels,
+        the merge: nothing else runs beside them) goes to the host with the most worker
+        threads and uses them all (`placement`); the others use their worker's threads.
         """
         names = {f"{task_name(s)}-{run}": task_name(s) for s in steps}
+        workers, threads = placement(client) if alone else (None, None)
+        where = {"workers": workers, "allow_other_workers": True} if workers else {}
         pending = {
-            key: client.submit(run_step, cdp, [*args, *extra], cwd, s, key=key, pure=False,
-                               retries=retries)
+            key: client.submit(run_step, cdp, [*args, *extra], cwd, s, threads, key=key,
+                               pure=False, retries=retries, **where)
             for key, s in zip(names, steps)
         }
         results = {}
@@ -157,9 +196,9 @@ def build(plan_path: str | Path, client, cdp: str = "cdp", output: str | None = 
     if progress is not None:
         client.subscribe_topic(TOPIC, progress.event)
     try:
-        phase(["coarse"])
+        phase(["coarse"], alone=True)
         phase([s for s in plan["steps"] if s.startswith("tile:")])
-        return phase(["merge"], ("-o", str(out), "--force"))[0]["out"]
+        return phase(["merge"], ("-o", str(out), "--force"), alone=True)[0]["out"]
     finally:
         if progress is not None:
             client.unsubscribe_topic(TOPIC)

@@ -10,8 +10,9 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// A test-only stand-in for `cdp` on the workers (the driver's `--cdp`): it appends
-/// `STEP WORKER_PID` to $HOOK_DIR/log for every step (the worker process is the script's
-/// parent), then runs the real cdp ($CDP_REAL), except for the step $HOOK_STEP, where
+/// `STEP WORKER_PID` to $HOOK_DIR/log and `STEP THREADS` (its `--threads`) to
+/// $HOOK_DIR/threads for every step (the worker process is the script's parent), then runs
+/// the real cdp ($CDP_REAL), except for the step $HOOK_STEP, where
 /// $HOOK_ACTION is
 /// - `hold`: on the first attempt, run the real cdp in the background, write the worker's pid
 ///   to $HOOK_DIR/worker and keep the task running until that worker process is gone (the
@@ -20,9 +21,12 @@ use std::time::{Duration, Instant};
 ///   a machine lost after the step's output was written but before Dask heard of it;
 /// - anything else: nothing more.
 const HOOK: &str = r#"#!/bin/sh
-step=""; prev=""
-for a in "$@"; do [ "$prev" = "--step" ] && step="$a"; prev="$a"; done
+step=""; threads=""; prev=""
+for a in "$@"; do
+  [ "$prev" = "--step" ] && step="$a"; [ "$prev" = "--threads" ] && threads="$a"; prev="$a"
+done
 echo "$step $PPID" >> "$HOOK_DIR/log"
+echo "$step $threads" >> "$HOOK_DIR/threads"
 if [ "$step" = "$HOOK_STEP" ]; then
   case "$HOOK_ACTION" in
     hold) if mkdir "$HOOK_DIR/first" 2>/dev/null; then
@@ -208,13 +212,26 @@ fn a_tiled_build_on_a_dask_local_cluster_gives_the_file_of_cdp_build() {
     build_with(&base, &["--parts", s(&parts), "--step", "plan"]);
     let plan = parts.join("plan.json");
     let merged = dir.path().join("dask.cdp");
-    let out = driver(&plan, &merged, "2");
-    let err = String::from_utf8_lossy(&out.stderr);
+    let hook = Hook {
+        dir: &dir.path().join("hook"),
+        step: "",
+        action: "",
+    };
+    let (out, err) = finish(spawn_driver(&plan, &merged, "2", Some(&hook), &[]));
     assert!(out.status.success(), "{err}");
     ok(&cdp(&["validate", s(&merged)]));
     let direct = dir.path().join("direct.cdp");
     build_with(&base, &["-o", s(&direct)]);
     assert_same_levels(&merged, &direct, 6);
+    // Each tile step on its worker's one thread, the coarse step and the merge (alone) on
+    // the threads of both workers of the host.
+    let threads = std::fs::read_to_string(hook.dir.join("threads")).unwrap();
+    let mut steps: Vec<&str> = threads.lines().collect();
+    steps.sort_unstable();
+    let mut expected = vec!["coarse 2".to_owned(), "merge 2".to_owned()];
+    expected.extend((0..16).map(|k| format!("tile:{k} 1")));
+    expected.sort_unstable();
+    assert_eq!(steps, expected);
     // The progress on the terminal: the dashboard, every task running and done by name.
     assert!(err.contains("dashboard: http://"), "{err}");
     assert!(err.contains("18 tasks (coarse, 16 tiles, merge)"), "{err}");
