@@ -230,14 +230,110 @@ fn h(d: &Decoded, key: &str) -> f64 {
     d.header[key].as_f64().unwrap()
 }
 
-/// A tile of no data: the flat rectangle at height 0.
-fn is_flat(d: &Decoded) -> bool {
-    d.vertices.len() == 4 && h(d, "minimumHeight") == 0.0 && h(d, "maximumHeight") == 0.0
+/// The largest quantized coordinate (u, v on a tile's east and north edges).
+const QMAX: i64 = 32767;
+
+/// A tile of no data: the flat rectangle at the fill height `fill`.
+fn is_flat(d: &Decoded, fill: f64) -> bool {
+    d.vertices.len() == 4 && h(d, "minimumHeight") == fill && h(d, "maximumHeight") == fill
 }
+
+/// Whether vertex `k` is a corner of its tile.
+fn is_corner(d: &Decoded, k: usize) -> bool {
+    [0, 32767].contains(&d.u[k]) && [0, 32767].contains(&d.v[k])
+}
+
+/// Twice the signed area of triangle `t` in u/v units (exact).
+fn twice_area(d: &Decoded, t: [usize; 3]) -> i64 {
+    let [a, b, c] = t.map(|i| (d.u[i] as i64, d.v[i] as i64));
+    (b.0 - a.0) * (c.1 - a.1) - (c.0 - a.0) * (b.1 - a.1)
+}
+
+fn triangles(d: &Decoded) -> impl Iterator<Item = [usize; 3]> + '_ {
+    d.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]])
+}
+
+/// Why the triangles of `d` do not cover its rectangle once, if they do not, in exact
+/// integer arithmetic on u/v: every directed edge in one triangle only, an edge of one
+/// triangle only on a side of the rectangle (no hole, no fold, no overlap along an edge),
+/// and the signed areas summing to the rectangle's (no layer more or less).
+fn not_covering_once(d: &Decoded) -> Option<String> {
+    let mut directed = BTreeSet::new();
+    for t in triangles(d) {
+        for k in 0..3 {
+            if !directed.insert((t[k], t[(k + 1) % 3])) {
+                return Some(format!(
+                    "the edge {}-{} is in two triangles the same way",
+                    t[k],
+                    t[(k + 1) % 3]
+                ));
+            }
+        }
+    }
+    for &(a, b) in &directed {
+        let side = |q: &[u32]| q[a] == q[b] && (q[a] == 0 || q[a] == 32767);
+        if !directed.contains(&(b, a)) && !side(&d.u) && !side(&d.v) {
+            return Some(format!(
+                "the edge {a}-{b} ({}, {})-({}, {}) has a triangle on one side only, inside the tile",
+                d.u[a], d.v[a], d.u[b], d.v[b]
+            ));
+        }
+    }
+    let area: i64 = triangles(d).map(|t| twice_area(d, t)).sum();
+    (area != 2 * QMAX * QMAX).then(|| {
+        format!(
+            "the triangles' area is {} of the rectangle's",
+            area as f64 / (2 * QMAX * QMAX) as f64
+        )
+    })
+}
+
+/// The triangle of `d` that holds the point `(u, v)` (u/v units), and the height there on
+/// it: the first counter-clockwise triangle holding it, exactly.
+fn locate(d: &Decoded, u: i64, v: i64) -> Option<(usize, f64)> {
+    triangles(d).enumerate().find_map(|(i, t)| {
+        let whole = twice_area(d, t);
+        if whole <= 0 {
+            return None;
+        }
+        let uv = |k: usize| (d.u[t[k]] as i64, d.v[t[k]] as i64);
+        let w: Vec<i64> = (0..3)
+            .map(|k| {
+                let (a, b) = (uv((k + 1) % 3), uv((k + 2) % 3));
+                (b.0 - a.0) * (v - a.1) - (u - a.0) * (b.1 - a.1)
+            })
+            .collect();
+        if w.iter().any(|&x| x < 0) {
+            return None;
+        }
+        let z: f64 = (0..3)
+            .map(|k| w[k] as f64 / whole as f64 * d.vertices[t[k]][2])
+            .sum();
+        Some((i, z))
+    })
+}
+
+/// A point of a tile checked against `cdp height`: a vertex, or a sample point (u, v).
+#[derive(Clone, Copy)]
+enum At {
+    Vertex(usize),
+    Sample(i64, i64),
+}
+
+/// How many sample points per side of a tile are checked against `cdp height`.
+const SAMPLES: i64 = 8;
 
 /// Checks the served terrain of `file` (pyramid `name`, CRS `crs`) and returns every
 /// violation. Tiles: at every zoom, a block of up to 3 × 3 tiles around the middle of the
-/// available ones.
+/// available ones, and blocks of up to 2 × 2 at the south-west and north-east corners of
+/// the available ones (tiles partly over the data, or beside it).
+///
+/// Every tile covers its rectangle once ([`not_covering_once`]). Its vertices outside the
+/// level's surface (`cdp height` none) are the fill's: tile corners at the fill height,
+/// the pyramid's lowest (`cdp info`'s `min_z`); every other vertex has the level's height
+/// (within ε and quantization). At `SAMPLES`² points of each tile, inside the level's
+/// surface, the tile's surface is the level's (within the same tolerance) on a triangle
+/// with no fill vertex: no fill triangle lies over the data.
 fn check_terrain(addr: &str, file: &Path, name: &str, crs: &str, dir: &Path) -> Vec<String> {
     let info = json(&cdp(&["info", s(file), "--json"]));
     let eps: Vec<f64> = info["levels"]
@@ -248,6 +344,8 @@ fn check_terrain(addr: &str, file: &Path, name: &str, crs: &str, dir: &Path) -> 
         .collect();
     let bounds = &info["bounds"];
     let b = |k: &str| bounds[k].as_f64().unwrap();
+    // The fill height as a tile's header holds it (a float).
+    let fill = b("min_z") as f32 as f64;
     let (status, head, body) = get(addr, &format!("/tiles/{name}/layer.json"), &[]);
     assert_eq!(status, 200, "{}", String::from_utf8_lossy(&body));
     assert!(head.contains("content-type: application/json"), "{head}");
@@ -275,8 +373,24 @@ fn check_terrain(addr: &str, file: &Path, name: &str, crs: &str, dir: &Path) -> 
         let g = |k: &str| r[k].as_u64().unwrap() as u32;
         let (x0, x1, y0, y1) = (g("startX"), g("endX"), g("startY"), g("endY"));
         let (cx, cy) = ((x0 + x1) / 2, (y0 + y1) / 2);
+        let mut picks = BTreeSet::new();
         for y in cy.saturating_sub(1).max(y0)..=(cy + 1).min(y1) {
             for x in cx.saturating_sub(1).max(x0)..=(cx + 1).min(x1) {
+                picks.insert((x, y));
+            }
+        }
+        for (xa, ya) in [
+            (x0, y0),
+            (x1.saturating_sub(1).max(x0), y1.saturating_sub(1).max(y0)),
+        ] {
+            for y in ya..=(ya + 1).min(y1) {
+                for x in xa..=(xa + 1).min(x1) {
+                    picks.insert((x, y));
+                }
+            }
+        }
+        {
+            for (x, y) in picks {
                 // Half the tiles gzipped with normals, half plain.
                 let fancy = (x + y).is_multiple_of(2);
                 let mut headers = vec![];
@@ -328,7 +442,7 @@ fn check_terrain(addr: &str, file: &Path, name: &str, crs: &str, dir: &Path) -> 
     let mut bad = Vec::new();
     let mut with_data = 0;
     // (level, tile index, vertex index, projected point) of every vertex of a tile with data.
-    let mut queries: BTreeMap<u32, Vec<(usize, usize, [f64; 2])>> = BTreeMap::new();
+    let mut queries: BTreeMap<u32, Vec<(usize, At, [f64; 2])>> = BTreeMap::new();
     for (i, (t, d)) in fetched.iter().zip(&decoded).enumerate() {
         let at = format!("{name} {}/{}/{}", t.z, t.x, t.y);
         let n = d.vertices.len();
@@ -437,10 +551,12 @@ fn check_terrain(addr: &str, file: &Path, name: &str, crs: &str, dir: &Path) -> 
                 ));
             }
         }
-        if is_flat(d) {
-            continue;
+        if let Some(why) = not_covering_once(d) {
+            bad.push(format!("{at}: does not cover its rectangle once: {why}"));
         }
-        with_data += 1;
+        if !is_flat(d, fill) {
+            with_data += 1;
+        }
         if lo < b("min_z") - 1e-3 || hi > b("max_z") + 1e-3 {
             bad.push(format!(
                 "{at}: heights [{lo}, {hi}] outside the pyramid's [{}, {}]",
@@ -448,11 +564,34 @@ fn check_terrain(addr: &str, file: &Path, name: &str, crs: &str, dir: &Path) -> 
                 b("max_z")
             ));
         }
+        // The vertices, then the sample points (u/v at the middles of a SAMPLES² grid).
         let level = levels[t.z as usize];
-        let pts: Vec<[f64; 2]> = d.vertices.iter().map(|p| [p[0], p[1]]).collect();
+        let mut at_points: Vec<(At, [f64; 2])> = d
+            .vertices
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (At::Vertex(k), [p[0], p[1]]))
+            .collect();
+        let lerp = |a: f64, b: f64, q: i64| a + (b - a) * (q as f64 / QMAX as f64);
+        for j in 0..SAMPLES {
+            for k in 0..SAMPLES {
+                let (u, v) = (
+                    (2 * j + 1) * QMAX / (2 * SAMPLES),
+                    (2 * k + 1) * QMAX / (2 * SAMPLES),
+                );
+                let p = [lerp(t.rect[0], t.rect[2], u), lerp(t.rect[1], t.rect[3], v)];
+                at_points.push((At::Sample(u, v), p));
+            }
+        }
+        let pts: Vec<[f64; 2]> = at_points.iter().map(|e| e.1).collect();
         let projected = project(crs, &pts);
         let q = queries.entry(level).or_default();
-        q.extend(projected.into_iter().enumerate().map(|(k, p)| (i, k, p)));
+        q.extend(
+            at_points
+                .into_iter()
+                .zip(projected)
+                .map(|((what, _), p)| (i, what, p)),
+        );
     }
     assert!(
         with_data >= 9 * 3,
@@ -464,15 +603,24 @@ fn check_terrain(addr: &str, file: &Path, name: &str, crs: &str, dir: &Path) -> 
     // size / 32767) from where it was cut, each way, and the chord (below) from the
     // level's triangle, which changes the level's height there by at most its steepest slope
     // times that distance; its height is within half a height quantum. A vertex outside
-    // the level's surface only where that moved it across the pyramid's bounds.
+    // the level's surface is the fill's (a tile corner at the fill height), or one that
+    // the above moved across the pyramid's bounds.
     // A straight edge of a projected CRS is a curve in longitude/latitude, and the tile
     // takes its chord: for a conformal projection up to about L² tan φ / 8R from it (an edge
     // of length L at latitude φ); L² / 2R bounds that below 75°.
+    // A sample point inside the level's surface: on a triangle of the tile whose corners,
+    // as cut, have barycentric weights w at the point as decoded, the tile's height there
+    // is the level's plane at the point Σ w · (corner as cut), within a quantum of it; the
+    // same tolerance holds, and the triangle has no fill vertex.
     // Metres per degree, at most (for the CRS units of a projected CRS).
     let projected = crs != "EPSG:4326";
     let per_deg = if projected { 111_400.0 } else { 1.0 };
     let mut worst = 0.0f64;
-    let (mut checked, mut beyond_eps) = (0usize, 0usize);
+    let (mut checked, mut beyond_eps, mut sampled) = (0usize, 0usize, 0usize);
+    // The fill vertices of each tile, and the sample points inside the surface.
+    let mut fill_vertices: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); fetched.len()];
+    let mut inside: Vec<(usize, i64, i64, f64, f64, String)> = Vec::new();
+    let mut over_data = BTreeSet::new();
     for (level, q) in &queries {
         let pts: Vec<[f64; 2]> = q.iter().map(|e| e.2).collect();
         let hs = heights(file, *level, &pts);
@@ -483,30 +631,47 @@ fn check_terrain(addr: &str, file: &Path, name: &str, crs: &str, dir: &Path) -> 
         } else {
             0.0
         };
-        for ((i, k, p), z) in q.iter().zip(hs) {
+        for ((i, what, p), z) in q.iter().zip(hs) {
             let t = &fetched[*i];
             let d = &decoded[*i];
-            let vz = d.vertices[*k][2];
-            let at = format!("{name} {}/{}/{} vertex {k}", t.z, t.x, t.y);
             let shift =
                 std::f64::consts::SQRT_2 * 0.5 * (t.rect[2] - t.rect[0]) / 32767.0 * per_deg;
+            let slack = 2.0 * shift + chord;
+            let near = (p[0] - b("min_x")).abs() <= slack
+                || (p[0] - b("max_x")).abs() <= slack
+                || (p[1] - b("min_y")).abs() <= slack
+                || (p[1] - b("max_y")).abs() <= slack;
+            let hq = (h(d, "maximumHeight") - h(d, "minimumHeight")) / 32767.0;
+            let tol = e + 0.5 * hq + slope * (shift + chord) + 1e-6;
+            let k = match *what {
+                At::Vertex(k) => k,
+                At::Sample(u, v) => {
+                    if !z.is_nan() && !near {
+                        let at = format!("{name} {}/{}/{} at u/v ({u}, {v})", t.z, t.x, t.y);
+                        inside.push((*i, u, v, z, tol, at));
+                    }
+                    continue;
+                }
+            };
+            let vz = d.vertices[k][2];
+            let at = format!("{name} {}/{}/{} vertex {k}", t.z, t.x, t.y);
+            // A corner at the fill height outside the surface (or at its edge, where the
+            // reprojection's chord may put the level's edge on either side) is the fill's.
+            if is_corner(d, k) && vz == fill && (z.is_nan() || near) {
+                fill_vertices[*i].insert(k);
+                continue;
+            }
             if z.is_nan() {
-                let slack = 2.0 * shift + chord;
-                let near = (p[0] - b("min_x")).abs() <= slack
-                    || (p[0] - b("max_x")).abs() <= slack
-                    || (p[1] - b("min_y")).abs() <= slack
-                    || (p[1] - b("max_y")).abs() <= slack;
                 if !near {
                     bad.push(format!(
-                        "{at}: ({}, {}) is outside level {level}",
+                        "{at}: ({}, {}) is outside level {level} and not a fill corner (height {vz}, fill {fill})",
                         p[0], p[1]
                     ));
                 }
                 continue;
             }
+            over_data.insert(*i);
             checked += 1;
-            let hq = (h(d, "maximumHeight") - h(d, "minimumHeight")) / 32767.0;
-            let tol = e + 0.5 * hq + slope * (shift + chord) + 1e-6;
             let off = (vz - z).abs();
             worst = worst.max(off / tol);
             beyond_eps += usize::from(off > e);
@@ -518,28 +683,61 @@ fn check_terrain(addr: &str, file: &Path, name: &str, crs: &str, dir: &Path) -> 
             }
         }
     }
+    for (i, u, v, z, tol, at) in inside {
+        let d = &decoded[i];
+        sampled += 1;
+        let Some((tri, tz)) = locate(d, u, v) else {
+            bad.push(format!("{at}: on no triangle of the tile"));
+            continue;
+        };
+        let corners = &d.indices[3 * tri..3 * tri + 3];
+        if let Some(k) = corners.iter().find(|k| fill_vertices[i].contains(k)) {
+            bad.push(format!(
+                "{at}: inside the level's surface, on triangle {tri} of the fill (its vertex {k})"
+            ));
+        }
+        let off = (tz - z).abs();
+        worst = worst.max(off / tol);
+        if off > tol {
+            bad.push(format!(
+                "{at}: the tile's height {tz}, `cdp height` {z}: off by {off}, more than {tol}"
+            ));
+        }
+    }
+    // Tiles partly over the data: with a fill vertex and a vertex inside the surface.
+    let partial = over_data
+        .iter()
+        .filter(|&&i| !fill_vertices[i].is_empty())
+        .count();
+    let fills: usize = fill_vertices.iter().map(|f| f.len()).sum();
     eprintln!(
-        "{name}: {checked} vertices checked, the worst |h - cdp height| is {worst:.4} of its tolerance; {beyond_eps} beyond ε alone (quantization)"
+        "{name}: {checked} vertices checked, the worst |h - cdp height| is {worst:.4} of its tolerance; {beyond_eps} beyond ε alone (quantization); {sampled} sample points inside the data; {fills} fill vertices, {partial} tiles partly over the data"
+    );
+    assert!(
+        partial >= 4,
+        "{name}: only {partial} tiles partly over the data (with fill vertices)"
     );
 
     // Shared edges: the same vertices on both sides, at equal latitude (longitude) in the
-    // same quanta, heights within both tiles' height quanta.
+    // same quanta, heights within both tiles' height quanta; the fill's corners too.
     let by_tile: BTreeMap<(u32, u32, u32), usize> = fetched
         .iter()
         .enumerate()
         .map(|(i, t)| ((t.z, t.x, t.y), i))
         .collect();
-    let mut pairs = 0;
+    let (mut pairs, mut fill_pairs) = (0, 0);
     for (&(z, x, y), &i) in &by_tile {
         for (other, mine_side, their_side) in [((z, x + 1, y), 2, 0), ((z, x, y + 1), 3, 1)] {
             let Some(&j) = by_tile.get(&other) else {
                 continue;
             };
             let (a, c) = (&decoded[i], &decoded[j]);
-            if is_flat(a) || is_flat(c) {
-                continue;
-            }
             pairs += 1;
+            if has_fill_on(&fill_vertices[i], &a.edges[mine_side])
+                || has_fill_on(&fill_vertices[j], &c.edges[their_side])
+            {
+                fill_pairs += 1;
+            }
             let along = |d: &Decoded, k: usize| if mine_side == 2 { d.v[k] } else { d.u[k] };
             let side = |d: &Decoded, e: usize| {
                 let mut v: Vec<(u32, f64)> = d.edges[e]
@@ -573,11 +771,17 @@ fn check_terrain(addr: &str, file: &Path, name: &str, crs: &str, dir: &Path) -> 
             }
         }
     }
+    eprintln!("{name}: {pairs} shared edges, {fill_pairs} with a fill vertex");
     assert!(
-        pairs >= 12,
-        "{name}: only {pairs} pairs of neighbouring tiles with data"
+        pairs >= 12 && fill_pairs >= 4,
+        "{name}: only {pairs} pairs of neighbouring tiles, {fill_pairs} with a fill vertex on their edge"
     );
     bad
+}
+
+/// Whether a vertex of `edge` (an edge list) is in `fill`.
+fn has_fill_on(fill: &BTreeSet<usize>, edge: &[usize]) -> bool {
+    edge.iter().any(|k| fill.contains(k))
 }
 
 #[test]

@@ -20,6 +20,9 @@
 //! of their common edge, and no crack opens between them. The polygon is triangulated as a
 //! fan around its centroid (a vertex of its own, inside the tile), which keeps every point
 //! on its sides a vertex, also where several lie on one line.
+//!
+//! The cut covers only the part of the tile over the data; [`crate::fill`] completes it to
+//! the whole rectangle.
 
 use crate::reproject::Reprojector;
 use crate::tiling::Rect;
@@ -31,11 +34,13 @@ use std::collections::HashMap;
 /// degrees, the pyramid's height unit) and counter-clockwise triangles (seen from above) as
 /// indices into them. Every vertex is inside the closed tile rectangle; a few may be in no
 /// triangle (the points of a polygon of no area, kept so that both tiles of an edge have
-/// them).
+/// them). The first `data_triangles` triangles are the level's, cut ([`cut`]); the others,
+/// if any, the fill of the rest of the rectangle ([`crate::fill`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct TileMesh {
     pub vertices: Vec<[f64; 3]>,
     pub triangles: Vec<[u32; 3]>,
+    pub data_triangles: usize,
 }
 
 impl TileMesh {
@@ -82,6 +87,7 @@ pub fn cut(mesh: &LevelMesh, proj: &Reprojector, rect: &Rect) -> TileMesh {
         let t = [t[0], t[1], t[2]];
         clip_triangle(&t, rect, &mut out, &mut index);
     }
+    out.data_triangles = out.triangles.len();
     out
 }
 

@@ -8,12 +8,15 @@
 //! * [`reproject`]: the pyramid's CRS to longitude/latitude (`proj4rs`);
 //! * [`cut`]: the level's triangles clipped to a tile, sharing every vertex of a tile edge
 //!   with the neighbouring tile;
+//! * [`fill`]: the rest of the tile's rectangle triangulated (its new corners at the
+//!   pyramid's lowest height), so that every tile covers its whole rectangle;
 //! * [`quantized`]: the quantized-mesh-1.0 encoding (`quantized-mesh`).
 //!
 //! [`Terrain`] ties them for one stored pyramid; `cdp serve` serves its tiles and
 //! `cdp tiles` writes them to a directory. `docs/API.md` describes the routes.
 
 pub mod cut;
+pub mod fill;
 pub mod quantized;
 pub mod reproject;
 pub mod tiling;
@@ -66,6 +69,8 @@ pub struct Terrain {
     bounds: Rect,
     /// The level of each zoom `0..=max_zoom`.
     levels: Vec<u32>,
+    /// The height of the fill's corners ([`fill`]): the pyramid's lowest height.
+    fill_height: f64,
 }
 
 /// How many points per side of a rectangle are reprojected to find its image's bounds.
@@ -139,6 +144,7 @@ impl Terrain {
             proj,
             bounds,
             levels,
+            fill_height: b.min_z,
         })
     }
 
@@ -155,6 +161,12 @@ impl Terrain {
     /// The pyramid's bounds in longitude/latitude (grown a little).
     pub fn bounds(&self) -> Rect {
         self.bounds
+    }
+
+    /// The height of the corners the fill adds to a tile ([`fill`]): the pyramid's lowest
+    /// height, the same in every tile, so that neighbouring tiles agree on them.
+    pub fn fill_height(&self) -> f64 {
+        self.fill_height
     }
 
     /// The tiles of zoom `z` that exist, `[start_x, end_x, start_y, end_y]` (inclusive):
@@ -212,14 +224,19 @@ impl Terrain {
         )
     }
 
-    /// The mesh of tile `tile`: the triangles of its zoom's level clipped to it ([`cut`]).
+    /// The mesh of tile `tile`: the triangles of its zoom's level clipped to it ([`cut`]),
+    /// then the rest of its rectangle filled ([`fill`]): it covers the whole rectangle.
     pub fn tile_mesh(&self, store: &Store, tile: TileId) -> Result<TileMesh, TerrainError> {
         let rect = tile.rect();
-        let Some(window) = self.window(&rect) else {
-            return Ok(TileMesh::default());
+        let mut mesh = match self.window(&rect) {
+            Some(window) => {
+                let level = store.level_window(self.level(tile.z), Some(window))?;
+                cut::cut(&level, &self.proj, &rect)
+            }
+            None => TileMesh::default(),
         };
-        let mesh = store.level_window(self.level(tile.z), Some(window))?;
-        Ok(cut::cut(&mesh, &self.proj, &rect))
+        fill::fill(&mut mesh, &rect, self.fill_height);
+        Ok(mesh)
     }
 
     /// Tile `tile` in quantized-mesh-1.0.

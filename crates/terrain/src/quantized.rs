@@ -43,25 +43,9 @@ fn quantize(value: f64, lo: f64, hi: f64) -> u16 {
     q.clamp(1.0, (QMAX - 1) as f64) as u16
 }
 
-/// The tile `mesh` of rectangle `rect` in quantized-mesh-1.0. A mesh without triangles is
-/// encoded as the tile's flat rectangle at height 0 (two triangles), so that a client asking
-/// for a tile outside the pyramid's surface gets the ellipsoid.
+/// The tile `mesh` of rectangle `rect` in quantized-mesh-1.0 (a mesh covering its
+/// rectangle, [`crate::fill`]).
 pub fn encode(mesh: &TileMesh, rect: &Rect, how: Encoding) -> Vec<u8> {
-    let flat;
-    let mesh = if mesh.triangles.is_empty() {
-        flat = TileMesh {
-            vertices: vec![
-                [rect.west, rect.south, 0.0],
-                [rect.east, rect.south, 0.0],
-                [rect.east, rect.north, 0.0],
-                [rect.west, rect.north, 0.0],
-            ],
-            triangles: vec![[0, 1, 2], [0, 2, 3]],
-        };
-        &flat
-    } else {
-        mesh
-    };
     // The vertices in order of first use.
     let mut order: Vec<u32> = Vec::with_capacity(mesh.vertices.len());
     let mut new_index = vec![u32::MAX; mesh.vertices.len()];
@@ -213,18 +197,20 @@ mod tests {
     }
 
     #[test]
-    fn an_empty_tile_is_the_flat_rectangle() {
+    fn a_tile_without_data_is_the_flat_rectangle_at_the_fill_height() {
         let r = Rect {
             west: 0.0,
             south: 0.0,
             east: 1.0,
             north: 1.0,
         };
-        let bytes = encode(&TileMesh::default(), &r, Encoding::default());
+        let mut m = TileMesh::default();
+        crate::fill::fill(&mut m, &r, 12.5);
+        let bytes = encode(&m, &r, Encoding::default());
         let d = DecodedMesh::decode(&bytes).unwrap();
         assert_eq!(d.vertices.len(), 4);
         assert_eq!(d.indices.len(), 6);
-        assert_eq!(d.header.min_height, 0.0);
+        assert_eq!((d.header.min_height, d.header.max_height), (12.5, 12.5));
         assert_eq!(d.edge_indices.west.len(), 2);
         assert_eq!(d.edge_indices.north.len(), 2);
     }
