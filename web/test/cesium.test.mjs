@@ -199,7 +199,8 @@ before(async () => {
   page.on('console', (m) => {
     if (m.type() === 'error') pageErrors.push(`console: ${m.text()}`);
   });
-  page.on('response', (r) => {
+  // Every page's tile answers (the oblique view has a page of its own).
+  context.on('response', (r) => {
     if (r.url().startsWith(`${base}/tiles/`)) {
       tileResponses.push({ url: r.url(), status: r.status(), origin: r.headers()['access-control-allow-origin'] });
     }
@@ -296,9 +297,9 @@ for (const name of Object.keys(pyramids)) {
   });
 }
 
-/** How many distinct colours (5 bits a channel) the WebGL canvas shows. */
-function canvasStats() {
-  return page.evaluate(() => {
+/** How many distinct colours (5 bits a channel) the WebGL canvas of `pg` shows. */
+function canvasStats(pg = page) {
+  return pg.evaluate(() => {
     // The drawing buffer is cleared once shown: draw a frame and read it in the same task.
     window.cdpCesium.render();
     const c = document.querySelector('#globe canvas');
@@ -365,27 +366,48 @@ for (const [name, extra] of [
 }
 
 // A view that also shows the ground beyond the data's edge. Cesium refines the tiles there
-// by upsampling their parents (they are not in layer.json's `available`); a parent that
-// covers only part of its rectangle (the data) gives children with no triangles at all, and
-// Cesium 1.148 stops rendering on them ("Invalid array length" in the frustum set-up: the
-// empty tile's height range is +-Number.MAX_VALUE). Known failure, see the issue-15 note.
-test(
-  'CesiumJS draws an oblique view across the edge of the valley',
-  { todo: 'tiles only partly over the pyramid must cover their whole rectangle (Cesium upsamples them)' },
-  async () => {
-    const p2 = await page.context().newPage();
-    const errors = [];
-    p2.on('pageerror', (e) => errors.push(e.message));
-    await p2.goto(`${pageBase}/?server=${encodeURIComponent(base)}`);
-    await p2.waitForFunction(() => window.cdpCesium && window.cdpCesium.ready, null, { timeout: 30000 });
-    try {
-      await show(p2, 'valley', viewOf('valley', { heading: -25, pitch: -38, range: 3600, exaggeration: 1.5, height: 450 }));
-    } finally {
-      await p2.close();
-    }
-    assert.deepEqual(errors, []);
-  },
-);
+// by upsampling their parents (they are not in layer.json's `available`), so every tile must
+// cover its whole rectangle: the part outside the data is the fill (docs/API.md,
+// "Availability"), or the upsampled children get no triangles and Cesium 1.148 stops
+// rendering ("Invalid array length" in the frustum set-up). On a page of its own, so that
+// the globe's tiles of the views above are not reused.
+test('CesiumJS draws an oblique view across the edge of the valley', async () => {
+  const p2 = await page.context().newPage();
+  // A smaller canvas: SwiftShader draws the many tiles up to the horizon a frame in
+  // seconds on a loaded machine.
+  await p2.setViewportSize({ width: 640, height: 400 });
+  const errors = [];
+  p2.on('pageerror', (e) => errors.push(e.message));
+  p2.on('console', (m) => {
+    if (m.type() === 'error') errors.push(`console: ${m.text()}`);
+  });
+  await p2.goto(`${pageBase}/?server=${encodeURIComponent(base)}`);
+  await p2.waitForFunction(() => window.cdpCesium && window.cdpCesium.ready, null, { timeout: 30000 });
+  try {
+    const view = viewOf('valley', { heading: -25, pitch: -38, range: 3600, exaggeration: 1.5, height: 450, timeoutMs: 400000 });
+    const { mine } = await show(p2, 'valley', view);
+    assert.ok(mine.filter((r) => r.url.endsWith('.terrain') && r.status === 200).length >= 4, 'tiles were loaded');
+    // The view does show ground beyond the data: some of a grid of canvas points sees the
+    // globe outside the pyramid's bounds (layer.json's, grown by 1 %), some inside.
+    const [w, s, e, n] = pyramids.valley.layer.bounds;
+    const seen = await p2.evaluate(() => {
+      const out = [];
+      for (let i = 0; i <= 10; i++) for (let j = 0; j <= 10; j++) out.push(window.cdpCesium.pick(i / 10, j / 10));
+      return out;
+    });
+    const ground = seen.filter((p) => p !== null);
+    const beyond = ground.filter(([lon, lat]) => lon < w || lon > e || lat < s || lat > n);
+    console.log(`valley, oblique: ${ground.length} of ${seen.length} canvas points see the ground, ${beyond.length} beyond the data`);
+    assert.ok(beyond.length >= 5, `the view shows the ground beyond the data (${beyond.length} points)`);
+    assert.ok(ground.length - beyond.length >= 5, `and the data (${ground.length - beyond.length} points)`);
+    const px = await canvasStats(p2);
+    console.log(`canvas ${px.width}x${px.height}: ${px.colours} colours`);
+    assert.ok(px.colours > 20, `the canvas shows the terrain (${px.colours} colours)`);
+  } finally {
+    await p2.close();
+  }
+  assert.deepEqual(errors, [], 'no errors in the page (Cesium kept rendering)');
+});
 
 test('every tile Cesium asked for existed, cross-origin', () => {
   const bad = tileResponses.filter((r) => r.status !== 200);
