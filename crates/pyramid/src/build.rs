@@ -27,6 +27,8 @@ pub(crate) mod records;
 mod refine;
 mod rivers;
 
+use std::borrow::Cow;
+
 use cdp_cdt::{Cdt, Point, TriangleId, VertexId};
 use rayon::prelude::*;
 
@@ -202,12 +204,13 @@ pub fn build_owned(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
     let (points, segments) = prepared(points, opts, progress)?;
-    build_prepared(points, segments, opts, progress)
+    build_prepared(points.into(), segments, opts, progress)
 }
 
-/// [`build_owned`] of points and segments [`prepared`] already.
+/// [`build_owned`] of points and segments [`prepared`] already (borrowed points are not
+/// copied).
 pub(crate) fn build_prepared(
-    points: Vec<[f64; 3]>,
+    points: Cow<'_, [[f64; 3]]>,
     segments: Vec<Segment>,
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
@@ -282,9 +285,10 @@ pub(crate) struct Part<'a> {
 
 /// A part of a build (see [`Part`]): the pyramid of its levels (those before `start` are
 /// not in it) and, if asked for, its records' figures.
-/// Its points and segments are prepared already ([`prepared`]).
+/// Its points and segments are prepared already ([`prepared`]). Points given by value are
+/// dropped as soon as the triangulation holds its own copy; borrowed ones are not copied.
 pub(crate) fn build_part(
-    points: Vec<[f64; 3]>,
+    points: Cow<'_, [[f64; 3]]>,
     segments: Vec<Segment>,
     opts: &BuildOptions,
     part: &Part,
@@ -311,7 +315,7 @@ pub(crate) fn error_weights(
 }
 
 fn run(
-    points: Vec<[f64; 3]>,
+    points: Cow<'_, [[f64; 3]]>,
     segments: Vec<Segment>,
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
@@ -348,7 +352,7 @@ fn run(
         || "init".into(),
         || {
             Builder::new(
-                points,
+                &points,
                 segments,
                 weights,
                 &eps,
@@ -358,6 +362,8 @@ fn run(
             )
         },
     )?;
+    // The triangulation holds the points now.
+    drop(points);
     if part.record_figures {
         b.figures = Some(RecordFigures::default());
     }
@@ -463,7 +469,7 @@ impl Builder {
     /// raster scan), and the segments of L between those vertices and the outline's edges.
     #[allow(clippy::too_many_arguments)]
     fn new(
-        points: Vec<[f64; 3]>,
+        points: &[[f64; 3]],
         segments: Vec<Segment>,
         weights: ErrorWeights,
         eps: &[f64],
@@ -491,9 +497,8 @@ impl Builder {
         }
         let first = &first;
         let z: Vec<f64> = points.iter().map(|p| p[2]).collect();
-        let raster = opts.grid.and_then(|g| Raster::new(g, &points));
+        let raster = opts.grid.and_then(|g| Raster::new(g, points));
         let n = points.len();
-        drop(points);
         let hull_ids: Vec<VertexId> = hull.iter().map(|&i| VertexId(i)).collect();
         let mut cdt = Cdt::from_convex_polygon(xy, z, &hull_ids)
             .map_err(|e| BuildError::Degenerate(e.to_string()))?;

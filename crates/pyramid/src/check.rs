@@ -853,7 +853,7 @@ struct Finder {
 impl Finder {
     fn new(xy: &[Point], level: &Level) -> Self {
         Finder {
-            grid: TriangleGrid::new(xy, &level.tris),
+            grid: TriangleGrid::new(|v| xy[v as usize], &level.tris),
             ids: level.ids.clone(),
         }
     }

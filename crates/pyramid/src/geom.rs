@@ -304,11 +304,9 @@ pub(crate) struct TriangleGrid {
 }
 
 impl TriangleGrid {
-    pub(crate) fn new(xy: &[Point], tris: &[[u32; 3]]) -> Self {
-        let boxes: Vec<[f64; 4]> = tris
-            .iter()
-            .map(|t| bbox(t.map(|v| xy[v as usize])))
-            .collect();
+    /// The grid of the triangles `tris`, their corners at `xy(v)`.
+    pub(crate) fn new(xy: impl Fn(u32) -> Point, tris: &[[u32; 3]]) -> Self {
+        let boxes: Vec<[f64; 4]> = tris.iter().map(|t| bbox(t.map(&xy))).collect();
         let cells = (tris.len() / 2).max(1) as f64;
         let layout = Layout::by_count(
             bounds(boxes.iter().copied()),

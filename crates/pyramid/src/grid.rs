@@ -103,11 +103,16 @@ impl CellGrid {
         Self::fill(layout, boxes.len(), |i| layout.cells_of_box(boxes[i]))
     }
 
-    /// Points `0..points.len()` in buckets: point `i` in the cell of `points[i]` (the grid
+    /// Points `0..n` in buckets: point `i` in the cell of `point(i)` (the grid
     /// [`CellGrid::new`] makes of their one-point boxes, without the boxes).
-    pub(crate) fn of_points(layout: Layout, points: &[cdp_cdt::Point]) -> Self {
-        Self::fill(layout, points.len(), |i| {
-            let (c, r) = layout.cell_of(points[i].x, points[i].y);
+    pub(crate) fn of_points(
+        layout: Layout,
+        n: usize,
+        point: impl Fn(usize) -> cdp_cdt::Point,
+    ) -> Self {
+        Self::fill(layout, n, |i| {
+            let q = point(i);
+            let (c, r) = layout.cell_of(q.x, q.y);
             std::iter::once(r * layout.cols + c)
         })
     }
@@ -214,7 +219,7 @@ mod tests {
         let layout = Layout::by_count(bounds(boxes.iter().copied()), 100.0, 64, f64::MIN_POSITIVE);
         let (a, b) = (
             CellGrid::new(layout, &boxes),
-            CellGrid::of_points(layout, &pts),
+            CellGrid::of_points(layout, pts.len(), |i| pts[i]),
         );
         assert_eq!((a.start, a.items), (b.start, b.items));
     }

@@ -111,10 +111,8 @@ pub(crate) fn merge(
     let profile = Profile::from_env();
     let mut m = profile.time(
         || "merge: init".into(),
-        || Merger::new(&points, segments, weights, &tiles, &coarse),
+        || Merger::new(points, segments, weights, &tiles, &coarse),
     );
-    // The merger keeps the points as positions and heights.
-    drop(points);
     let mut levels = coarse.levels;
     for (i, &e) in eps.iter().enumerate().skip(levels.len()) {
         progress(&Progress::Merging {
@@ -126,7 +124,12 @@ pub(crate) fn merge(
         levels.push(info);
     }
     let last = eps.len() as u32 - 1;
-    let point_first_level = m.first.iter().map(|&f| (f != NONE).then_some(f)).collect();
+    // What the pyramid takes of the merger; the rest of it, the tiles and the coarse levels
+    // go before its points are made.
+    let (points, first) = (
+        std::mem::take(&mut m.points.0),
+        std::mem::take(&mut m.first),
+    );
     let mut triangles = std::mem::take(&mut m.records);
     for t in &mut triangles {
         if t.last_level == NONE {
@@ -142,21 +145,32 @@ pub(crate) fn merge(
             e.last_level = last;
         }
     }
+    let segments = std::mem::take(&mut m.segments);
+    drop(m);
+    drop(tiles);
+    drop((
+        coarse.triangles,
+        coarse.point_first_level,
+        coarse.links,
+        coarse.edges,
+    ));
+    let point_first_level = first.iter().map(|&f| (f != NONE).then_some(f)).collect();
+    drop(first);
+    // The same size as the points: collected in place.
+    let points = points
+        .into_iter()
+        .map(|[x, y, z]| Point3 { x, y, z })
+        .collect();
     Ok(Pyramid {
         levels,
         bounds: bounds_of_data,
         meta,
-        points: m
-            .xy
-            .iter()
-            .zip(&m.z)
-            .map(|(q, &z)| Point3 { x: q.x, y: q.y, z })
-            .collect(),
+        points,
         point_first_level,
         triangles,
         edges,
         links,
-        segments: m.segments,
+        segments,
         footprint: Vec::new(),
         flat: Vec::new(),
     })
@@ -189,7 +203,7 @@ struct Tile<'a> {
 }
 
 impl<'a> Tile<'a> {
-    fn new(src: &'a TilePyramid, xy: &[Point], levels: usize) -> Self {
+    fn new(src: &'a TilePyramid, xy: &Points, levels: usize) -> Self {
         let p = &src.pyramid;
         let tris: Vec<[u32; 3]> = p
             .triangles
@@ -201,12 +215,12 @@ impl<'a> Tile<'a> {
         for (r, t) in p.triangles.iter().enumerate() {
             born[t.first_level as usize].push(r as u32);
             ended[t.last_level as usize].push(r as u32);
-            let disc = circle_box(tris[r].map(|v| xy[v as usize]));
+            let disc = circle_box(tris[r].map(|v| xy.xy(v)));
             if !disc.is_some_and(|d| strictly_inside(d, src.rect)) {
                 seam.push((r as u32, disc));
             }
         }
-        let finder = TriangleGrid::new(xy, &tris);
+        let finder = TriangleGrid::new(|v| xy.xy(v), &tris);
         let mut by_first: Vec<u32> = (0..src.ids.len() as u32)
             .filter(|&i| p.point_first_level[i as usize].is_some())
             .collect();
@@ -253,8 +267,8 @@ impl<'a> Tile<'a> {
     }
 
     /// The record alive at `l` with the directed edge `a -> b`, found near its middle.
-    fn with_edge(&self, a: u32, b: u32, l: u32, xy: &[Point]) -> Option<u32> {
-        let (p, q) = (xy[a as usize], xy[b as usize]);
+    fn with_edge(&self, a: u32, b: u32, l: u32, xy: &Points) -> Option<u32> {
+        let (p, q) = (xy.xy(a), xy.xy(b));
         let mid = Point::new(0.5 * (p.x + q.x), 0.5 * (p.y + q.y));
         self.finder.candidates(mid).iter().copied().find(|&r| {
             let v = self.tris[r as usize];
@@ -270,8 +284,8 @@ impl<'a> Tile<'a> {
 
 /// The points of `ids` on their convex hull's boundary, collinear ones included, in
 /// counter-clockwise order (exact tests).
-fn hull_boundary(ids: &[u32], xy: &[Point]) -> Vec<u32> {
-    let pts: Vec<Point> = ids.iter().map(|&p| xy[p as usize]).collect();
+fn hull_boundary(ids: &[u32], xy: &Points) -> Vec<u32> {
+    let pts: Vec<Point> = ids.iter().map(|&p| xy.xy(p)).collect();
     let corners = convex_hull(&pts);
     let mut out = Vec::new();
     for i in 0..corners.len() {
@@ -298,6 +312,21 @@ fn hull_boundary(ids: &[u32], xy: &[Point]) -> Vec<u32> {
     out
 }
 
+/// The data points `[x, y, z]` as the merge was given them (their positions are not
+/// copied out: the merge holds one copy of the data, and the pyramid takes it over).
+struct Points(Vec<[f64; 3]>);
+
+impl Points {
+    fn xy(&self, p: u32) -> Point {
+        let q = self.0[p as usize];
+        Point::new(q[0], q[1])
+    }
+
+    fn z(&self, p: u32) -> f64 {
+        self.0[p as usize][2]
+    }
+}
+
 /// Records alive at the level before that a level may end, by their vertices: the record,
 /// and its tile and tile record when its tile ended it.
 type Ending = HashMap<[u32; 3], (u32, Option<(u32, u32)>)>;
@@ -321,8 +350,7 @@ fn undirected(a: u32, b: u32) -> (u32, u32) {
 
 /// The state of a merge.
 struct Merger<'a> {
-    xy: Vec<Point>,
-    z: Vec<f64>,
+    points: Points,
     tiles: Vec<Tile<'a>>,
     /// Per data point: the tile that holds it, and its first level there (`NONE`: never).
     tile_of: Vec<u32>,
@@ -391,15 +419,14 @@ struct Round {
 impl<'a> Merger<'a> {
     /// The merge of the tiles `src`, from the `coarse` levels of all the data on.
     fn new(
-        points: &[[f64; 3]],
+        points: Vec<[f64; 3]>,
         segments: Vec<Segment>,
         weights: ErrorWeights,
         src: &'a [TilePyramid],
         coarse: &Pyramid,
     ) -> Self {
         let n = points.len();
-        let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
-        let z = points.iter().map(|p| p[2]).collect();
+        let xy = Points(points);
         let levels = src.first().map_or(0, |t| t.pyramid.levels.len());
         let tiles: Vec<Tile> = src.par_iter().map(|t| Tile::new(t, &xy, levels)).collect();
         let (mut tile_of, mut tile_first) = (vec![NONE; n], vec![NONE; n]);
@@ -411,19 +438,14 @@ impl<'a> Merger<'a> {
         }
         // The corners of the data's hull are corners of their tiles' hulls.
         let on_tile_hulls: Vec<u32> = tiles.iter().flat_map(|t| t.hull.iter().copied()).collect();
-        let hull: Vec<u32> = convex_hull(
-            &on_tile_hulls
-                .iter()
-                .map(|&p| xy[p as usize])
-                .collect::<Vec<_>>(),
-        )
-        .into_iter()
-        .map(|i| on_tile_hulls[i as usize])
-        .collect();
+        let hull: Vec<u32> =
+            convex_hull(&on_tile_hulls.iter().map(|&p| xy.xy(p)).collect::<Vec<_>>())
+                .into_iter()
+                .map(|i| on_tile_hulls[i as usize])
+                .collect();
         let mut m = Merger {
             grid: point_grid(&xy),
-            xy,
-            z,
+            points: xy,
             tiles,
             tile_of,
             tile_first,
@@ -512,13 +534,13 @@ impl<'a> Merger<'a> {
     }
 
     fn corners(&self, v: [u32; 3]) -> [Point; 3] {
-        v.map(|p| self.xy[p as usize])
+        v.map(|p| self.points.xy(p))
     }
 
     fn with_z(&self, v: [u32; 3]) -> [[f64; 3]; 3] {
         v.map(|p| {
-            let q = self.xy[p as usize];
-            [q.x, q.y, self.z[p as usize]]
+            let q = self.points.xy(p);
+            [q.x, q.y, self.points.z(p)]
         })
     }
 
@@ -575,7 +597,7 @@ impl<'a> Merger<'a> {
                 .par_iter()
                 .flat_map_iter(|ps| ps.iter())
                 .flat_map_iter(|&p| {
-                    let q = this.xy[p as usize];
+                    let q = this.points.xy(p);
                     grid.at(q.x, q.y).iter().filter_map(move |&i| {
                         let (k, r) = seam[i as usize];
                         (point_in_box(q, seam_boxes[i as usize])
@@ -718,10 +740,10 @@ impl<'a> Merger<'a> {
             self.joined[i as usize] = true;
             self.joins.push(i);
             let s = self.segments[i as usize];
-            let (p, q) = (self.xy[s.a as usize], self.xy[s.b as usize]);
+            let (p, q) = (self.points.xy(s.a), self.points.xy(s.b));
             self.drop_crossed(l, s.a, s.b, dropped);
             self.seam_generalized
-                .retain(|e| !segments_cross(p, q, self.xy[e.a as usize], self.xy[e.b as usize]));
+                .retain(|e| !segments_cross(p, q, self.points.xy(e.a), self.points.xy(e.b)));
             let mut crossing: Vec<(u32, u32)> = self
                 .tile_edges
                 .iter()
@@ -729,7 +751,7 @@ impl<'a> Merger<'a> {
                     let e = &self.tiles[k as usize].edges[e as usize];
                     e.kind == EdgeKind::Generalized
                         && !self.discarded.contains(key)
-                        && segments_cross(p, q, self.xy[e.a as usize], self.xy[e.b as usize])
+                        && segments_cross(p, q, self.points.xy(e.a), self.points.xy(e.b))
                 })
                 .map(|(&key, _)| key)
                 .collect();
@@ -743,7 +765,7 @@ impl<'a> Merger<'a> {
     /// Drops the tile triangles alive at `l` whose interiors the segment between points `a`
     /// and `b` crosses.
     fn drop_crossed(&mut self, l: u32, a: u32, b: u32, dropped: &mut Vec<(u32, u32)>) {
-        let (p, q) = (self.xy[a as usize], self.xy[b as usize]);
+        let (p, q) = (self.points.xy(a), self.points.xy(b));
         let b = bbox([p, q, p]);
         let mut hits: Vec<(u32, u32)> = Vec::new();
         for (k, tile) in self.tiles.iter().enumerate() {
@@ -813,7 +835,7 @@ impl<'a> Merger<'a> {
         for run in &runs {
             let b = bounds(run.iter().flat_map(|s| {
                 [s.a, s.b].map(|p| {
-                    let q = self.xy[p as usize];
+                    let q = self.points.xy(p);
                     [q.x, q.y, q.x, q.y]
                 })
             }));
@@ -832,8 +854,8 @@ impl<'a> Merger<'a> {
         ids.dedup();
         let local = |p: u32| ids.binary_search(&p).expect("a point of the search") as u32;
         let mut mesh = Cdt::with_points(
-            ids.iter().map(|&p| self.xy[p as usize]).collect(),
-            ids.iter().map(|&p| self.z[p as usize]).collect(),
+            ids.iter().map(|&p| self.points.xy(p)).collect(),
+            ids.iter().map(|&p| self.points.z(p)).collect(),
         )
         .map_err(|e| BuildError::Degenerate(e.to_string()))?;
         let near: Vec<u32> = near.iter().map(|&p| local(p)).collect();
@@ -880,10 +902,9 @@ impl<'a> Merger<'a> {
             if one_tile || self.tile_edges.contains_key(&key) {
                 continue;
             }
-            let (p, q) = (self.xy[c.p as usize], self.xy[c.q as usize]);
-            let meets = |&(a, b): &(u32, u32)| {
-                segments_cross(p, q, self.xy[a as usize], self.xy[b as usize])
-            };
+            let (p, q) = (self.points.xy(c.p), self.points.xy(c.q));
+            let meets =
+                |&(a, b): &(u32, u32)| segments_cross(p, q, self.points.xy(a), self.points.xy(b));
             if blocking.iter().any(meets) {
                 continue;
             }
@@ -913,10 +934,10 @@ impl<'a> Merger<'a> {
         let (k, _) = self.tile_edges[&key];
         let tile = &self.tiles[k as usize];
         let (a, b) = key;
-        let (pa, pb) = (self.xy[a as usize], self.xy[b as usize]);
+        let (pa, pb) = (self.points.xy(a), self.points.xy(b));
         let mut stack: Vec<u32> = [
-            tile.with_edge(a, b, l, &self.xy),
-            tile.with_edge(b, a, l, &self.xy),
+            tile.with_edge(a, b, l, &self.points),
+            tile.with_edge(b, a, l, &self.points),
         ]
         .into_iter()
         .flatten()
@@ -930,7 +951,7 @@ impl<'a> Merger<'a> {
             }
             hits.push((k, t));
             for j in 0..3 {
-                if let Some(u) = tile.with_edge(v[(j + 1) % 3], v[j], l, &self.xy) {
+                if let Some(u) = tile.with_edge(v[(j + 1) % 3], v[j], l, &self.points) {
                     if seen.insert(u) {
                         stack.push(u);
                     }
@@ -1017,7 +1038,7 @@ impl<'a> Merger<'a> {
         r: u32,
         l: u32,
     ) {
-        let q = self.xy[r as usize];
+        let q = self.points.xy(r);
         let mut hits: Vec<(u32, u32)> = Vec::new();
         if let Some(grid) = seam_grid {
             for &i in grid.at(q.x, q.y) {
@@ -1047,7 +1068,7 @@ impl<'a> Merger<'a> {
             }
             hits.push((k, t));
             for j in 0..3 {
-                if let Some(u) = tile.with_edge(v[(j + 1) % 3], v[j], l, &self.xy) {
+                if let Some(u) = tile.with_edge(v[(j + 1) % 3], v[j], l, &self.points) {
                     if !seen.contains(&u) {
                         seen.push(u);
                         stack.push(u);
@@ -1085,7 +1106,7 @@ impl<'a> Merger<'a> {
                     add(v[j], &mut self.stamp, &mut global);
                 }
                 let (a, b) = (v[(j + 1) % 3], v[j]);
-                if let Some(u) = tile.with_edge(a, b, l, &self.xy) {
+                if let Some(u) = tile.with_edge(a, b, l, &self.points) {
                     if !tile.dropped[u as usize] {
                         boundary.push((a, b));
                         add(a, &mut self.stamp, &mut global);
@@ -1103,7 +1124,7 @@ impl<'a> Merger<'a> {
                 .collect();
             for i in 0..hull.len() {
                 let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
-                if let Some(t) = tile.with_edge(a, b, l, &self.xy) {
+                if let Some(t) = tile.with_edge(a, b, l, &self.points) {
                     if !tile.dropped[t as usize] {
                         boundary.push((a, b));
                         add(a, &mut self.stamp, &mut global);
@@ -1153,7 +1174,7 @@ impl<'a> Merger<'a> {
             .enumerate()
             .map(|(i, &p)| (p, i as u32))
             .collect();
-        let local_xy: Vec<Point> = global.iter().map(|&p| self.xy[p as usize]).collect();
+        let local_xy: Vec<Point> = global.iter().map(|&p| self.points.xy(p)).collect();
         let segments: Vec<(u32, u32)> = boundary
             .iter()
             .map(|&(a, b)| (local[&a], local[&b]))
@@ -1229,7 +1250,7 @@ impl<'a> Merger<'a> {
             near.clear();
             near.extend(self.grid.in_box(bbox(c)));
             for &p in &near {
-                let q = self.xy[p as usize];
+                let q = self.points.xy(p);
                 if self.stamp[p as usize] == epoch || !in_closed_triangle(c, q) {
                     continue;
                 }
@@ -1237,7 +1258,7 @@ impl<'a> Merger<'a> {
                 let in_tile = if self.tile_first[p as usize] <= l {
                     0.0
                 } else {
-                    (self.z[p as usize] - interpolate(cz, q)).abs()
+                    (self.points.z(p) - interpolate(cz, q)).abs()
                 };
                 if self.first[p as usize] <= l {
                     measured.push((0.0, in_tile));
@@ -1254,7 +1275,7 @@ impl<'a> Merger<'a> {
                 };
                 hint = Some(lt);
                 let lv = cdt.triangle(lt).map(|w| global[w.index()]);
-                let e = (self.z[p as usize] - interpolate(self.with_z(lv), q)).abs();
+                let e = (self.points.z(p) - interpolate(self.with_z(lv), q)).abs();
                 measured.push((e, in_tile));
                 // Breakline vertices are held to their line (or river) tolerance.
                 let e = e * self.weights.of(p);
@@ -1305,7 +1326,7 @@ impl<'a> Merger<'a> {
 
     /// Level `l`'s figures: the tiles' less their dropped triangles, plus the region's.
     fn figures(&self, l: u32, eps: f64, dropped: usize, round: &Round) -> LevelInfo {
-        let n = self.xy.len().max(1) as f64;
+        let n = self.points.0.len().max(1) as f64;
         let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
         let mut triangles = 0u64;
         for tile in &self.tiles {
@@ -1508,14 +1529,14 @@ fn boxes_meet(a: [f64; 4], b: [f64; 4]) -> bool {
 }
 
 /// A grid of the data points by position (about two per cell).
-fn point_grid(xy: &[Point]) -> CellGrid {
+fn point_grid(xy: &Points) -> CellGrid {
     let layout = Layout::by_count(
-        bounds(xy.iter().map(|q| [q.x, q.y, q.x, q.y])),
-        (xy.len() / 2).max(1) as f64,
+        bounds(xy.0.iter().map(|q| [q[0], q[1], q[0], q[1]])),
+        (xy.0.len() / 2).max(1) as f64,
         4096,
         f64::MIN_POSITIVE,
     );
-    CellGrid::of_points(layout, xy)
+    CellGrid::of_points(layout, xy.0.len(), |i| xy.xy(i as u32))
 }
 
 /// A box that holds the closed circumcircle of the counter-clockwise triangle `t` (computed

@@ -39,7 +39,7 @@ impl<'a> Index<'a> {
             .map(|k| {
                 let ids: Vec<u32> = p.level_triangles(k).collect();
                 let tris: Vec<[u32; 3]> = ids.iter().map(|&t| p.triangles[t as usize].v).collect();
-                let mut g = TriangleGrid::new(&xy, &tris);
+                let mut g = TriangleGrid::new(|v| xy[v as usize], &tris);
                 g.ids = ids;
                 g
             })

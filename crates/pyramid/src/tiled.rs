@@ -181,6 +181,11 @@ pub fn build_tiled(
     }
     progress(&Progress::Tiles { done: 0, total });
     let vertices = build.coarse_vertices(&coarse);
+    // The merge takes the points from the data (as from a coarse part file).
+    let coarse = Pyramid {
+        points: Vec::new(),
+        ..coarse
+    };
     let next = AtomicUsize::new(0);
     let (sender, receiver) = mpsc::channel::<(usize, Result<TilePyramid, BuildError>)>();
     let mut built: Vec<Option<TilePyramid>> = (0..total).map(|_| None).collect();
@@ -307,7 +312,7 @@ impl TiledBuild {
         let per_tile = self.tiling.coarse_vertices_per_tile;
         if total == 1 {
             return build_prepared(
-                self.points.clone(),
+                (&self.points[..]).into(),
                 self.segments.clone(),
                 &self.opts,
                 progress,
@@ -335,7 +340,7 @@ impl TiledBuild {
             ..Part::default()
         };
         Ok(build_part(
-            self.points.clone(),
+            (&self.points[..]).into(),
             self.segments.clone(),
             &self.opts,
             &coarse_part,
@@ -579,8 +584,8 @@ impl TileInput {
         };
         let ids = self.ids;
         let global = |p: u32| ids[p as usize];
-        let (mut pyramid, figures) =
-            build_part(self.points, self.segments, &opts, &part).map_err(|e| match e {
+        let (mut pyramid, figures) = build_part(self.points.into(), self.segments, &opts, &part)
+            .map_err(|e| match e {
                 BuildError::Duplicate {
                     first,
                     second,
@@ -733,7 +738,7 @@ mod tests {
             stop: Some(&enough),
             ..Part::default()
         };
-        let (coarse, _) = build_part(pts.clone(), Vec::new(), &opts, &coarse_part).unwrap();
+        let (coarse, _) = build_part((&pts[..]).into(), Vec::new(), &opts, &coarse_part).unwrap();
         assert_eq!(coarse.levels.len(), 2);
         let forced: Vec<(u32, u32)> = coarse
             .point_first_level
@@ -748,7 +753,7 @@ mod tests {
             stop: None,
             weights: None,
         };
-        let (p, _) = build_part(pts.clone(), Vec::new(), &opts, &part).unwrap();
+        let (p, _) = build_part((&pts[..]).into(), Vec::new(), &opts, &part).unwrap();
         let whole = crate::build::build_owned(pts, &opts, &mut |_| {}).unwrap();
         for (l, w) in p.levels.iter().zip(&whole.levels[2..]) {
             assert!(l.max_error <= l.epsilon, "{l:?}");
