@@ -626,11 +626,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
                 path.display()
             ));
         }
-        lines.extend(
-            set.lines
-                .into_iter()
-                .map(cdp_pyramid::breaklines::Line::from),
-        );
+        lines.extend(set.into_lines());
     }
 
     // Build.
@@ -762,7 +758,8 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     let info = store.info();
     let mut w = std::io::stdout().lock();
     if a.json {
-        writeln!(w, "{}", format::info_json(info, areas.as_deref()))?;
+        let flat = format::flat_areas(&store)?;
+        writeln!(w, "{}", format::info_json(info, areas.as_deref(), &flat))?;
     } else {
         writeln!(
             w,

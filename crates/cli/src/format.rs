@@ -113,8 +113,47 @@ impl Table {
 
 /// The JSON of `cdp info --json` (and `cdp build --json`): the server's
 /// `GET /api/pyramids/{name}` answers the same.
-pub fn info_json(info: &StoredInfo, areas: Option<&[LevelArea]>) -> String {
-    cdp_server::info_json_with(info, areas)
+pub fn info_json(
+    info: &StoredInfo,
+    areas: Option<&[LevelArea]>,
+    flat: &[cdp_server::info::FlatAreaJson],
+) -> String {
+    cdp_server::info_json_with(info, areas, flat)
+}
+
+/// The replace areas (flat water) of `store` with their figures, empty without any.
+pub fn flat_areas(store: &Store) -> anyhow::Result<Vec<cdp_server::info::FlatAreaJson>> {
+    cdp_server::info::flat_areas(store).map_err(|e| {
+        anyhow::Error::new(e).context(format!(
+            "cannot measure the replace areas of {}",
+            store.info().path.display()
+        ))
+    })
+}
+
+/// Per replace area: its height, area, rings and vertices, and the area each level covers
+/// flat at its height (from the coarsest level).
+pub fn flat_table(flat: &[cdp_server::info::FlatAreaJson]) -> String {
+    let mut t = Table::new(&[
+        "replace area",
+        "height",
+        "area",
+        "rings",
+        "vertices",
+        "flat area per level",
+    ]);
+    for (k, a) in flat.iter().enumerate() {
+        let per_level: Vec<String> = a.levels.iter().map(|l| num(l.flat_area)).collect();
+        t.row(vec![
+            k.to_string(),
+            a.height.to_string(),
+            num(a.area),
+            a.rings.len().to_string(),
+            int(a.rings.iter().map(|r| r.coordinates.len() as u64).sum()),
+            per_level.join(", "),
+        ]);
+    }
+    t.render()
 }
 
 /// The footprint areas of every level of `store` (measured from its triangles and rings), or

@@ -1,7 +1,9 @@
 //! `cdp build --replace` (flat water) end to end on issue 13's L-shaped grid with its lake:
 //! a replace polygon with an island built, validated, extracted and queried flat at its
 //! height at every level; polygons without a height, with ambiguous ones, self-intersecting,
-//! missing the data or reaching beyond it refused with their place, writing nothing.
+//! missing the data or reaching beyond it refused with their place, writing nothing; the
+//! areas' figures in `cdp info` and the HTTP API; breaklines that cross a footprint or
+//! replace ring, or lie off the surface, refused naming their file, feature and place.
 
 mod common;
 
@@ -141,6 +143,22 @@ fn a_replace_polygon_is_flat_water_at_its_height_at_every_level() {
         info["sources"].to_string().contains("water.geojson"),
         "{info}"
     );
+    assert_flat_areas_reported(&info, &rings, 187.25, 4);
+    let text = ok(&cdp(&["info", file]));
+    assert!(
+        text.contains("flat area per level") && text.contains("187.25"),
+        "{text}"
+    );
+    // The HTTP API's info answer has the same replace areas.
+    let (_server, addr, _) = start_serve(
+        Path::new(env!("CARGO_BIN_EXE_cdp")),
+        &[out.as_path()],
+        d.path(),
+    );
+    let (status, _, body) = http_get(&addr, "/api/pyramids/flat", &[]);
+    assert_eq!(status, 200);
+    let api: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(api["flat_areas"], info["flat_areas"]);
     // 3D rings whose Z all equal the attribute give the same pyramid's heights.
     let z3 = d.path().join("water3d.geojson");
     let rings3 = vec![
@@ -163,6 +181,74 @@ fn a_replace_polygon_is_flat_water_at_its_height_at_every_level() {
     assert_same_levels(&out, &out3, 4);
 }
 
+/// The area inside `rings` (exterior first, then holes; [x, y, ..] positions), by the
+/// shoelace formula.
+fn polygon_area(rings: &[Vec<Vec<f64>>]) -> f64 {
+    let shoelace = |r: &Vec<Vec<f64>>| {
+        let n = r.len();
+        ((0..n)
+            .map(|i| r[i][0] * r[(i + 1) % n][1] - r[(i + 1) % n][0] * r[i][1])
+            .sum::<f64>()
+            / 2.0)
+            .abs()
+    };
+    shoelace(&rings[0]) - rings[1..].iter().map(shoelace).sum::<f64>()
+}
+
+/// `cdp info --json` lists one replace area: its height, its area the polygon's, its rings
+/// through the polygon's vertices, and every level of `levels` flat over all of it.
+fn assert_flat_areas_reported(
+    info: &serde_json::Value,
+    rings: &[Vec<Vec<f64>>],
+    height: f64,
+    levels: usize,
+) {
+    let areas = info["flat_areas"].as_array().expect("flat_areas");
+    assert_eq!(areas.len(), 1, "{info}");
+    let a = &areas[0];
+    assert_eq!(a["height"].as_f64(), Some(height), "{a}");
+    let want = polygon_area(rings);
+    let area = a["area"].as_f64().unwrap();
+    assert!(
+        (area - want).abs() <= 1e-9 * want,
+        "area {area}, polygon {want}"
+    );
+    let got = a["rings"].as_array().unwrap();
+    assert_eq!(got.len(), rings.len(), "{a}");
+    for (r, want) in got.iter().zip(rings) {
+        let c: Vec<[f64; 2]> = r["coordinates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()])
+            .collect();
+        for v in want {
+            assert!(c.contains(&[v[0], v[1]]), "{v:?} is not a vertex of {c:?}");
+        }
+    }
+    let per_level = a["levels"].as_array().unwrap();
+    assert_eq!(per_level.len(), levels, "{a}");
+    for (k, l) in per_level.iter().enumerate() {
+        assert_eq!(l["level"], k);
+        let flat = l["flat_area"].as_f64().unwrap();
+        assert!(
+            (flat - want).abs() <= 1e-9 * want,
+            "level {k}: flat over {flat} of {want}"
+        );
+        assert!(l["triangles"].as_u64().unwrap() > 0, "{l}");
+    }
+}
+
+/// `cdp build TIF -o OUT --levels 8,3 EXTRA..` fails (exit 1) and writes nothing: its
+/// message.
+fn refused(tif: &Path, out: &Path, extra: &[&str]) -> String {
+    let mut args = vec!["build", s(tif), "-o", s(out), "--levels", "8,3"];
+    args.extend(extra);
+    let e = fails(&cdp(&args), 1);
+    assert!(!out.exists(), "{e}");
+    e
+}
+
 #[test]
 fn bad_replace_polygons_are_refused_with_their_place_and_nothing_is_written() {
     let d = tempfile::tempdir().unwrap();
@@ -172,20 +258,7 @@ fn bad_replace_polygons_are_refused_with_their_place_and_nothing_is_written() {
     let refuse = |name: &str, features: &[(Vec<Vec<Vec<f64>>>, serde_json::Value)]| {
         let file = d.path().join(name);
         write_features(&file, features);
-        let e = fails(
-            &cdp(&[
-                "build",
-                s(&tif),
-                "-o",
-                s(&out),
-                "--levels",
-                "8,3",
-                "--replace",
-                s(&file),
-            ]),
-            1,
-        );
-        assert!(!out.exists(), "{e}");
+        let e = refused(&tif, &out, &["--replace", s(&file)]);
         assert!(e.contains(name), "{e}");
         e
     };
@@ -258,4 +331,84 @@ fn bad_replace_polygons_are_refused_with_their_place_and_nothing_is_written() {
     );
     let e = refuse("overlap.geojson", &[(plain(), h.clone()), (vec![other], h)]);
     assert!(e.contains("overlap") && e.contains("feature 1"), "{e}");
+}
+
+/// The point `(x, y)` after "at (" in `e`, the place of a crossing in a message.
+fn crossing_in(e: &str) -> [f64; 2] {
+    let at = e.find(" at (").unwrap_or_else(|| panic!("no place in {e}")) + 5;
+    let end = at + e[at..].find(')').unwrap();
+    let xy: Vec<f64> = e[at..end].split(", ").map(|v| v.parse().unwrap()).collect();
+    [xy[0], xy[1]]
+}
+
+#[test]
+fn a_breakline_crossing_a_footprint_or_replace_ring_or_off_the_surface_is_refused_with_its_place() {
+    let d = tempfile::tempdir().unwrap();
+    let tif = d.path().join("l-lake.tif");
+    let g = write_l_lake(&tif);
+    let water = d.path().join("water.geojson");
+    write_features(
+        &water,
+        &[(
+            vec![ring(&g, &WATER, None)],
+            serde_json::json!({"elevation": 187.25}),
+        )],
+    );
+    let out = d.path().join("crossed.cdp");
+    // Two lines, the second (id 7) the one that crosses.
+    let lines = |name: &str, crossing: &[(f64, f64)]| {
+        let file = d.path().join(name);
+        let inside = ring(&g, &[(10.0, 10.3), (20.0, 12.6)], None);
+        let fc = serde_json::json!({"type": "FeatureCollection", "features": [
+            {"type": "Feature", "id": 3, "properties": {},
+             "geometry": {"type": "LineString", "coordinates": inside}},
+            {"type": "Feature", "id": 7, "properties": {},
+             "geometry": {"type": "LineString", "coordinates": ring(&g, crossing, None)}},
+        ]});
+        std::fs::write(&file, fc.to_string()).unwrap();
+        file
+    };
+    let refuse = |lines: &Path, extra: &[&str]| {
+        let mut args = vec!["--replace", s(&water), "--breaklines", s(lines)];
+        args.extend(extra);
+        let e = refused(&tif, &out, &args);
+        assert!(
+            e.contains(&format!(
+                "breakline {}, feature 1 (id 7), part 0, vertex 0",
+                s(lines)
+            )),
+            "{e}"
+        );
+        e
+    };
+    let o = g.centre(0, 0);
+    let (dx, dy) = (g.geotransform[1], g.geotransform[5]);
+    // East into the missing north-east quarter: across the outline along column 39.
+    let east = lines("east.geojson", &[(30.0, 20.3), (50.0, 20.3)]);
+    for extra in [&[][..], &["--split-crossings"][..]] {
+        let e = refuse(&east, extra);
+        assert!(e.contains("crosses the footprint's ring 0"), "{e}");
+        let [x, y] = crossing_in(&e);
+        assert!((x - (o[0] + 39.0 * dx)).abs() < 1e-6, "{e}");
+        assert!((y - (o[1] + 20.3 * dy)).abs() < 1e-6, "{e}");
+    }
+    // Wholly in the missing quarter: no crossing, but off the surface.
+    let off = lines("off.geojson", &[(50.0, 20.3), (60.0, 20.3)]);
+    let e = refuse(&off, &[]);
+    assert!(e.contains("lies outside the surface"), "{e}");
+    let q = ring(&g, &[(50.0, 20.3)], None);
+    assert!(e.contains(&format!("({}, {})", q[0][0], q[0][1])), "{e}");
+    // Into the water across its west shore, from (44.8, 49.6) to (45.3, 35.2) in cells.
+    let wet = lines("wet.geojson", &[(40.0, 45.0), (50.0, 45.0)]);
+    for extra in [&[][..], &["--split-crossings"][..]] {
+        let e = refuse(&wet, extra);
+        assert!(
+            e.contains("crosses the replace polygon") && e.contains("water.geojson, feature 0"),
+            "{e}"
+        );
+        let [x, y] = crossing_in(&e);
+        let col = 45.3 + (45.0 - 35.2) * (44.8 - 45.3) / (49.6 - 35.2);
+        assert!((x - (o[0] + col * dx)).abs() < 1e-6, "{e}");
+        assert!((y - (o[1] + 45.0 * dy)).abs() < 1e-6, "{e}");
+    }
 }

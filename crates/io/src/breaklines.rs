@@ -95,15 +95,33 @@ impl Breakline {
         let n = self.vertices.len();
         (0..self.segment_count()).map(move |i| (i, (i + 1) % n))
     }
+
+    /// Where the line is in its file `source`, for messages: `streams.geojson, feature 3
+    /// (id 12), part 0`.
+    pub fn place(&self, source: &str) -> String {
+        feature_place(source, self.id, self.feature_index, self.part)
+    }
 }
 
-/// The builder's input for a breakline: its id, vertices and whether it is closed.
+/// `source, feature F (id I), part P`: the id only when it is not the index.
+pub(crate) fn feature_place(source: &str, id: i64, feature: usize, part: usize) -> String {
+    let id = if id != feature as i64 {
+        format!(" (id {id})")
+    } else {
+        String::new()
+    };
+    format!("{source}, feature {feature}{id}, part {part}")
+}
+
+/// The builder's input for a breakline: its id, vertices and whether it is closed (without
+/// its place: [`BreaklineSet::into_lines`] names it).
 impl From<Breakline> for cdp_pyramid::breaklines::Line {
     fn from(l: Breakline) -> Self {
         cdp_pyramid::breaklines::Line {
             id: l.id,
             vertices: l.vertices,
             closed: l.closed,
+            place: None,
         }
     }
 }
@@ -120,6 +138,24 @@ pub struct BreaklineSet {
     pub crs: Option<String>,
     /// The file the lines were read from, as given.
     pub source: String,
+}
+
+impl BreaklineSet {
+    /// The builder's input for the lines, each named by its place in the file (so that the
+    /// builder's errors name the file and the feature).
+    pub fn into_lines(self) -> Vec<cdp_pyramid::breaklines::Line> {
+        let source = self.source;
+        self.lines
+            .into_iter()
+            .map(|l| {
+                let place = l.place(&source);
+                cdp_pyramid::breaklines::Line {
+                    place: Some(place),
+                    ..l.into()
+                }
+            })
+            .collect()
+    }
 }
 
 /// Where in a breakline file something was found: a feature, and the part and vertex in it

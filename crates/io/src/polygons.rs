@@ -46,15 +46,7 @@ pub struct Polygon {
 impl Polygon {
     /// Where the polygon is in its file, for messages: `clip.geojson, feature 3, part 0`.
     pub fn place(&self, source: &str) -> String {
-        let id = if self.id != self.feature_index as i64 {
-            format!(" (id {})", self.id)
-        } else {
-            String::new()
-        };
-        format!(
-            "{source}, feature {}{id}, part {}",
-            self.feature_index, self.part
-        )
+        crate::breaklines::feature_place(source, self.id, self.feature_index, self.part)
     }
 
     /// The height of the polygon as a replace polygon (see the module docs); `source` is its

@@ -8,6 +8,7 @@
 //! zero-length segments, vertices outside the data's hull, crossing or overlapping lines.
 
 use std::collections::HashMap;
+use std::sync::Arc;
 
 use cdp_cdt::predicates::{orient, Orientation};
 use cdp_cdt::Point;
@@ -23,6 +24,9 @@ pub struct Line {
     pub id: i64,
     pub vertices: Vec<[f64; 3]>,
     pub closed: bool,
+    /// Where it comes from, for messages (e.g. `streams.geojson, feature 3 (id 12), part
+    /// 0`); `None`: it is named by its index and id.
+    pub place: Option<String>,
 }
 
 /// Where breakline heights come from.
@@ -70,21 +74,26 @@ pub struct Crossing {
     pub z_conflict: f64,
 }
 
-/// A place in the breakline input: line index in the input, its feature id, vertex index.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// A place in the breakline input: line index in the input, its feature id, vertex index,
+/// and the line's [`Line::place`].
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct At {
     pub line: usize,
     pub id: i64,
     pub vertex: usize,
+    pub place: Option<Arc<str>>,
 }
 
 impl std::fmt::Display for At {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "line {} (feature id {}), vertex {}",
-            self.line, self.id, self.vertex
-        )
+        match &self.place {
+            Some(place) => write!(f, "{place}, vertex {}", self.vertex),
+            None => write!(
+                f,
+                "line {} (feature id {}), vertex {}",
+                self.line, self.id, self.vertex
+            ),
+        }
     }
 }
 
@@ -106,6 +115,8 @@ pub enum BreaklineError {
         y: f64,
         more: String,
     },
+    #[error("breakline {line} (the segment from that vertex) crosses {ring} at ({x}, {y}): a breakline must lie in the surface and may not cross a replace area's ring (end it on the ring, or cut it there)")]
+    RingCrossing { line: At, ring: At, x: f64, y: f64 },
     #[error("breaklines overlap along a segment: {a} and {b}")]
     Overlap { a: At, b: At },
     #[error(
@@ -124,7 +135,7 @@ pub struct Prepared {
 }
 
 /// A segment during preparation, with where it came from.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 struct Seg {
     a: u32,
     b: u32,
@@ -141,6 +152,22 @@ pub fn prepare(
     lines: &[Line],
     opts: &BreaklineOptions,
 ) -> Result<Prepared, BreaklineError> {
+    prepare_with_rings(data, lines, opts, lines.len())
+}
+
+/// [`prepare`] of lines of which those from index `rings` on are rings of the footprint or
+/// of replace areas: a crossing with one of them is [`BreaklineError::RingCrossing`], split
+/// crossings or not.
+pub(crate) fn prepare_with_rings(
+    data: &[[f64; 3]],
+    lines: &[Line],
+    opts: &BreaklineOptions,
+    rings: usize,
+) -> Result<Prepared, BreaklineError> {
+    let places: Vec<Option<Arc<str>>> = lines
+        .iter()
+        .map(|l| l.place.as_deref().map(Arc::from))
+        .collect();
     let mut report = PrepareReport {
         lines: lines.len(),
         ..Default::default()
@@ -159,6 +186,7 @@ pub fn prepare(
                 line: li,
                 id: line.id,
                 vertex: vi,
+                place: places[li].clone(),
             };
             if !(v[0].is_finite() && v[1].is_finite()) || v[2].is_infinite() {
                 return Err(BreaklineError::NonFinite(at));
@@ -259,6 +287,7 @@ pub fn prepare(
                     line: li,
                     id: line.id,
                     vertex: s,
+                    place: places[li].clone(),
                 },
             });
         }
@@ -269,7 +298,7 @@ pub fn prepare(
     let pts = |i: u32| Point::new(points[i as usize][0], points[i as usize][1]);
     let mut crossings: Vec<(usize, usize)> = Vec::new();
     for (i, j) in grid.candidate_pairs() {
-        let (s, t) = (segs[i], segs[j]);
+        let (s, t) = (&segs[i], &segs[j]);
         match relate(
             pts(s.a),
             pts(s.b),
@@ -279,9 +308,32 @@ pub fn prepare(
             [t.a, t.b],
         ) {
             Relation::Disjoint | Relation::Touch => {}
-            Relation::Overlap => return Err(BreaklineError::Overlap { a: s.at, b: t.at }),
+            Relation::Overlap => {
+                return Err(BreaklineError::Overlap {
+                    a: s.at.clone(),
+                    b: t.at.clone(),
+                })
+            }
             Relation::Cross => crossings.push((i, j)),
         }
+    }
+    // A ring is never split: a breakline crossing it would leave the surface (a footprint
+    // ring) or be flat on one side only (a replace area's).
+    if let Some(&(i, j)) = crossings
+        .iter()
+        .find(|&&(i, j)| segs[i].at.line >= rings || segs[j].at.line >= rings)
+    {
+        let (s, t) = match segs[i].at.line >= rings {
+            true => (&segs[j], &segs[i]),
+            false => (&segs[i], &segs[j]),
+        };
+        let x = intersection(pts(s.a), pts(s.b), pts(t.a), pts(t.b));
+        return Err(BreaklineError::RingCrossing {
+            line: s.at.clone(),
+            ring: t.at.clone(),
+            x: x.0.x,
+            y: x.0.y,
+        });
     }
     if !crossings.is_empty() && !opts.split_crossings {
         let (i, j) = crossings[0];
@@ -300,8 +352,8 @@ pub fn prepare(
             " (--split-crossings splits it)".to_string()
         };
         return Err(BreaklineError::Crossing {
-            a: segs[i].at,
-            b: segs[j].at,
+            a: segs[i].at.clone(),
+            b: segs[j].at.clone(),
             x: x.0.x,
             y: x.0.y,
             more,
@@ -310,7 +362,7 @@ pub fn prepare(
     // Split crossings: a new point on both segments (z from the first line).
     let mut cuts: Vec<Vec<(f64, u32)>> = vec![Vec::new(); segs.len()];
     for &(i, j) in &crossings {
-        let (s, t) = (segs[i], segs[j]);
+        let (s, t) = (&segs[i], &segs[j]);
         let pt = |i: u32| Point::new(points[i as usize][0], points[i as usize][1]);
         let (p, u, w) = intersection(pt(s.a), pt(s.b), pt(t.a), pt(t.b));
         let z_s = lerp(points[s.a as usize][2], points[s.b as usize][2], u);
@@ -333,7 +385,7 @@ pub fn prepare(
     for (pi, p) in points.iter().enumerate() {
         let q = Point::new(p[0], p[1]);
         for &si in grid.at_point(q) {
-            let s = segs[si as usize];
+            let s = &segs[si as usize];
             if s.a == pi as u32 || s.b == pi as u32 {
                 continue;
             }
@@ -374,12 +426,13 @@ pub fn prepare(
                     line: 0,
                     id: s.line_id,
                     vertex: 0,
+                    place: None,
                 },
             })
             .collect();
         let grid = SegmentGrid::new(&pieces, &points);
         for (i, j) in grid.candidate_pairs() {
-            let (s, t) = (pieces[i], pieces[j]);
+            let (s, t) = (&pieces[i], &pieces[j]);
             if matches!(
                 relate(
                     pts(s.a),
@@ -391,7 +444,10 @@ pub fn prepare(
                 ),
                 Relation::Cross | Relation::Overlap
             ) {
-                return Err(BreaklineError::Unsplittable { a: s.at, b: t.at });
+                return Err(BreaklineError::Unsplittable {
+                    a: s.at.clone(),
+                    b: t.at.clone(),
+                });
             }
         }
     }

@@ -30,7 +30,9 @@ mod rivers;
 use cdp_cdt::{Cdt, Point, TriangleId, VertexId};
 use rayon::prelude::*;
 
-use crate::breaklines::{prepare, BreaklineError, BreaklineOptions, Line, PrepareReport};
+use crate::breaklines::{
+    prepare_with_rings, BreaklineError, BreaklineOptions, Line, PrepareReport,
+};
 use crate::footprint::outline::Outline;
 use crate::generalize::GeneralizeOptions;
 use crate::geom::convex_hull;
@@ -251,8 +253,14 @@ pub(crate) fn prepared(
     }
     // The footprint rings are lines of L of their own (see `footprint`).
     let lines = footprint::lines_with_rings(opts);
-    let prepared = prepare(&points, &lines, &opts.breakline_options)?;
+    let prepared = prepare_with_rings(
+        &points,
+        &lines,
+        &opts.breakline_options,
+        opts.breaklines.len(),
+    )?;
     drop(points);
+    breaklines_in_footprint(opts)?;
     if !opts.breaklines.is_empty() {
         let mut report = prepared.report.clone();
         report.lines = opts.breaklines.len();
@@ -262,6 +270,41 @@ pub(crate) fn prepared(
     // The points in replace areas take their heights.
     footprint::flatten(&mut points, &segments, opts)?;
     Ok((points, segments))
+}
+
+/// Every breakline vertex lies inside or on the footprint's rings (they cross none:
+/// [`prepare_with_rings`]), or the breakline is refused with its place.
+fn breaklines_in_footprint(opts: &BuildOptions) -> Result<(), BuildError> {
+    if opts.footprint.is_empty() || opts.breaklines.is_empty() {
+        return Ok(());
+    }
+    let vertices: Vec<[f64; 3]> = opts
+        .breaklines
+        .iter()
+        .flat_map(|l| l.vertices.iter().copied())
+        .collect();
+    let inside = crate::footprint::clip::in_rings(&opts.footprint, &vertices)
+        .map_err(BuildError::Footprint)?;
+    let Some(mut k) = inside.iter().position(|&m| !m) else {
+        return Ok(());
+    };
+    let q = vertices[k];
+    for (li, l) in opts.breaklines.iter().enumerate() {
+        if k < l.vertices.len() {
+            let at = crate::breaklines::At {
+                line: li,
+                id: l.id,
+                vertex: k,
+                place: l.place.as_deref().map(std::sync::Arc::from),
+            };
+            return Err(BuildError::Footprint(format!(
+                "breakline {at}: ({}, {}) lies outside the surface (over no-data cells, clipped or erased)",
+                q[0], q[1]
+            )));
+        }
+        k -= l.vertices.len();
+    }
+    unreachable!("the vertex is one of a line's")
 }
 
 /// Which part of a build to make (the whole by default): a tiled build makes the coarse

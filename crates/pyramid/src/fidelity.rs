@@ -393,6 +393,7 @@ mod tests {
             id: 1,
             vertices: vec![[0.0, 0.0, 3.0], [4.0, 0.0, 1.0], [4.0, 3.0, f64::NAN]],
             closed: false,
+            place: None,
         };
         let s = sample_line(&line, 8, &mut |x, y| (x == 4.0 && y == 3.0).then_some(0.5)).unwrap();
         assert_eq!(s.samples.len(), 2 * 8 + 3);
@@ -410,6 +411,7 @@ mod tests {
             id: 2,
             vertices: vec![[0.0, 0.0, 3.0], [1.0, 0.0, 2.0], [0.0, 1.0, 1.0]],
             closed: true,
+            place: None,
         };
         let s = sample_line(&ring, 8, &mut |_, _| None).unwrap();
         assert_eq!(s.samples.len(), 3 * 9);

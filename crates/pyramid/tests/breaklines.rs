@@ -27,6 +27,7 @@ fn line(id: i64, v: &[(f64, f64)], closed: bool) -> Line {
         id,
         vertices: v.iter().map(|&(x, y)| [x, y, f64::NAN]).collect(),
         closed,
+        place: None,
     }
 }
 
@@ -112,6 +113,7 @@ fn self_crossing_zero_length_outside_and_nan_are_refused() {
         id: 4,
         vertices: vec![[1.0, 1.0, 0.0], [f64::NAN, 2.0, 0.0]],
         closed: false,
+        place: None,
     };
     assert!(matches!(
         prepare(&grid(), &[nan], &opts()),

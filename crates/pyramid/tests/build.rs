@@ -108,11 +108,13 @@ fn valley() -> (Vec<[f64; 3]>, Vec<cdp_pyramid::breaklines::Line>) {
             id: 1,
             vertices: river,
             closed: false,
+            place: None,
         },
         cdp_pyramid::breaklines::Line {
             id: 2,
             vertices: ring,
             closed: true,
+            place: None,
         },
     ];
     (pts, lines)

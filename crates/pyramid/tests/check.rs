@@ -36,11 +36,13 @@ fn pyramid() -> &'static Pyramid {
                     id: 7,
                     vertices: stream,
                     closed: false,
+                    place: None,
                 },
                 Line {
                     id: 8,
                     vertices: ridge,
                     closed: false,
+                    place: None,
                 },
             ],
             ..Default::default()

@@ -13,6 +13,7 @@ fn channel() -> (Vec<[f64; 3]>, Vec<Line>) {
         id: 7,
         vertices: river,
         closed: false,
+        place: None,
     }];
     (pts, lines)
 }
@@ -64,6 +65,7 @@ fn rough_lines_are_left_out_of_the_uphill_count() {
             })
             .collect(),
         closed: false,
+        place: None,
     };
     let mut drawn_uphill = lines[0].clone();
     drawn_uphill.id = 9;

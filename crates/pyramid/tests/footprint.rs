@@ -176,6 +176,7 @@ fn a_breakline_over_the_lake_is_refused_naming_its_point() {
             id: 1,
             vertices: vec![[ax, ay, 90.0], [bx, by, 90.0]],
             closed: false,
+            place: None,
         }],
         ..options(outline.rings)
     };

@@ -318,7 +318,7 @@ impl Pyramid {
         };
         let max_idle = max_idle.max(1);
         let (store, id) = open_store(&location, db.as_ref())?;
-        let pool = new_pool(store, id, 1, max_idle, block_cache_bytes, db.as_ref());
+        let pool = new_pool(store, id, 1, max_idle, block_cache_bytes, db.as_ref())?;
         Ok(Pyramid {
             name,
             location,
@@ -354,8 +354,10 @@ impl Pyramid {
         if VersionId::File(id) == pool.id || Some(id) == failed {
             return pool;
         }
-        match open_store(&self.location, self.db.as_ref()) {
-            Ok((store, id)) => self.install(store, id),
+        match open_store(&self.location, self.db.as_ref())
+            .and_then(|(store, id)| self.install(store, id))
+        {
+            Ok(pool) => pool,
             Err(e) => {
                 eprintln!(
                     "cdp serve: {}: keeping the version already open: {e}",
@@ -445,12 +447,16 @@ impl Pyramid {
                 }
                 Ok((store, id)) => {
                     // A new version: this store starts its pool.
-                    let pool = self.install(store, id);
-                    if let Some(store) = pool.take() {
-                        return Ok(Lease {
-                            pool,
-                            store: Some(store),
-                        });
+                    match self.install(store, id) {
+                        Ok(pool) => {
+                            if let Some(store) = pool.take() {
+                                return Ok(Lease {
+                                    pool,
+                                    store: Some(store),
+                                });
+                            }
+                        }
+                        Err(e) => last_err = e,
                     }
                 }
                 Err(e) => last_err = e,
@@ -464,18 +470,18 @@ impl Pyramid {
 
     /// Makes the pool of `store` (which reads version `id`) the current one, unless a pool
     /// of that version (or, in PostgreSQL, of a newer one) is already current; returns the
-    /// current pool.
-    fn install(&self, store: Pooled, id: VersionId) -> Arc<Pool> {
+    /// current pool. Fails if the new version's summary cannot be read.
+    fn install(&self, store: Pooled, id: VersionId) -> Result<Arc<Pool>, String> {
         let mut c = self.lock();
         if c.pool.id == id {
             let store = c.pool.adopt(store);
             c.pool.give_back(store);
-            return c.pool.clone();
+            return Ok(c.pool.clone());
         }
         if let (VersionId::Pg(new), VersionId::Pg(cur)) = (id, c.pool.id) {
             if new < cur {
                 // Opened just before a newer version was installed by another request.
-                return c.pool.clone();
+                return Ok(c.pool.clone());
             }
         }
         let pool = new_pool(
@@ -485,10 +491,10 @@ impl Pyramid {
             self.max_idle,
             self.block_cache_bytes,
             self.db.as_ref(),
-        );
+        )?;
         c.pool = pool.clone();
         c.failed = None;
-        pool
+        Ok(pool)
     }
 
     fn lock(&self) -> MutexGuard<'_, Current> {
@@ -536,9 +542,12 @@ fn new_pool(
     max_idle: usize,
     block_cache_bytes: u64,
     db: Option<&Arc<Database>>,
-) -> Arc<Pool> {
+) -> Result<Arc<Pool>, String> {
     let info = Arc::new(store.store.info().clone());
-    let info_json: Arc<str> = crate::info::info_json(&info).into();
+    // The replace areas' figures (a window per area and level), once per version.
+    let flat = crate::info::flat_areas(&store.store)
+        .map_err(|e| format!("{}: the replace areas: {e}", info.path.display()))?;
+    let info_json: Arc<str> = crate::info::info_json_with(&info, None, &flat).into();
     let pool = Arc::new(Pool {
         id,
         info,
@@ -555,7 +564,7 @@ fn new_pool(
     }
     let store = pool.adopt(store);
     pool.give_back(store);
-    pool
+    Ok(pool)
 }
 
 /// Opens the live version of a PostgreSQL pyramid; retried when the version is dropped

@@ -64,16 +64,27 @@ pub(crate) fn flat_ids(opts: &BuildOptions) -> Vec<Vec<i64>> {
 }
 
 /// The breaklines of `opts` followed by its footprint rings and the replace areas' rings as
-/// closed lines.
+/// closed lines, each ring named for messages.
 pub(crate) fn lines_with_rings(opts: &BuildOptions) -> Vec<Line> {
     let mut lines = opts.breaklines.clone();
-    let flat = opts.flat.iter().flat_map(|a| &a.rings);
+    let footprint = opts
+        .footprint
+        .iter()
+        .enumerate()
+        .map(|(k, r)| (r, format!("the footprint's ring {k}")));
+    let flat = opts.flat.iter().flat_map(|a| {
+        a.rings
+            .iter()
+            .enumerate()
+            .map(move |(k, r)| (r, format!("the replace polygon {}, ring {k}", a.place)))
+    });
     let ids = ring_ids(opts).into_iter().chain(flat_ids(opts).concat());
-    for (ring, id) in opts.footprint.iter().chain(flat).zip(ids) {
+    for ((ring, place), id) in footprint.chain(flat).zip(ids) {
         lines.push(Line {
             id,
             vertices: ring.clone(),
             closed: true,
+            place: Some(place),
         });
     }
     lines

@@ -9,6 +9,12 @@
 //! overlaid with the rings (`i_overlay`, non-zero rule: `level − footprint` and `footprint −
 //! level`), and the areas are those of the results, to the overlay's lattice (about 2⁻³⁰ of
 //! the box's size).
+//!
+//! # Replace areas ([`flat_cover`])
+//! How much of a replace area (flat water) a level covers flat: the area of its triangles
+//! that lie in the area (their centroid inside its rings, an exact point location; the rings
+//! are real constraint edges of every level, so no triangle crosses them) and have their
+//! three corners at the area's height exactly. The whole area's when the level is flat there.
 
 use std::collections::{HashMap, HashSet};
 
@@ -96,6 +102,38 @@ pub fn level_area(points: &[Point3], tris: &[[u32; 3]], rings: &[Ring]) -> Level
         outside: area(&level, &footprint),
         uncovered: area(&footprint, &level),
     }
+}
+
+/// The area of the triangles `tris` (corners `[x, y, z]`, either orientation) that lie in
+/// the replace area of `rings` (`[x, y]`, the exterior counter-clockwise, holes clockwise)
+/// and are flat at `height` (see the module docs), and how many they are.
+///
+/// # Errors
+/// Rings that cannot be triangulated or do not bound an area.
+pub fn flat_cover(
+    rings: &[Vec<[f64; 2]>],
+    height: f64,
+    tris: &[[[f64; 3]; 3]],
+) -> Result<(f64, usize), String> {
+    let centroids: Vec<[f64; 3]> = tris
+        .iter()
+        .map(|t| {
+            let c = |i: usize| (t[0][i] + t[1][i] + t[2][i]) / 3.0;
+            [c(0), c(1), 0.0]
+        })
+        .collect();
+    let inside = super::clip::in_rings(rings, &centroids)?;
+    let (mut area, mut count) = (0.0, 0);
+    for (t, _) in tris
+        .iter()
+        .zip(inside)
+        .filter(|(t, m)| *m && t.iter().all(|c| c[2] == height))
+    {
+        let ring = t.map(|c| [c[0], c[1]]);
+        area += super::signed_area(&ring).abs();
+        count += 1;
+    }
+    Ok((area, count))
 }
 
 /// The directed edges `boundary` linked into closed walks (at a vertex with several ways

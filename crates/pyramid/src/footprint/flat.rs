@@ -33,6 +33,8 @@ pub struct Replace {
 /// holes clockwise, every vertex `[x, y, height]`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FlatRings {
+    /// Where its polygon comes from (its [`Polygon::place`]).
+    pub place: String,
     pub height: f64,
     pub rings: Vec<Vec<[f64; 3]>>,
 }
@@ -95,6 +97,7 @@ pub fn flat_rings(
         .iter()
         .zip(rings)
         .map(|(r, rings)| FlatRings {
+            place: r.polygon.place.clone(),
             height: r.height,
             rings: rings
                 .into_iter()
