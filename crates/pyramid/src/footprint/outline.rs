@@ -27,17 +27,24 @@
 //! vertices and constraints of the mesh.
 //!
 //! # Complexity
-//! A test of an edge is linear in its chain, the ring edges near it and the number of
-//! rings and coarse edges; a ring of n vertices is generalized in about O(n log n) tests.
+//! A test of an edge is linear in its chain and in the ring edges, level edges and ring
+//! boxes near it: the fine ring edges are found in a uniform grid, the level's edges and
+//! the rings' boxes in R*-trees (`rstar`; the level's edges inserted and removed as they
+//! change). A ring of n vertices is generalized in about O(n log n) tests.
 
 use std::collections::HashMap;
 
 use cdp_cdt::predicates::{orient, Orientation};
 use cdp_cdt::Point;
+use rstar::primitives::{GeomWithData, Rectangle};
+use rstar::{RTree, AABB};
 
 use crate::generalize::dist_to_segment;
 use crate::geom::segments_cross;
 use crate::model::Ring;
+
+/// The box of a level's ring edge, with its key (ring, first end).
+type EdgeBox = GeomWithData<Rectangle<[f64; 2]>, (usize, usize)>;
 
 /// An edge of a level's ring that stands for a chain of ring vertices (a generalized
 /// constraint of the ring's line).
@@ -103,6 +110,10 @@ pub(crate) struct Outline {
     grid: EdgeGrid,
     /// The level's ring edges that stand for a chain: (ring, first end) -> second end.
     coarse: HashMap<(usize, usize), usize>,
+    /// The boxes of the edges of `coarse`, with their keys.
+    coarse_boxes: RTree<EdgeBox>,
+    /// The rings' boxes, with their indices.
+    ring_boxes: RTree<GeomWithData<Rectangle<[f64; 2]>, usize>>,
     tolerance: f64,
     /// Edges taken out and put in since the last [`Outline::take_changes`].
     log: Vec<(bool, usize, usize, usize)>,
@@ -136,16 +147,21 @@ impl Outline {
                 }
             })
             .collect();
+        let ring_boxes = RTree::bulk_load(
+            loops
+                .iter()
+                .enumerate()
+                .map(|(r, l)| GeomWithData::new(rectangle(l.bbox), r))
+                .collect(),
+        );
         // A hole with another ring inside stays.
         for h in 0..loops.len() {
             if !loops[h].may_vanish {
                 continue;
             }
-            let holds = (0..loops.len()).any(|r| {
-                r != h
-                    && inside_box(loops[r].bbox, loops[h].bbox)
-                    && winding(&loops[h].xy, loops[r].xy[0]) != 0
-            });
+            let holds = ring_boxes
+                .locate_in_envelope(&envelope(loops[h].bbox))
+                .any(|o| o.data != h && winding(&loops[h].xy, loops[o.data].xy[0]) != 0);
             loops[h].may_vanish = !holds;
         }
         let mut at = HashMap::new();
@@ -162,6 +178,8 @@ impl Outline {
             at,
             grid,
             coarse: HashMap::new(),
+            coarse_boxes: RTree::new(),
+            ring_boxes,
             tolerance: f64::INFINITY,
             log: Vec::new(),
             joined: Vec::new(),
@@ -335,14 +353,28 @@ impl Outline {
     }
 
     fn put_in(&mut self, r: usize, i: usize, j: usize) {
-        self.coarse.insert((r, i), j);
+        if let Some(old) = self.coarse.insert((r, i), j) {
+            self.coarse_boxes
+                .remove(&self.edge_box(r, i, old))
+                .expect("a level edge has its box");
+        }
+        self.coarse_boxes.insert(self.edge_box(r, i, j));
         self.log.push((true, r, i, j));
     }
 
     fn take_out(&mut self, r: usize, i: usize) {
         if let Some(j) = self.coarse.remove(&(r, i)) {
+            self.coarse_boxes
+                .remove(&self.edge_box(r, i, j))
+                .expect("a level edge has its box");
             self.log.push((false, r, i, j));
         }
+    }
+
+    /// The box of the level edge of ring `r` from `i` to `j`, with its key.
+    fn edge_box(&self, r: usize, i: usize, j: usize) -> EdgeBox {
+        let l = &self.loops[r];
+        GeomWithData::new(rectangle(bounds(&[l.xy[i], l.xy[j]])), (r, i))
     }
 
     /// Vertex `m`, on the chain of the edge from `i`, joins ring `r`.
@@ -431,10 +463,15 @@ impl Outline {
             }
         }
         // No other edge of a level's ring meets it.
-        for (&(r2, a), &b) in &self.coarse {
+        for e in self
+            .coarse_boxes
+            .locate_in_envelope_intersecting(&envelope(bounds(&[u, w])))
+        {
+            let (r2, a) = e.data;
             if (r2, a) == (r, i) {
                 continue;
             }
+            let b = self.coarse[&(r2, a)];
             let o = &self.loops[r2];
             if segments_cross(u, w, o.xy[a], o.xy[b]) {
                 return Some(far);
@@ -452,8 +489,9 @@ impl Outline {
                 return Some(far);
             }
         }
-        for (r2, o) in self.loops.iter().enumerate() {
-            if r2 != r && inside_box(o.bbox, bb) {
+        for e in self.ring_boxes.locate_in_envelope(&envelope(bb)) {
+            let (r2, o) = (e.data, &self.loops[e.data]);
+            if r2 != r {
                 let q = o.xy.iter().find(|&&q| q != u && q != w);
                 if q.is_some_and(|&q| winding(&pocket, q) != 0) {
                     return Some(far);
@@ -489,9 +527,14 @@ fn bounds(pts: &[Point]) -> [f64; 4] {
     )
 }
 
-/// Whether box `a` lies in box `b` (closed).
-fn inside_box(a: [f64; 4], b: [f64; 4]) -> bool {
-    a[0] >= b[0] && a[1] >= b[1] && a[2] <= b[2] && a[3] <= b[3]
+/// Box `b` (`[min_x, min_y, max_x, max_y]`) as an R*-tree's rectangle and envelope (closed:
+/// a box in another one may share its sides, boxes that touch intersect).
+fn rectangle(b: [f64; 4]) -> Rectangle<[f64; 2]> {
+    Rectangle::from_corners([b[0], b[1]], [b[2], b[3]])
+}
+
+fn envelope(b: [f64; 4]) -> AABB<[f64; 2]> {
+    AABB::from_corners([b[0], b[1]], [b[2], b[3]])
 }
 
 /// The winding number of the closed polygon `poly` about `q`, 1 (or -1) also on its
