@@ -166,7 +166,7 @@ fn a_tiled_build_with_a_footprint_is_refused() {
 }
 
 #[test]
-fn a_breakline_over_the_lake_is_refused_naming_its_point() {
+fn a_breakline_over_the_lake_is_refused_naming_its_line_and_point() {
     let (layout, valid, points) = holed_grid();
     let outline = grid_outline(&layout, &valid, &points).unwrap();
     let [ax, ay] = layout.cell_point(16, 32);
@@ -181,7 +181,12 @@ fn a_breakline_over_the_lake_is_refused_naming_its_point() {
         ..options(outline.rings)
     };
     let e = build(&outline.points, &opts, &mut |_| {}).unwrap_err();
-    assert!(e.to_string().contains("lies outside the footprint"), "{e}");
+    let e = e.to_string();
+    assert!(
+        e.contains("breakline line 0 (feature id 1), vertex 0")
+            && e.contains(&format!("({ax}, {ay}) lies outside the surface")),
+        "{e}"
+    );
 }
 
 #[test]
