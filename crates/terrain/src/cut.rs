@@ -220,10 +220,11 @@ fn clip_triangle(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn rect(w: f64, s: f64, e: f64, n: f64) -> Rect {
+    /// The rectangle from its west, south, east and north sides (also fill.rs's tests').
+    pub(crate) fn rect(w: f64, s: f64, e: f64, n: f64) -> Rect {
         Rect {
             west: w,
             south: s,

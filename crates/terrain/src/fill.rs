@@ -184,16 +184,8 @@ pub fn fill(mesh: &mut TileMesh, rect: &Rect, height: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cut::tests::rect;
     use robust::{orient2d, Coord};
-
-    fn rect(w: f64, s: f64, e: f64, n: f64) -> Rect {
-        Rect {
-            west: w,
-            south: s,
-            east: e,
-            north: n,
-        }
-    }
 
     fn twice_area(m: &TileMesh, t: &[u32; 3]) -> f64 {
         let [a, b, c] = t.map(|i| m.vertices[i as usize]);
