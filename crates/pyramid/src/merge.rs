@@ -1373,7 +1373,7 @@ impl<'a> Merger<'a> {
 
     /// Opens a merged record for `v` born at `l`, or continues the record with its vertices
     /// among those alive at `l - 1` that the level does not keep otherwise (`ending`).
-    fn open(&mut self, v: [u32; 3], l: u32, ending: &mut Ending, born: &mut Vec<u32>) -> u32 {
+    fn open(&mut self, v: [u32; 3], l: u32, ending: &mut Ending) -> u32 {
         if let Some((rec, _)) = ending.remove(&canonical(v)) {
             return rec;
         }
@@ -1382,7 +1382,6 @@ impl<'a> Merger<'a> {
             first_level: l,
             last_level: NONE,
         });
-        born.push(self.records.len() as u32 - 1);
         self.records.len() as u32 - 1
     }
 
@@ -1414,7 +1413,6 @@ impl<'a> Merger<'a> {
         for (key, rec) in std::mem::take(&mut self.region_before) {
             ending.insert(key, (rec, None));
         }
-        let mut born: Vec<u32> = Vec::new();
         // Born in the tile at l and kept; dropped at l - 1, alive and kept at l.
         let mut opening: Vec<(u32, u32)> = Vec::new();
         for (k, tile) in self.tiles.iter().enumerate() {
@@ -1432,32 +1430,38 @@ impl<'a> Merger<'a> {
         }
         for (k, r) in opening {
             let v = self.tiles[k as usize].tris[r as usize];
-            let rec = self.open(v, l, &mut ending, &mut born);
+            let rec = self.open(v, l, &mut ending);
             self.tiles[k as usize].merged[r as usize] = rec;
         }
         // The region's triangles.
         let mut region_now: HashMap<[u32; 3], u32> = HashMap::default();
+        let mut born_in_region: Vec<u32> = Vec::new();
         for (t, v) in round.cdt.triangles() {
             if round.outside[t.index()] {
                 continue;
             }
             let v = v.map(|w| round.global[w.index()]);
-            let rec = self.open(v, l, &mut ending, &mut born);
+            let rec = self.open(v, l, &mut ending);
+            if self.records[rec as usize].first_level == l {
+                born_in_region.push(rec);
+            }
             region_now.insert(canonical(v), rec);
         }
         self.region_before = region_now;
         let mut replaced: Vec<(u32, Option<(u32, u32)>)> = ending.into_values().collect();
         replaced.sort_unstable();
         if l > 0 {
-            self.link(l, &born, &replaced);
+            self.link(l, &born_in_region, &replaced);
         }
     }
 
-    /// Ends the `replaced` records at `l - 1` and links each to the records `born` at `l` that
+    /// Ends the `replaced` records at `l - 1` and links each to the records born at `l` that
     /// overlap it: the tile's links when every tile child is kept and born, exact overlap
-    /// tests otherwise.
-    fn link(&mut self, l: u32, born: &[u32], replaced: &[(u32, Option<(u32, u32)>)]) {
-        // The replaced records the tiles' links do not settle, by the boxes of their corners.
+    /// tests otherwise — against the region's records born at `l` (`born_in_region`) and the
+    /// kept tile triangles born at `l`, found from each parent in its tiles' grids (so the
+    /// many tile triangles away from the records replaced cost nothing).
+    fn link(&mut self, l: u32, born_in_region: &[u32], replaced: &[(u32, Option<(u32, u32)>)]) {
+        // The replaced records the tiles' links do not settle.
         let mut unsettled: Vec<u32> = Vec::new();
         for &(rec, from_tile) in replaced {
             self.records[rec as usize].last_level = l - 1;
@@ -1484,32 +1488,56 @@ impl<'a> Merger<'a> {
         if unsettled.is_empty() {
             return;
         }
-        let boxes: Vec<[f64; 4]> = unsettled
-            .iter()
-            .map(|&rec| bbox(self.corners(self.records[rec as usize].v)))
-            .collect();
+        let this = &*self;
+        let corners = |rec: u32| this.corners(this.records[rec as usize].v);
+        // The region's children against a grid of the unsettled parents' boxes.
+        let boxes: Vec<[f64; 4]> = unsettled.iter().map(|&rec| bbox(corners(rec))).collect();
         let parents = box_grid(&boxes);
-        // Each born record against the unsettled ones whose boxes share a cell with its box,
-        // by exact overlap tests.
-        let mut found: Vec<u32> = Vec::new();
-        for &child in born {
-            let c = self.corners(self.records[child as usize].v);
-            let b = bbox(c);
-            found.clear();
-            found.extend(
-                parents
+        let (unsettled, boxes) = (&unsettled, &boxes);
+        let in_region: Vec<Link> = born_in_region
+            .par_iter()
+            .flat_map_iter(|&child| {
+                let c = corners(child);
+                let b = bbox(c);
+                let mut found: Vec<u32> = parents
                     .in_box(b)
-                    .filter(|&i| boxes_meet(boxes[i as usize], b)),
-            );
-            found.sort_unstable();
-            found.dedup();
-            for &i in &found {
-                let parent = unsettled[i as usize];
-                if overlap(self.corners(self.records[parent as usize].v), c) {
-                    self.links.push(Link { parent, child });
+                    .filter(|&i| boxes_meet(boxes[i as usize], b))
+                    .collect();
+                found.sort_unstable();
+                found.dedup();
+                found.into_iter().filter_map(move |i| {
+                    let parent = unsettled[i as usize];
+                    overlap(corners(parent), c).then_some(Link { parent, child })
+                })
+            })
+            .collect();
+        // The kept tile triangles born at l, from each unsettled parent: a tile triangle lies
+        // in its tile's closed rectangle, and its box meets the parent's if they overlap.
+        let in_tiles: Vec<Link> = unsettled
+            .par_iter()
+            .zip(boxes)
+            .flat_map_iter(|(&parent, &b)| {
+                let p = corners(parent);
+                let mut found: Vec<Link> = Vec::new();
+                for tile in this.tiles.iter().filter(|t| boxes_meet(b, t.src.rect)) {
+                    let mut near: Vec<u32> = tile.finder.candidates_in_box(b).collect();
+                    near.sort_unstable();
+                    near.dedup();
+                    for r in near {
+                        let child = tile.merged[r as usize];
+                        if child != NONE
+                            && this.records[child as usize].first_level == l
+                            && overlap(p, this.corners(tile.tris[r as usize]))
+                        {
+                            found.push(Link { parent, child });
+                        }
+                    }
                 }
-            }
-        }
+                found
+            })
+            .collect();
+        self.links.extend(in_region);
+        self.links.extend(in_tiles);
     }
 }
 
