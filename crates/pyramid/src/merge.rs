@@ -1238,52 +1238,86 @@ impl<'a> Merger<'a> {
                 }
             }
         }
-        // The data points of the region (in the tile triangles not kept), measured.
+        // The data points of the region (in the closed tile triangles not kept), each once,
+        // with the dropped triangle it was found in; then measured on the rayon pool (in
+        // fixed chunks: a point on an edge of the region's mesh belongs to the edge's
+        // triangle of lower id, so the walk's hint changes nothing).
+        let found: Vec<Vec<u32>> = dropped
+            .par_iter()
+            .map(|&(k, t)| {
+                let c = self.corners(self.tiles[k as usize].tris[t as usize]);
+                self.grid
+                    .in_box(bbox(c))
+                    .filter(|&p| in_closed_triangle(c, self.points.xy(p)))
+                    .collect()
+            })
+            .collect();
         let epoch = self.next_epoch();
-        let mut measured: Vec<(f64, f64)> = Vec::new();
+        let mut inside: Vec<(u32, u32)> = Vec::new();
+        for (j, ps) in found.iter().enumerate() {
+            for &p in ps {
+                if self.stamp[p as usize] != epoch {
+                    self.stamp[p as usize] = epoch;
+                    inside.push((p, j as u32));
+                }
+            }
+        }
+        drop(found);
+        let this = &*self;
+        let errors: Vec<(f64, f64, Option<TriangleId>)> = inside
+            .par_chunks(1024)
+            .map(|chunk| {
+                let mut hint: Option<TriangleId> = None;
+                chunk
+                    .iter()
+                    .map(|&(p, j)| {
+                        let (k, t) = dropped[j as usize];
+                        let q = this.points.xy(p);
+                        let in_tile = if this.tile_first[p as usize] <= l {
+                            0.0
+                        } else {
+                            let cz = this.with_z(this.tiles[k as usize].tris[t as usize]);
+                            (this.points.z(p) - interpolate(cz, q)).abs()
+                        };
+                        if this.first[p as usize] <= l {
+                            return Ok((0.0, in_tile, None));
+                        }
+                        let lt = match cdt.locate(q, hint) {
+                            Location::InTriangle(lt) => lt,
+                            Location::OnEdge(e) => {
+                                let t = e.triangle();
+                                match cdt.neighbor(t, e.0 as usize % 3) {
+                                    Some(u) if u.0 < t.0 => u,
+                                    _ => t,
+                                }
+                            }
+                            other => {
+                                return Err(BuildError::Degenerate(format!(
+                                    "data point {p} of a seam region of level {l} is not in its mesh ({other:?})"
+                                )))
+                            }
+                        };
+                        hint = Some(lt);
+                        let lv = cdt.triangle(lt).map(|w| global[w.index()]);
+                        let e = (this.points.z(p) - interpolate(this.with_z(lv), q)).abs();
+                        Ok((e, in_tile, Some(lt)))
+                    })
+                    .collect::<Result<Vec<_>, BuildError>>()
+            })
+            .collect::<Result<Vec<_>, BuildError>>()?
+            .into_iter()
+            .flatten()
+            .collect();
+        let mut measured: Vec<(f64, f64)> = Vec::with_capacity(errors.len());
         let mut worst: HashMap<usize, (f64, u32)> = HashMap::default();
-        let mut hint: Option<TriangleId> = None;
-        let mut near: Vec<u32> = Vec::new();
-        for &(k, t) in dropped {
-            let v = self.tiles[k as usize].tris[t as usize];
-            let (c, cz) = (self.corners(v), self.with_z(v));
-            near.clear();
-            near.extend(self.grid.in_box(bbox(c)));
-            for &p in &near {
-                let q = self.points.xy(p);
-                if self.stamp[p as usize] == epoch || !in_closed_triangle(c, q) {
-                    continue;
-                }
-                self.stamp[p as usize] = epoch;
-                let in_tile = if self.tile_first[p as usize] <= l {
-                    0.0
-                } else {
-                    (self.points.z(p) - interpolate(cz, q)).abs()
-                };
-                if self.first[p as usize] <= l {
-                    measured.push((0.0, in_tile));
-                    continue;
-                }
-                let lt = match cdt.locate(q, hint) {
-                    Location::InTriangle(lt) => lt,
-                    Location::OnEdge(e) => e.triangle(),
-                    other => {
-                        return Err(BuildError::Degenerate(format!(
-                            "data point {p} of a seam region of level {l} is not in its mesh ({other:?})"
-                        )))
-                    }
-                };
-                hint = Some(lt);
-                let lv = cdt.triangle(lt).map(|w| global[w.index()]);
-                let e = (self.points.z(p) - interpolate(self.with_z(lv), q)).abs();
-                measured.push((e, in_tile));
-                // Breakline vertices are held to their line (or river) tolerance.
-                let e = e * self.weights.of(p);
-                if e > eps {
-                    let w = worst.entry(lt.index()).or_insert((e, p));
-                    if e > w.0 || (e == w.0 && p < w.1) {
-                        *w = (e, p);
-                    }
+        for (&(p, _), &(e, in_tile, lt)) in inside.iter().zip(&errors) {
+            measured.push((e, in_tile));
+            // Breakline vertices are held to their line (or river) tolerance.
+            let e = e * self.weights.of(p);
+            if let Some(lt) = lt.filter(|_| e > eps) {
+                let w = worst.entry(lt.index()).or_insert((e, p));
+                if e > w.0 || (e == w.0 && p < w.1) {
+                    *w = (e, p);
                 }
             }
         }
