@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use crate::geotiff::grid_coords;
-use crate::{invalid, io_err, show_token, GridLayout, Location, OriginKind, Raw, ReadError};
+use crate::{invalid, io_err, show_token, CellOrigins, GridLayout, Location, Raw, ReadError};
 
 #[inline]
 fn is_ws(b: u8) -> bool {
@@ -326,7 +326,7 @@ pub(crate) fn parse(
     progress(0, total);
     let cap = (total as usize).min(bytes.len() / 2 + 1);
     let mut points = Vec::with_capacity(cap);
-    let mut origins = Vec::with_capacity(cap);
+    let mut origins = CellOrigins::new(distinct_xy, cap);
     let nodata = h.nodata;
     for (row, &y) in ys.iter().enumerate() {
         for (col, &x) in xs.iter().enumerate() {
@@ -354,7 +354,9 @@ pub(crate) fn parse(
                 Some(nd) => v == nd,
                 None => false,
             };
+            let cell = row as u64 * cols as u64 + col as u64;
             if is_nodata {
+                origins.skipped(cell);
                 continue;
             }
             if !v.is_finite() {
@@ -366,7 +368,7 @@ pub(crate) fn parse(
                 });
             }
             points.push([x, y, v]);
-            origins.push(row as u64 * cols as u64 + col as u64);
+            origins.kept(cell);
         }
         if row % 64 == 63 {
             progress((row as u64 + 1) * cols as u64, total);
@@ -385,10 +387,8 @@ pub(crate) fn parse(
     progress(total, total);
     Ok(Raw {
         points,
-        origins,
-        kind: OriginKind::Pixel { cols: cols as u64 },
+        origins: origins.finish(cols),
         crs: None,
         grid: Some(grid),
-        distinct_xy,
     })
 }

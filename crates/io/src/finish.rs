@@ -3,7 +3,7 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use crate::{invalid, Duplicates, InputFormat, OriginKind, PointCloud, Raw, ReadError};
+use crate::{invalid, Duplicates, InputFormat, OriginKind, Origins, PointCloud, Raw, ReadError};
 
 fn fmix64(mut k: u64) -> u64 {
     k ^= k >> 33;
@@ -81,95 +81,33 @@ pub(crate) fn finish(
 ) -> Result<PointCloud, ReadError> {
     let Raw {
         mut points,
-        mut origins,
-        kind,
+        origins,
         crs,
         grid,
-        distinct_xy,
     } = raw;
-    debug_assert_eq!(points.len(), origins.len());
-    let n = points.len();
     let mut merged_duplicates = 0;
     let mut merged_conflicts = 0;
-
-    if !distinct_xy && n > 1 {
-        if n >= EMPTY as usize {
-            return Err(invalid(path, None, format!("too many points ({n})")));
-        }
-        // Open addressing, linear probing; slots hold indices of kept points. The kept points
-        // are compacted in place to the front, in input order.
-        let slots = (2 * n).next_power_of_two();
-        let mask = slots - 1;
-        let mut table = vec![EMPTY; slots];
-        let mut groups: HashMap<usize, Group> = HashMap::new();
-        let mut kept = 0usize;
-        for i in 0..n {
-            let p = points[i];
-            let k = key(&p);
-            let mut h = hash(k) as usize & mask;
-            loop {
-                let s = table[h];
-                if s == EMPTY {
-                    table[h] = kept as u32;
-                    points[kept] = p;
-                    origins[kept] = origins[i];
-                    kept += 1;
-                    break;
+    let valid = match origins {
+        Origins::Cells { valid } => valid,
+        Origins::Each { mut origins, kind } => {
+            debug_assert_eq!(points.len(), origins.len());
+            let (d, c) = merge_duplicates(path, &mut points, &mut origins, kind, policy)?;
+            merged_duplicates = d;
+            merged_conflicts = c;
+            // A grid with cells left out (no data, or merged into an earlier cell): which
+            // cells gave the points, in the points' order (row order).
+            match (grid, kind) {
+                (Some(g), OriginKind::Pixel { .. }) if points.len() < g.cols * g.rows => {
+                    let mut valid = vec![false; g.cols * g.rows];
+                    for &o in &origins[..points.len()] {
+                        valid[o as usize] = true;
+                    }
+                    Some(valid)
                 }
-                let j = s as usize;
-                if key(&points[j]) != k {
-                    h = (h + 1) & mask;
-                    continue;
-                }
-                // A duplicate of kept point j.
-                let first_z = points[j][2];
-                let z = p[2];
-                if z == first_z {
-                    merged_duplicates += 1;
-                } else if policy == Duplicates::Error {
-                    return Err(ReadError::Duplicate {
-                        path: path.to_path_buf(),
-                        x: points[j][0],
-                        y: points[j][1],
-                        first: kind.location(origins[j]),
-                        first_z,
-                        second: kind.location(origins[i]),
-                        second_z: z,
-                    });
-                } else {
-                    merged_conflicts += 1;
-                }
-                groups
-                    .entry(j)
-                    .or_insert_with(|| Group::new(first_z))
-                    .add(z);
-                break;
+                _ => None,
             }
         }
-        drop(table);
-        points.truncate(kept);
-        for (j, g) in &groups {
-            points[*j][2] = match policy {
-                Duplicates::Mean => g.mean(),
-                Duplicates::Min => g.min,
-                Duplicates::Max => g.max,
-                Duplicates::Error | Duplicates::First => g.first_z,
-            };
-        }
-    }
-    // A grid with cells left out (no data, or merged into an earlier cell): which cells
-    // gave the points, in the points' order (row order).
-    let valid = match (grid, kind) {
-        (Some(g), OriginKind::Pixel { .. }) if points.len() < g.cols * g.rows => {
-            let mut valid = vec![false; g.cols * g.rows];
-            for &o in &origins[..points.len()] {
-                valid[o as usize] = true;
-            }
-            Some(valid)
-        }
-        _ => None,
     };
-    drop(origins);
 
     check_spans_surface(path, &points)?;
 
@@ -183,6 +121,88 @@ pub(crate) fn finish(
         merged_duplicates,
         merged_conflicts,
     })
+}
+
+/// Merges the points that share `(x, y)` into the first of them, which keeps its place (the
+/// kept points and their origins compacted to the front, `points` truncated to them), by
+/// `policy`; the counts of exact duplicates and of conflicting ones merged.
+fn merge_duplicates(
+    path: &Path,
+    points: &mut Vec<[f64; 3]>,
+    origins: &mut [u64],
+    kind: OriginKind,
+    policy: Duplicates,
+) -> Result<(usize, usize), ReadError> {
+    let n = points.len();
+    let mut merged_duplicates = 0;
+    let mut merged_conflicts = 0;
+    if n <= 1 {
+        return Ok((0, 0));
+    }
+    if n >= EMPTY as usize {
+        return Err(invalid(path, None, format!("too many points ({n})")));
+    }
+    // Open addressing, linear probing; slots hold indices of kept points. The kept points
+    // are compacted in place to the front, in input order.
+    let slots = (2 * n).next_power_of_two();
+    let mask = slots - 1;
+    let mut table = vec![EMPTY; slots];
+    let mut groups: HashMap<usize, Group> = HashMap::new();
+    let mut kept = 0usize;
+    for i in 0..n {
+        let p = points[i];
+        let k = key(&p);
+        let mut h = hash(k) as usize & mask;
+        loop {
+            let s = table[h];
+            if s == EMPTY {
+                table[h] = kept as u32;
+                points[kept] = p;
+                origins[kept] = origins[i];
+                kept += 1;
+                break;
+            }
+            let j = s as usize;
+            if key(&points[j]) != k {
+                h = (h + 1) & mask;
+                continue;
+            }
+            // A duplicate of kept point j.
+            let first_z = points[j][2];
+            let z = p[2];
+            if z == first_z {
+                merged_duplicates += 1;
+            } else if policy == Duplicates::Error {
+                return Err(ReadError::Duplicate {
+                    path: path.to_path_buf(),
+                    x: points[j][0],
+                    y: points[j][1],
+                    first: kind.location(origins[j]),
+                    first_z,
+                    second: kind.location(origins[i]),
+                    second_z: z,
+                });
+            } else {
+                merged_conflicts += 1;
+            }
+            groups
+                .entry(j)
+                .or_insert_with(|| Group::new(first_z))
+                .add(z);
+            break;
+        }
+    }
+    drop(table);
+    points.truncate(kept);
+    for (j, g) in &groups {
+        points[*j][2] = match policy {
+            Duplicates::Mean => g.mean(),
+            Duplicates::Min => g.min,
+            Duplicates::Max => g.max,
+            Duplicates::Error | Duplicates::First => g.first_z,
+        };
+    }
+    Ok((merged_duplicates, merged_conflicts))
 }
 
 /// At least three distinct points, not all collinear (exact test with `orient2d`).

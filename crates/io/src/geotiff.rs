@@ -1,13 +1,18 @@
-//! Single-band GeoTIFF with the pure-Rust `tiff` decoder.
+//! Single-band GeoTIFF with the pure-Rust `tiff` decoder: the header (layout, CRS, no-data
+//! value, sample type) and the heights of any window of cells, decoding only the strips or
+//! tiles that meet it ([`GeoTiffGrid`]); the whole-file reader goes through the same chunks,
+//! a chunk row at a time.
 
-use std::fs::File;
-use std::io::BufReader;
-use std::path::Path;
+mod chunks;
 
-use tiff::decoder::{Decoder, DecodingResult, Limits};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use tiff::decoder::ChunkType;
 use tiff::tags::Tag;
 
-use crate::{invalid, io_err, GridLayout, Location, OriginKind, Raw, ReadError};
+use crate::{invalid, CellOrigins, GridLayout, Location, Raw, ReadError};
+use chunks::{open_decoder, tiff_err, Chunks, Rect, TiffDecoder};
 
 const RASTER_TYPE_KEY: u16 = 1025;
 const GEOGRAPHIC_TYPE_KEY: u16 = 2048;
@@ -32,14 +37,7 @@ fn strictly_monotone(v: &[f64]) -> bool {
     v.windows(2).all(|w| w[0] < w[1]) || v.windows(2).all(|w| w[0] > w[1])
 }
 
-fn tiff_err(path: &Path) -> impl Fn(tiff::TiffError) -> ReadError + '_ {
-    move |source| ReadError::Tiff {
-        path: path.to_path_buf(),
-        source,
-    }
-}
-
-fn unsupported(path: &Path, what: &'static str, found: String) -> ReadError {
+pub(crate) fn unsupported(path: &Path, what: &'static str, found: String) -> ReadError {
     ReadError::Unsupported {
         path: path.to_path_buf(),
         what,
@@ -112,18 +110,273 @@ fn parse_geo_keys(dir: &[u16]) -> GeoKeys {
     keys
 }
 
-pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Raw, ReadError> {
-    let file = File::open(path).map_err(|e| io_err(path, e))?;
-    let te = tiff_err(path);
-    let mut limits = Limits::unlimited();
-    limits.decoding_buffer_size = 16 << 30;
-    limits.intermediate_buffer_size = 1 << 30;
-    limits.ifd_value_size = 256 << 20;
-    let mut dec = Decoder::new(BufReader::new(file))
-        .map_err(&te)?
-        .with_limits(limits);
+/// The sample type of a GeoTIFF's band (those we read).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SampleType {
+    /// 8-bit unsigned integer.
+    U8,
+    /// 8-bit signed integer.
+    I8,
+    /// 16-bit unsigned integer.
+    U16,
+    /// 16-bit signed integer.
+    I16,
+    /// 32-bit unsigned integer.
+    U32,
+    /// 32-bit signed integer.
+    I32,
+    /// 32-bit float.
+    F32,
+    /// 64-bit float.
+    F64,
+}
 
-    let (width, height) = dec.dimensions().map_err(&te)?;
+impl SampleType {
+    /// The type of TIFF SampleFormat `format` with `bits` bits a sample, if we read it.
+    fn of(format: u16, bits: u16) -> Option<SampleType> {
+        Some(match (format, bits) {
+            (1, 8) => SampleType::U8,
+            (1, 16) => SampleType::U16,
+            (1, 32) => SampleType::U32,
+            (2, 8) => SampleType::I8,
+            (2, 16) => SampleType::I16,
+            (2, 32) => SampleType::I32,
+            (3, 32) => SampleType::F32,
+            (3, 64) => SampleType::F64,
+            _ => return None,
+        })
+    }
+
+    /// Bytes a sample.
+    pub fn bytes(self) -> usize {
+        match self {
+            SampleType::U8 | SampleType::I8 => 1,
+            SampleType::U16 | SampleType::I16 => 2,
+            SampleType::U32 | SampleType::I32 | SampleType::F32 => 4,
+            SampleType::F64 => 8,
+        }
+    }
+
+    /// The name (`"float32"`, `"int16"`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            SampleType::U8 => "uint8",
+            SampleType::I8 => "int8",
+            SampleType::U16 => "uint16",
+            SampleType::I16 => "int16",
+            SampleType::U32 => "uint32",
+            SampleType::I32 => "int32",
+            SampleType::F32 => "float32",
+            SampleType::F64 => "float64",
+        }
+    }
+}
+
+impl fmt::Display for SampleType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A single-band GeoTIFF opened for reading window by window: its header, and the heights
+/// of any rectangle of cells ([`GeoTiffGrid::read_window`]), for which only the strips or
+/// tiles that meet the rectangle are decoded. Decoded chunks are kept in a cache bounded by
+/// bytes (`quick_cache`), so neighbouring windows do not decode them again.
+///
+/// `Send + Sync`: windows can be read from several threads at once (each thread that
+/// decodes while another does gets a decoder of its own; two threads wanting the same chunk
+/// decode it once).
+pub struct GeoTiffGrid {
+    path: PathBuf,
+    layout: GridLayout,
+    crs: Option<String>,
+    nodata: Option<f64>,
+    sample_type: SampleType,
+    tiled: bool,
+    chunks: Chunks,
+}
+
+impl fmt::Debug for GeoTiffGrid {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("GeoTiffGrid")
+            .field("path", &self.path)
+            .field("layout", &self.layout)
+            .field("crs", &self.crs)
+            .field("nodata", &self.nodata)
+            .field("sample_type", &self.sample_type)
+            .field("chunk_size", &self.chunk_size())
+            .finish_non_exhaustive()
+    }
+}
+
+impl GeoTiffGrid {
+    /// The cache bound of [`GeoTiffGrid::open`]: 64 MiB of decoded chunks.
+    pub const DEFAULT_CACHE_BYTES: u64 = 64 << 20;
+
+    /// Opens `path` and reads its header, with a cache of
+    /// [`GeoTiffGrid::DEFAULT_CACHE_BYTES`]. The errors of [`crate::read_points`] on a bad
+    /// header (unsupported layout, sample format or compression, no or bad georeferencing, a
+    /// bad GDAL_NODATA tag), each naming the file.
+    pub fn open(path: &Path) -> Result<GeoTiffGrid, ReadError> {
+        GeoTiffGrid::open_with_cache(path, GeoTiffGrid::DEFAULT_CACHE_BYTES)
+    }
+
+    /// [`GeoTiffGrid::open`] with a cache of at most `cache_bytes` bytes of decoded chunks
+    /// (0: none; every window decodes the chunks it meets; a chunk larger than the bound is
+    /// decoded for every window that meets it).
+    pub fn open_with_cache(path: &Path, cache_bytes: u64) -> Result<GeoTiffGrid, ReadError> {
+        let mut dec = open_decoder(path)?;
+        let (width, height) = dec.dimensions().map_err(tiff_err(path))?;
+        let sample_type = sample_type(path, &mut dec)?;
+        let geotransform = georeferencing(path, &mut dec)?;
+        let keys = match dec
+            .find_tag_unsigned_vec::<u16>(Tag::GeoKeyDirectoryTag)
+            .map_err(tiff_err(path))?
+        {
+            Some(dir) => parse_geo_keys(&dir),
+            None => GeoKeys::default(),
+        };
+        let pixel_is_point = keys.raster_type == Some(2);
+        let crs = keys.epsg.map(|c| format!("EPSG:{c}"));
+        let nodata = nodata_tag(path, &mut dec)?;
+        let layout = GridLayout {
+            cols: width as usize,
+            rows: height as usize,
+            geotransform,
+            pixel_is_point,
+            origin: [0, 0],
+        };
+        let tiled = dec.get_chunk_type() == ChunkType::Tile;
+        let size = (layout.cols, layout.rows);
+        Ok(GeoTiffGrid {
+            path: path.to_path_buf(),
+            layout,
+            crs,
+            nodata,
+            sample_type,
+            tiled,
+            chunks: Chunks::new(path, dec, size, nodata, cache_bytes)?,
+        })
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The grid: size, geotransform, pixel-is-point.
+    pub fn layout(&self) -> &GridLayout {
+        &self.layout
+    }
+
+    /// The CRS, `"EPSG:NNNN"`, if the geo keys name one.
+    pub fn crs(&self) -> Option<&str> {
+        self.crs.as_deref()
+    }
+
+    /// The no-data value (the GDAL_NODATA tag), if any.
+    pub fn nodata(&self) -> Option<f64> {
+        self.nodata
+    }
+
+    /// The band's sample type.
+    pub fn sample_type(&self) -> SampleType {
+        self.sample_type
+    }
+
+    /// Whether the image is stored in tiles (otherwise in strips).
+    pub fn is_tiled(&self) -> bool {
+        self.tiled
+    }
+
+    /// The size of a full strip or tile in cells, `(cols, rows)` (a strip is the image's
+    /// width): windows aligned to it decode each chunk once.
+    pub fn chunk_size(&self) -> (usize, usize) {
+        (self.chunks.chunk_cols, self.chunks.chunk_rows)
+    }
+
+    /// How many strips or tiles this grid has decoded so far (cache misses).
+    pub fn chunks_decoded(&self) -> u64 {
+        self.chunks.decoded()
+    }
+
+    /// The heights of the `cols` x `rows` cells from column `col`, row `row` (row 0 the
+    /// file's first), row by row: each as the whole-file reader gives it (the sample as
+    /// `f64`, exactly), a no-data cell as NaN.
+    ///
+    /// # Errors
+    /// A window outside the grid; a NaN or infinite height that is not no-data (naming the
+    /// first such cell in row order, as the whole-file reader does); the decoder's errors;
+    /// each naming the file.
+    pub fn read_window(
+        &self,
+        col: usize,
+        row: usize,
+        cols: usize,
+        rows: usize,
+    ) -> Result<Vec<f64>, ReadError> {
+        let mut out = vec![f64::NAN; cols * rows];
+        self.read_window_into(col, row, cols, rows, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`GeoTiffGrid::read_window`] into `out` (`cols * rows` values).
+    pub fn read_window_into(
+        &self,
+        col: usize,
+        row: usize,
+        cols: usize,
+        rows: usize,
+        out: &mut [f64],
+    ) -> Result<(), ReadError> {
+        let w = self.window(col, row, cols, rows, out.len())?;
+        if cols == 0 || rows == 0 {
+            return Ok(());
+        }
+        let mut bad = None;
+        for index in self.chunks.meeting(w) {
+            let chunk = self.chunks.get(index)?;
+            self.chunks.copy(index, &chunk, w, out, &mut bad)?;
+        }
+        match bad {
+            Some(b) => Err(b.error(&self.path)),
+            None => Ok(()),
+        }
+    }
+
+    /// The window, checked to be inside the grid and to fit `len` values.
+    fn window(
+        &self,
+        col: usize,
+        row: usize,
+        cols: usize,
+        rows: usize,
+        len: usize,
+    ) -> Result<Rect, ReadError> {
+        let inside = col.checked_add(cols).is_some_and(|c| c <= self.layout.cols)
+            && row.checked_add(rows).is_some_and(|r| r <= self.layout.rows);
+        if !inside || len != cols * rows {
+            return Err(invalid(
+                &self.path,
+                None,
+                format!(
+                    "window of {cols} x {rows} cells from (col {col}, row {row}) into {len} values: not inside the {} x {} grid",
+                    self.layout.cols, self.layout.rows
+                ),
+            ));
+        }
+        Ok(Rect {
+            col,
+            row,
+            cols,
+            rows,
+        })
+    }
+}
+
+/// The sample type of a single-band image with a compression we decode.
+fn sample_type(path: &Path, dec: &mut TiffDecoder) -> Result<SampleType, ReadError> {
+    let te = tiff_err(path);
     let samples = dec
         .find_tag_unsigned::<u16>(Tag::SamplesPerPixel)
         .map_err(&te)?
@@ -145,11 +398,7 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
         .map_err(&te)?
         .and_then(|v| v.first().copied())
         .unwrap_or(1);
-    let supported = matches!(
-        (format, bits),
-        (1, 8) | (1, 16) | (1, 32) | (2, 8) | (2, 16) | (2, 32) | (3, 32) | (3, 64)
-    );
-    if !supported {
+    let Some(sample_type) = SampleType::of(format, bits) else {
         return Err(unsupported(
             path,
             "TIFF sample format",
@@ -158,7 +407,7 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
                 sample_format_name(format, bits)
             ),
         ));
-    }
+    };
     let compression = dec
         .find_tag_unsigned::<u16>(Tag::Compression)
         .map_err(&te)?
@@ -173,17 +422,21 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
             ),
         ));
     }
+    Ok(sample_type)
+}
 
-    // Georeferencing.
-    let f64s = |dec: &mut Decoder<BufReader<File>>, tag| -> Result<Option<Vec<f64>>, ReadError> {
+/// The geotransform of the ModelTransformation tag or of ModelPixelScale + ModelTiepoint.
+fn georeferencing(path: &Path, dec: &mut TiffDecoder) -> Result<[f64; 6], ReadError> {
+    let te = tiff_err(path);
+    let f64s = |dec: &mut TiffDecoder, tag| -> Result<Option<Vec<f64>>, ReadError> {
         match dec.find_tag(tag).map_err(&te)? {
             None => Ok(None),
             Some(v) => v.into_f64_vec().map(Some).map_err(&te),
         }
     };
-    let scale = f64s(&mut dec, Tag::ModelPixelScaleTag)?;
-    let tiepoints = f64s(&mut dec, Tag::ModelTiepointTag)?;
-    let transform = f64s(&mut dec, Tag::ModelTransformationTag)?;
+    let scale = f64s(dec, Tag::ModelPixelScaleTag)?;
+    let tiepoints = f64s(dec, Tag::ModelTiepointTag)?;
+    let transform = f64s(dec, Tag::ModelTransformationTag)?;
     let geotransform = match (&transform, &scale, &tiepoints) {
         (Some(m), _, _) => {
             if m.len() < 16 {
@@ -242,18 +495,13 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
             format!("geotransform term {k} is {}", geotransform[k]),
         ));
     }
+    Ok(geotransform)
+}
 
-    let keys = match dec
-        .find_tag_unsigned_vec::<u16>(Tag::GeoKeyDirectoryTag)
-        .map_err(&te)?
-    {
-        Some(dir) => parse_geo_keys(&dir),
-        None => GeoKeys::default(),
-    };
-    let pixel_is_point = keys.raster_type == Some(2);
-    let crs = keys.epsg.map(|c| format!("EPSG:{c}"));
-
-    let nodata = match dec.find_tag(Tag::GdalNodata).map_err(&te)? {
+/// The GDAL_NODATA tag's value, if any.
+fn nodata_tag(path: &Path, dec: &mut TiffDecoder) -> Result<Option<f64>, ReadError> {
+    let te = tiff_err(path);
+    Ok(match dec.find_tag(Tag::GdalNodata).map_err(&te)? {
         None => None,
         Some(v) => {
             let s = v.into_string().map_err(&te)?;
@@ -270,161 +518,103 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
                 })?)
             }
         }
-    };
-
-    let cols = width as usize;
-    let rows = height as usize;
-    let total = cols as u64 * rows as u64;
-    progress(0, total);
-    let data = dec.read_image().map_err(&te)?;
-    let grid = GridLayout {
-        cols,
-        rows,
-        geotransform,
-        pixel_is_point,
-        origin: [0, 0],
-    };
-    let mut out = Emit {
-        path,
-        grid: &grid,
-        points: Vec::new(),
-        origins: Vec::new(),
-        progress,
-        xs: Vec::new(),
-        ys: Vec::new(),
-    };
-    let rotated = geotransform[2] != 0.0 || geotransform[4] != 0.0;
-    let mut distinct_xy = false;
-    if !rotated {
-        let (xs, ys, distinct) = grid_coords(&grid);
-        out.xs = xs;
-        out.ys = ys;
-        distinct_xy = distinct;
-    }
-    match data {
-        DecodingResult::F32(v) => {
-            let nd = nodata.map(|n| n as f32);
-            out.run(&v, f64::from, |z| {
-                nd.is_some_and(|n| z == n || (n.is_nan() && z.is_nan()))
-            })?
-        }
-        DecodingResult::F64(v) => out.run(
-            &v,
-            |z| z,
-            |z| nodata.is_some_and(|n| z == n || (n.is_nan() && z.is_nan())),
-        )?,
-        DecodingResult::U8(v) => out.run(&v, f64::from, |z| nodata == Some(f64::from(z)))?,
-        DecodingResult::I8(v) => out.run(&v, f64::from, |z| nodata == Some(f64::from(z)))?,
-        DecodingResult::U16(v) => out.run(&v, f64::from, |z| nodata == Some(f64::from(z)))?,
-        DecodingResult::I16(v) => out.run(&v, f64::from, |z| nodata == Some(f64::from(z)))?,
-        DecodingResult::U32(v) => out.run(&v, f64::from, |z| nodata == Some(f64::from(z)))?,
-        DecodingResult::I32(v) => out.run(&v, f64::from, |z| nodata == Some(f64::from(z)))?,
-        other => {
-            return Err(unsupported(
-                path,
-                "TIFF sample format",
-                format!("decoded as {}", result_name(&other)),
-            ))
-        }
-    }
-    let Emit {
-        points, origins, ..
-    } = out;
-    Ok(Raw {
-        points,
-        origins,
-        kind: OriginKind::Pixel { cols: cols as u64 },
-        crs,
-        grid: Some(grid),
-        distinct_xy,
     })
 }
 
-fn result_name(r: &DecodingResult) -> &'static str {
-    match r {
-        DecodingResult::U8(_) => "uint8",
-        DecodingResult::U16(_) => "uint16",
-        DecodingResult::U32(_) => "uint32",
-        DecodingResult::U64(_) => "uint64",
-        DecodingResult::F16(_) => "float16",
-        DecodingResult::F32(_) => "float32",
-        DecodingResult::F64(_) => "float64",
-        DecodingResult::I8(_) => "int8",
-        DecodingResult::I16(_) => "int16",
-        DecodingResult::I32(_) => "int32",
-        DecodingResult::I64(_) => "int64",
+/// Rows of heights the whole-file reader converts at a time.
+const ROWS_AT_A_TIME: usize = 64;
+
+/// The whole file: its chunks decoded a chunk row at a time (held only while their rows are
+/// turned into points), without the cache; the points of the cells that are not no-data.
+pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Raw, ReadError> {
+    let grid = GeoTiffGrid::open_with_cache(path, 0)?;
+    let layout = grid.layout.clone();
+    let (cols, rows) = (layout.cols, layout.rows);
+    let total = cols as u64 * rows as u64;
+    // The decoder's own bound on a decoded image (as when the image was decoded whole).
+    if total.saturating_mul(grid.sample_type.bytes() as u64) > 16 << 30 {
+        return Err(ReadError::Tiff {
+            path: path.to_path_buf(),
+            source: tiff::TiffError::LimitsExceeded,
+        });
     }
-}
-
-/// Turns decoded samples into points.
-struct Emit<'a, 'p> {
-    path: &'a Path,
-    grid: &'a GridLayout,
-    points: Vec<[f64; 3]>,
-    origins: Vec<u64>,
-    progress: &'p mut dyn FnMut(u64, u64),
-    /// Per-column x and per-row y, for an unrotated grid (empty otherwise).
-    xs: Vec<f64>,
-    ys: Vec<f64>,
-}
-
-impl Emit<'_, '_> {
-    fn run<T: Copy>(
-        &mut self,
-        data: &[T],
-        to_f64: impl Fn(T) -> f64,
-        is_nodata: impl Fn(T) -> bool,
-    ) -> Result<(), ReadError> {
-        let cols = self.grid.cols;
-        let rows = self.grid.rows;
-        let total = cols as u64 * rows as u64;
-        if (data.len() as u64) < total {
-            return Err(invalid(
-                self.path,
-                None,
-                format!(
-                    "decoded {} samples for a {cols} x {rows} raster",
-                    data.len()
-                ),
-            ));
-        }
-        self.points.reserve(data.len().min(cols * rows));
-        self.origins.reserve(data.len().min(cols * rows));
-        let unrotated = !self.xs.is_empty() || cols == 0;
-        for row in 0..rows {
-            let line = &data[row * cols..(row + 1) * cols];
-            for (col, &s) in line.iter().enumerate() {
-                if is_nodata(s) {
-                    continue;
-                }
-                let z = to_f64(s);
-                let [x, y] = if unrotated {
-                    [self.xs[col], self.ys[row]]
-                } else {
-                    self.grid.cell_point(col, row)
-                };
-                let loc = || Location::Pixel {
-                    col: col as u64,
-                    row: row as u64,
-                };
-                for (what, v) in [("height", z), ("x", x), ("y", y)] {
-                    if !v.is_finite() {
-                        return Err(ReadError::NonFinite {
-                            path: self.path.to_path_buf(),
-                            location: loc(),
-                            what,
-                            value: v,
-                        });
+    progress(0, total);
+    let rotated = layout.geotransform[2] != 0.0 || layout.geotransform[4] != 0.0;
+    let (xs, ys, distinct_xy) = if rotated {
+        (Vec::new(), Vec::new(), false)
+    } else {
+        grid_coords(&layout)
+    };
+    let mut points: Vec<[f64; 3]> = Vec::with_capacity(total as usize);
+    let mut origins = CellOrigins::new(distinct_xy, total as usize);
+    let chunk_rows = grid.chunks.chunk_rows;
+    let mut z = Vec::new();
+    for top in (0..rows).step_by(chunk_rows) {
+        let band = Rect {
+            col: 0,
+            row: top,
+            cols,
+            rows: chunk_rows.min(rows - top),
+        };
+        let held = grid
+            .chunks
+            .meeting(band)
+            .map(|i| Ok((i, grid.chunks.decode(i)?)))
+            .collect::<Result<Vec<_>, ReadError>>()?;
+        for first in (band.row..band.row + band.rows).step_by(ROWS_AT_A_TIME) {
+            let w = Rect {
+                col: 0,
+                row: first,
+                cols,
+                rows: ROWS_AT_A_TIME.min(band.row + band.rows - first),
+            };
+            z.clear();
+            z.resize(w.cols * w.rows, f64::NAN);
+            let mut bad = None;
+            for (index, chunk) in &held {
+                grid.chunks.copy(*index, chunk, w, &mut z, &mut bad)?;
+            }
+            if let Some(b) = bad {
+                return Err(b.error(path));
+            }
+            for (k, line) in z.chunks_exact(cols).enumerate() {
+                let row = w.row + k;
+                for (col, &h) in line.iter().enumerate() {
+                    let cell = row as u64 * cols as u64 + col as u64;
+                    if h.is_nan() {
+                        origins.skipped(cell);
+                        continue;
                     }
+                    let [x, y] = if rotated {
+                        layout.cell_point(col, row)
+                    } else {
+                        [xs[col], ys[row]]
+                    };
+                    for (what, v) in [("x", x), ("y", y)] {
+                        if !v.is_finite() {
+                            return Err(ReadError::NonFinite {
+                                path: path.to_path_buf(),
+                                location: Location::Pixel {
+                                    col: col as u64,
+                                    row: row as u64,
+                                },
+                                what,
+                                value: v,
+                            });
+                        }
+                    }
+                    points.push([x, y, h]);
+                    origins.kept(cell);
                 }
-                self.points.push([x, y, z]);
-                self.origins.push(row as u64 * cols as u64 + col as u64);
             }
-            if row % 64 == 63 {
-                (self.progress)((row as u64 + 1) * cols as u64, total);
-            }
+            progress((w.row + w.rows) as u64 * cols as u64, total);
         }
-        (self.progress)(total, total);
-        Ok(())
     }
+    progress(total, total);
+    Ok(Raw {
+        points,
+        origins: origins.finish(cols),
+        crs: grid.crs,
+        grid: Some(layout),
+    })
 }

@@ -27,6 +27,11 @@
 //! a later point's `z` equals the first one's, and by the [`Duplicates`] policy when it does
 //! not. [`ReadOptions::classes`] applies to LAS/LAZ only.
 //!
+//! [`GeoTiffGrid`] opens a GeoTIFF for reading window by window: its header, and the heights
+//! of any rectangle of cells, decoding only the strips or tiles that meet it (kept in a
+//! cache bounded by bytes); [`read_points`] reads a GeoTIFF through the same chunks, a chunk
+//! row at a time, so it never holds the whole decoded image beside the points.
+//!
 //! [`read_breaklines`] reads breaklines (lines the surface must follow) from GeoJSON
 //! (`.geojson`, `.json`) or an ESRI shapefile (`.shp`) into a [`BreaklineSet`]; see
 //! [`read_breaklines`] for what it reads and checks. [`read_polygons`] reads the polygons of
@@ -46,7 +51,8 @@ mod xyz;
 pub use breaklines::{
     read_breaklines, Breakline, BreaklineFormat, BreaklineSet, FeaturePlace, RingRole,
 };
-pub use geotiff_write::write_geotiff;
+pub use geotiff::{GeoTiffGrid, SampleType};
+pub use geotiff_write::{write_geotiff, write_geotiff_tiled};
 pub use polygons::{epsg_code, read_polygons, Polygon, PolygonSet};
 
 use std::fmt;
@@ -468,13 +474,78 @@ impl OriginKind {
 /// What a format reader hands to [`finish::finish`].
 pub(crate) struct Raw {
     pub points: Vec<[f64; 3]>,
-    /// One origin per point (see [`OriginKind`]).
-    pub origins: Vec<u64>,
-    pub kind: OriginKind,
+    /// Where each point came from.
+    pub origins: Origins,
     pub crs: Option<String>,
     pub grid: Option<GridLayout>,
-    /// The reader knows that no two points share `(x, y)` (a regular grid).
-    pub distinct_xy: bool,
+}
+
+/// Where the points of a [`Raw`] came from: for error messages naming the place, and for a
+/// grid's valid cells.
+pub(crate) enum Origins {
+    /// One origin per point; points may share `(x, y)` (merged by [`finish::finish`]).
+    Each { origins: Vec<u64>, kind: OriginKind },
+    /// The points of a grid's valid cells in row order, no two sharing `(x, y)` (a regular
+    /// grid): which cells gave a point (`row * cols + col`), `None` when every cell did. A
+    /// point's cell follows from its index and the mask, so no origin per point is kept.
+    Cells { valid: Option<Vec<bool>> },
+}
+
+/// Records, cell by cell in row order, which cells of a grid gave a point: as the valid-cell
+/// mask when no two cells share `(x, y)` (1 byte a cell, made at the first no-data cell), as
+/// one origin per point otherwise (the duplicates pass names cells by them). Every cell is
+/// reported once, in row order; the mask grows with the cells reported, so a header that
+/// promises more cells than the file holds allocates nothing for them.
+pub(crate) struct CellOrigins {
+    distinct_xy: bool,
+    origins: Vec<u64>,
+    valid: Option<Vec<bool>>,
+}
+
+impl CellOrigins {
+    /// For a grid whose cell points are pairwise distinct if `distinct_xy`; `capacity`: the
+    /// points expected.
+    pub(crate) fn new(distinct_xy: bool, capacity: usize) -> CellOrigins {
+        CellOrigins {
+            distinct_xy,
+            origins: if distinct_xy {
+                Vec::new()
+            } else {
+                Vec::with_capacity(capacity)
+            },
+            valid: None,
+        }
+    }
+
+    /// Cell `index` gave a point.
+    pub(crate) fn kept(&mut self, index: u64) {
+        if !self.distinct_xy {
+            self.origins.push(index);
+        } else if let Some(v) = &mut self.valid {
+            v.push(true);
+        }
+    }
+
+    /// Cell `index` is no data.
+    pub(crate) fn skipped(&mut self, index: u64) {
+        if self.distinct_xy {
+            let v = self.valid.get_or_insert_with(|| vec![true; index as usize]);
+            debug_assert_eq!(v.len() as u64, index);
+            v.push(false);
+        }
+    }
+
+    /// The origins of a grid of `cols` columns, every cell reported.
+    pub(crate) fn finish(self, cols: usize) -> Origins {
+        if self.distinct_xy {
+            Origins::Cells { valid: self.valid }
+        } else {
+            Origins::Each {
+                origins: self.origins,
+                kind: OriginKind::Pixel { cols: cols as u64 },
+            }
+        }
+    }
 }
 
 pub(crate) fn io_err(path: &Path, source: std::io::Error) -> ReadError {

@@ -4,7 +4,7 @@ use std::fs::File;
 use std::io::BufReader;
 use std::path::Path;
 
-use crate::{io_err, Location, OriginKind, Raw, ReadError};
+use crate::{io_err, Location, OriginKind, Origins, Raw, ReadError};
 
 const CHUNK: u64 = 65_536;
 
@@ -90,10 +90,11 @@ pub(crate) fn read(
     progress(total, total);
     Ok(Raw {
         points,
-        origins,
-        kind: OriginKind::Index,
+        origins: Origins::Each {
+            origins,
+            kind: OriginKind::Index,
+        },
         crs,
         grid: None,
-        distinct_xy: false,
     })
 }

@@ -4,7 +4,7 @@ use std::fs::File;
 use std::io::Read;
 use std::path::Path;
 
-use crate::{io_err, show_token, Location, OriginKind, Raw, ReadError};
+use crate::{io_err, show_token, Location, OriginKind, Origins, Raw, ReadError};
 
 const NAMES: [&str; 3] = ["x", "y", "z"];
 
@@ -139,11 +139,12 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
     progress(total, total);
     Ok(Raw {
         points,
-        origins,
-        kind: OriginKind::Line,
+        origins: Origins::Each {
+            origins,
+            kind: OriginKind::Line,
+        },
         crs: None,
         grid: None,
-        distinct_xy: false,
     })
 }
 

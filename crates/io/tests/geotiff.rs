@@ -1,5 +1,5 @@
-//! GeoTIFFs generated with the `tiff` crate's encoder: sample formats, nodata, strips and
-//! tiles, compression, pixel-is-point/area, ModelTransformation, CRS keys and errors.
+//! GeoTIFFs generated with the `tiff` crate's encoder (tiles by cdp-io's tiled writer):
+//! sample formats, nodata, strips and tiles, compression, pixel-is-point/area, ModelTransformation, CRS keys and errors.
 
 use std::fs::File;
 use std::io::{Seek, Write};
@@ -121,48 +121,6 @@ where
     [C::Inner]: TiffValue,
 {
     write_tif::<C>(path, w, h, data, geo, PLAIN);
-}
-
-/// Writes an uncompressed tiled float32 TIFF (the encoder has no tiled image API, so the
-/// directory is written by hand with its low-level directory encoder).
-fn write_tiled_f32(path: &Path, w: u32, h: u32, tile: u32, data: &[f32], geo: &Geo) {
-    let file = File::create(path).unwrap();
-    let mut enc = TiffEncoder::new(file).unwrap();
-    let mut dir = enc.image_directory().unwrap();
-    let tiles_across = w.div_ceil(tile);
-    let tiles_down = h.div_ceil(tile);
-    let mut offsets: Vec<u32> = Vec::new();
-    let mut counts: Vec<u32> = Vec::new();
-    for ty in 0..tiles_down {
-        for tx in 0..tiles_across {
-            let mut buf = vec![0f32; (tile * tile) as usize];
-            for r in 0..tile {
-                for c in 0..tile {
-                    let (col, row) = (tx * tile + c, ty * tile + r);
-                    if col < w && row < h {
-                        buf[(r * tile + c) as usize] = data[(row * w + col) as usize];
-                    }
-                }
-            }
-            let off = dir.write_data(&buf[..]).unwrap();
-            offsets.push(off as u32);
-            counts.push(tile * tile * 4);
-        }
-    }
-    dir.write_tag(Tag::ImageWidth, w).unwrap();
-    dir.write_tag(Tag::ImageLength, h).unwrap();
-    dir.write_tag(Tag::BitsPerSample, 32u16).unwrap();
-    dir.write_tag(Tag::Compression, 1u16).unwrap();
-    dir.write_tag(Tag::PhotometricInterpretation, 1u16).unwrap();
-    dir.write_tag(Tag::SamplesPerPixel, 1u16).unwrap();
-    dir.write_tag(Tag::PlanarConfiguration, 1u16).unwrap();
-    dir.write_tag(Tag::SampleFormat, 3u16).unwrap();
-    dir.write_tag(Tag::TileWidth, tile).unwrap();
-    dir.write_tag(Tag::TileLength, tile).unwrap();
-    dir.write_tag(Tag::TileOffsets, &offsets[..]).unwrap();
-    dir.write_tag(Tag::TileByteCounts, &counts[..]).unwrap();
-    write_geo(&mut dir, geo);
-    dir.finish().unwrap();
 }
 
 fn read(path: &Path) -> Result<PointCloud, ReadError> {
@@ -397,7 +355,9 @@ fn tiled_matches_strips() {
     let z = surface(w, h);
     let f32s = f32s(&z);
     let path = p(&d, "tiled.tif");
-    write_tiled_f32(&path, w, h, 16, &f32s, &Geo::default());
+    // As Geo::default(): 10 m cells from (1000, 2000), EPSG:32633, pixel-is-area.
+    let gt = [1000.0, 10.0, 0.0, 2000.0, 0.0, -10.0];
+    cdp_io::write_geotiff_tiled(&path, w as usize, h as usize, &f32s, gt, Some(32633), 16).unwrap();
     let pc = read(&path).unwrap();
     assert_eq!(pc.points, expected(w, h, &z));
     assert_eq!(pc.crs.as_deref(), Some("EPSG:32633"));
@@ -645,4 +605,43 @@ fn degenerate_transform_duplicates_name_pixels() {
         err.to_string().contains("all 3 points are collinear"),
         "{err}"
     );
+}
+
+#[test]
+fn the_windowed_reader_refuses_bad_headers_as_the_whole_read() {
+    let d = tmp();
+    let cases: Vec<PathBuf> = vec![
+        {
+            let path = p(&d, "rgb.tif");
+            write_plain::<colortype::RGB8>(&path, 4, 3, &[7u8; 36], &Geo::default());
+            path
+        },
+        {
+            let path = p(&d, "i64.tif");
+            write_plain::<colortype::GrayI64>(&path, 4, 3, &[7i64; 12], &Geo::default());
+            path
+        },
+        {
+            let path = p(&d, "plain.tif");
+            let geo = Geo {
+                scale_tie: None,
+                ..Geo::default()
+            };
+            write_plain::<colortype::Gray64Float>(&path, 3, 3, &surface(3, 3), &geo);
+            path
+        },
+        {
+            let path = p(&d, "badnd.tif");
+            let geo = Geo::nodata("none");
+            write_plain::<colortype::Gray64Float>(&path, 3, 3, &surface(3, 3), &geo);
+            path
+        },
+        p(&d, "missing.tif"),
+    ];
+    for path in cases {
+        let whole = read(&path).unwrap_err().to_string();
+        let windowed = cdp_io::GeoTiffGrid::open(&path).unwrap_err().to_string();
+        assert_eq!(windowed, whole);
+        assert!(whole.contains(&*path.display().to_string()), "{whole}");
+    }
 }
