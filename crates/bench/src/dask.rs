@@ -15,7 +15,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use serde_json::json;
 
-use crate::measure::{median, round};
+use crate::measure::{cdp_binary, median, round};
 use crate::peers;
 use crate::pyramid::{fractal_tif_sized, FRACTAL_LEVELS};
 
@@ -89,16 +89,7 @@ with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
 pub fn run(a: &Args) -> Result<()> {
     std::fs::create_dir_all(&a.out)?;
     let out = a.out.canonicalize()?;
-    let cdp = match &a.cdp {
-        Some(c) => c.clone(),
-        None => std::env::current_exe()?.with_file_name("cdp"),
-    };
-    if !cdp.exists() {
-        bail!(
-            "{} is missing: build it (cargo build --release -p cdp-cli) or give --cdp",
-            cdp.display()
-        );
-    }
+    let cdp = cdp_binary(a.cdp.as_deref())?;
     let python = peers::venv_python()?;
     let tif = fractal_tif_sized(&out, a.size_exp, a.hurst)?;
     let side = (1usize << a.size_exp) + 1;

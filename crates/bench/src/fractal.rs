@@ -1,5 +1,6 @@
 //! Synthetic terrain for the benchmarks: a seeded diamond-square fractal DEM, written as a
-//! float32 GeoTIFF (for cdp) and as a raw float32 grid (for the Python peers).
+//! float32 GeoTIFF (for cdp; in strips, or in tiles as `cdp-bench fractal` and `cdp-bench
+//! memory` write it) and as a raw float32 grid (for the Python peers).
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -103,8 +104,19 @@ pub fn fractal_dem_hurst(size_exp: u32, seed: u64, hurst: f64) -> Vec<f32> {
         .collect()
 }
 
-/// Writes a single-band float32 GeoTIFF without no-data cells (see
-/// [`cdp_io::write_geotiff`]).
+/// The tiles of [`Layout::Tiles`]: 256 x 256 cells (GDAL's default block).
+pub const TILE: u32 = 256;
+
+/// How [`write_geotiff`] stores the cells.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Layout {
+    /// In strips ([`cdp_io::write_geotiff`]).
+    Strips,
+    /// In tiles of [`TILE`]² cells ([`cdp_io::write_geotiff_tiled`]).
+    Tiles,
+}
+
+/// Writes a single-band float32 GeoTIFF without no-data cells, in strips or tiles.
 pub fn write_geotiff(
     path: &Path,
     cols: usize,
@@ -112,9 +124,15 @@ pub fn write_geotiff(
     data: &[f32],
     geotransform: [f64; 6],
     epsg: Option<u16>,
+    layout: Layout,
 ) -> Result<()> {
-    cdp_io::write_geotiff(path, cols, rows, data, geotransform, epsg, None)
-        .with_context(|| format!("writing {}", path.display()))
+    match layout {
+        Layout::Strips => cdp_io::write_geotiff(path, cols, rows, data, geotransform, epsg, None),
+        Layout::Tiles => {
+            cdp_io::write_geotiff_tiled(path, cols, rows, data, geotransform, epsg, TILE)
+        }
+    }
+    .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Writes `data` as headerless little-endian float32 (the layout the Python peers read with
@@ -175,8 +193,8 @@ pub fn default_geotransform(rows: usize, cell: f64) -> [f64; 6] {
     ]
 }
 
-/// `cdp-bench fractal`: writes `STEM.tif` and `STEM.f32` (+ `STEM.f32.json`) and prints a
-/// JSON line describing them.
+/// `cdp-bench fractal`: writes `STEM.tif` (tiled, [`TILE`]² cells a tile) and `STEM.f32` (+
+/// `STEM.f32.json`) and prints a JSON line describing them.
 pub fn run(size_exp: u32, seed: u64, cell: f64, stem: &Path) -> Result<()> {
     let n = fractal_side(size_exp);
     let t = std::time::Instant::now();
@@ -191,10 +209,19 @@ pub fn run(size_exp: u32, seed: u64, cell: f64, stem: &Path) -> Result<()> {
     if let Some(dir) = tif.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)?;
     }
-    write_geotiff(&tif, n, n, &z, default_geotransform(n, cell), Some(32633))?;
+    write_geotiff(
+        &tif,
+        n,
+        n,
+        &z,
+        default_geotransform(n, cell),
+        Some(32633),
+        Layout::Tiles,
+    )?;
     write_raw_f32(&raw, n, n, &z)?;
     let line = serde_json::json!({
         "tif": tif,
+        "tif_tile": TILE,
         "raw": raw,
         "width": n,
         "height": n,
@@ -213,7 +240,7 @@ pub fn run(size_exp: u32, seed: u64, cell: f64, stem: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cdp_io::{read_points, ReadOptions};
+    use cdp_io::{read_points, PointCloud, ReadOptions};
 
     #[test]
     fn deterministic_and_in_range() {
@@ -238,7 +265,7 @@ mod tests {
         let z = fractal_dem(7, 3);
         let gt = default_geotransform(n, 10.0);
         let path = d.path().join("f.tif");
-        write_geotiff(&path, n, n, &z, gt, Some(32633)).unwrap();
+        write_geotiff(&path, n, n, &z, gt, Some(32633), Layout::Strips).unwrap();
         let pc = read_points(&path, &ReadOptions::default()).unwrap();
         assert_eq!(pc.crs.as_deref(), Some("EPSG:32633"));
         let g = pc.grid.unwrap();
@@ -258,7 +285,7 @@ mod tests {
 
         // A rotated grid goes through ModelTransformation; no CRS.
         let gt = [1000.0, 8.0, 6.0, 2000.0, 6.0, -8.0];
-        write_geotiff(&path, n, n, &z, gt, None).unwrap();
+        write_geotiff(&path, n, n, &z, gt, None, Layout::Strips).unwrap();
         let pc = read_points(&path, &ReadOptions::default()).unwrap();
         assert_eq!(pc.crs, None);
         let g = pc.grid.unwrap();
@@ -267,6 +294,30 @@ mod tests {
             let [x, y] = g.cell_point(2, 1);
             [x, y, f64::from(z[n + 2])]
         });
+    }
+
+    #[test]
+    fn tiled_geotiff_reads_as_the_strips() {
+        let d = tempfile::tempdir().unwrap();
+        // 513 x 513: 3 x 3 tiles of 256, the last ones one cell wide.
+        let n = fractal_side(9);
+        let z = fractal_dem(9, 3);
+        let gt = default_geotransform(n, 10.0);
+        let (strips, tiles) = (d.path().join("s.tif"), d.path().join("t.tif"));
+        write_geotiff(&strips, n, n, &z, gt, Some(32633), Layout::Strips).unwrap();
+        write_geotiff(&tiles, n, n, &z, gt, Some(32633), Layout::Tiles).unwrap();
+        let grid = cdp_io::GeoTiffGrid::open(&tiles).unwrap();
+        assert!(grid.is_tiled());
+        assert_eq!(grid.chunk_size(), (TILE as usize, TILE as usize));
+        let a = read_points(&strips, &ReadOptions::default()).unwrap();
+        let b = read_points(&tiles, &ReadOptions::default()).unwrap();
+        assert_eq!(
+            a,
+            PointCloud {
+                source: a.source.clone(),
+                ..b
+            }
+        );
     }
 
     #[test]

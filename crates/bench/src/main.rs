@@ -10,6 +10,7 @@ mod footprint;
 mod fractal;
 mod kernel;
 mod measure;
+mod memory;
 mod peers;
 mod pg;
 mod pyramid;
@@ -44,7 +45,8 @@ enum Command {
         #[arg(long)]
         case: Option<String>,
     },
-    /// Writes a seeded fractal DEM as STEM.tif (GeoTIFF, EPSG:32633) and STEM.f32 (raw).
+    /// Writes a seeded fractal DEM as STEM.tif (GeoTIFF in 256² tiles, EPSG:32633) and
+    /// STEM.f32 (raw).
     #[command(hide = true)]
     Fractal {
         /// The grid is 2^SIZE_EXP + 1 cells square.
@@ -101,6 +103,10 @@ enum Command {
     /// 1 and 2 workers against the local build with the same tiling on 1 and 2 threads; the
     /// engine's overhead per task.
     Dask(dask::Args),
+    /// Peak memory of `cdp build` (issue 11): the 4097² and 8193² fractals (tiled GeoTIFFs),
+    /// untiled at 4097² and tiled at both, each a fresh process under GNU time; the 8193²
+    /// peak over the 4097².
+    Memory(memory::Args),
     /// Footprints (issue 13): jacksboro with no-data regions, its outline against the convex
     /// hull and the filled grid (no-data area covered, vertices, build time); the LAZ sample
     /// with --max-edge against its hull.
@@ -188,6 +194,7 @@ fn main() -> Result<()> {
         Command::Dask(a) => dask::run(&a),
         Command::Pg(a) => pg::run(&a),
         Command::Footprint(a) => footprint::run(&a),
+        Command::Memory(a) => memory::run(&a),
         Command::OnePyramid {
             input,
             levels,

@@ -1,5 +1,6 @@
 //! Timing, peak memory, child processes, medians.
 
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use anyhow::{bail, Context, Result};
@@ -37,6 +38,21 @@ pub fn child_with(sub: &str, args: &[String]) -> Result<Value> {
     }
     let line = String::from_utf8(out.stdout)?;
     Ok(serde_json::from_str(line.trim())?)
+}
+
+/// The `cdp` binary: `given`, or `cdp` beside this binary; it must exist.
+pub fn cdp_binary(given: Option<&Path>) -> Result<PathBuf> {
+    let cdp = match given {
+        Some(c) => c.to_path_buf(),
+        None => std::env::current_exe()?.with_file_name("cdp"),
+    };
+    if !cdp.exists() {
+        bail!(
+            "{} is missing: build it (cargo build --release -p cdp-cli) or give --cdp",
+            cdp.display()
+        );
+    }
+    Ok(cdp)
 }
 
 pub fn median(mut xs: Vec<f64>) -> f64 {

@@ -56,22 +56,27 @@ pub(crate) fn fractal_tif(out: &Path, hurst: f64) -> Result<PathBuf> {
 }
 
 /// Writes the (2^`size_exp` + 1)² fractal of Hurst exponent `hurst` as `OUT/fractal.tif`
-/// (2049²) or `OUT/fractal_SIDE.tif` and returns its path.
+/// (2049²) or `OUT/fractal_SIDE.tif`, in strips, and returns its path.
 pub(crate) fn fractal_tif_sized(out: &Path, size_exp: u32, hurst: f64) -> Result<PathBuf> {
+    fractal_tif_in(out, size_exp, hurst, fractal::Layout::Strips)
+}
+
+/// [`fractal_tif_sized`] in `layout`; in tiles as `OUT/fractal_tiled_SIDE.tif`.
+pub(crate) fn fractal_tif_in(
+    out: &Path,
+    size_exp: u32,
+    hurst: f64,
+    layout: fractal::Layout,
+) -> Result<PathBuf> {
     let n = fractal::fractal_side(size_exp);
     let z = fractal::fractal_dem_hurst(size_exp, 1, hurst);
-    let tif = match size_exp {
-        11 => out.join("fractal.tif"),
+    let tif = match (layout, size_exp) {
+        (fractal::Layout::Tiles, _) => out.join(format!("fractal_tiled_{n}.tif")),
+        (_, 11) => out.join("fractal.tif"),
         _ => out.join(format!("fractal_{n}.tif")),
     };
-    fractal::write_geotiff(
-        &tif,
-        n,
-        n,
-        &z,
-        fractal::default_geotransform(n, 10.0),
-        Some(32633),
-    )?;
+    let gt = fractal::default_geotransform(n, 10.0);
+    fractal::write_geotiff(&tif, n, n, &z, gt, Some(32633), layout)?;
     Ok(tif)
 }
 
