@@ -528,7 +528,7 @@ const ROWS_AT_A_TIME: usize = 64;
 /// turned into points), without the cache; the points of the cells that are not no-data.
 pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Raw, ReadError> {
     let grid = GeoTiffGrid::open_with_cache(path, 0)?;
-    let layout = grid.layout.clone();
+    let layout = grid.layout;
     let (cols, rows) = (layout.cols, layout.rows);
     let total = cols as u64 * rows as u64;
     // The decoder's own bound on a decoded image (as when the image was decoded whole).

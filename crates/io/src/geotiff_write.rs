@@ -63,7 +63,7 @@ pub fn write_geotiff_tiled(
     tile: u32,
 ) -> std::io::Result<()> {
     let (w, h) = checked_size(path, cols, rows, data)?;
-    if tile == 0 || tile % 16 != 0 {
+    if tile == 0 || !tile.is_multiple_of(16) {
         return Err(fail(
             path,
             format!("tiles of {tile} cells: not a multiple of 16"),
