@@ -319,7 +319,9 @@ pub(crate) struct Part<'a> {
     /// Refine from this level on, the points `forced` made vertices first with their levels.
     pub(crate) start: usize,
     pub(crate) forced: &'a [(u32, u32)],
-    /// Stop after the first level this says yes to.
+    /// Stop after the first level this says yes to; a part stopped before the last level
+    /// comes without its points (the coarse levels of a tiled build: the merge and the
+    /// tiles take them from the data).
     pub(crate) stop: Option<&'a dyn Fn(&LevelInfo) -> bool>,
     /// The error weights of the points (those of the whole build, for a tile), instead of
     /// the weights of the part's own segments.
@@ -346,11 +348,10 @@ pub(crate) fn error_weights(
     eps: &[f64],
     opts: &BuildOptions,
 ) -> ErrorWeights {
-    let z: Vec<f64> = points.iter().map(|p| p[2]).collect();
     ErrorWeights::new(
         points.len(),
         segments,
-        &z,
+        &|p| points[p as usize][2],
         opts.line_tolerance,
         opts.river_tolerance,
         eps,
@@ -416,6 +417,7 @@ fn run(
     }
     b.flat = flat;
     let mut levels = Vec::with_capacity(eps.len());
+    let mut stopped = false;
     for (i, &e) in eps.iter().enumerate().skip(part.start) {
         let level = i as u32;
         let name = |phase: &str| format!("level {i}: {phase}");
@@ -437,10 +439,12 @@ fn run(
         profile.note(|| name(&b.sizes()));
         progress(&Progress::level_done(i, &info));
         levels.push(info);
-        if part
-            .stop
-            .is_some_and(|stop| stop(levels.last().expect("a level")))
+        if i + 1 < eps.len()
+            && part
+                .stop
+                .is_some_and(|stop| stop(levels.last().expect("a level")))
         {
+            stopped = true;
             break;
         }
     }
@@ -449,7 +453,7 @@ fn run(
         || "finish".into(),
         || {
             let last = (part.start + levels.len()) as u32 - 1;
-            b.finish(levels, last, bounds, opts.meta.clone())
+            b.finish(levels, last, bounds, opts.meta.clone(), !stopped)
         },
     );
     Ok((pyramid, figures))
@@ -794,14 +798,24 @@ impl Builder {
         )
     }
 
-    /// The pyramid: the points with their first levels, the records with every open
-    /// lifetime closed at the last level, the links.
-    fn finish(mut self, levels: Vec<LevelInfo>, last: u32, bounds: Bounds, meta: Meta) -> Pyramid {
+    /// The pyramid: the points (unless not `with_points`) with their first levels, the
+    /// records with every open lifetime closed at the last level, the links.
+    fn finish(
+        mut self,
+        levels: Vec<LevelInfo>,
+        last: u32,
+        bounds: Bounds,
+        meta: Meta,
+        with_points: bool,
+    ) -> Pyramid {
         // The seal of the last level freed the refinement's arrays; the slot records go
         // now, before the output is assembled.
         self.records.free_slots();
         // The mesh goes first: only its points are kept.
-        let (xy, z) = std::mem::take(&mut self.cdt).into_points();
+        let (mut xy, mut z) = std::mem::take(&mut self.cdt).into_points();
+        if !with_points {
+            (xy, z) = (Vec::new(), Vec::new());
+        }
         let (triangles, edges, links) = self.records.finish(last);
         let points = xy
             .iter()

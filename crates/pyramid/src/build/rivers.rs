@@ -49,15 +49,15 @@ impl ErrorWeights {
         }
     }
 
-    /// The weights of a build of `n` points with breakline `segments` (point ids into the
-    /// heights `z`): `line_tolerance` and `river_tolerance` as fractions of ε, the levels'
+    /// The weights of a build of `n` points with breakline `segments` (point ids; `z(p)` the
+    /// height of point `p`): `line_tolerance` and `river_tolerance` as fractions of ε, the levels'
     /// tolerances `eps` deciding which lines are rivers at which levels (a line stops being
     /// one at the first level where it is not, and stays so). A river tolerance at or above
     /// the line tolerance means no river rule.
     pub(crate) fn new(
         n: usize,
         segments: &[Segment],
-        z: &[f64],
+        z: &dyn Fn(u32) -> f64,
         line_tolerance: f64,
         river_tolerance: f64,
         eps: &[f64],
@@ -195,11 +195,11 @@ impl ErrorWeights {
 /// Whether `chain` (point ids in file order) is a river at tolerance `eps`: open, its first
 /// vertex higher than its last, and no uphill step of its own above ε/10 (the rule of
 /// [`crate::fidelity`]'s falling lines).
-fn is_river(chain: &[u32], z: &[f64], eps: f64) -> bool {
+fn is_river(chain: &[u32], z: &dyn Fn(u32) -> f64, eps: f64) -> bool {
     let (first, last) = (chain[0], chain[chain.len() - 1]);
     first != last
-        && z[first as usize] > z[last as usize]
-        && crate::fidelity::uphill_steps(chain.iter().map(|&v| z[v as usize]), eps / 10.0) == 0
+        && z(first) > z(last)
+        && crate::fidelity::uphill_steps(chain.iter().map(|&v| z(v)), eps / 10.0) == 0
 }
 
 /// The breaklines as chains of point ids: maximal runs of consecutive segments of one line.
