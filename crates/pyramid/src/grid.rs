@@ -176,6 +176,124 @@ impl CellGrid {
     }
 }
 
+/// The points of a regular grid and a few others in the cells of a [`Layout`], found as a
+/// [`CellGrid::of_points`] of them finds them (the same points in the same order) without a
+/// list of them: points `0..cols × rows` are the grid's nodes, row by row, every column of
+/// nodes at one x and every row at one y, so the nodes of a cell are a block of columns and
+/// rows; the other points are listed by cell.
+pub(crate) struct GridCells {
+    layout: Layout,
+    cols: u32,
+    /// Per column of cells: the columns of nodes in it, `lo..hi`; per row of cells: the rows.
+    col_range: Vec<(u32, u32)>,
+    row_range: Vec<(u32, u32)>,
+    /// The other points (from `cols × rows` on): (cell, point), ascending.
+    others: Vec<(u32, u32)>,
+}
+
+impl GridCells {
+    /// The points `0..n` at `point(i)` in the cells of `layout`, the first `cols × rows` the
+    /// nodes of a `cols × rows` grid; `None` if they are not one (checked on every node, bit
+    /// for bit) or its columns or rows do not fall into the cells in order.
+    pub(crate) fn new(
+        layout: Layout,
+        cols: usize,
+        rows: usize,
+        n: usize,
+        point: impl Fn(usize) -> cdp_cdt::Point,
+    ) -> Option<Self> {
+        let nodes = cols.checked_mul(rows).filter(|&m| m > 0 && m <= n)?;
+        if n > u32::MAX as usize {
+            return None;
+        }
+        let xs: Vec<f64> = (0..cols).map(|c| point(c).x).collect();
+        let ys: Vec<f64> = (0..rows).map(|r| point(r * cols).y).collect();
+        let regular = (0..nodes).all(|p| {
+            let q = point(p);
+            q.x == xs[p % cols] && q.y == ys[p / cols]
+        });
+        if !regular {
+            return None;
+        }
+        // The nodes of each column (row) of cells, a run of columns (rows) of nodes.
+        let ranges = |of: &[f64], cell: &dyn Fn(f64) -> usize, cells: usize| {
+            let mut range: Vec<Option<(u32, u32)>> = vec![None; cells];
+            for (i, &v) in of.iter().enumerate() {
+                let i = i as u32;
+                let slot = &mut range[cell(v)];
+                match *slot {
+                    Some((_, ref mut hi)) if *hi == i => *hi += 1,
+                    Some(_) => return None,
+                    None => *slot = Some((i, i + 1)),
+                }
+            }
+            Some(range.into_iter().map(|r| r.unwrap_or((0, 0))).collect())
+        };
+        let col_range = ranges(&xs, &|x| layout.cell_of(x, ys[0]).0, layout.cols)?;
+        let row_range = ranges(&ys, &|y| layout.cell_of(xs[0], y).1, layout.rows)?;
+        let mut others: Vec<(u32, u32)> = (nodes..n)
+            .map(|p| {
+                let q = point(p);
+                let (c, r) = layout.cell_of(q.x, q.y);
+                ((r * layout.cols + c) as u32, p as u32)
+            })
+            .collect();
+        others.sort_unstable();
+        Some(GridCells {
+            layout,
+            cols: cols as u32,
+            col_range,
+            row_range,
+            others,
+        })
+    }
+
+    /// The points of every cell the box `b` meets, cell by cell, row by row, each cell's in
+    /// increasing id order (as [`CellGrid::in_box`] gives them).
+    pub(crate) fn in_box(&self, b: [f64; 4]) -> impl Iterator<Item = u32> + '_ {
+        let cells = self.layout.cols;
+        self.layout.cells_of_box(b).flat_map(move |cell| {
+            let ((r0, r1), (c0, c1)) = (self.row_range[cell / cells], self.col_range[cell % cells]);
+            let nodes = (r0..r1).flat_map(move |r| (c0..c1).map(move |c| r * self.cols + c));
+            let lo = self.others.partition_point(|&(c, _)| (c as usize) < cell);
+            let hi = self.others.partition_point(|&(c, _)| (c as usize) <= cell);
+            nodes.chain(self.others[lo..hi].iter().map(|&(_, p)| p))
+        })
+    }
+}
+
+/// Points by position: in the lists of a [`CellGrid`], or in the cells of a [`GridCells`].
+pub(crate) enum PointCells {
+    Listed(CellGrid),
+    Grid(GridCells),
+}
+
+impl PointCells {
+    /// The points `0..n` at `point(i)` in the cells of `layout`; `grid`: the first
+    /// `cols × rows` may be the nodes of a grid of that size (then they are not listed).
+    pub(crate) fn new(
+        layout: Layout,
+        n: usize,
+        grid: Option<(usize, usize)>,
+        point: impl Fn(usize) -> cdp_cdt::Point,
+    ) -> Self {
+        let cells = grid.and_then(|(cols, rows)| GridCells::new(layout, cols, rows, n, &point));
+        match cells {
+            Some(g) => PointCells::Grid(g),
+            None => PointCells::Listed(CellGrid::of_points(layout, n, point)),
+        }
+    }
+
+    /// The points of every cell the box `b` meets, cell by cell, row by row, each cell's in
+    /// increasing id order.
+    pub(crate) fn in_box(&self, b: [f64; 4]) -> Box<dyn Iterator<Item = u32> + '_> {
+        match self {
+            PointCells::Listed(g) => Box::new(g.in_box(b)),
+            PointCells::Grid(g) => Box::new(g.in_box(b)),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -222,5 +340,46 @@ mod tests {
             CellGrid::of_points(layout, pts.len(), |i| pts[i]),
         );
         assert_eq!((a.start, a.items), (b.start, b.items));
+    }
+
+    #[test]
+    fn a_grid_of_nodes_finds_what_the_lists_find() {
+        // A north-up grid (rows going south) of 37 × 23 nodes and a few other points.
+        let (cols, rows) = (37, 23);
+        let mut pts: Vec<cdp_cdt::Point> = (0..cols * rows)
+            .map(|p| {
+                let (c, r) = ((p % cols) as f64, (p / cols) as f64);
+                cdp_cdt::Point::new(100.0 + 2.5 * c, 50.0 - 1.5 * r)
+            })
+            .collect();
+        pts.extend(
+            [(101.3, 44.4), (130.0, 20.1), (101.3, 44.5), (188.0, 49.0)]
+                .map(|(x, y)| cdp_cdt::Point::new(x, y)),
+        );
+        let boxes: Vec<[f64; 4]> = pts.iter().map(|p| [p.x, p.y, p.x, p.y]).collect();
+        for cells in [1.0, 40.0, (pts.len() / 2) as f64, 5000.0] {
+            let layout = Layout::by_count(
+                bounds(boxes.iter().copied()),
+                cells,
+                4096,
+                f64::MIN_POSITIVE,
+            );
+            let listed = CellGrid::of_points(layout, pts.len(), |i| pts[i]);
+            let grid = PointCells::new(layout, pts.len(), Some((cols, rows)), |i| pts[i]);
+            assert!(matches!(grid, PointCells::Grid(_)));
+            for b in [
+                [99.0, 10.0, 200.0, 60.0],
+                [101.0, 44.0, 102.0, 45.0],
+                [120.0, 30.0, 121.0, 30.5],
+                [-5.0, -5.0, -4.0, -4.0],
+            ] {
+                let a: Vec<u32> = listed.in_box(b).collect();
+                assert_eq!(a, grid.in_box(b).collect::<Vec<u32>>(), "{cells} {b:?}");
+            }
+        }
+        // Not a grid of that size: the points are listed.
+        let layout = Layout::by_count(bounds(boxes.iter().copied()), 40.0, 4096, f64::MIN_POSITIVE);
+        let other = PointCells::new(layout, pts.len(), Some((cols + 1, rows)), |i| pts[i]);
+        assert!(matches!(other, PointCells::Listed(_)));
     }
 }

@@ -4,6 +4,7 @@
 pub mod breaklines;
 pub mod build;
 pub mod check;
+mod compact;
 pub mod fidelity;
 pub mod footprint;
 pub mod generalize;

@@ -52,12 +52,13 @@ use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 use crate::build::profile::Profile;
 use crate::build::records::{canonical, RecordFigures};
-use crate::build::{BuildError, ErrorWeights, Progress};
+use crate::build::{BuildError, ErrorWeights, GridLayout, Progress};
+use crate::compact::{LevelOf, Marks};
 use crate::geom::{
     bbox, bounds, convex_hull, in_closed_triangle, interpolate, overlap, point_in_box,
     segment_crosses_triangle, segments_cross, TriangleGrid,
 };
-use crate::grid::{CellGrid, Layout};
+use crate::grid::{CellGrid, Layout, PointCells};
 use crate::model::{
     Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Segment, Triangle,
 };
@@ -78,12 +79,51 @@ pub struct TilePyramid {
     /// The part of the data space the tile holds: `[x0, y0, x1, y1]`, half-open
     /// (`x0 <= x < x1`, `y0 <= y < y1`), infinite on the outer sides.
     pub(crate) rect: [f64; 4],
-    /// Without its points (they are the data points of `ids`).
+    /// Without its points (they are the data points of `ids`) and their first levels (a
+    /// vertex list instead: most points are no vertex).
     pub(crate) pyramid: Pyramid,
     pub(crate) figures: RecordFigures,
+    /// The tile's vertices (tile point ids) by first level, then id: those of level `l` are
+    /// `vertices[level_start[l]..level_start[l + 1]]`.
+    vertices: Vec<u32>,
+    level_start: Vec<u32>,
 }
 
 impl TilePyramid {
+    /// The pyramid of a tile over its points `ids` (its levels those of the whole build),
+    /// holding its points' first levels as a vertex list.
+    pub(crate) fn new(
+        key: u64,
+        ids: Vec<u32>,
+        rect: [f64; 4],
+        mut pyramid: Pyramid,
+        figures: RecordFigures,
+    ) -> Self {
+        let first = std::mem::take(&mut pyramid.point_first_level);
+        pyramid.points = Vec::new();
+        let levels = pyramid.levels.len();
+        let mut vertices: Vec<u32> = (0..first.len() as u32)
+            .filter(|&i| first[i as usize].is_some())
+            .collect();
+        vertices.sort_by_key(|&i| (first[i as usize], i));
+        let mut level_start = vec![0u32; levels + 1];
+        for &i in &vertices {
+            level_start[first[i as usize].unwrap_or(0) as usize + 1] += 1;
+        }
+        for l in 0..levels {
+            level_start[l + 1] += level_start[l];
+        }
+        TilePyramid {
+            key,
+            ids,
+            rect,
+            pyramid,
+            figures,
+            vertices,
+            level_start,
+        }
+    }
+
     /// The [`crate::tiled::TiledBuild::key`] of the build it is a tile of.
     pub fn key(&self) -> u64 {
         self.key
@@ -92,6 +132,9 @@ impl TilePyramid {
 
 /// Merges the `tiles` of `points` (x, y, z) level by level, from the level after the
 /// `coarse` ones on, into one pyramid with tolerances `eps` (the tiles' levels).
+/// The coarse levels' vertices are `coarse_vertices` (point, first level; ascending), not
+/// the coarse pyramid's point levels; `grid` is the build's grid, if the points start with
+/// its nodes.
 ///
 /// # Errors
 /// [`BuildError::Degenerate`] if a seam region cannot be triangulated (it always can for
@@ -103,6 +146,8 @@ pub(crate) fn merge(
     weights: ErrorWeights,
     tiles: Vec<TilePyramid>,
     coarse: Pyramid,
+    coarse_vertices: &[(u32, u32)],
+    grid: Option<GridLayout>,
     eps: &[f64],
     bounds_of_data: Bounds,
     meta: Meta,
@@ -111,7 +156,17 @@ pub(crate) fn merge(
     let profile = Profile::from_env();
     let mut m = profile.time(
         || "merge: init".into(),
-        || Merger::new(points, segments, weights, &tiles, &coarse),
+        || {
+            Merger::new(
+                points,
+                segments,
+                weights,
+                tiles,
+                &coarse,
+                coarse_vertices,
+                grid,
+            )
+        },
     );
     let mut levels = coarse.levels;
     for (i, &e) in eps.iter().enumerate().skip(levels.len()) {
@@ -147,14 +202,8 @@ pub(crate) fn merge(
     }
     let segments = std::mem::take(&mut m.segments);
     drop(m);
-    drop(tiles);
-    drop((
-        coarse.triangles,
-        coarse.point_first_level,
-        coarse.links,
-        coarse.edges,
-    ));
-    let point_first_level = first.iter().map(|&f| (f != NONE).then_some(f)).collect();
+    drop((coarse.triangles, coarse.links, coarse.edges));
+    let point_first_level = first.to_options();
     drop(first);
     // The same size as the points: collected in place.
     let points = points
@@ -177,8 +226,11 @@ pub(crate) fn merge(
 }
 
 /// A tile's records over data point ids, with what the merge asks of them.
-struct Tile<'a> {
-    src: &'a TilePyramid,
+struct Tile {
+    /// Without its point ids and vertex list (the merge holds them by data point).
+    src: TilePyramid,
+    /// The number of its points.
+    points: usize,
     /// Per record: its vertices (data point ids).
     tris: Vec<[u32; 3]>,
     /// Per level: the records born there, and those whose last level it is.
@@ -202,13 +254,14 @@ struct Tile<'a> {
     edges: Vec<ConstraintEdge>,
 }
 
-impl<'a> Tile<'a> {
-    fn new(src: &'a TilePyramid, xy: &Points, levels: usize) -> Self {
+impl Tile {
+    fn new(mut src: TilePyramid, xy: &Points, levels: usize) -> Self {
+        let ids = std::mem::take(&mut src.ids);
         let p = &src.pyramid;
         let tris: Vec<[u32; 3]> = p
             .triangles
             .iter()
-            .map(|t| t.v.map(|v| src.ids[v as usize]))
+            .map(|t| t.v.map(|v| ids[v as usize]))
             .collect();
         let (mut born, mut ended) = (vec![Vec::new(); levels], vec![Vec::new(); levels]);
         let mut seam = Vec::new();
@@ -221,33 +274,29 @@ impl<'a> Tile<'a> {
             }
         }
         let finder = TriangleGrid::new(|v| xy.xy(v), &tris);
-        let mut by_first: Vec<u32> = (0..src.ids.len() as u32)
-            .filter(|&i| p.point_first_level[i as usize].is_some())
+        let by_first = std::mem::take(&mut src.vertices)
+            .into_iter()
+            .map(|i| ids[i as usize])
             .collect();
-        by_first.sort_by_key(|&i| (p.point_first_level[i as usize], i));
-        let mut start = vec![0; levels + 1];
-        for &i in &by_first {
-            start[p.point_first_level[i as usize].unwrap_or(0) as usize + 1] += 1;
-        }
-        for l in 0..levels {
-            start[l + 1] += start[l];
-        }
-        let by_first = by_first.into_iter().map(|i| src.ids[i as usize]).collect();
+        let start = std::mem::take(&mut src.level_start)
+            .into_iter()
+            .map(|s| s as usize)
+            .collect();
         let n = tris.len();
-        let global = |v: u32| src.ids[v as usize];
-        let edges = p
-            .edges
-            .iter()
+        let global = |v: u32| ids[v as usize];
+        let edges = std::mem::take(&mut src.pyramid.edges)
+            .into_iter()
             .map(|e| ConstraintEdge {
                 a: global(e.a),
                 b: global(e.b),
                 path: e.path.iter().map(|&v| global(v)).collect(),
-                ..e.clone()
+                ..e
             })
             .collect();
         Tile {
             src,
-            hull: hull_boundary(&src.ids, xy),
+            points: ids.len(),
+            hull: hull_boundary(&ids, xy),
             tris,
             born,
             ended,
@@ -349,23 +398,22 @@ fn undirected(a: u32, b: u32) -> (u32, u32) {
 }
 
 /// The state of a merge.
-struct Merger<'a> {
+struct Merger {
     points: Points,
-    tiles: Vec<Tile<'a>>,
-    /// Per data point: the tile that holds it, and its first level there (`NONE`: never).
-    tile_of: Vec<u32>,
-    tile_first: Vec<u32>,
+    tiles: Vec<Tile>,
+    /// Per data point: its first level in its tile (`NONE`: never); its tile is the one
+    /// whose rectangle holds it ([`Merger::tile_of`]).
+    tile_first: LevelOf,
     /// Per data point: the first level the merge took it at (`NONE`: not yet).
-    first: Vec<u32>,
+    first: LevelOf,
     taken: u64,
     /// The repair vertices so far, and the tile vertices not taken yet.
     repairs: Vec<u32>,
     pending: Vec<u32>,
-    /// All data points, by position.
-    grid: CellGrid,
-    /// Marks per data point, valid when equal to `epoch`.
-    stamp: Vec<u32>,
-    epoch: u32,
+    /// All data points, by position (a grid's nodes by the grid itself).
+    grid: PointCells,
+    /// A mark per data point (cleared by [`Merger::unmark`]).
+    marks: Marks,
     /// The merged records and links.
     records: Vec<Triangle>,
     links: Vec<Link>,
@@ -416,24 +464,32 @@ struct Round {
     split: Vec<(u32, u32)>,
 }
 
-impl<'a> Merger<'a> {
-    /// The merge of the tiles `src`, from the `coarse` levels of all the data on.
+impl Merger {
+    /// The merge of the tiles `src`, from the `coarse` levels of all the data on (their
+    /// vertices `coarse_vertices`); `grid`: the build's grid, if any.
     fn new(
         points: Vec<[f64; 3]>,
         segments: Vec<Segment>,
         weights: ErrorWeights,
-        src: &'a [TilePyramid],
+        src: Vec<TilePyramid>,
         coarse: &Pyramid,
+        coarse_vertices: &[(u32, u32)],
+        grid: Option<GridLayout>,
     ) -> Self {
         let n = points.len();
         let xy = Points(points);
         let levels = src.first().map_or(0, |t| t.pyramid.levels.len());
-        let tiles: Vec<Tile> = src.par_iter().map(|t| Tile::new(t, &xy, levels)).collect();
-        let (mut tile_of, mut tile_first) = (vec![NONE; n], vec![NONE; n]);
-        for (k, tile) in src.iter().enumerate() {
-            for (local, &g) in tile.ids.iter().enumerate() {
-                tile_of[g as usize] = k as u32;
-                tile_first[g as usize] = tile.pyramid.point_first_level[local].unwrap_or(NONE);
+        let tiles: Vec<Tile> = src
+            .into_par_iter()
+            .map(|t| Tile::new(t, &xy, levels))
+            .collect();
+        let all_levels = levels.max(coarse.levels.len());
+        let mut tile_first = LevelOf::new(n, all_levels);
+        for tile in &tiles {
+            for l in 0..levels as u32 {
+                for &p in tile.new_vertices(l) {
+                    tile_first.set(p, l);
+                }
             }
         }
         // The corners of the data's hull are corners of their tiles' hulls.
@@ -444,17 +500,15 @@ impl<'a> Merger<'a> {
                 .map(|i| on_tile_hulls[i as usize])
                 .collect();
         let mut m = Merger {
-            grid: point_grid(&xy),
+            grid: point_grid(&xy, grid),
             points: xy,
             tiles,
-            tile_of,
             tile_first,
-            first: vec![NONE; n],
+            first: LevelOf::new(n, all_levels),
             taken: 0,
             repairs: Vec::new(),
             pending: Vec::new(),
-            stamp: vec![0; n],
-            epoch: 0,
+            marks: Marks::new(n),
             records: Vec::new(),
             links: Vec::new(),
             region_before: HashMap::default(),
@@ -479,10 +533,8 @@ impl<'a> Merger<'a> {
         let Some(last) = (coarse.levels.len() as u32).checked_sub(1) else {
             return m;
         };
-        for (p, f) in coarse.point_first_level.iter().enumerate() {
-            if let Some(f) = f {
-                m.take(p as u32, *f);
-            }
+        for &(p, f) in coarse_vertices {
+            m.take(p, f);
         }
         for (r, t) in coarse.triangles.iter().enumerate() {
             let mut t = *t;
@@ -504,7 +556,7 @@ impl<'a> Merger<'a> {
         // Tile vertices from before the first merged level not taken (the corners of the
         // tiles' hulls) wait for a kept triangle or the seam region.
         m.pending = (0..n as u32)
-            .filter(|&p| m.tile_first[p as usize] <= last && m.first[p as usize] == NONE)
+            .filter(|&p| m.tile_first.get(p) <= last && m.first.get(p) == NONE)
             .collect();
         m
     }
@@ -512,25 +564,37 @@ impl<'a> Merger<'a> {
     /// Whether data point `p` may be a vertex of merged level `l`: a vertex of its tile's
     /// level or taken already.
     fn candidate(&self, p: u32, l: u32) -> bool {
-        self.tile_first[p as usize] <= l || self.first[p as usize] <= l
+        self.tile_first.get(p) <= l || self.first.get(p) <= l
     }
 
     /// Whether data point `p` may be a vertex of merged level `l` that tile `k` lacks at `l`.
     fn foreign(&self, p: u32, k: u32, l: u32) -> bool {
-        self.candidate(p, l) && !(self.tile_of[p as usize] == k && self.tile_first[p as usize] <= l)
+        self.candidate(p, l)
+            && !(self.tile_first.get(p) <= l
+                && holds(self.tiles[k as usize].src.rect, self.points.xy(p)))
+    }
+
+    /// The tile that holds data point `p`: the one whose rectangle holds it (the plan's
+    /// tiles are those of their rectangles' points).
+    fn tile_of(&self, p: u32) -> u32 {
+        let q = self.points.xy(p);
+        self.tiles
+            .iter()
+            .position(|t| holds(t.src.rect, q))
+            .expect("the tiles' rectangles cover the plane") as u32
     }
 
     /// Makes data point `p` a vertex from level `l` on, unless it is one already.
     fn take(&mut self, p: u32, l: u32) {
-        if self.first[p as usize] == NONE {
-            self.first[p as usize] = l;
+        if self.first.get(p) == NONE {
+            self.first.set(p, l);
             self.taken += 1;
         }
     }
 
-    fn next_epoch(&mut self) -> u32 {
-        self.epoch += 1;
-        self.epoch
+    /// Unmarks every data point.
+    fn unmark(&mut self) {
+        self.marks.clear();
     }
 
     fn corners(&self, v: [u32; 3]) -> [Point; 3] {
@@ -621,7 +685,7 @@ impl<'a> Merger<'a> {
             .repairs
             .iter()
             .copied()
-            .filter(|&r| self.tile_first[r as usize] > l)
+            .filter(|&r| self.tile_first.get(r) > l)
             .collect();
         for r in repairs {
             self.drop_around(&mut dropped, &seam, seam_grid.as_ref(), r, l);
@@ -688,7 +752,7 @@ impl<'a> Merger<'a> {
             for &p in &round.over {
                 self.take(p, l);
                 self.repairs.push(p);
-                if self.tile_first[p as usize] > l {
+                if self.tile_first.get(p) > l {
                     self.drop_around(dropped, &seam.triangles, seam.grid.as_ref(), p, l);
                 }
             }
@@ -803,7 +867,7 @@ impl<'a> Merger<'a> {
             return Ok(false);
         }
         let first = &self.first;
-        let in_level = |p: u32| first[p as usize] <= l;
+        let in_level = |p: u32| first.get(p) <= l;
         // The runs of consecutive segments of one line not in the level.
         let mut runs: Vec<Vec<Segment>> = Vec::new();
         let mut prev: Option<Segment> = None;
@@ -818,11 +882,10 @@ impl<'a> Merger<'a> {
             }
             prev = Some(s);
         }
-        let tile_of = &self.tile_of;
         runs.retain(|run| {
-            let k = tile_of[run[0].a as usize];
+            let k = self.tile_of(run[0].a);
             run.iter()
-                .any(|s| tile_of[s.a as usize] != k || tile_of[s.b as usize] != k)
+                .any(|s| self.tile_of(s.a) != k || self.tile_of(s.b) != k)
         });
         if runs.is_empty() {
             return Ok(false);
@@ -894,9 +957,8 @@ impl<'a> Merger<'a> {
         let mut added = false;
         for c in found {
             let one_tile = {
-                let k = self.tile_of[c.p as usize];
-                self.tile_of[c.q as usize] == k
-                    && c.path.iter().all(|&v| self.tile_of[v as usize] == k)
+                let k = self.tile_of(c.p);
+                self.tile_of(c.q) == k && c.path.iter().all(|&v| self.tile_of(v) == k)
             };
             let key = undirected(c.p, c.q);
             if one_tile || self.tile_edges.contains_key(&key) {
@@ -1049,7 +1111,7 @@ impl<'a> Merger<'a> {
                 }
             }
         }
-        let k = self.tile_of[r as usize];
+        let k = self.tile_of(r);
         let tile = &self.tiles[k as usize];
         let mut stack: Vec<u32> = tile
             .finder
@@ -1089,12 +1151,11 @@ impl<'a> Merger<'a> {
         // inside it. A tile vertex only in triangles not kept is not taken: the seam repair
         // takes what the level needs (the corners of a tile are vertices of the tile, not of
         // the data).
-        let epoch = self.next_epoch();
+        self.unmark();
         let mut global: Vec<u32> = Vec::new();
         let mut boundary: Vec<(u32, u32)> = Vec::new();
-        let add = |p: u32, stamp: &mut [u32], global: &mut Vec<u32>| {
-            if stamp[p as usize] != epoch {
-                stamp[p as usize] = epoch;
+        let add = |p: u32, marks: &mut Marks, global: &mut Vec<u32>| {
+            if marks.mark(p) {
                 global.push(p);
             }
         };
@@ -1102,15 +1163,15 @@ impl<'a> Merger<'a> {
             let tile = &self.tiles[k as usize];
             let v = tile.tris[t as usize];
             for j in 0..3 {
-                if self.first[v[j] as usize] <= l {
-                    add(v[j], &mut self.stamp, &mut global);
+                if self.first.get(v[j]) <= l {
+                    add(v[j], &mut self.marks, &mut global);
                 }
                 let (a, b) = (v[(j + 1) % 3], v[j]);
                 if let Some(u) = tile.with_edge(a, b, l, &self.points) {
                     if !tile.dropped[u as usize] {
                         boundary.push((a, b));
-                        add(a, &mut self.stamp, &mut global);
-                        add(b, &mut self.stamp, &mut global);
+                        add(a, &mut self.marks, &mut global);
+                        add(b, &mut self.marks, &mut global);
                     }
                 }
             }
@@ -1120,22 +1181,22 @@ impl<'a> Merger<'a> {
                 .hull
                 .iter()
                 .copied()
-                .filter(|&p| self.tile_first[p as usize] <= l)
+                .filter(|&p| self.tile_first.get(p) <= l)
                 .collect();
             for i in 0..hull.len() {
                 let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
                 if let Some(t) = tile.with_edge(a, b, l, &self.points) {
                     if !tile.dropped[t as usize] {
                         boundary.push((a, b));
-                        add(a, &mut self.stamp, &mut global);
-                        add(b, &mut self.stamp, &mut global);
+                        add(a, &mut self.marks, &mut global);
+                        add(b, &mut self.marks, &mut global);
                     }
                 }
             }
         }
         for &r in &self.repairs {
-            if self.tile_first[r as usize] > l {
-                add(r, &mut self.stamp, &mut global);
+            if self.tile_first.get(r) > l {
+                add(r, &mut self.marks, &mut global);
             }
         }
         // The constraints inside the region: the tiles' edges of dropped triangles (not
@@ -1163,8 +1224,8 @@ impl<'a> Merger<'a> {
             boundary.iter().map(|&(a, b)| undirected(a, b)).collect();
         inner.retain(|key| !on_boundary.contains(key));
         for &(a, b) in &inner {
-            add(a, &mut self.stamp, &mut global);
-            add(b, &mut self.stamp, &mut global);
+            add(a, &mut self.marks, &mut global);
+            add(b, &mut self.marks, &mut global);
         }
         for &p in &global {
             self.take(p, l);
@@ -1239,7 +1300,7 @@ impl<'a> Merger<'a> {
             }
         }
         // The data points of the region (in the tile triangles not kept), measured.
-        let epoch = self.next_epoch();
+        self.unmark();
         let mut measured: Vec<(f64, f64)> = Vec::new();
         let mut worst: HashMap<usize, (f64, u32)> = HashMap::default();
         let mut hint: Option<TriangleId> = None;
@@ -1251,16 +1312,16 @@ impl<'a> Merger<'a> {
             near.extend(self.grid.in_box(bbox(c)));
             for &p in &near {
                 let q = self.points.xy(p);
-                if self.stamp[p as usize] == epoch || !in_closed_triangle(c, q) {
+                if self.marks.is_marked(p) || !in_closed_triangle(c, q) {
                     continue;
                 }
-                self.stamp[p as usize] = epoch;
-                let in_tile = if self.tile_first[p as usize] <= l {
+                self.marks.mark(p);
+                let in_tile = if self.tile_first.get(p) <= l {
                     0.0
                 } else {
                     (self.points.z(p) - interpolate(cz, q)).abs()
                 };
-                if self.first[p as usize] <= l {
+                if self.first.get(p) <= l {
                     measured.push((0.0, in_tile));
                     continue;
                 }
@@ -1302,10 +1363,10 @@ impl<'a> Merger<'a> {
     /// Takes the tile vertices of level `l` that are vertices of kept triangles (those only
     /// in dropped triangles wait, unless the region took them).
     fn take_kept_vertices(&mut self, l: u32, dropped: &[(u32, u32)]) {
-        let epoch = self.next_epoch();
+        self.unmark();
         for &(k, t) in dropped {
             for p in self.tiles[k as usize].tris[t as usize] {
-                self.stamp[p as usize] = epoch;
+                self.marks.mark(p);
             }
         }
         let mut waiting = std::mem::take(&mut self.pending);
@@ -1313,10 +1374,10 @@ impl<'a> Merger<'a> {
             waiting.extend_from_slice(tile.new_vertices(l));
         }
         for p in waiting {
-            if self.first[p as usize] != NONE {
+            if self.first.get(p) != NONE {
                 continue;
             }
-            if self.stamp[p as usize] == epoch {
+            if self.marks.is_marked(p) {
                 self.pending.push(p);
             } else {
                 self.take(p, l);
@@ -1331,7 +1392,7 @@ impl<'a> Merger<'a> {
         let mut triangles = 0u64;
         for tile in &self.tiles {
             let info = &tile.src.pyramid.levels[l as usize];
-            let tile_n = tile.src.ids.len() as f64;
+            let tile_n = tile.points as f64;
             sum_sq += info.rmse * info.rmse * tile_n;
             triangles += info.triangles;
             let of = &tile.src.figures.of;
@@ -1528,15 +1589,23 @@ fn boxes_meet(a: [f64; 4], b: [f64; 4]) -> bool {
     a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]
 }
 
-/// A grid of the data points by position (about two per cell).
-fn point_grid(xy: &Points) -> CellGrid {
+/// A grid of the data points by position (about two per cell); the nodes of the build's
+/// `grid`, if they are its first points, are found by the grid itself.
+fn point_grid(xy: &Points, grid: Option<GridLayout>) -> PointCells {
     let layout = Layout::by_count(
         bounds(xy.0.iter().map(|q| [q[0], q[1], q[0], q[1]])),
         (xy.0.len() / 2).max(1) as f64,
         4096,
         f64::MIN_POSITIVE,
     );
-    CellGrid::of_points(layout, xy.0.len(), |i| xy.xy(i as u32))
+    PointCells::new(layout, xy.0.len(), grid.map(|g| (g.cols, g.rows)), |i| {
+        xy.xy(i as u32)
+    })
+}
+
+/// Whether the half-open rectangle `rect` (`x0 <= x < x1`, `y0 <= y < y1`) holds `q`.
+fn holds(rect: [f64; 4], q: Point) -> bool {
+    rect[0] <= q.x && q.x < rect[2] && rect[1] <= q.y && q.y < rect[3]
 }
 
 /// A box that holds the closed circumcircle of the counter-clockwise triangle `t` (computed

@@ -181,9 +181,11 @@ pub fn build_tiled(
     }
     progress(&Progress::Tiles { done: 0, total });
     let vertices = build.coarse_vertices(&coarse);
-    // The merge takes the points from the data (as from a coarse part file).
+    // The merge takes the points from the data (as from a coarse part file), and the coarse
+    // vertices from their list.
     let coarse = Pyramid {
         points: Vec::new(),
+        point_first_level: Vec::new(),
         ..coarse
     };
     let next = AtomicUsize::new(0);
@@ -226,7 +228,7 @@ pub fn build_tiled(
         .map(|t| t.expect("every tile built"))
         .collect();
     profile.note(|| format!("tiled: tiles {:?}", tiles_started.elapsed()));
-    build.merge(coarse, built, progress)
+    build.merge_tiles(coarse, &vertices.vertices, built, progress)
 }
 
 /// A divide & conquer build as steps whose inputs and outputs can be files (the pyramid of
@@ -471,6 +473,23 @@ impl TiledBuild {
                 into_storage_order(coarse)
             });
         }
+        let vertices = self.coarse_vertices(&coarse);
+        let coarse = Pyramid {
+            point_first_level: Vec::new(),
+            ..coarse
+        };
+        self.merge_tiles(coarse, &vertices.vertices, tiles, progress)
+    }
+
+    /// [`TiledBuild::merge`] of the coarse levels that are not all the levels, their vertices
+    /// `coarse_vertices` (point, first level; ascending) given apart from the `coarse` pyramid.
+    fn merge_tiles(
+        self,
+        coarse: Pyramid,
+        coarse_vertices: &[(u32, u32)],
+        tiles: Vec<TilePyramid>,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<Pyramid, BuildError> {
         let fits = tiles.len() == self.tiles.len()
             && tiles
                 .iter()
@@ -486,13 +505,26 @@ impl TiledBuild {
             params.insert("tiles".into(), self.tiles.len().into());
         }
         let bounds = bounds_of(&self.points);
+        // The plan's tiles are the tiles' own (their point ids again): they go first.
+        let TiledBuild {
+            points,
+            segments,
+            tiles: plan,
+            eps,
+            opts,
+            weights,
+            ..
+        } = self;
+        drop(plan);
         let merged = merge(
-            self.points,
-            self.segments,
-            self.weights,
+            points,
+            segments,
+            weights,
             tiles,
             coarse,
-            &self.eps,
+            coarse_vertices,
+            opts.grid,
+            &eps,
             bounds,
             meta,
             progress,
@@ -605,8 +637,6 @@ impl TileInput {
                 },
                 e => e,
             })?;
-        // The merge takes the points from the data.
-        pyramid.points = Vec::new();
         let mut figures = figures.expect("a tile's figures are recorded");
         // Its levels line up with the pyramid's: the coarse ones first, with no records.
         let mut levels = coarse.levels.clone();
@@ -615,13 +645,8 @@ impl TileInput {
         let mut top = vec![Vec::new(); coarse.levels.len()];
         top.append(&mut figures.top);
         figures.top = top;
-        Ok(TilePyramid {
-            key: self.key,
-            ids,
-            rect: self.rect,
-            pyramid,
-            figures,
-        })
+        // The merge takes the points from the data.
+        Ok(TilePyramid::new(self.key, ids, self.rect, pyramid, figures))
     }
 }
 
