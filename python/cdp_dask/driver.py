@@ -118,6 +118,11 @@ class Progress:
         self.say(f"[{self.done}/{self.total}] {name} done (cdp {seconds:.2f} s)")
 
 
+def largest_first(sizes: list[int]) -> list[int]:
+    """The indices of `sizes`, largest first (ties in order)."""
+    return sorted(range(len(sizes)), key=lambda i: -sizes[i])
+
+
 def placement(client) -> tuple[list[str] | None, int | None]:
     """Where a step that runs alone goes: the workers of the host with the most worker
     threads (ties: the first host by name), and those threads together as its `--threads`.
@@ -158,8 +163,14 @@ def build(plan_path: str | Path, client, cdp: str = "cdp", output: str | None = 
     run = uuid.uuid4().hex[:8]
     from distributed import as_completed
 
-    def phase(steps: list[str], extra: tuple = (), alone: bool = False) -> list[dict]:
+    def phase(steps: list[str], extra: tuple = (), alone: bool = False,
+              sizes: list[int] | None = None) -> list[dict]:
         """Runs `steps` as tasks at once and waits for them all; their results in order.
+
+        With `sizes` (the steps' points) the steps are submitted largest first, each with its
+        size as its Dask `priority`, so that the workers take the largest ones first and the
+        phase ends on small ones (longest processing time first: the workers finish close
+        together instead of one finishing a large tile alone).
 
         The steps hand their parts on through files, not through Dask: no task depends on
         another's result, and each result is fetched and released as soon as it is done, so
@@ -168,13 +179,15 @@ def build(plan_path: str | Path, client, cdp: str = "cdp", output: str | None = 
         the merge: nothing else runs beside them) goes to the host with the most worker
         threads and uses them all (`placement`); the others use their worker's threads.
         """
-        names = {f"{task_name(s)}-{run}": task_name(s) for s in steps}
+        order = largest_first(sizes) if sizes is not None else range(len(steps))
+        names = {f"{task_name(steps[i])}-{run}": task_name(steps[i]) for i in order}
         workers, threads = placement(client) if alone else (None, None)
         where = {"workers": workers, "allow_other_workers": True} if workers else {}
         pending = {
-            key: client.submit(run_step, cdp, [*args, *extra], cwd, s, threads, key=key,
-                               pure=False, retries=retries, **where)
-            for key, s in zip(names, steps)
+            key: client.submit(run_step, cdp, [*args, *extra], cwd, steps[i], threads, key=key,
+                               pure=False, retries=retries,
+                               priority=sizes[i] if sizes is not None else 0, **where)
+            for key, i in zip(names, order)
         }
         results = {}
         try:
@@ -197,7 +210,8 @@ def build(plan_path: str | Path, client, cdp: str = "cdp", output: str | None = 
         client.subscribe_topic(TOPIC, progress.event)
     try:
         phase(["coarse"], alone=True)
-        phase([s for s in plan["steps"] if s.startswith("tile:")])
+        tiles = [s for s in plan["steps"] if s.startswith("tile:")]
+        phase(tiles, sizes=[plan["tiles"][int(s[len("tile:"):])]["points"] for s in tiles])
         return phase(["merge"], ("-o", str(out), "--force"), alone=True)[0]["out"]
     finally:
         if progress is not None:

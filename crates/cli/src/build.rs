@@ -373,35 +373,72 @@ fn tile_step(k: usize, dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The merge step: the parts of `dir` merged into the pyramid of `build`.
+/// The parts the merge step reads: the coarse levels and, unless they are all the levels,
+/// every tile's pyramid in the plan's order.
+struct MergeParts {
+    coarse: cdp_pyramid::tiled::CoarsePart,
+    tiles: Vec<cdp_pyramid::tiled::TilePyramid>,
+}
+
+/// Reads the merge step's parts from `dir` (the tiles of its plan.json), every file read and
+/// decoded on the build's threads at once; the first failure in the plan's order.
+fn read_merge_parts(dir: &Path) -> Result<MergeParts> {
+    use rayon::prelude::*;
+    let plan_path = dir.join("plan.json");
+    let plan: serde_json::Value = std::fs::read(&plan_path)
+        .map_err(anyhow::Error::from)
+        .and_then(|b| Ok(serde_json::from_slice(&b)?))
+        .with_context(|| format!("cannot read {}: run --step plan first", plan_path.display()))?;
+    let n = plan["tiles"]
+        .as_array()
+        .map(Vec::len)
+        .with_context(|| format!("{} lists no tiles", plan_path.display()))?;
+    let read_tile = |k: usize| -> Result<cdp_pyramid::tiled::TilePyramid> {
+        let path = tile_part(dir, k);
+        let tile: Option<cdp_pyramid::tiled::TilePyramid> = read_step_part(&path, Step::Tile(k))?;
+        tile.with_context(|| {
+            format!(
+                "{} holds no tile: run --step tile:{k} again",
+                path.display()
+            )
+        })
+    };
+    let (coarse, tiles) = rayon::join(
+        || read_step_part::<cdp_pyramid::tiled::CoarsePart>(&coarse_part(dir), Step::Coarse),
+        || (0..n).into_par_iter().map(read_tile).collect::<Vec<_>>(),
+    );
+    let coarse = coarse?;
+    // No tile is built when the coarse levels are all the levels.
+    let tiles = if coarse.complete() {
+        Vec::new()
+    } else {
+        tiles.into_iter().collect::<Result<_>>()?
+    };
+    Ok(MergeParts { coarse, tiles })
+}
+
+/// The merge step: the `parts` read from `dir` merged into the pyramid of `build`.
 fn merge_parts(
     build: cdp_pyramid::tiled::TiledBuild,
+    parts: MergeParts,
     dir: &Path,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<cdp_pyramid::Pyramid> {
     let path = coarse_part(dir);
     let coarse = build
-        .coarse_from_part(read_step_part(&path, Step::Coarse)?)
+        .coarse_from_part(parts.coarse)
         .with_context(|| another_plan(&path))?;
-    let mut tiles = Vec::new();
     if !build.complete(&coarse) {
-        for k in 0..build.tiles().len() {
-            let path = tile_part(dir, k);
-            let tile: Option<cdp_pyramid::tiled::TilePyramid> =
-                read_step_part(&path, Step::Tile(k))?;
-            let tile = tile.with_context(|| {
-                format!(
-                    "{} holds no tile: run --step tile:{k} again",
-                    path.display()
-                )
-            })?;
+        if parts.tiles.len() != build.tiles().len() {
+            bail!(another_plan(&dir.join("plan.json")));
+        }
+        for (k, tile) in parts.tiles.iter().enumerate() {
             if tile.key() != build.key() {
-                bail!(another_plan(&path));
+                bail!(another_plan(&tile_part(dir, k)));
             }
-            tiles.push(tile);
         }
     }
-    Ok(build.merge(coarse, tiles, progress)?)
+    Ok(build.merge(coarse, parts.tiles, progress)?)
 }
 
 /// `--breakline-z` values.
@@ -555,6 +592,24 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
 
+    // CDP_PROFILE: the phases on stderr, as the builder prints its own.
+    let profile = std::env::var_os("CDP_PROFILE").is_some();
+    // The merge step's parts, read on the build's threads while this one reads the input.
+    let merge_parts_read = match (a.step, &a.parts) {
+        (Some(Step::Merge), Some(dir)) => {
+            let dir = dir.clone();
+            Some(std::thread::spawn(move || {
+                let t = Instant::now();
+                let parts = read_merge_parts(&dir);
+                if profile {
+                    eprintln!("merge: parts read {:?}", t.elapsed());
+                }
+                parts
+            }))
+        }
+        _ => None,
+    };
+
     // Read.
     let t0 = Instant::now();
     let ropts = ReadOptions {
@@ -574,6 +629,9 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     read_bar.finish_and_clear();
     let mut cloud = cloud?;
     let t_read = t0.elapsed();
+    if profile {
+        eprintln!("read {t_read:?}");
+    }
     if !a.quiet {
         let _ = mp.println(format!(
             "read {} points from {} ({}) in {}",
@@ -696,15 +754,27 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         let r: Result<cdp_pyramid::Pyramid> = match (a.tile_size, a.step, &a.parts) {
             (Some(n), Some(step), Some(dir)) => {
                 let tiling = cdp_pyramid::Tiling::new(n, threads);
+                let t = Instant::now();
                 let build = cdp_pyramid::tiled::TiledBuild::new(points, &opts, tiling, &mut |p| {
                     bars.report(p)
                 })?;
+                if profile {
+                    eprintln!("tiled: prepare and plan {:?}", t.elapsed());
+                }
                 if step != Step::Merge {
                     run_step(step, &build, dir, (&out, a.force), &mut |p| bars.report(p))?;
                     bars.finish();
                     return Ok(ExitCode::SUCCESS);
                 }
-                merge_parts(build, dir, &mut |p| bars.report(p))
+                let t = Instant::now();
+                let parts = merge_parts_read
+                    .expect("the merge step's parts are being read")
+                    .join()
+                    .map_err(|_| anyhow::anyhow!("the thread reading the parts failed"))??;
+                if profile {
+                    eprintln!("merge: waited for the parts {:?}", t.elapsed());
+                }
+                merge_parts(build, parts, dir, &mut |p| bars.report(p))
             }
             (None, _, _) => Ok(cdp_pyramid::build_owned(points, &opts, &mut |p| {
                 bars.report(p)

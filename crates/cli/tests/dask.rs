@@ -265,6 +265,45 @@ fn a_tiled_build_on_a_dask_local_cluster_gives_the_file_of_cdp_build() {
     assert!(!failing.exists());
 }
 
+/// The tile tasks are submitted largest first (their points in plan.json), each with its
+/// size as its priority: on one worker the tile steps run in that order (ties by tile number),
+/// which is not the plan's, and the pyramid is still the file of `cdp build`.
+#[test]
+fn the_tiles_run_largest_first() {
+    let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
+    let (plan_path, direct) = planned(dir.path());
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&plan_path).unwrap()).unwrap();
+    let points: Vec<u64> = plan["tiles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["points"].as_u64().unwrap())
+        .collect();
+    let mut largest_first: Vec<usize> = (0..points.len()).collect();
+    largest_first.sort_by_key(|&k| std::cmp::Reverse(points[k]));
+    assert_ne!(
+        largest_first,
+        (0..points.len()).collect::<Vec<_>>(),
+        "the plan's own order is not largest first: {points:?}"
+    );
+    let hook = Hook {
+        dir: &dir.path().join("hook"),
+        step: "",
+        action: "",
+    };
+    let merged = dir.path().join("dask.cdp");
+    let (out, err) = finish(spawn_driver(&plan_path, &merged, "1", Some(&hook), &[]));
+    assert!(out.status.success(), "{err}");
+    let ran: Vec<usize> = hook
+        .log()
+        .iter()
+        .filter_map(|(step, _)| step.strip_prefix("tile:")?.parse().ok())
+        .collect();
+    assert_eq!(ran, largest_first, "tiles' points {points:?}");
+    assert_same_levels(&merged, &direct, 6);
+}
+
 /// Every step writes a temporary file of its own and renames it: a step run again rewrites
 /// its part with the same bytes, two attempts at once both succeed with a whole part, and
 /// what a killed attempt left behind (its temporary file) changes nothing.

@@ -147,4 +147,12 @@ fn the_steps_of_a_tiled_build_run_apart_give_the_same_file() {
         "{err}"
     );
     assert!(!other.exists());
+    // A tile's part missing (the merge reads them all at once): the merge names it.
+    std::fs::remove_file(parts.join("tile-5.part")).unwrap();
+    let err = fails(&step_with("merge", &["-o", s(&other)]), 1);
+    assert!(
+        err.contains("tile-5.part does not exist: run --step tile:5 first"),
+        "{err}"
+    );
+    assert!(!other.exists());
 }

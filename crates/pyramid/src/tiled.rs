@@ -70,33 +70,31 @@ pub struct Tile {
 pub fn plan(points: &[[f64; 3]], tile_points: usize) -> Vec<Tile> {
     let all: Vec<u32> = (0..points.len() as u32).collect();
     let inf = f64::INFINITY;
-    let mut tiles = Vec::new();
-    split(
-        points,
-        [-inf, -inf, inf, inf],
-        all,
-        tile_points.max(3),
-        &mut tiles,
-    );
-    tiles
+    split(points, [-inf, -inf, inf, inf], all, tile_points.max(3))
 }
 
-fn split(points: &[[f64; 3]], rect: [f64; 4], ids: Vec<u32>, max: usize, out: &mut Vec<Tile>) {
+/// The tiles of the part `rect` holding the points `ids`, lower side first; the two sides of
+/// a cut are divided at once on the rayon pool (the tiles are the same on any threads).
+fn split(points: &[[f64; 3]], rect: [f64; 4], ids: Vec<u32>, max: usize) -> Vec<Tile> {
     if ids.len() > max {
         let b = bounds_of_ids(points, &ids);
         let x_first = b[2] - b[0] >= b[3] - b[1];
         for axis in if x_first { [0, 1] } else { [1, 0] } {
             if let Some((s, low, high)) = cut(points, &ids, axis) {
+                drop(ids);
                 let (mut r_low, mut r_high) = (rect, rect);
                 r_low[axis + 2] = s;
                 r_high[axis] = s;
-                split(points, r_low, low, max, out);
-                split(points, r_high, high, max, out);
-                return;
+                let (mut tiles, high) = rayon::join(
+                    || split(points, r_low, low, max),
+                    || split(points, r_high, high, max),
+                );
+                tiles.extend(high);
+                return tiles;
             }
         }
     }
-    out.push(Tile { rect, points: ids });
+    vec![Tile { rect, points: ids }]
 }
 
 /// The cut of `ids` across `axis` at the median: the value `s` and the points below it and
