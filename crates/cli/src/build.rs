@@ -594,9 +594,10 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
 
     // CDP_PROFILE: the phases on stderr, as the builder prints its own.
     let profile = std::env::var_os("CDP_PROFILE").is_some();
-    // The merge step's parts, read on the build's threads while this one reads the input.
+    // The merge step's parts, read on the build's threads while this one reads the input
+    // (on one thread: after it, so that one thread is one core).
     let merge_parts_read = match (a.step, &a.parts) {
-        (Some(Step::Merge), Some(dir)) => {
+        (Some(Step::Merge), Some(dir)) if threads > 1 => {
             let dir = dir.clone();
             Some(std::thread::spawn(move || {
                 let t = Instant::now();
@@ -767,10 +768,12 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
                     return Ok(ExitCode::SUCCESS);
                 }
                 let t = Instant::now();
-                let parts = merge_parts_read
-                    .expect("the merge step's parts are being read")
-                    .join()
-                    .map_err(|_| anyhow::anyhow!("the thread reading the parts failed"))??;
+                let parts = match merge_parts_read {
+                    Some(reading) => reading
+                        .join()
+                        .map_err(|_| anyhow::anyhow!("the thread reading the parts failed"))??,
+                    None => read_merge_parts(dir)?,
+                };
                 if profile {
                     eprintln!("merge: waited for the parts {:?}", t.elapsed());
                 }

@@ -76,12 +76,12 @@ struct Hooked {
     hook_dir: PathBuf,
     direct: PathBuf,
     merged: PathBuf,
-    step: &'static str,
+    step: String,
     action: &'static str,
 }
 
 impl Hooked {
-    fn new(step: &'static str, action: &'static str) -> Hooked {
+    fn new(step: &str, action: &'static str) -> Hooked {
         let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
         let (_, direct) = planned(dir.path());
         let merged = dir.path().join("dask.cdp");
@@ -90,7 +90,7 @@ impl Hooked {
             dir,
             direct,
             merged,
-            step,
+            step: step.to_owned(),
             action,
         }
     }
@@ -98,7 +98,7 @@ impl Hooked {
     fn hook(&self) -> Hook<'_> {
         Hook {
             dir: self.hook_dir.as_path(),
-            step: self.step,
+            step: &self.step,
             action: self.action,
         }
     }
@@ -265,6 +265,22 @@ fn a_tiled_build_on_a_dask_local_cluster_gives_the_file_of_cdp_build() {
     assert!(!failing.exists());
 }
 
+/// The tiles of the plan `plan` (plan.json) by their points, most first (ties by tile
+/// number), and their points.
+fn largest_first(plan: &Path) -> (Vec<usize>, Vec<u64>) {
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(plan).unwrap()).unwrap();
+    let points: Vec<u64> = plan["tiles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["points"].as_u64().unwrap())
+        .collect();
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    order.sort_by_key(|&k| std::cmp::Reverse(points[k]));
+    (order, points)
+}
+
 /// The tile tasks are submitted largest first (their points in plan.json), each with its
 /// size as its priority: on one worker the tile steps run in that order (ties by tile number),
 /// which is not the plan's, and the pyramid is still the file of `cdp build`.
@@ -272,16 +288,7 @@ fn a_tiled_build_on_a_dask_local_cluster_gives_the_file_of_cdp_build() {
 fn the_tiles_run_largest_first() {
     let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let (plan_path, direct) = planned(dir.path());
-    let plan: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&plan_path).unwrap()).unwrap();
-    let points: Vec<u64> = plan["tiles"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|t| t["points"].as_u64().unwrap())
-        .collect();
-    let mut largest_first: Vec<usize> = (0..points.len()).collect();
-    largest_first.sort_by_key(|&k| std::cmp::Reverse(points[k]));
+    let (largest_first, points) = largest_first(&plan_path);
     assert_ne!(
         largest_first,
         (0..points.len()).collect::<Vec<_>>(),
@@ -378,29 +385,32 @@ fn a_merge_run_again_after_it_published_succeeds() {
     assert_same_levels(&build.merged, &build.direct, 6);
 }
 
-/// A worker process killed (SIGKILL) while it runs tile 5: the task is held running by the
-/// hook until the test has killed the worker that runs it, so the kill always lands inside
-/// the task. Dask (its nanny and allowed-failures) runs the tile again on another worker
+/// A worker process killed (SIGKILL) while it runs a tile (the largest, which runs first):
+/// the task is held running by the hook until the test has killed the worker that runs it,
+/// so the kill always lands inside the task. Dask (its nanny and allowed-failures) runs the tile again on another worker
 /// while the killed worker's cdp still finishes writing the same part; the pyramid is the
 /// file of `cdp build`.
 #[test]
 fn a_worker_killed_while_it_runs_a_tile_changes_nothing() {
-    let build = Hooked::new("tile:5", "hold");
+    let mut build = Hooked::new("", "hold");
+    let k = largest_first(&build.dir.path().join("parts/plan.json")).0[0];
+    build.step = format!("tile:{k}");
+    let (step, task) = (build.step.clone(), format!("tile-{k}"));
     let hook = build.hook();
     let child = build.spawn();
     wait_for(&hook.dir.join("worker"));
     let victim = std::fs::read_to_string(hook.dir.join("worker")).unwrap();
     let victim: u32 = victim.trim().parse().unwrap();
-    // The pid is a worker of this build: it ran tile 5 according to the log.
-    assert_eq!(hook.runs("tile:5"), [victim]);
+    // The pid is a worker of this build: it ran the tile according to the log.
+    assert_eq!(hook.runs(&step), [victim]);
     ok(&Command::new("kill")
         .args(["-9", &victim.to_string()])
         .output()
         .unwrap());
     let (out, err) = finish(child);
     assert!(out.status.success(), "{err}");
-    let runs = hook.runs("tile:5");
-    assert_eq!(runs.len(), 2, "tile 5 ran twice: {runs:?}\n{err}");
+    let runs = hook.runs(&step);
+    assert_eq!(runs.len(), 2, "{step} ran twice: {runs:?}\n{err}");
     assert_eq!(runs[0], victim);
     assert_ne!(runs[1], victim, "again on a worker that lives");
     // Every other step ran once, or twice if the killed worker held its result in the
@@ -417,7 +427,10 @@ fn a_worker_killed_while_it_runs_a_tile_changes_nothing() {
             "{step}: {log:?}"
         );
     }
-    assert!(err.contains("running tile-5 (worker pid"), "{err}");
+    assert!(
+        err.contains(&format!("running {task} (worker pid")),
+        "{err}"
+    );
     assert!(err.contains("[18/18] merge done"), "{err}");
     ok(&cdp(&["validate", s(&build.merged)]));
     assert_same_levels(&build.merged, &build.direct, 6);
