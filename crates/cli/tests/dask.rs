@@ -403,6 +403,7 @@ fn a_worker_killed_while_it_runs_a_tile_changes_nothing() {
     let victim: u32 = victim.trim().parse().unwrap();
     // The pid is a worker of this build: it ran the tile according to the log.
     assert_eq!(hook.runs(&step), [victim]);
+    let before_kill: Vec<u32> = hook.log().into_iter().map(|(_, pid)| pid).collect();
     ok(&Command::new("kill")
         .args(["-9", &victim.to_string()])
         .output()
@@ -413,8 +414,11 @@ fn a_worker_killed_while_it_runs_a_tile_changes_nothing() {
     assert_eq!(runs.len(), 2, "{step} ran twice: {runs:?}\n{err}");
     assert_eq!(runs[0], victim);
     assert_ne!(runs[1], victim, "again on a worker that lives");
-    // Every other step ran once, or twice if the killed worker held its result in the
-    // instant it was killed (the driver releases each result once it has it).
+    // Every other step ran once, or twice if its first run was on the killed worker (which
+    // may have held its result in the instant it was killed: the driver releases each result
+    // once it has it) or on a worker that joined after the kill (the nanny's new process,
+    // from which Dask has been seen to move a task it had started; the tasks are
+    // idempotent, so a second run changes nothing).
     let log = hook.log();
     for step in ["coarse", "merge"]
         .map(String::from)
@@ -422,8 +426,9 @@ fn a_worker_killed_while_it_runs_a_tile_changes_nothing() {
         .chain((0..16).map(|k| format!("tile:{k}")))
     {
         let runs = hook.runs(&step);
+        let first_on_lost_or_new = |pid: u32| pid == victim || !before_kill.contains(&pid);
         assert!(
-            runs.len() == 1 || (runs.len() == 2 && runs[0] == victim),
+            runs.len() == 1 || (runs.len() == 2 && first_on_lost_or_new(runs[0])),
             "{step}: {log:?}"
         );
     }
