@@ -1522,10 +1522,14 @@ impl Merger {
                 opening.push((k, r));
             }
         }
+        let mut born_in_tiles: Vec<u32> = Vec::new();
         for (k, r) in opening {
             let v = self.tiles[k as usize].tris[r as usize];
             let rec = self.open(v, l, &mut ending);
             self.tiles[k as usize].merged[r as usize] = rec;
+            if self.records[rec as usize].first_level == l {
+                born_in_tiles.push(rec);
+            }
         }
         // The region's triangles.
         let mut region_now: HashMap<[u32; 3], u32> = HashMap::default();
@@ -1545,16 +1549,24 @@ impl Merger {
         let mut replaced: Vec<(u32, Option<(u32, u32)>)> = ending.into_values().collect();
         replaced.sort_unstable();
         if l > 0 {
-            self.link(l, &born_in_region, &replaced);
+            self.link(l, &born_in_region, &born_in_tiles, &replaced);
         }
     }
 
     /// Ends the `replaced` records at `l - 1` and links each to the records born at `l` that
     /// overlap it: the tile's links when every tile child is kept and born, exact overlap
-    /// tests otherwise — against the region's records born at `l` (`born_in_region`) and the
-    /// kept tile triangles born at `l`, found from each parent in its tiles' grids (so the
-    /// many tile triangles away from the records replaced cost nothing).
-    fn link(&mut self, l: u32, born_in_region: &[u32], replaced: &[(u32, Option<(u32, u32)>)]) {
+    /// tests otherwise: the records born in the region (`born_in_region`) against a grid of
+    /// the parents, and those of kept tile triangles (`born_in_tiles`) too when the parents are
+    /// many (the first merged level replaces the whole last coarse level), else found from each
+    /// parent in its tiles' grids (so the many tile triangles away from the records replaced
+    /// cost nothing). Either way the same links.
+    fn link(
+        &mut self,
+        l: u32,
+        born_in_region: &[u32],
+        born_in_tiles: &[u32],
+        replaced: &[(u32, Option<(u32, u32)>)],
+    ) {
         // The replaced records the tiles' links do not settle.
         let mut unsettled: Vec<u32> = Vec::new();
         for &(rec, from_tile) in replaced {
@@ -1588,7 +1600,13 @@ impl Merger {
         let boxes: Vec<[f64; 4]> = unsettled.iter().map(|&rec| bbox(corners(rec))).collect();
         let parents = box_grid(&boxes);
         let (unsettled, boxes) = (&unsettled, &boxes);
-        let in_region: Vec<Link> = born_in_region
+        let from_parents = unsettled.len() * 16 < born_in_tiles.len();
+        let against_parents = if from_parents {
+            born_in_region.to_vec()
+        } else {
+            [born_in_region, born_in_tiles].concat()
+        };
+        let in_region: Vec<Link> = against_parents
             .par_iter()
             .flat_map_iter(|&child| {
                 let c = corners(child);
@@ -1607,7 +1625,8 @@ impl Merger {
             .collect();
         // The kept tile triangles born at l, from each unsettled parent: a tile triangle lies
         // in its tile's closed rectangle, and its box meets the parent's if they overlap.
-        let in_tiles: Vec<Link> = unsettled
+        let looking = if from_parents { unsettled.len() } else { 0 };
+        let in_tiles: Vec<Link> = unsettled[..looking]
             .par_iter()
             .zip(boxes)
             .flat_map_iter(|(&parent, &b)| {
