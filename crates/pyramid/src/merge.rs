@@ -67,6 +67,9 @@ use cdp_cdt::predicates::{orient, Orientation};
 /// No point, no level, no record.
 const NONE: u32 = u32::MAX;
 
+/// The seam region's data points are measured on the rayon pool in chunks of this many.
+const CHUNK: usize = 1024;
+
 /// The pyramid of one tile of a tiled build, over the tile's own points (the output of
 /// [`crate::tiled::TiledBuild::tile`], the input of its merge; serializable, to go through a
 /// file).
@@ -464,6 +467,18 @@ struct Round {
     split: Vec<(u32, u32)>,
 }
 
+/// What one round of a level hands the next (the list of dropped tile triangles only grows
+/// within a level, and so does the list of the region's data points, in its order): the data
+/// points found in each dropped tile triangle so far, and per data point of the region the
+/// region triangle (its vertices, canonical) it was strictly inside, if it was. A point still
+/// strictly inside a triangle of the same vertices is there in the next round's mesh too, and
+/// needs no walk.
+#[derive(Default)]
+struct Known {
+    found: Vec<Vec<u32>>,
+    within: Vec<[u32; 3]>,
+}
+
 impl Merger {
     /// The merge of the tiles `src`, from the `coarse` levels of all the data on (their
     /// vertices `coarse_vertices`); `grid`: the build's grid, if any.
@@ -724,8 +739,9 @@ impl Merger {
         seam: &Seam,
     ) -> Result<Round, BuildError> {
         let profile = Profile::from_env();
+        let mut known = Known::default();
         let round = loop {
-            let round = self.round(l, eps, dropped)?;
+            let round = self.round(l, eps, dropped, &mut known)?;
             profile.note(|| {
                 format!(
                     "  round: {} tile triangles dropped, region {} vertices, {} points measured, {} over ε",
@@ -1145,7 +1161,13 @@ impl Merger {
 
     /// One round of level `l`: triangulate the seam region (the `dropped` tile triangles and
     /// the gaps), measure its data points.
-    fn round(&mut self, l: u32, eps: f64, dropped: &[(u32, u32)]) -> Result<Round, BuildError> {
+    fn round(
+        &mut self,
+        l: u32,
+        eps: f64,
+        dropped: &[(u32, u32)],
+        known: &mut Known,
+    ) -> Result<Round, BuildError> {
         // The region: its boundary (edges of kept triangles, kept side on the left) and its
         // vertices: the boundary's, and the vertices taken at coarser levels or by repairs
         // inside it. A tile vertex only in triangles not kept is not taken: the seam repair
@@ -1300,10 +1322,12 @@ impl Merger {
             }
         }
         // The data points of the region (in the closed tile triangles not kept), each once,
-        // with the dropped triangle it was found in; then measured on the rayon pool (in
-        // fixed chunks: a point on an edge of the region's mesh belongs to the edge's
-        // triangle of lower id, so the walk's hint changes nothing).
-        let found: Vec<Vec<u32>> = dropped
+        // with the dropped triangle it was found in (those of the triangles dropped in a
+        // round before as found then); then measured on the rayon pool (in fixed chunks: a
+        // point on an edge of the region's mesh belongs to the edge's triangle of lower id,
+        // so the walk's hint changes nothing; a point strictly inside a triangle of the
+        // round before whose vertices make a triangle of this mesh is in it, without a walk).
+        let new_found: Vec<Vec<u32>> = dropped[known.found.len()..]
             .par_iter()
             .map(|&(k, t)| {
                 let c = self.corners(self.tiles[k as usize].tris[t as usize]);
@@ -1313,24 +1337,34 @@ impl Merger {
                     .collect()
             })
             .collect();
+        known.found.extend(new_found);
         self.unmark();
         let mut inside: Vec<(u32, u32)> = Vec::new();
-        for (j, ps) in found.iter().enumerate() {
+        for (j, ps) in known.found.iter().enumerate() {
             for &p in ps {
                 if self.marks.mark(p) {
                     inside.push((p, j as u32));
                 }
             }
         }
-        drop(found);
+        let by_vertices: HashMap<[u32; 3], TriangleId> = if known.within.is_empty() {
+            HashMap::default()
+        } else {
+            cdt.triangles()
+                .map(|(t, v)| (canonical(v.map(|w| global[w.index()])), t))
+                .collect()
+        };
+        let within = &known.within;
         let this = &*self;
-        let errors: Vec<(f64, f64, Option<TriangleId>)> = inside
-            .par_chunks(1024)
-            .map(|chunk| {
+        let errors: Vec<(f64, f64, Option<TriangleId>, [u32; 3])> = inside
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(c, chunk)| {
                 let mut hint: Option<TriangleId> = None;
                 chunk
                     .iter()
-                    .map(|&(p, j)| {
+                    .enumerate()
+                    .map(|(i, &(p, j))| {
                         let (k, t) = dropped[j as usize];
                         let q = this.points.xy(p);
                         let in_tile = if this.tile_first.get(p) <= l {
@@ -1340,27 +1374,32 @@ impl Merger {
                             (this.points.z(p) - interpolate(cz, q)).abs()
                         };
                         if this.first.get(p) <= l {
-                            return Ok((0.0, in_tile, None));
+                            return Ok((0.0, in_tile, None, [NONE; 3]));
                         }
-                        let lt = match cdt.locate(q, hint) {
-                            Location::InTriangle(lt) => lt,
-                            Location::OnEdge(e) => {
-                                let t = e.triangle();
-                                match cdt.neighbor(t, e.0 as usize % 3) {
-                                    Some(u) if u.0 < t.0 => u,
-                                    _ => t,
+                        let before = within.get(c * CHUNK + i).and_then(|v| by_vertices.get(v));
+                        let (lt, strictly) = match before {
+                            Some(&lt) => (lt, true),
+                            None => match cdt.locate(q, hint) {
+                                Location::InTriangle(lt) => (lt, true),
+                                Location::OnEdge(e) => {
+                                    let t = e.triangle();
+                                    match cdt.neighbor(t, e.0 as usize % 3) {
+                                        Some(u) if u.0 < t.0 => (u, false),
+                                        _ => (t, false),
+                                    }
                                 }
-                            }
-                            other => {
-                                return Err(BuildError::Degenerate(format!(
-                                    "data point {p} of a seam region of level {l} is not in its mesh ({other:?})"
-                                )))
-                            }
+                                other => {
+                                    return Err(BuildError::Degenerate(format!(
+                                        "data point {p} of a seam region of level {l} is not in its mesh ({other:?})"
+                                    )))
+                                }
+                            },
                         };
                         hint = Some(lt);
                         let lv = cdt.triangle(lt).map(|w| global[w.index()]);
                         let e = (this.points.z(p) - interpolate(this.with_z(lv), q)).abs();
-                        Ok((e, in_tile, Some(lt)))
+                        let v = if strictly { canonical(lv) } else { [NONE; 3] };
+                        Ok((e, in_tile, Some(lt), v))
                     })
                     .collect::<Result<Vec<_>, BuildError>>()
             })
@@ -1370,7 +1409,8 @@ impl Merger {
             .collect();
         let mut measured: Vec<(f64, f64)> = Vec::with_capacity(errors.len());
         let mut worst: HashMap<usize, (f64, u32)> = HashMap::default();
-        for (&(p, _), &(e, in_tile, lt)) in inside.iter().zip(&errors) {
+        known.within = errors.iter().map(|&(_, _, _, v)| v).collect();
+        for (&(p, _), &(e, in_tile, lt, _)) in inside.iter().zip(&errors) {
             measured.push((e, in_tile));
             // Breakline vertices are held to their line (or river) tolerance.
             let e = e * self.weights.of(p);
