@@ -41,6 +41,7 @@ use crate::geom::convex_hull;
 use crate::levels::{LevelError, LevelSpec};
 use crate::model::{self, Bounds, LevelInfo, Meta, Point3, Pyramid, Segment};
 use crate::order::into_storage_order;
+use crate::points::Points;
 use constraints::Constraints;
 use profile::Profile;
 pub use raster::GridLayout;
@@ -206,13 +207,13 @@ pub fn build_owned(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
     let (points, segments) = prepared(points, opts, progress)?;
-    build_prepared(points.into(), segments, opts, progress)
+    build_prepared(Cow::Owned(points.into()), segments, opts, progress)
 }
 
 /// [`build_owned`] of points and segments [`prepared`] already (borrowed points are not
 /// copied).
 pub(crate) fn build_prepared(
-    points: Cow<'_, [[f64; 3]]>,
+    points: Cow<'_, Points>,
     segments: Vec<Segment>,
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
@@ -333,7 +334,7 @@ pub(crate) struct Part<'a> {
 /// Its points and segments are prepared already ([`prepared`]). Points given by value are
 /// dropped as soon as the triangulation holds its own copy; borrowed ones are not copied.
 pub(crate) fn build_part(
-    points: Cow<'_, [[f64; 3]]>,
+    points: Cow<'_, Points>,
     segments: Vec<Segment>,
     opts: &BuildOptions,
     part: &Part,
@@ -343,7 +344,7 @@ pub(crate) fn build_part(
 
 /// The weights of a build's points (see [`ErrorWeights`]).
 pub(crate) fn error_weights(
-    points: &[[f64; 3]],
+    points: &Points,
     segments: &[Segment],
     eps: &[f64],
     opts: &BuildOptions,
@@ -351,7 +352,7 @@ pub(crate) fn error_weights(
     ErrorWeights::new(
         points.len(),
         segments,
-        &|p| points[p as usize][2],
+        &|p| points.z(p),
         opts.line_tolerance,
         opts.river_tolerance,
         eps,
@@ -359,7 +360,7 @@ pub(crate) fn error_weights(
 }
 
 fn run(
-    points: Cow<'_, [[f64; 3]]>,
+    points: Cow<'_, Points>,
     segments: Vec<Segment>,
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
@@ -384,7 +385,7 @@ fn run(
         .filter(|&v| seen.insert(v))
         .collect();
     let outline = (!rings.is_empty()).then(|| {
-        let xy = |v: u32| Point::new(points[v as usize][0], points[v as usize][1]);
+        let xy = |v: u32| points.xy(v);
         let mut o = Outline::new(&rings, &xy, &flat_vertices);
         // Before the first level is refined its outline has no tolerance: the fewest
         // vertices that keep the rule (exact without generalization, or for one level).
@@ -459,7 +460,7 @@ fn run(
     Ok((pyramid, figures))
 }
 
-pub(crate) fn bounds_of(points: &[[f64; 3]]) -> Bounds {
+pub(crate) fn bounds_of(points: &Points) -> Bounds {
     let mut b = Bounds {
         min_x: f64::INFINITY,
         min_y: f64::INFINITY,
@@ -468,7 +469,7 @@ pub(crate) fn bounds_of(points: &[[f64; 3]]) -> Bounds {
         max_y: f64::NEG_INFINITY,
         max_z: f64::NEG_INFINITY,
     };
-    for p in points {
+    for p in points.iter() {
         b.min_x = b.min_x.min(p[0]);
         b.min_y = b.min_y.min(p[1]);
         b.min_z = b.min_z.min(p[2]);
@@ -516,7 +517,7 @@ impl Builder {
     /// raster scan), and the segments of L between those vertices and the outline's edges.
     #[allow(clippy::too_many_arguments)]
     fn new(
-        points: &[[f64; 3]],
+        points: &Points,
         segments: Vec<Segment>,
         weights: ErrorWeights,
         eps: &[f64],
@@ -543,7 +544,7 @@ impl Builder {
             edges = come;
         }
         let first = &first;
-        let z: Vec<f64> = points.iter().map(|p| p[2]).collect();
+        let z: Vec<f64> = (0..points.len() as u32).map(|p| points.z(p)).collect();
         let raster = opts.grid.and_then(|g| Raster::new(g, points));
         let n = points.len();
         let hull_ids: Vec<VertexId> = hull.iter().map(|&i| VertexId(i)).collect();

@@ -14,6 +14,7 @@ pub mod levels;
 mod merge;
 pub mod model;
 pub mod order;
+mod points;
 pub mod query;
 pub mod tiled;
 

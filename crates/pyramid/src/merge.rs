@@ -60,8 +60,9 @@ use crate::geom::{
 };
 use crate::grid::{CellGrid, Layout, PointCells};
 use crate::model::{
-    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Point3, Pyramid, Segment, Triangle,
+    Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Pyramid, Segment, Triangle,
 };
+use crate::points::Points;
 use cdp_cdt::predicates::{orient, Orientation};
 
 /// No point, no level, no record.
@@ -141,7 +142,7 @@ impl TilePyramid {
 /// valid tiles).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn merge(
-    points: Vec<[f64; 3]>,
+    points: Points,
     segments: Vec<Segment>,
     weights: ErrorWeights,
     tiles: Vec<TilePyramid>,
@@ -182,7 +183,7 @@ pub(crate) fn merge(
     // What the pyramid takes of the merger; the rest of it, the tiles and the coarse levels
     // go before its points are made.
     let (points, first) = (
-        std::mem::take(&mut m.points.0),
+        std::mem::replace(&mut m.points, Points::List(Vec::new())),
         std::mem::take(&mut m.first),
     );
     let mut triangles = std::mem::take(&mut m.records);
@@ -205,11 +206,7 @@ pub(crate) fn merge(
     drop((coarse.triangles, coarse.links, coarse.edges));
     let point_first_level = first.to_options();
     drop(first);
-    // The same size as the points: collected in place.
-    let points = points
-        .into_iter()
-        .map(|[x, y, z]| Point3 { x, y, z })
-        .collect();
+    let points = points.into_point3s();
     Ok(Pyramid {
         levels,
         bounds: bounds_of_data,
@@ -361,21 +358,6 @@ fn hull_boundary(ids: &[u32], xy: &Points) -> Vec<u32> {
     out
 }
 
-/// The data points `[x, y, z]` as the merge was given them (their positions are not
-/// copied out: the merge holds one copy of the data, and the pyramid takes it over).
-struct Points(Vec<[f64; 3]>);
-
-impl Points {
-    fn xy(&self, p: u32) -> Point {
-        let q = self.0[p as usize];
-        Point::new(q[0], q[1])
-    }
-
-    fn z(&self, p: u32) -> f64 {
-        self.0[p as usize][2]
-    }
-}
-
 /// Records alive at the level before that a level may end, by their vertices: the record,
 /// and its tile and tile record when its tile ended it.
 type Ending = HashMap<[u32; 3], (u32, Option<(u32, u32)>)>;
@@ -468,7 +450,7 @@ impl Merger {
     /// The merge of the tiles `src`, from the `coarse` levels of all the data on (their
     /// vertices `coarse_vertices`); `grid`: the build's grid, if any.
     fn new(
-        points: Vec<[f64; 3]>,
+        points: Points,
         segments: Vec<Segment>,
         weights: ErrorWeights,
         src: Vec<TilePyramid>,
@@ -477,7 +459,7 @@ impl Merger {
         grid: Option<GridLayout>,
     ) -> Self {
         let n = points.len();
-        let xy = Points(points);
+        let xy = points;
         let levels = src.first().map_or(0, |t| t.pyramid.levels.len());
         let tiles: Vec<Tile> = src
             .into_par_iter()
@@ -1420,7 +1402,7 @@ impl Merger {
 
     /// Level `l`'s figures: the tiles' less their dropped triangles, plus the region's.
     fn figures(&self, l: u32, eps: f64, dropped: usize, round: &Round) -> LevelInfo {
-        let n = self.points.0.len().max(1) as f64;
+        let n = self.points.len().max(1) as f64;
         let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
         let mut triangles = 0u64;
         for tile in &self.tiles {
@@ -1673,12 +1655,12 @@ fn boxes_meet(a: [f64; 4], b: [f64; 4]) -> bool {
 /// `grid`, if they are its first points, are found by the grid itself.
 fn point_grid(xy: &Points, grid: Option<GridLayout>) -> PointCells {
     let layout = Layout::by_count(
-        bounds(xy.0.iter().map(|q| [q[0], q[1], q[0], q[1]])),
-        (xy.0.len() / 2).max(1) as f64,
+        bounds(xy.iter().map(|q| [q[0], q[1], q[0], q[1]])),
+        (xy.len() / 2).max(1) as f64,
         4096,
         f64::MIN_POSITIVE,
     );
-    PointCells::new(layout, xy.0.len(), grid.map(|g| (g.cols, g.rows)), |i| {
+    PointCells::new(layout, xy.len(), grid.map(|g| (g.cols, g.rows)), |i| {
         xy.xy(i as u32)
     })
 }

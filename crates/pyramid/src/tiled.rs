@@ -7,6 +7,8 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 
+use std::borrow::Cow;
+
 use cdp_cdt::Point;
 
 use crate::build::profile::Profile;
@@ -21,6 +23,7 @@ pub use crate::merge::TilePyramid;
 use crate::model::LevelInfo;
 use crate::model::{Pyramid, Segment};
 use crate::order::into_storage_order;
+use crate::points::Points;
 use cdp_cdt::predicates::{orient, Orientation};
 
 /// The coarse levels of a tiled build are built for all the data at once while they have
@@ -68,14 +71,29 @@ pub struct Tile {
 /// not made when one side would hold no points or points on one line (it could not be
 /// triangulated). Tiles come in the order of a depth-first walk, lower side first.
 pub fn plan(points: &[[f64; 3]], tile_points: usize) -> Vec<Tile> {
+    plan_of(&Points::List(points.to_vec()), tile_points)
+}
+
+/// [`plan`] of the data points `points`.
+fn plan_of(points: &Points, tile_points: usize) -> Vec<Tile> {
     let all: Vec<u32> = (0..points.len() as u32).collect();
     let inf = f64::INFINITY;
     split(points, [-inf, -inf, inf, inf], all, tile_points.max(3))
 }
 
+/// Coordinate `axis` (0: x, 1: y) of point `p`.
+fn coord(points: &Points, p: u32, axis: usize) -> f64 {
+    let q = points.xy(p);
+    if axis == 0 {
+        q.x
+    } else {
+        q.y
+    }
+}
+
 /// The tiles of the part `rect` holding the points `ids`, lower side first; the two sides of
 /// a cut are divided at once on the rayon pool (the tiles are the same on any threads).
-fn split(points: &[[f64; 3]], rect: [f64; 4], ids: Vec<u32>, max: usize) -> Vec<Tile> {
+fn split(points: &Points, rect: [f64; 4], ids: Vec<u32>, max: usize) -> Vec<Tile> {
     if ids.len() > max {
         let b = bounds_of_ids(points, &ids);
         let x_first = b[2] - b[0] >= b[3] - b[1];
@@ -100,8 +118,8 @@ fn split(points: &[[f64; 3]], rect: [f64; 4], ids: Vec<u32>, max: usize) -> Vec<
 /// The cut of `ids` across `axis` at the median: the value `s` and the points below it and
 /// at or above it, if both sides can be triangulated. `s` is the median if some points lie
 /// below it, the next larger value otherwise (found by selection, in linear time).
-fn cut(points: &[[f64; 3]], ids: &[u32], axis: usize) -> Option<(f64, Vec<u32>, Vec<u32>)> {
-    let mut coords: Vec<f64> = ids.iter().map(|&p| points[p as usize][axis]).collect();
+fn cut(points: &Points, ids: &[u32], axis: usize) -> Option<(f64, Vec<u32>, Vec<u32>)> {
+    let mut coords: Vec<f64> = ids.iter().map(|&p| coord(points, p, axis)).collect();
     let n = coords.len();
     let (below, &mut median, _) = coords.select_nth_unstable_by(n / 2, f64::total_cmp);
     let s = if below.iter().any(|&c| c < median) {
@@ -114,9 +132,8 @@ fn cut(points: &[[f64; 3]], ids: &[u32], axis: usize) -> Option<(f64, Vec<u32>, 
             .filter(|&c| c > median)
             .min_by(f64::total_cmp)?
     };
-    let (low, high): (Vec<u32>, Vec<u32>) =
-        ids.iter().partition(|&&p| points[p as usize][axis] < s);
-    let xy = |p: u32| Point::new(points[p as usize][0], points[p as usize][1]);
+    let (low, high): (Vec<u32>, Vec<u32>) = ids.iter().partition(|&&p| coord(points, p, axis) < s);
+    let xy = |p: u32| points.xy(p);
     (spans_area(&low, xy) && spans_area(&high, xy)).then_some((s, low, high))
 }
 
@@ -134,7 +151,7 @@ fn spans_area(ids: &[u32], xy: impl Fn(u32) -> Point) -> bool {
         .any(|&p| orient(a, b, xy(p)) != Orientation::Collinear)
 }
 
-fn bounds_of_ids(points: &[[f64; 3]], ids: &[u32]) -> [f64; 4] {
+fn bounds_of_ids(points: &Points, ids: &[u32]) -> [f64; 4] {
     let mut b = [
         f64::INFINITY,
         f64::INFINITY,
@@ -142,13 +159,8 @@ fn bounds_of_ids(points: &[[f64; 3]], ids: &[u32]) -> [f64; 4] {
         f64::NEG_INFINITY,
     ];
     for &p in ids {
-        let q = points[p as usize];
-        b = [
-            b[0].min(q[0]),
-            b[1].min(q[1]),
-            b[2].max(q[0]),
-            b[3].max(q[1]),
-        ];
+        let q = points.xy(p);
+        b = [b[0].min(q.x), b[1].min(q.y), b[2].max(q.x), b[3].max(q.y)];
     }
     b
 }
@@ -235,8 +247,9 @@ pub fn build_tiled(
 /// Every step starts from the same `TiledBuild` (made again from the same input and options
 /// it is the same), so the steps may run in different processes.
 pub struct TiledBuild {
-    /// The points with the breaklines merged in (S) and the segments L.
-    points: Vec<[f64; 3]>,
+    /// The points with the breaklines merged in (S; a grid's nodes implicit) and the
+    /// segments L.
+    points: Points,
     segments: Vec<Segment>,
     /// The tiles of [`plan`].
     tiles: Vec<Tile>,
@@ -267,7 +280,8 @@ impl TiledBuild {
             ));
         }
         let (points, segments) = prepared(points, opts, progress)?;
-        let tiles = plan(&points, tiling.tile_points);
+        let points = Points::new(points, opts.grid);
+        let tiles = plan_of(&points, tiling.tile_points);
         let bounds = bounds_of(&points);
         let eps = opts.levels.resolve(bounds.max_z - bounds.min_z)?;
         let weights = error_weights(&points, &segments, &eps, opts);
@@ -312,7 +326,7 @@ impl TiledBuild {
         let per_tile = self.tiling.coarse_vertices_per_tile;
         if total == 1 {
             return build_prepared(
-                (&self.points[..]).into(),
+                Cow::Borrowed(&self.points),
                 self.segments.clone(),
                 &self.opts,
                 progress,
@@ -340,7 +354,7 @@ impl TiledBuild {
             ..Part::default()
         };
         Ok(build_part(
-            (&self.points[..]).into(),
+            Cow::Borrowed(&self.points),
             self.segments.clone(),
             &self.opts,
             &coarse_part,
@@ -375,11 +389,7 @@ impl TiledBuild {
             key: self.key,
             ids: tile.points.clone(),
             rect: tile.rect,
-            points: tile
-                .points
-                .iter()
-                .map(|&p| self.points[p as usize])
-                .collect(),
+            points: tile.points.iter().map(|&p| self.points.get(p)).collect(),
             segments,
             weights: self.weights.restrict(&tile.points),
             grid: self.opts.grid.and_then(|g| window(g, &tile.points)),
@@ -614,27 +624,29 @@ impl TileInput {
         };
         let ids = self.ids;
         let global = |p: u32| ids[p as usize];
-        let (mut pyramid, figures) = build_part(self.points.into(), self.segments, &opts, &part)
-            .map_err(|e| match e {
-                BuildError::Duplicate {
-                    first,
-                    second,
-                    x,
-                    y,
-                } => BuildError::Duplicate {
-                    first: global(first),
-                    second: global(second),
-                    x,
-                    y,
+        let (mut pyramid, figures) =
+            build_part(Cow::Owned(self.points.into()), self.segments, &opts, &part).map_err(
+                |e| match e {
+                    BuildError::Duplicate {
+                        first,
+                        second,
+                        x,
+                        y,
+                    } => BuildError::Duplicate {
+                        first: global(first),
+                        second: global(second),
+                        x,
+                        y,
+                    },
+                    BuildError::Constraint { a, b, line, reason } => BuildError::Constraint {
+                        a: global(a),
+                        b: global(b),
+                        line,
+                        reason,
+                    },
+                    e => e,
                 },
-                BuildError::Constraint { a, b, line, reason } => BuildError::Constraint {
-                    a: global(a),
-                    b: global(b),
-                    line,
-                    reason,
-                },
-                e => e,
-            })?;
+            )?;
         let mut figures = figures.expect("a tile's figures are recorded");
         // Its levels line up with the pyramid's: the coarse ones first, with no records.
         let mut levels = coarse.levels.clone();
@@ -691,7 +703,7 @@ impl CoarsePart {
 /// machine) of its points' and tolerances' bits, its segments, the options that shape a
 /// level and the tiling.
 fn plan_key(
-    points: &[[f64; 3]],
+    points: &Points,
     segments: &[Segment],
     eps: &[f64],
     opts: &BuildOptions,
@@ -706,8 +718,8 @@ fn plan_key(
         }
     };
     h.write_usize(points.len());
-    for p in points {
-        floats(&mut h, p);
+    for p in points.iter() {
+        floats(&mut h, &p);
     }
     h.write_usize(segments.len());
     for s in segments {
@@ -761,7 +773,9 @@ mod tests {
             stop: Some(&enough),
             ..Part::default()
         };
-        let (coarse, _) = build_part((&pts[..]).into(), Vec::new(), &opts, &coarse_part).unwrap();
+        let points = Points::List(pts.clone());
+        let (coarse, _) =
+            build_part(Cow::Borrowed(&points), Vec::new(), &opts, &coarse_part).unwrap();
         assert_eq!(coarse.levels.len(), 2);
         let forced: Vec<(u32, u32)> = coarse
             .point_first_level
@@ -776,7 +790,7 @@ mod tests {
             stop: None,
             weights: None,
         };
-        let (p, _) = build_part((&pts[..]).into(), Vec::new(), &opts, &part).unwrap();
+        let (p, _) = build_part(Cow::Borrowed(&points), Vec::new(), &opts, &part).unwrap();
         let whole = crate::build::build_owned(pts, &opts, &mut |_| {}).unwrap();
         for (l, w) in p.levels.iter().zip(&whole.levels[2..]) {
             assert!(l.max_error <= l.epsilon, "{l:?}");

@@ -5,6 +5,7 @@
 use cdp_cdt::Point;
 
 use crate::geom::Plane;
+use crate::points::Points;
 
 /// No point.
 const NONE: u32 = u32::MAX;
@@ -73,7 +74,7 @@ const RASTER_SLACK: f64 = 1e-4;
 impl Raster {
     /// The raster of `layout` if the points really start with its nodes (checked on a
     /// sample against the geotransform, bit for bit).
-    pub(crate) fn new(layout: GridLayout, points: &[[f64; 3]]) -> Option<Raster> {
+    pub(crate) fn new(layout: GridLayout, points: &Points) -> Option<Raster> {
         let [x0, dx, rx, y0, ry, dy] = layout.geotransform;
         let nodes = layout.cols.checked_mul(layout.rows)?;
         if rx != 0.0 || ry != 0.0 || nodes > points.len() || nodes == 0 || nodes > u32::MAX as usize
@@ -83,7 +84,8 @@ impl Raster {
         let step = (nodes / 997).max(1);
         for id in (0..nodes).step_by(step).chain([nodes - 1]) {
             let [x, y] = layout.cell_point(id % layout.cols, id / layout.cols);
-            if points[id][0] != x || points[id][1] != y {
+            let q = points.xy(id as u32);
+            if q.x != x || q.y != y {
                 return None;
             }
         }

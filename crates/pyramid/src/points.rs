@@ -1,0 +1,271 @@
+//! The data points S of a build by id, as a list `[x, y, z]` or, for a grid, implicit: a
+//! node's id is its index among the grid's nodes in row order (as the readers number the
+//! valid cells), its x, y from [`GridLayout::cell_point`] and its z from a raster of `f32`
+//! (4 bytes a node instead of 24). The grid form is taken only where it gives every point
+//! back bit for bit: nodes whose heights are all exactly `f32` values (a float32 raster's),
+//! the points after the last node (breakline vertices) as a list.
+
+use cdp_cdt::Point;
+
+use crate::build::GridLayout;
+use crate::model::Point3;
+
+/// The data points S of a build, by id (see the module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) enum Points {
+    /// Every point as given.
+    List(Vec<[f64; 3]>),
+    /// The nodes of a grid, then the other points as a list.
+    Grid(GridPoints),
+}
+
+/// The points of a grid: nodes `0..z.len()`, then `extra`.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct GridPoints {
+    layout: GridLayout,
+    /// The cell (`row * cols + col`) of every node, when some cells give none (no-data
+    /// cells); `None` when node `i` is cell `i`.
+    cells: Option<Vec<u32>>,
+    /// The nodes' heights.
+    z: Vec<f32>,
+    /// The points after the nodes.
+    extra: Vec<[f64; 3]>,
+}
+
+impl Points {
+    /// The points `points`, implicit for the nodes of `grid` if they are its first points
+    /// (its cells in row order, some maybe missing) with heights that are `f32` values and
+    /// at least half the points are nodes; the list otherwise.
+    pub(crate) fn new(points: Vec<[f64; 3]>, grid: Option<GridLayout>) -> Points {
+        let Some(layout) = grid else {
+            return Points::List(points);
+        };
+        let cells = layout.cols.saturating_mul(layout.rows);
+        if cells == 0 || cells > u32::MAX as usize {
+            return Points::List(points);
+        }
+        let exact = |z: f64| (z as f32 as f64).to_bits() == z.to_bits();
+        let same = |a: [f64; 2], q: &[f64; 3]| {
+            a[0].to_bits() == q[0].to_bits() && a[1].to_bits() == q[1].to_bits()
+        };
+        // The nodes: the longest run of points at cells in row order, each the next cell
+        // at its place (no-data cells skipped), with an f32 height.
+        let mut nodes = 0;
+        let mut next = 0usize;
+        let mut gaps = false;
+        'points: for q in &points {
+            if !exact(q[2]) {
+                break;
+            }
+            for c in next..cells {
+                if same(layout.cell_point(c % layout.cols, c / layout.cols), q) {
+                    gaps |= c != next;
+                    next = c + 1;
+                    nodes += 1;
+                    continue 'points;
+                }
+            }
+            break;
+        }
+        if nodes == 0 || nodes < points.len() / 2 {
+            return Points::List(points);
+        }
+        let cells = gaps.then(|| {
+            let mut cells = Vec::with_capacity(nodes);
+            let mut next = 0usize;
+            for q in &points[..nodes] {
+                while !same(layout.cell_point(next % layout.cols, next / layout.cols), q) {
+                    next += 1;
+                }
+                cells.push(next as u32);
+                next += 1;
+            }
+            cells
+        });
+        let z = points[..nodes].iter().map(|q| q[2] as f32).collect();
+        let extra = points[nodes..].to_vec();
+        drop(points);
+        Points::Grid(GridPoints {
+            layout,
+            cells,
+            z,
+            extra,
+        })
+    }
+
+    /// The number of points.
+    pub(crate) fn len(&self) -> usize {
+        match self {
+            Points::List(v) => v.len(),
+            Points::Grid(g) => g.z.len() + g.extra.len(),
+        }
+    }
+
+    /// Point `p`.
+    #[inline]
+    pub(crate) fn get(&self, p: u32) -> [f64; 3] {
+        match self {
+            Points::List(v) => v[p as usize],
+            Points::Grid(g) => g.get(p),
+        }
+    }
+
+    /// The position of point `p`.
+    #[inline]
+    pub(crate) fn xy(&self, p: u32) -> Point {
+        let [x, y, _] = self.get(p);
+        Point::new(x, y)
+    }
+
+    /// The height of point `p`.
+    #[inline]
+    pub(crate) fn z(&self, p: u32) -> f64 {
+        match self {
+            Points::List(v) => v[p as usize][2],
+            Points::Grid(g) => match g.z.get(p as usize) {
+                Some(&z) => z as f64,
+                None => g.extra[p as usize - g.z.len()][2],
+            },
+        }
+    }
+
+    /// The points in id order.
+    pub(crate) fn iter(&self) -> impl Iterator<Item = [f64; 3]> + '_ {
+        (0..self.len() as u32).map(|p| self.get(p))
+    }
+
+    /// The points as a pyramid holds them (a list's collected in place).
+    pub(crate) fn into_point3s(self) -> Vec<Point3> {
+        let point = |[x, y, z]: [f64; 3]| Point3 { x, y, z };
+        match self {
+            Points::List(v) => v.into_iter().map(point).collect(),
+            g => g.iter().map(point).collect(),
+        }
+    }
+}
+
+impl GridPoints {
+    #[inline]
+    fn get(&self, p: u32) -> [f64; 3] {
+        let i = p as usize;
+        match self.z.get(i) {
+            Some(&z) => {
+                let c = self.cells.as_ref().map_or(i, |c| c[i] as usize);
+                let [x, y] = self
+                    .layout
+                    .cell_point(c % self.layout.cols, c / self.layout.cols);
+                [x, y, z as f64]
+            }
+            None => self.extra[i - self.z.len()],
+        }
+    }
+}
+
+impl From<Vec<[f64; 3]>> for Points {
+    fn from(points: Vec<[f64; 3]>) -> Points {
+        Points::List(points)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn layout(cols: usize, rows: usize, pixel_is_point: bool) -> GridLayout {
+        GridLayout {
+            cols,
+            rows,
+            geotransform: [1000.25, 0.1, 0.0, 2000.75, 0.0, -0.3],
+            pixel_is_point,
+            origin: [0, 0],
+        }
+    }
+
+    /// The grid's cells in row order without `missing`, f32 heights, then `extra`.
+    fn points_of(g: &GridLayout, missing: &[usize], extra: &[[f64; 3]]) -> Vec<[f64; 3]> {
+        let mut v = Vec::new();
+        for c in 0..g.cols * g.rows {
+            if !missing.contains(&c) {
+                let [x, y] = g.cell_point(c % g.cols, c / g.cols);
+                v.push([x, y, (((c * 37) % 101) as f32 * 0.37f32) as f64]);
+            }
+        }
+        v.extend_from_slice(extra);
+        v
+    }
+
+    fn same_as_list(p: &Points, list: &[[f64; 3]]) {
+        assert_eq!(p.len(), list.len());
+        for (i, q) in list.iter().enumerate() {
+            let i = i as u32;
+            assert_eq!(p.get(i).map(f64::to_bits), q.map(f64::to_bits), "point {i}");
+            let xy = p.xy(i);
+            assert_eq!(
+                (xy.x.to_bits(), xy.y.to_bits()),
+                (q[0].to_bits(), q[1].to_bits())
+            );
+            assert_eq!(p.z(i).to_bits(), q[2].to_bits(), "point {i}");
+        }
+        assert_eq!(p.iter().collect::<Vec<_>>(), list);
+        let point3s: Vec<[f64; 3]> = p
+            .clone()
+            .into_point3s()
+            .iter()
+            .map(|q| [q.x, q.y, q.z])
+            .collect();
+        assert_eq!(point3s, list);
+    }
+
+    /// An implicit grid gives every point of the list back bit for bit, by id: with and
+    /// without no-data cells (the first, inner and last cells), with extra points (a
+    /// breakline vertex at a no-data cell's place among them), pixel-is-point or -area.
+    #[test]
+    fn an_implicit_grid_gives_the_points_of_the_list() {
+        let extra = [
+            [1000.31, 2000.1, 3.3],
+            [1000.25, 2000.75, 1.0 / 3.0],
+            [1000.3, 2000.6, 0.5],
+        ];
+        for pixel_is_point in [false, true] {
+            let g = layout(7, 5, pixel_is_point);
+            for missing in [&[][..], &[0][..], &[3, 4, 12, 20][..], &[34][..]] {
+                for extra in [&[][..], &extra[..]] {
+                    let list = points_of(&g, missing, extra);
+                    let p = Points::new(list.clone(), Some(g));
+                    let Points::Grid(grid) = &p else {
+                        panic!("a grid of f32 heights is implicit ({missing:?})");
+                    };
+                    assert_eq!(grid.z.len(), 35 - missing.len());
+                    assert_eq!(grid.cells.is_some(), !missing.is_empty() && missing != [34]);
+                    same_as_list(&p, &list);
+                }
+            }
+        }
+    }
+
+    /// Heights that are no f32 values, points that are not the grid's, or no grid: the list.
+    #[test]
+    fn points_that_are_not_an_exact_grid_stay_a_list() {
+        let g = layout(6, 6, false);
+        let mut list = points_of(&g, &[], &[]);
+        list[0][2] = 0.1;
+        let p = Points::new(list.clone(), Some(g));
+        assert!(matches!(p, Points::List(_)));
+        same_as_list(&p, &list);
+        // Rows and columns swapped.
+        let mut list = points_of(&g, &[], &[]);
+        list.swap(1, 6);
+        assert!(matches!(
+            Points::new(list.clone(), Some(g)),
+            Points::List(_)
+        ));
+        let list = points_of(&g, &[], &[]);
+        assert!(matches!(Points::new(list.clone(), None), Points::List(_)));
+        // A grid with the heights of the first half f32 values: nodes, the rest a list.
+        let mut list = points_of(&g, &[], &[]);
+        list[20][2] = 0.1;
+        let p = Points::new(list.clone(), Some(g));
+        assert!(matches!(&p, Points::Grid(grid) if grid.z.len() == 20 && grid.extra.len() == 16));
+        same_as_list(&p, &list);
+    }
+}
