@@ -53,19 +53,17 @@ impl Points {
         let mut nodes = 0;
         let mut next = 0usize;
         let mut gaps = false;
-        'points: for q in &points {
+        let at = |c: usize| layout.cell_point(c % layout.cols, c / layout.cols);
+        for q in &points {
             if !exact(q[2]) {
                 break;
             }
-            for c in next..cells {
-                if same(layout.cell_point(c % layout.cols, c / layout.cols), q) {
-                    gaps |= c != next;
-                    next = c + 1;
-                    nodes += 1;
-                    continue 'points;
-                }
-            }
-            break;
+            let Some(c) = (next..cells).find(|&c| same(at(c), q)) else {
+                break;
+            };
+            gaps |= c != next;
+            next = c + 1;
+            nodes += 1;
         }
         if nodes == 0 || nodes < points.len() / 2 {
             return Points::List(points);
@@ -74,7 +72,7 @@ impl Points {
             let mut cells = Vec::with_capacity(nodes);
             let mut next = 0usize;
             for q in &points[..nodes] {
-                while !same(layout.cell_point(next % layout.cols, next / layout.cols), q) {
+                while !same(at(next), q) {
                     next += 1;
                 }
                 cells.push(next as u32);
