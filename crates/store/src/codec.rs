@@ -183,7 +183,23 @@ impl<'a> Reader<'a> {
 
 /// One zstd frame of `payload`.
 pub(crate) fn compress(payload: &[u8]) -> Vec<u8> {
-    zstd::bulk::compress(payload, ZSTD_LEVEL).expect("zstd compresses any input into memory")
+    // One compression context per thread, reused (the frame does not depend on it): making
+    // one and its workspace for every blob cost more than compressing a small block.
+    thread_local! {
+        static CCTX: std::cell::RefCell<Option<zstd::bulk::Compressor<'static>>> =
+            const { std::cell::RefCell::new(None) };
+    }
+    CCTX.with(|c| {
+        let mut c = c.borrow_mut();
+        let c = match &mut *c {
+            Some(c) => c,
+            none => none.insert(
+                zstd::bulk::Compressor::new(ZSTD_LEVEL).expect("a zstd compression context"),
+            ),
+        };
+        c.compress(payload)
+            .expect("zstd compresses any input into memory")
+    })
 }
 
 /// The payload of a zstd frame. The frame must state its content size (the writer's do),

@@ -4,7 +4,8 @@
 //! when a later level replaces it; each replaced record is linked to the triangles of the
 //! next level that overlap it; constraint edges are recorded with lifetimes the same way.
 
-use std::collections::HashMap;
+use rayon::prelude::*;
+use rustc_hash::FxHashMap as HashMap;
 
 use cdp_cdt::{Cdt, TriangleId, VertexId};
 
@@ -75,6 +76,9 @@ pub(crate) fn canonical(v: [u32; 3]) -> [u32; 3] {
     [v[k], v[(k + 1) % 3], v[(k + 2) % 3]]
 }
 
+/// The replaced records of one task of [`Records::link_replaced`].
+const LINK_CHUNK: usize = 2048;
+
 /// How many records per level [`RecordFigures::top`] keeps.
 pub(crate) const TOP: usize = 32;
 
@@ -114,9 +118,9 @@ impl Records {
             triangles: Vec::with_capacity(n),
             links: Vec::new(),
             replaced: Vec::new(),
-            replaced_shapes: HashMap::new(),
+            replaced_shapes: HashMap::default(),
             edges: Vec::new(),
-            open_edges: HashMap::new(),
+            open_edges: HashMap::default(),
         }
     }
 
@@ -195,7 +199,7 @@ impl Records {
     /// The constraint edges of the sealed level, as records with lifetimes: an edge found
     /// again continues its record, a new one opens a record, a missing one is closed.
     pub(crate) fn record_edges(&mut self, cdt: &Cdt, constraints: &Constraints, level: u32) {
-        let mut now: HashMap<(u32, u32, EdgeKind), u32> = HashMap::new();
+        let mut now: HashMap<(u32, u32, EdgeKind), u32> = HashMap::default();
         let current: Vec<(u32, u32, u32)> = cdt
             .constraint_edges()
             .map(|(a, b, c)| (a.0, b.0, c.0))
@@ -238,7 +242,7 @@ impl Records {
     /// Links each record replaced during `level` to the new triangles overlapping it
     /// (paper §2.1, pyramid property 3), found by a walk over the mesh from one of its
     /// vertices, with exact overlap tests. The mesh is only read here, so the replaced
-    /// records are shared out over the available cores.
+    /// records are shared out over the build's threads.
     pub(crate) fn link_replaced(&mut self, cdt: &Cdt, level: u32) {
         self.replaced_shapes.clear();
         let mut replaced = std::mem::take(&mut self.replaced);
@@ -251,21 +255,13 @@ impl Records {
         // parents are neighbours, and their walks touch the same triangles and points.
         let records = &self.triangles;
         replaced.sort_by_key(|&rec| (records[rec as usize].v.iter().min().copied(), rec));
-        let threads = std::thread::available_parallelism()
-            .map_or(1, |n| n.get())
-            .min(replaced.len() / 4096 + 1);
-        let chunk = replaced.len().div_ceil(threads.max(1)).max(1);
+        // On the build's threads (the global rayon pool, sized by `--threads`), in chunks
+        // of a fixed size: the links are sorted when the pyramid is finished.
         let (records, slot) = (&self.triangles, &self.slot);
-        let parts: Vec<Vec<Link>> = std::thread::scope(|s| {
-            let handles: Vec<_> = replaced
-                .chunks(chunk)
-                .map(|part| s.spawn(move || link_children(cdt, records, slot, part)))
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().expect("link worker"))
-                .collect()
-        });
+        let parts: Vec<Vec<Link>> = replaced
+            .par_chunks(LINK_CHUNK)
+            .map(|part| link_children(cdt, records, slot, part))
+            .collect();
         for part in parts {
             debug_assert!(part
                 .iter()
