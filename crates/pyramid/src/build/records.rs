@@ -302,7 +302,7 @@ impl Records {
         for part in parts {
             links.extend(part);
         }
-        links.sort_unstable();
+        links.par_sort_unstable();
         links.dedup();
         for e in &mut self.edges {
             if e.last_level == NONE {
