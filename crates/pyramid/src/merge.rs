@@ -471,13 +471,15 @@ struct Round {
 }
 
 /// What one round of a level hands the next (the list of dropped tile triangles only grows
-/// within a level, and so does the list of the region's data points, in its order): the data
-/// points found in each dropped tile triangle so far, and per data point of the region the
+/// within a level, and so does the list of the region's data points, in its order): the tile
+/// neighbors of each dropped tile triangle (across its edges, at the level), the data points
+/// found in each, and per data point of the region the
 /// region triangle (its vertices, canonical) it was strictly inside, if it was. A point still
 /// strictly inside a triangle of the same vertices is there in the next round's mesh too, and
 /// needs no walk.
 #[derive(Default)]
 struct Known {
+    neighbors: Vec<[Option<u32>; 3]>,
     found: Vec<Vec<u32>>,
     within: Vec<[u32; 3]>,
 }
@@ -1184,7 +1186,16 @@ impl Merger {
                 global.push(p);
             }
         };
-        for &(k, t) in dropped {
+        let new_neighbors: Vec<[Option<u32>; 3]> = dropped[known.neighbors.len()..]
+            .par_iter()
+            .map(|&(k, t)| {
+                let tile = &self.tiles[k as usize];
+                let v = tile.tris[t as usize];
+                [0, 1, 2].map(|j| tile.with_edge(v[(j + 1) % 3], v[j], l, &self.points))
+            })
+            .collect();
+        known.neighbors.extend(new_neighbors);
+        for (&(k, t), neighbors) in dropped.iter().zip(&known.neighbors) {
             let tile = &self.tiles[k as usize];
             let v = tile.tris[t as usize];
             for j in 0..3 {
@@ -1192,7 +1203,7 @@ impl Merger {
                     add(v[j], &mut self.marks, &mut global);
                 }
                 let (a, b) = (v[(j + 1) % 3], v[j]);
-                if let Some(u) = tile.with_edge(a, b, l, &self.points) {
+                if let Some(u) = neighbors[j] {
                     if !tile.dropped[u as usize] {
                         boundary.push((a, b));
                         add(a, &mut self.marks, &mut global);
