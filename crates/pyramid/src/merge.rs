@@ -14,10 +14,10 @@
 //! point of every region triangle above ε_i a vertex (of level i and, for nesting, of every
 //! finer one), drops the tile triangles whose circumcircles hold it, and triangulates the
 //! region again, until no data point is above ε_i (a breakline vertex's error weighted by
-//! its line or river tolerance, as the builder weighs it). A round hands the next the data
-//! points it found in the dropped tile triangles and the region triangle each was strictly
-//! inside: the next finds points only in the triangles dropped since, and walks its mesh only
-//! to the points whose triangle (by its vertices) it lacks.
+//! its line or river tolerance, as the builder weighs it). A round hands the next the dropped
+//! tile triangles' tile neighbors, the data points it found in them and the region triangle
+//! each was strictly inside: the next looks only at the triangles dropped since, and walks
+//! its mesh only to the points whose triangle (by its vertices) it lacks.
 //!
 //! # Constraints
 //! A tile holds the segments of L with both ends in it, and its CDT their constraints and
