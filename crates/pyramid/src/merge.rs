@@ -1637,13 +1637,10 @@ impl Merger {
         let parents = box_grid(&boxes);
         let (unsettled, boxes) = (&unsettled, &boxes);
         let from_parents = unsettled.len() * 16 < born_in_tiles.len();
-        let against_parents = if from_parents {
-            born_in_region.to_vec()
-        } else {
-            [born_in_region, born_in_tiles].concat()
-        };
-        let in_region: Vec<Link> = against_parents
+        let tiles_against_parents = if from_parents { &[][..] } else { born_in_tiles };
+        let in_region: Vec<Link> = born_in_region
             .par_iter()
+            .chain(tiles_against_parents.par_iter())
             .flat_map_iter(|&child| {
                 let c = corners(child);
                 let b = bbox(c);
