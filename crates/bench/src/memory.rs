@@ -98,9 +98,12 @@ pub fn run(a: &Args) -> Result<()> {
             "--force".into(),
             "--quiet".into(),
         ];
-        if tiled {
-            args.extend(["--tile-size".into(), a.tile_size.to_string()]);
-        }
+        let tile_size = if tiled {
+            a.tile_size.to_string()
+        } else {
+            "whole".into()
+        };
+        args.extend(["--tile-size".into(), tile_size]);
         if let Some(m) = &a.memory {
             args.extend(["--memory".into(), m.clone()]);
         }

@@ -177,8 +177,18 @@ pub struct BuildArgs {
     /// scattered input) on their own and merge them level by level. A size larger than the
     /// data means one tile, as without it. Breakline segments that join two tiles become
     /// constraints in the merge, and generalized constraints are searched across seams too.
-    #[arg(long, value_name = "N")]
-    pub tile_size: Option<usize>,
+    /// `auto` (the default): inputs of 1,048,576 points or more in 16 tiles or so (smaller
+    /// tiles only when --memory is tight), smaller inputs and inputs with a footprint or
+    /// replace areas whole; `whole`: no tiles.
+    /// The summary prints the tiling, `cdp info` shows it.
+    #[arg(long, value_name = "N|auto|whole", default_value = "auto")]
+    pub tile_size: TileSize,
+
+    /// The memory the build may use, as `1GiB`, `512 MiB`, `2G` or bytes (default: half of
+    /// this machine's physical memory). The automatic tiling keeps the running tiles within
+    /// it; the summary warns when the build is expected to need more.
+    #[arg(long, value_name = "SIZE")]
+    pub memory: Option<bytesize::ByteSize>,
 
     /// Tiles built at once (default: all cores). The pyramid does not depend on it.
     #[arg(long, value_name = "N")]
@@ -190,15 +200,42 @@ pub struct BuildArgs {
     /// each tile's part of the data (DIR/input-K.part), `coarse` DIR/coarse.part (the coarse
     /// levels), `tile:K` DIR/tile-K.part (after `coarse`, from DIR/input-K.part and
     /// DIR/coarse.part only, not the input; the tiles in any order), `merge` the pyramid file
-    /// from them (-o). Every step takes the same input and options; the file is the one a
-    /// build without --step writes. A step run again rewrites its part whole; a part of
-    /// another plan (other input or options) is refused.
-    #[arg(long, value_name = "STEP", requires_all = ["tile_size", "parts"])]
+    /// from them (-o). Every step takes the same input and options, and a --tile-size N; the
+    /// file is the one a build without --step writes. A step run again rewrites its part
+    /// whole; a part of another plan (other input or options) is refused.
+    #[arg(long, value_name = "STEP", requires = "parts")]
     pub step: Option<Step>,
 
     /// The directory of a tiled build's part files (see --step).
     #[arg(long, value_name = "DIR")]
     pub parts: Option<PathBuf>,
+}
+
+/// `--tile-size`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TileSize {
+    /// The rule of [`cdp_pyramid::budget`].
+    Auto,
+    /// No tiles.
+    Whole,
+    /// Tiles of at most N × N points.
+    Given(usize),
+}
+
+impl std::str::FromStr for TileSize {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(TileSize::Auto),
+            "whole" => Ok(TileSize::Whole),
+            _ => match s.parse::<usize>() {
+                Ok(n) if n >= 2 => Ok(TileSize::Given(n)),
+                _ => Err(format!(
+                    "expected a size of at least 2, auto or whole, not {s:?}"
+                )),
+            },
+        }
+    }
 }
 
 /// One step of a tiled build (`--step`).
@@ -574,8 +611,11 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             bail!("{flag} must be in (0, 1] (a fraction of each level's ε), not {f}");
         }
     }
-    if a.tile_size.is_some_and(|n| n < 2) || a.threads == Some(0) {
-        bail!("--tile-size must be at least 2 and --threads at least 1");
+    if a.threads == Some(0) {
+        bail!("--threads must be at least 1");
+    }
+    if a.step.is_some() && !matches!(a.tile_size, TileSize::Given(_)) {
+        bail!("--step needs --tile-size N, the same in every step of the build");
     }
     let threads = a.threads.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
@@ -688,6 +728,25 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         lines.extend(set.into_lines());
     }
 
+    // The tiling, from the input's size and the memory budget.
+    let tiling = crate::tiling::TilingChoice::choose(
+        a.tile_size,
+        a.memory.map(|m| m.as_u64()),
+        cdp_pyramid::budget::Input {
+            points: cloud.points.len(),
+            grid: cloud.grid.is_some(),
+            footprint: !footprint.rings.is_empty() || !footprint.flat.is_empty(),
+        },
+        threads,
+    );
+    if let Some(w) = tiling.warning() {
+        if mp.is_hidden() {
+            eprintln!("{w}");
+        } else {
+            let _ = mp.println(w);
+        }
+    }
+
     // Build.
     let t1 = Instant::now();
     let mut sources = vec![a.input.display().to_string()];
@@ -715,7 +774,9 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         "gamma": a.gamma,
         "line_tolerance": a.line_tolerance,
         "river_tolerance": a.river_tolerance,
-        "tile_size": a.tile_size,
+        "tile_size": tiling.tile_size,
+        "tiling": tiling.rule(),
+        "memory": tiling.memory,
         "footprint": format!("{:?}", a.footprint).to_lowercase(),
         "max_edge": a.max_edge,
         "clip": names(&a.clip),
@@ -752,7 +813,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     let points = std::mem::take(&mut cloud.points);
     let pyramid = {
         let mut bars = LevelBars::new(&mp);
-        let r: Result<cdp_pyramid::Pyramid> = match (a.tile_size, a.step, &a.parts) {
+        let r: Result<cdp_pyramid::Pyramid> = match (tiling.tile_size, a.step, &a.parts) {
             (Some(n), Some(step), Some(dir)) => {
                 let tiling = cdp_pyramid::Tiling::new(n, threads);
                 let t = Instant::now();
@@ -842,6 +903,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             info.levels.len(),
             a.input.display()
         )?;
+        writeln!(w, "{}", tiling.describe(threads))?;
         if let Some(f) = format::footprint_line(info) {
             writeln!(w, "footprint: {f}")?;
         }

@@ -19,6 +19,7 @@ mod landxml;
 mod list;
 mod serve;
 mod tiles;
+mod tiling;
 mod validate;
 
 use clap::{Parser, Subcommand};

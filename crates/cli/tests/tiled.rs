@@ -63,9 +63,12 @@ fn tiles_too_small_are_refused_clearly() {
     let input = data("jacksboro.tif");
     let err = fails(
         &cdp(&["build", s(&input), "-o", s(&file), "--tile-size", "1"]),
-        1,
+        2,
     );
-    assert!(err.contains("--tile-size must be at least 2"), "{err}");
+    assert!(
+        err.contains("--tile-size") && err.contains("expected a size of at least 2, auto or whole"),
+        "{err}"
+    );
     assert!(!file.exists());
 }
 
@@ -155,4 +158,97 @@ fn the_steps_of_a_tiled_build_run_apart_give_the_same_file() {
         "{err}"
     );
     assert!(!other.exists());
+}
+
+/// A grid of 1025 × 1024 points (1,049,600: just above the rule's threshold), as a float32
+/// GeoTIFF.
+fn million_point_grid(path: &Path) {
+    let (cols, rows) = (1025usize, 1024usize);
+    let data: Vec<f32> = (0..cols * rows)
+        .map(|i| {
+            let (x, y) = ((i % cols) as f32, (i / cols) as f32);
+            // Bumps of a few cells: enough vertices for every tile to be merged.
+            (x / 37.0).sin() * 20.0
+                + (y / 53.0).cos() * 15.0
+                + 0.01 * x
+                + 2.0 * (x / 3.1).sin() * (y / 2.7).sin()
+        })
+        .collect();
+    let transform = [0.0, 1.0, 0.0, rows as f64, 0.0, -1.0];
+    cdp_io::write_geotiff(path, cols, rows, &data, transform, None, None).unwrap();
+}
+
+#[test]
+fn a_million_points_are_tiled_by_default_and_the_summary_says_how_and_within_what() {
+    let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
+    let tif = dir.path().join("grid.tif");
+    million_point_grid(&tif);
+    let file = dir.path().join("auto.cdp");
+    let levels = ["--levels", "2%,0.5%"];
+    let mut args = vec!["build", s(&tif), "-o", s(&file), "--memory", "8GiB"];
+    args.extend(levels);
+    let out = ok(&cdp(&args));
+    // A sixteenth of the points is 65,600, less than the smallest tile of the rule (2^18).
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    assert!(
+        out.contains(&format!(
+            "tiling: tiles of at most 512 × 512 points, {threads} at once (--tile-size auto, for 1,049,600 points)"
+        )),
+        "{out}"
+    );
+    assert!(
+        out.contains("memory: budget 8.0 GiB; expected peak about"),
+        "{out}"
+    );
+    assert!(!out.contains("warning"), "{out}");
+    let info = json(&cdp(&["info", s(&file), "--json"]));
+    let params = &info["build_params"];
+    assert_eq!(params["tiling"], "auto");
+    assert_eq!(params["tile_size"], 512);
+    assert_eq!(params["memory"], 8u64 << 30);
+    let tiles = params["tiles"]
+        .as_u64()
+        .expect("a tiled build records its tiles");
+    assert!(tiles >= 4, "{tiles} tiles");
+    let text = ok(&cdp(&["info", s(&file)]));
+    assert!(
+        text.contains(&format!(
+            "tiling    {tiles} tile(s) of at most 512 × 512 points"
+        )),
+        "{text}"
+    );
+    ok(&cdp(&["validate", s(&file)]));
+
+    // Whole, on a budget below what the build is expected to need: built, with a warning
+    // (on stderr, as the display is hidden), and no tiling in the file.
+    let whole = dir.path().join("whole.cdp");
+    let mut args = vec!["build", s(&tif), "-o", s(&whole), "--quiet"];
+    args.extend(["--tile-size", "whole", "--memory", "16MiB"]);
+    args.extend(levels);
+    let o = cdp(&args);
+    ok(&o);
+    let err = stderr(&o);
+    assert!(
+        err.contains("warning: this build is expected to need about")
+            && err.contains("more than the budget of 16.0 MiB"),
+        "{err}"
+    );
+    let info = json(&cdp(&["info", s(&whole), "--json"]));
+    assert_eq!(info["build_params"]["tiling"], "whole");
+    assert!(info["build_params"]["tiles"].is_null());
+    assert!(info["build_params"]["memory"].is_null());
+}
+
+#[test]
+fn a_step_needs_a_tile_size_and_a_bad_one_is_named() {
+    let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
+    let input = data("jacksboro.tif");
+    let parts = dir.path().join("parts");
+    let e = fails(
+        &cdp(&["build", s(&input), "--parts", s(&parts), "--step", "plan"]),
+        1,
+    );
+    assert!(e.contains("--step needs --tile-size N"), "{e}");
+    let e = fails(&cdp(&["build", s(&input), "--memory", "lots"]), 2);
+    assert!(e.contains("--memory"), "{e}");
 }

@@ -2,6 +2,7 @@
 //! The constrained Delaunay pyramid: levels, lifetimes, links, queries.
 
 pub mod breaklines;
+pub mod budget;
 pub mod build;
 pub mod check;
 mod compact;
