@@ -3,7 +3,7 @@
 use crate::format::{self, bytes, int, num, secs};
 use anyhow::{bail, Context, Result};
 use cdp_io::{Duplicates, ReadOptions};
-use cdp_pyramid::{BuildOptions, LevelSpec, Meta, Progress, Tolerance};
+use cdp_pyramid::{BuildOptions, LevelSpec, Meta, Progress, PyramidSource, Tolerance};
 use cdp_store::{write_pyramid_to, Location, WriteOptions, WriteStage};
 use clap::{Args, ValueEnum};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
@@ -423,7 +423,7 @@ fn merge_parts(
     parts: MergeParts,
     dir: &Path,
     progress: &mut dyn FnMut(&Progress),
-) -> Result<cdp_pyramid::Pyramid> {
+) -> Result<cdp_pyramid::MergedPyramid> {
     let path = coarse_part(dir);
     let coarse = build
         .coarse_from_part(parts.coarse)
@@ -438,7 +438,7 @@ fn merge_parts(
             }
         }
     }
-    Ok(build.merge(coarse, parts.tiles, progress)?)
+    Ok(build.merged(coarse, parts.tiles, progress)?)
 }
 
 /// `--breakline-z` values.
@@ -750,9 +750,10 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         flat: footprint.flat,
     };
     let points = std::mem::take(&mut cloud.points);
+    // A tiled build's pyramid as the build holds it (a grid's points implicit), written so.
     let pyramid = {
         let mut bars = LevelBars::new(&mp);
-        let r: Result<cdp_pyramid::Pyramid> = match (a.tile_size, a.step, &a.parts) {
+        let r: Result<Box<dyn PyramidSource>> = match (a.tile_size, a.step, &a.parts) {
             (Some(n), Some(step), Some(dir)) => {
                 let tiling = cdp_pyramid::Tiling::new(n, threads);
                 let t = Instant::now();
@@ -778,15 +779,21 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
                     eprintln!("merge: waited for the parts {:?}", t.elapsed());
                 }
                 merge_parts(build, parts, dir, &mut |p| bars.report(p))
+                    .map(|p| Box::new(p) as Box<dyn PyramidSource>)
             }
-            (None, _, _) => Ok(cdp_pyramid::build_owned(points, &opts, &mut |p| {
-                bars.report(p)
-            })?),
+            (None, _, _) => Ok(Box::new(cdp_pyramid::build_owned(
+                points,
+                &opts,
+                &mut |p| bars.report(p),
+            )?)),
             (Some(n), _, _) => {
                 let tiling = cdp_pyramid::Tiling::new(n, threads);
-                Ok(cdp_pyramid::build_tiled(points, &opts, tiling, &mut |p| {
-                    bars.report(p)
-                })?)
+                Ok(Box::new(cdp_pyramid::build_tiled_merged(
+                    points,
+                    &opts,
+                    tiling,
+                    &mut |p| bars.report(p),
+                )?))
             }
         };
         bars.finish();
@@ -806,7 +813,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     let mut stage = None;
     let written = write_pyramid_to(
         &at,
-        &pyramid,
+        &*pyramid,
         &WriteOptions {
             force: a.force,
             triangle_views: a.pg_triangle_views,
@@ -823,7 +830,9 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     write_bar.finish_and_clear();
     written.with_context(|| format!("cannot write {at}"))?;
     // The footprint areas of the levels, measured on the pyramid as written.
-    let areas = cdp_pyramid::footprint::area::level_areas(&pyramid);
+    let areas = pyramid
+        .as_pyramid()
+        .and_then(cdp_pyramid::footprint::area::level_areas);
     drop(pyramid);
     let t_write = t2.elapsed();
 

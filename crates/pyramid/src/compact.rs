@@ -52,15 +52,19 @@ impl LevelOf {
         }
     }
 
+    /// The level of point `p`, `None` for none.
+    #[inline]
+    pub(crate) fn level(&self, p: u32) -> Option<u32> {
+        Some(self.get(p)).filter(|&l| l != NONE)
+    }
+
     /// Every point's level, `None` for none.
     pub(crate) fn to_options(&self) -> Vec<Option<u32>> {
         let n = match self {
             LevelOf::Byte(v) => v.len(),
             LevelOf::Word(v) => v.len(),
         };
-        (0..n as u32)
-            .map(|p| Some(self.get(p)).filter(|&l| l != NONE))
-            .collect()
+        (0..n as u32).map(|p| self.level(p)).collect()
     }
 }
 

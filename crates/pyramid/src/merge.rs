@@ -62,6 +62,7 @@ use crate::geom::{
     segment_crosses_triangle, segments_cross, TriangleGrid,
 };
 use crate::grid::{CellGrid, Layout, PointCells};
+use crate::merged::{MergedPyramid, Parts};
 use crate::model::{
     Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Pyramid, Segment, Triangle,
 };
@@ -159,7 +160,7 @@ pub(crate) fn merge(
     bounds_of_data: Bounds,
     meta: Meta,
     progress: &mut dyn FnMut(&Progress),
-) -> Result<Pyramid, BuildError> {
+) -> Result<MergedPyramid, BuildError> {
     let profile = Profile::from_env();
     let mut m = profile.time(
         || "merge: init".into(),
@@ -186,8 +187,8 @@ pub(crate) fn merge(
         levels.push(info);
     }
     let last = eps.len() as u32 - 1;
-    // What the pyramid takes of the merger; the rest of it, the tiles and the coarse levels
-    // go before its points are made.
+    // What the pyramid takes of the merger (its points and first levels as the merger holds
+    // them); the rest of it, the tiles and the coarse levels go.
     let (points, first) = (
         std::mem::replace(&mut m.points, Points::List(Vec::new())),
         std::mem::take(&mut m.first),
@@ -210,22 +211,16 @@ pub(crate) fn merge(
     let segments = std::mem::take(&mut m.segments);
     drop(m);
     drop((coarse.triangles, coarse.links, coarse.edges));
-    let point_first_level = first.to_options();
-    drop(first);
-    let points = points.into_point3s();
-    Ok(Pyramid {
+    let parts = Parts {
         levels,
         bounds: bounds_of_data,
         meta,
-        points,
-        point_first_level,
         triangles,
         edges,
         links,
         segments,
-        footprint: Vec::new(),
-        flat: Vec::new(),
-    })
+    };
+    Ok(MergedPyramid::new(points, first, parts))
 }
 
 /// A tile's records over data point ids, with what the merge asks of them.

@@ -14,66 +14,81 @@
 use rayon::prelude::*;
 
 use crate::geom::bounds;
-use crate::model::{Link, Point3, Pyramid};
+use crate::model::{ConstraintEdge, Link, Pyramid, Triangle};
 
 /// Renumbers `p`'s triangles and constraint edges into storage order (sorted by
 /// `(first_level, last_level, Hilbert index of the centre of the bounding box, old id)`)
 /// and its links with them (sorted by `(parent, child)` again). Idempotent.
 pub fn into_storage_order(mut p: Pyramid) -> Pyramid {
-    let frame = Frame::of(&p.points);
+    let points = &p.points;
+    in_storage_order(
+        &|v| {
+            let q = points[v as usize];
+            [q.x, q.y]
+        },
+        points.len(),
+        &mut p.triangles,
+        &mut p.edges,
+        &mut p.links,
+    );
+    p
+}
+
+/// [`into_storage_order`] of the triangles, edges and links over `n` points whose
+/// positions are `xy`, in place: the triangles permuted where they are (no second list of
+/// them), the links renumbered where they are and sorted again.
+pub(crate) fn in_storage_order(
+    xy: &(dyn Fn(u32) -> [f64; 2] + Sync),
+    n: usize,
+    triangles: &mut [Triangle],
+    edges: &mut Vec<ConstraintEdge>,
+    links: &mut [Link],
+) {
+    let frame = Frame::of((0..n as u32).map(xy));
     let key = |lifetime: (u32, u32), corners: &mut dyn Iterator<Item = u32>| -> u64 {
-        let b = point_box(corners.map(|v| p.points[v as usize]));
+        let b = point_box(corners.map(xy));
         let d = frame.hilbert(0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3]));
         ((lifetime.0 as u64) << 48) | ((lifetime.1 as u64) << 32) | d as u64
     };
 
-    let tri_keys: Vec<u64> = p
-        .triangles
-        .par_iter()
-        .map(|t| key((t.first_level, t.last_level), &mut t.v.into_iter()))
-        .collect();
-    let tri_order = sorted_by_key(&tri_keys);
-    drop(tri_keys);
-    let edge_keys: Vec<u64> = p
-        .edges
-        .par_iter()
-        .map(|e| key((e.first_level, e.last_level), &mut [e.a, e.b].into_iter()))
-        .collect();
-    let edge_order = sorted_by_key(&edge_keys);
-
     // new_id[old] for the triangles; the links follow.
-    let mut new_id = vec![0u32; tri_order.len()];
-    for (new, &old) in tri_order.iter().enumerate() {
-        new_id[old as usize] = new as u32;
-    }
-    p.triangles = tri_order
-        .par_iter()
-        .map(|&i| p.triangles[i as usize])
-        .collect();
-    let mut edges = std::mem::take(&mut p.edges);
-    p.edges = edge_order
+    let mut new_id = ranks(
+        triangles
+            .par_iter()
+            .zip(0..triangles.len() as u32)
+            .map(|(t, i)| (key((t.first_level, t.last_level), &mut t.v.into_iter()), i))
+            .collect(),
+    );
+    let edge_order = sorted_by_key(
+        &edges
+            .par_iter()
+            .map(|e| key((e.first_level, e.last_level), &mut [e.a, e.b].into_iter()))
+            .collect::<Vec<u64>>(),
+    );
+    let mut old = std::mem::take(edges);
+    *edges = edge_order
         .iter()
-        .map(|&i| std::mem::replace(&mut edges[i as usize], empty_edge()))
+        .map(|&i| std::mem::replace(&mut old[i as usize], empty_edge()))
         .collect();
-    // The renumbered links as (parent, child) packed in one u64: sorted in the same
-    // order, compared faster.
-    let mut packed: Vec<u64> = p
-        .links
-        .par_iter()
-        .map(|l| ((new_id[l.parent as usize] as u64) << 32) | new_id[l.child as usize] as u64)
-        .collect();
-    packed.par_sort_unstable();
-    for (l, k) in p.links.iter_mut().zip(packed) {
+    links.par_iter_mut().for_each(|l| {
         *l = Link {
-            parent: (k >> 32) as u32,
-            child: k as u32,
-        };
+            parent: new_id[l.parent as usize],
+            child: new_id[l.child as usize],
+        }
+    });
+    links.par_sort_unstable();
+    // Triangle `i` goes to `new_id[i]`: each swap puts one where it belongs.
+    for i in 0..triangles.len() {
+        while new_id[i] as usize != i {
+            let j = new_id[i] as usize;
+            triangles.swap(i, j);
+            new_id.swap(i, j);
+        }
     }
-    p
 }
 
-fn empty_edge() -> crate::model::ConstraintEdge {
-    crate::model::ConstraintEdge {
+fn empty_edge() -> ConstraintEdge {
+    ConstraintEdge {
         a: 0,
         b: 0,
         kind: crate::model::EdgeKind::Real,
@@ -85,8 +100,8 @@ fn empty_edge() -> crate::model::ConstraintEdge {
 }
 
 /// `[min_x, min_y, max_x, max_y]` of the points.
-fn point_box(points: impl Iterator<Item = Point3>) -> [f64; 4] {
-    bounds(points.map(|q| [q.x, q.y, q.x, q.y]))
+fn point_box(points: impl Iterator<Item = [f64; 2]>) -> [f64; 4] {
+    bounds(points.map(|[x, y]| [x, y, x, y]))
 }
 
 /// The indices `0..keys.len()` sorted by `(keys[i], i)`.
@@ -95,6 +110,17 @@ fn sorted_by_key(keys: &[u64]) -> Vec<u32> {
     let mut pairs: Vec<(u64, u32)> = keys.iter().zip(0..).map(|(&k, i)| (k, i)).collect();
     pairs.par_sort_unstable();
     pairs.into_par_iter().map(|(_, i)| i).collect()
+}
+
+/// The rank of each `i` of the pairs `(key, i)`, `i` in `0..pairs.len()`: its place in the
+/// pairs sorted.
+fn ranks(mut pairs: Vec<(u64, u32)>) -> Vec<u32> {
+    pairs.par_sort_unstable();
+    let mut rank = vec![0u32; pairs.len()];
+    for (new, &(_, old)) in pairs.iter().enumerate() {
+        rank[old as usize] = new as u32;
+    }
+    rank
 }
 
 /// The points' bounding box, mapped onto the 2^16 × 2^16 cells of the Hilbert curve.
@@ -106,8 +132,8 @@ struct Frame {
 }
 
 impl Frame {
-    fn of(points: &[Point3]) -> Frame {
-        let b = point_box(points.iter().copied());
+    fn of(points: impl Iterator<Item = [f64; 2]>) -> Frame {
+        let b = point_box(points);
         Frame {
             x0: b[0],
             y0: b[1],

@@ -20,9 +20,9 @@ use crate::generalize::GeneralizeOptions;
 use crate::levels::{LevelSpec, Tolerance};
 use crate::merge::merge;
 pub use crate::merge::TilePyramid;
+pub use crate::merged::MergedPyramid;
 use crate::model::LevelInfo;
 use crate::model::{Pyramid, Segment};
-use crate::order::into_storage_order;
 use crate::points::Points;
 use cdp_cdt::predicates::{orient, Orientation};
 
@@ -178,6 +178,20 @@ pub fn build_tiled(
     tiling: Tiling,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
+    build_tiled_merged(points, opts, tiling, progress).map(MergedPyramid::into_pyramid)
+}
+
+/// [`build_tiled`]'s pyramid as the tiled build holds it, to be written
+/// ([`crate::PyramidSource`]) without a whole [`Pyramid`] made.
+///
+/// # Errors
+/// Those of [`build_tiled`].
+pub fn build_tiled_merged(
+    points: Vec<[f64; 3]>,
+    opts: &BuildOptions,
+    tiling: Tiling,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<MergedPyramid, BuildError> {
     let profile = Profile::from_env();
     let build = profile.time(
         || "tiled: prepare and plan".into(),
@@ -187,7 +201,7 @@ pub fn build_tiled(
     let tiles_started = std::time::Instant::now();
     let total = build.tiles.len();
     if build.complete(&coarse) {
-        return build.merge(coarse, Vec::new(), progress);
+        return build.merged(coarse, Vec::new(), progress);
     }
     progress(&Progress::Tiles { done: 0, total });
     let vertices = build.coarse_vertices(&coarse);
@@ -473,12 +487,28 @@ impl TiledBuild {
         tiles: Vec<TilePyramid>,
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<Pyramid, BuildError> {
+        self.merged(coarse, tiles, progress)
+            .map(MergedPyramid::into_pyramid)
+    }
+
+    /// [`TiledBuild::merge`]'s pyramid as the tiled build holds it, to be written
+    /// ([`crate::PyramidSource`]) without a whole [`Pyramid`] made.
+    ///
+    /// # Errors
+    /// Those of [`TiledBuild::merge`].
+    pub fn merged(
+        self,
+        coarse: Pyramid,
+        tiles: Vec<TilePyramid>,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<MergedPyramid, BuildError> {
         if self.complete(&coarse) {
+            let merged = MergedPyramid::from_pyramid(coarse);
             return Ok(if self.tiles.len() == 1 {
                 // Already in storage order.
-                coarse
+                merged
             } else {
-                into_storage_order(coarse)
+                merged.into_storage_order()
             });
         }
         let vertices = self.coarse_vertices(&coarse);
@@ -497,7 +527,7 @@ impl TiledBuild {
         coarse_vertices: &[(u32, u32)],
         tiles: Vec<TilePyramid>,
         progress: &mut dyn FnMut(&Progress),
-    ) -> Result<Pyramid, BuildError> {
+    ) -> Result<MergedPyramid, BuildError> {
         let fits = tiles.len() == self.tiles.len()
             && tiles
                 .iter()
@@ -537,7 +567,7 @@ impl TiledBuild {
             meta,
             progress,
         )?;
-        Ok(Profile::from_env().time(|| "order".into(), || into_storage_order(merged)))
+        Ok(Profile::from_env().time(|| "order".into(), || merged.into_storage_order()))
     }
 }
 

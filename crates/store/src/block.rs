@@ -3,7 +3,7 @@
 //! a `decode`, exactly: ids as they are, coordinates bit for bit.
 
 use crate::codec::{bits, compress, decompress, put_delta, put_plain, put_u32, Reader};
-use cdp_pyramid::{Point3, Pyramid};
+use cdp_pyramid::{Point3, PyramidSource};
 
 /// Triangles per block at most: a block is a run of consecutive ids of one lifetime, cut
 /// into pieces of about this size (measured on the fractal's window queries: see
@@ -45,9 +45,9 @@ pub(crate) struct BlockSpan {
 /// The blocks of `p`: its runs of consecutive triangles of one lifetime, each cut into
 /// `ceil(run / BLOCK_TRIANGLES)` blocks of nearly equal size. In storage order
 /// (`cdp_pyramid::order`) a run is a Hilbert-ordered patch, and so is each block.
-pub(crate) fn spans(p: &Pyramid) -> Vec<BlockSpan> {
+pub(crate) fn spans(p: &dyn PyramidSource) -> Vec<BlockSpan> {
     let mut out = Vec::new();
-    let t = &p.triangles;
+    let t = p.triangles();
     let mut start = 0;
     while start < t.len() {
         let life = (t[start].first_level, t[start].last_level);
@@ -98,14 +98,14 @@ impl Mesh {
 }
 
 /// The mesh of the block `s` of `p`, as stored (see [`decode_mesh`] for the layout).
-pub(crate) fn mesh_of(p: &Pyramid, s: BlockSpan) -> Mesh {
-    let tris = &p.triangles[s.first_id as usize..(s.first_id + s.count) as usize];
+pub(crate) fn mesh_of(p: &dyn PyramidSource, s: BlockSpan) -> Mesh {
+    let tris = &p.triangles()[s.first_id as usize..(s.first_id + s.count) as usize];
     let mut vertices: Vec<u32> = tris.iter().flat_map(|t| t.v).collect();
     vertices.sort_unstable();
     vertices.dedup();
     let local = |v: u32| vertices.binary_search(&v).expect("a corner") as u16;
     let corners = tris.iter().map(|t| t.v.map(local)).collect();
-    let coords = vertices.iter().map(|&v| p.points[v as usize]).collect();
+    let coords = vertices.iter().map(|&v| p.point(v)).collect();
     Mesh {
         vertices,
         coords,
@@ -205,13 +205,11 @@ pub(crate) fn decode_children(blob: Option<&[u8]>, count: u32) -> Result<Childre
 /// The `data` blob of the chunk of points `first .. first + count`: one zstd frame of
 /// their x, y and z (f64 bits, delta, one column each), then their first levels (u32,
 /// plain: 0 for a point that is never a vertex, else first level + 1).
-pub(crate) fn encode_points(p: &Pyramid, first: usize, count: usize) -> Vec<u8> {
-    let pts = &p.points[first..first + count];
+pub(crate) fn encode_points(p: &dyn PyramidSource, first: usize, count: usize) -> Vec<u8> {
     let mut out = Vec::with_capacity(count * 28);
-    put_coords(&mut out, pts);
-    let levels: Vec<u32> = p.point_first_level[first..first + count]
-        .iter()
-        .map(|l| l.map_or(0, |l| l + 1))
+    put_coords(&mut out, &p.points(first, count));
+    let levels: Vec<u32> = (first as u32..(first + count) as u32)
+        .map(|i| p.first_level(i).map_or(0, |l| l + 1))
         .collect();
     put_plain(&mut out, &levels);
     compress(&out)

@@ -4,7 +4,7 @@
 
 use crate::block::{self, BlockSpan, CHUNK_POINTS};
 use crate::StoreError;
-use cdp_pyramid::{Link, Pyramid};
+use cdp_pyramid::PyramidSource;
 
 /// Blocks (or chunks) encoded on all cores at a time, then handed over.
 const BATCH_BLOCKS: usize = 256;
@@ -31,15 +31,16 @@ pub(crate) struct EncodedBlock {
 /// `put(first, count, data)` for each point chunk of [`CHUNK_POINTS`] consecutive ids, in
 /// order.
 pub(crate) fn point_chunks(
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     put: &mut dyn FnMut(usize, usize, Vec<u8>) -> Result<(), StoreError>,
 ) -> Result<(), StoreError> {
-    let chunks = p.points.len().div_ceil(CHUNK_POINTS);
+    let n = p.point_count();
+    let chunks = n.div_ceil(CHUNK_POINTS);
     for batch in (0..chunks).step_by(BATCH_BLOCKS) {
         let range = batch..chunks.min(batch + BATCH_BLOCKS);
         let blobs = on_all_cores(range, &|c| {
             let first = c * CHUNK_POINTS;
-            let count = CHUNK_POINTS.min(p.points.len() - first);
+            let count = CHUNK_POINTS.min(n - first);
             (first, count, block::encode_points(p, first, count))
         });
         for (first, count, data) in blobs {
@@ -51,15 +52,10 @@ pub(crate) fn point_chunks(
 
 /// `put(block)` for each triangle block ([`block::spans`]), in order.
 pub(crate) fn triangle_blocks(
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     put: &mut dyn FnMut(EncodedBlock) -> Result<(), StoreError>,
 ) -> Result<(), StoreError> {
     let spans = block::spans(p);
-    let links_of = |s: BlockSpan| -> &[Link] {
-        let a = p.links.partition_point(|l| l.parent < s.first_id);
-        let b = p.links.partition_point(|l| l.parent < s.first_id + s.count);
-        &p.links[a..b]
-    };
     let encode = |i: usize| {
         let span = spans[i];
         let mesh = block::mesh_of(p, span);
@@ -67,7 +63,10 @@ pub(crate) fn triangle_blocks(
             span,
             bbox: mesh.bbox(),
             mesh: block::encode_mesh(&mesh),
-            children: block::encode_children(span, links_of(span)),
+            children: block::encode_children(
+                span,
+                p.links_of(span.first_id..span.first_id + span.count),
+            ),
         }
     };
     for batch in (0..spans.len()).step_by(BATCH_BLOCKS) {

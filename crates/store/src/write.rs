@@ -2,7 +2,7 @@
 
 use crate::json::{bounds_to_json, levels_to_json};
 use crate::{bulk, encode, StoreError, APPLICATION_ID, FORMAT_VERSION, SCHEMA_SQL};
-use cdp_pyramid::Pyramid;
+use cdp_pyramid::PyramidSource;
 use rusqlite::{params, Connection, OpenFlags, Transaction};
 use std::path::{Path, PathBuf};
 
@@ -78,7 +78,7 @@ impl Drop for TempGuard {
 /// have no stage of their own).
 pub fn write_pyramid(
     path: &Path,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     opts: &WriteOptions,
     progress: &mut dyn FnMut(WriteStage, u64, u64),
 ) -> Result<(), StoreError> {
@@ -112,7 +112,7 @@ pub fn write_pyramid(
 /// ([`crate::pg::write_pyramid_pg`]).
 pub fn write_pyramid_to(
     at: &crate::Location,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     opts: &WriteOptions,
     progress: &mut dyn FnMut(WriteStage, u64, u64),
 ) -> Result<(), StoreError> {
@@ -138,36 +138,37 @@ fn invalid(msg: String) -> StoreError {
 }
 
 /// Checks everything the file relies on before a byte is written.
-pub(crate) fn validate(p: &Pyramid) -> Result<(), StoreError> {
-    let levels = p.levels.len() as u64;
+pub(crate) fn validate(p: &dyn PyramidSource) -> Result<(), StoreError> {
+    let levels = p.levels().len() as u64;
     let max_ids = u32::MAX as u64 + 1;
-    let n = p.points.len() as u64;
-    let nt = p.triangles.len() as u64;
+    let n = p.point_count() as u64;
+    let nt = p.triangles().len() as u64;
     for (what, count) in [
         ("points", n),
         ("triangles", nt),
-        ("edges", p.edges.len() as u64),
+        ("edges", p.edges().len() as u64),
     ] {
         if count > max_ids {
             return Err(invalid(format!("{count} {what}: ids must fit in 32 bits")));
         }
     }
-    if p.point_first_level.len() != p.points.len() {
-        return Err(invalid(format!(
-            "{} points but {} point_first_level entries",
-            p.points.len(),
-            p.point_first_level.len()
-        )));
+    if let Some(p) = p.as_pyramid() {
+        if p.point_first_level.len() != p.points.len() {
+            return Err(invalid(format!(
+                "{} points but {} point_first_level entries",
+                p.points.len(),
+                p.point_first_level.len()
+            )));
+        }
     }
-    for (i, q) in p.points.iter().enumerate() {
+    for i in 0..n as u32 {
+        let q = p.point(i);
         if !(q.x.is_finite() && q.y.is_finite() && q.z.is_finite()) {
             return Err(invalid(format!(
                 "point {i} has a non-finite coordinate {q:?}"
             )));
         }
-    }
-    for (i, l) in p.point_first_level.iter().enumerate() {
-        if let Some(l) = *l {
+        if let Some(l) = p.first_level(i) {
             if l as u64 >= levels {
                 return Err(invalid(format!(
                     "point {i}: first level {l} but only {levels} level(s)"
@@ -184,7 +185,7 @@ pub(crate) fn validate(p: &Pyramid) -> Result<(), StoreError> {
             Ok(())
         }
     };
-    for (i, t) in p.triangles.iter().enumerate() {
+    for (i, t) in p.triangles().iter().enumerate() {
         if let Some(v) = t.v.iter().find(|&&v| v as u64 >= n) {
             return Err(invalid(format!(
                 "triangle {i} refers to point {v}, there are {n} points"
@@ -192,7 +193,7 @@ pub(crate) fn validate(p: &Pyramid) -> Result<(), StoreError> {
         }
         lifetime("triangle", i, t.first_level, t.last_level)?;
     }
-    for (i, e) in p.edges.iter().enumerate() {
+    for (i, e) in p.edges().iter().enumerate() {
         if let Some(v) = [e.a, e.b].iter().find(|&&v| v as u64 >= n) {
             return Err(invalid(format!(
                 "edge {i} refers to point {v}, there are {n} points"
@@ -200,7 +201,7 @@ pub(crate) fn validate(p: &Pyramid) -> Result<(), StoreError> {
         }
         lifetime("edge", i, e.first_level, e.last_level)?;
     }
-    for (i, s) in p.segments.iter().enumerate() {
+    for (i, s) in p.segments().iter().enumerate() {
         if let Some(v) = [s.a, s.b].iter().find(|&&v| v as u64 >= n) {
             return Err(invalid(format!(
                 "segment {i} refers to point {v}, there are {n} points"
@@ -213,7 +214,7 @@ pub(crate) fn validate(p: &Pyramid) -> Result<(), StoreError> {
             )));
         }
     }
-    for (k, a) in p.flat.iter().enumerate() {
+    for (k, a) in p.flat().iter().enumerate() {
         if !a.height.is_finite() {
             return Err(invalid(format!(
                 "replace area {k} has the height {}",
@@ -231,14 +232,15 @@ pub(crate) fn validate(p: &Pyramid) -> Result<(), StoreError> {
             )));
         }
     }
-    for (i, l) in p.links.iter().enumerate() {
+    let links = p.links();
+    for (i, l) in links.iter().enumerate() {
         if l.parent as u64 >= nt || l.child as u64 >= nt {
             return Err(invalid(format!(
                 "link {i} ({} -> {}) refers to a missing triangle, there are {nt}",
                 l.parent, l.child
             )));
         }
-        if i > 0 && p.links[i - 1] >= *l {
+        if i > 0 && links[i - 1] >= *l {
             return Err(invalid(format!(
                 "links not sorted by (parent, child) without duplicates at link {i}"
             )));
@@ -249,7 +251,7 @@ pub(crate) fn validate(p: &Pyramid) -> Result<(), StoreError> {
 
 fn write_file(
     tmp: &Path,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     progress: &mut dyn FnMut(WriteStage, u64, u64),
 ) -> Result<(), StoreError> {
     let mut conn = Connection::open_with_flags(
@@ -275,7 +277,7 @@ fn write_file(
     write_triangles(&tx, p, progress)?;
     write_edges(&tx, p, progress)?;
     write_segments(&tx, p)?;
-    crate::footprint::write(&tx, &p.footprint)?;
+    crate::footprint::write(&tx, p.footprint())?;
     write_meta(&tx, p, progress)?;
     tx.commit()?;
     conn.close().map_err(|(_, e)| e)?;
@@ -299,10 +301,10 @@ fn tick(
 /// The points in chunks of [`crate::block::CHUNK_POINTS`] consecutive ids.
 fn write_points(
     tx: &Transaction,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     progress: &mut dyn FnMut(WriteStage, u64, u64),
 ) -> Result<(), StoreError> {
-    let total = p.points.len() as u64;
+    let total = p.point_count() as u64;
     progress(WriteStage::Points, 0, total);
     let mut st =
         tx.prepare("INSERT INTO point_chunks(first_id, count, data) VALUES (?1, ?2, ?3)")?;
@@ -321,10 +323,10 @@ fn write_points(
 /// entries.
 fn write_triangles(
     tx: &Transaction,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     progress: &mut dyn FnMut(WriteStage, u64, u64),
 ) -> Result<(), StoreError> {
-    let total = p.triangles.len() as u64;
+    let total = p.triangles().len() as u64;
     progress(WriteStage::Triangles, 0, total);
     let mut row = tx.prepare(
         "INSERT INTO triangle_blocks(first_id, count, first_level, last_level, mesh, children)
@@ -409,11 +411,12 @@ fn next_down(f: f32) -> f32 {
 /// The constraint edges, with their end points' coordinates, and one R*Tree entry each.
 fn write_edges(
     tx: &Transaction,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     progress: &mut dyn FnMut(WriteStage, u64, u64),
 ) -> Result<(), StoreError> {
-    let total = p.edges.len() as u64;
+    let total = p.edges().len() as u64;
     progress(WriteStage::Edges, 0, total);
+    let edges = p.edges();
     let mut last = 0;
     bulk::insert(
         tx,
@@ -434,9 +437,9 @@ fn write_edges(
             "bz",
         ],
         bulk::Ids::Dense("id"),
-        p.edges.len(),
+        edges.len(),
         |r, i| {
-            let e = &p.edges[i];
+            let e = &edges[i];
             r.bind(e.a)?;
             r.bind(e.b)?;
             r.bind(e.kind.as_str())?;
@@ -445,7 +448,7 @@ fn write_edges(
             r.bind(serde_json::to_string(&e.line_ids).expect("a list of integers"))?;
             r.bind(serde_json::to_string(&e.path).expect("a list of integers"))?;
             for v in [e.a, e.b] {
-                let q = p.points[v as usize];
+                let q = p.point(v);
                 r.bind(q.x)?;
                 r.bind(q.y)?;
                 r.bind(q.z)?;
@@ -467,10 +470,10 @@ fn write_edges(
             "max_level",
         ],
         bulk::Ids::Bound,
-        p.edges.len(),
+        edges.len(),
         |r, i| {
-            let e = &p.edges[i];
-            let (a, b) = (p.points[e.a as usize], p.points[e.b as usize]);
+            let e = &edges[i];
+            let (a, b) = (p.point(e.a), p.point(e.b));
             let bb = outward([a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y)]);
             r.bind(i as i64)?;
             for v in bb {
@@ -486,15 +489,15 @@ fn write_edges(
 }
 
 /// The breakline segments (no stage of their own: they are few next to the points).
-fn write_segments(tx: &Transaction, p: &Pyramid) -> Result<(), StoreError> {
+fn write_segments(tx: &Transaction, p: &dyn PyramidSource) -> Result<(), StoreError> {
     bulk::insert(
         tx,
         "segments",
         &["a", "b", "line_id"],
         bulk::Ids::Dense("id"),
-        p.segments.len(),
+        p.segments().len(),
         |r, i| {
-            let sg = &p.segments[i];
+            let sg = &p.segments()[i];
             r.bind(sg.a)?;
             r.bind(sg.b)?;
             r.bind(sg.line_id)
@@ -507,7 +510,7 @@ fn write_segments(tx: &Transaction, p: &Pyramid) -> Result<(), StoreError> {
 /// Meta last: a file without it is not a pyramid.
 fn write_meta(
     tx: &Transaction,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     progress: &mut dyn FnMut(WriteStage, u64, u64),
 ) -> Result<(), StoreError> {
     progress(WriteStage::Finish, 0, 1);
@@ -525,13 +528,13 @@ fn write_meta(
 
 /// The meta rows of `p` but `created_at` (which the backend's clock writes), the absent
 /// `crs` left out.
-pub(crate) fn meta_rows(p: &Pyramid) -> Vec<(&'static str, String)> {
+pub(crate) fn meta_rows(p: &dyn PyramidSource) -> Vec<(&'static str, String)> {
     let counts = serde_json::json!({
-        "points": p.points.len(),
-        "triangles": p.triangles.len(),
-        "edges": p.edges.len(),
-        "links": p.links.len(),
-        "segments": p.segments.len(),
+        "points": p.point_count(),
+        "triangles": p.triangles().len(),
+        "edges": p.edges().len(),
+        "links": p.links().len(),
+        "segments": p.segments().len(),
     })
     .to_string();
     let rows: Vec<(&str, Option<String>)> = vec![
@@ -541,18 +544,18 @@ pub(crate) fn meta_rows(p: &Pyramid) -> Vec<(&'static str, String)> {
             "generator",
             Some(format!("cdp-store {}", env!("CARGO_PKG_VERSION"))),
         ),
-        ("levels", Some(levels_to_json(&p.levels))),
-        ("bounds", Some(bounds_to_json(&p.bounds))),
-        ("crs", p.meta.crs.clone()),
+        ("levels", Some(levels_to_json(p.levels()))),
+        ("bounds", Some(bounds_to_json(&p.bounds()))),
+        ("crs", p.meta().crs.clone()),
         (
             "sources",
-            Some(serde_json::to_string(&p.meta.sources).expect("strings")),
+            Some(serde_json::to_string(&p.meta().sources).expect("strings")),
         ),
-        ("build_params", Some(p.meta.build_params.to_string())),
+        ("build_params", Some(p.meta().build_params.to_string())),
         ("counts", Some(counts)),
         (
             "flat_areas",
-            (!p.flat.is_empty()).then(|| serde_json::to_string(&p.flat).expect("numbers")),
+            (!p.flat().is_empty()).then(|| serde_json::to_string(p.flat()).expect("numbers")),
         ),
     ];
     rows.into_iter()

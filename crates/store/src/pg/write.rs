@@ -8,7 +8,7 @@ use super::connect::{explain, PgLocation};
 use super::ewkb;
 use crate::write::{meta_rows, validate};
 use crate::{encode, StoreError, WriteOptions, WriteStage};
-use cdp_pyramid::Pyramid;
+use cdp_pyramid::PyramidSource;
 use postgres::binary_copy::BinaryCopyInWriter;
 use postgres::types::{ToSql, Type};
 use postgres::Transaction;
@@ -75,7 +75,7 @@ pub fn srid_of(crs: Option<&str>) -> i32 {
 /// [`crate::write_pyramid`]'s.
 pub fn write_pyramid_pg(
     at: &PgLocation,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     opts: &WriteOptions,
     progress: &mut dyn FnMut(WriteStage, u64, u64),
 ) -> Result<(), StoreError> {
@@ -106,7 +106,7 @@ pub fn write_pyramid_pg(
         return Err(StoreError::Exists(at.to_string().into()));
     }
     validate(p)?;
-    let srid = srid_of(p.meta.crs.as_deref());
+    let srid = srid_of(p.meta().crs.as_deref());
     let mut tx = client.transaction().map_err(e)?;
     let version: i64 = tx
         .query_one("SELECT nextval('cdp.versions')", &[])
@@ -127,13 +127,13 @@ pub fn write_pyramid_pg(
         tx.batch_execute(&fill(TRIANGLES_SQL)).map_err(e)?;
         copy_triangles(at, &mut tx, &schema, p, srid, &geometry)?;
     }
-    progress(WriteStage::Edges, 0, p.edges.len() as u64);
+    progress(WriteStage::Edges, 0, p.edges().len() as u64);
     copy_edges(at, &mut tx, &schema, p, srid, &geometry)?;
     copy_small(at, &mut tx, &schema, p)?;
     progress(
         WriteStage::Edges,
-        p.edges.len() as u64,
-        p.edges.len() as u64,
+        p.edges().len() as u64,
+        p.edges().len() as u64,
     );
     progress(WriteStage::Finish, 0, 1);
     for (k, v) in meta_rows(p) {
@@ -155,7 +155,7 @@ pub fn write_pyramid_pg(
     if opts.triangle_views {
         tx.batch_execute(&fill(TRIANGLES_INDEX_SQL)).map_err(e)?;
     }
-    publish(at, &mut tx, &name, &schema, p.levels.len(), opts)?;
+    publish(at, &mut tx, &name, &schema, p.levels().len(), opts)?;
     tx.commit().map_err(e)?;
     progress(WriteStage::Finish, 1, 1);
     Ok(())
@@ -187,10 +187,10 @@ fn copy_points(
     at: &PgLocation,
     tx: &mut Transaction,
     schema: &str,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     progress: &mut dyn FnMut(WriteStage, u64, u64),
 ) -> Result<(), StoreError> {
-    let total = p.points.len() as u64;
+    let total = p.point_count() as u64;
     progress(WriteStage::Points, 0, total);
     copy(
         at,
@@ -214,10 +214,10 @@ fn copy_blocks(
     at: &PgLocation,
     tx: &mut Transaction,
     schema: &str,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     progress: &mut dyn FnMut(WriteStage, u64, u64),
 ) -> Result<(), StoreError> {
-    let total = p.triangles.len() as u64;
+    let total = p.triangles().len() as u64;
     progress(WriteStage::Triangles, 0, total);
     let mut last = 0u64;
     copy(
@@ -272,7 +272,7 @@ fn copy_triangles(
     at: &PgLocation,
     tx: &mut Transaction,
     schema: &str,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     srid: i32,
     geometry: &Type,
 ) -> Result<(), StoreError> {
@@ -284,8 +284,8 @@ fn copy_triangles(
         "id, first_level, last_level, geom",
         &[Type::INT8, Type::INT4, Type::INT4, geometry.clone()],
         &mut |w| {
-            for (i, t) in p.triangles.iter().enumerate() {
-                let g = ewkb::triangle(t.v.map(|v| p.points[v as usize]), srid);
+            for (i, t) in p.triangles().iter().enumerate() {
+                let g = ewkb::triangle(t.v.map(|v| p.point(v)), srid);
                 let row: [&(dyn ToSql + Sync); 4] = [
                     &(i as i64),
                     &(t.first_level as i32),
@@ -303,7 +303,7 @@ fn copy_edges(
     at: &PgLocation,
     tx: &mut Transaction,
     schema: &str,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
     srid: i32,
     geometry: &Type,
 ) -> Result<(), StoreError> {
@@ -331,8 +331,8 @@ fn copy_edges(
             geometry.clone(),
         ],
         &mut |w| {
-            for (i, e) in p.edges.iter().enumerate() {
-                let (a, b) = (p.points[e.a as usize], p.points[e.b as usize]);
+            for (i, e) in p.edges().iter().enumerate() {
+                let (a, b) = (p.point(e.a), p.point(e.b));
                 let line_ids = serde_json::to_string(&e.line_ids).expect("a list of integers");
                 let path = serde_json::to_string(&e.path).expect("a list of integers");
                 let g = ewkb::line(a, b, srid);
@@ -365,7 +365,7 @@ fn copy_small(
     at: &PgLocation,
     tx: &mut Transaction,
     schema: &str,
-    p: &Pyramid,
+    p: &dyn PyramidSource,
 ) -> Result<(), StoreError> {
     copy(
         at,
@@ -375,7 +375,7 @@ fn copy_small(
         "id, a, b, line_id",
         &[Type::INT8, Type::INT8, Type::INT8, Type::INT8],
         &mut |w| {
-            for (i, s) in p.segments.iter().enumerate() {
+            for (i, s) in p.segments().iter().enumerate() {
                 let row: [&(dyn ToSql + Sync); 4] =
                     [&(i as i64), &(s.a as i64), &(s.b as i64), &s.line_id];
                 w.write(&row).map_err(|e| at.error(explain(&e)))?;
@@ -391,7 +391,7 @@ fn copy_small(
         "line_id, seq, point",
         &[Type::INT8, Type::INT4, Type::INT8],
         &mut |w| {
-            for r in &p.footprint {
+            for r in p.footprint() {
                 for (i, &pt) in r.points.iter().enumerate() {
                     let row: [&(dyn ToSql + Sync); 3] = [&r.line_id, &(i as i32), &(pt as i64)];
                     w.write(&row).map_err(|e| at.error(explain(&e)))?;
