@@ -10,6 +10,10 @@
 //!
 //! The order is a pure renumbering: the same triangles, edges and links, so every property
 //! of the pyramid (`crate::check`) is untouched.
+//!
+//! The renumbering is in place: the triangles' keys sorted with their ids give each its
+//! rank, the links are renumbered where they are and sorted again, and the triangles are
+//! permuted by the ranks with swaps (no second list of them).
 
 use rayon::prelude::*;
 
