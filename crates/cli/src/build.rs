@@ -3,7 +3,7 @@
 use crate::format::{self, bytes, int, num, secs};
 use anyhow::{bail, Context, Result};
 use cdp_io::{Duplicates, ReadOptions};
-use cdp_pyramid::{BuildOptions, LevelSpec, Meta, Progress, Tolerance};
+use cdp_pyramid::{BuildOptions, LevelSpec, Meta, Points, Progress, Tolerance};
 use cdp_store::{write_pyramid_to, Location, WriteOptions, WriteStage};
 use clap::{Args, ValueEnum};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
@@ -623,10 +623,15 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     ));
     read_bar.set_prefix("reading");
     read_bar.set_message(a.input.display().to_string());
-    let cloud = cdp_io::read_points_with_progress(&a.input, &ropts, &mut |done, total| {
+    let mut bar = |done, total| {
         read_bar.set_length(total);
         read_bar.set_position(done);
-    });
+    };
+    // A tiled build takes a grid's nodes without the list of points.
+    let cloud = match a.tile_size {
+        Some(_) => cdp_io::read_points_implicit_with_progress(&a.input, &ropts, &mut bar),
+        None => cdp_io::read_points_with_progress(&a.input, &ropts, &mut bar).map(Into::into),
+    };
     read_bar.finish_and_clear();
     let mut cloud = cloud?;
     let t_read = t0.elapsed();
@@ -657,22 +662,26 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     }
 
     // The footprint: the outline of a grid's valid cells, cut by the user's polygons.
-    let footprint = crate::footprint::footprint(
-        &crate::footprint::FootprintInput {
-            input: &a.input,
-            outline: a.footprint == FootprintArg::Outline,
-            max_edge: a.max_edge,
-            clip: &a.clip,
-            erase: &a.erase,
-            replace: &a.replace,
-        },
-        &mut cloud,
-        &mut |line| {
+    let input = crate::footprint::FootprintInput {
+        input: &a.input,
+        outline: a.footprint == FootprintArg::Outline,
+        max_edge: a.max_edge,
+        clip: &a.clip,
+        erase: &a.erase,
+        replace: &a.replace,
+    };
+    let footprint = if input.needs_points(&cloud) {
+        let mut list = cloud.into_list();
+        let footprint = crate::footprint::footprint(&input, &mut list, &mut |line| {
             if !a.quiet {
                 let _ = mp.println(line);
             }
-        },
-    )?;
+        })?;
+        cloud = list.into();
+        footprint
+    } else {
+        crate::footprint::Surface::hull()
+    };
 
     // Breaklines.
     let mut lines = Vec::new();
@@ -749,7 +758,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         footprint: footprint.rings,
         flat: footprint.flat,
     };
-    let points = std::mem::take(&mut cloud.points);
+    let points = std::mem::replace(&mut cloud.points, Points::List(Vec::new()));
     let pyramid = {
         let mut bars = LevelBars::new(&mp);
         let r: Result<cdp_pyramid::Pyramid> = match (a.tile_size, a.step, &a.parts) {
@@ -779,9 +788,11 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
                 }
                 merge_parts(build, parts, dir, &mut |p| bars.report(p))
             }
-            (None, _, _) => Ok(cdp_pyramid::build_owned(points, &opts, &mut |p| {
-                bars.report(p)
-            })?),
+            (None, _, _) => Ok(cdp_pyramid::build_owned(
+                points.into_list(),
+                &opts,
+                &mut |p| bars.report(p),
+            )?),
             (Some(n), _, _) => {
                 let tiling = cdp_pyramid::Tiling::new(n, threads);
                 Ok(cdp_pyramid::build_tiled(points, &opts, tiling, &mut |p| {

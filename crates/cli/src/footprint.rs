@@ -28,6 +28,27 @@ pub struct Surface {
     pub flat: Vec<FlatRings>,
 }
 
+impl FootprintInput<'_> {
+    /// Whether [`footprint`] of `cloud` reads its points (otherwise it is
+    /// [`Surface::hull`]): polygons to cut or make flat, a `--max-edge`, or the outline of a
+    /// grid's no-data cells.
+    pub fn needs_points<P>(&self, cloud: &PointCloud<P>) -> bool {
+        self.max_edge.is_some()
+            || (self.outline && cloud.grid.is_some() && cloud.valid.is_some())
+            || !(self.clip.is_empty() && self.erase.is_empty() && self.replace.is_empty())
+    }
+}
+
+impl Surface {
+    /// No footprint (the convex hull) and no replace areas.
+    pub fn hull() -> Surface {
+        Surface {
+            rings: Vec::new(),
+            flat: Vec::new(),
+        }
+    }
+}
+
 /// The footprint of `cloud` and its replace areas, its points reduced to those in the
 /// surface. `say` prints a line of the build's summary.
 pub fn footprint(

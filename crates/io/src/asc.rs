@@ -2,8 +2,9 @@
 
 use std::path::Path;
 
+use crate::cells::CellPoints;
 use crate::geotiff::grid_coords;
-use crate::{invalid, io_err, show_token, CellOrigins, GridLayout, Location, Raw, ReadError};
+use crate::{invalid, io_err, show_token, GridLayout, Location, Raw, ReadError};
 
 #[inline]
 fn is_ws(b: u8) -> bool {
@@ -106,10 +107,15 @@ struct Header {
     nodata: Option<f64>,
 }
 
-pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Raw, ReadError> {
+/// The grid's points, as its nodes where it can if `nodes` ([`CellPoints`]).
+pub(crate) fn read(
+    path: &Path,
+    progress: &mut dyn FnMut(u64, u64),
+    nodes: bool,
+) -> Result<Raw, ReadError> {
     let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
     let crs = read_prj(path)?;
-    let mut raw = parse(path, &bytes, progress)?;
+    let mut raw = parse(path, &bytes, progress, nodes)?;
     raw.crs = crs;
     Ok(raw)
 }
@@ -134,6 +140,7 @@ pub(crate) fn parse(
     path: &Path,
     bytes: &[u8],
     progress: &mut dyn FnMut(u64, u64),
+    nodes: bool,
 ) -> Result<Raw, ReadError> {
     let mut toks = Tokens::new(bytes);
     let mut h = Header::default();
@@ -325,8 +332,7 @@ pub(crate) fn parse(
     let total = (cols as u64) * (rows as u64);
     progress(0, total);
     let cap = (total as usize).min(bytes.len() / 2 + 1);
-    let mut points = Vec::with_capacity(cap);
-    let mut origins = CellOrigins::new(distinct_xy, cap);
+    let mut points = CellPoints::new(grid, (&xs, &ys), distinct_xy, nodes, cap);
     let nodata = h.nodata;
     for (row, &y) in ys.iter().enumerate() {
         for (col, &x) in xs.iter().enumerate() {
@@ -354,9 +360,8 @@ pub(crate) fn parse(
                 Some(nd) => v == nd,
                 None => false,
             };
-            let cell = row as u64 * cols as u64 + col as u64;
             if is_nodata {
-                origins.skipped(cell);
+                points.skipped(col, row);
                 continue;
             }
             if !v.is_finite() {
@@ -367,8 +372,7 @@ pub(crate) fn parse(
                     value: v,
                 });
             }
-            points.push([x, y, v]);
-            origins.kept(cell);
+            points.kept(col, row, [x, y, v]);
         }
         if row % 64 == 63 {
             progress((row as u64 + 1) * cols as u64, total);
@@ -385,9 +389,10 @@ pub(crate) fn parse(
         ));
     }
     progress(total, total);
+    let (points, origins) = points.finish();
     Ok(Raw {
         points,
-        origins: origins.finish(cols),
+        origins,
         crs: None,
         grid: Some(grid),
     })

@@ -3,7 +3,9 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use crate::{invalid, Duplicates, InputFormat, OriginKind, Origins, PointCloud, Raw, ReadError};
+use crate::{
+    invalid, Duplicates, InputFormat, OriginKind, Origins, PointCloud, Points, Raw, ReadError,
+};
 
 fn fmix64(mut k: u64) -> u64 {
     k ^= k >> 33;
@@ -78,25 +80,27 @@ pub(crate) fn finish(
     format: InputFormat,
     raw: Raw,
     policy: Duplicates,
-) -> Result<PointCloud, ReadError> {
+) -> Result<PointCloud<Points>, ReadError> {
     let Raw {
-        mut points,
+        points,
         origins,
         crs,
         grid,
     } = raw;
     let mut merged_duplicates = 0;
     let mut merged_conflicts = 0;
-    let valid = match origins {
-        Origins::Cells { valid } => valid,
-        Origins::Each { mut origins, kind } => {
+    let (points, valid) = match (points, origins) {
+        // A regular grid's cells: no two share (x, y).
+        (points, Origins::Cells { valid }) => (points, valid),
+        (points, Origins::Each { mut origins, kind }) => {
+            let mut points = points.into_list();
             debug_assert_eq!(points.len(), origins.len());
             let (d, c) = merge_duplicates(path, &mut points, &mut origins, kind, policy)?;
             merged_duplicates = d;
             merged_conflicts = c;
             // A grid with cells left out (no data, or merged into an earlier cell): which
             // cells gave the points, in the points' order (row order).
-            match (grid, kind) {
+            let valid = match (grid, kind) {
                 (Some(g), OriginKind::Pixel { .. }) if points.len() < g.cols * g.rows => {
                     let mut valid = vec![false; g.cols * g.rows];
                     for &o in &origins[..points.len()] {
@@ -105,7 +109,8 @@ pub(crate) fn finish(
                     Some(valid)
                 }
                 _ => None,
-            }
+            };
+            (Points::List(points), valid)
         }
     };
 
@@ -206,7 +211,7 @@ fn merge_duplicates(
 }
 
 /// At least three distinct points, not all collinear (exact test with `orient2d`).
-fn check_spans_surface(path: &Path, points: &[[f64; 3]]) -> Result<(), ReadError> {
+fn check_spans_surface(path: &Path, points: &Points) -> Result<(), ReadError> {
     let n = points.len();
     if n < 3 {
         return Err(ReadError::TooFewPoints {
@@ -215,17 +220,12 @@ fn check_spans_surface(path: &Path, points: &[[f64; 3]]) -> Result<(), ReadError
             collinear: false,
         });
     }
-    let a = robust::Coord {
-        x: points[0][0],
-        y: points[0][1],
-    };
-    let b = robust::Coord {
-        x: points[1][0],
-        y: points[1][1],
-    };
-    let spans = points[2..]
+    let coord = |p: [f64; 3]| robust::Coord { x: p[0], y: p[1] };
+    let (a, b) = (coord(points.get(0)), coord(points.get(1)));
+    let spans = points
         .iter()
-        .any(|p| robust::orient2d(a, b, robust::Coord { x: p[0], y: p[1] }) != 0.0);
+        .skip(2)
+        .any(|p| robust::orient2d(a, b, coord(p)) != 0.0);
     if spans {
         Ok(())
     } else {

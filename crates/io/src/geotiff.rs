@@ -11,7 +11,8 @@ use std::path::{Path, PathBuf};
 use tiff::decoder::ChunkType;
 use tiff::tags::Tag;
 
-use crate::{invalid, CellOrigins, GridLayout, Location, Raw, ReadError};
+use crate::cells::CellPoints;
+use crate::{invalid, GridLayout, Location, Raw, ReadError};
 use chunks::{open_decoder, tiff_err, Chunks, Rect, TiffDecoder};
 
 const RASTER_TYPE_KEY: u16 = 1025;
@@ -525,8 +526,13 @@ fn nodata_tag(path: &Path, dec: &mut TiffDecoder) -> Result<Option<f64>, ReadErr
 const ROWS_AT_A_TIME: usize = 64;
 
 /// The whole file: its chunks decoded a chunk row at a time (held only while their rows are
-/// turned into points), without the cache; the points of the cells that are not no-data.
-pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Raw, ReadError> {
+/// turned into points), without the cache; the points of the cells that are not no-data, as
+/// the grid's nodes where it can if `nodes` ([`CellPoints`]).
+pub(crate) fn read(
+    path: &Path,
+    progress: &mut dyn FnMut(u64, u64),
+    nodes: bool,
+) -> Result<Raw, ReadError> {
     let grid = GeoTiffGrid::open_with_cache(path, 0)?;
     let layout = grid.layout;
     let (cols, rows) = (layout.cols, layout.rows);
@@ -545,8 +551,7 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
     } else {
         grid_coords(&layout)
     };
-    let mut points: Vec<[f64; 3]> = Vec::with_capacity(total as usize);
-    let mut origins = CellOrigins::new(distinct_xy, total as usize);
+    let mut points = CellPoints::new(layout, (&xs, &ys), distinct_xy, nodes, total as usize);
     let chunk_rows = grid.chunks.chunk_rows;
     let mut z = Vec::new();
     for top in (0..rows).step_by(chunk_rows) {
@@ -580,9 +585,8 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
             for (k, line) in z.chunks_exact(cols).enumerate() {
                 let row = w.row + k;
                 for (col, &h) in line.iter().enumerate() {
-                    let cell = row as u64 * cols as u64 + col as u64;
                     if h.is_nan() {
-                        origins.skipped(cell);
+                        points.skipped(col, row);
                         continue;
                     }
                     let [x, y] = if rotated {
@@ -603,17 +607,17 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
                             });
                         }
                     }
-                    points.push([x, y, h]);
-                    origins.kept(cell);
+                    points.kept(col, row, [x, y, h]);
                 }
             }
             progress((w.row + w.rows) as u64 * cols as u64, total);
         }
     }
     progress(total, total);
+    let (points, origins) = points.finish();
     Ok(Raw {
         points,
-        origins: origins.finish(cols),
+        origins,
         crs: grid.crs,
         grid: Some(layout),
     })

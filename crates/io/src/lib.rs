@@ -41,6 +41,7 @@
 
 mod asc;
 mod breaklines;
+mod cells;
 mod finish;
 mod geotiff;
 mod geotiff_write;
@@ -59,12 +60,14 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-/// The points read from one file.
+/// The points read from one file: as a list `[x, y, z]` ([`read_points`]), or as
+/// [`Points`], a grid's nodes without a list where its heights are `f32` values
+/// ([`read_points_implicit_with_progress`]).
 #[derive(Clone, Debug, PartialEq)]
-pub struct PointCloud {
+pub struct PointCloud<P = Vec<[f64; 3]>> {
     /// The points `[x, y, z]`, in file order (for grids: row 0 first, west to east), each
     /// `(x, y)` once.
-    pub points: Vec<[f64; 3]>,
+    pub points: P,
     /// The coordinate reference system, if the file names one: `"EPSG:NNNN"` from GeoTIFF geo
     /// keys, or WKT text (from an ESRI `.prj` sibling file or a LAS WKT VLR).
     pub crs: Option<String>,
@@ -85,6 +88,50 @@ pub struct PointCloud {
     /// different `z`, by the [`Duplicates`] policy (always 0 under [`Duplicates::Error`]).
     pub merged_conflicts: usize,
 }
+
+impl PointCloud<Points> {
+    /// The points as a list (a list's taken over).
+    pub fn into_list(self) -> PointCloud {
+        let PointCloud {
+            points,
+            crs,
+            grid,
+            valid,
+            source,
+            format,
+            merged_duplicates,
+            merged_conflicts,
+        } = self;
+        PointCloud {
+            points: points.into_list(),
+            crs,
+            grid,
+            valid,
+            source,
+            format,
+            merged_duplicates,
+            merged_conflicts,
+        }
+    }
+}
+
+impl From<PointCloud> for PointCloud<Points> {
+    fn from(c: PointCloud) -> PointCloud<Points> {
+        PointCloud {
+            points: Points::List(c.points),
+            crs: c.crs,
+            grid: c.grid,
+            valid: c.valid,
+            source: c.source,
+            format: c.format,
+            merged_duplicates: c.merged_duplicates,
+            merged_conflicts: c.merged_conflicts,
+        }
+    }
+}
+
+/// The data points by id, a list or a grid's nodes: the builder's own type.
+pub use cdp_pyramid::{GridPoints, Points};
 
 /// The layout of a raster input: the builder's own type, so that the points a reader
 /// places and the grid the builder recognizes come from one formula
@@ -428,6 +475,31 @@ pub fn read_points_with_progress(
     opts: &ReadOptions,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<PointCloud, ReadError> {
+    Ok(read(path, opts, progress, false)?.into_list())
+}
+
+/// Like [`read_points_with_progress`], but a GeoTIFF or ESRI ASCII grid whose cells' heights
+/// are all `f32` values (a float32 or 8- or 16-bit integer raster's) and whose cell points
+/// are pairwise distinct and unrotated comes as its nodes ([`Points::Grid`]: 4 bytes a
+/// point, x and y from [`GridLayout::cell_point`]), read window by window without the list
+/// of points ever existing whole; any other input as the list ([`Points::List`]). The
+/// points by id are those of [`read_points_with_progress`] bit for bit either way; the
+/// errors are its errors.
+pub fn read_points_implicit_with_progress(
+    path: &Path,
+    opts: &ReadOptions,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<PointCloud<Points>, ReadError> {
+    read(path, opts, progress, true)
+}
+
+/// The points of `path`, a grid's as nodes where it can if `nodes`.
+fn read(
+    path: &Path,
+    opts: &ReadOptions,
+    progress: &mut dyn FnMut(u64, u64),
+    nodes: bool,
+) -> Result<PointCloud<Points>, ReadError> {
     let format = InputFormat::from_path(path).ok_or_else(|| ReadError::UnsupportedExtension {
         path: path.to_path_buf(),
         ext: path
@@ -436,8 +508,8 @@ pub fn read_points_with_progress(
             .unwrap_or_default(),
     })?;
     let raw = match format {
-        InputFormat::GeoTiff => geotiff::read(path, progress)?,
-        InputFormat::AsciiGrid => asc::read(path, progress)?,
+        InputFormat::GeoTiff => geotiff::read(path, progress, nodes)?,
+        InputFormat::AsciiGrid => asc::read(path, progress, nodes)?,
         InputFormat::Xyz => xyz::read(path, progress)?,
         InputFormat::Las => lidar::read(path, opts.classes.as_deref(), progress)?,
     };
@@ -473,7 +545,8 @@ impl OriginKind {
 
 /// What a format reader hands to [`finish::finish`].
 pub(crate) struct Raw {
-    pub points: Vec<[f64; 3]>,
+    /// A list, but for a grid read as its nodes.
+    pub points: Points,
     /// Where each point came from.
     pub origins: Origins,
     pub crs: Option<String>,

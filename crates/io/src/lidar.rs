@@ -89,7 +89,7 @@ pub(crate) fn read(
     }
     progress(total, total);
     Ok(Raw {
-        points,
+        points: points.into(),
         origins: Origins::Each {
             origins,
             kind: OriginKind::Index,

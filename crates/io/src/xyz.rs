@@ -138,7 +138,7 @@ pub(crate) fn read(path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Ra
     } = p;
     progress(total, total);
     Ok(Raw {
-        points,
+        points: points.into(),
         origins: Origins::Each {
             origins,
             kind: OriginKind::Line,

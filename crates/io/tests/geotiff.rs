@@ -5,7 +5,10 @@ use std::fs::File;
 use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 
-use cdp_io::{read_points, Duplicates, Location, PointCloud, ReadError, ReadOptions};
+use cdp_io::{
+    read_points, read_points_implicit_with_progress, Duplicates, Location, PointCloud, Points,
+    ReadError, ReadOptions,
+};
 use tiff::encoder::colortype::{self, ColorType};
 use tiff::encoder::{
     Compression, DeflateLevel, DirectoryEncoder, Predictor, TiffEncoder, TiffKind, TiffValue,
@@ -644,4 +647,80 @@ fn the_windowed_reader_refuses_bad_headers_as_the_whole_read() {
         assert_eq!(windowed, whole);
         assert!(whole.contains(&*path.display().to_string()), "{whole}");
     }
+}
+
+/// How `path` reads implicitly: the same points by id as the list read, bit for bit, the
+/// same valid cells and counts; whether as a grid's nodes.
+fn implicit_is_the_list(path: &Path) -> bool {
+    let list = read(path).unwrap();
+    let opts = ReadOptions::default();
+    let implicit = read_points_implicit_with_progress(path, &opts, &mut |_, _| {}).unwrap();
+    let bits = |p: [f64; 3]| p.map(f64::to_bits);
+    assert_eq!(implicit.points.len(), list.points.len());
+    for (i, &q) in list.points.iter().enumerate() {
+        assert_eq!(bits(implicit.points.get(i as u32)), bits(q), "point {i}");
+    }
+    assert_eq!(
+        (&implicit.grid, &implicit.valid, &implicit.crs),
+        (&list.grid, &list.valid, &list.crs)
+    );
+    let grid = matches!(implicit.points, Points::Grid(_));
+    assert_eq!(implicit.into_list(), list);
+    grid
+}
+
+/// A grid whose heights are f32 values reads as its nodes, with no-data cells first, inside
+/// and last, pixel-is-area or -point; a float64 grid with a height that is no f32 value (in
+/// its last row), a rotated grid: the list; the points by id the list read's either way.
+#[test]
+fn the_implicit_read_gives_the_points_of_the_list_read() {
+    let d = tmp();
+    let (w, h) = (7, 5);
+    let z = surface(w, h);
+    let path = p(&d, "f32.tif");
+    for nodata in [&[][..], &[0][..], &[3, 4, 12, 20][..], &[34][..]] {
+        for raster_type in [1, 2] {
+            let mut data = f32s(&z);
+            data.iter_mut().for_each(|v| *v += 0.1);
+            for &c in nodata {
+                data[c] = f32::NAN;
+            }
+            let geo = Geo {
+                raster_type: Some(raster_type),
+                ..Geo::nodata("nan")
+            };
+            write_plain::<colortype::Gray32Float>(&path, w, h, &data, &geo);
+            assert!(implicit_is_the_list(&path), "{nodata:?}");
+        }
+    }
+    let path = p(&d, "i16.tif");
+    let data: Vec<i16> = z.iter().map(|&v| v as i16 - 300).collect();
+    write_plain::<colortype::GrayI16>(&path, w, h, &data, &Geo::nodata("-300"));
+    assert!(implicit_is_the_list(&path));
+
+    let path = p(&d, "f64.tif");
+    let mut z64: Vec<f64> = z.iter().map(|v| v + 0.25).collect();
+    write_plain::<colortype::Gray64Float>(&path, w, h, &z64, &Geo::default());
+    assert!(implicit_is_the_list(&path), "heights that are f32 values");
+    z64[31] = 0.1;
+    z64[3] = f64::NAN;
+    write_plain::<colortype::Gray64Float>(&path, w, h, &z64, &Geo::nodata("nan"));
+    assert!(!implicit_is_the_list(&path), "0.1 is no f32 value");
+
+    let path = p(&d, "rotated.tif");
+    let m = [
+        10.0, 1.0, 0.0, 1000.0, 1.0, -10.0, 0.0, 2000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+    ];
+    write_plain::<colortype::Gray32Float>(&path, w, h, &f32s(&z), &Geo::transform(m));
+    assert!(!implicit_is_the_list(&path), "a rotated grid");
+
+    let path = p(&d, "grid.asc");
+    let mut text = String::from(
+        "ncols 4\nnrows 3\nxllcorner 500.5\nyllcorner 20.25\ncellsize 0.5\nNODATA_value -9999\n",
+    );
+    text.push_str("1.5 2 -9999 4\n5 6.25 7 8\n9 10 11 -9999\n");
+    std::fs::write(&path, &text).unwrap();
+    assert!(implicit_is_the_list(&path));
+    std::fs::write(&path, text.replace("6.25", "6.3")).unwrap();
+    assert!(!implicit_is_the_list(&path), "6.3 is no f32 value");
 }

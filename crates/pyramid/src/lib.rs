@@ -23,5 +23,6 @@ pub use check::{check, Violation};
 pub use levels::{LevelError, LevelSpec, Tolerance};
 pub use model::*;
 pub use order::into_storage_order;
+pub use points::{GridPoints, Points};
 pub use query::Index;
 pub use tiled::{build_tiled, Tiling};

@@ -4,6 +4,9 @@
 //! (4 bytes a node instead of 24). The grid form is taken only where it gives every point
 //! back bit for bit: nodes whose heights are all exactly `f32` values (a float32 raster's),
 //! the points after the last node (breakline vertices) as a list.
+//!
+//! A reader that knows its grid's heights are `f32` values can give the grid form directly
+//! ([`GridPoints::new`]), without the list ever existing whole; the tiled build takes either.
 
 use cdp_cdt::Point;
 
@@ -12,7 +15,7 @@ use crate::model::Point3;
 
 /// The data points S of a build, by id (see the module docs).
 #[derive(Clone, Debug, PartialEq)]
-pub(crate) enum Points {
+pub enum Points {
     /// Every point as given.
     List(Vec<[f64; 3]>),
     /// The nodes of a grid, then the other points as a list.
@@ -21,7 +24,7 @@ pub(crate) enum Points {
 
 /// The points of a grid: nodes `0..z.len()`, then `extra`.
 #[derive(Clone, Debug, PartialEq)]
-pub(crate) struct GridPoints {
+pub struct GridPoints {
     layout: GridLayout,
     /// The cell (`row * cols + col`) of every node, when some cells give none (no-data
     /// cells); `None` when node `i` is cell `i`.
@@ -92,16 +95,21 @@ impl Points {
     }
 
     /// The number of points.
-    pub(crate) fn len(&self) -> usize {
+    pub fn len(&self) -> usize {
         match self {
             Points::List(v) => v.len(),
             Points::Grid(g) => g.z.len() + g.extra.len(),
         }
     }
 
+    /// Whether there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// Point `p`.
     #[inline]
-    pub(crate) fn get(&self, p: u32) -> [f64; 3] {
+    pub fn get(&self, p: u32) -> [f64; 3] {
         match self {
             Points::List(v) => v[p as usize],
             Points::Grid(g) => g.get(p),
@@ -128,8 +136,16 @@ impl Points {
     }
 
     /// The points in id order.
-    pub(crate) fn iter(&self) -> impl Iterator<Item = [f64; 3]> + '_ {
+    pub fn iter(&self) -> impl Iterator<Item = [f64; 3]> + '_ {
         (0..self.len() as u32).map(|p| self.get(p))
+    }
+
+    /// The points as a list (a list's taken over).
+    pub fn into_list(self) -> Vec<[f64; 3]> {
+        match self {
+            Points::List(v) => v,
+            g => g.iter().collect(),
+        }
     }
 
     /// The points as a pyramid holds them (a list's collected in place).
@@ -143,6 +159,44 @@ impl Points {
 }
 
 impl GridPoints {
+    /// The nodes of `layout` with heights `z`: node `i` at cell `cells[i]` (`row * cols +
+    /// col`, ascending: the cells that are not no data, in row order), or at cell `i` when
+    /// `cells` is `None`.
+    ///
+    /// # Panics
+    /// `cells` not as long as `z`, not ascending or not inside the grid; with `cells` `None`,
+    /// more nodes than cells; more than `u32::MAX` cells.
+    pub fn new(layout: GridLayout, cells: Option<Vec<u32>>, z: Vec<f32>) -> GridPoints {
+        let n = layout.cols.saturating_mul(layout.rows);
+        assert!(n <= u32::MAX as usize, "a grid of {n} cells");
+        match &cells {
+            Some(c) => {
+                assert_eq!(c.len(), z.len(), "a cell for every node");
+                assert!(
+                    c.windows(2).all(|w| w[0] < w[1]) && c.last().is_none_or(|&l| (l as usize) < n),
+                    "the nodes' cells ascending, inside the grid"
+                );
+            }
+            None => assert!(z.len() <= n, "{} nodes in {n} cells", z.len()),
+        }
+        GridPoints {
+            layout,
+            cells,
+            z,
+            extra: Vec::new(),
+        }
+    }
+
+    /// The grid.
+    pub fn layout(&self) -> &GridLayout {
+        &self.layout
+    }
+
+    /// The number of nodes (the points at the grid's cells, before the others).
+    pub fn nodes(&self) -> usize {
+        self.z.len()
+    }
+
     #[inline]
     fn get(&self, p: u32) -> [f64; 3] {
         let i = p as usize;

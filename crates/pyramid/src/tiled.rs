@@ -173,7 +173,7 @@ fn bounds_of_ids(points: &Points, ids: &[u32]) -> [f64; 4] {
 /// # Errors
 /// Those of [`crate::build::build_owned`] (a tile's naming data point ids).
 pub fn build_tiled(
-    points: Vec<[f64; 3]>,
+    points: impl Into<Points>,
     opts: &BuildOptions,
     tiling: Tiling,
     progress: &mut dyn FnMut(&Progress),
@@ -263,12 +263,13 @@ pub struct TiledBuild {
 }
 
 impl TiledBuild {
-    /// The plan of a tiled build of `points` (the breaklines of `opts` are merged into them).
+    /// The plan of a tiled build of `points`, a list or a grid's nodes ([`Points`]; the
+    /// breaklines of `opts` are merged into them, a grid's made a list first).
     ///
     /// # Errors
     /// Non-finite points, bad breaklines, bad levels.
     pub fn new(
-        points: Vec<[f64; 3]>,
+        points: impl Into<Points>,
         opts: &BuildOptions,
         tiling: Tiling,
         progress: &mut dyn FnMut(&Progress),
@@ -279,8 +280,21 @@ impl TiledBuild {
                     .into(),
             ));
         }
-        let (points, segments) = prepared(points, opts, progress)?;
-        let points = Points::new(points, opts.grid);
+        let (points, segments) = match points.into() {
+            // A grid's nodes as the reader gave them: S itself when there are no breaklines
+            // to merge into it.
+            Points::Grid(g) if opts.breaklines.is_empty() => {
+                let points = Points::Grid(g);
+                if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+                    return Err(BuildError::NonFinite { index });
+                }
+                (points, Vec::new())
+            }
+            points => {
+                let (points, segments) = prepared(points.into_list(), opts, progress)?;
+                (Points::new(points, opts.grid), segments)
+            }
+        };
         let tiles = plan_of(&points, tiling.tile_points);
         let bounds = bounds_of(&points);
         let eps = opts.levels.resolve(bounds.max_z - bounds.min_z)?;

@@ -3,7 +3,7 @@
 mod common;
 
 use cdp_pyramid::tiled::plan;
-use cdp_pyramid::{build, build_tiled, BuildOptions, LevelSpec, Pyramid, Tiling};
+use cdp_pyramid::{build, build_tiled, BuildOptions, LevelSpec, Points, Pyramid, Tiling};
 use common::{assert_checks, breaklines_of, data, scattered};
 
 fn opts(levels: &str) -> BuildOptions {
@@ -242,5 +242,27 @@ fn tiled_breaklines_join_across_seams_and_pass_the_check() {
                 );
             }
         }
+    }
+}
+
+/// A float32 grid read as its nodes (no list of points) builds the pyramid its list builds.
+#[test]
+fn a_grid_read_as_its_nodes_builds_the_pyramid_of_its_list() {
+    let levels = &LevelSpec::default().to_string();
+    for (name, size) in [("valley.tif", 40), ("jacksboro.tif", 128)] {
+        let path = data(name);
+        let read = Default::default();
+        let list = cdp_io::read_points(&path, &read).unwrap();
+        let nodes =
+            cdp_io::read_points_implicit_with_progress(&path, &read, &mut |_, _| {}).unwrap();
+        assert!(matches!(nodes.points, Points::Grid(_)), "{name}: its nodes");
+        let opts = BuildOptions {
+            grid: list.grid,
+            ..opts(levels)
+        };
+        let tiling = Tiling::new(size, 2);
+        let from_list = build_tiled(list.points, &opts, tiling, &mut |_| {}).unwrap();
+        let from_nodes = build_tiled(nodes.points, &opts, tiling, &mut |_| {}).unwrap();
+        assert!(from_list == from_nodes, "{name}: the same pyramid");
     }
 }
