@@ -32,6 +32,10 @@
 //! cache bounded by bytes); [`read_points`] reads a GeoTIFF through the same chunks, a chunk
 //! row at a time, so it never holds the whole decoded image beside the points.
 //!
+//! [`read_points_implicit_with_progress`] reads the same points, but a grid whose heights are
+//! all `f32` values as its nodes ([`Points::Grid`]: a height of 4 bytes a node, x and y from
+//! [`GridLayout::cell_point`]) without the list ever existing whole, for a tiled build.
+//!
 //! [`read_breaklines`] reads breaklines (lines the surface must follow) from GeoJSON
 //! (`.geojson`, `.json`) or an ESRI shapefile (`.shp`) into a [`BreaklineSet`]; see
 //! [`read_breaklines`] for what it reads and checks. [`read_polygons`] reads the polygons of

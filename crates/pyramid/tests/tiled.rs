@@ -245,11 +245,16 @@ fn tiled_breaklines_join_across_seams_and_pass_the_check() {
     }
 }
 
-/// A float32 grid read as its nodes (no list of points) builds the pyramid its list builds.
+/// A float32 GeoTIFF or an ASCII grid of integers read as its nodes (no list of points)
+/// builds the pyramid its list builds.
 #[test]
 fn a_grid_read_as_its_nodes_builds_the_pyramid_of_its_list() {
     let levels = &LevelSpec::default().to_string();
-    for (name, size) in [("valley.tif", 40), ("jacksboro.tif", 128)] {
+    for (name, size) in [
+        ("valley.tif", 40),
+        ("jacksboro.tif", 128),
+        ("jacksboro.asc", 128),
+    ] {
         let path = data(name);
         let read = Default::default();
         let list = cdp_io::read_points(&path, &read).unwrap();
