@@ -3,7 +3,7 @@
 use crate::format::{self, bytes, int, num, secs};
 use anyhow::{bail, Context, Result};
 use cdp_io::{Duplicates, ReadOptions};
-use cdp_pyramid::{BuildOptions, LevelSpec, Meta, Progress, PyramidSource, Tolerance};
+use cdp_pyramid::{BuildOptions, LevelSpec, Meta, Points, Progress, PyramidSource, Tolerance};
 use cdp_store::{write_pyramid_to, Location, WriteOptions, WriteStage};
 use clap::{Args, ValueEnum};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
@@ -663,10 +663,20 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     ));
     read_bar.set_prefix("reading");
     read_bar.set_message(a.input.display().to_string());
-    let cloud = cdp_io::read_points_with_progress(&a.input, &ropts, &mut |done, total| {
+    let mut bar = |done, total| {
         read_bar.set_length(total);
         read_bar.set_position(done);
-    });
+    };
+    // A tiled build takes a grid's nodes without the list of points (a build the automatic
+    // tiling makes whole takes the list from them).
+    let cloud = match a.tile_size {
+        TileSize::Whole => {
+            cdp_io::read_points_with_progress(&a.input, &ropts, &mut bar).map(Into::into)
+        }
+        TileSize::Auto | TileSize::Given(_) => {
+            cdp_io::read_points_implicit_with_progress(&a.input, &ropts, &mut bar)
+        }
+    };
     read_bar.finish_and_clear();
     let mut cloud = cloud?;
     let t_read = t0.elapsed();
@@ -697,22 +707,26 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     }
 
     // The footprint: the outline of a grid's valid cells, cut by the user's polygons.
-    let footprint = crate::footprint::footprint(
-        &crate::footprint::FootprintInput {
-            input: &a.input,
-            outline: a.footprint == FootprintArg::Outline,
-            max_edge: a.max_edge,
-            clip: &a.clip,
-            erase: &a.erase,
-            replace: &a.replace,
-        },
-        &mut cloud,
-        &mut |line| {
+    let input = crate::footprint::FootprintInput {
+        input: &a.input,
+        outline: a.footprint == FootprintArg::Outline,
+        max_edge: a.max_edge,
+        clip: &a.clip,
+        erase: &a.erase,
+        replace: &a.replace,
+    };
+    let footprint = if input.needs_points(&cloud) {
+        let mut list = cloud.into_list();
+        let footprint = crate::footprint::footprint(&input, &mut list, &mut |line| {
             if !a.quiet {
                 let _ = mp.println(line);
             }
-        },
-    )?;
+        })?;
+        cloud = list.into();
+        footprint
+    } else {
+        crate::footprint::Surface::hull()
+    };
 
     // Breaklines.
     let mut lines = Vec::new();
@@ -810,7 +824,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         footprint: footprint.rings,
         flat: footprint.flat,
     };
-    let points = std::mem::take(&mut cloud.points);
+    let points = std::mem::replace(&mut cloud.points, Points::List(Vec::new()));
     // A tiled build's pyramid as the build holds it (a grid's points implicit), written so.
     let pyramid = {
         let mut bars = LevelBars::new(&mp);
@@ -843,7 +857,7 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
                     .map(|p| Box::new(p) as Box<dyn PyramidSource>)
             }
             (None, _, _) => Ok(Box::new(cdp_pyramid::build_owned(
-                points,
+                points.into_list(),
                 &opts,
                 &mut |p| bars.report(p),
             )?)),
