@@ -32,14 +32,19 @@ pub const TILES_WANTED: usize = 16;
 /// No tile of the automatic rule holds fewer points than this.
 pub const MIN_TILE_POINTS: usize = 1 << 18;
 
+/// What a build needs whatever its size (the binary, the threads, SQLite): the untiled
+/// build of jacksboro (138,632 points) peaks at 47 MB.
+pub const BASE_BYTES: u64 = 40 << 20;
+
 /// The peak memory of a whole (untiled) build, a point: 884 MiB on the 4097² fractal
 /// (`cdp-bench memory`, BENCHMARKS.md).
 pub const WHOLE_BYTES_PER_POINT: u64 = 56;
 
 /// The part of a tiled build's peak memory that grows with the input, a point, for a grid
-/// whose points are kept implicit (the tiled build, BENCHMARKS.md: 65.4 B a point at 4097²
-/// and 63.8 at 8193², running tiles included).
-pub const TILED_GRID_BYTES_PER_POINT: u64 = 62;
+/// whose points are kept implicit: the tiled build of the 4097² fractal in 16 tiles at 2
+/// threads peaks at 793 MiB, 49.5 B a point, of which the two running tiles are about 16
+/// (BENCHMARKS.md, the tiled build written as it holds it).
+pub const TILED_GRID_BYTES_PER_POINT: u64 = 36;
 
 /// The same for points that are not a grid's (scattered points: x, y, z of each kept).
 pub const TILED_LIST_BYTES_PER_POINT: u64 = TILED_GRID_BYTES_PER_POINT + 24;
@@ -122,12 +127,12 @@ const MIN_SIDE: usize = 64;
 /// The expected peak memory, bytes, of building `input` whole (`tile_size` None) or in
 /// tiles of at most `tile_size`² points, `threads` at once: the measured bytes a point of
 /// the whole input (`WHOLE_BYTES_PER_POINT`, `TILED_*_BYTES_PER_POINT`) plus the running
-/// tiles (`TILE_BYTES_PER_POINT` a tile point). A model fitted to the memory benchmarks,
+/// tiles (`TILE_BYTES_PER_POINT` a tile point) plus [`BASE_BYTES`]. A model fitted to the memory benchmarks,
 /// not a bound.
 pub fn estimated_peak(input: Input, tile_size: Option<usize>, threads: usize) -> u64 {
     let n = input.points as u64;
     match tile_size {
-        None => n * WHOLE_BYTES_PER_POINT,
+        None => BASE_BYTES + n * WHOLE_BYTES_PER_POINT,
         Some(s) => {
             let per_point = if input.grid {
                 TILED_GRID_BYTES_PER_POINT
@@ -135,7 +140,7 @@ pub fn estimated_peak(input: Input, tile_size: Option<usize>, threads: usize) ->
                 TILED_LIST_BYTES_PER_POINT
             };
             let tile = (s as u64 * s as u64).min(n);
-            n * per_point + threads.max(1) as u64 * tile * TILE_BYTES_PER_POINT
+            BASE_BYTES + n * per_point + threads.max(1) as u64 * tile * TILE_BYTES_PER_POINT
         }
     }
 }
@@ -169,7 +174,7 @@ mod tests {
     fn small_inputs_and_footprints_are_built_whole() {
         let t = auto_tiling(grid(1023), 64 * GIB, 2);
         assert_eq!(t.tile_size, Err(Whole::Small));
-        assert_eq!(t.estimate, 1023 * 1023 * WHOLE_BYTES_PER_POINT);
+        assert_eq!(t.estimate, BASE_BYTES + 1023 * 1023 * WHOLE_BYTES_PER_POINT);
         let with_footprint = Input {
             footprint: true,
             ..grid(4097)
