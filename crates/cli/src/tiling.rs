@@ -73,7 +73,7 @@ impl TilingChoice {
         }
     }
 
-    /// The summary's lines: the tiling and why, the budget and the expected peak.
+    /// The summary's lines: the tiling and why, and the budget.
     pub fn describe(&self, threads: usize) -> String {
         let tiling = match (self.tile_size, self.auto.map(|t| t.tile_size)) {
             (Some(n), None) => format!("tiles of at most {n} × {n} points (--tile-size {n})"),
@@ -99,10 +99,11 @@ impl TilingChoice {
             Some(total) => format!(", half of this machine's {}", size(total)),
             None => String::new(),
         };
+        // The expected peak is not printed: it grows with the pyramid's triangles as well as
+        // with the points (BENCHMARKS.md), which the model of `budget` only roughly knows.
         format!(
-            "tiling: {tiling}\nmemory: budget {}{of}; expected peak about {}",
-            size(self.budget.bytes),
-            size(self.estimate)
+            "tiling: {tiling}\nmemory: budget {}{of}",
+            size(self.budget.bytes)
         )
     }
 
@@ -163,10 +164,7 @@ mod tests {
             text.contains("tiles of at most 513 × 513 points, 2 at once (--tile-size auto, for 4,198,401 points)"),
             "{text}"
         );
-        assert!(
-            text.contains("memory: budget 8.0 GiB; expected peak about"),
-            "{text}"
-        );
+        assert!(text.contains("memory: budget 8.0 GiB"), "{text}");
         assert!(auto.warning().is_none());
 
         let small = TilingChoice::choose(TileSize::Auto, gib, grid(138_632), 2);

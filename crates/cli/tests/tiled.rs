@@ -196,10 +196,7 @@ fn a_million_points_are_tiled_by_default_and_the_summary_says_how_and_within_wha
         )),
         "{out}"
     );
-    assert!(
-        out.contains("memory: budget 8.0 GiB; expected peak about"),
-        "{out}"
-    );
+    assert!(out.contains("memory: budget 8.0 GiB\n"), "{out}");
     assert!(!out.contains("warning"), "{out}");
     let info = json(&cdp(&["info", s(&file), "--json"]));
     let params = &info["build_params"];
