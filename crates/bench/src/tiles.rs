@@ -66,12 +66,10 @@ pub fn run(a: &Args) -> Result<()> {
             if case == "jacksboro_streams" {
                 args.extend(["--breaklines".into(), streams.display().to_string()]);
             }
-            match threads {
-                Some(t) => {
-                    args.extend(["--tile-size".into(), tile_size.to_string()]);
-                    args.extend(["--threads".into(), t.to_string()]);
-                }
-                None => args.extend(["--tile-size".into(), "whole".into()]),
+            // `one-pyramid` builds whole unless given a tile size (it has no automatic rule).
+            if let Some(t) = threads {
+                args.extend(["--tile-size".into(), tile_size.to_string()]);
+                args.extend(["--threads".into(), t.to_string()]);
             }
             results.push((0..a.runs).map(|_| child(&args)).collect::<Result<_>>()?);
         }

@@ -82,7 +82,8 @@ pub struct BuildArgs {
     /// it — every level is bounded by the outline of the valid cells (the polygon through
     /// the centres of the valid cells along it, see docs/FORMAT.md), kept as constraint
     /// rings, and triangles outside are not stored; `hull` triangulates the convex hull of
-    /// the valid cells' points, across the no-data cells. Not with --tile-size yet.
+    /// the valid cells' points, across the no-data cells. A footprint is not tiled yet: the
+    /// automatic tiling builds such an input whole, and an explicit --tile-size N is refused.
     #[arg(long, value_enum, default_value_t = FootprintArg::Outline, value_name = "outline|hull")]
     pub footprint: FootprintArg,
 
@@ -175,7 +176,7 @@ pub struct BuildArgs {
 
     /// Divide & conquer (paper §3): build tiles of at most N × N points (N² points of
     /// scattered input) on their own and merge them level by level. A size larger than the
-    /// data means one tile, as without it. Breakline segments that join two tiles become
+    /// data means one tile, as a whole build. Breakline segments that join two tiles become
     /// constraints in the merge, and generalized constraints are searched across seams too.
     /// `auto` (the default): inputs of 1,048,576 points or more in 16 tiles or so (smaller
     /// tiles only when --memory is tight), smaller inputs and inputs with a footprint or
