@@ -10,7 +10,7 @@
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
@@ -42,7 +42,12 @@ pub struct Args {
     /// The cdp binary. [default: `cdp` beside this binary]
     #[arg(long)]
     pub cdp: Option<PathBuf>,
-    /// Where the inputs and outputs go.
+    /// Also run `cdp validate` on each tiled build's file and report its peak (issue 11: the
+    /// validation of the result stays within the build's budget).
+    #[arg(long)]
+    pub validate: bool,
+    /// Where the inputs and outputs go. The logs are named after the case and, when --cdp
+    /// names another binary than `cdp`, after that binary too.
     #[arg(long, default_value = "bench-out")]
     pub out: PathBuf,
 }
@@ -61,6 +66,11 @@ pub fn run(a: &Args) -> Result<()> {
     std::fs::create_dir_all(&a.out)?;
     let out = a.out.canonicalize()?;
     let cdp = cdp_binary(a.cdp.as_deref())?;
+    // Logs of two binaries in one --out directory do not overwrite each other.
+    let tag = match cdp.file_name().and_then(|n| n.to_str()) {
+        Some("cdp") | None => String::new(),
+        Some(name) => format!("-{name}"),
+    };
     if !Path::new(TIME).exists() {
         bail!("{TIME} is missing: install GNU time (Debian package time)");
     }
@@ -107,7 +117,8 @@ pub fn run(a: &Args) -> Result<()> {
         if let Some(m) = &a.memory {
             args.extend(["--memory".into(), m.clone()]);
         }
-        let r = measure(&cdp, &args, &out, case, a.stop_above_mib)?;
+        let file = out.join(format!("memory-{case}.cdp"));
+        let r = measure(&cdp, &args, &out, &format!("{case}{tag}"), a.stop_above_mib)?;
         let points = (n * n) as f64;
         println!(
             "{}",
@@ -126,12 +137,40 @@ pub fn run(a: &Args) -> Result<()> {
         );
         if tiled && !r.stopped {
             peaks.push((case, r.peak_rss_mib));
+            if a.validate {
+                validate(&cdp, &file, &out, &format!("{case}{tag}"), a, points)?;
+            }
         }
         if let [(_, small), (_, large)] = peaks[..] {
             ratio_line(small, large);
             peaks.clear();
         }
     }
+    Ok(())
+}
+
+/// `cdp validate FILE` under GNU time: its peak and wall time as a line of its own.
+fn validate(cdp: &Path, file: &Path, out: &Path, case: &str, a: &Args, points: f64) -> Result<()> {
+    let args = ["validate".to_string(), file.display().to_string()];
+    let r = measure(
+        cdp,
+        &args,
+        out,
+        &format!("{case}-validate"),
+        a.stop_above_mib,
+    )?;
+    println!(
+        "{}",
+        json!({
+            "case": format!("{case}_validate"),
+            "points": points,
+            "peak_rss_mib": round(r.peak_rss_mib, 1),
+            "bytes_per_point": round(r.peak_rss_mib * 1_048_576.0 / points, 1),
+            "wall_s": round(r.wall_s, 2),
+            "stopped_above_mib": r.stopped.then_some(a.stop_above_mib),
+            "memory": a.memory,
+        })
+    );
     Ok(())
 }
 
@@ -150,7 +189,7 @@ fn ratio_line(small: f64, large: f64) {
 }
 
 /// Runs `cdp ARGS` under GNU time, watching its resident memory: stopped (by its process id)
-/// once it passes `stop_above_mib`. Its standard error goes to `OUT/memory-CASE.log`.
+/// once it passes `stop_above_mib`. Its standard output and error go to `OUT/memory-CASE.log`.
 fn measure(
     cdp: &Path,
     args: &[String],
@@ -161,14 +200,15 @@ fn measure(
     let stats = out.join(format!("memory-{case}.time"));
     let log = out.join(format!("memory-{case}.log"));
     let start = Instant::now();
+    let log_file = File::create(&log)?;
     let mut child = Command::new(TIME)
         .args(["-f", "%M"])
         .arg("-o")
         .arg(&stats)
         .arg(cdp)
         .args(args)
-        .stdout(Stdio::null())
-        .stderr(File::create(&log)?)
+        .stdout(log_file.try_clone()?)
+        .stderr(log_file)
         .spawn()
         .with_context(|| format!("cannot run {TIME} {}", cdp.display()))?;
     let mut stopped = None;
