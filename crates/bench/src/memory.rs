@@ -163,7 +163,7 @@ fn validate(cdp: &Path, file: &Path, out: &Path, case: &str, a: &Args, points: f
         "{}",
         json!({
             "case": format!("{case}_validate"),
-            "points": points,
+            "points": points as u64,
             "peak_rss_mib": round(r.peak_rss_mib, 1),
             "bytes_per_point": round(r.peak_rss_mib * 1_048_576.0 / points, 1),
             "wall_s": round(r.wall_s, 2),
