@@ -468,6 +468,18 @@ impl Cdt {
         triangles: &[[u32; 3]],
         constraints: &[(u32, u32)],
     ) -> Result<Self, String> {
+        Cdt::from_triangles_named(points, heights, triangles, constraints, &|v| v)
+    }
+
+    /// [`Cdt::from_triangles`] over a store that holds some points of a larger set: the
+    /// error messages name vertex `v` as `name(v)` (its id in that set).
+    pub fn from_triangles_named(
+        points: Vec<Point>,
+        heights: Vec<f64>,
+        triangles: &[[u32; 3]],
+        constraints: &[(u32, u32)],
+        name: &dyn Fn(u32) -> u32,
+    ) -> Result<Self, String> {
         let mut cdt = Cdt::with_points(points, heights).map_err(|e| e.to_string())?;
         let n = cdt.points.len() as u32;
         let mut directed: std::collections::HashMap<(u32, u32), u32> =
@@ -478,12 +490,14 @@ impl Cdt {
                 if a >= n || b >= n {
                     return Err(format!(
                         "triangle {t} refers to vertex {} beyond the {n} points",
-                        a.max(b)
+                        name(a.max(b))
                     ));
                 }
                 if directed.insert((a, b), (3 * t + k) as u32).is_some() {
                     return Err(format!(
-                        "the directed edge {a}->{b} belongs to two triangles (the second is {t})"
+                        "the directed edge {}->{} belongs to two triangles (the second is {t})",
+                        name(a),
+                        name(b)
                     ));
                 }
             }
@@ -505,7 +519,13 @@ impl Cdt {
                 .get(&(a, b))
                 .or_else(|| directed.get(&(b, a)))
                 .copied()
-                .ok_or_else(|| format!("constraint {a}-{b} is not an edge of the triangles"))?;
+                .ok_or_else(|| {
+                    format!(
+                        "constraint {}-{} is not an edge of the triangles",
+                        name(a),
+                        name(b)
+                    )
+                })?;
             let id = i as u32;
             cdt.constraints.push(ConstraintRecord {
                 a: VertexId(a),

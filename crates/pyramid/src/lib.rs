@@ -22,7 +22,7 @@ pub mod source;
 pub mod tiled;
 
 pub use build::{build, build_owned, BuildError, BuildOptions, GridLayout, Progress};
-pub use check::{check, Violation};
+pub use check::{check, check_parts, Parts, Violation};
 pub use levels::{LevelError, LevelSpec, Tolerance};
 pub use model::*;
 pub use order::into_storage_order;

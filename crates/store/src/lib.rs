@@ -17,6 +17,7 @@ mod footprint;
 mod json;
 mod location;
 pub mod part;
+mod parts;
 pub mod pg;
 mod query;
 mod read;

@@ -54,17 +54,42 @@ impl Store {
     /// cannot be read.
     pub fn check_index(&self) -> Result<Vec<String>, StoreError> {
         let mut out = self.source.index_structure()?;
-        let points = self.checked_points(&mut out)?;
+        let points = self.checked_points(self.indexed_points()?, &mut out)?;
         self.check_blocks(&points, &mut out)?;
         self.check_edges(&points, &mut out)?;
         Ok(out)
     }
 
-    /// The points of the chunks, checking that the chunks follow each other from 0 and
-    /// decode; a point of a chunk that does not decode is missing (`None`).
-    fn checked_points(&self, out: &mut Vec<String>) -> Result<Vec<Option<Point3>>, StoreError> {
+    /// The ids of the points the blocks and the edges refer to, ascending (those of the
+    /// blocks that decode).
+    fn indexed_points(&self) -> Result<Vec<u32>, StoreError> {
+        let mut ids: Vec<u32> = Vec::new();
+        self.source.blocks_in_order(&mut |b| {
+            if let Ok(mesh) = block::decode_mesh(&b.mesh, b.count.max(0) as u32) {
+                ids.extend_from_slice(&mesh.vertices);
+            }
+            Ok(())
+        })?;
+        let ends = self.source.edge_ends()?;
+        ids.extend(
+            ends.iter()
+                .flat_map(|r| r.ends)
+                .filter_map(|v| u32::try_from(v).ok()),
+        );
+        ids.sort_unstable();
+        ids.dedup();
+        Ok(ids)
+    }
+
+    /// The points `ids` (ascending) as the chunks hold them, checking that the chunks
+    /// follow each other from 0 and decode; a point of a chunk that does not decode, or
+    /// beyond the count, is missing (`None`). Reads the chunks one at a time.
+    fn checked_points(&self, ids: Vec<u32>, out: &mut Vec<String>) -> Result<Known, StoreError> {
         let n = self.info().counts.points as usize;
-        let mut points = vec![None; n];
+        let mut points = Known {
+            at: vec![None; ids.len()],
+            ids,
+        };
         let mut next = 0i64;
         self.source.point_chunks(&mut |first, count, data| {
             if first != next {
@@ -76,13 +101,14 @@ impl Store {
             match block::decode_points(data, count as usize) {
                 Err(e) => out.push(format!("point chunk {first}: {e}")),
                 Ok((p, _)) => {
-                    for (i, q) in p.into_iter().enumerate() {
-                        if let Some(slot) = usize::try_from(first + i as i64)
-                            .ok()
-                            .and_then(|j| points.get_mut(j))
-                        {
-                            *slot = Some(q);
+                    let end = (first + p.len() as i64).min(n as i64);
+                    let from = points.ids.partition_point(|&v| (v as i64) < first);
+                    for i in from..points.ids.len() {
+                        let v = points.ids[i] as i64;
+                        if v >= end {
+                            break;
                         }
+                        points.at[i] = Some(p[(v - first) as usize]);
                     }
                 }
             }
@@ -96,11 +122,7 @@ impl Store {
         Ok(points)
     }
 
-    fn check_blocks(
-        &self,
-        points: &[Option<Point3>],
-        out: &mut Vec<String>,
-    ) -> Result<(), StoreError> {
+    fn check_blocks(&self, points: &Known, out: &mut Vec<String>) -> Result<(), StoreError> {
         let c = self.info().counts;
         let levels = self.info().levels.len() as u32;
         let mut entries = self.source.index_entries(Tree::Blocks)?;
@@ -152,11 +174,11 @@ impl Store {
                 f64::NEG_INFINITY,
             ];
             for (&v, q) in mesh.vertices.iter().zip(&mesh.coords) {
-                match points.get(v as usize) {
-                    Some(Some(p))
+                match points.get(v as i64) {
+                    Some(p)
                         if [p.x, p.y, p.z].map(f64::to_bits)
                             == [q.x, q.y, q.z].map(f64::to_bits) => {}
-                    Some(Some(p)) => out.push(format!(
+                    Some(p) => out.push(format!(
                         "{name}: vertex {v} at {q:?}, the point is at {p:?}"
                     )),
                     _ => out.push(format!("{name}: vertex {v} is not a point")),
@@ -196,11 +218,7 @@ impl Store {
         Ok(())
     }
 
-    fn check_edges(
-        &self,
-        points: &[Option<Point3>],
-        out: &mut Vec<String>,
-    ) -> Result<(), StoreError> {
+    fn check_edges(&self, points: &Known, out: &mut Vec<String>) -> Result<(), StoreError> {
         let mut entries = self.source.index_entries(Tree::Edges)?;
         let tree = self.source.index_name(Tree::Edges);
         for row in self.source.edge_ends()? {
@@ -216,8 +234,8 @@ impl Store {
             ];
             for (k, &v) in ends.iter().enumerate() {
                 let row = row.coords[k];
-                match usize::try_from(v).ok().and_then(|i| points.get(i)) {
-                    Some(Some(p)) => {
+                match points.get(v) {
+                    Some(p) => {
                         // REAL columns read -0.0 back as 0.0: compared as values.
                         if [p.x, p.y, p.z] != row {
                             out.push(format!(
@@ -240,6 +258,20 @@ impl Store {
         }
         orphans(entries, tree, "has no row in edges", out);
         Ok(())
+    }
+}
+
+/// Some points by id, as the chunks hold them: `None` for one no chunk holds (decoded).
+struct Known {
+    /// Ascending point ids.
+    ids: Vec<u32>,
+    at: Vec<Option<Point3>>,
+}
+
+impl Known {
+    fn get(&self, v: i64) -> Option<Point3> {
+        let v = u32::try_from(v).ok()?;
+        self.ids.binary_search(&v).ok().and_then(|i| self.at[i])
     }
 }
 

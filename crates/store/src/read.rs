@@ -640,15 +640,75 @@ impl Store {
     pub(crate) fn points(&self) -> Result<(Vec<Point3>, Vec<Option<u32>>), StoreError> {
         let n = self.info.counts.points as usize;
         let (mut points, mut first_levels) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        self.source.point_chunks(&mut |first, count, data| {
-            dense("point_chunks", points.len(), first)?;
-            let (p, l) = block::decode_points(data, count as usize)
-                .map_err(|e| corrupt(format!("point chunk {first}: {e}")))?;
-            points.extend(p);
-            first_levels.extend(l);
-            Ok(())
+        self.each_point_chunk(&mut |_, p, l| {
+            points.extend_from_slice(p);
+            first_levels.extend_from_slice(l);
         })?;
         Ok((points, first_levels))
+    }
+
+    /// `f(first id, points, first levels)` for each point chunk, in id order; fails if the
+    /// chunks do not follow each other from 0 or one does not decode.
+    pub(crate) fn each_point_chunk(
+        &self,
+        f: &mut dyn FnMut(u32, &[Point3], &[Option<u32>]),
+    ) -> Result<(), StoreError> {
+        let mut next = 0usize;
+        self.source.point_chunks(&mut |first, count, data| {
+            dense("point_chunks", next, first)?;
+            let (p, l) = block::decode_points(data, count as usize)
+                .map_err(|e| corrupt(format!("point chunk {first}: {e}")))?;
+            f(next as u32, &p, &l);
+            next += p.len();
+            Ok(())
+        })
+    }
+
+    /// `f(id, triangle, children)` for each triangle, in id order: all of them (then
+    /// failing if the blocks do not follow each other from 0, or hold another number of
+    /// links than the meta counts), or those of `level` only. Decodes only the blocks it
+    /// hands out.
+    pub(crate) fn each_triangle(
+        &self,
+        level: Option<u32>,
+        f: &mut dyn FnMut(u32, &Triangle, &[u32]),
+    ) -> Result<(), StoreError> {
+        let (mut next, mut links) = (0i64, 0u64);
+        self.source.blocks_in_order(&mut |b| {
+            let first = u32::try_from(b.first)
+                .map_err(|_| corrupt(format!("triangle block {}: bad first id", b.first)))?;
+            let count = b.count as u32;
+            let (first_level, last_level) = (b.life[0] as u32, b.life[1] as u32);
+            if level.is_none() {
+                dense("triangle_blocks", next as usize, b.first)?;
+                next += b.count;
+            } else if level.is_some_and(|k| !(first_level <= k && k <= last_level)) {
+                return Ok(());
+            }
+            let bad =
+                |what: &str, e: String| corrupt(format!("triangle block {first}: {what}: {e}"));
+            let mesh = block::decode_mesh(&b.mesh, count).map_err(|e| bad("mesh", e))?;
+            let children = block::decode_children(b.children.as_deref(), count)
+                .map_err(|e| bad("children", e))?;
+            for i in 0..count as usize {
+                let t = Triangle {
+                    v: mesh.triangle(i),
+                    first_level,
+                    last_level,
+                };
+                links += children.of(i).len() as u64;
+                f(first + i as u32, &t, children.of(i));
+            }
+            Ok(())
+        })?;
+        let c = self.info.counts;
+        if level.is_none() && links != c.links {
+            return Err(corrupt(format!(
+                "meta counts {} links, the blocks hold {links}",
+                c.links
+            )));
+        }
+        Ok(())
     }
 
     /// The whole pyramid, equal to the one written.
@@ -657,42 +717,12 @@ impl Store {
         let (points, point_first_level) = self.points()?;
         let mut triangles = Vec::with_capacity(c.triangles as usize);
         let mut links = Vec::with_capacity(c.links as usize);
-        self.source.blocks_in_order(&mut |b| {
-            let first = u32::try_from(b.first)
-                .map_err(|_| corrupt(format!("triangle block {}: bad first id", b.first)))?;
-            let count = b.count as u32;
-            dense("triangle_blocks", triangles.len(), b.first)?;
-            let bad =
-                |what: &str, e: String| corrupt(format!("triangle block {first}: {what}: {e}"));
-            let mesh = block::decode_mesh(&b.mesh, count).map_err(|e| bad("mesh", e))?;
-            let children = block::decode_children(b.children.as_deref(), count)
-                .map_err(|e| bad("children", e))?;
-            let (first_level, last_level) = (b.life[0] as u32, b.life[1] as u32);
-            for i in 0..count as usize {
-                triangles.push(Triangle {
-                    v: mesh.triangle(i),
-                    first_level,
-                    last_level,
-                });
-                links.extend(children.of(i).iter().map(|&child| Link {
-                    parent: first + i as u32,
-                    child,
-                }));
-            }
-            Ok(())
+        self.each_triangle(None, &mut |id, t, children| {
+            triangles.push(*t);
+            let link = |&child: &u32| Link { parent: id, child };
+            links.extend(children.iter().map(link));
         })?;
-        let mut edges = Vec::with_capacity(c.edges as usize);
-        for (id, e) in self.source.edges(None)? {
-            dense("edges", edges.len(), id)?;
-            edges.push(e);
-        }
-        if links.len() as u64 != c.links {
-            return Err(corrupt(format!(
-                "meta counts {} links, the blocks hold {}",
-                c.links,
-                links.len()
-            )));
-        }
+        let edges = self.all_edges()?;
         Ok(Pyramid {
             levels: self.info.levels.clone(),
             bounds: self.info.bounds,
@@ -706,6 +736,16 @@ impl Store {
             footprint: self.footprint()?,
             flat: self.info.flat.clone(),
         })
+    }
+
+    /// All the constraint edges, in id order.
+    pub(crate) fn all_edges(&self) -> Result<Vec<ConstraintEdge>, StoreError> {
+        let mut edges = Vec::with_capacity(self.info.counts.edges as usize);
+        for (id, e) in self.source.edges(None)? {
+            dense("edges", edges.len(), id)?;
+            edges.push(e);
+        }
+        Ok(edges)
     }
 
     /// The footprint rings (empty when the surface is the convex hull of the points).
