@@ -250,6 +250,55 @@ impl Out {
     }
 }
 
+impl Out {
+    /// Counts `n` violations of a kind beyond those pushed.
+    fn tally(&mut self, level: Option<u32>, kind: &'static str, n: usize) {
+        *self.counts.entry((level, kind)).or_insert(0) += n;
+    }
+}
+
+/// Violations of one kind met level by level but reported in the order of their keys (the
+/// order a pass over the whole pyramid meets them in), keeping only the first
+/// [`PER_KIND`] and counting the others.
+struct Ordered<K: Ord> {
+    kept: std::collections::BinaryHeap<(K, String)>,
+    more: usize,
+}
+
+impl<K: Ord> Ordered<K> {
+    fn new() -> Self {
+        Ordered {
+            kept: std::collections::BinaryHeap::new(),
+            more: 0,
+        }
+    }
+
+    fn push(&mut self, key: K, message: String) {
+        self.kept.push((key, message));
+        if self.kept.len() > PER_KIND {
+            self.kept.pop();
+            self.more += 1;
+        }
+    }
+
+    /// Pushes the kept ones in key order, then counts the others.
+    fn report(self, level: Option<u32>, kind: &'static str, out: &mut Out) {
+        for (_, m) in self.kept.into_sorted_vec() {
+            out.push(level, kind, m);
+        }
+        out.tally(level, kind, self.more);
+    }
+}
+
+/// The violations of the kinds met across levels: triangles stored twice (by shape, then
+/// ids), links to a child of the wrong level (by parent, then child), and triangles whose
+/// links do not cover them (by id), reported in that order.
+struct Across {
+    twice: Ordered<([u32; 3], u32, u32)>,
+    late: Ordered<(u32, u32)>,
+    uncovered: Ordered<u32>,
+}
+
 fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0)
 }
@@ -289,9 +338,14 @@ pub fn check_parts<P: Parts + ?Sized>(
     let mut previous_error = f64::INFINITY;
     // The triangles of the level before that end there, with their children.
     let mut ending: Vec<Ending> = Vec::new();
+    let mut across = Across {
+        twice: Ordered::new(),
+        late: Ordered::new(),
+        uncovered: Ordered::new(),
+    };
     for k in 0..data.levels.len() as u32 {
         let level = Level::read(parts, &data, k)?;
-        stored_once(&level, &ending, &mut out);
+        stored_once(&level, &ending, &mut across.twice);
         counts_match(&level, &mut out);
         breaklines_present(&data, k, &mut out);
         let mesh = kernel(&data, &level, &mut out);
@@ -314,10 +368,13 @@ pub fn check_parts<P: Parts + ?Sized>(
         covered_once(k, &measured, &mut out);
         previous_error = error_within_epsilon(&level, &measured, data.n, previous_error, &mut out);
         epsilon_decreasing(&data.levels, k, &mut out);
-        links_cover_parents(&data, &ending, &level, &finder, &mut out);
+        links_cover_parents(&data, &ending, &level, &finder, &mut across);
         ending = level.ending();
     }
-    finest_has_no_children(&data, &ending, &mut out);
+    finest_has_no_children(&data, &ending, &mut across);
+    across.twice.report(None, "stored twice", &mut out);
+    across.late.report(None, "links", &mut out);
+    across.uncovered.report(None, "links", &mut out);
     Ok(out.finish())
 }
 
@@ -764,7 +821,7 @@ fn shape(v: [u32; 3]) -> [u32; 3] {
 /// neither overlap nor touch (lifetimes). At level k: two records both in the level, the
 /// later starting at k (so each pair is reported once), and one that ends at k − 1
 /// (`ending`) with one that starts at k.
-fn stored_once(level: &Level, ending: &[Ending], out: &mut Out) {
+fn stored_once(level: &Level, ending: &[Ending], out: &mut Ordered<([u32; 3], u32, u32)>) {
     let k = level.k;
     let mut by_shape: HashMap<[u32; 3], Vec<usize>> = HashMap::new();
     for (i, &t) in level.tris.iter().enumerate() {
@@ -789,9 +846,8 @@ fn stored_once(level: &Level, ending: &[Ending], out: &mut Out) {
         }
     }
     // In shape order, so that a report is the same from run to run.
-    twice.sort_unstable();
     for (shape, a, b) in twice {
-        out.push(None, "stored twice", format!("triangle {shape:?} is stored twice ({a} and {b}) for adjacent or overlapping lifetimes"));
+        out.push((shape, a, b), format!("triangle {shape:?} is stored twice ({a} and {b}) for adjacent or overlapping lifetimes"));
     }
 }
 
@@ -1493,13 +1549,12 @@ fn epsilon_decreasing(levels: &[LevelInfo], k: u32, out: &mut Out) {
 
 /// The links of one triangle ending at level k − 1 that join it to a triangle not born at
 /// level k.
-fn links_start_after(data: &Data, e: &Ending, k: u32, out: &mut Out) {
+fn links_start_after(data: &Data, e: &Ending, k: u32, out: &mut Ordered<(u32, u32)>) {
     for &c in &e.children {
         let born = data.lifetime(c).0;
         if born != k {
             out.push(
-                None,
-                "links",
+                (e.id, c),
                 format!(
                     "link {}->{c}: the parent ends at level {} but the child starts at {born}",
                     e.id,
@@ -1518,11 +1573,11 @@ fn links_cover_parents(
     ending: &[Ending],
     level: &Level,
     finder: &Finder,
-    out: &mut Out,
+    out: &mut Across,
 ) {
     let k = level.k;
     for e in ending {
-        links_start_after(data, e, k, out);
+        links_start_after(data, e, k, &mut out.late);
         let tri = e.corners;
         let mut want: Vec<u32> = finder
             .near_box(bbox(tri))
@@ -1534,19 +1589,18 @@ fn links_cover_parents(
         let mut got = e.children.clone();
         got.sort_unstable();
         if want != got {
-            out.push(None, "links", format!("triangle {} (replaced after level {}) is linked to {got:?} but overlaps {want:?} at level {k}", e.id, k - 1));
+            out.uncovered.push(e.id, format!("triangle {} (replaced after level {}) is linked to {got:?} but overlaps {want:?} at level {k}", e.id, k - 1));
         }
     }
 }
 
 /// The triangles of the finest level (`ending` there) have no children.
-fn finest_has_no_children(data: &Data, ending: &[Ending], out: &mut Out) {
+fn finest_has_no_children(data: &Data, ending: &[Ending], out: &mut Across) {
     let m = data.levels.len() as u32;
     for e in ending.iter().filter(|e| !e.children.is_empty()) {
-        links_start_after(data, e, m, out);
-        out.push(
-            None,
-            "links",
+        links_start_after(data, e, m, &mut out.late);
+        out.uncovered.push(
+            e.id,
             format!(
                 "triangle {} lives to the finest level but has children",
                 e.id

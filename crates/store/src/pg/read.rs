@@ -193,6 +193,38 @@ impl Reader {
         r.map_err(|e| self.error(e))
     }
 
+    /// `f` for each row of one of this module's queries without parameters, as the rows
+    /// arrive (they are not all held at once: the point chunks and the blocks of a pyramid
+    /// larger than memory stream through).
+    fn each_row(
+        &mut self,
+        sql: &'static str,
+        f: &mut dyn FnMut(&Row) -> Result<(), StoreError>,
+    ) -> Result<(), StoreError> {
+        use postgres::fallible_iterator::FallibleIterator;
+        if !self.statements.contains_key(sql) {
+            let text = sql.replace("{s}", &self.schema);
+            let st = self.client.prepare(&text).map_err(|e| self.error(e))?;
+            self.statements.insert(sql, st);
+        }
+        let st = self.statements[sql].clone();
+        let no_params = std::iter::empty::<&(dyn ToSql + Sync)>();
+        let failed = match self.client.query_raw(&st, no_params) {
+            Err(e) => Some(e),
+            Ok(mut rows) => loop {
+                match rows.next() {
+                    Ok(Some(r)) => f(&r)?,
+                    Ok(None) => break None,
+                    Err(e) => break Some(e),
+                }
+            },
+        };
+        match failed {
+            Some(e) => Err(self.error(e)),
+            None => Ok(()),
+        }
+    }
+
     pub(crate) fn meta(&mut self) -> Result<HashMap<String, Option<String>>, StoreError> {
         Ok(self
             .rows(META, &[])?
@@ -322,10 +354,7 @@ impl Reader {
         &mut self,
         f: &mut dyn FnMut(WholeBlock) -> Result<(), StoreError>,
     ) -> Result<(), StoreError> {
-        for r in self.rows(BLOCKS_IN_ORDER, &[])? {
-            f(Self::whole(&r))?;
-        }
-        Ok(())
+        self.each_row(BLOCKS_IN_ORDER, &mut |r| f(Self::whole(r)))
     }
 
     /// The index entries of the blocks: their boxes and lifetimes, as the GiST index
@@ -347,11 +376,10 @@ impl Reader {
     }
 
     pub(crate) fn point_chunks(&mut self, f: &mut ChunkFn) -> Result<(), StoreError> {
-        for r in self.rows(POINT_CHUNKS, &[])? {
+        self.each_row(POINT_CHUNKS, &mut |r| {
             let data: &[u8] = r.get(2);
-            f(r.get(0), r.get::<_, i32>(1) as i64, data)?;
-        }
-        Ok(())
+            f(r.get(0), r.get::<_, i32>(1) as i64, data)
+        })
     }
 
     fn window_edge(r: &Row) -> Result<WindowEdge, StoreError> {
