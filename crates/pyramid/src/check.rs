@@ -472,7 +472,7 @@ impl Data {
             }
             corners.extend(t.v.iter().filter(|&&v| (v as usize) < n));
             done += 1;
-            if done % CHUNK as u64 == 0 || done == nt {
+            if done.is_multiple_of(CHUNK as u64) || done == nt {
                 progress(Stage::Triangles, done, nt);
             }
         })?;

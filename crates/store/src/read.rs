@@ -651,7 +651,7 @@ impl Store {
     /// chunks do not follow each other from 0 or one does not decode.
     pub(crate) fn each_point_chunk(
         &self,
-        f: &mut dyn FnMut(u32, &[Point3], &[Option<u32>]),
+        f: &mut cdp_pyramid::check::PointsFn,
     ) -> Result<(), StoreError> {
         let mut next = 0usize;
         self.source.point_chunks(&mut |first, count, data| {
@@ -671,7 +671,7 @@ impl Store {
     pub(crate) fn each_triangle(
         &self,
         level: Option<u32>,
-        f: &mut dyn FnMut(u32, &Triangle, &[u32]),
+        f: &mut cdp_pyramid::check::TrianglesFn,
     ) -> Result<(), StoreError> {
         let (mut next, mut links) = (0i64, 0u64);
         self.source.blocks_in_order(&mut |b| {

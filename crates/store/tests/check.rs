@@ -72,7 +72,7 @@ fn a_built_pyramid_passes_both_ways() {
 /// A corner of a triangle of the finest level moved to another vertex of it.
 #[test]
 fn a_moved_triangle_is_found_both_ways() {
-    same_violations("moved", "mesh", |p| {
+    same_violations("moved", "Euler {", |p| {
         let last = p.levels.len() as u32 - 1;
         let t = p.level_triangles(last).nth(100).unwrap() as usize;
         let other = p.level_triangles(last).nth(2000).unwrap() as usize;
