@@ -66,6 +66,7 @@ use crate::merged::{MergedPyramid, Parts};
 use crate::model::{
     Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Pyramid, Segment, Triangle,
 };
+use crate::order::in_storage_order;
 use crate::points::Points;
 use cdp_cdt::predicates::{orient, Orientation};
 
@@ -199,9 +200,8 @@ pub(crate) fn merge(
             t.last_level = last;
         }
     }
-    let mut links = std::mem::take(&mut m.links);
-    links.sort_unstable();
-    links.dedup();
+    // In any order, some more than once: the storage order sorts them and drops the repeats.
+    let links = std::mem::take(&mut m.links);
     let mut edges = std::mem::take(&mut m.edges);
     for e in &mut edges {
         if e.last_level == NONE {
@@ -211,7 +211,7 @@ pub(crate) fn merge(
     let segments = std::mem::take(&mut m.segments);
     drop(m);
     drop((coarse.triangles, coarse.links, coarse.edges));
-    let parts = Parts {
+    let mut parts = Parts {
         levels,
         bounds: bounds_of_data,
         meta,
@@ -220,6 +220,21 @@ pub(crate) fn merge(
         links,
         segments,
     };
+    profile.time(
+        || "order".into(),
+        || {
+            in_storage_order(
+                &|p| {
+                    let q = points.xy(p);
+                    [q.x, q.y]
+                },
+                points.len(),
+                &mut parts.triangles,
+                &mut parts.edges,
+                &mut parts.links,
+            )
+        },
+    );
     Ok(MergedPyramid::new(points, first, parts))
 }
 

@@ -11,9 +11,9 @@
 //! The order is a pure renumbering: the same triangles, edges and links, so every property
 //! of the pyramid (`crate::check`) is untouched.
 //!
-//! The renumbering is in place: the triangles' keys sorted with their ids give each its
-//! rank, the links are renumbered where they are and sorted again, and the triangles are
-//! permuted by the ranks with swaps (no second list of them).
+//! The renumbering is in place and on the rayon pool: the triangles' keys sorted with their
+//! ids give each its rank, the links are renumbered where they are and sorted again, and
+//! the triangles are sorted by their ranks where they are (no second list of them).
 
 use rayon::prelude::*;
 
@@ -39,30 +39,31 @@ pub fn into_storage_order(mut p: Pyramid) -> Pyramid {
 }
 
 /// [`into_storage_order`] of the triangles, edges and links over `n` points whose
-/// positions are `xy`, in place: the triangles permuted where they are (no second list of
-/// them), the links renumbered where they are and sorted again.
+/// positions are `xy`, in place and on the rayon pool: the triangles sorted where they are
+/// (no second list of them), the links renumbered where they are, sorted again and their
+/// repeats dropped (they may come in any order, some more than once).
 pub(crate) fn in_storage_order(
     xy: &(dyn Fn(u32) -> [f64; 2] + Sync),
     n: usize,
     triangles: &mut [Triangle],
     edges: &mut Vec<ConstraintEdge>,
-    links: &mut [Link],
+    links: &mut Vec<Link>,
 ) {
-    let frame = Frame::of((0..n as u32).map(xy));
+    let frame = Frame::of_points(xy, n);
     let key = |lifetime: (u32, u32), corners: &mut dyn Iterator<Item = u32>| -> u64 {
         let b = point_box(corners.map(xy));
         let d = frame.hilbert(0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3]));
         ((lifetime.0 as u64) << 48) | ((lifetime.1 as u64) << 32) | d as u64
     };
 
-    // new_id[old] for the triangles; the links follow.
-    let mut new_id = ranks(
-        triangles
-            .par_iter()
-            .zip(0..triangles.len() as u32)
-            .map(|(t, i)| (key((t.first_level, t.last_level), &mut t.v.into_iter()), i))
-            .collect(),
-    );
+    // The triangles' (key, old id), sorted: the storage order; new_id[old] from it.
+    let mut order: Vec<(u64, u32)> = triangles
+        .par_iter()
+        .zip(0..triangles.len() as u32)
+        .map(|(t, i)| (key((t.first_level, t.last_level), &mut t.v.into_iter()), i))
+        .collect();
+    order.par_sort_unstable();
+    let new_id = ranks(&order);
     let edge_order = sorted_by_key(
         &edges
             .par_iter()
@@ -80,15 +81,20 @@ pub(crate) fn in_storage_order(
             child: new_id[l.child as usize],
         }
     });
-    links.par_sort_unstable();
-    // Triangle `i` goes to `new_id[i]`: each swap puts one where it belongs.
-    for i in 0..triangles.len() {
-        while new_id[i] as usize != i {
-            let j = new_id[i] as usize;
-            triangles.swap(i, j);
-            new_id.swap(i, j);
-        }
-    }
+    links.par_sort_unstable_by_key(|l| (u64::from(l.parent) << 32) | u64::from(l.child));
+    links.dedup();
+    // The triangles sorted by their new ids where they are: each one's new id stands in its
+    // first level while they are sorted (the ids are distinct: the sort is the
+    // permutation), and the first levels come back from the sorted keys.
+    triangles
+        .par_iter_mut()
+        .zip(new_id.into_par_iter())
+        .for_each(|(t, new)| t.first_level = new);
+    triangles.par_sort_unstable_by_key(|t| t.first_level);
+    triangles
+        .par_iter_mut()
+        .zip(order.par_iter())
+        .for_each(|(t, &(k, _))| t.first_level = (k >> 48) as u32);
 }
 
 fn empty_edge() -> ConstraintEdge {
@@ -116,10 +122,9 @@ fn sorted_by_key(keys: &[u64]) -> Vec<u32> {
     pairs.into_par_iter().map(|(_, i)| i).collect()
 }
 
-/// The rank of each `i` of the pairs `(key, i)`, `i` in `0..pairs.len()`: its place in the
-/// pairs sorted.
-fn ranks(mut pairs: Vec<(u64, u32)>) -> Vec<u32> {
-    pairs.par_sort_unstable();
+/// The rank of each `i` of the sorted pairs `(key, i)`, `i` in `0..pairs.len()`: its place
+/// in them.
+fn ranks(pairs: &[(u64, u32)]) -> Vec<u32> {
     let mut rank = vec![0u32; pairs.len()];
     for (new, &(_, old)) in pairs.iter().enumerate() {
         rank[old as usize] = new as u32;
@@ -136,8 +141,12 @@ struct Frame {
 }
 
 impl Frame {
-    fn of(points: impl Iterator<Item = [f64; 2]>) -> Frame {
-        let b = point_box(points);
+    /// The frame of the `n` points whose positions are `xy`, found on the rayon pool.
+    fn of_points(xy: &(dyn Fn(u32) -> [f64; 2] + Sync), n: usize) -> Frame {
+        let b = (0..n as u32)
+            .into_par_iter()
+            .map(|p| point_box(std::iter::once(xy(p))))
+            .reduce(|| point_box(std::iter::empty()), |a, b| bounds([a, b]));
         Frame {
             x0: b[0],
             y0: b[1],

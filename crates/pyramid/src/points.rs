@@ -119,7 +119,13 @@ impl Points {
     /// The position of point `p`.
     #[inline]
     pub(crate) fn xy(&self, p: u32) -> Point {
-        let [x, y, _] = self.get(p);
+        let [x, y] = match self {
+            Points::List(v) => {
+                let [x, y, _] = v[p as usize];
+                [x, y]
+            }
+            Points::Grid(g) => g.xy(p),
+        };
         Point::new(x, y)
     }
 
@@ -202,14 +208,33 @@ impl GridPoints {
         let i = p as usize;
         match self.z.get(i) {
             Some(&z) => {
-                let c = self.cells.as_ref().map_or(i, |c| c[i] as usize);
-                let [x, y] = self
-                    .layout
-                    .cell_point(c % self.layout.cols, c / self.layout.cols);
+                let [x, y] = self.node_xy(i);
                 [x, y, z as f64]
             }
             None => self.extra[i - self.z.len()],
         }
+    }
+
+    /// The position of point `p`, its height not read (the heights are a list apart: a
+    /// position alone is computed from the id, without a read of memory for a node of a
+    /// grid without no-data cells).
+    #[inline]
+    fn xy(&self, p: u32) -> [f64; 2] {
+        let i = p as usize;
+        if i < self.z.len() {
+            self.node_xy(i)
+        } else {
+            let [x, y, _] = self.extra[i - self.z.len()];
+            [x, y]
+        }
+    }
+
+    /// The position of node `i`.
+    #[inline]
+    fn node_xy(&self, i: usize) -> [f64; 2] {
+        let c = self.cells.as_ref().map_or(i, |c| c[i] as usize);
+        self.layout
+            .cell_point(c % self.layout.cols, c / self.layout.cols)
     }
 }
 

@@ -568,7 +568,7 @@ impl TiledBuild {
             ..
         } = self;
         drop(plan);
-        let merged = merge(
+        merge(
             points,
             segments,
             weights,
@@ -580,8 +580,7 @@ impl TiledBuild {
             bounds,
             meta,
             progress,
-        )?;
-        Ok(Profile::from_env().time(|| "order".into(), || merged.into_storage_order()))
+        )
     }
 }
 

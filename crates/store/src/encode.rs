@@ -1,6 +1,7 @@
 //! The encoded rows of a pyramid, in id order, for every backend's writer: the point
 //! chunks and the triangle blocks (`block.rs` makes their blobs), encoded on the threads of
-//! the current rayon pool a batch at a time and handed over in order.
+//! the global rayon pool a batch at a time and handed over in order, the next batch encoded
+//! while the writer stores the last.
 
 use crate::block::{self, BlockSpan, CHUNK_POINTS};
 use crate::StoreError;
@@ -9,14 +10,37 @@ use cdp_pyramid::PyramidSource;
 /// Blocks (or chunks) encoded on all cores at a time, then handed over.
 const BATCH_BLOCKS: usize = 256;
 
-/// `f(i)` for `i` in `range`, in order, computed on the threads of the current rayon pool
-/// (the global one: all cores, or `--threads`).
-fn on_all_cores<T: Send>(
-    range: std::ops::Range<usize>,
+/// `put(f(i))` for `i` in `0..count`, in order: `f` computed on the threads of the global
+/// rayon pool (all cores, or `--threads`) [`BATCH_BLOCKS`] at a time by a thread of its
+/// own, one batch ahead of `put` on this thread (so that the writer's own work and the
+/// encoding overlap). Stops at `put`'s first error.
+fn in_order<T: Send>(
+    count: usize,
     f: &(impl Fn(usize) -> T + Sync),
-) -> Vec<T> {
+    put: &mut dyn FnMut(T) -> Result<(), StoreError>,
+) -> Result<(), StoreError> {
     use rayon::prelude::*;
-    range.into_par_iter().map(f).collect()
+    std::thread::scope(|s| {
+        let (batches, encoded) = std::sync::mpsc::sync_channel::<Vec<T>>(1);
+        s.spawn(move || {
+            for first in (0..count).step_by(BATCH_BLOCKS) {
+                let batch = (first..count.min(first + BATCH_BLOCKS))
+                    .into_par_iter()
+                    .map(f)
+                    .collect();
+                // The writer stopped (an error): so does the encoding.
+                if batches.send(batch).is_err() {
+                    break;
+                }
+            }
+        });
+        for batch in encoded {
+            for item in batch {
+                put(item)?;
+            }
+        }
+        Ok(())
+    })
 }
 
 /// One encoded triangle block.
@@ -35,19 +59,15 @@ pub(crate) fn point_chunks(
     put: &mut dyn FnMut(usize, usize, Vec<u8>) -> Result<(), StoreError>,
 ) -> Result<(), StoreError> {
     let n = p.point_count();
-    let chunks = n.div_ceil(CHUNK_POINTS);
-    for batch in (0..chunks).step_by(BATCH_BLOCKS) {
-        let range = batch..chunks.min(batch + BATCH_BLOCKS);
-        let blobs = on_all_cores(range, &|c| {
+    in_order(
+        n.div_ceil(CHUNK_POINTS),
+        &|c| {
             let first = c * CHUNK_POINTS;
             let count = CHUNK_POINTS.min(n - first);
             (first, count, block::encode_points(p, first, count))
-        });
-        for (first, count, data) in blobs {
-            put(first, count, data)?;
-        }
-    }
-    Ok(())
+        },
+        &mut |(first, count, data)| put(first, count, data),
+    )
 }
 
 /// `put(block)` for each triangle block ([`block::spans`]), in order.
@@ -69,10 +89,5 @@ pub(crate) fn triangle_blocks(
             ),
         }
     };
-    for batch in (0..spans.len()).step_by(BATCH_BLOCKS) {
-        for e in on_all_cores(batch..spans.len().min(batch + BATCH_BLOCKS), &encode) {
-            put(e)?;
-        }
-    }
-    Ok(())
+    in_order(spans.len(), &encode, put)
 }

@@ -3,6 +3,7 @@
 use crate::json::{bounds_to_json, levels_to_json};
 use crate::{bulk, encode, StoreError, APPLICATION_ID, FORMAT_VERSION, SCHEMA_SQL};
 use cdp_pyramid::PyramidSource;
+use rayon::prelude::*;
 use rusqlite::{params, Connection, OpenFlags, Transaction};
 use std::path::{Path, PathBuf};
 
@@ -161,20 +162,23 @@ pub(crate) fn validate(p: &dyn PyramidSource) -> Result<(), StoreError> {
             )));
         }
     }
-    for i in 0..n as u32 {
+    // The points, triangles and links on the rayon pool, the first fault of each reported.
+    let point_fault = (0..n as u32).into_par_iter().find_map_first(|i| {
         let q = p.point(i);
         if !(q.x.is_finite() && q.y.is_finite() && q.z.is_finite()) {
-            return Err(invalid(format!(
+            return Some(invalid(format!(
                 "point {i} has a non-finite coordinate {q:?}"
             )));
         }
-        if let Some(l) = p.first_level(i) {
-            if l as u64 >= levels {
-                return Err(invalid(format!(
-                    "point {i}: first level {l} but only {levels} level(s)"
-                )));
-            }
-        }
+        let l = p.first_level(i)?;
+        (l as u64 >= levels).then(|| {
+            invalid(format!(
+                "point {i}: first level {l} but only {levels} level(s)"
+            ))
+        })
+    });
+    if let Some(e) = point_fault {
+        return Err(e);
     }
     let lifetime = |what: &str, i: usize, first: u32, last: u32| {
         if first > last || last as u64 >= levels {
@@ -185,13 +189,20 @@ pub(crate) fn validate(p: &dyn PyramidSource) -> Result<(), StoreError> {
             Ok(())
         }
     };
-    for (i, t) in p.triangles().iter().enumerate() {
-        if let Some(v) = t.v.iter().find(|&&v| v as u64 >= n) {
-            return Err(invalid(format!(
-                "triangle {i} refers to point {v}, there are {n} points"
-            )));
-        }
-        lifetime("triangle", i, t.first_level, t.last_level)?;
+    let triangle_fault = p
+        .triangles()
+        .par_iter()
+        .enumerate()
+        .find_map_first(|(i, t)| {
+            if let Some(v) = t.v.iter().find(|&&v| v as u64 >= n) {
+                return Some(invalid(format!(
+                    "triangle {i} refers to point {v}, there are {n} points"
+                )));
+            }
+            lifetime("triangle", i, t.first_level, t.last_level).err()
+        });
+    if let Some(e) = triangle_fault {
+        return Err(e);
     }
     for (i, e) in p.edges().iter().enumerate() {
         if let Some(v) = [e.a, e.b].iter().find(|&&v| v as u64 >= n) {
@@ -233,18 +244,21 @@ pub(crate) fn validate(p: &dyn PyramidSource) -> Result<(), StoreError> {
         }
     }
     let links = p.links();
-    for (i, l) in links.iter().enumerate() {
+    let link_fault = links.par_iter().enumerate().find_map_first(|(i, l)| {
         if l.parent as u64 >= nt || l.child as u64 >= nt {
-            return Err(invalid(format!(
+            return Some(invalid(format!(
                 "link {i} ({} -> {}) refers to a missing triangle, there are {nt}",
                 l.parent, l.child
             )));
         }
-        if i > 0 && links[i - 1] >= *l {
-            return Err(invalid(format!(
+        (i > 0 && links[i - 1] >= *l).then(|| {
+            invalid(format!(
                 "links not sorted by (parent, child) without duplicates at link {i}"
-            )));
-        }
+            ))
+        })
+    });
+    if let Some(e) = link_fault {
+        return Err(e);
     }
     Ok(())
 }
