@@ -64,6 +64,17 @@ pub(crate) fn in_storage_order(
         .collect();
     order.par_sort_unstable();
     let new_id = ranks(&order);
+    // The storage order's runs of one first level, (first level, end): all it is needed for
+    // once the ranks are known.
+    let mut runs: Vec<(u32, usize)> = Vec::new();
+    for (i, &(k, _)) in order.iter().enumerate() {
+        let first = (k >> 48) as u32;
+        match runs.last_mut() {
+            Some((f, end)) if *f == first => *end = i + 1,
+            _ => runs.push((first, i + 1)),
+        }
+    }
+    drop(order);
     let edge_order = sorted_by_key(
         &edges
             .par_iter()
@@ -85,16 +96,19 @@ pub(crate) fn in_storage_order(
     links.dedup();
     // The triangles sorted by their new ids where they are: each one's new id stands in its
     // first level while they are sorted (the ids are distinct: the sort is the
-    // permutation), and the first levels come back from the sorted keys.
+    // permutation), and the first levels come back from the runs.
     triangles
         .par_iter_mut()
         .zip(new_id.into_par_iter())
         .for_each(|(t, new)| t.first_level = new);
     triangles.par_sort_unstable_by_key(|t| t.first_level);
-    triangles
-        .par_iter_mut()
-        .zip(order.par_iter())
-        .for_each(|(t, &(k, _))| t.first_level = (k >> 48) as u32);
+    let mut start = 0;
+    for (first, end) in runs {
+        triangles[start..end]
+            .par_iter_mut()
+            .for_each(|t| t.first_level = first);
+        start = end;
+    }
 }
 
 fn empty_edge() -> ConstraintEdge {
