@@ -24,7 +24,7 @@ impl Cdt {
         if self.live_triangles > 0 || !self.pending.is_empty() {
             return Err(CdtError::NotEmpty);
         }
-        if let Some(&v) = ids.iter().find(|&&v| v as usize >= self.points.len()) {
+        if let Some(&v) = ids.iter().find(|&&v| v as usize >= self.num_points()) {
             return Err(CdtError::NoSuchVertex(crate::VertexId(v)));
         }
         let Some([i0, i1, i2]) = self.seed_triangle(ids) else {

@@ -58,10 +58,10 @@ impl Cdt {
     /// live constraint present as a chain of edges.
     pub fn check(&self) -> Vec<Violation> {
         let mut out = Vec::new();
-        let n_points = self.points.len() as u32;
+        let n_points = self.num_points() as u32;
         let slots = self.triangle_slots() as u32;
         let mut live = 0usize;
-        let mut in_tri = vec![false; self.points.len()];
+        let mut in_tri = vec![false; self.num_points()];
         let mut half_edges = 0usize;
         let mut hull_edges = 0usize;
         for t in 0..slots {

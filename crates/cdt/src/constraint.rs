@@ -229,7 +229,7 @@ impl Cdt {
     /// Plans the constraint `a -> b` (to carry id `id`) without changing anything.
     fn plan(&self, a: VertexId, b: VertexId, id: u32) -> Result<Vec<Piece>, Stop> {
         for v in [a, b] {
-            if v.index() >= self.points.len() {
+            if v.index() >= self.num_points() {
                 return Err(Stop::Error(CdtError::NoSuchVertex(v)));
             }
             if !self.is_in_mesh(v) {
@@ -245,7 +245,7 @@ impl Cdt {
         let mut guard = 0usize;
         while from != b {
             guard += 1;
-            if guard > self.points.len() + 2 {
+            if guard > self.num_points() + 2 {
                 unreachable!("a constraint walk visits each vertex at most once");
             }
             match self.first_step(from, b) {
@@ -570,9 +570,9 @@ impl Cdt {
         if x == pc || x == pd || !t.is_finite() {
             return Split::Existing(nearest_end);
         }
-        let z =
-            self.heights[c as usize] + t * (self.heights[d as usize] - self.heights[c as usize]);
-        let v = self.points.len() as u32;
+        let (zc, zd) = (self.height(VertexId(c)), self.height(VertexId(d)));
+        let z = zc + t * (zd - zc);
+        let v = self.num_points() as u32;
         self.points.push(x);
         self.heights.push(z);
         self.vertex_edge.push(NONE);

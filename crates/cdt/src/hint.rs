@@ -55,7 +55,7 @@ impl Cdt {
         if self.mesh_vertices >= 2 * self.hints.built_for.max(32) {
             self.rebuild_hints();
         } else if !self.hints.cells.is_empty() {
-            let i = self.hints.cell(self.points[v as usize]);
+            let i = self.hints.cell(self.pt(v));
             self.hints.cells[i] = v;
         }
     }
@@ -63,8 +63,9 @@ impl Cdt {
     fn rebuild_hints(&mut self) {
         let (mut min_x, mut min_y) = (f64::INFINITY, f64::INFINITY);
         let (mut max_x, mut max_y) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for (v, p) in self.points.iter().enumerate() {
+        for v in 0..self.num_points() {
             if self.vertex_edge[v] != NONE {
+                let p = self.pt(v as u32);
                 min_x = min_x.min(p.x);
                 min_y = min_y.min(p.y);
                 max_x = max_x.max(p.x);
@@ -91,9 +92,9 @@ impl Cdt {
             built_for: n,
             off: false,
         };
-        for (v, &p) in self.points.iter().enumerate() {
+        for v in 0..self.num_points() {
             if self.vertex_edge[v] != NONE {
-                let i = grid.cell(p);
+                let i = grid.cell(self.pt(v as u32));
                 grid.cells[i] = v as u32;
             }
         }

@@ -29,7 +29,7 @@ impl Cdt {
     ) -> Result<Insertion<'_>, CdtError> {
         if !p.is_finite() {
             return Err(CdtError::NonFinite {
-                index: self.points.len(),
+                index: self.num_points(),
                 x: p.x,
                 y: p.y,
             });
@@ -55,7 +55,7 @@ impl Cdt {
                 });
             }
         }
-        let v = self.points.len() as u32;
+        let v = self.num_points() as u32;
         self.points.push(p);
         self.heights.push(z);
         self.vertex_edge.push(NONE);
@@ -79,7 +79,7 @@ impl Cdt {
         v: VertexId,
         hint: Option<TriangleId>,
     ) -> Result<Insertion<'_>, CdtError> {
-        if v.index() >= self.points.len() {
+        if v.index() >= self.num_points() {
             return Err(CdtError::NoSuchVertex(v));
         }
         let p = self.point(v);

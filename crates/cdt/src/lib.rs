@@ -30,10 +30,12 @@ mod check;
 mod constraint;
 mod hint;
 mod insert;
+mod lattice;
 mod locate;
 pub mod predicates;
 
 pub use check::Violation;
+pub use lattice::Lattice;
 pub use locate::Location;
 
 use hint::HintGrid;
@@ -189,12 +191,16 @@ struct ConstraintRecord {
 ///
 /// Points live in a store indexed by [`VertexId`]; a stored point is a vertex of the mesh
 /// once it has been inserted. Points may be stored up front ([`Cdt::with_points`]) and
-/// inserted later by id, which is how the pyramid keeps data-point ids as vertex ids.
+/// inserted later by id, which is how the pyramid keeps data-point ids as vertex ids. The
+/// first points of the store may be the nodes of a [`Lattice`], held implicitly.
 #[derive(Clone, Debug)]
 pub struct Cdt {
-    /// `points[v]`: the position of vertex `v`.
+    /// Points `0..nodes`: the lattice's nodes (none without a lattice).
+    lattice: Lattice,
+    nodes: usize,
+    /// `points[v - nodes]`: the position of stored point `v` after the lattice's nodes.
     points: Vec<Point>,
-    /// `heights[v]`: the height of vertex `v` (carried, never used by predicates).
+    /// `heights[v - nodes]`: its height (carried, never used by predicates).
     heights: Vec<f64>,
     /// `vertex_edge[v]`: a half-edge with origin `v`, or `NONE` if `v` is not in the mesh.
     vertex_edge: Vec<u32>,
@@ -230,6 +236,8 @@ impl Cdt {
     /// An empty triangulation with an empty point store.
     pub fn new() -> Self {
         Cdt {
+            lattice: Lattice::default(),
+            nodes: 0,
             points: Vec::new(),
             heights: Vec::new(),
             vertex_edge: Vec::new(),
@@ -315,10 +323,50 @@ impl Cdt {
         heights: Vec<f64>,
         polygon: &[VertexId],
     ) -> Result<Self, CdtError> {
-        let mut cdt = Cdt::with_points(points, heights)?;
+        Cdt::with_points(points, heights)?.with_convex_polygon(polygon)
+    }
+
+    /// [`Cdt::from_convex_polygon`] over a store of the nodes of `lattice` (ids
+    /// `0..lattice.len()`, held implicitly) followed by `points` with their `heights` (one
+    /// each).
+    ///
+    /// # Errors
+    /// Those of [`Cdt::from_convex_polygon`].
+    pub fn from_lattice_polygon(
+        lattice: Lattice,
+        points: Vec<Point>,
+        heights: Vec<f64>,
+        polygon: &[VertexId],
+    ) -> Result<Self, CdtError> {
+        if !lattice.is_finite() {
+            let p = lattice.point(0);
+            return Err(CdtError::NonFinite {
+                index: 0,
+                x: p.x,
+                y: p.y,
+            });
+        }
+        let nodes = lattice.len();
+        let mut cdt = Cdt::with_points(points, heights).map_err(|e| match e {
+            CdtError::NonFinite { index, x, y } => CdtError::NonFinite {
+                index: index + nodes,
+                x,
+                y,
+            },
+            e => e,
+        })?;
+        cdt.vertex_edge = vec![NONE; nodes + cdt.points.len()];
+        cdt.lattice = lattice;
+        cdt.nodes = nodes;
+        cdt.with_convex_polygon(polygon)
+    }
+
+    /// The store's polygon `polygon` triangulated (see [`Cdt::from_convex_polygon`]).
+    fn with_convex_polygon(mut self, polygon: &[VertexId]) -> Result<Self, CdtError> {
+        let cdt = &mut self;
         let n = polygon.len();
         for (i, v) in polygon.iter().enumerate() {
-            if v.index() >= cdt.points.len() {
+            if v.index() >= cdt.num_points() {
                 return Err(CdtError::NoSuchVertex(*v));
             }
             let (a, b, c) = (polygon[(i + n - 1) % n], *v, polygon[(i + 1) % n]);
@@ -335,14 +383,18 @@ impl Cdt {
             let v = polygon[0];
             return Err(CdtError::NotConvex(v));
         }
-        Ok(cdt)
+        Ok(self)
     }
 
     // ----- read access -------------------------------------------------------------------
 
     /// The number of points in the store (vertices or not).
     pub fn num_points(&self) -> usize {
-        self.points.len()
+        self.nodes + self.points.len()
+    }
+    /// The number of the store's points that are the nodes of its [`Lattice`] (0 without).
+    pub fn lattice_nodes(&self) -> usize {
+        self.nodes
     }
     /// The number of vertices in the mesh.
     pub fn num_vertices(&self) -> usize {
@@ -356,17 +408,18 @@ impl Cdt {
     pub fn triangle_slots(&self) -> usize {
         self.tri_vertices.len() / 3
     }
+    #[inline]
     pub fn point(&self, v: VertexId) -> Point {
-        self.points[v.index()]
+        self.pt(v.0)
     }
+    #[inline]
     pub fn height(&self, v: VertexId) -> f64 {
-        self.heights[v.index()]
-    }
-    pub fn points(&self) -> &[Point] {
-        &self.points
-    }
-    pub fn heights(&self) -> &[f64] {
-        &self.heights
+        let i = v.index();
+        if i < self.nodes {
+            self.lattice.height(i)
+        } else {
+            self.heights[i - self.nodes]
+        }
     }
     /// Reserves room for `triangles` more triangle slots, so that growing to them moves no
     /// array.
@@ -374,9 +427,10 @@ impl Cdt {
         self.tri_vertices.reserve(3 * triangles);
         self.twins.reserve(3 * triangles);
     }
-    /// The stored points and their heights (indexed by vertex id), the mesh dropped.
-    pub fn into_points(self) -> (Vec<Point>, Vec<f64>) {
-        (self.points, self.heights)
+    /// The stored points and their heights (indexed by vertex id), the mesh dropped; `None`
+    /// over a lattice (its nodes are not a list).
+    pub fn into_points(self) -> Option<(Vec<Point>, Vec<f64>)> {
+        (self.nodes == 0).then_some((self.points, self.heights))
     }
     /// Whether stored point `v` is a vertex of the mesh.
     pub fn is_in_mesh(&self, v: VertexId) -> bool {
@@ -551,7 +605,7 @@ impl Cdt {
     /// The stored id of the vertex at `v`'s position: `v` itself if it is in the mesh, the
     /// kept copy if `v` is a duplicate.
     pub fn mesh_vertex_at(&self, v: VertexId) -> Result<VertexId, CdtError> {
-        if v.index() >= self.points.len() {
+        if v.index() >= self.num_points() {
             return Err(CdtError::NoSuchVertex(v));
         }
         if self.is_in_mesh(v) {
@@ -599,7 +653,12 @@ impl Cdt {
     }
     #[inline]
     fn pt(&self, v: u32) -> Point {
-        self.points[v as usize]
+        let i = v as usize;
+        if i < self.nodes {
+            self.lattice.point(i)
+        } else {
+            self.points[i - self.nodes]
+        }
     }
     #[inline]
     fn constraint_of(&self, e: u32) -> Option<u32> {

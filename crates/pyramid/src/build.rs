@@ -29,15 +29,15 @@ mod rivers;
 
 use std::borrow::Cow;
 
-use cdp_cdt::{Cdt, Point, TriangleId, VertexId};
+use cdp_cdt::{Cdt, TriangleId, VertexId};
 use rayon::prelude::*;
 
 use crate::breaklines::{
     prepare_with_rings, BreaklineError, BreaklineOptions, Line, PrepareReport,
 };
+use crate::compact::LevelOf;
 use crate::footprint::outline::Outline;
 use crate::generalize::GeneralizeOptions;
-use crate::geom::convex_hull;
 use crate::levels::{LevelError, LevelSpec};
 use crate::model::{self, Bounds, LevelInfo, Meta, Point3, Pyramid, Segment};
 use crate::order::into_storage_order;
@@ -218,7 +218,9 @@ pub(crate) fn build_prepared(
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Pyramid, BuildError> {
-    let pyramid = run(points, segments, opts, progress, &Part::default())?.0;
+    let (mut pyramid, _, first) = run(points, segments, opts, progress, &Part::default())?;
+    pyramid.point_first_level = first.to_options();
+    drop(first);
     Ok(Profile::from_env().time(|| "order".into(), || into_storage_order(pyramid)))
 }
 
@@ -320,13 +322,15 @@ pub(crate) struct Part<'a> {
     /// Refine from this level on, the points `forced` made vertices first with their levels.
     pub(crate) start: usize,
     pub(crate) forced: &'a [(u32, u32)],
-    /// Stop after the first level this says yes to; a part stopped before the last level
-    /// comes without its points (the coarse levels of a tiled build: the merge and the
-    /// tiles take them from the data).
-    pub(crate) stop: Option<&'a dyn Fn(&LevelInfo) -> bool>,
+    /// Stop after the first level this says yes to (given the levels built so far, the
+    /// last one just sealed); a part stopped before the last level comes without its points
+    /// (the coarse levels of a tiled build: the merge and the tiles take them from the data).
+    pub(crate) stop: Option<&'a dyn Fn(&[LevelInfo]) -> bool>,
     /// The error weights of the points (those of the whole build, for a tile), instead of
     /// the weights of the part's own segments.
     pub(crate) weights: Option<&'a ErrorWeights>,
+    /// Never give the points back (the caller holds them).
+    pub(crate) without_points: bool,
 }
 
 /// A part of a build (see [`Part`]): the pyramid of its levels (those before `start` are
@@ -339,7 +343,22 @@ pub(crate) fn build_part(
     opts: &BuildOptions,
     part: &Part,
 ) -> Result<(Pyramid, Option<RecordFigures>), BuildError> {
-    run(points, segments, opts, &mut |_| {}, part)
+    let (mut pyramid, figures, first) = run(points, segments, opts, &mut |_| {}, part)?;
+    pyramid.point_first_level = first.to_options();
+    Ok((pyramid, figures))
+}
+
+/// [`build_part`] with the points' first levels apart, a byte a point (the pyramid's
+/// `point_first_level` empty): the coarse levels of a tiled build.
+pub(crate) fn build_part_levels(
+    points: Cow<'_, Points>,
+    segments: Vec<Segment>,
+    opts: &BuildOptions,
+    part: &Part,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(Pyramid, LevelOf), BuildError> {
+    let (pyramid, _, first) = run(points, segments, opts, progress, part)?;
+    Ok((pyramid, first))
 }
 
 /// The weights of a build's points (see [`ErrorWeights`]).
@@ -365,7 +384,7 @@ fn run(
     opts: &BuildOptions,
     progress: &mut dyn FnMut(&Progress),
     part: &Part,
-) -> Result<(Pyramid, Option<RecordFigures>), BuildError> {
+) -> Result<(Pyramid, Option<RecordFigures>, LevelOf), BuildError> {
     let bounds = bounds_of(&points);
     let eps = opts.levels.resolve(bounds.max_z - bounds.min_z)?;
     let profile = Profile::from_env();
@@ -440,24 +459,44 @@ fn run(
         profile.note(|| name(&b.sizes()));
         progress(&Progress::level_done(i, &info));
         levels.push(info);
-        if i + 1 < eps.len()
-            && part
-                .stop
-                .is_some_and(|stop| stop(levels.last().expect("a level")))
-        {
+        if i + 1 < eps.len() && part.stop.is_some_and(|stop| stop(&levels)) {
             stopped = true;
             break;
         }
     }
     let figures = b.figures.take();
-    let pyramid = profile.time(
+    let (pyramid, first) = profile.time(
         || "finish".into(),
         || {
             let last = (part.start + levels.len()) as u32 - 1;
-            b.finish(levels, last, bounds, opts.meta.clone(), !stopped)
+            let with_points = !stopped && !part.without_points;
+            b.finish(levels, last, bounds, opts.meta.clone(), with_points)
         },
     );
-    Ok((pyramid, figures))
+    Ok((pyramid, figures, first))
+}
+
+/// The kernel's stored points as a pyramid holds them, the mesh dropped.
+fn points_of(cdt: Cdt) -> Vec<Point3> {
+    if cdt.lattice_nodes() == 0 {
+        let (xy, z) = cdt.into_points().expect("a list of points");
+        return xy
+            .iter()
+            .zip(&z)
+            .map(|(q, &z)| Point3 { x: q.x, y: q.y, z })
+            .collect();
+    }
+    // A grid's nodes, held implicitly.
+    (0..cdt.num_points() as u32)
+        .map(|v| {
+            let q = cdt.point(VertexId(v));
+            Point3 {
+                x: q.x,
+                y: q.y,
+                z: cdt.height(VertexId(v)),
+            }
+        })
+        .collect()
 }
 
 pub(crate) fn bounds_of(points: &Points) -> Bounds {
@@ -525,8 +564,7 @@ impl Builder {
         flat: &[u32],
         mut outline: Option<Outline>,
     ) -> Result<Builder, BuildError> {
-        let xy: Vec<Point> = points.iter().map(|p| Point::new(p[0], p[1])).collect();
-        let hull = convex_hull(&xy);
+        let hull = points.hull();
         if hull.len() < 3 {
             return Err(BuildError::Degenerate(format!(
                 "all {} points lie on one line (or there are fewer than three)",
@@ -544,11 +582,12 @@ impl Builder {
             edges = come;
         }
         let first = &first;
-        let z: Vec<f64> = (0..points.len() as u32).map(|p| points.z(p)).collect();
         let raster = opts.grid.and_then(|g| Raster::new(g, points));
         let n = points.len();
         let hull_ids: Vec<VertexId> = hull.iter().map(|&i| VertexId(i)).collect();
-        let mut cdt = Cdt::from_convex_polygon(xy, z, &hull_ids)
+        // The kernel's store is the points (a grid's nodes implicit, see `Points::kernel`).
+        let mut cdt = points
+            .kernel(&hull_ids)
             .map_err(|e| BuildError::Degenerate(e.to_string()))?;
         // At most 2n triangles: address space only, and the arrays never move.
         cdt.reserve_triangles(2 * n);
@@ -573,7 +612,7 @@ impl Builder {
         let floor = *eps.last().expect("levels are not empty");
         let mut b = Builder {
             cdt,
-            vertices: Vertices::new(n),
+            vertices: Vertices::new(n, eps.len()),
             candidates: Candidates::new(n, raster, floor),
             constraints: Constraints::new(n, segments),
             weights,
@@ -799,8 +838,9 @@ impl Builder {
         )
     }
 
-    /// The pyramid: the points (unless not `with_points`) with their first levels, the
-    /// records with every open lifetime closed at the last level, the links.
+    /// The pyramid: the points (unless not `with_points`), the records with every open
+    /// lifetime closed at the last level, the links; the first levels of the points apart,
+    /// a byte a point (the pyramid's `point_first_level` is empty).
     fn finish(
         mut self,
         levels: Vec<LevelInfo>,
@@ -808,34 +848,32 @@ impl Builder {
         bounds: Bounds,
         meta: Meta,
         with_points: bool,
-    ) -> Pyramid {
+    ) -> (Pyramid, LevelOf) {
         // The seal of the last level freed the refinement's arrays; the slot records go
         // now, before the output is assembled.
         self.records.free_slots();
         // The mesh goes first: only its points are kept.
-        let (mut xy, mut z) = std::mem::take(&mut self.cdt).into_points();
-        if !with_points {
-            (xy, z) = (Vec::new(), Vec::new());
-        }
+        let cdt = std::mem::take(&mut self.cdt);
+        let points = if with_points {
+            points_of(cdt)
+        } else {
+            drop(cdt);
+            Vec::new()
+        };
         let (triangles, edges, links) = self.records.finish(last);
-        let points = xy
-            .iter()
-            .zip(&z)
-            .map(|(q, &z)| Point3 { x: q.x, y: q.y, z })
-            .collect();
-        drop((xy, z));
-        Pyramid {
+        let pyramid = Pyramid {
             levels,
             bounds,
             meta,
             points,
-            point_first_level: self.vertices.into_first_levels(),
+            point_first_level: Vec::new(),
             triangles,
             edges,
             links,
             segments: self.constraints.into_segments(),
             footprint: self.outline.map(|o| o.fine_rings()).unwrap_or_default(),
             flat: self.flat,
-        }
+        };
+        (pyramid, self.vertices.into_first_levels())
     }
 }

@@ -58,13 +58,17 @@ impl LevelOf {
         Some(self.get(p)).filter(|&l| l != NONE)
     }
 
-    /// Every point's level, `None` for none.
-    pub(crate) fn to_options(&self) -> Vec<Option<u32>> {
-        let n = match self {
+    /// The number of points.
+    pub(crate) fn len(&self) -> usize {
+        match self {
             LevelOf::Byte(v) => v.len(),
             LevelOf::Word(v) => v.len(),
-        };
-        (0..n as u32).map(|p| self.level(p)).collect()
+        }
+    }
+
+    /// Every point's level, `None` for none.
+    pub(crate) fn to_options(&self) -> Vec<Option<u32>> {
+        (0..self.len() as u32).map(|p| self.level(p)).collect()
     }
 }
 

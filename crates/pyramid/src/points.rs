@@ -8,9 +8,12 @@
 //! A reader that knows its grid's heights are `f32` values can give the grid form directly
 //! ([`GridPoints::new`]), without the list ever existing whole; the tiled build takes either.
 
-use cdp_cdt::Point;
+use std::sync::Arc;
+
+use cdp_cdt::{Cdt, CdtError, Lattice, Point, VertexId};
 
 use crate::build::GridLayout;
+use crate::geom::convex_hull;
 use crate::model::Point3;
 
 /// The data points S of a build, by id (see the module docs).
@@ -29,8 +32,8 @@ pub struct GridPoints {
     /// The cell (`row * cols + col`) of every node, when some cells give none (no-data
     /// cells); `None` when node `i` is cell `i`.
     cells: Option<Vec<u32>>,
-    /// The nodes' heights.
-    z: Vec<f32>,
+    /// The nodes' heights (shared with the kernel's [`Lattice`] of a build over them).
+    z: Arc<[f32]>,
     /// The points after the nodes.
     extra: Vec<[f64; 3]>,
 }
@@ -83,7 +86,7 @@ impl Points {
             }
             cells
         });
-        let z = points[..nodes].iter().map(|q| q[2] as f32).collect();
+        let z: Arc<[f32]> = points[..nodes].iter().map(|q| q[2] as f32).collect();
         let extra = points[nodes..].to_vec();
         drop(points);
         Points::Grid(GridPoints {
@@ -148,6 +151,67 @@ impl Points {
         }
     }
 
+    /// The convex hull of the points ([`convex_hull`]: ids, counter-clockwise, no collinear
+    /// ones): of a grid's nodes (every cell a node) only the ends of its rows are looked at,
+    /// the others lie between two of their row.
+    pub(crate) fn hull(&self) -> Vec<u32> {
+        let ids: Vec<u32> = match self {
+            Points::Grid(g) if g.cells.is_none() => {
+                let (n, cols) = (g.z.len(), g.layout.cols);
+                let mut ids: Vec<u32> = (0..n)
+                    .step_by(cols)
+                    .flat_map(|s| [s, (s + cols).min(n) - 1])
+                    .map(|i| i as u32)
+                    .collect();
+                ids.dedup();
+                ids.extend(n as u32..self.len() as u32);
+                ids
+            }
+            _ => {
+                let xy: Vec<Point> = self.iter().map(|p| Point::new(p[0], p[1])).collect();
+                return convex_hull(&xy);
+            }
+        };
+        let xy: Vec<Point> = ids.iter().map(|&p| self.xy(p)).collect();
+        convex_hull(&xy)
+            .into_iter()
+            .map(|i| ids[i as usize])
+            .collect()
+    }
+
+    /// The kernel's triangulation of the convex polygon `polygon` over the points as its
+    /// store (point `p` is vertex `p`): a grid's nodes (every cell a node) held implicitly,
+    /// as a [`Lattice`] sharing their heights, the other points listed.
+    ///
+    /// # Errors
+    /// Those of [`Cdt::from_convex_polygon`].
+    pub(crate) fn kernel(&self, polygon: &[VertexId]) -> Result<Cdt, CdtError> {
+        let list = |v: &[[f64; 3]]| -> (Vec<Point>, Vec<f64>) {
+            (
+                v.iter().map(|p| Point::new(p[0], p[1])).collect(),
+                v.iter().map(|p| p[2]).collect(),
+            )
+        };
+        match self {
+            Points::Grid(g) if g.cells.is_none() => {
+                let l = &g.layout;
+                let offset = if l.pixel_is_point { 0.0 } else { 0.5 };
+                let lattice = Lattice::new(l.cols, l.origin, offset, l.geotransform, g.z.clone());
+                let (xy, z) = list(&g.extra);
+                Cdt::from_lattice_polygon(lattice, xy, z, polygon)
+            }
+            Points::List(v) => {
+                let (xy, z) = list(v);
+                Cdt::from_convex_polygon(xy, z, polygon)
+            }
+            g => {
+                let xy = g.iter().map(|p| Point::new(p[0], p[1])).collect();
+                let z = g.iter().map(|p| p[2]).collect();
+                Cdt::from_convex_polygon(xy, z, polygon)
+            }
+        }
+    }
+
     /// The points as a pyramid holds them (a list's collected in place).
     pub(crate) fn into_point3s(self) -> Vec<Point3> {
         let point = |[x, y, z]: [f64; 3]| Point3 { x, y, z };
@@ -182,7 +246,7 @@ impl GridPoints {
         GridPoints {
             layout,
             cells,
-            z,
+            z: Arc::from(z),
             extra: Vec::new(),
         }
     }

@@ -13,14 +13,16 @@ use cdp_cdt::Point;
 
 use crate::build::profile::Profile;
 use crate::build::{
-    bounds_of, build_part, build_prepared, error_weights, prepared, BuildError, BuildOptions,
+    bounds_of, build_part, build_part_levels, error_weights, prepared, BuildError, BuildOptions,
     ErrorWeights, GridLayout, Part, Progress,
 };
+use crate::compact::LevelOf;
 use crate::generalize::GeneralizeOptions;
 use crate::levels::{LevelSpec, Tolerance};
 use crate::merge::merge;
 pub use crate::merge::TilePyramid;
 pub use crate::merged::MergedPyramid;
+use crate::merged::Parts;
 use crate::model::LevelInfo;
 use crate::model::{Pyramid, Segment};
 use crate::points::Points;
@@ -31,6 +33,30 @@ use cdp_cdt::predicates::{orient, Orientation};
 /// many vertices (jacksboro, tiles of 128²: +14% at level 0 when every level is merged; with
 /// the coarse levels of all the data, within +1.2% at every level; see BENCHMARKS.md).
 pub const COARSE_VERTICES_PER_TILE: usize = 1024;
+
+/// Whether the coarse levels `built` (of `levels` in all) are enough, the others to be
+/// built from the tiles: the last of them has at least `vertices` vertices
+/// ([`COARSE_VERTICES_PER_TILE`] per tile), or the next is the finest level and is expected
+/// to reach that many (the last level's count grown once more by its growth over the level
+/// before). The finest level is the largest and, built for all the data, would be built on
+/// one thread; from the tiles it is built on all of them (the 8193² fractal in 64 tiles:
+/// level 4 has 64,586 vertices, level 5 537,000, see BENCHMARKS.md).
+fn coarse_enough(built: &[LevelInfo], levels: usize, vertices: usize) -> bool {
+    let Some(last) = built.last() else {
+        return false;
+    };
+    let v = last.vertices as f64;
+    let target = vertices as f64;
+    if v >= target {
+        return true;
+    }
+    let before_finest = built.len() + 1 == levels;
+    let grown = match built.len().checked_sub(2).map(|k| built[k].vertices) {
+        Some(b) if b > 0 => v * v / b as f64,
+        _ => return false,
+    };
+    before_finest && grown >= target
+}
 
 /// How to divide a build.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -91,50 +117,84 @@ fn coord(points: &Points, p: u32, axis: usize) -> f64 {
     }
 }
 
-/// The tiles of the part `rect` holding the points `ids`, lower side first; the two sides of
-/// a cut are divided at once on the rayon pool (the tiles are the same on any threads).
+/// The tiles of the part `rect` holding the points `ids` (in any order), lower side first;
+/// the two sides of a cut are divided at once on the rayon pool (the tiles are the same on
+/// any threads).
 fn split(points: &Points, rect: [f64; 4], ids: Vec<u32>, max: usize) -> Vec<Tile> {
+    let mut ids = ids;
     if ids.len() > max {
         let b = bounds_of_ids(points, &ids);
         let x_first = b[2] - b[0] >= b[3] - b[1];
         for axis in if x_first { [0, 1] } else { [1, 0] } {
-            if let Some((s, low, high)) = cut(points, &ids, axis) {
-                drop(ids);
-                let (mut r_low, mut r_high) = (rect, rect);
-                r_low[axis + 2] = s;
-                r_high[axis] = s;
-                let (mut tiles, high) = rayon::join(
-                    || split(points, r_low, low, max),
-                    || split(points, r_high, high, max),
-                );
-                tiles.extend(high);
-                return tiles;
+            match cut(points, ids, axis) {
+                Ok((s, low, high)) => {
+                    let (mut r_low, mut r_high) = (rect, rect);
+                    r_low[axis + 2] = s;
+                    r_high[axis] = s;
+                    let (mut tiles, high) = rayon::join(
+                        || split(points, r_low, low, max),
+                        || split(points, r_high, high, max),
+                    );
+                    tiles.extend(high);
+                    return tiles;
+                }
+                Err(back) => ids = back,
             }
         }
     }
+    ids.sort_unstable();
     vec![Tile { rect, points: ids }]
 }
 
 /// The cut of `ids` across `axis` at the median: the value `s` and the points below it and
-/// at or above it, if both sides can be triangulated. `s` is the median if some points lie
-/// below it, the next larger value otherwise (found by selection, in linear time).
-fn cut(points: &Points, ids: &[u32], axis: usize) -> Option<(f64, Vec<u32>, Vec<u32>)> {
-    let mut coords: Vec<f64> = ids.iter().map(|&p| coord(points, p, axis)).collect();
-    let n = coords.len();
-    let (below, &mut median, _) = coords.select_nth_unstable_by(n / 2, f64::total_cmp);
-    let s = if below.iter().any(|&c| c < median) {
+/// at or above it (in no particular order), if both sides can be triangulated; the points
+/// back otherwise. `s` is the median if some points lie below it, the next larger value
+/// otherwise (found by selection, in linear time, in place: a cut of all the points holds
+/// their ids once and a half).
+fn cut(
+    points: &Points,
+    mut ids: Vec<u32>,
+    axis: usize,
+) -> Result<(f64, Vec<u32>, Vec<u32>), Vec<u32>> {
+    let c = |p: u32| coord(points, p, axis);
+    let n = ids.len();
+    let (below, &mut m, _) = ids.select_nth_unstable_by(n / 2, |&a, &b| c(a).total_cmp(&c(b)));
+    let median = c(m);
+    let s = if below.iter().any(|&p| c(p) < median) {
         median
     } else {
         // Everything before the median equals it: cut above its run of equal values.
-        coords
+        match ids
             .iter()
-            .copied()
-            .filter(|&c| c > median)
-            .min_by(f64::total_cmp)?
+            .map(|&p| c(p))
+            .filter(|&v| v > median)
+            .min_by(f64::total_cmp)
+        {
+            Some(s) => s,
+            None => return Err(ids),
+        }
     };
-    let (low, high): (Vec<u32>, Vec<u32>) = ids.iter().partition(|&&p| coord(points, p, axis) < s);
+    // The points below `s` first (a two-sided partition in place).
+    let (mut i, mut j) = (0, n);
+    while i < j {
+        if c(ids[i]) < s {
+            i += 1;
+        } else {
+            j -= 1;
+            ids.swap(i, j);
+        }
+    }
+    let high = ids.split_off(i);
+    ids.shrink_to_fit();
+    let low = ids;
     let xy = |p: u32| points.xy(p);
-    (spans_area(&low, xy) && spans_area(&high, xy)).then_some((s, low, high))
+    if spans_area(&low, xy) && spans_area(&high, xy) {
+        Ok((s, low, high))
+    } else {
+        let mut ids = low;
+        ids.extend(high);
+        Err(ids)
+    }
 }
 
 /// Whether the points `ids` do not all lie on one line (exact orientation tests): they can
@@ -197,21 +257,20 @@ pub fn build_tiled_merged(
         || "tiled: prepare and plan".into(),
         || TiledBuild::new(points, opts, tiling, progress),
     )?;
-    let coarse = profile.time(|| "tiled: coarse levels".into(), || build.coarse(progress))?;
+    let (coarse, first) = profile.time(
+        || "tiled: coarse levels".into(),
+        || build.coarse_levels(progress),
+    )?;
     let tiles_started = std::time::Instant::now();
     let total = build.tiles.len();
     if build.complete(&coarse) {
-        return build.merged(coarse, Vec::new(), progress);
+        return Ok(build.merged_complete(coarse, first));
     }
     progress(&Progress::Tiles { done: 0, total });
-    let vertices = build.coarse_vertices(&coarse);
     // The merge takes the points from the data (as from a coarse part file), and the coarse
     // vertices from their list.
-    let coarse = Pyramid {
-        points: Vec::new(),
-        point_first_level: Vec::new(),
-        ..coarse
-    };
+    let vertices = build.vertices_of(&coarse, &first);
+    drop(first);
     let next = AtomicUsize::new(0);
     let (sender, receiver) = mpsc::channel::<(usize, Result<TilePyramid, BuildError>)>();
     let mut built: Vec<Option<TilePyramid>> = (0..total).map(|_| None).collect();
@@ -345,23 +404,30 @@ impl TiledBuild {
     /// The first step: the coarse levels of all the data at once, while a level has fewer
     /// than `coarse_vertices_per_tile` vertices per tile (there the tiles would be small next
     /// to the level's triangles, and their own hulls and seams would cost it many vertices);
-    /// every level for one tile.
+    /// every level for one tile. The points come with it only when it is
+    /// [`complete`](TiledBuild::complete).
     ///
     /// # Errors
     /// Those of a build.
     pub fn coarse(&self, progress: &mut dyn FnMut(&Progress)) -> Result<Pyramid, BuildError> {
+        let (mut coarse, first) = self.coarse_levels(progress)?;
+        coarse.point_first_level = first.to_options();
+        if self.complete(&coarse) {
+            coarse.points = self.points.clone().into_point3s();
+        }
+        Ok(coarse)
+    }
+
+    /// [`TiledBuild::coarse`] as the build holds it: the pyramid of the coarse levels without
+    /// points and first levels, and the first levels a byte a point.
+    fn coarse_levels(
+        &self,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<(Pyramid, LevelOf), BuildError> {
         let total = self.tiles.len();
         let per_tile = self.tiling.coarse_vertices_per_tile;
-        if total == 1 {
-            return build_prepared(
-                Cow::Borrowed(&self.points),
-                self.segments.clone(),
-                &self.opts,
-                progress,
-            );
-        }
-        if per_tile == 0 {
-            return Ok(Pyramid {
+        if per_tile == 0 && total > 1 {
+            let coarse = Pyramid {
                 levels: Vec::new(),
                 bounds: bounds_of(&self.points),
                 meta: self.opts.meta.clone(),
@@ -373,21 +439,26 @@ impl TiledBuild {
                 segments: Vec::new(),
                 footprint: Vec::new(),
                 flat: Vec::new(),
-            });
+            };
+            return Ok((coarse, LevelOf::default()));
         }
-        progress(&Progress::Coarse);
-        let enough = |info: &LevelInfo| info.vertices >= (per_tile * total) as u64;
+        if total > 1 {
+            progress(&Progress::Coarse);
+        }
+        let levels = self.eps.len();
+        let enough = |built: &[LevelInfo]| coarse_enough(built, levels, per_tile * total);
         let coarse_part = Part {
-            stop: Some(&enough),
+            stop: (total > 1).then_some(&enough as &dyn Fn(&[LevelInfo]) -> bool),
+            without_points: true,
             ..Part::default()
         };
-        Ok(build_part(
+        build_part_levels(
             Cow::Borrowed(&self.points),
             self.segments.clone(),
             &self.opts,
             &coarse_part,
-        )?
-        .0)
+            progress,
+        )
     }
 
     /// Whether the `coarse` levels are all the levels: no tile is built then.
@@ -480,6 +551,17 @@ impl TiledBuild {
         }
     }
 
+    /// [`TiledBuild::coarse_vertices`] of coarse levels whose points' first levels are `first`.
+    fn vertices_of(&self, coarse: &Pyramid, first: &LevelOf) -> CoarseVertices {
+        CoarseVertices {
+            key: self.key,
+            levels: coarse.levels.clone(),
+            vertices: (0..first.len() as u32)
+                .filter_map(|p| first.level(p).map(|f| (p, f)))
+                .collect(),
+        }
+    }
+
     /// The second step, for tile `k`: its pyramid from the level after the `coarse` ones on.
     ///
     /// # Errors
@@ -517,13 +599,9 @@ impl TiledBuild {
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<MergedPyramid, BuildError> {
         if self.complete(&coarse) {
+            // The coarse levels of a part file, with their points: not in storage order yet.
             let merged = MergedPyramid::from_pyramid(coarse);
-            return Ok(if self.tiles.len() == 1 {
-                // Already in storage order.
-                merged
-            } else {
-                merged.into_storage_order()
-            });
+            return Ok(Profile::from_env().time(|| "order".into(), || merged.into_storage_order()));
         }
         let vertices = self.coarse_vertices(&coarse);
         let coarse = Pyramid {
@@ -531,6 +609,24 @@ impl TiledBuild {
             ..coarse
         };
         self.merge_tiles(coarse, &vertices.vertices, tiles, progress)
+    }
+
+    /// The pyramid of `coarse` levels that are all the levels, the first levels of the points
+    /// `first`, in storage order, over the build's points as it holds them.
+    fn merged_complete(self, coarse: Pyramid, first: LevelOf) -> MergedPyramid {
+        let parts = Parts {
+            levels: coarse.levels,
+            bounds: coarse.bounds,
+            meta: coarse.meta,
+            triangles: coarse.triangles,
+            edges: coarse.edges,
+            links: coarse.links,
+            segments: coarse.segments,
+        };
+        Profile::from_env().time(
+            || "order".into(),
+            || MergedPyramid::new(self.points, first, parts).into_storage_order(),
+        )
     }
 
     /// [`TiledBuild::merge`] of the coarse levels that are not all the levels, their vertices
@@ -665,32 +761,37 @@ impl TileInput {
             forced: &mine,
             stop: None,
             weights: Some(&self.weights),
+            // The merge takes the points from the data.
+            without_points: true,
         };
         let ids = self.ids;
         let global = |p: u32| ids[p as usize];
-        let (mut pyramid, figures) =
-            build_part(Cow::Owned(self.points.into()), self.segments, &opts, &part).map_err(
-                |e| match e {
-                    BuildError::Duplicate {
-                        first,
-                        second,
-                        x,
-                        y,
-                    } => BuildError::Duplicate {
-                        first: global(first),
-                        second: global(second),
-                        x,
-                        y,
-                    },
-                    BuildError::Constraint { a, b, line, reason } => BuildError::Constraint {
-                        a: global(a),
-                        b: global(b),
-                        line,
-                        reason,
-                    },
-                    e => e,
-                },
-            )?;
+        let (mut pyramid, figures) = build_part(
+            Cow::Owned(Points::new(self.points, self.grid)),
+            self.segments,
+            &opts,
+            &part,
+        )
+        .map_err(|e| match e {
+            BuildError::Duplicate {
+                first,
+                second,
+                x,
+                y,
+            } => BuildError::Duplicate {
+                first: global(first),
+                second: global(second),
+                x,
+                y,
+            },
+            BuildError::Constraint { a, b, line, reason } => BuildError::Constraint {
+                a: global(a),
+                b: global(b),
+                line,
+                reason,
+            },
+            e => e,
+        })?;
         let mut figures = figures.expect("a tile's figures are recorded");
         // Its levels line up with the pyramid's: the coarse ones first, with no records.
         let mut levels = coarse.levels.clone();
@@ -812,7 +913,7 @@ mod tests {
             levels: "5,2,1,0.5".parse().unwrap(),
             ..Default::default()
         };
-        let enough = |info: &LevelInfo| info.vertices >= 300;
+        let enough = |built: &[LevelInfo]| built.last().unwrap().vertices >= 300;
         let coarse_part = Part {
             stop: Some(&enough),
             ..Part::default()
@@ -833,6 +934,7 @@ mod tests {
             forced: &forced,
             stop: None,
             weights: None,
+            without_points: false,
         };
         let (p, _) = build_part(Cow::Borrowed(&points), Vec::new(), &opts, &part).unwrap();
         let whole = crate::build::build_owned(pts, &opts, &mut |_| {}).unwrap();

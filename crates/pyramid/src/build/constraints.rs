@@ -362,7 +362,7 @@ mod tests {
         let n = pts.len();
         let mut b = Builder {
             cdt: Cdt::from_convex_polygon(xy, z, &hull).unwrap(),
-            vertices: Vertices::new(n),
+            vertices: Vertices::new(n, 8),
             candidates: Candidates::new(n, None, 0.0),
             constraints: Constraints::new(n, segments),
             weights: ErrorWeights::none(),

@@ -114,7 +114,7 @@ impl Raster {
         hull: [bool; 3],
         zc: [f64; 3],
         corners: [u32; 3],
-        z: &[f64],
+        z: impl Fn(u32) -> f64,
         vertex_bits: &[u64],
         weigh: impl Fn(u32, f64) -> f64,
     ) -> (u32, f64, f64) {
@@ -130,11 +130,11 @@ impl Raster {
         self.scan(pix, hull, |first, count, i0, j, (o0, o1)| {
             let mut zp = p.at(i0 as f64, j as f64);
             let gi = p.at(i0 as f64 + 1.0, j as f64) - zp;
-            let run = &z[first as usize..(first + count) as usize];
+            let run = (first..first + count).map(&z);
             let (mut k_best, mut e_best) = (usize::MAX, best_err);
             // Owned columns relative to the run (none when the range is empty).
             let (o0, o1) = if o0 <= o1 { (o0 - i0, o1 - i0) } else { (1, 0) };
-            for (k, &zz) in run.iter().enumerate() {
+            for (k, zz) in run.enumerate() {
                 let raw = (zz - zp).abs();
                 let e = weigh(first + k as u32, raw);
                 if e > e_best {
@@ -154,7 +154,7 @@ impl Raster {
                 } else {
                     // A vertex won: look again without the vertices.
                     let mut zp = p.at(i0 as f64, j as f64);
-                    for (k, &zz) in run.iter().enumerate() {
+                    for (k, zz) in (first..first + count).map(&z).enumerate() {
                         let id = first + k as u32;
                         let e = weigh(id, (zz - zp).abs());
                         if e > best_err && !excluded(id) {

@@ -11,39 +11,43 @@ use cdp_cdt::{Cdt, TriangleId, VertexId};
 
 use super::constraints::Constraints;
 use super::NONE;
+use crate::compact::LevelOf;
 use crate::geom::overlap;
 use crate::model::{ConstraintEdge, EdgeKind, Link, Triangle};
 
-/// The first level of every point, as a level per point and a bit per point.
+/// The first level of every point, as a level per point (a byte, [`LevelOf`]) and a bit
+/// per point.
 pub(crate) struct Vertices {
-    /// `first_level[p]`: the level point p became a vertex at, or `NONE`.
-    first_level: Vec<u32>,
+    /// The level each point became a vertex at, if it did.
+    first_level: LevelOf,
     /// Bit p: whether point p is a vertex, for the raster scans: an eighth of a megabyte
     /// per million points stays in cache where `first_level` does not (its lookup was a
     /// fifth of the scans' time on a 2049² grid).
     bits: Vec<u64>,
+    n: usize,
 }
 
 impl Vertices {
-    /// `n` points, none a vertex yet.
-    pub(crate) fn new(n: usize) -> Self {
+    /// `n` points of a build of `levels` levels, none a vertex yet.
+    pub(crate) fn new(n: usize, levels: usize) -> Self {
         Vertices {
-            first_level: vec![NONE; n],
+            first_level: LevelOf::new(n, levels),
             bits: vec![0; n.div_ceil(64)],
+            n,
         }
     }
 
     /// Records that point `p` became a vertex at `level`.
     #[inline]
     pub(crate) fn mark(&mut self, p: u32, level: u32) {
-        self.first_level[p as usize] = level;
+        self.first_level.set(p, level);
         self.bits[p as usize / 64] |= 1 << (p % 64);
     }
 
     /// Whether point `p` is a vertex.
     #[inline]
     pub(crate) fn is_vertex(&self, p: u32) -> bool {
-        self.first_level[p as usize] != NONE
+        self.first_level.get(p) != NONE
     }
 
     /// The vertex bits (empty after [`Vertices::free_bits`]).
@@ -58,15 +62,12 @@ impl Vertices {
 
     /// The number of points.
     pub(crate) fn len(&self) -> usize {
-        self.first_level.len()
+        self.n
     }
 
-    /// The first level of every point (`None`: never a vertex).
-    pub(crate) fn into_first_levels(self) -> Vec<Option<u32>> {
+    /// The first level of every point.
+    pub(crate) fn into_first_levels(self) -> LevelOf {
         self.first_level
-            .into_iter()
-            .map(|l| (l != NONE).then_some(l))
-            .collect()
     }
 }
 

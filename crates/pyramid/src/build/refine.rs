@@ -228,7 +228,7 @@ impl Candidates {
                 let pix = corners.map(|v| r.pixel(v, cdt.point(VertexId(v))));
                 let zc = corners.map(|v| cdt.height(VertexId(v)));
                 let hull = [0, 1, 2].map(|k| cdt.neighbor(t, k).is_none());
-                let z = cdt.heights();
+                let z = |id: u32| cdt.height(VertexId(id));
                 let bits = vertices.bits();
                 let (best, best_err, sse) = if weights.uniform() {
                     r.worst_in(pix, hull, zc, corners, z, bits, |_, e| e)
@@ -467,7 +467,6 @@ fn nodes_in(
     t: TriangleId,
     mut f: impl FnMut(u32, f64, bool),
 ) {
-    let z = cdt.heights();
     let ids = cdt.triangle(t).map(|v| v.0);
     let pix = ids.map(|v| r.pixel(v, cdt.point(VertexId(v))));
     let hull = [0, 1, 2].map(|k| cdt.neighbor(t, k).is_none());
@@ -483,7 +482,11 @@ fn nodes_in(
             let sides = [(0, 1), (1, 2), (2, 0)].map(|(a, b)| orient(tri[a], tri[b], q));
             if !sides.contains(&Orientation::Clockwise) {
                 let inside = !sides.contains(&Orientation::Collinear);
-                f(id, (z[id as usize] - interpolate(world, q)).abs(), inside);
+                f(
+                    id,
+                    (cdt.height(VertexId(id)) - interpolate(world, q)).abs(),
+                    inside,
+                );
             }
         }
     });
