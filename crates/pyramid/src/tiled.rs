@@ -40,7 +40,8 @@ pub const COARSE_VERTICES_PER_TILE: usize = 1024;
 /// to reach that many (the last level's count grown once more by its growth over the level
 /// before). The finest level is the largest and, built for all the data, would be built on
 /// one thread; from the tiles it is built on all of them (the 8193² fractal in 64 tiles:
-/// level 4 has 64,586 vertices, level 5 537,000, see BENCHMARKS.md).
+/// level 4 has 64,897 vertices, just under 65,536, and drew level 5 with 539,834 into the
+/// coarse build; tiled, level 5 has 551,491, +2.2%; see BENCHMARKS.md).
 fn coarse_enough(built: &[LevelInfo], levels: usize, vertices: usize) -> bool {
     let Some(last) = built.last() else {
         return false;
@@ -158,9 +159,8 @@ fn cut(
 ) -> Result<(f64, Vec<u32>, Vec<u32>), Vec<u32>> {
     let c = |p: u32| coord(points, p, axis);
     let n = ids.len();
-    let (below, &mut m, _) = ids.select_nth_unstable_by(n / 2, |&a, &b| c(a).total_cmp(&c(b)));
-    let median = c(m);
-    let s = if below.iter().any(|&p| c(p) < median) {
+    let median = select(&mut ids, n / 2, &c);
+    let s = if ids[..n / 2].iter().any(|&p| c(p) < median) {
         median
     } else {
         // Everything before the median equals it: cut above its run of equal values.
@@ -194,6 +194,51 @@ fn cut(
         let mut ids = low;
         ids.extend(high);
         Err(ids)
+    }
+}
+
+/// The value of rank `k` of `c` over `ids` (by `f64::total_cmp`), `ids` reordered so that
+/// those before `k` have no larger value and those after no smaller: a quickselect whose
+/// pivot is the median of an evenly spaced sample, each pass reading `c` once a point of its
+/// range (`c` computes a grid node's position: cheaper read once than compared twice).
+fn select(ids: &mut [u32], k: usize, c: &impl Fn(u32) -> f64) -> f64 {
+    use std::cmp::Ordering;
+    const SAMPLE: usize = 63;
+    let (mut lo, mut hi) = (0, ids.len());
+    loop {
+        let r = &mut ids[lo..hi];
+        if r.len() <= 4 * SAMPLE {
+            r.sort_unstable_by(|&a, &b| c(a).total_cmp(&c(b)));
+            return c(ids[k]);
+        }
+        let step = r.len() / SAMPLE;
+        let mut sample: Vec<f64> = (0..SAMPLE).map(|i| c(r[i * step])).collect();
+        sample.sort_unstable_by(f64::total_cmp);
+        let pivot = sample[SAMPLE / 2];
+        // [below the pivot | equal to it | above it]
+        let (mut lt, mut i, mut gt) = (0, 0, r.len());
+        while i < gt {
+            match c(r[i]).total_cmp(&pivot) {
+                Ordering::Less => {
+                    r.swap(lt, i);
+                    lt += 1;
+                    i += 1;
+                }
+                Ordering::Greater => {
+                    gt -= 1;
+                    r.swap(i, gt);
+                }
+                Ordering::Equal => i += 1,
+            }
+        }
+        let (a, b) = (lo + lt, lo + gt);
+        if k < a {
+            hi = a;
+        } else if k >= b {
+            lo = b;
+        } else {
+            return pivot;
+        }
     }
 }
 
@@ -895,6 +940,28 @@ fn plan_key(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The plan's selection against a sort: the value of rank k, the ids split around it, none
+    /// lost, with many equal values.
+    #[test]
+    fn select_finds_the_value_of_rank_k() {
+        let vals: Vec<f64> = (0..5000)
+            .map(|i| ((i * 7919) % 1013) as f64 * 0.5)
+            .collect();
+        let c = |p: u32| vals[p as usize];
+        let mut sorted = vals.clone();
+        sorted.sort_by(f64::total_cmp);
+        for k in [0, 1, 2499, 2500, 4999] {
+            let mut ids: Vec<u32> = (0..5000).rev().collect();
+            let v = select(&mut ids, k, &c);
+            assert_eq!(v, sorted[k]);
+            assert_eq!(c(ids[k]), v);
+            assert!(ids[..k].iter().all(|&p| c(p) <= v));
+            assert!(ids[k..].iter().all(|&p| c(p) >= v));
+            ids.sort_unstable();
+            assert_eq!(ids, (0..5000).collect::<Vec<u32>>());
+        }
+    }
 
     /// A build from the vertices of coarse levels on (as a tile's) refines every level to
     /// its ε; on all the data it takes about the vertices of the whole build. (Points that
