@@ -313,6 +313,9 @@ fn breaklines_in_footprint(opts: &BuildOptions) -> Result<(), BuildError> {
     unreachable!("the vertex is one of a line's")
 }
 
+/// Whether a part stops after the levels built so far (see [`Part::stop`]).
+pub(crate) type Stop = dyn Fn(&[LevelInfo]) -> bool;
+
 /// Which part of a build to make (the whole by default): a tiled build makes the coarse
 /// levels of all the data, then the finer levels of each tile from them.
 #[derive(Default)]
@@ -325,7 +328,7 @@ pub(crate) struct Part<'a> {
     /// Stop after the first level this says yes to (given the levels built so far, the
     /// last one just sealed); a part stopped before the last level comes without its points
     /// (the coarse levels of a tiled build: the merge and the tiles take them from the data).
-    pub(crate) stop: Option<&'a dyn Fn(&[LevelInfo]) -> bool>,
+    pub(crate) stop: Option<&'a Stop>,
     /// The error weights of the points (those of the whole build, for a tile), instead of
     /// the weights of the part's own segments.
     pub(crate) weights: Option<&'a ErrorWeights>,

@@ -14,7 +14,7 @@ use cdp_cdt::Point;
 use crate::build::profile::Profile;
 use crate::build::{
     bounds_of, build_part, build_part_levels, error_weights, prepared, BuildError, BuildOptions,
-    ErrorWeights, GridLayout, Part, Progress,
+    ErrorWeights, GridLayout, Part, Progress, Stop,
 };
 use crate::compact::LevelOf;
 use crate::generalize::GeneralizeOptions;
@@ -491,9 +491,9 @@ impl TiledBuild {
             progress(&Progress::Coarse);
         }
         let levels = self.eps.len();
-        let enough = |built: &[LevelInfo]| coarse_enough(built, levels, per_tile * total);
+        let enough = move |built: &[LevelInfo]| coarse_enough(built, levels, per_tile * total);
         let coarse_part = Part {
-            stop: (total > 1).then_some(&enough as &dyn Fn(&[LevelInfo]) -> bool),
+            stop: (total > 1).then_some(&enough as &Stop),
             without_points: true,
             ..Part::default()
         };
