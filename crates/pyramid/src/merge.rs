@@ -66,7 +66,6 @@ use crate::merged::{MergedPyramid, Parts};
 use crate::model::{
     Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Pyramid, Segment, Triangle,
 };
-use crate::order::in_storage_order;
 use crate::points::Points;
 use cdp_cdt::predicates::{orient, Orientation};
 
@@ -211,7 +210,7 @@ pub(crate) fn merge(
     let segments = std::mem::take(&mut m.segments);
     drop(m);
     drop((coarse.triangles, coarse.links, coarse.edges));
-    let mut parts = Parts {
+    let parts = Parts {
         levels,
         bounds: bounds_of_data,
         meta,
@@ -220,22 +219,10 @@ pub(crate) fn merge(
         links,
         segments,
     };
-    profile.time(
+    Ok(profile.time(
         || "order".into(),
-        || {
-            in_storage_order(
-                &|p| {
-                    let q = points.xy(p);
-                    [q.x, q.y]
-                },
-                points.len(),
-                &mut parts.triangles,
-                &mut parts.edges,
-                &mut parts.links,
-            )
-        },
-    );
-    Ok(MergedPyramid::new(points, first, parts))
+        || MergedPyramid::new(points, first, parts).into_storage_order(),
+    ))
 }
 
 /// A tile's records over data point ids, with what the merge asks of them.

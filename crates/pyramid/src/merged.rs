@@ -96,8 +96,8 @@ impl MergedPyramid {
         let points = &self.points;
         in_storage_order(
             &|p| {
-                let [x, y, _] = points.get(p);
-                [x, y]
+                let q = points.xy(p);
+                [q.x, q.y]
             },
             points.len(),
             &mut self.triangles,
