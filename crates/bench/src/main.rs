@@ -96,8 +96,9 @@ enum Command {
         #[arg(long)]
         docs: Option<std::path::PathBuf>,
     },
-    /// Divide & conquer (`--tile-size`) against the untiled build in the same run: jacksboro
-    /// and the 2049² fractal, untiled and tiled on 1 and 2 threads.
+    /// Divide & conquer (`--tile-size`) against the untiled build in the same run: jacksboro,
+    /// the 2049² fractal and 1M scattered points, untiled and tiled on 1 and 2 threads; the
+    /// 4097² fractal when named (its time over the 2049²'s).
     Tiles(tiles::Args),
     /// The divide & conquer build of the 4097² fractal through Dask (python -m cdp_dask) on
     /// 1 and 2 workers against the local build with the same tiling on 1 and 2 threads; the

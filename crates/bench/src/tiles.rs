@@ -5,9 +5,11 @@
 //! build's vertices over the untiled build's; and against pydelatin in the same run: the
 //! tiled two-thread build (the whole pyramid with the file) over pydelatin's finest level
 //! alone, and over pydelatin run fresh at each of the levels (what a pydelatin user does to
-//! get them), both without the grid load.
+//! get them), both without the grid load. Also, without a peer, 1,000,000 scattered points
+//! (their points per second), and when asked by name (`--case fractal_4097`) the 4097²
+//! fractal at the 2049²'s tile size, for the time ratio of the two sizes.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use serde_json::{json, Value};
@@ -16,14 +18,18 @@ use cdp_pyramid::LevelSpec;
 
 use crate::measure::{median, round};
 use crate::peers;
-use crate::pyramid::{child, fractal_tif, summarize, FRACTAL_LEVELS, JACKSBORO_LEVELS};
+use crate::pyramid::{
+    child, fractal_tif, fractal_tif_sized, summarize, FRACTAL_LEVELS, JACKSBORO_LEVELS,
+};
 
 #[derive(clap::Args)]
 pub struct Args {
     /// Runs per configuration; the median is reported.
     #[arg(long, default_value_t = 3)]
     pub runs: usize,
-    /// Only the cases whose name contains this (jacksboro, jacksboro_streams, fractal_2049).
+    /// Only the cases whose name contains this (jacksboro, jacksboro_streams, fractal_2049,
+    /// scattered_1m; fractal_4097 runs only when named, and with fractal_2049 in the same run
+    /// gives their time ratio).
     #[arg(long)]
     pub case: Option<String>,
     /// Hurst exponent of the fractal (as `cdp-bench pyramid`).
@@ -37,18 +43,31 @@ pub struct Args {
 pub fn run(a: &Args) -> Result<()> {
     std::fs::create_dir_all(&a.out)?;
     let want = |c: &str| a.case.as_deref().is_none_or(|w| c.contains(w));
+    // Each case's tiled two-thread and untiled totals, for the ratio of the two fractals.
+    let mut totals: Vec<(&str, f64, f64)> = Vec::new();
     for (case, levels, tile_size) in [
         ("jacksboro", JACKSBORO_LEVELS, 128),
         ("jacksboro_streams", JACKSBORO_LEVELS, 128),
         ("fractal_2049", FRACTAL_LEVELS, 512),
+        ("fractal_4097", FRACTAL_LEVELS, 512),
+        ("scattered_1m", JACKSBORO_LEVELS, 256),
     ] {
-        if !want(case) {
+        let named = a.case.as_deref().is_some_and(|w| w.contains("4097"));
+        if !want(case) || (case == "fractal_4097" && !named) {
             continue;
         }
-        let tif = if case.starts_with("jacksboro") {
-            peers::jacksboro_tif()
+        let scattered = case.starts_with("scattered");
+        let input = if case.starts_with("jacksboro") {
+            peers::jacksboro_tif().display().to_string()
+        } else if scattered {
+            // Generated in the child (as `cdp-bench pyramid`'s scattered case).
+            "scattered:1000000".to_string()
+        } else if case == "fractal_4097" {
+            fractal_tif_sized(&a.out, 12, a.hurst)?
+                .display()
+                .to_string()
         } else {
-            fractal_tif(&a.out, a.hurst)?
+            fractal_tif(&a.out, a.hurst)?.display().to_string()
         };
         let streams = peers::repo_root().join("data/jacksboro-streams.geojson");
         let file = a.out.join(format!("{case}-tiles.cdp"));
@@ -57,7 +76,7 @@ pub fn run(a: &Args) -> Result<()> {
         let mut results: Vec<Vec<Value>> = Vec::new();
         for (_, threads) in configs {
             let mut args = vec![
-                tif.display().to_string(),
+                input.clone(),
                 "--levels".into(),
                 levels.into(),
                 "--out".into(),
@@ -75,16 +94,16 @@ pub fn run(a: &Args) -> Result<()> {
         }
         // pydelatin on the same grid: the finest level alone (median of the runs) and the
         // levels one after the other, each fresh (the sum).
-        let raw = if case.starts_with("jacksboro") {
-            peers::jacksboro_raw(&a.out.join("jacksboro.f32"))?
-        } else {
-            peers::grid_raw(&tif, &a.out.join("fractal.f32"))?
-        };
-        let eps = levels
-            .parse::<LevelSpec>()?
-            .resolve(raw.z_max - raw.z_min)?;
         let (mut finest, mut each) = (Vec::new(), Vec::new());
-        if !case.ends_with("streams") {
+        if !case.ends_with("streams") && !scattered {
+            let raw = if case.starts_with("jacksboro") {
+                peers::jacksboro_raw(&a.out.join("jacksboro.f32"))?
+            } else {
+                peers::grid_raw(Path::new(&input), &a.out.join(format!("{case}.f32")))?
+            };
+            let eps = levels
+                .parse::<LevelSpec>()?
+                .resolve(raw.z_max - raw.z_min)?;
             for _ in 0..a.runs {
                 let runs = peers::pydelatin(&raw.path, raw.width, raw.height, &eps)?;
                 finest.push(runs.last().map_or(f64::NAN, |r| r.seconds));
@@ -115,6 +134,8 @@ pub fn run(a: &Args) -> Result<()> {
             .zip(vertices(0))
             .map(|(t, u)| round(t / u, 4))
             .collect();
+        let points = results[0][0]["points"].as_f64().unwrap_or(f64::NAN);
+        totals.push((case, total(2), total(0)));
         println!(
             "{}",
             json!({
@@ -134,6 +155,20 @@ pub fn run(a: &Args) -> Result<()> {
                 "tiled_2_over_pydelatin_finest": finest.map(|f| round(total(2) / f, 3)),
                 "tiled_2_over_pydelatin_each_level": each.map(|e| round(total(2) / e, 3)),
                 "untiled_over_pydelatin_finest": finest.map(|f| round(total(0) / f, 3)),
+                "points_per_s_untiled": round(points / total(0), 0),
+                "points_per_s_tiled_2_threads": round(points / total(2), 0),
+            })
+        );
+    }
+    let of = |c: &str| totals.iter().find(|t| t.0 == c);
+    if let (Some(small), Some(large)) = (of("fractal_2049"), of("fractal_4097")) {
+        println!(
+            "{}",
+            json!({
+                "case": "fractal_4097_over_2049",
+                "points_ratio": round(4097.0f64.powi(2) / 2049.0f64.powi(2), 3),
+                "tiled_2_threads_time_ratio": round(large.1 / small.1, 3),
+                "untiled_time_ratio": round(large.2 / small.2, 3),
             })
         );
     }
