@@ -52,6 +52,7 @@
 use cdp_cdt::{Cdt, Location, Point, TriangleId, VertexId};
 use rayon::prelude::*;
 use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::build::profile::Profile;
 use crate::build::records::{canonical, RecordFigures};
@@ -173,6 +174,7 @@ pub(crate) fn merge(
                 &coarse,
                 coarse_vertices,
                 grid,
+                &bounds_of_data,
             )
         },
     );
@@ -395,8 +397,10 @@ struct Merger {
     /// The repair vertices so far, and the tile vertices not taken yet.
     repairs: Vec<u32>,
     pending: Vec<u32>,
-    /// All data points, by position (a grid's nodes by the grid itself).
+    /// All data points, by position (a grid's nodes by the grid itself), and their bounding
+    /// box.
     grid: PointCells,
+    data_box: [f64; 4],
     /// A mark per data point (cleared by [`Merger::unmark`]).
     marks: Marks,
     /// The merged records and links.
@@ -466,6 +470,7 @@ struct Known {
 impl Merger {
     /// The merge of the tiles `src`, from the `coarse` levels of all the data on (their
     /// vertices `coarse_vertices`); `grid`: the build's grid, if any.
+    #[allow(clippy::too_many_arguments)]
     fn new(
         points: Points,
         segments: Vec<Segment>,
@@ -474,6 +479,7 @@ impl Merger {
         coarse: &Pyramid,
         coarse_vertices: &[(u32, u32)],
         grid: Option<GridLayout>,
+        bounds: &Bounds,
     ) -> Self {
         let n = points.len();
         let xy = points;
@@ -500,6 +506,7 @@ impl Merger {
                 .collect();
         let mut m = Merger {
             grid: point_grid(&xy, grid),
+            data_box: [bounds.min_x, bounds.min_y, bounds.max_x, bounds.max_y],
             points: xy,
             tiles,
             tile_first,
@@ -628,13 +635,15 @@ impl Merger {
         let mut seam: Vec<(u32, u32)> = Vec::new();
         let mut seam_boxes: Vec<[f64; 4]> = Vec::new();
         let mut flat: Vec<(u32, u32)> = Vec::new();
+        // The boxes are clipped to the data's: every point asked about lies in it, and one
+        // sliver's circle would otherwise stretch the grid until one cell held the seam.
         for (k, tile) in self.tiles.iter().enumerate() {
             for &(r, disc) in &tile.seam {
                 if tile.alive(r, l) {
                     match disc {
                         Some(disc) => {
                             seam.push((k as u32, r));
-                            seam_boxes.push(disc);
+                            seam_boxes.push(clip(disc, self.data_box));
                         }
                         None => flat.push((k as u32, r)),
                     }
@@ -647,7 +656,9 @@ impl Merger {
         let seam_grid = (!seam_boxes.is_empty()).then(|| box_grid(&seam_boxes));
         // A seam triangle with a possible vertex of the level that its tile lacks in its
         // closed circumcircle is dropped: each possible vertex meets the seam triangles of
-        // its cell of the grid.
+        // its cell of the grid. They are dropped in the order of their first such vertex
+        // (by its place in the list of possible vertices, then by seam triangle), which a
+        // triangle keeps as the least place found; a place after it is not tested.
         if let Some(grid) = &seam_grid {
             let possible: Vec<&[u32]> = self
                 .tiles
@@ -655,25 +666,54 @@ impl Merger {
                 .map(|t| &t.by_first[..t.start[l as usize + 1]])
                 .chain([self.repairs.as_slice()])
                 .collect();
+            let starts: Vec<usize> = possible
+                .iter()
+                .scan(0, |start, ps| {
+                    let s = *start;
+                    *start += ps.len();
+                    Some(s)
+                })
+                .collect();
+            let first_hit: Vec<AtomicUsize> = (0..seam.len())
+                .map(|_| AtomicUsize::new(usize::MAX))
+                .collect();
             let (this, seam, seam_boxes) = (&*self, &seam, &seam_boxes);
-            let hits: Vec<(u32, u32)> = possible
+            possible
                 .par_iter()
-                .flat_map_iter(|ps| ps.iter())
-                .flat_map_iter(|&p| {
+                .zip(&starts)
+                .flat_map_iter(|(ps, &start)| {
+                    ps.iter().enumerate().map(move |(j, &p)| (start + j, p))
+                })
+                .for_each(|(place, p)| {
                     let q = this.points.xy(p);
-                    grid.at(q.x, q.y).iter().filter_map(move |&i| {
+                    for &i in grid.at(q.x, q.y) {
+                        let hit = &first_hit[i as usize];
+                        if hit.load(Ordering::Relaxed) < place {
+                            continue;
+                        }
                         let (k, r) = seam[i as usize];
-                        (point_in_box(q, seam_boxes[i as usize])
+                        if point_in_box(q, seam_boxes[i as usize])
                             && this.foreign(p, k, l)
                             && in_closed_circle(
                                 this.corners(this.tiles[k as usize].tris[r as usize]),
                                 q,
-                            ))
-                        .then_some((k, r))
-                    })
+                            )
+                        {
+                            hit.fetch_min(place, Ordering::Relaxed);
+                        }
+                    }
+                });
+            let mut hits: Vec<(usize, u32)> = first_hit
+                .iter()
+                .enumerate()
+                .filter_map(|(i, h)| {
+                    let h = h.load(Ordering::Relaxed);
+                    (h != usize::MAX).then_some((h, i as u32))
                 })
                 .collect();
-            for (k, r) in hits {
+            hits.sort_unstable();
+            for (_, i) in hits {
+                let (k, r) = seam[i as usize];
                 self.drop_record(&mut dropped, k, r);
             }
         }
@@ -1693,6 +1733,16 @@ fn box_grid(boxes: &[[f64; 4]]) -> CellGrid {
         f64::MIN_POSITIVE,
     );
     CellGrid::new(layout, boxes)
+}
+
+/// Box `a` clipped to box `b` (which it meets).
+fn clip(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [
+        a[0].max(b[0]),
+        a[1].max(b[1]),
+        a[2].min(b[2]),
+        a[3].min(b[3]),
+    ]
 }
 
 fn boxes_meet(a: [f64; 4], b: [f64; 4]) -> bool {
