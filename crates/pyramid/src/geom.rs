@@ -183,13 +183,35 @@ fn separates(a: [Point; 3], b: [Point; 3]) -> bool {
 /// (exact): no edge line of `t` has the segment in its closed outer half-plane and the
 /// segment's line does not have `t` in one of its closed half-planes.
 pub fn segment_crosses_triangle(t: [Point; 3], p: Point, q: Point) -> bool {
+    segment_meets_interior(t, (p, sides(t, p)), (q, sides(t, q)))
+}
+
+/// The side of each edge line of the counter-clockwise triangle `t` that `p` is on: entry
+/// `k` is the orientation of (`t[k]`, `t[k + 1]`, `p`), counter-clockwise inside (exact).
+#[inline]
+pub fn sides(t: [Point; 3], p: Point) -> [Orientation; 3] {
+    [
+        orient(t[0], t[1], p),
+        orient(t[1], t[2], p),
+        orient(t[2], t[0], p),
+    ]
+}
+
+/// [`segment_crosses_triangle`] for ends given with their [`sides`] of `t`, so that a walk
+/// meeting an end again need not orient it again.
+#[inline]
+pub fn segment_meets_interior(
+    t: [Point; 3],
+    (p, sp): (Point, [Orientation; 3]),
+    (q, sq): (Point, [Orientation; 3]),
+) -> bool {
     use Orientation::*;
-    let outside = (0..3).any(|k| {
-        let (a, b) = (t[k], t[(k + 1) % 3]);
-        orient(a, b, p) != CounterClockwise && orient(a, b, q) != CounterClockwise
-    });
-    if outside {
+    if (0..3).any(|k| sp[k] != CounterClockwise && sq[k] != CounterClockwise) {
         return false;
+    }
+    // An end inside: the segment's line splits t.
+    if sp.iter().all(|&o| o == CounterClockwise) || sq.iter().all(|&o| o == CounterClockwise) {
+        return true;
     }
     let sides = t.map(|v| orient(p, q, v));
     !(sides.iter().all(|&o| o != CounterClockwise) || sides.iter().all(|&o| o != Clockwise))

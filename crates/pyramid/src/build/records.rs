@@ -12,7 +12,7 @@ use cdp_cdt::{Cdt, TriangleId, VertexId};
 use super::constraints::Constraints;
 use super::NONE;
 use crate::compact::LevelOf;
-use crate::geom::overlap;
+use crate::geom::{overlap, segment_meets_interior, sides, Point};
 use crate::model::{ConstraintEdge, EdgeKind, Link, Triangle};
 
 /// The first level of every point, as a level per point (a byte, [`LevelOf`]) and a bit
@@ -249,13 +249,18 @@ impl Records {
         let mut replaced = std::mem::take(&mut self.replaced);
         // A record revived within the level is alive again; one replaced twice (revived in
         // between) is linked once.
-        replaced.retain(|&rec| self.triangles[rec as usize].last_level != NONE);
-        replaced.sort_unstable();
-        replaced.dedup();
         // In the order of their smallest vertex id: on a grid (ids row by row) consecutive
         // parents are neighbours, and their walks touch the same triangles and points.
         let records = &self.triangles;
-        replaced.sort_by_key(|&rec| (records[rec as usize].v.iter().min().copied(), rec));
+        let mut keyed: Vec<(u32, u32)> = replaced
+            .iter()
+            .filter(|&&rec| records[rec as usize].last_level != NONE)
+            .map(|&rec| (canonical(records[rec as usize].v)[0], rec))
+            .collect();
+        keyed.sort_unstable();
+        keyed.dedup();
+        replaced.clear();
+        replaced.extend(keyed.iter().map(|&(_, rec)| rec));
         // On the build's threads (the global rayon pool, sized by `--threads`), in chunks
         // of a fixed size: the links are sorted when the pyramid is finished.
         let (records, slot) = (&self.triangles, &self.slot);
@@ -315,23 +320,30 @@ impl Records {
 }
 
 /// The links of the replaced records `parents` to the triangles of `cdt` that overlap them.
+///
+/// For each parent P: a triangle at P's first vertex that overlaps P (the mesh still has
+/// that vertex: vertex sets are nested), then a walk from it across the edges that meet
+/// P's interior. Every triangle so reached overlaps P (a point of P's interior on the
+/// edge has a neighbourhood in P, half of it in the triangle beyond), and every triangle
+/// that overlaps P is reached: P's interior less the mesh's vertices is connected, so a
+/// path in it joins any two such triangles crossing only edges that meet P's interior.
+/// Only those edges are tested, each end's sides of P's edge lines worked out once per
+/// triangle (exact orientations throughout).
 fn link_children(cdt: &Cdt, records: &[Triangle], slot: &[u32], parents: &[u32]) -> Vec<Link> {
     let mut links = Vec::with_capacity(parents.len() * 6);
     let mut stack: Vec<TriangleId> = Vec::new();
     let mut seen: Vec<TriangleId> = Vec::new();
     for &rec in parents {
-        let parent = records[rec as usize].v.map(|v| cdt.point(VertexId(v)));
+        let pv = records[rec as usize].v;
+        let parent = pv.map(|v| cdt.point(VertexId(v)));
+        let Some(start) = first_child(cdt, VertexId(pv[0]), parent) else {
+            continue;
+        };
         stack.clear();
         seen.clear();
-        for t in cdt.triangles_around(VertexId(records[rec as usize].v[0])) {
-            seen.push(t);
-            stack.push(t);
-        }
+        seen.push(start);
+        stack.push(start);
         while let Some(t) = stack.pop() {
-            let tri = cdt.triangle(t).map(|v| cdt.point(v));
-            if !overlap(parent, tri) {
-                continue;
-            }
             // A triangle outside the footprint's outline has no record (a parent of a
             // coarse level may reach over the no-data area the next level leaves out).
             if slot[t.index()] != NONE {
@@ -340,15 +352,137 @@ fn link_children(cdt: &Cdt, records: &[Triangle], slot: &[u32], parents: &[u32])
                     child: slot[t.index()],
                 });
             }
+            let corners = cdt.triangle(t).map(|v| {
+                let p = cdt.point(v);
+                (p, sides(parent, p))
+            });
             for k in 0..3 {
-                if let Some(n) = cdt.neighbor(t, k) {
-                    if !seen.contains(&n) {
-                        seen.push(n);
-                        stack.push(n);
-                    }
+                let Some(n) = cdt.neighbor(t, k) else {
+                    continue;
+                };
+                if !seen.contains(&n)
+                    && segment_meets_interior(parent, corners[k], corners[(k + 1) % 3])
+                {
+                    seen.push(n);
+                    stack.push(n);
                 }
             }
         }
     }
     links
+}
+
+/// A triangle of `cdt` at vertex `v` that overlaps the counter-clockwise triangle
+/// `parent` with a corner at `v`, found turning around `v` (one exists: the triangles at
+/// `v` cover a neighbourhood of it in the hull, which holds the parent).
+fn first_child(cdt: &Cdt, v: VertexId, parent: [Point; 3]) -> Option<TriangleId> {
+    let t0 = cdt.triangle_of_vertex(v)?;
+    // Counter-clockwise around v (across the edge into v), then clockwise from t0 (across
+    // the edge out of v) if the hull stopped the first turn.
+    for turn in [2, 0] {
+        let mut t = t0;
+        loop {
+            let vs = cdt.triangle(t);
+            if overlap(parent, vs.map(|u| cdt.point(u))) {
+                return Some(t);
+            }
+            let i = vs.iter().position(|&u| u == v)?;
+            match cdt.neighbor(t, (i + turn) % 3) {
+                Some(n) if n != t0 => t = n,
+                Some(_) => return None,
+                None => break,
+            }
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The links of every triangle of a mesh to the triangles of the mesh after more
+    /// points went in, by [`link_children`] and by testing every pair, on grids (collinear
+    /// and cocircular nodes, integer and inexact coordinates) and scattered points; some
+    /// new triangles without a record.
+    #[test]
+    fn link_children_finds_every_overlapping_pair() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut compared = 0;
+        for case in 0..60 {
+            let (step, origin) = [(1.0, 0.0), (0.3, 1000.1), (30.0, 512_345.5)][case % 3];
+            let mut points = Vec::new();
+            if case % 4 != 3 {
+                let (cols, rows) = (rng.gen_range(3..16), rng.gen_range(3..16));
+                for r in 0..rows {
+                    for c in 0..cols {
+                        let (x, y) = (c as f64 * step, r as f64 * step);
+                        points.push(Point::new(origin + x, origin + y));
+                    }
+                }
+            } else {
+                for _ in 0..rng.gen_range(8..200) {
+                    let (x, y) = (rng.gen_range(0.0..20.0), rng.gen_range(0.0..20.0));
+                    points.push(Point::new(origin + x * step, origin + y * step));
+                }
+            }
+            let n = points.len();
+            let mut ids: Vec<u32> = (0..n as u32).collect();
+            // Shuffled, the first part the coarse level.
+            for i in (1..n).rev() {
+                ids.swap(i, rng.gen_range(0..=i));
+            }
+            let coarse = rng.gen_range(3..n.max(4)).min(n);
+            let mut cdt = Cdt::with_points(points, vec![0.0; n]).unwrap();
+            if cdt.insert_bulk(&ids[..coarse]).is_err() || cdt.num_triangles() == 0 {
+                continue; // the coarse points all on one line
+            }
+            let mut records: Vec<Triangle> = cdt
+                .triangles()
+                .map(|(_, v)| Triangle {
+                    v: v.map(|v| v.0),
+                    first_level: 0,
+                    last_level: 0,
+                })
+                .collect();
+            let parents: Vec<u32> = (0..records.len() as u32).collect();
+            for &v in &ids[coarse..] {
+                cdt.insert_vertex(VertexId(v), None).unwrap();
+            }
+            let mut slot = vec![NONE; cdt.triangle_slots()];
+            for (t, v) in cdt.triangles() {
+                if rng.gen_bool(0.9) {
+                    slot[t.index()] = records.len() as u32;
+                    records.push(Triangle {
+                        v: v.map(|v| v.0),
+                        first_level: 1,
+                        last_level: 1,
+                    });
+                }
+            }
+            let mut walked = link_children(&cdt, &records, &slot, &parents);
+            walked.sort_unstable();
+            let corners = |v: [u32; 3]| v.map(|v| cdt.point(VertexId(v)));
+            let mut every = Vec::new();
+            for &parent in &parents {
+                for (t, _) in cdt.triangles() {
+                    let child = slot[t.index()];
+                    if child != NONE
+                        && overlap(
+                            corners(records[parent as usize].v),
+                            corners(records[child as usize].v),
+                        )
+                    {
+                        every.push(Link { parent, child });
+                    }
+                }
+            }
+            every.sort_unstable();
+            assert_eq!(walked, every, "case {case}: {n} points, {coarse} coarse");
+            compared += 1;
+        }
+        assert!(compared >= 50, "only {compared} cases had a coarse mesh");
+    }
 }
