@@ -502,8 +502,11 @@ fn points_of(cdt: Cdt) -> Vec<Point3> {
         .collect()
 }
 
+/// The bounds of the points, on the rayon pool: runs of points folded apart and the runs'
+/// bounds joined in id order, with the `min` and `max` of a fold over all the points in
+/// turn (each picks one of its two values, ties as that fold does).
 pub(crate) fn bounds_of(points: &Points) -> Bounds {
-    let mut b = Bounds {
+    let empty = || Bounds {
         min_x: f64::INFINITY,
         min_y: f64::INFINITY,
         min_z: f64::INFINITY,
@@ -511,15 +514,31 @@ pub(crate) fn bounds_of(points: &Points) -> Bounds {
         max_y: f64::NEG_INFINITY,
         max_z: f64::NEG_INFINITY,
     };
-    for p in points.iter() {
-        b.min_x = b.min_x.min(p[0]);
-        b.min_y = b.min_y.min(p[1]);
-        b.min_z = b.min_z.min(p[2]);
-        b.max_x = b.max_x.max(p[0]);
-        b.max_y = b.max_y.max(p[1]);
-        b.max_z = b.max_z.max(p[2]);
-    }
-    b
+    let join = |mut b: Bounds, q: &Bounds| {
+        b.min_x = b.min_x.min(q.min_x);
+        b.min_y = b.min_y.min(q.min_y);
+        b.min_z = b.min_z.min(q.min_z);
+        b.max_x = b.max_x.max(q.max_x);
+        b.max_y = b.max_y.max(q.max_y);
+        b.max_z = b.max_z.max(q.max_z);
+        b
+    };
+    (0..points.len() as u32)
+        .into_par_iter()
+        .with_min_len(1 << 14)
+        .fold(empty, |b, p| {
+            let [x, y, z] = points.get(p);
+            let q = Bounds {
+                min_x: x,
+                min_y: y,
+                min_z: z,
+                max_x: x,
+                max_y: y,
+                max_z: z,
+            };
+            join(b, &q)
+        })
+        .reduce(empty, |a, b| join(a, &b))
 }
 
 /// The state of a build: the triangulation CDT_i of the level being refined and one owner

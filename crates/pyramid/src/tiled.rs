@@ -10,6 +10,7 @@ use std::sync::mpsc;
 use std::borrow::Cow;
 
 use cdp_cdt::Point;
+use rayon::prelude::*;
 
 use crate::build::profile::Profile;
 use crate::build::{
@@ -403,7 +404,11 @@ impl TiledBuild {
             // to merge into it.
             Points::Grid(g) if opts.breaklines.is_empty() => {
                 let points = Points::Grid(g);
-                if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+                // The first non-finite point, looked for on the rayon pool.
+                if let Some(index) = (0..points.len() as u32)
+                    .into_par_iter()
+                    .position_first(|p| !points.get(p).iter().all(|c| c.is_finite()))
+                {
                     return Err(BuildError::NonFinite { index });
                 }
                 (points, Vec::new())
@@ -888,9 +893,14 @@ impl CoarsePart {
     }
 }
 
+/// The points of a [`plan_key`] are hashed in chunks of this many, on the rayon pool.
+const KEY_CHUNK: usize = 1 << 16;
+
 /// The [`TiledBuild::key`] of a build: the FxHash (fixed, unseeded: the same on every run and
 /// machine) of its points' and tolerances' bits, its segments, the options that shape a
-/// level and the tiling.
+/// level and the tiling. The points' bits are hashed in chunks of [`KEY_CHUNK`] points on
+/// the rayon pool, each chunk on its own, and the chunks' hashes in order into the key: one
+/// value on any number of threads.
 fn plan_key(
     points: &Points,
     segments: &[Segment],
@@ -907,8 +917,20 @@ fn plan_key(
         }
     };
     h.write_usize(points.len());
-    for p in points.iter() {
-        floats(&mut h, &p);
+    let n = points.len() as u32;
+    let chunks: Vec<u64> = (0..n.div_ceil(KEY_CHUNK as u32))
+        .into_par_iter()
+        .map(|c| {
+            let mut h = rustc_hash::FxHasher::default();
+            let start = c * KEY_CHUNK as u32;
+            for p in start..n.min(start + KEY_CHUNK as u32) {
+                floats(&mut h, &points.get(p));
+            }
+            h.finish()
+        })
+        .collect();
+    for c in chunks {
+        h.write_u64(c);
     }
     h.write_usize(segments.len());
     for s in segments {
