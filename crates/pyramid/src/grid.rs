@@ -6,6 +6,8 @@
 //! grids of the crate differ only in how they size their cells (the sizing stays with each
 //! user); the cell arithmetic, the filling and the lookups are these.
 
+use rayon::prelude::*;
+
 /// How a coordinate becomes a column or a row.
 #[derive(Clone, Copy, Debug)]
 enum Step {
@@ -200,7 +202,7 @@ impl GridCells {
         cols: usize,
         rows: usize,
         n: usize,
-        point: impl Fn(usize) -> cdp_cdt::Point,
+        point: impl Fn(usize) -> cdp_cdt::Point + Sync,
     ) -> Option<Self> {
         let nodes = cols.checked_mul(rows).filter(|&m| m > 0 && m <= n)?;
         if n > u32::MAX as usize {
@@ -208,7 +210,8 @@ impl GridCells {
         }
         let xs: Vec<f64> = (0..cols).map(|c| point(c).x).collect();
         let ys: Vec<f64> = (0..rows).map(|r| point(r * cols).y).collect();
-        let regular = (0..nodes).all(|p| {
+        // Every node looked at on the rayon pool.
+        let regular = (0..nodes).into_par_iter().all(|p| {
             let q = point(p);
             q.x == xs[p % cols] && q.y == ys[p / cols]
         });
@@ -275,7 +278,7 @@ impl PointCells {
         layout: Layout,
         n: usize,
         grid: Option<(usize, usize)>,
-        point: impl Fn(usize) -> cdp_cdt::Point,
+        point: impl Fn(usize) -> cdp_cdt::Point + Sync,
     ) -> Self {
         let cells = grid.and_then(|(cols, rows)| GridCells::new(layout, cols, rows, n, &point));
         match cells {

@@ -425,6 +425,15 @@ struct Merger {
     seam_generalized: Vec<ConstraintEdge>,
 }
 
+/// A tile's seam triangles alive at a level: (tile, record), with the boxes of their
+/// circumcircles, and those too flat to bound.
+#[derive(Default)]
+struct SeamOfTile {
+    seam: Vec<(u32, u32)>,
+    boxes: Vec<[f64; 4]>,
+    flat: Vec<(u32, u32)>,
+}
+
 /// The seam triangles alive at a level: (tile, record), and a grid of their circumcircles'
 /// boxes.
 struct Seam {
@@ -554,8 +563,10 @@ impl Merger {
         }
         // Tile vertices from before the first merged level not taken (the corners of the
         // tiles' hulls) wait for a kept triangle or the seam region.
+        let (tile_first, first) = (&m.tile_first, &m.first);
         m.pending = (0..n as u32)
-            .filter(|&p| m.tile_first.get(p) <= last && m.first.get(p) == NONE)
+            .into_par_iter()
+            .filter(|&p| tile_first.get(p) <= last && first.get(p) == NONE)
             .collect();
         m
     }
@@ -625,21 +636,34 @@ impl Merger {
         let mut dropped: Vec<(u32, u32)> = Vec::new();
         // The seam triangles alive at the level (those too flat to bound are dropped), and a
         // grid of the boxes of their circumcircles.
+        // Tile by tile on the rayon pool, the tiles' lists joined in tile order.
+        let per_tile: Vec<SeamOfTile> = self
+            .tiles
+            .par_iter()
+            .enumerate()
+            .map(|(k, tile)| {
+                let mut of = SeamOfTile::default();
+                for &(r, disc) in &tile.seam {
+                    if tile.alive(r, l) {
+                        match disc {
+                            Some(disc) => {
+                                of.seam.push((k as u32, r));
+                                of.boxes.push(disc);
+                            }
+                            None => of.flat.push((k as u32, r)),
+                        }
+                    }
+                }
+                of
+            })
+            .collect();
         let mut seam: Vec<(u32, u32)> = Vec::new();
         let mut seam_boxes: Vec<[f64; 4]> = Vec::new();
         let mut flat: Vec<(u32, u32)> = Vec::new();
-        for (k, tile) in self.tiles.iter().enumerate() {
-            for &(r, disc) in &tile.seam {
-                if tile.alive(r, l) {
-                    match disc {
-                        Some(disc) => {
-                            seam.push((k as u32, r));
-                            seam_boxes.push(disc);
-                        }
-                        None => flat.push((k as u32, r)),
-                    }
-                }
-            }
+        for of in per_tile {
+            seam.extend(of.seam);
+            seam_boxes.extend(of.boxes);
+            flat.extend(of.flat);
         }
         for (k, r) in flat {
             self.drop_record(&mut dropped, k, r);
@@ -1191,23 +1215,31 @@ impl Merger {
                 }
             }
         }
-        for tile in &self.tiles {
-            let hull: Vec<u32> = tile
-                .hull
-                .iter()
-                .copied()
-                .filter(|&p| self.tile_first.get(p) <= l)
-                .collect();
-            for i in 0..hull.len() {
-                let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
-                if let Some(t) = tile.with_edge(a, b, l, &self.points) {
-                    if !tile.dropped[t as usize] {
-                        boundary.push((a, b));
-                        add(a, &mut self.marks, &mut global);
-                        add(b, &mut self.marks, &mut global);
-                    }
-                }
-            }
+        // The tiles' hull edges of kept triangles, tile by tile on the rayon pool, taken in
+        // tile order.
+        let hull_edges: Vec<Vec<(u32, u32)>> = self
+            .tiles
+            .par_iter()
+            .map(|tile| {
+                let hull: Vec<u32> = tile
+                    .hull
+                    .iter()
+                    .copied()
+                    .filter(|&p| self.tile_first.get(p) <= l)
+                    .collect();
+                (0..hull.len())
+                    .map(|i| (hull[i], hull[(i + 1) % hull.len()]))
+                    .filter(|&(a, b)| {
+                        tile.with_edge(a, b, l, &self.points)
+                            .is_some_and(|t| !tile.dropped[t as usize])
+                    })
+                    .collect()
+            })
+            .collect();
+        for (a, b) in hull_edges.into_iter().flatten() {
+            boundary.push((a, b));
+            add(a, &mut self.marks, &mut global);
+            add(b, &mut self.marks, &mut global);
         }
         for &r in &self.repairs {
             if self.tile_first.get(r) > l {
@@ -1555,15 +1587,41 @@ impl Merger {
                 opening.push((k, r));
             }
         }
+        // The records they continue, looked up on the rayon pool (`ending` only read); then
+        // in turn as `open` takes them: a record continued once is gone from `ending` (the
+        // records `continued`), a triangle with the vertices of one continued before opens
+        // its own.
+        let found: Vec<Option<u32>> = {
+            let (tiles, ending) = (&self.tiles, &ending);
+            opening
+                .par_iter()
+                .map(|&(k, r)| {
+                    let v = tiles[k as usize].tris[r as usize];
+                    ending.get(&canonical(v)).map(|&(rec, _)| rec)
+                })
+                .collect()
+        };
+        let mut continued = vec![false; self.records.len()];
         let mut born_in_tiles: Vec<u32> = Vec::new();
-        for (k, r) in opening {
+        for (&(k, r), found) in opening.iter().zip(found) {
             let v = self.tiles[k as usize].tris[r as usize];
-            let rec = self.open(v, l, &mut ending);
+            let rec = match found {
+                Some(rec) if !std::mem::replace(&mut continued[rec as usize], true) => rec,
+                _ => {
+                    self.records.push(Triangle {
+                        v,
+                        first_level: l,
+                        last_level: NONE,
+                    });
+                    self.records.len() as u32 - 1
+                }
+            };
             self.tiles[k as usize].merged[r as usize] = rec;
             if self.records[rec as usize].first_level == l {
                 born_in_tiles.push(rec);
             }
         }
+        ending.retain(|_, &mut (rec, _)| !continued.get(rec as usize).is_some_and(|&c| c));
         // The region's triangles.
         let mut region_now: HashMap<[u32; 3], u32> = HashMap::default();
         let mut born_in_region: Vec<u32> = Vec::new();
@@ -1702,8 +1760,9 @@ fn boxes_meet(a: [f64; 4], b: [f64; 4]) -> bool {
 /// A grid of the data points by position (about two per cell); the nodes of the build's
 /// `grid`, if they are its first points, are found by the grid itself.
 fn point_grid(xy: &Points, grid: Option<GridLayout>) -> PointCells {
+    let b = crate::build::bounds_of(xy);
     let layout = Layout::by_count(
-        bounds(xy.iter().map(|q| [q[0], q[1], q[0], q[1]])),
+        [b.min_x, b.min_y, b.max_x, b.max_y],
         (xy.len() / 2).max(1) as f64,
         4096,
         f64::MIN_POSITIVE,
