@@ -1488,21 +1488,29 @@ impl Merger {
         let n = self.points.len().max(1) as f64;
         let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
         let mut triangles = 0u64;
-        for tile in &self.tiles {
+        // The largest error of each tile's kept triangles, on the rayon pool; the sums in
+        // tile order.
+        let kept_max: Vec<f64> = self
+            .tiles
+            .par_iter()
+            .map(|tile| {
+                let of = &tile.src.figures.of;
+                let top = &tile.src.figures.top[l as usize];
+                match top.iter().find(|&&r| !tile.dropped[r as usize]) {
+                    Some(&r) => of[r as usize],
+                    // Every one of the largest is dropped: look at all of the level's.
+                    None => (0..tile.tris.len() as u32)
+                        .filter(|&r| tile.alive(r, l) && !tile.dropped[r as usize])
+                        .map(|r| of[r as usize])
+                        .fold(0.0, f64::max),
+                }
+            })
+            .collect();
+        for (tile, kept_max) in self.tiles.iter().zip(kept_max) {
             let info = &tile.src.pyramid.levels[l as usize];
             let tile_n = tile.points as f64;
             sum_sq += info.rmse * info.rmse * tile_n;
             triangles += info.triangles;
-            let of = &tile.src.figures.of;
-            let top = &tile.src.figures.top[l as usize];
-            let kept_max = match top.iter().find(|&&r| !tile.dropped[r as usize]) {
-                Some(&r) => of[r as usize],
-                // Every one of the largest is dropped: look at all of the level's.
-                None => (0..tile.tris.len() as u32)
-                    .filter(|&r| tile.alive(r, l) && !tile.dropped[r as usize])
-                    .map(|r| of[r as usize])
-                    .fold(0.0, f64::max),
-            };
             max_error = max_error.max(kept_max);
         }
         for &(e, in_tile) in &round.measured {
