@@ -1471,15 +1471,16 @@ impl Merger {
         for tile in &self.tiles {
             waiting.extend_from_slice(tile.new_vertices(l));
         }
-        for p in waiting {
-            if self.first.get(p) != NONE {
-                continue;
-            }
-            if self.marks.is_marked(p) {
-                self.pending.push(p);
-            } else {
-                self.take(p, l);
-            }
+        // Which wait and which are taken, looked at on the rayon pool (taking one changes
+        // only its own first level; one taken twice is taken once), in the order of `waiting`.
+        let (first, marks) = (&self.first, &self.marks);
+        let (wait, take): (Vec<u32>, Vec<u32>) = waiting
+            .par_iter()
+            .filter(|&&p| first.get(p) == NONE)
+            .partition(|&&p| marks.is_marked(p));
+        self.pending = wait;
+        for p in take {
+            self.take(p, l);
         }
     }
 
@@ -1666,29 +1667,40 @@ impl Merger {
         born_in_tiles: &[u32],
         replaced: &[(u32, Option<(u32, u32)>)],
     ) {
-        // The replaced records the tiles' links do not settle.
-        let mut unsettled: Vec<u32> = Vec::new();
-        for &(rec, from_tile) in replaced {
+        for &(rec, _) in replaced {
             self.records[rec as usize].last_level = l - 1;
-            if let Some((k, r)) = from_tile {
-                let tile = &self.tiles[k as usize];
-                let links = &tile.src.pyramid.links;
-                let lo = links.partition_point(|x| x.parent < r);
-                let hi = links.partition_point(|x| x.parent <= r);
-                let kids: Vec<u32> = links[lo..hi]
-                    .iter()
-                    .map(|x| tile.merged[x.child as usize])
-                    .collect();
-                if kids
-                    .iter()
-                    .all(|&c| c != NONE && self.records[c as usize].first_level == l)
-                {
-                    self.links
-                        .extend(kids.into_iter().map(|child| Link { parent: rec, child }));
-                    continue;
-                }
+        }
+        // The children of each replaced record that the tiles' links settle, on the rayon
+        // pool (only first levels read); the links and the records they do not settle
+        // taken in the order of `replaced`.
+        let settled: Vec<Option<Vec<u32>>> = {
+            let this = &*self;
+            replaced
+                .par_iter()
+                .map(|&(_, from_tile)| {
+                    let (k, r) = from_tile?;
+                    let tile = &this.tiles[k as usize];
+                    let links = &tile.src.pyramid.links;
+                    let lo = links.partition_point(|x| x.parent < r);
+                    let hi = links.partition_point(|x| x.parent <= r);
+                    let kids: Vec<u32> = links[lo..hi]
+                        .iter()
+                        .map(|x| tile.merged[x.child as usize])
+                        .collect();
+                    kids.iter()
+                        .all(|&c| c != NONE && this.records[c as usize].first_level == l)
+                        .then_some(kids)
+                })
+                .collect()
+        };
+        let mut unsettled: Vec<u32> = Vec::new();
+        for (&(rec, _), kids) in replaced.iter().zip(settled) {
+            match kids {
+                Some(kids) => self
+                    .links
+                    .extend(kids.into_iter().map(|child| Link { parent: rec, child })),
+                None => unsettled.push(rec),
             }
-            unsettled.push(rec);
         }
         if unsettled.is_empty() {
             return;
