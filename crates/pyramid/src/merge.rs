@@ -1647,7 +1647,7 @@ impl Merger {
         }
         self.region_before = region_now;
         let mut replaced: Vec<(u32, Option<(u32, u32)>)> = ending.into_values().collect();
-        replaced.sort_unstable();
+        replaced.par_sort_unstable();
         if l > 0 {
             self.link(l, &born_in_region, &born_in_tiles, &replaced);
         }
