@@ -984,6 +984,35 @@ mod tests {
         }
     }
 
+    /// The plan key covers every point, in its place (a height changed in the first chunk,
+    /// at either side of a chunk's end or in the last, partial chunk, or two points of two
+    /// chunks swapped, changes it), and is one value on pools of any size.
+    #[test]
+    fn the_plan_key_covers_every_point_on_any_pool() {
+        let pts: Vec<[f64; 3]> = (0..KEY_CHUNK + 1000)
+            .map(|i| [i as f64, (i % 7) as f64, (i % 13) as f64 * 0.5])
+            .collect();
+        let opts = BuildOptions::default();
+        let tiling = Tiling::new(64, 1);
+        let key = |pts: &[[f64; 3]], threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| plan_key(&Points::List(pts.to_vec()), &[], &[1.0], &opts, tiling))
+        };
+        let k = key(&pts, 1);
+        assert_eq!(key(&pts, 3), k);
+        for i in [0, KEY_CHUNK - 1, KEY_CHUNK, pts.len() - 1] {
+            let mut changed = pts.clone();
+            changed[i][2] += 0.25;
+            assert_ne!(key(&changed, 2), k, "point {i}");
+        }
+        let mut swapped = pts.clone();
+        swapped.swap(5, KEY_CHUNK + 5);
+        assert_ne!(key(&swapped, 2), k);
+    }
+
     /// A build from the vertices of coarse levels on (as a tile's) refines every level to
     /// its ε; on all the data it takes about the vertices of the whole build. (Points that
     /// moved out of a cavity into a triangle next to it once kept their errors off the heap.)
