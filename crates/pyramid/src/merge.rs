@@ -429,6 +429,15 @@ struct Merger {
     seam_generalized: Vec<ConstraintEdge>,
 }
 
+/// A tile's seam triangles alive at a level: (tile, record), with the boxes of their
+/// circumcircles, and those too flat to bound.
+#[derive(Default)]
+struct SeamOfTile {
+    seam: Vec<(u32, u32)>,
+    boxes: Vec<[f64; 4]>,
+    flat: Vec<(u32, u32)>,
+}
+
 /// The seam triangles alive at a level: (tile, record), and a grid of their circumcircles'
 /// boxes.
 struct Seam {
@@ -561,8 +570,10 @@ impl Merger {
         }
         // Tile vertices from before the first merged level not taken (the corners of the
         // tiles' hulls) wait for a kept triangle or the seam region.
+        let (tile_first, first) = (&m.tile_first, &m.first);
         m.pending = (0..n as u32)
-            .filter(|&p| m.tile_first.get(p) <= last && m.first.get(p) == NONE)
+            .into_par_iter()
+            .filter(|&p| tile_first.get(p) <= last && first.get(p) == NONE)
             .collect();
         m
     }
@@ -632,23 +643,37 @@ impl Merger {
         let mut dropped: Vec<(u32, u32)> = Vec::new();
         // The seam triangles alive at the level (those too flat to bound are dropped), and a
         // grid of the boxes of their circumcircles.
+        // Tile by tile on the rayon pool, the tiles' lists joined in tile order. The boxes are
+        // clipped to the data's: every point asked about lies in it, and one sliver's circle
+        // would otherwise stretch the grid until one cell held the seam.
+        let data_box = self.data_box;
+        let per_tile: Vec<SeamOfTile> = self
+            .tiles
+            .par_iter()
+            .enumerate()
+            .map(|(k, tile)| {
+                let mut of = SeamOfTile::default();
+                for &(r, disc) in &tile.seam {
+                    if tile.alive(r, l) {
+                        match disc {
+                            Some(disc) => {
+                                of.seam.push((k as u32, r));
+                                of.boxes.push(clip(disc, data_box));
+                            }
+                            None => of.flat.push((k as u32, r)),
+                        }
+                    }
+                }
+                of
+            })
+            .collect();
         let mut seam: Vec<(u32, u32)> = Vec::new();
         let mut seam_boxes: Vec<[f64; 4]> = Vec::new();
         let mut flat: Vec<(u32, u32)> = Vec::new();
-        // The boxes are clipped to the data's: every point asked about lies in it, and one
-        // sliver's circle would otherwise stretch the grid until one cell held the seam.
-        for (k, tile) in self.tiles.iter().enumerate() {
-            for &(r, disc) in &tile.seam {
-                if tile.alive(r, l) {
-                    match disc {
-                        Some(disc) => {
-                            seam.push((k as u32, r));
-                            seam_boxes.push(clip(disc, self.data_box));
-                        }
-                        None => flat.push((k as u32, r)),
-                    }
-                }
-            }
+        for of in per_tile {
+            seam.extend(of.seam);
+            seam_boxes.extend(of.boxes);
+            flat.extend(of.flat);
         }
         for (k, r) in flat {
             self.drop_record(&mut dropped, k, r);
@@ -1231,23 +1256,31 @@ impl Merger {
                 }
             }
         }
-        for tile in &self.tiles {
-            let hull: Vec<u32> = tile
-                .hull
-                .iter()
-                .copied()
-                .filter(|&p| self.tile_first.get(p) <= l)
-                .collect();
-            for i in 0..hull.len() {
-                let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
-                if let Some(t) = tile.with_edge(a, b, l, &self.points) {
-                    if !tile.dropped[t as usize] {
-                        boundary.push((a, b));
-                        add(a, &mut self.marks, &mut global);
-                        add(b, &mut self.marks, &mut global);
-                    }
-                }
-            }
+        // The tiles' hull edges of kept triangles, tile by tile on the rayon pool, taken in
+        // tile order.
+        let hull_edges: Vec<Vec<(u32, u32)>> = self
+            .tiles
+            .par_iter()
+            .map(|tile| {
+                let hull: Vec<u32> = tile
+                    .hull
+                    .iter()
+                    .copied()
+                    .filter(|&p| self.tile_first.get(p) <= l)
+                    .collect();
+                (0..hull.len())
+                    .map(|i| (hull[i], hull[(i + 1) % hull.len()]))
+                    .filter(|&(a, b)| {
+                        tile.with_edge(a, b, l, &self.points)
+                            .is_some_and(|t| !tile.dropped[t as usize])
+                    })
+                    .collect()
+            })
+            .collect();
+        for (a, b) in hull_edges.into_iter().flatten() {
+            boundary.push((a, b));
+            add(a, &mut self.marks, &mut global);
+            add(b, &mut self.marks, &mut global);
         }
         for &r in &self.repairs {
             if self.tile_first.get(r) > l {
@@ -1479,15 +1512,16 @@ impl Merger {
         for tile in &self.tiles {
             waiting.extend_from_slice(tile.new_vertices(l));
         }
-        for p in waiting {
-            if self.first.get(p) != NONE {
-                continue;
-            }
-            if self.marks.is_marked(p) {
-                self.pending.push(p);
-            } else {
-                self.take(p, l);
-            }
+        // Which wait and which are taken, looked at on the rayon pool (taking one changes
+        // only its own first level; one taken twice is taken once), in the order of `waiting`.
+        let (first, marks) = (&self.first, &self.marks);
+        let (wait, take): (Vec<u32>, Vec<u32>) = waiting
+            .par_iter()
+            .filter(|&&p| first.get(p) == NONE)
+            .partition(|&&p| marks.is_marked(p));
+        self.pending = wait;
+        for p in take {
+            self.take(p, l);
         }
     }
 
@@ -1496,21 +1530,29 @@ impl Merger {
         let n = self.points.len().max(1) as f64;
         let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
         let mut triangles = 0u64;
-        for tile in &self.tiles {
+        // The largest error of each tile's kept triangles, on the rayon pool; the sums in
+        // tile order.
+        let kept_max: Vec<f64> = self
+            .tiles
+            .par_iter()
+            .map(|tile| {
+                let of = &tile.src.figures.of;
+                let top = &tile.src.figures.top[l as usize];
+                match top.iter().find(|&&r| !tile.dropped[r as usize]) {
+                    Some(&r) => of[r as usize],
+                    // Every one of the largest is dropped: look at all of the level's.
+                    None => (0..tile.tris.len() as u32)
+                        .filter(|&r| tile.alive(r, l) && !tile.dropped[r as usize])
+                        .map(|r| of[r as usize])
+                        .fold(0.0, f64::max),
+                }
+            })
+            .collect();
+        for (tile, kept_max) in self.tiles.iter().zip(kept_max) {
             let info = &tile.src.pyramid.levels[l as usize];
             let tile_n = tile.points as f64;
             sum_sq += info.rmse * info.rmse * tile_n;
             triangles += info.triangles;
-            let of = &tile.src.figures.of;
-            let top = &tile.src.figures.top[l as usize];
-            let kept_max = match top.iter().find(|&&r| !tile.dropped[r as usize]) {
-                Some(&r) => of[r as usize],
-                // Every one of the largest is dropped: look at all of the level's.
-                None => (0..tile.tris.len() as u32)
-                    .filter(|&r| tile.alive(r, l) && !tile.dropped[r as usize])
-                    .map(|r| of[r as usize])
-                    .fold(0.0, f64::max),
-            };
             max_error = max_error.max(kept_max);
         }
         for &(e, in_tile) in &round.measured {
@@ -1595,15 +1637,41 @@ impl Merger {
                 opening.push((k, r));
             }
         }
+        // The records they continue, looked up on the rayon pool (`ending` only read); then
+        // in turn as `open` takes them: a record continued once is gone from `ending` (the
+        // records `continued`), a triangle with the vertices of one continued before opens
+        // its own.
+        let found: Vec<Option<u32>> = {
+            let (tiles, ending) = (&self.tiles, &ending);
+            opening
+                .par_iter()
+                .map(|&(k, r)| {
+                    let v = tiles[k as usize].tris[r as usize];
+                    ending.get(&canonical(v)).map(|&(rec, _)| rec)
+                })
+                .collect()
+        };
+        let mut continued = vec![false; self.records.len()];
         let mut born_in_tiles: Vec<u32> = Vec::new();
-        for (k, r) in opening {
+        for (&(k, r), found) in opening.iter().zip(found) {
             let v = self.tiles[k as usize].tris[r as usize];
-            let rec = self.open(v, l, &mut ending);
+            let rec = match found {
+                Some(rec) if !std::mem::replace(&mut continued[rec as usize], true) => rec,
+                _ => {
+                    self.records.push(Triangle {
+                        v,
+                        first_level: l,
+                        last_level: NONE,
+                    });
+                    self.records.len() as u32 - 1
+                }
+            };
             self.tiles[k as usize].merged[r as usize] = rec;
             if self.records[rec as usize].first_level == l {
                 born_in_tiles.push(rec);
             }
         }
+        ending.retain(|_, &mut (rec, _)| !continued.get(rec as usize).is_some_and(|&c| c));
         // The region's triangles.
         let mut region_now: HashMap<[u32; 3], u32> = HashMap::default();
         let mut born_in_region: Vec<u32> = Vec::new();
@@ -1620,7 +1688,7 @@ impl Merger {
         }
         self.region_before = region_now;
         let mut replaced: Vec<(u32, Option<(u32, u32)>)> = ending.into_values().collect();
-        replaced.sort_unstable();
+        replaced.par_sort_unstable();
         if l > 0 {
             self.link(l, &born_in_region, &born_in_tiles, &replaced);
         }
@@ -1640,29 +1708,40 @@ impl Merger {
         born_in_tiles: &[u32],
         replaced: &[(u32, Option<(u32, u32)>)],
     ) {
-        // The replaced records the tiles' links do not settle.
-        let mut unsettled: Vec<u32> = Vec::new();
-        for &(rec, from_tile) in replaced {
+        for &(rec, _) in replaced {
             self.records[rec as usize].last_level = l - 1;
-            if let Some((k, r)) = from_tile {
-                let tile = &self.tiles[k as usize];
-                let links = &tile.src.pyramid.links;
-                let lo = links.partition_point(|x| x.parent < r);
-                let hi = links.partition_point(|x| x.parent <= r);
-                let kids: Vec<u32> = links[lo..hi]
-                    .iter()
-                    .map(|x| tile.merged[x.child as usize])
-                    .collect();
-                if kids
-                    .iter()
-                    .all(|&c| c != NONE && self.records[c as usize].first_level == l)
-                {
-                    self.links
-                        .extend(kids.into_iter().map(|child| Link { parent: rec, child }));
-                    continue;
-                }
+        }
+        // The children of each replaced record that the tiles' links settle, on the rayon
+        // pool (only first levels read); the links and the records they do not settle
+        // taken in the order of `replaced`.
+        let settled: Vec<Option<Vec<u32>>> = {
+            let this = &*self;
+            replaced
+                .par_iter()
+                .map(|&(_, from_tile)| {
+                    let (k, r) = from_tile?;
+                    let tile = &this.tiles[k as usize];
+                    let links = &tile.src.pyramid.links;
+                    let lo = links.partition_point(|x| x.parent < r);
+                    let hi = links.partition_point(|x| x.parent <= r);
+                    let kids: Vec<u32> = links[lo..hi]
+                        .iter()
+                        .map(|x| tile.merged[x.child as usize])
+                        .collect();
+                    kids.iter()
+                        .all(|&c| c != NONE && this.records[c as usize].first_level == l)
+                        .then_some(kids)
+                })
+                .collect()
+        };
+        let mut unsettled: Vec<u32> = Vec::new();
+        for (&(rec, _), kids) in replaced.iter().zip(settled) {
+            match kids {
+                Some(kids) => self
+                    .links
+                    .extend(kids.into_iter().map(|child| Link { parent: rec, child })),
+                None => unsettled.push(rec),
             }
-            unsettled.push(rec);
         }
         if unsettled.is_empty() {
             return;
@@ -1752,8 +1831,9 @@ fn boxes_meet(a: [f64; 4], b: [f64; 4]) -> bool {
 /// A grid of the data points by position (about two per cell); the nodes of the build's
 /// `grid`, if they are its first points, are found by the grid itself.
 fn point_grid(xy: &Points, grid: Option<GridLayout>) -> PointCells {
+    let b = crate::build::bounds_of(xy);
     let layout = Layout::by_count(
-        bounds(xy.iter().map(|q| [q[0], q[1], q[0], q[1]])),
+        [b.min_x, b.min_y, b.max_x, b.max_y],
         (xy.len() / 2).max(1) as f64,
         4096,
         f64::MIN_POSITIVE,
