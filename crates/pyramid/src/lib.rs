@@ -19,6 +19,7 @@ pub mod order;
 mod points;
 pub mod query;
 pub mod source;
+mod tile_points;
 pub mod tiled;
 
 pub use build::{build, build_owned, BuildError, BuildOptions, GridLayout, Progress};

@@ -67,6 +67,7 @@ use crate::model::{
     Bounds, ConstraintEdge, EdgeKind, LevelInfo, Link, Meta, Pyramid, Segment, Triangle,
 };
 use crate::points::Points;
+use crate::tile_points::TilePoints;
 use cdp_cdt::predicates::{orient, Orientation};
 
 /// No point, no level, no record.
@@ -82,8 +83,8 @@ const CHUNK: usize = 1024;
 pub struct TilePyramid {
     /// The [`crate::tiled::TiledBuild::key`] of the build it is a tile of.
     pub(crate) key: u64,
-    /// Tile point `i` is data point `ids[i]`.
-    pub(crate) ids: Vec<u32>,
+    /// Tile point `i` is data point `ids.get(i)`.
+    pub(crate) ids: TilePoints,
     /// The part of the data space the tile holds: `[x0, y0, x1, y1]`, half-open
     /// (`x0 <= x < x1`, `y0 <= y < y1`), infinite on the outer sides.
     pub(crate) rect: [f64; 4],
@@ -102,7 +103,7 @@ impl TilePyramid {
     /// holding its points' first levels as a vertex list.
     pub(crate) fn new(
         key: u64,
-        ids: Vec<u32>,
+        ids: TilePoints,
         rect: [f64; 4],
         mut pyramid: Pyramid,
         figures: RecordFigures,
@@ -256,12 +257,12 @@ struct Tile {
 
 impl Tile {
     fn new(mut src: TilePyramid, xy: &Points, levels: usize) -> Self {
-        let ids = std::mem::take(&mut src.ids);
+        let ids = std::mem::replace(&mut src.ids, TilePoints::List(Vec::new()));
         let p = &src.pyramid;
         let tris: Vec<[u32; 3]> = p
             .triangles
             .iter()
-            .map(|t| t.v.map(|v| ids[v as usize]))
+            .map(|t| t.v.map(|v| ids.get(v as usize)))
             .collect();
         let (mut born, mut ended) = (vec![Vec::new(); levels], vec![Vec::new(); levels]);
         let mut seam = Vec::new();
@@ -276,14 +277,14 @@ impl Tile {
         let finder = TriangleGrid::new(|v| xy.xy(v), &tris);
         let by_first = std::mem::take(&mut src.vertices)
             .into_iter()
-            .map(|i| ids[i as usize])
+            .map(|i| ids.get(i as usize))
             .collect();
         let start = std::mem::take(&mut src.level_start)
             .into_iter()
             .map(|s| s as usize)
             .collect();
         let n = tris.len();
-        let global = |v: u32| ids[v as usize];
+        let global = |v: u32| ids.get(v as usize);
         let edges = std::mem::take(&mut src.pyramid.edges)
             .into_iter()
             .map(|e| ConstraintEdge {
@@ -333,8 +334,8 @@ impl Tile {
 
 /// The points of `ids` on their convex hull's boundary, collinear ones included, in
 /// counter-clockwise order (exact tests).
-fn hull_boundary(ids: &[u32], xy: &Points) -> Vec<u32> {
-    let pts: Vec<Point> = ids.iter().map(|&p| xy.xy(p)).collect();
+fn hull_boundary(ids: &TilePoints, xy: &Points) -> Vec<u32> {
+    let pts: Vec<Point> = ids.iter().map(|p| xy.xy(p)).collect();
     let corners = convex_hull(&pts);
     let mut out = Vec::new();
     for i in 0..corners.len() {
@@ -353,7 +354,7 @@ fn hull_boundary(ids: &[u32], xy: &Points) -> Vec<u32> {
                     && q.y <= b_box[3]
                     && orient(a, b, q) == Orientation::Collinear
             })
-            .map(|k| ((pts[k].x - a.x).abs() + (pts[k].y - a.y).abs(), ids[k]))
+            .map(|k| ((pts[k].x - a.x).abs() + (pts[k].y - a.y).abs(), ids.get(k)))
             .collect();
         on.sort_by(|x, y| x.0.total_cmp(&y.0));
         out.extend(on.into_iter().map(|(_, p)| p));
@@ -1347,68 +1348,73 @@ impl Merger {
                 .map(|(t, v)| (canonical(v.map(|w| global[w.index()])), t))
                 .collect()
         };
+        // Written in place, a chunk at a time: per point its error in the region and in its
+        // tile, the region triangle it is in (`NONE` for a vertex) and the one it is strictly
+        // inside, by its vertices ([`Known::within`]).
+        let n = inside.len();
+        let mut measured: Vec<(f64, f64)> = vec![(0.0, 0.0); n];
+        let mut located: Vec<u32> = vec![NONE; n];
+        let mut strictly_in: Vec<[u32; 3]> = vec![[NONE; 3]; n];
         let within = &known.within;
         let this = &*self;
-        let errors: Vec<(f64, f64, Option<TriangleId>, [u32; 3])> = inside
+        inside
             .par_chunks(CHUNK)
+            .zip(measured.par_chunks_mut(CHUNK))
+            .zip(located.par_chunks_mut(CHUNK))
+            .zip(strictly_in.par_chunks_mut(CHUNK))
             .enumerate()
-            .map(|(c, chunk)| {
+            .try_for_each(|(c, (((chunk, measured), located), strictly_in))| {
                 let mut hint: Option<TriangleId> = None;
-                chunk
-                    .iter()
-                    .enumerate()
-                    .map(|(i, &(p, j))| {
-                        let (k, t) = dropped[j as usize];
-                        let q = this.points.xy(p);
-                        let in_tile = if this.tile_first.get(p) <= l {
-                            0.0
-                        } else {
-                            let cz = this.with_z(this.tiles[k as usize].tris[t as usize]);
-                            (this.points.z(p) - interpolate(cz, q)).abs()
-                        };
-                        if this.first.get(p) <= l {
-                            return Ok((0.0, in_tile, None, [NONE; 3]));
-                        }
-                        let before = within.get(c * CHUNK + i).and_then(|v| by_vertices.get(v));
-                        let (lt, strictly) = match before {
-                            Some(&lt) => (lt, true),
-                            None => match cdt.locate(q, hint) {
-                                Location::InTriangle(lt) => (lt, true),
-                                Location::OnEdge(e) => {
-                                    let t = e.triangle();
-                                    match cdt.neighbor(t, e.0 as usize % 3) {
-                                        Some(u) if u.0 < t.0 => (u, false),
-                                        _ => (t, false),
-                                    }
+                for (i, &(p, j)) in chunk.iter().enumerate() {
+                    let (k, t) = dropped[j as usize];
+                    let q = this.points.xy(p);
+                    let in_tile = if this.tile_first.get(p) <= l {
+                        0.0
+                    } else {
+                        let cz = this.with_z(this.tiles[k as usize].tris[t as usize]);
+                        (this.points.z(p) - interpolate(cz, q)).abs()
+                    };
+                    if this.first.get(p) <= l {
+                        measured[i] = (0.0, in_tile);
+                        continue;
+                    }
+                    let before = within.get(c * CHUNK + i).and_then(|v| by_vertices.get(v));
+                    let (lt, strictly) = match before {
+                        Some(&lt) => (lt, true),
+                        None => match cdt.locate(q, hint) {
+                            Location::InTriangle(lt) => (lt, true),
+                            Location::OnEdge(e) => {
+                                let t = e.triangle();
+                                match cdt.neighbor(t, e.0 as usize % 3) {
+                                    Some(u) if u.0 < t.0 => (u, false),
+                                    _ => (t, false),
                                 }
-                                other => {
-                                    return Err(BuildError::Degenerate(format!(
-                                        "data point {p} of a seam region of level {l} is not in its mesh ({other:?})"
-                                    )))
-                                }
-                            },
-                        };
-                        hint = Some(lt);
-                        let lv = cdt.triangle(lt).map(|w| global[w.index()]);
-                        let e = (this.points.z(p) - interpolate(this.with_z(lv), q)).abs();
-                        let v = if strictly { canonical(lv) } else { [NONE; 3] };
-                        Ok((e, in_tile, Some(lt), v))
-                    })
-                    .collect::<Result<Vec<_>, BuildError>>()
-            })
-            .collect::<Result<Vec<_>, BuildError>>()?
-            .into_iter()
-            .flatten()
-            .collect();
-        let mut measured: Vec<(f64, f64)> = Vec::with_capacity(errors.len());
-        let mut worst: HashMap<usize, (f64, u32)> = HashMap::default();
-        known.within = errors.iter().map(|&(_, _, _, v)| v).collect();
-        for (&(p, _), &(e, in_tile, lt, _)) in inside.iter().zip(&errors) {
-            measured.push((e, in_tile));
+                            }
+                            other => {
+                                return Err(BuildError::Degenerate(format!(
+                                    "data point {p} of a seam region of level {l} is not in its mesh ({other:?})"
+                                )))
+                            }
+                        },
+                    };
+                    hint = Some(lt);
+                    let lv = cdt.triangle(lt).map(|w| global[w.index()]);
+                    let e = (this.points.z(p) - interpolate(this.with_z(lv), q)).abs();
+                    measured[i] = (e, in_tile);
+                    located[i] = lt.index() as u32;
+                    if strictly {
+                        strictly_in[i] = canonical(lv);
+                    }
+                }
+                Ok(())
+            })?;
+        known.within = strictly_in;
+        let mut worst: HashMap<u32, (f64, u32)> = HashMap::default();
+        for ((&(p, _), &(e, _)), &lt) in inside.iter().zip(&measured).zip(&located) {
             // Breakline vertices are held to their line (or river) tolerance.
             let e = e * self.weights.of(p);
-            if let Some(lt) = lt.filter(|_| e > eps) {
-                let w = worst.entry(lt.index()).or_insert((e, p));
+            if lt != NONE && e > eps {
+                let w = worst.entry(lt).or_insert((e, p));
                 if e > w.0 || (e == w.0 && p < w.1) {
                     *w = (e, p);
                 }

@@ -144,6 +144,21 @@ impl Points {
         }
     }
 
+    /// The grid whose nodes are all the points, every cell a node in row order, if the
+    /// points are one.
+    pub(crate) fn whole_grid(&self) -> Option<&GridLayout> {
+        match self {
+            Points::Grid(g)
+                if g.cells.is_none()
+                    && g.extra.is_empty()
+                    && g.z.len() == g.layout.cols * g.layout.rows =>
+            {
+                Some(&g.layout)
+            }
+            _ => None,
+        }
+    }
+
     /// The points in id order.
     pub fn iter(&self) -> impl Iterator<Item = [f64; 3]> + '_ {
         (0..self.len() as u32).map(|p| self.get(p))

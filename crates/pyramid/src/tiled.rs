@@ -25,7 +25,8 @@ pub use crate::merged::MergedPyramid;
 use crate::merged::Parts;
 use crate::model::LevelInfo;
 use crate::model::{Pyramid, Segment};
-use crate::points::Points;
+use crate::points::{GridPoints, Points};
+pub use crate::tile_points::TilePoints;
 use cdp_cdt::predicates::{orient, Orientation};
 
 /// The coarse levels of a tiled build are built for all the data at once while they have
@@ -89,8 +90,8 @@ pub struct Tile {
     /// `[x0, y0, x1, y1]`, half-open (`x0 <= x < x1`, `y0 <= y < y1`), infinite on the
     /// outer sides.
     pub rect: [f64; 4],
-    /// The ids of its points, ascending.
-    pub points: Vec<u32>,
+    /// Its points: a window of the grid for a grid's nodes, their ids otherwise.
+    pub points: TilePoints,
 }
 
 /// The tiles of `points`: the whole data space is cut at the median across the longer
@@ -101,11 +102,115 @@ pub fn plan(points: &[[f64; 3]], tile_points: usize) -> Vec<Tile> {
     plan_of(&Points::List(points.to_vec()), tile_points)
 }
 
-/// [`plan`] of the data points `points`.
+/// [`plan`] of the data points `points`: of a grid's nodes (all the points, every cell a
+/// node, no rotation) by windows of the grid ([`GridLines`]), without a list of their ids;
+/// the same tiles as the cuts of the ids give.
 fn plan_of(points: &Points, tile_points: usize) -> Vec<Tile> {
+    let max = tile_points.max(3);
+    let inf = f64::INFINITY;
+    let all = [-inf, -inf, inf, inf];
+    if let Some(lines) = points.whole_grid().and_then(|g| GridLines::new(points, g)) {
+        return lines.split(all, [0, 0, lines.x.len(), lines.y.len()], max);
+    }
+    list_plan(points, max)
+}
+
+/// The plan by the cuts of the points' ids (any points).
+fn list_plan(points: &Points, max: usize) -> Vec<Tile> {
     let all: Vec<u32> = (0..points.len() as u32).collect();
     let inf = f64::INFINITY;
-    split(points, [-inf, -inf, inf, inf], all, tile_points.max(3))
+    split(points, [-inf, -inf, inf, inf], all, max)
+}
+
+/// The lines of a grid whose nodes are all the points, without rotation: the x of each
+/// column and the y of each row, each strictly monotone. A node's x is computed from its
+/// column alone and its y from its row alone (the rotation terms are zero), checked at the
+/// grid's edges bit for bit; the median cut of a window of the grid is then a cut between
+/// two of its lines, and a window's two sides are windows: [`cut`] of the window's ids gives
+/// the same sides ([`GridLines::cut`]).
+struct GridLines {
+    x: Vec<f64>,
+    y: Vec<f64>,
+}
+
+impl GridLines {
+    fn new(points: &Points, g: &GridLayout) -> Option<Self> {
+        let (cols, rows) = (g.cols, g.rows);
+        if g.geotransform[2] != 0.0 || g.geotransform[4] != 0.0 || cols == 0 || rows == 0 {
+            return None;
+        }
+        let at = |c: usize, r: usize| points.xy((r * cols + c) as u32);
+        let x: Vec<f64> = (0..cols).map(|c| at(c, 0).x).collect();
+        let y: Vec<f64> = (0..rows).map(|r| at(0, r).y).collect();
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+        let edges = (0..cols).all(|c| same(at(c, rows - 1).x, x[c]) && same(at(c, 0).y, y[0]))
+            && (0..rows).all(|r| same(at(cols - 1, r).y, y[r]) && same(at(0, r).x, x[0]));
+        let monotone =
+            |v: &[f64]| v.windows(2).all(|w| w[0] < w[1]) || v.windows(2).all(|w| w[0] > w[1]);
+        (edges && monotone(&x) && monotone(&y)).then_some(GridLines { x, y })
+    }
+
+    /// The tiles of the part `rect` holding the nodes of the window `w` (`[c0, r0, c1, r1]`,
+    /// half-open), as [`split`] divides its ids.
+    fn split(&self, rect: [f64; 4], w: [usize; 4], max: usize) -> Vec<Tile> {
+        let (cols, rows) = (w[2] - w[0], w[3] - w[1]);
+        if cols * rows > max {
+            let extent = |v: &[f64], a: usize, b: usize| v[a].max(v[b - 1]) - v[a].min(v[b - 1]);
+            let x_first = extent(&self.x, w[0], w[2]) >= extent(&self.y, w[1], w[3]);
+            for axis in if x_first { [0, 1] } else { [1, 0] } {
+                if let Some((s, low, high)) = self.cut(w, axis) {
+                    let (mut r_low, mut r_high) = (rect, rect);
+                    r_low[axis + 2] = s;
+                    r_high[axis] = s;
+                    let mut tiles = self.split(r_low, low, max);
+                    tiles.extend(self.split(r_high, high, max));
+                    return tiles;
+                }
+            }
+        }
+        let points = TilePoints::Window {
+            grid_cols: self.x.len(),
+            col: w[0],
+            row: w[1],
+            cols,
+            rows,
+        };
+        vec![Tile { rect, points }]
+    }
+
+    /// [`cut`] of the window `w` across `axis`: the value `s` and the windows below it and
+    /// at or above it, if both sides span an area. Every line of the window across `axis`
+    /// holds `across` nodes of one value, so the value of rank `n / 2` is that of the
+    /// `(n / 2) / across`-th line in ascending order; all the values before it equal it only
+    /// on the first line, and then the cut is above that line. A side spans an area when it
+    /// has two lines each way.
+    fn cut(&self, w: [usize; 4], axis: usize) -> Option<(f64, [usize; 4], [usize; 4])> {
+        let (v, a, b, across) = if axis == 0 {
+            (&self.x, w[0], w[2], w[3] - w[1])
+        } else {
+            (&self.y, w[1], w[3], w[2] - w[0])
+        };
+        let lines = b - a;
+        // (A first line of the median's value, j = 0, leaves one line below the cut.)
+        let j = lines * across / 2 / across;
+        if j < 2 || lines - j < 2 || across < 2 {
+            return None;
+        }
+        // The lines in ascending order of their value.
+        let ascending = v[a] < v[b - 1];
+        let (s, low, high) = if ascending {
+            (v[a + j], a..a + j, a + j..b)
+        } else {
+            (v[b - 1 - j], b - j..b, a..b - j)
+        };
+        let side = |r: std::ops::Range<usize>| {
+            let mut s = w;
+            s[axis] = r.start;
+            s[axis + 2] = r.end;
+            s
+        };
+        Some((s, side(low), side(high)))
+    }
 }
 
 /// Coordinate `axis` (0: x, 1: y) of point `p`.
@@ -144,7 +249,10 @@ fn split(points: &Points, rect: [f64; 4], ids: Vec<u32>, max: usize) -> Vec<Tile
         }
     }
     ids.sort_unstable();
-    vec![Tile { rect, points: ids }]
+    vec![Tile {
+        rect,
+        points: TilePoints::List(ids),
+    }]
 }
 
 /// The cut of `ids` across `axis` at the median: the value `s` and the points below it and
@@ -516,7 +624,7 @@ impl TiledBuild {
     /// step can run from it alone (a plan step writes one per tile).
     pub fn tile_input(&self, k: usize) -> TileInput {
         let tile = &self.tiles[k];
-        let local = |p: u32| tile.points.binary_search(&p).ok().map(|i| i as u32);
+        let local = |p: u32| tile.points.local(p);
         // The segments with both ends in the tile, by its own point ids.
         let segments = self
             .segments
@@ -529,14 +637,29 @@ impl TiledBuild {
                 })
             })
             .collect();
+        let grid = self.opts.grid.and_then(|g| window(g, &tile.points));
+        // A window of the grid whose nodes are all the points: their heights alone.
+        let nodes = matches!(tile.points, TilePoints::Window { .. })
+            && grid.is_some()
+            && self.points.whole_grid() == self.opts.grid.as_ref();
+        let points = if nodes {
+            TileData::Heights(
+                tile.points
+                    .iter()
+                    .map(|p| self.points.z(p) as f32)
+                    .collect(),
+            )
+        } else {
+            TileData::Points(tile.points.iter().map(|p| self.points.get(p)).collect())
+        };
         TileInput {
             key: self.key,
             ids: tile.points.clone(),
             rect: tile.rect,
-            points: tile.points.iter().map(|&p| self.points.get(p)).collect(),
+            points,
             segments,
             weights: self.weights.restrict(&tile.points),
-            grid: self.opts.grid.and_then(|g| window(g, &tile.points)),
+            grid,
             eps: self.eps.clone(),
             generalize: self.opts.generalize,
             line_tolerance: self.opts.line_tolerance,
@@ -725,10 +848,27 @@ impl TiledBuild {
     }
 }
 
-/// The window of the grid `g` that the tile's points (ascending ids) are, if those of them
-/// that are nodes of `g` are all the nodes of one (the others are breakline vertices): the
-/// builder then scans the tile's triangles over it (its checks of the nodes' positions stay).
-fn window(g: GridLayout, points: &[u32]) -> Option<GridLayout> {
+/// The window of the grid `g` that the tile's points are, if those of them that are nodes
+/// of `g` are all the nodes of one (the others are breakline vertices): the builder then
+/// scans the tile's triangles over it (its checks of the nodes' positions stay).
+fn window(g: GridLayout, points: &TilePoints) -> Option<GridLayout> {
+    match points {
+        TilePoints::Window {
+            grid_cols,
+            col,
+            row,
+            cols,
+            rows,
+        } if *grid_cols == g.cols && row + rows <= g.rows => {
+            Some(g.window(*col, *row, *cols, *rows))
+        }
+        TilePoints::Window { .. } => window_of_ids(g, &points.iter().collect::<Vec<u32>>()),
+        TilePoints::List(ids) => window_of_ids(g, ids),
+    }
+}
+
+/// [`window`] of the tile whose points are `points` (ascending ids).
+fn window_of_ids(g: GridLayout, points: &[u32]) -> Option<GridLayout> {
     let nodes = &points[..points.partition_point(|&p| (p as usize) < g.cols * g.rows)];
     let (&first, &last) = (nodes.first()?, nodes.last()?);
     let (first, last) = (first as usize, last as usize);
@@ -741,16 +881,24 @@ fn window(g: GridLayout, points: &[u32]) -> Option<GridLayout> {
     rectangle.then(|| g.window(c0, r0, w, r1 - r0 + 1))
 }
 
+/// A tile's points as its input holds them: a window's heights (f32 values, its nodes' positions
+/// those of its window of the grid), or the points.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+enum TileData {
+    Heights(Vec<f32>),
+    Points(Vec<[f64; 3]>),
+}
+
 /// The input of one tile's build ([`TiledBuild::tile_input`]): the tile's points (tile point
-/// `i` is data point `ids[i]`), the segments of L with both ends in it (by tile point ids),
+/// `i` is data point `ids.get(i)`), the segments of L with both ends in it (by tile point ids),
 /// their error weights and the options of the build; serializable, to go through a file.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct TileInput {
     /// The [`TiledBuild::key`] of the build it is a tile of.
     key: u64,
-    ids: Vec<u32>,
+    ids: TilePoints,
     rect: [f64; 4],
-    points: Vec<[f64; 3]>,
+    points: TileData,
     segments: Vec<Segment>,
     weights: ErrorWeights,
     /// The tile's window of the grid, when its grid points are one.
@@ -791,7 +939,7 @@ impl TileInput {
         // The coarse vertices of the tile, by the tile's own point ids.
         let mut mine: Vec<(u32, u32)> = Vec::new();
         let mut f = coarse.vertices.iter().peekable();
-        for (local, &p) in self.ids.iter().enumerate() {
+        for (local, p) in self.ids.iter().enumerate() {
             while f.next_if(|x| x.0 < p).is_some() {}
             if let Some(&&(q, level)) = f.peek() {
                 if q == p {
@@ -809,9 +957,16 @@ impl TileInput {
             without_points: true,
         };
         let ids = self.ids;
-        let global = |p: u32| ids[p as usize];
+        let global = |p: u32| ids.get(p as usize);
         let (mut pyramid, figures) = build_part(
-            Cow::Owned(Points::new(self.points, self.grid)),
+            Cow::Owned(match self.points {
+                TileData::Heights(z) => Points::Grid(GridPoints::new(
+                    self.grid.expect("a window's grid"),
+                    None,
+                    z,
+                )),
+                TileData::Points(v) => Points::new(v, self.grid),
+            }),
             self.segments,
             &opts,
             &part,
@@ -960,6 +1115,85 @@ mod tests {
             ids.sort_unstable();
             assert_eq!(ids, (0..5000).collect::<Vec<u32>>());
         }
+    }
+
+    /// A grid's plan by windows gives the tiles of the cuts of its ids (the same rectangles,
+    /// the same points, in the same order), on grids of odd and even sizes, with either sign
+    /// of the cell size, pixel-is-point or -area, at tile sizes that cut to single lines and
+    /// past them; the list of the same points gives them too.
+    #[test]
+    fn a_grids_plan_by_windows_is_the_plan_by_ids() {
+        use crate::points::GridPoints;
+        let key = |tiles: &[Tile]| -> Vec<([u64; 4], Vec<u32>)> {
+            tiles
+                .iter()
+                .map(|t| (t.rect.map(f64::to_bits), t.points.iter().collect()))
+                .collect()
+        };
+        let transforms = [
+            ([500.0, 2.0, 0.0, 900.0, 0.0, -2.0], false),
+            ([500.0, -0.5, 0.0, 900.0, 0.0, 3.0], true),
+            ([-10.25, 0.1, 0.0, 4.75, 0.0, 0.3], false),
+        ];
+        let mut windows = 0;
+        for (cols, rows) in [
+            (5, 7),
+            (33, 17),
+            (65, 65),
+            (129, 31),
+            (1, 9),
+            (9, 1),
+            (2, 50),
+            (4, 3),
+        ] {
+            for &(geotransform, pixel_is_point) in &transforms {
+                let layout = GridLayout {
+                    cols,
+                    rows,
+                    geotransform,
+                    pixel_is_point,
+                    origin: [0, 0],
+                };
+                let z: Vec<f32> = (0..cols * rows).map(|i| (i % 13) as f32).collect();
+                let grid = Points::Grid(GridPoints::new(layout, None, z));
+                assert!(grid.whole_grid().is_some());
+                let list = Points::List(grid.iter().collect());
+                for tile_points in [1, 3, 4, 9, 25, 64, 100, 257, 1000, 5000] {
+                    let by_windows = plan_of(&grid, tile_points);
+                    let by_ids = list_plan(&grid, tile_points.max(3));
+                    assert_eq!(
+                        key(&by_windows),
+                        key(&by_ids),
+                        "{cols}×{rows} {geotransform:?}, {tile_points} points a tile"
+                    );
+                    assert_eq!(key(&plan_of(&list, tile_points)), key(&by_ids));
+                    windows += by_windows.len();
+                    assert!(by_windows
+                        .iter()
+                        .all(|t| matches!(t.points, TilePoints::Window { .. })));
+                }
+            }
+        }
+        assert!(windows > 1000, "{windows} tiles");
+    }
+
+    /// A rotated grid's plan is by its ids.
+    #[test]
+    fn a_rotated_grids_plan_is_by_ids() {
+        use crate::points::GridPoints;
+        let layout = GridLayout {
+            cols: 20,
+            rows: 30,
+            geotransform: [0.0, 1.0, 0.25, 0.0, 0.5, -1.0],
+            pixel_is_point: false,
+            origin: [0, 0],
+        };
+        let grid = Points::Grid(GridPoints::new(layout, None, vec![1.0; 600]));
+        let tiles = plan_of(&grid, 50);
+        assert!(tiles.len() > 4);
+        assert!(tiles
+            .iter()
+            .all(|t| matches!(t.points, TilePoints::List(_))));
     }
 
     /// A build from the vertices of coarse levels on (as a tile's) refines every level to

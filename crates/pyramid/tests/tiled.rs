@@ -57,7 +57,7 @@ fn the_plan_divides_the_points_into_tiles_of_at_most_n_squared() {
     let mut seen = vec![0u32; pts.len()];
     for t in &tiles {
         assert!(t.points.len() <= 900);
-        for &p in &t.points {
+        for p in t.points.iter() {
             seen[p as usize] += 1;
             let q = pts[p as usize];
             assert!(t.rect[0] <= q[0] && q[0] < t.rect[2] && t.rect[1] <= q[1] && q[1] < t.rect[3]);
@@ -146,7 +146,7 @@ fn across_seams(p: &Pyramid, tiling: Tiling) -> (usize, usize) {
     let pts: Vec<[f64; 3]> = p.points.iter().map(|q| [q.x, q.y, q.z]).collect();
     let mut tile_of = vec![0usize; pts.len()];
     for (k, t) in plan(&pts, tile_points).iter().enumerate() {
-        for &q in &t.points {
+        for q in t.points.iter() {
             tile_of[q as usize] = k;
         }
     }

@@ -6,6 +6,7 @@
 //! shrinks.
 
 use crate::model::Segment;
+use crate::tile_points::TilePoints;
 
 /// Defaults chosen from the sweeps in BENCHMARKS.md ("Line tolerance", `cdp-bench
 /// breaklines`). Line tolerance 0.5: the largest of those tried that halves both the RMS
@@ -91,10 +92,10 @@ impl ErrorWeights {
         w
     }
 
-    /// The weights of the part of a build whose point `i` is point `ids[i]` of the whole
-    /// (ascending): every point keeps its weight at every level, a river its levels (a tile
+    /// The weights of the part of a build whose point `i` is point `ids.get(i)` of the whole
+    /// (a tile's): every point keeps its weight at every level, a river its levels (a tile
     /// of a tiled build sees its lines as the whole build does, not only its pieces of them).
-    pub(crate) fn restrict(&self, ids: &[u32]) -> Self {
+    pub(crate) fn restrict(&self, ids: &TilePoints) -> Self {
         let mut w = ErrorWeights {
             line: self.line,
             river: self.river,
@@ -105,9 +106,9 @@ impl ErrorWeights {
         if self.lines.is_empty() {
             return w;
         }
-        let local = |p: u32| ids.binary_search(&p).ok().map(|i| i as u32);
+        let local = |p: u32| ids.local(p);
         w.lines = vec![0; ids.len().div_ceil(64)];
-        for (i, &p) in ids.iter().enumerate() {
+        for (i, p) in ids.iter().enumerate() {
             if bit(&self.lines, p) {
                 w.lines[i / 64] |= 1 << (i % 64);
             }
