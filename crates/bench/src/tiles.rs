@@ -28,8 +28,8 @@ pub struct Args {
     #[arg(long, default_value_t = 3)]
     pub runs: usize,
     /// Only the cases whose name contains this (jacksboro, jacksboro_streams, fractal_2049,
-    /// scattered_1m; fractal_4097 runs only when named, and with fractal_2049 in the same run
-    /// gives their time ratio).
+    /// scattered_1m; fractal_4097 runs only when named, and then fractal_2049 with it, for
+    /// their time ratio).
     #[arg(long)]
     pub case: Option<String>,
     /// Hurst exponent of the fractal (as `cdp-bench pyramid`).
@@ -52,8 +52,10 @@ pub fn run(a: &Args) -> Result<()> {
         ("fractal_4097", FRACTAL_LEVELS, 512),
         ("scattered_1m", JACKSBORO_LEVELS, 256),
     ] {
+        // The 4097² only when named, and then the 2049² with it (for their ratio).
         let named = a.case.as_deref().is_some_and(|w| w.contains("4097"));
-        if !want(case) || (case == "fractal_4097" && !named) {
+        let asked = want(case) || (named && case == "fractal_2049");
+        if !asked || (case == "fractal_4097" && !named) {
             continue;
         }
         let scattered = case.starts_with("scattered");
