@@ -6,7 +6,9 @@
 //! spent in the cdp processes (Dask's scheduling, the Python task, the process start) per
 //! task, and the round trip of a no-op task on a one-worker cluster. Also the cluster's start
 //! and stop (the driver's wall time outside its tasks) and the steps' own cost of handing
-//! their work on through files (the 1-worker build's cdp processes over the local build).
+//! their work on through files (the 1-worker build's cdp processes over the local build),
+//! and the cdp seconds of each kind of step (the coarse step, the tile steps together, the
+//! merge) on 1 and on 2 workers: where the second worker's time goes.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -72,6 +74,28 @@ fn tasks_summary(stderr: &str) -> Result<(f64, f64, f64)> {
     }
 }
 
+/// The driver's per-task lines (`[k/N] STEP done (cdp S s)`): the cdp seconds of the
+/// coarse step, of the tile steps together, and of the merge.
+fn steps_summary(stderr: &str) -> Result<[f64; 3]> {
+    let mut secs = [0.0; 3];
+    for line in stderr.lines().filter(|l| l.contains(" done (cdp ")) {
+        let (head, tail) = line.split_once(" done (cdp ").unwrap();
+        let step = head.rsplit(' ').next().unwrap_or("");
+        let s: f64 = tail
+            .trim_end_matches(" s)")
+            .parse()
+            .with_context(|| format!("cannot read the driver's task line {line:?}"))?;
+        let i = match step {
+            "coarse" => 0,
+            "merge" => 2,
+            t if t.starts_with("tile-") => 1,
+            _ => bail!("unknown step in the driver's task line {line:?}"),
+        };
+        secs[i] += s;
+    }
+    Ok(secs)
+}
+
 /// A one-worker `LocalCluster` and the mean round trip of 50 no-op tasks, one after another,
 /// in milliseconds.
 const NOOP: &str = r#"
@@ -123,6 +147,7 @@ pub fn run(a: &Args) -> Result<()> {
     let mut tasks = 0.0;
     let mut in_tasks = [Vec::new(), Vec::new()];
     let mut in_cdp = [Vec::new(), Vec::new()];
+    let mut steps = [Vec::new(), Vec::new()];
     for _ in 0..a.runs {
         for (i, n) in ["1", "2"].into_iter().enumerate() {
             local[i].push(timed(&mut build_args(&["--threads", n]))?.0);
@@ -139,6 +164,7 @@ pub fn run(a: &Args) -> Result<()> {
             tasks = t;
             in_tasks[i].push(task_wall);
             in_cdp[i].push(cdp_secs);
+            steps[i].push(steps_summary(&err)?);
         }
     }
     let noop = {
@@ -152,6 +178,16 @@ pub fn run(a: &Args) -> Result<()> {
         String::from_utf8_lossy(&o.stdout).trim().parse::<f64>()?
     };
     let m = |v: &Vec<f64>| median(v.clone());
+    // Each step kind's cdp seconds, the median of the runs.
+    let step_secs = |i: usize| {
+        let s = |k: usize| {
+            round(
+                median(steps[i].iter().map(|r: &[f64; 3]| r[k]).collect()),
+                3,
+            )
+        };
+        json!({"coarse": s(0), "tiles": s(1), "merge": s(2)})
+    };
     let per_task = (m(&in_tasks[0]) - m(&in_cdp[0])) / tasks * 1000.0;
     println!(
         "{}",
@@ -171,6 +207,7 @@ pub fn run(a: &Args) -> Result<()> {
                 round(m(&dask[0]) - m(&in_tasks[0]), 3),
                 round(m(&dask[1]) - m(&in_tasks[1]), 3)
             ],
+            "dask_steps_cdp_s": [step_secs(0), step_secs(1)],
             "dask_1_over_2_workers": round(m(&dask[0]) / m(&dask[1]), 3),
             "dask_tasks_1_over_2_workers": round(m(&in_tasks[0]) / m(&in_tasks[1]), 3),
             "cdp_processes_over_local_1_thread": round(m(&in_cdp[0]) / m(&local[0]), 3),
@@ -190,5 +227,20 @@ mod tests {
         let err =
             "cdp_dask: x\ncdp_dask: 27 tasks done in 12.50 s, their cdp processes 11.25 s in all\n";
         assert_eq!(super::tasks_summary(err).unwrap(), (27.0, 12.5, 11.25));
+    }
+
+    #[test]
+    fn the_driver_task_lines_add_up_by_step() {
+        let err = "cdp_dask: running coarse (worker pid 8)\n\
+                   cdp_dask: [1/4] coarse done (cdp 6.32 s)\n\
+                   cdp_dask: [2/4] tile-1 done (cdp 5.03 s)\n\
+                   cdp_dask: [3/4] tile-0 done (cdp 1.50 s)\n\
+                   cdp_dask: [4/4] merge done (cdp 20.59 s)\n\
+                   cdp_dask: 4 tasks done in 33.5 s, their cdp processes 33.19 s in all\n";
+        let s = super::steps_summary(err).unwrap();
+        assert_eq!(s[0], 6.32);
+        assert!((s[1] - 6.53).abs() < 1e-9);
+        assert_eq!(s[2], 20.59);
+        assert!(super::steps_summary("cdp_dask: [1/1] odd done (cdp 1 s)").is_err());
     }
 }
