@@ -896,6 +896,16 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         },
         &mut |s, done, total| {
             if stage != Some(s) {
+                if profile {
+                    // Where the write's memory goes: at the end of each stage (the checks
+                    // before the first).
+                    eprintln!(
+                        "write: {} done at {:?} ({})",
+                        stage.map_or("checks", stage_name),
+                        t2.elapsed(),
+                        cdp_pyramid::build::resident_memory()
+                    );
+                }
                 stage = Some(s);
                 write_bar.set_message(stage_name(s));
                 write_bar.set_length(total);
@@ -903,6 +913,13 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             write_bar.set_position(done);
         },
     );
+    if profile {
+        eprintln!(
+            "write: done {:?} ({})",
+            t2.elapsed(),
+            cdp_pyramid::build::resident_memory()
+        );
+    }
     write_bar.finish_and_clear();
     written.with_context(|| format!("cannot write {at}"))?;
     // The footprint areas of the levels, measured on the pyramid as written.

@@ -22,6 +22,7 @@
 mod constraints;
 pub(crate) mod footprint;
 pub(crate) mod profile;
+pub use profile::memory as resident_memory;
 pub mod raster;
 pub(crate) mod records;
 mod refine;

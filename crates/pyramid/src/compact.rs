@@ -1,5 +1,7 @@
 //! Compact per-point arrays for the builds that hold every data point (the tiled build's
-//! merge): a level per point in one byte, a mark per point in one bit.
+//! coarse levels and merge): a level per point in one byte, a mark per point in one bit, and
+//! the levels of the few points that have one (the vertices: about 1% of a terrain's points)
+//! at a bit and a half a point plus a byte a vertex.
 
 /// No level.
 const NONE: u32 = u32::MAX;
@@ -72,6 +74,106 @@ impl LevelOf {
     }
 }
 
+/// A level for each point of a fixed set (the vertices), none for the others, found in
+/// constant time: a bit per point (whether it has a level), the number of points with one
+/// before each 64 (a `u32` a 64 points), and the levels of those that have one in id order
+/// ([`LevelOf`] over them: a byte each while there are fewer than 255 levels).
+pub(crate) struct LevelIndex {
+    bits: Vec<u64>,
+    before: Vec<u32>,
+    levels: LevelOf,
+    n: usize,
+}
+
+impl Default for LevelIndex {
+    /// No points.
+    fn default() -> Self {
+        LevelIndex::new(0, 0, Vec::new())
+    }
+}
+
+impl LevelIndex {
+    /// `n` points of which those of `of` (point, level; any order, each point once) have a
+    /// level, for levels `0..levels`.
+    pub(crate) fn new(n: usize, levels: usize, mut of: Vec<(u32, u32)>) -> Self {
+        of.sort_unstable();
+        let words = n.div_ceil(64);
+        let mut bits = vec![0u64; words];
+        let mut level_of = LevelOf::new(of.len(), levels);
+        for (i, &(p, l)) in of.iter().enumerate() {
+            debug_assert!((p as usize) < n && (i == 0 || of[i - 1].0 < p));
+            bits[p as usize / 64] |= 1 << (p % 64);
+            level_of.set(i as u32, l);
+        }
+        let mut before = Vec::with_capacity(words);
+        let mut count = 0u32;
+        for w in &bits {
+            before.push(count);
+            count += w.count_ones();
+        }
+        LevelIndex {
+            bits,
+            before,
+            levels: level_of,
+            n,
+        }
+    }
+
+    /// The index of [`LevelOf`] `f`'s points with a level.
+    pub(crate) fn of_levels(f: &LevelOf, levels: usize) -> Self {
+        let of = (0..f.len() as u32)
+            .filter_map(|p| f.level(p).map(|l| (p, l)))
+            .collect();
+        LevelIndex::new(f.len(), levels, of)
+    }
+
+    /// The level of point `p`, `u32::MAX` for none.
+    #[inline]
+    pub(crate) fn get(&self, p: u32) -> u32 {
+        let (w, b) = (p as usize / 64, p % 64);
+        let word = self.bits[w];
+        if word >> b & 1 == 0 {
+            return NONE;
+        }
+        let below = (word & ((1u64 << b) - 1)).count_ones();
+        self.levels.get(self.before[w] + below)
+    }
+
+    /// The level of point `p`, `None` for none.
+    #[inline]
+    pub(crate) fn level(&self, p: u32) -> Option<u32> {
+        Some(self.get(p)).filter(|&l| l != NONE)
+    }
+
+    /// The points with a level, ascending, with it.
+    pub(crate) fn members(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        self.bits
+            .iter()
+            .enumerate()
+            .flat_map(|(w, &word)| {
+                let mut rest = word;
+                std::iter::from_fn(move || {
+                    (rest != 0).then(|| {
+                        let b = rest.trailing_zeros();
+                        rest &= rest - 1;
+                        w as u32 * 64 + b
+                    })
+                })
+            })
+            .enumerate()
+            .map(|(i, p)| (p, self.levels.get(i as u32)))
+    }
+
+    /// Every point's level, `None` for none.
+    pub(crate) fn to_options(&self) -> Vec<Option<u32>> {
+        let mut out = vec![None; self.n];
+        for (p, l) in self.members() {
+            out[p as usize] = Some(l);
+        }
+        out
+    }
+}
+
 /// A mark per point, one bit each.
 pub(crate) struct Marks(Vec<u64>);
 
@@ -118,6 +220,48 @@ mod tests {
                 [None, Some(0), None, Some(levels as u32 - 1), None]
             );
             assert_eq!(f.get(0), u32::MAX);
+        }
+    }
+
+    #[test]
+    fn an_index_gives_its_members_levels_and_none_to_the_others() {
+        for (n, levels) in [
+            (0usize, 6usize),
+            (1, 6),
+            (63, 6),
+            (64, 6),
+            (65, 6),
+            (1000, 6),
+            (1000, 300),
+        ] {
+            // Every third point and the last, in descending order, levels cycling.
+            let of: Vec<(u32, u32)> = (0..n as u32)
+                .rev()
+                .filter(|&p| p % 3 == 0 || p + 1 == n as u32)
+                .map(|p| (p, (p * 7) % levels as u32))
+                .collect();
+            let index = LevelIndex::new(n, levels, of.clone());
+            for p in 0..n as u32 {
+                let want = of.iter().find(|x| x.0 == p).map(|x| x.1);
+                assert_eq!(index.level(p), want, "point {p} of {n}");
+                assert_eq!(index.get(p), want.unwrap_or(u32::MAX));
+            }
+            let mut sorted = of.clone();
+            sorted.sort_unstable();
+            assert_eq!(index.members().collect::<Vec<_>>(), sorted);
+            let options = index.to_options();
+            let mut f = LevelOf::new(n, levels);
+            for &(p, l) in &of {
+                f.set(p, l);
+                assert_eq!(options[p as usize], Some(l));
+            }
+            assert_eq!(options.iter().filter(|o| o.is_some()).count(), of.len());
+            assert_eq!(
+                LevelIndex::of_levels(&f, levels)
+                    .members()
+                    .collect::<Vec<_>>(),
+                sorted
+            );
         }
     }
 

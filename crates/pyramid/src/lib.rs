@@ -1,6 +1,9 @@
-#![forbid(unsafe_code)]
+// No unsafe code but the one call into the system allocator (allocator.rs).
+#![deny(unsafe_code)]
 //! The constrained Delaunay pyramid: levels, lifetimes, links, queries.
 
+#[allow(unsafe_code)]
+mod allocator;
 pub mod breaklines;
 pub mod budget;
 pub mod build;

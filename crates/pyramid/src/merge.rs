@@ -57,7 +57,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use crate::build::profile::Profile;
 use crate::build::records::{canonical, RecordFigures};
 use crate::build::{BuildError, ErrorWeights, GridLayout, Progress};
-use crate::compact::{LevelOf, Marks};
+use crate::compact::{LevelIndex, Marks};
 use crate::geom::{
     bbox, bounds, convex_hull, in_closed_triangle, interpolate, overlap, point_in_box,
     segment_crosses_triangle, segments_cross, TriangleGrid,
@@ -138,6 +138,35 @@ impl TilePyramid {
     pub fn key(&self) -> u64 {
         self.key
     }
+
+    /// The bytes its vectors hold (their capacities), for the build's profile.
+    pub(crate) fn heap_bytes(&self) -> usize {
+        fn of<T>(v: &[T], capacity: usize) -> usize {
+            debug_assert!(capacity >= v.len());
+            capacity * std::mem::size_of::<T>()
+        }
+        let p = &self.pyramid;
+        let ids = match &self.ids {
+            TilePoints::List(v) => of(v, v.capacity()),
+            TilePoints::Window { .. } => 0,
+        };
+        let edges: usize = p
+            .edges
+            .iter()
+            .map(|e| of(&e.path, e.path.capacity()) + of(&e.line_ids, e.line_ids.capacity()))
+            .sum();
+        let top: usize = self.figures.top.iter().map(|t| of(t, t.capacity())).sum();
+        ids + of(&p.triangles, p.triangles.capacity())
+            + of(&p.links, p.links.capacity())
+            + of(&p.edges, p.edges.capacity())
+            + edges
+            + of(&p.segments, p.segments.capacity())
+            + of(&p.levels, p.levels.capacity())
+            + of(&self.figures.of, self.figures.of.capacity())
+            + top
+            + of(&self.vertices, self.vertices.capacity())
+            + of(&self.level_start, self.level_start.capacity())
+    }
 }
 
 /// Merges the `tiles` of `points` (x, y, z) level by level, from the level after the
@@ -190,12 +219,10 @@ pub(crate) fn merge(
         levels.push(info);
     }
     let last = eps.len() as u32 - 1;
-    // What the pyramid takes of the merger (its points and first levels as the merger holds
-    // them); the rest of it, the tiles and the coarse levels go.
-    let (points, first) = (
-        std::mem::replace(&mut m.points, Points::List(Vec::new())),
-        std::mem::take(&mut m.first),
-    );
+    // What the pyramid takes of the merger (its points as the merger holds them, the first
+    // levels of its vertices); the rest of it, the tiles and the coarse levels go.
+    let points = std::mem::replace(&mut m.points, Points::List(Vec::new()));
+    let first = LevelIndex::new(points.len(), eps.len(), std::mem::take(&mut m.takes));
     let mut triangles = std::mem::take(&mut m.records);
     for t in &mut triangles {
         if t.last_level == NONE {
@@ -213,6 +240,10 @@ pub(crate) fn merge(
     let segments = std::mem::take(&mut m.segments);
     drop(m);
     drop((coarse.triangles, coarse.links, coarse.edges));
+    profile.time(
+        || "merge: freed memory released".into(),
+        crate::allocator::release_freed,
+    );
     let parts = Parts {
         levels,
         bounds: bounds_of_data,
@@ -390,11 +421,13 @@ struct Merger {
     points: Points,
     tiles: Vec<Tile>,
     /// Per data point: its first level in its tile (`NONE`: never); its tile is the one
-    /// whose rectangle holds it ([`Merger::tile_of`]).
-    tile_first: LevelOf,
-    /// Per data point: the first level the merge took it at (`NONE`: not yet).
-    first: LevelOf,
-    taken: u64,
+    /// whose rectangle holds it ([`Merger::tile_of`]). Indexed over the tiles' vertices.
+    tile_first: LevelIndex,
+    /// Per data point: whether the merge took it (a vertex of the level being merged and of
+    /// every finer one: the levels are merged in order); the points taken, with the level
+    /// they were taken at (their first level), in the order taken.
+    taken: Marks,
+    takes: Vec<(u32, u32)>,
     /// The repair vertices so far, and the tile vertices not taken yet.
     repairs: Vec<u32>,
     pending: Vec<u32>,
@@ -467,14 +500,16 @@ struct Round {
 /// within a level, and so does the list of the region's data points, in its order): the tile
 /// neighbors of each dropped tile triangle (across its edges, at the level), the data points
 /// found in each, and per data point of the region the
-/// region triangle (its vertices, canonical) it was strictly inside, if it was. A point still
-/// strictly inside a triangle of the same vertices is there in the next round's mesh too, and
-/// needs no walk.
+/// region triangle it was strictly inside, if it was (its slot in the round's mesh, and per
+/// slot the triangle's vertices, canonical: 4 bytes a point, not 12). A point still strictly
+/// inside a triangle of the same vertices is there in the next round's mesh too, and needs
+/// no walk.
 #[derive(Default)]
 struct Known {
     neighbors: Vec<[Option<u32>; 3]>,
     found: Vec<Vec<u32>>,
-    within: Vec<[u32; 3]>,
+    within: Vec<u32>,
+    triangles: Vec<[u32; 3]>,
 }
 
 impl Merger {
@@ -499,14 +534,14 @@ impl Merger {
             .map(|t| Tile::new(t, &xy, levels))
             .collect();
         let all_levels = levels.max(coarse.levels.len());
-        let mut tile_first = LevelOf::new(n, all_levels);
-        for tile in &tiles {
-            for l in 0..levels as u32 {
-                for &p in tile.new_vertices(l) {
-                    tile_first.set(p, l);
-                }
-            }
-        }
+        let tile_vertices: Vec<(u32, u32)> = tiles
+            .iter()
+            .flat_map(|tile| {
+                (0..levels as u32)
+                    .flat_map(move |l| tile.new_vertices(l).iter().map(move |&p| (p, l)))
+            })
+            .collect();
+        let tile_first = LevelIndex::new(n, all_levels, tile_vertices);
         // The corners of the data's hull are corners of their tiles' hulls.
         let on_tile_hulls: Vec<u32> = tiles.iter().flat_map(|t| t.hull.iter().copied()).collect();
         let hull: Vec<u32> =
@@ -520,8 +555,8 @@ impl Merger {
             points: xy,
             tiles,
             tile_first,
-            first: LevelOf::new(n, all_levels),
-            taken: 0,
+            taken: Marks::new(n),
+            takes: Vec::new(),
             repairs: Vec::new(),
             pending: Vec::new(),
             marks: Marks::new(n),
@@ -571,10 +606,12 @@ impl Merger {
         }
         // Tile vertices from before the first merged level not taken (the corners of the
         // tiles' hulls) wait for a kept triangle or the seam region.
-        let (tile_first, first) = (&m.tile_first, &m.first);
-        m.pending = (0..n as u32)
-            .into_par_iter()
-            .filter(|&p| tile_first.get(p) <= last && first.get(p) == NONE)
+        let taken = &m.taken;
+        m.pending = m
+            .tile_first
+            .members()
+            .filter(|&(p, f)| f <= last && !taken.is_marked(p))
+            .map(|(p, _)| p)
             .collect();
         m
     }
@@ -582,7 +619,7 @@ impl Merger {
     /// Whether data point `p` may be a vertex of merged level `l`: a vertex of its tile's
     /// level or taken already.
     fn candidate(&self, p: u32, l: u32) -> bool {
-        self.tile_first.get(p) <= l || self.first.get(p) <= l
+        self.tile_first.get(p) <= l || self.taken.is_marked(p)
     }
 
     /// Whether data point `p` may be a vertex of merged level `l` that tile `k` lacks at `l`.
@@ -604,9 +641,8 @@ impl Merger {
 
     /// Makes data point `p` a vertex from level `l` on, unless it is one already.
     fn take(&mut self, p: u32, l: u32) {
-        if self.first.get(p) == NONE {
-            self.first.set(p, l);
-            self.taken += 1;
+        if self.taken.mark(p) {
+            self.takes.push((p, l));
         }
     }
 
@@ -932,8 +968,8 @@ impl Merger {
         if gamma <= 0.0 || self.segments.is_empty() {
             return Ok(false);
         }
-        let first = &self.first;
-        let in_level = |p: u32| first.get(p) <= l;
+        let taken = &self.taken;
+        let in_level = |p: u32| taken.is_marked(p);
         // The runs of consecutive segments of one line not in the level.
         let mut runs: Vec<Vec<Segment>> = Vec::new();
         let mut prev: Option<Segment> = None;
@@ -1244,7 +1280,7 @@ impl Merger {
             let tile = &self.tiles[k as usize];
             let v = tile.tris[t as usize];
             for j in 0..3 {
-                if self.first.get(v[j]) <= l {
+                if self.taken.is_marked(v[j]) {
                     add(v[j], &mut self.marks, &mut global);
                 }
                 let (a, b) = (v[(j + 1) % 3], v[j]);
@@ -1414,21 +1450,26 @@ impl Merger {
                 }
             }
         }
+        // Per slot of the mesh, its triangle's vertices (data point ids, canonical).
+        let mut vertices_of = vec![[NONE; 3]; cdt.triangle_slots()];
+        for (t, v) in cdt.triangles() {
+            vertices_of[t.index()] = canonical(v.map(|w| global[w.index()]));
+        }
         let by_vertices: HashMap<[u32; 3], TriangleId> = if known.within.is_empty() {
             HashMap::default()
         } else {
             cdt.triangles()
-                .map(|(t, v)| (canonical(v.map(|w| global[w.index()])), t))
+                .map(|(t, _)| (vertices_of[t.index()], t))
                 .collect()
         };
         // Written in place, a chunk at a time: per point its error in the region and in its
         // tile, the region triangle it is in (`NONE` for a vertex) and the one it is strictly
-        // inside, by its vertices ([`Known::within`]).
+        // inside ([`Known::within`]).
         let n = inside.len();
         let mut measured: Vec<(f64, f64)> = vec![(0.0, 0.0); n];
         let mut located: Vec<u32> = vec![NONE; n];
-        let mut strictly_in: Vec<[u32; 3]> = vec![[NONE; 3]; n];
-        let within = &known.within;
+        let mut strictly_in: Vec<u32> = vec![NONE; n];
+        let (within, triangles_before) = (&known.within, &known.triangles);
         let this = &*self;
         inside
             .par_chunks(CHUNK)
@@ -1447,11 +1488,14 @@ impl Merger {
                         let cz = this.with_z(this.tiles[k as usize].tris[t as usize]);
                         (this.points.z(p) - interpolate(cz, q)).abs()
                     };
-                    if this.first.get(p) <= l {
+                    if this.taken.is_marked(p) {
                         measured[i] = (0.0, in_tile);
                         continue;
                     }
-                    let before = within.get(c * CHUNK + i).and_then(|v| by_vertices.get(v));
+                    let before = within
+                        .get(c * CHUNK + i)
+                        .filter(|&&s| s != NONE)
+                        .and_then(|&s| by_vertices.get(&triangles_before[s as usize]));
                     let (lt, strictly) = match before {
                         Some(&lt) => (lt, true),
                         None => match cdt.locate(q, hint) {
@@ -1476,12 +1520,13 @@ impl Merger {
                     measured[i] = (e, in_tile);
                     located[i] = lt.index() as u32;
                     if strictly {
-                        strictly_in[i] = canonical(lv);
+                        strictly_in[i] = lt.index() as u32;
                     }
                 }
                 Ok(())
             })?;
         known.within = strictly_in;
+        known.triangles = vertices_of;
         let mut worst: HashMap<u32, (f64, u32)> = HashMap::default();
         for ((&(p, _), &(e, _)), &lt) in inside.iter().zip(&measured).zip(&located) {
             // Breakline vertices are held to their line (or river) tolerance.
@@ -1520,10 +1565,10 @@ impl Merger {
         }
         // Which wait and which are taken, looked at on the rayon pool (taking one changes
         // only its own first level; one taken twice is taken once), in the order of `waiting`.
-        let (first, marks) = (&self.first, &self.marks);
+        let (taken, marks) = (&self.taken, &self.marks);
         let (wait, take): (Vec<u32>, Vec<u32>) = waiting
             .par_iter()
-            .filter(|&&p| first.get(p) == NONE)
+            .filter(|&&p| !taken.is_marked(p))
             .partition(|&&p| marks.is_marked(p));
         self.pending = wait;
         for p in take {
@@ -1575,7 +1620,7 @@ impl Merger {
             epsilon: eps,
             max_error,
             rmse: (sum_sq.max(0.0) / n).sqrt(),
-            vertices: self.taken,
+            vertices: self.takes.len() as u64,
             triangles: triangles - dropped as u64 + region,
             real_constraints: 0,
             generalized_constraints: 0,

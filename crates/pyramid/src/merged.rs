@@ -1,12 +1,13 @@
 //! The output of a tiled build as the store writes it ([`MergedPyramid`]): the merged
 //! triangles, edges and links with the data points as the build holds them (a grid's nodes
-//! implicit, `points.rs`) and their first levels a byte a point (`compact.rs`), so that the
-//! end of a build makes no list of its points (24 bytes a point) nor `Option<u32>` levels
-//! (8 bytes a point) next to its triangles. A whole [`Pyramid`] is made from it on demand.
+//! implicit, `points.rs`) and the first levels of their vertices (`compact.rs`'s
+//! `LevelIndex`: a byte a vertex and a bit and a half a point), so that the end of a build
+//! makes no list of its points (24 bytes a point) nor a level a point next to its
+//! triangles. A whole [`Pyramid`] is made from it on demand.
 
 use std::borrow::Cow;
 
-use crate::compact::LevelOf;
+use crate::compact::LevelIndex;
 use crate::model::{
     Bounds, ConstraintEdge, FlatArea, LevelInfo, Link, Meta, Point3, Pyramid, Ring, Segment,
     Triangle,
@@ -23,8 +24,8 @@ pub struct MergedPyramid {
     bounds: Bounds,
     meta: Meta,
     points: Points,
-    /// Per point, the first level it is a vertex of.
-    first: LevelOf,
+    /// Per point, the first level it is a vertex of (over the vertices).
+    first: LevelIndex,
     triangles: Vec<Triangle>,
     edges: Vec<ConstraintEdge>,
     /// Sorted by (parent, child).
@@ -46,7 +47,7 @@ pub(crate) struct Parts {
 
 impl MergedPyramid {
     /// The pyramid of `parts` over `points`, whose first levels are `first`.
-    pub(crate) fn new(points: Points, first: LevelOf, parts: Parts) -> Self {
+    pub(crate) fn new(points: Points, first: LevelIndex, parts: Parts) -> Self {
         let Parts {
             levels,
             bounds,
@@ -72,12 +73,11 @@ impl MergedPyramid {
     /// A whole pyramid's (without footprint or replace areas) as a merged one.
     pub(crate) fn from_pyramid(p: Pyramid) -> Self {
         debug_assert!(p.footprint.is_empty() && p.flat.is_empty());
-        let mut first = LevelOf::new(p.points.len(), p.levels.len());
-        for (i, l) in p.point_first_level.iter().enumerate() {
-            if let Some(l) = *l {
-                first.set(i as u32, l);
-            }
-        }
+        let of = (0u32..)
+            .zip(&p.point_first_level)
+            .filter_map(|(i, l)| l.map(|l| (i, l)))
+            .collect();
+        let first = LevelIndex::new(p.points.len(), p.levels.len(), of);
         let points = Points::List(p.points.into_iter().map(|q| [q.x, q.y, q.z]).collect());
         let parts = Parts {
             levels: p.levels,

@@ -17,7 +17,7 @@ use crate::build::{
     bounds_of, build_part, build_part_levels, error_weights, prepared, BuildError, BuildOptions,
     ErrorWeights, GridLayout, Part, Progress, Stop,
 };
-use crate::compact::LevelOf;
+use crate::compact::{LevelIndex, LevelOf};
 use crate::generalize::GeneralizeOptions;
 use crate::levels::{LevelSpec, Tolerance};
 use crate::merge::merge;
@@ -464,7 +464,19 @@ pub fn build_tiled_merged(
         .into_iter()
         .map(|t| t.expect("every tile built"))
         .collect();
-    profile.note(|| format!("tiled: tiles {:?}", tiles_started.elapsed()));
+    profile.note(|| {
+        let bytes: usize = built.iter().map(TilePyramid::heap_bytes).sum();
+        format!(
+            "tiled: tiles {:?}, their pyramids {bytes} bytes ({})",
+            tiles_started.elapsed(),
+            crate::build::profile::memory()
+        )
+    });
+    // What the tile builds freed, mostly in the arenas of the threads that built them.
+    profile.time(
+        || "tiled: freed memory released".into(),
+        crate::allocator::release_freed,
+    );
     build.merge_tiles(coarse, &vertices.vertices, built, progress)
 }
 
@@ -787,6 +799,11 @@ impl TiledBuild {
     /// The pyramid of `coarse` levels that are all the levels, the first levels of the points
     /// `first`, in storage order, over the build's points as it holds them.
     fn merged_complete(self, coarse: Pyramid, first: LevelOf) -> MergedPyramid {
+        // The levels of the vertices alone (the byte a point goes).
+        let first = {
+            let of_points = first;
+            LevelIndex::of_levels(&of_points, self.eps.len())
+        };
         let parts = Parts {
             levels: coarse.levels,
             bounds: coarse.bounds,

@@ -181,13 +181,17 @@ impl<'a> Reader<'a> {
     }
 }
 
-/// One zstd frame of `payload`.
+/// One zstd frame of `payload`, in a vector of its own size.
 pub(crate) fn compress(payload: &[u8]) -> Vec<u8> {
     // One compression context per thread, reused (the frame does not depend on it): making
-    // one and its workspace for every blob cost more than compressing a small block.
+    // one and its workspace for every blob cost more than compressing a small block. The
+    // frame is made in a buffer of the thread's too, of zstd's bound on its size, and copied
+    // out: a blob held until the writer stores it then holds its own bytes, not the bound
+    // (a point chunk's is about ten times its frame, and reused memory is resident).
     thread_local! {
         static CCTX: std::cell::RefCell<Option<zstd::bulk::Compressor<'static>>> =
             const { std::cell::RefCell::new(None) };
+        static FRAME: std::cell::RefCell<Vec<u8>> = const { std::cell::RefCell::new(Vec::new()) };
     }
     CCTX.with(|c| {
         let mut c = c.borrow_mut();
@@ -197,8 +201,14 @@ pub(crate) fn compress(payload: &[u8]) -> Vec<u8> {
                 zstd::bulk::Compressor::new(ZSTD_LEVEL).expect("a zstd compression context"),
             ),
         };
-        c.compress(payload)
-            .expect("zstd compresses any input into memory")
+        FRAME.with(|f| {
+            let mut frame = f.borrow_mut();
+            frame.clear();
+            frame.reserve(zstd::zstd_safe::compress_bound(payload.len()));
+            c.compress_to_buffer(payload, &mut *frame)
+                .expect("zstd compresses any input into a buffer of its bound");
+            frame.to_vec()
+        })
     })
 }
 

@@ -7,15 +7,23 @@ use crate::block::{self, BlockSpan, CHUNK_POINTS};
 use crate::StoreError;
 use cdp_pyramid::PyramidSource;
 
-/// Blocks (or chunks) encoded on all cores at a time, then handed over.
+/// Triangle blocks (of at most [`block::BLOCK_TRIANGLES`]) encoded on all cores at a time,
+/// then handed over.
 const BATCH_BLOCKS: usize = 256;
 
+/// Point chunks (of [`CHUNK_POINTS`]) encoded at a time per thread of the pool, then handed
+/// over: a batch of chunks is a few frames a thread (the frames of a batch of 256 chunks,
+/// 16.7M points, held three times over — the batch stored, the one sent, the one encoded —
+/// made the write's peak grow with the points).
+const BATCH_CHUNKS_PER_THREAD: usize = 4;
+
 /// `put(f(i))` for `i` in `0..count`, in order: `f` computed on the threads of the global
-/// rayon pool (all cores, or `--threads`) [`BATCH_BLOCKS`] at a time by a thread of its
-/// own, one batch ahead of `put` on this thread (so that the writer's own work and the
-/// encoding overlap). Stops at `put`'s first error.
+/// rayon pool (all cores, or `--threads`) `batch` at a time by a thread of its own, one
+/// batch ahead of `put` on this thread (so that the writer's own work and the encoding
+/// overlap). Stops at `put`'s first error.
 fn in_order<T: Send>(
     count: usize,
+    batch: usize,
     f: &(impl Fn(usize) -> T + Sync),
     put: &mut dyn FnMut(T) -> Result<(), StoreError>,
 ) -> Result<(), StoreError> {
@@ -23,8 +31,8 @@ fn in_order<T: Send>(
     std::thread::scope(|s| {
         let (batches, encoded) = std::sync::mpsc::sync_channel::<Vec<T>>(1);
         s.spawn(move || {
-            for first in (0..count).step_by(BATCH_BLOCKS) {
-                let batch = (first..count.min(first + BATCH_BLOCKS))
+            for first in (0..count).step_by(batch) {
+                let batch = (first..count.min(first + batch))
                     .into_par_iter()
                     .map(f)
                     .collect();
@@ -61,6 +69,7 @@ pub(crate) fn point_chunks(
     let n = p.point_count();
     in_order(
         n.div_ceil(CHUNK_POINTS),
+        BATCH_CHUNKS_PER_THREAD * rayon::current_num_threads(),
         &|c| {
             let first = c * CHUNK_POINTS;
             let count = CHUNK_POINTS.min(n - first);
@@ -89,5 +98,5 @@ pub(crate) fn triangle_blocks(
             ),
         }
     };
-    in_order(spans.len(), &encode, put)
+    in_order(spans.len(), BATCH_BLOCKS, &encode, put)
 }

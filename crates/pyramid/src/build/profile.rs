@@ -34,8 +34,9 @@ impl Profile {
     }
 }
 
-/// The current and peak resident memory.
-fn memory() -> String {
+/// The current and peak resident memory (`VmRSS`, `VmHWM` of Linux's /proc/self/status;
+/// empty elsewhere), as the profile prints it.
+pub fn memory() -> String {
     std::fs::read_to_string("/proc/self/status")
         .unwrap_or_default()
         .lines()
