@@ -35,7 +35,7 @@ mod locate;
 pub mod predicates;
 
 pub use check::Violation;
-pub use lattice::Lattice;
+pub use lattice::{HeightReader, Lattice, NodeHeights};
 pub use locate::Location;
 
 use hint::HintGrid;
@@ -419,6 +419,19 @@ impl Cdt {
             self.lattice.height(i)
         } else {
             self.heights[i - self.nodes]
+        }
+    }
+    /// The heights of stored points `first..first + out.len()`: a run of a lattice's nodes
+    /// read at once (one read of heights read on demand), the others from the list.
+    pub fn heights(&self, first: usize, out: &mut [f64]) {
+        let k = self.nodes.saturating_sub(first).min(out.len());
+        let (nodes, listed) = out.split_at_mut(k);
+        if !nodes.is_empty() {
+            self.lattice.heights(first, nodes);
+        }
+        if !listed.is_empty() {
+            let from = first + k - self.nodes;
+            listed.copy_from_slice(&self.heights[from..from + listed.len()]);
         }
     }
     /// Reserves room for `triangles` more triangle slots, so that growing to them moves no

@@ -669,13 +669,26 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         read_bar.set_position(done);
     };
     // A tiled build takes a grid's nodes without the list of points (a build the automatic
-    // tiling makes whole takes the list from them).
+    // tiling makes whole takes the list from them); a float32 GeoTIFF's without their
+    // heights, read from the file when needed (see `cdp_pyramid::budget::HEIGHT_CACHE_BYTES`).
+    let mut heights = None;
     let cloud = match a.tile_size {
         TileSize::Whole => {
             cdp_io::read_points_with_progress(&a.input, &ropts, &mut bar).map(Into::into)
         }
         TileSize::Auto | TileSize::Given(_) => {
-            cdp_io::read_points_implicit_with_progress(&a.input, &ropts, &mut bar)
+            match cdp_io::read_grid_heights(
+                &a.input,
+                cdp_pyramid::budget::HEIGHT_CACHE_BYTES,
+                &mut bar,
+            ) {
+                Ok(Some((cloud, reader))) => {
+                    heights = Some(reader);
+                    Ok(cloud)
+                }
+                Ok(None) => cdp_io::read_points_implicit_with_progress(&a.input, &ropts, &mut bar),
+                Err(e) => Err(e),
+            }
         }
     };
     read_bar.finish_and_clear();
@@ -904,6 +917,19 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
         },
     );
     write_bar.finish_and_clear();
+    // Heights read from the input while writing: a failed read gave NaN heights.
+    let written = match heights
+        .as_ref()
+        .and_then(|h| cdp_pyramid::HeightReader::failure(&**h))
+    {
+        Some(f) if written.is_ok() => {
+            if let Location::File(path) = &at {
+                let _ = std::fs::remove_file(path);
+            }
+            Err(anyhow::anyhow!(f))
+        }
+        _ => written.map_err(anyhow::Error::from),
+    };
     written.with_context(|| format!("cannot write {at}"))?;
     // The footprint areas of the levels, measured on the pyramid as written.
     let areas = pyramid

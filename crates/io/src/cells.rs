@@ -27,21 +27,16 @@ enum Form {
     List(Vec<[f64; 3]>),
 }
 
-impl<'a> CellPoints<'a> {
-    /// For the grid `layout` whose cell (col, row) the reader places at `(xs[col],
-    /// ys[row])`, pairwise distinct if `distinct_xy`; as nodes if `nodes` and the grid
-    /// allows (distinct cell points, `GridLayout::cell_point`'s, at most `u32::MAX` cells);
-    /// `capacity`: the points expected.
-    pub(crate) fn new(
-        layout: GridLayout,
-        (xs, ys): (&'a [f64], &'a [f64]),
-        distinct_xy: bool,
-        nodes: bool,
-        capacity: usize,
-    ) -> CellPoints<'a> {
-        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
-        let nodes = nodes
-            && distinct_xy
+/// Whether the cells of `layout`, which a reader places at `(xs[col], ys[row])` (pairwise
+/// distinct if `distinct_xy`), can be its nodes: distinct, at `GridLayout::cell_point` bit
+/// for bit, unrotated, at most `u32::MAX` of them.
+pub(crate) fn nodes_allowed(
+    layout: &GridLayout,
+    (xs, ys): (&[f64], &[f64]),
+    distinct_xy: bool,
+) -> bool {
+    let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+    distinct_xy
             && xs.len() == layout.cols
             && ys.len() == layout.rows
             && layout.cols.saturating_mul(layout.rows) <= u32::MAX as usize
@@ -55,7 +50,22 @@ impl<'a> CellPoints<'a> {
             && ys
                 .iter()
                 .enumerate()
-                .all(|(r, &y)| same(layout.cell_point(0, r)[1], y));
+                .all(|(r, &y)| same(layout.cell_point(0, r)[1], y))
+}
+
+impl<'a> CellPoints<'a> {
+    /// For the grid `layout` whose cell (col, row) the reader places at `(xs[col],
+    /// ys[row])`, pairwise distinct if `distinct_xy`; as nodes if `nodes` and the grid
+    /// allows (distinct cell points, `GridLayout::cell_point`'s, at most `u32::MAX` cells);
+    /// `capacity`: the points expected.
+    pub(crate) fn new(
+        layout: GridLayout,
+        (xs, ys): (&'a [f64], &'a [f64]),
+        distinct_xy: bool,
+        nodes: bool,
+        capacity: usize,
+    ) -> CellPoints<'a> {
+        let nodes = nodes && nodes_allowed(&layout, (xs, ys), distinct_xy);
         CellPoints {
             layout,
             xs,

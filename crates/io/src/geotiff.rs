@@ -4,6 +4,7 @@
 //! a chunk row at a time.
 
 mod chunks;
+mod heights;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -14,6 +15,7 @@ use tiff::tags::Tag;
 use crate::cells::CellPoints;
 use crate::{invalid, GridLayout, Location, Raw, ReadError};
 use chunks::{open_decoder, tiff_err, Chunks, Rect, TiffDecoder};
+pub use heights::GeoTiffHeights;
 
 const RASTER_TYPE_KEY: u16 = 1025;
 const GEOGRAPHIC_TYPE_KEY: u16 = 2048;
@@ -520,6 +522,22 @@ fn nodata_tag(path: &Path, dec: &mut TiffDecoder) -> Result<Option<f64>, ReadErr
             }
         }
     })
+}
+
+/// Whether `grid` is read as [`GeoTiffHeights`] by [`crate::read_grid_heights`]: float32,
+/// no no-data value, at least 2 x 2 cells, its cell points those of
+/// [`GridLayout::cell_point`] and pairwise distinct (unrotated), as the whole-file reader
+/// makes every cell a node.
+pub(crate) fn heights_on_demand(grid: &GeoTiffGrid) -> bool {
+    let l = &grid.layout;
+    if grid.sample_type != SampleType::F32 || grid.nodata.is_some() || l.cols < 2 || l.rows < 2 {
+        return false;
+    }
+    if l.geotransform[2] != 0.0 || l.geotransform[4] != 0.0 {
+        return false;
+    }
+    let (xs, ys, distinct) = grid_coords(l);
+    crate::cells::nodes_allowed(l, (&xs, &ys), distinct)
 }
 
 /// Rows of heights the whole-file reader converts at a time.

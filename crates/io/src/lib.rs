@@ -36,6 +36,10 @@
 //! all `f32` values as its nodes ([`Points::Grid`]: a height of 4 bytes a node, x and y from
 //! [`GridLayout::cell_point`]) without the list ever existing whole, for a tiled build.
 //!
+//! [`read_grid_heights`] gives the same points of a float32 GeoTIFF without a no-data
+//! value as its nodes with their heights read from the file on demand ([`GeoTiffHeights`],
+//! through a cache bounded by bytes), for a tiled build that holds no height a point.
+//!
 //! [`read_breaklines`] reads breaklines (lines the surface must follow) from GeoJSON
 //! (`.geojson`, `.json`) or an ESRI shapefile (`.shp`) into a [`BreaklineSet`]; see
 //! [`read_breaklines`] for what it reads and checks. [`read_polygons`] reads the polygons of
@@ -56,7 +60,7 @@ mod xyz;
 pub use breaklines::{
     read_breaklines, Breakline, BreaklineFormat, BreaklineSet, FeaturePlace, RingRole,
 };
-pub use geotiff::{GeoTiffGrid, SampleType};
+pub use geotiff::{GeoTiffGrid, GeoTiffHeights, SampleType};
 pub use geotiff_write::{write_geotiff, write_geotiff_tiled};
 pub use polygons::{epsg_code, read_polygons, Polygon, PolygonSet};
 
@@ -495,6 +499,49 @@ pub fn read_points_implicit_with_progress(
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<PointCloud<Points>, ReadError> {
     read(path, opts, progress, true)
+}
+
+/// The points of a float32 GeoTIFF with their heights read on demand, and their reader
+/// ([`read_grid_heights`]).
+pub type GridHeights = (PointCloud<Points>, std::sync::Arc<GeoTiffHeights>);
+
+/// The points of the float32 GeoTIFF `path` as [`read_points_implicit_with_progress`] gives
+/// them (every cell a node), but with the heights not held: read from the file when asked
+/// for ([`GeoTiffHeights`], through a cache of at most `cache_bytes` bytes of decoded
+/// chunks), after one pass over the file that checks them finite. `None` for any other
+/// input (not a GeoTIFF; another sample type; a no-data value; fewer than 2 x 2 cells;
+/// cell points that are not the layout's or not distinct): read it with
+/// [`read_points_implicit_with_progress`]. Also gives the reader, whose
+/// [`HeightReader::failure`](cdp_pyramid::HeightReader::failure) tells whether a later
+/// read failed.
+///
+/// # Errors
+/// Those of [`read_points`] on the header and the heights.
+pub fn read_grid_heights(
+    path: &Path,
+    cache_bytes: u64,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Option<GridHeights>, ReadError> {
+    if InputFormat::from_path(path) != Some(InputFormat::GeoTiff) {
+        return Ok(None);
+    }
+    if !geotiff::heights_on_demand(&GeoTiffGrid::open_with_cache(path, 0)?) {
+        return Ok(None);
+    }
+    let heights = std::sync::Arc::new(GeoTiffHeights::open(path, cache_bytes, progress)?);
+    let grid = heights.grid();
+    let layout = *grid.layout();
+    let cloud = PointCloud {
+        points: Points::Grid(GridPoints::read(layout, heights.clone())),
+        crs: grid.crs().map(String::from),
+        grid: Some(layout),
+        valid: None,
+        source: path.display().to_string(),
+        format: InputFormat::GeoTiff,
+        merged_duplicates: 0,
+        merged_conflicts: 0,
+    };
+    Ok(Some((cloud, heights)))
 }
 
 /// The points of `path`, a grid's as nodes where it can if `nodes`.

@@ -23,6 +23,14 @@
 //! is tight, so the same input gives the same tiling — and so the same pyramid — on any
 //! machine with room for it; `cdp info` shows the tiling used, and `--tile-size N` repeats it.
 
+/// The bound of the cache of decoded chunks through which a tiled build of a float32
+/// GeoTIFF without no-data reads its heights from the file when it needs them, instead of
+/// holding 4 bytes a node for the whole build (`cdp_io::read_grid_heights`). Every tiled
+/// build of such a file reads them so, whatever its size or budget: a file smaller than
+/// the cache ends up in it whole, no more than the heights held. 32 MiB hold a chunk row
+/// of a 16,384-cell-wide file in 256² tiles eight times over.
+pub const HEIGHT_CACHE_BYTES: u64 = 32 << 20;
+
 /// Inputs with fewer points are built whole.
 pub const MIN_TILED_POINTS: usize = 1 << 20;
 

@@ -176,6 +176,9 @@ pub enum BuildError {
     Breakline(#[from] BreaklineError),
     #[error("not supported yet: {0}")]
     Unsupported(String),
+    /// A read of heights read on demand failed (the message names the file).
+    #[error("{0}")]
+    Read(String),
     #[error("footprint: {0}")]
     Footprint(String),
     #[error("breakline segment {a}-{b} (line {line}) cannot enter the triangulation: {reason}")]
@@ -523,20 +526,25 @@ pub(crate) fn bounds_of(points: &Points) -> Bounds {
         b.max_z = b.max_z.max(q.max_z);
         b
     };
-    (0..points.len() as u32)
+    // Runs of ids, their heights read at once.
+    const RUN: usize = 1 << 14;
+    let n = points.len();
+    (0..n.div_ceil(RUN))
         .into_par_iter()
-        .with_min_len(1 << 14)
-        .fold(empty, |b, p| {
-            let [x, y, z] = points.get(p);
-            let q = Bounds {
-                min_x: x,
-                min_y: y,
-                min_z: z,
-                max_x: x,
-                max_y: y,
-                max_z: z,
-            };
-            join(b, &q)
+        .fold(empty, |mut b, r| {
+            let first = r * RUN;
+            for q in points.point3s(first, RUN.min(n - first)) {
+                let q = Bounds {
+                    min_x: q.x,
+                    min_y: q.y,
+                    min_z: q.z,
+                    max_x: q.x,
+                    max_y: q.y,
+                    max_z: q.z,
+                };
+                b = join(b, &q);
+            }
+            b
         })
         .reduce(empty, |a, b| join(a, &b))
 }

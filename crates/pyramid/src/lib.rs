@@ -23,6 +23,7 @@ mod tile_points;
 pub mod tiled;
 
 pub use build::{build, build_owned, BuildError, BuildOptions, GridLayout, Progress};
+pub use cdp_cdt::{HeightReader, NodeHeights};
 pub use check::{check, check_parts, Parts, Violation};
 pub use levels::{LevelError, LevelSpec, Tolerance};
 pub use model::*;

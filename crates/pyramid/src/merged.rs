@@ -107,6 +107,11 @@ impl MergedPyramid {
         self
     }
 
+    /// The first failed read of heights read on demand ([`Points::read_failure`]).
+    pub fn read_failure(&self) -> Option<String> {
+        self.points.read_failure()
+    }
+
     /// The whole pyramid: its points as a list, its first levels as options.
     pub fn into_pyramid(self) -> Pyramid {
         let point_first_level = self.first.to_options();
@@ -145,11 +150,7 @@ impl PyramidSource for MergedPyramid {
         Point3 { x, y, z }
     }
     fn points(&self, first: usize, count: usize) -> Cow<'_, [Point3]> {
-        Cow::Owned(
-            (first as u32..(first + count) as u32)
-                .map(|p| self.point(p))
-                .collect(),
-        )
+        Cow::Owned(self.points.point3s(first, count))
     }
     fn first_level(&self, p: u32) -> Option<u32> {
         self.first.level(p)

@@ -7,10 +7,13 @@
 //!
 //! A reader that knows its grid's heights are `f32` values can give the grid form directly
 //! ([`GridPoints::new`]), without the list ever existing whole; the tiled build takes either.
+//! The heights of a grid are held in memory or read on demand ([`NodeHeights`]: a float32
+//! GeoTIFF's through a cache bounded by bytes, [`GridPoints::read`]); reads of many
+//! consecutive ids go through [`Points::heights`] and [`Points::point3s`], a run at a time.
 
 use std::sync::Arc;
 
-use cdp_cdt::{Cdt, CdtError, Lattice, Point, VertexId};
+use cdp_cdt::{Cdt, CdtError, HeightReader, Lattice, NodeHeights, Point, VertexId};
 
 use crate::build::GridLayout;
 use crate::geom::convex_hull;
@@ -33,7 +36,7 @@ pub struct GridPoints {
     /// cells); `None` when node `i` is cell `i`.
     cells: Option<Vec<u32>>,
     /// The nodes' heights (shared with the kernel's [`Lattice`] of a build over them).
-    z: Arc<[f32]>,
+    z: NodeHeights,
     /// The points after the nodes.
     extra: Vec<[f64; 3]>,
 }
@@ -92,7 +95,7 @@ impl Points {
         Points::Grid(GridPoints {
             layout,
             cells,
-            z,
+            z: NodeHeights::Held(z),
             extra,
         })
     }
@@ -137,10 +140,55 @@ impl Points {
     pub(crate) fn z(&self, p: u32) -> f64 {
         match self {
             Points::List(v) => v[p as usize][2],
-            Points::Grid(g) => match g.z.get(p as usize) {
-                Some(&z) => z as f64,
-                None => g.extra[p as usize - g.z.len()][2],
+            Points::Grid(g) => match (p as usize).checked_sub(g.z.len()) {
+                None => g.z.get(p as usize),
+                Some(i) => g.extra[i][2],
             },
+        }
+    }
+
+    /// The heights of points `first..first + out.len()`: a grid's nodes read as one run.
+    pub(crate) fn heights(&self, first: usize, out: &mut [f64]) {
+        match self {
+            Points::List(v) => {
+                let n = out.len();
+                for (o, q) in out.iter_mut().zip(&v[first..first + n]) {
+                    *o = q[2];
+                }
+            }
+            Points::Grid(g) => {
+                let k = g.z.len().saturating_sub(first).min(out.len());
+                let (nodes, extra) = out.split_at_mut(k);
+                if !nodes.is_empty() {
+                    g.z.read(first, nodes);
+                }
+                for (j, o) in extra.iter_mut().enumerate() {
+                    *o = g.extra[first + k + j - g.z.len()][2];
+                }
+            }
+        }
+    }
+
+    /// Points `first..first + count` as a pyramid holds them, their heights read as one
+    /// run ([`Points::heights`]).
+    pub(crate) fn point3s(&self, first: usize, count: usize) -> Vec<Point3> {
+        let mut z = vec![0.0; count];
+        self.heights(first, &mut z);
+        (first as u32..)
+            .zip(z)
+            .map(|(p, z)| {
+                let q = self.xy(p);
+                Point3 { x: q.x, y: q.y, z }
+            })
+            .collect()
+    }
+
+    /// The first failed read of heights read on demand, naming the file
+    /// ([`HeightReader::failure`]); `None` for points held in memory.
+    pub fn read_failure(&self) -> Option<String> {
+        match self {
+            Points::List(_) => None,
+            Points::Grid(g) => g.z.failure(),
         }
     }
 
@@ -159,9 +207,15 @@ impl Points {
         }
     }
 
-    /// The points in id order.
+    /// The points in id order (their heights read a run at a time).
     pub fn iter(&self) -> impl Iterator<Item = [f64; 3]> + '_ {
-        (0..self.len() as u32).map(|p| self.get(p))
+        const RUN: usize = 1 << 12;
+        let n = self.len();
+        (0..n).step_by(RUN).flat_map(move |first| {
+            self.point3s(first, RUN.min(n - first))
+                .into_iter()
+                .map(|q| [q.x, q.y, q.z])
+        })
     }
 
     /// The points as a list (a list's taken over).
@@ -217,7 +271,8 @@ impl Points {
             Points::Grid(g) if g.cells.is_none() => {
                 let l = &g.layout;
                 let offset = if l.pixel_is_point { 0.0 } else { 0.5 };
-                let lattice = Lattice::new(l.cols, l.origin, offset, l.geotransform, g.z.clone());
+                let lattice =
+                    Lattice::with_heights(l.cols, l.origin, offset, l.geotransform, g.z.clone());
                 let (xy, z) = list(&g.extra);
                 Cdt::from_lattice_polygon(lattice, xy, z, polygon)
             }
@@ -267,7 +322,24 @@ impl GridPoints {
         GridPoints {
             layout,
             cells,
-            z: Arc::from(z),
+            z: NodeHeights::Held(Arc::from(z)),
+            extra: Vec::new(),
+        }
+    }
+
+    /// The nodes of `layout`, every cell a node (node `i` at cell `i`), with heights read on
+    /// demand from `heights` (as many as the cells).
+    ///
+    /// # Panics
+    /// `heights` not one a cell; more than `u32::MAX` cells.
+    pub fn read(layout: GridLayout, heights: Arc<dyn HeightReader>) -> GridPoints {
+        let n = layout.cols.saturating_mul(layout.rows);
+        assert!(n <= u32::MAX as usize, "a grid of {n} cells");
+        assert_eq!(heights.len(), n, "a height for every cell");
+        GridPoints {
+            layout,
+            cells: None,
+            z: NodeHeights::Read(heights),
             extra: Vec::new(),
         }
     }
@@ -285,12 +357,11 @@ impl GridPoints {
     #[inline]
     fn get(&self, p: u32) -> [f64; 3] {
         let i = p as usize;
-        match self.z.get(i) {
-            Some(&z) => {
-                let [x, y] = self.node_xy(i);
-                [x, y, z as f64]
-            }
-            None => self.extra[i - self.z.len()],
+        if i < self.z.len() {
+            let [x, y] = self.node_xy(i);
+            [x, y, self.z.get(i)]
+        } else {
+            self.extra[i - self.z.len()]
         }
     }
 

@@ -25,7 +25,7 @@ pub use crate::merge::TilePyramid;
 pub use crate::merged::MergedPyramid;
 use crate::merged::Parts;
 use crate::model::LevelInfo;
-use crate::model::{Pyramid, Segment};
+use crate::model::{Point3, Pyramid, Segment};
 use crate::points::{GridPoints, Points};
 pub use crate::tile_points::TilePoints;
 use cdp_cdt::predicates::{orient, Orientation};
@@ -415,6 +415,7 @@ pub fn build_tiled_merged(
         || "tiled: coarse levels".into(),
         || build.coarse_levels(progress),
     )?;
+    build.heights_read()?;
     let tiles_started = std::time::Instant::now();
     let total = build.tiles.len();
     if build.complete(&coarse) {
@@ -512,13 +513,21 @@ impl TiledBuild {
             // to merge into it.
             Points::Grid(g) if opts.breaklines.is_empty() => {
                 let points = Points::Grid(g);
-                // The first non-finite point, looked for on the rayon pool.
-                if let Some(index) = (0..points.len() as u32)
-                    .into_par_iter()
-                    .position_first(|p| !points.get(p).iter().all(|c| c.is_finite()))
-                {
+                // The first non-finite point, looked for on the rayon pool, a run of ids
+                // at a time (their heights read at once).
+                const RUN: usize = 1 << 14;
+                let n = points.len();
+                if let Some(index) = (0..n.div_ceil(RUN)).into_par_iter().find_map_first(|r| {
+                    let first = r * RUN;
+                    let run = points.point3s(first, RUN.min(n - first));
+                    let finite = |q: &Point3| q.x.is_finite() && q.y.is_finite() && q.z.is_finite();
+                    run.iter().position(|q| !finite(q)).map(|i| first + i)
+                }) {
                     return Err(BuildError::NonFinite { index });
                 }
+                points
+                    .read_failure()
+                    .map_or(Ok(()), |f| Err(BuildError::Read(f)))?;
                 (points, Vec::new())
             }
             points => {
@@ -535,6 +544,9 @@ impl TiledBuild {
             ..opts.clone()
         };
         let key = plan_key(&points, &segments, &eps, &opts, tiling);
+        points
+            .read_failure()
+            .map_or(Ok(()), |f| Err(BuildError::Read(f)))?;
         Ok(TiledBuild {
             points,
             segments,
@@ -569,6 +581,7 @@ impl TiledBuild {
     /// Those of a build.
     pub fn coarse(&self, progress: &mut dyn FnMut(&Progress)) -> Result<Pyramid, BuildError> {
         let (mut coarse, first) = self.coarse_levels(progress)?;
+        self.heights_read()?;
         coarse.point_first_level = first.to_options();
         if self.complete(&coarse) {
             coarse.points = self.points.clone().into_point3s();
@@ -619,6 +632,14 @@ impl TiledBuild {
         )
     }
 
+    /// [`BuildError::Read`] if a read of heights read on demand (a float32 GeoTIFF's) has
+    /// failed so far: a phase that read them checks at its end.
+    fn heights_read(&self) -> Result<(), BuildError> {
+        self.points
+            .read_failure()
+            .map_or(Ok(()), |f| Err(BuildError::Read(f)))
+    }
+
     /// Whether the `coarse` levels are all the levels: no tile is built then.
     pub fn complete(&self, coarse: &Pyramid) -> bool {
         coarse.levels.len() == self.eps.len()
@@ -648,12 +669,7 @@ impl TiledBuild {
             && grid.is_some()
             && self.points.whole_grid() == self.opts.grid.as_ref();
         let points = if nodes {
-            TileData::Heights(
-                tile.points
-                    .iter()
-                    .map(|p| self.points.z(p) as f32)
-                    .collect(),
-            )
+            TileData::Heights(window_heights(&self.points, &tile.points))
         } else {
             TileData::Points(tile.points.iter().map(|p| self.points.get(p)).collect())
         };
@@ -740,7 +756,9 @@ impl TiledBuild {
     /// # Errors
     /// Those of a build, naming data point ids.
     pub fn tile(&self, coarse: &CoarseVertices, k: usize) -> Result<TilePyramid, BuildError> {
-        self.tile_input(k).build(coarse)
+        let input = self.tile_input(k);
+        self.heights_read()?;
+        input.build(coarse)
     }
 
     /// The last step: the tiles (all of them, in the plan's order) merged level by level
@@ -826,6 +844,7 @@ impl TiledBuild {
             params.insert("tiles".into(), self.tiles.len().into());
         }
         let bounds = bounds_of(&self.points);
+        self.heights_read()?;
         // The plan's tiles are the tiles' own (their point ids again): they go first.
         let TiledBuild {
             points,
@@ -837,7 +856,7 @@ impl TiledBuild {
             ..
         } = self;
         drop(plan);
-        merge(
+        let merged = merge(
             points,
             segments,
             weights,
@@ -849,8 +868,34 @@ impl TiledBuild {
             bounds,
             meta,
             progress,
-        )
+        )?;
+        match merged.read_failure() {
+            Some(f) => Err(BuildError::Read(f)),
+            None => Ok(merged),
+        }
     }
+}
+
+/// The heights of the nodes of a window of the grid (`window` a [`TilePoints::Window`]),
+/// in row order, each row read as one run.
+fn window_heights(points: &Points, window: &TilePoints) -> Vec<f32> {
+    let TilePoints::Window {
+        grid_cols,
+        col,
+        row,
+        cols,
+        rows,
+    } = *window
+    else {
+        unreachable!("a window's points")
+    };
+    let mut z = Vec::with_capacity(cols * rows);
+    let mut line = vec![0.0; cols];
+    for r in row..row + rows {
+        points.heights(r * grid_cols + col, &mut line);
+        z.extend(line.iter().map(|&h| h as f32));
+    }
+    z
 }
 
 /// The window of the grid `g` that the tile's points are, if those of them that are nodes
@@ -1078,8 +1123,9 @@ fn plan_key(
         .map(|c| {
             let mut h = rustc_hash::FxHasher::default();
             let start = c * KEY_CHUNK as u32;
-            for p in start..n.min(start + KEY_CHUNK as u32) {
-                floats(&mut h, &points.get(p));
+            let count = n.min(start + KEY_CHUNK as u32) - start;
+            for q in points.point3s(start as usize, count as usize) {
+                floats(&mut h, &[q.x, q.y, q.z]);
             }
             h.finish()
         })

@@ -42,8 +42,18 @@ pub(crate) fn open_decoder(path: &Path) -> Result<TiffDecoder, ReadError> {
 /// One decoded strip or tile: its cells row by row, `cols` a row.
 pub(crate) struct Chunk {
     samples: DecodingResult,
-    cols: usize,
+    pub(crate) cols: usize,
     bytes: u64,
+}
+
+impl Chunk {
+    /// The samples of a float32 chunk, row by row.
+    pub(crate) fn f32s(&self) -> Option<&[f32]> {
+        match &self.samples {
+            DecodingResult::F32(v) => Some(v),
+            _ => None,
+        }
+    }
 }
 
 #[derive(Clone)]
@@ -173,8 +183,18 @@ impl Chunks {
         (r0..=r1).flat_map(move |r| (c0..=c1).map(move |c| (r * self.across + c) as u32))
     }
 
+    /// The chunk that holds cell (`col`, `row`).
+    pub(crate) fn index_at(&self, col: usize, row: usize) -> u32 {
+        ((row / self.chunk_rows) * self.across + col / self.chunk_cols) as u32
+    }
+
+    /// The number of chunks.
+    pub(crate) fn count(&self) -> u32 {
+        (self.height.div_ceil(self.chunk_rows) * self.across) as u32
+    }
+
     /// The cells of chunk `index`.
-    fn rect(&self, index: u32) -> Rect {
+    pub(crate) fn rect(&self, index: u32) -> Rect {
         let (r, c) = (index as usize / self.across, index as usize % self.across);
         let (col, row) = (c * self.chunk_cols, r * self.chunk_rows);
         Rect {

@@ -106,7 +106,8 @@ impl Raster {
     /// vertex of a neighbour exactly on this triangle's edge in pixel space), its error, and
     /// the sum of the squared errors of the nodes the triangle owns (see [`Raster::scan`]).
     /// `weigh(id, error)` is the error the greedy insertion sees (the sum of squares takes
-    /// the plain one).
+    /// the plain one). `z(first, out)` gives the heights of the run of nodes `first..first
+    /// + out.len()` (one row's, read at once).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn worst_in(
         &self,
@@ -114,7 +115,7 @@ impl Raster {
         hull: [bool; 3],
         zc: [f64; 3],
         corners: [u32; 3],
-        z: impl Fn(u32) -> f64,
+        z: impl Fn(u32, &mut [f64]),
         vertex_bits: &[u64],
         weigh: impl Fn(u32, f64) -> f64,
     ) -> (u32, f64, f64) {
@@ -127,10 +128,13 @@ impl Raster {
             [pix[2].0, pix[2].1, zc[2]],
         );
         let (mut best, mut best_err, mut sse) = (NONE, -1.0f64, 0.0f64);
+        let mut heights = Vec::new();
         self.scan(pix, hull, |first, count, i0, j, (o0, o1)| {
             let mut zp = p.at(i0 as f64, j as f64);
             let gi = p.at(i0 as f64 + 1.0, j as f64) - zp;
-            let run = (first..first + count).map(&z);
+            heights.resize(count as usize, 0.0);
+            z(first, &mut heights);
+            let run = heights.iter().copied();
             let (mut k_best, mut e_best) = (usize::MAX, best_err);
             // Owned columns relative to the run (none when the range is empty).
             let (o0, o1) = if o0 <= o1 { (o0 - i0, o1 - i0) } else { (1, 0) };
@@ -154,7 +158,7 @@ impl Raster {
                 } else {
                     // A vertex won: look again without the vertices.
                     let mut zp = p.at(i0 as f64, j as f64);
-                    for (k, zz) in (first..first + count).map(&z).enumerate() {
+                    for (k, &zz) in heights.iter().enumerate() {
                         let id = first + k as u32;
                         let e = weigh(id, (zz - zp).abs());
                         if e > best_err && !excluded(id) {

@@ -228,7 +228,7 @@ impl Candidates {
                 let pix = corners.map(|v| r.pixel(v, cdt.point(VertexId(v))));
                 let zc = corners.map(|v| cdt.height(VertexId(v)));
                 let hull = [0, 1, 2].map(|k| cdt.neighbor(t, k).is_none());
-                let z = |id: u32| cdt.height(VertexId(id));
+                let z = |first: u32, out: &mut [f64]| cdt.heights(first as usize, out);
                 let bits = vertices.bits();
                 let (best, best_err, sse) = if weights.uniform() {
                     r.worst_in(pix, hull, zc, corners, z, bits, |_, e| e)
