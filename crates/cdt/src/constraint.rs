@@ -575,7 +575,7 @@ impl Cdt {
         let v = self.num_points() as u32;
         self.points.push(x);
         self.heights.push(z);
-        self.vertex_edge.push(NONE);
+        self.vertex_edge.push_none();
         if self.can_split_at(edge, x) {
             self.split_near_edge(v, edge);
             return Split::New(v);

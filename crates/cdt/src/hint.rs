@@ -63,14 +63,13 @@ impl Cdt {
     fn rebuild_hints(&mut self) {
         let (mut min_x, mut min_y) = (f64::INFINITY, f64::INFINITY);
         let (mut max_x, mut max_y) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for v in 0..self.num_points() {
-            if self.vertex_edge[v] != NONE {
-                let p = self.pt(v as u32);
-                min_x = min_x.min(p.x);
-                min_y = min_y.min(p.y);
-                max_x = max_x.max(p.x);
-                max_y = max_y.max(p.y);
-            }
+        let vertices = self.vertex_edge.vertices();
+        for &v in &vertices {
+            let p = self.pt(v);
+            min_x = min_x.min(p.x);
+            min_y = min_y.min(p.y);
+            max_x = max_x.max(p.x);
+            max_y = max_y.max(p.y);
         }
         let n = self.mesh_vertices;
         let (w, h) = (
@@ -92,11 +91,9 @@ impl Cdt {
             built_for: n,
             off: false,
         };
-        for v in 0..self.num_points() {
-            if self.vertex_edge[v] != NONE {
-                let i = grid.cell(self.pt(v as u32));
-                grid.cells[i] = v as u32;
-            }
+        for &v in &vertices {
+            let i = grid.cell(self.pt(v));
+            grid.cells[i] = v;
         }
         self.hints = grid;
     }

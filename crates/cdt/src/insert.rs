@@ -58,7 +58,7 @@ impl Cdt {
         let v = self.num_points() as u32;
         self.points.push(p);
         self.heights.push(z);
-        self.vertex_edge.push(NONE);
+        self.vertex_edge.push_none();
         self.insert_located(v, loc);
         Ok(Insertion {
             vertex: VertexId(v),

@@ -33,12 +33,14 @@ mod insert;
 mod lattice;
 mod locate;
 pub mod predicates;
+mod vertex_edges;
 
 pub use check::Violation;
 pub use lattice::{HeightReader, Lattice, NodeHeights};
 pub use locate::Location;
 
 use hint::HintGrid;
+use vertex_edges::VertexEdges;
 
 /// "No such element": a missing twin (hull edge), constraint, or vertex edge.
 pub(crate) const NONE: u32 = u32::MAX;
@@ -203,7 +205,7 @@ pub struct Cdt {
     /// `heights[v - nodes]`: its height (carried, never used by predicates).
     heights: Vec<f64>,
     /// `vertex_edge[v]`: a half-edge with origin `v`, or `NONE` if `v` is not in the mesh.
-    vertex_edge: Vec<u32>,
+    vertex_edge: VertexEdges,
     /// `tri_vertices[e]`: the origin of half-edge `e`; `NONE` in the three slots of a dead triangle.
     tri_vertices: Vec<u32>,
     /// `twins[e]`: the opposite half-edge, or `NONE` on the hull.
@@ -240,7 +242,7 @@ impl Cdt {
             nodes: 0,
             points: Vec::new(),
             heights: Vec::new(),
-            vertex_edge: Vec::new(),
+            vertex_edge: VertexEdges::default(),
             tri_vertices: Vec::new(),
             twins: Vec::new(),
             constraint_ids: Vec::new(),
@@ -280,7 +282,7 @@ impl Cdt {
         let mut cdt = Cdt::new();
         cdt.points = points;
         cdt.heights = heights;
-        cdt.vertex_edge = vec![NONE; n];
+        cdt.vertex_edge = VertexEdges::none(n, false);
         Ok(cdt)
     }
 
@@ -338,6 +340,32 @@ impl Cdt {
         heights: Vec<f64>,
         polygon: &[VertexId],
     ) -> Result<Self, CdtError> {
+        Cdt::lattice_polygon(lattice, points, heights, polygon, false)
+    }
+
+    /// [`Cdt::from_lattice_polygon`] for a mesh that will hold few of the store's points
+    /// (the coarse levels of a large grid): the half-edge of each vertex is kept in a map
+    /// over its vertices, not in an array of 4 B a stored point. The same mesh, the same
+    /// results; each lookup costs a hash.
+    ///
+    /// # Errors
+    /// Those of [`Cdt::from_convex_polygon`].
+    pub fn from_lattice_polygon_few_vertices(
+        lattice: Lattice,
+        points: Vec<Point>,
+        heights: Vec<f64>,
+        polygon: &[VertexId],
+    ) -> Result<Self, CdtError> {
+        Cdt::lattice_polygon(lattice, points, heights, polygon, true)
+    }
+
+    fn lattice_polygon(
+        lattice: Lattice,
+        points: Vec<Point>,
+        heights: Vec<f64>,
+        polygon: &[VertexId],
+        few_vertices: bool,
+    ) -> Result<Self, CdtError> {
         if !lattice.is_finite() {
             let p = lattice.point(0);
             return Err(CdtError::NonFinite {
@@ -355,7 +383,7 @@ impl Cdt {
             },
             e => e,
         })?;
-        cdt.vertex_edge = vec![NONE; nodes + cdt.points.len()];
+        cdt.vertex_edge = VertexEdges::none(nodes + cdt.points.len(), few_vertices);
         cdt.lattice = lattice;
         cdt.nodes = nodes;
         cdt.with_convex_polygon(polygon)
@@ -423,6 +451,7 @@ impl Cdt {
     }
     /// The heights of stored points `first..first + out.len()`: a run of a lattice's nodes
     /// read at once (one read of heights read on demand), the others from the list.
+    #[inline]
     pub fn heights(&self, first: usize, out: &mut [f64]) {
         let k = self.nodes.saturating_sub(first).min(out.len());
         let (nodes, listed) = out.split_at_mut(k);
@@ -580,7 +609,7 @@ impl Cdt {
             cdt.vertex_edge[v as usize] = e as u32;
         }
         cdt.live_triangles = triangles.len();
-        cdt.mesh_vertices = cdt.vertex_edge.iter().filter(|&&e| e != NONE).count();
+        cdt.mesh_vertices = cdt.vertex_edge.vertices().len();
         for (i, &(a, b)) in constraints.iter().enumerate() {
             let e = directed
                 .get(&(a, b))

@@ -57,9 +57,19 @@ fn a_lattice_store_triangulates_as_its_points_listed() {
         } else {
             corners.iter().rev().copied().collect()
         };
-        let lattice = Lattice::new(cols, origin, offset, g, Arc::from(heights));
+        let heights: Arc<[f32]> = Arc::from(heights);
+        let lattice = Lattice::new(cols, origin, offset, g, heights.clone());
         let mut implicit =
             Cdt::from_lattice_polygon(lattice, extra.to_vec(), vec![1.5, -2.25], &hull).unwrap();
+        // The vertices' half-edges in a map instead of an array: the same mesh throughout.
+        let lattice = Lattice::new(cols, origin, offset, g, heights);
+        let mut few = Cdt::from_lattice_polygon_few_vertices(
+            lattice,
+            extra.to_vec(),
+            vec![1.5, -2.25],
+            &hull,
+        )
+        .unwrap();
         let mut listed = Cdt::from_convex_polygon(xy.clone(), z.clone(), &hull).unwrap();
         assert_eq!(implicit.num_points(), listed.num_points());
         assert_eq!(implicit.lattice_nodes(), cols * rows);
@@ -73,7 +83,18 @@ fn a_lattice_store_triangulates_as_its_points_listed() {
             let a = implicit.insert_vertex(v, None).unwrap().vertex;
             let b = listed.insert_vertex(v, None).unwrap().vertex;
             assert_eq!(a, b);
+            assert_eq!(few.insert_vertex(v, None).unwrap().vertex, a);
+            if k == n / 2 {
+                for u in (0..n).map(VertexId) {
+                    assert_eq!(few.is_in_mesh(u), listed.is_in_mesh(u), "{u:?}");
+                    assert_eq!(few.triangle_of_vertex(u), implicit.triangle_of_vertex(u));
+                }
+                assert!(few.check().is_empty(), "{:?}", few.check());
+                assert_eq!(triangles(&few), triangles(&listed));
+            }
         }
+        few.insert_constraint(VertexId(n - 2), VertexId(n - 1))
+            .unwrap();
         implicit
             .insert_constraint(VertexId(n - 2), VertexId(n - 1))
             .unwrap();
@@ -82,6 +103,9 @@ fn a_lattice_store_triangulates_as_its_points_listed() {
             .unwrap();
         assert!(implicit.check().is_empty(), "{:?}", implicit.check());
         assert_eq!(triangles(&implicit), triangles(&listed));
+        assert!(few.check().is_empty(), "{:?}", few.check());
+        assert_eq!(triangles(&few), triangles(&listed));
+        assert!(!few.is_in_mesh(VertexId(n)));
         assert!(implicit.into_points().is_none());
         assert!(listed.into_points().is_some());
     }

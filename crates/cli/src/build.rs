@@ -670,7 +670,8 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
     };
     // A tiled build takes a grid's nodes without the list of points (a build the automatic
     // tiling makes whole takes the list from them); a float32 GeoTIFF's without their
-    // heights, read from the file when needed (see `cdp_pyramid::budget::HEIGHT_CACHE_BYTES`).
+    // heights, read from the file when needed if holding them would take more than their
+    // share of the budget (`cdp_pyramid::budget::held_heights_limit`).
     let mut heights = None;
     let cloud = match a.tile_size {
         TileSize::Whole => {
@@ -680,6 +681,9 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             match cdp_io::read_grid_heights(
                 &a.input,
                 cdp_pyramid::budget::HEIGHT_CACHE_BYTES,
+                cdp_pyramid::budget::held_heights_limit(crate::tiling::budget_bytes(
+                    a.memory.map(|m| m.as_u64()),
+                )),
                 &mut bar,
             ) {
                 Ok(Some((cloud, reader))) => {

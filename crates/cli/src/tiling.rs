@@ -28,11 +28,10 @@ struct Budget {
     default_of: Option<u64>,
 }
 
-impl TilingChoice {
-    /// The tiling for `asked` (`--tile-size`) with the budget `memory` (`--memory`; default
-    /// half of the physical memory) and `threads` tiles at once.
-    pub fn choose(asked: TileSize, memory: Option<u64>, input: Input, threads: usize) -> Self {
-        let budget = match memory {
+impl Budget {
+    /// `memory` (`--memory`), or half of the physical memory.
+    fn of(memory: Option<u64>) -> Budget {
+        match memory {
             Some(bytes) => Budget {
                 bytes,
                 default_of: None,
@@ -44,7 +43,21 @@ impl TilingChoice {
                     default_of: Some(total),
                 }
             }
-        };
+        }
+    }
+}
+
+/// The memory budget of a build in bytes: `memory` (`--memory`), or half of the physical
+/// memory.
+pub fn budget_bytes(memory: Option<u64>) -> u64 {
+    Budget::of(memory).bytes
+}
+
+impl TilingChoice {
+    /// The tiling for `asked` (`--tile-size`) with the budget `memory` (`--memory`; default
+    /// half of the physical memory) and `threads` tiles at once.
+    pub fn choose(asked: TileSize, memory: Option<u64>, input: Input, threads: usize) -> Self {
+        let budget = Budget::of(memory);
         let (tile_size, auto) = match asked {
             TileSize::Given(n) => (Some(n), None),
             TileSize::Whole => (None, None),

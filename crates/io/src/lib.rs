@@ -511,7 +511,9 @@ pub type GridHeights = (PointCloud<Points>, std::sync::Arc<GeoTiffHeights>);
 /// chunks), after one pass over the file that checks them finite. `None` for any other
 /// input (not a GeoTIFF; another sample type; a no-data value; fewer than 2 x 2 cells;
 /// cell points that are not the layout's or not distinct): read it with
-/// [`read_points_implicit_with_progress`]. Also gives the reader, whose
+/// [`read_points_implicit_with_progress`]. `None` too when the heights held would take at
+/// most `hold_up_to` bytes (4 a cell): the caller holds them, which is faster. Also gives
+/// the reader, whose
 /// [`HeightReader::failure`](cdp_pyramid::HeightReader::failure) tells whether a later
 /// read failed.
 ///
@@ -520,12 +522,15 @@ pub type GridHeights = (PointCloud<Points>, std::sync::Arc<GeoTiffHeights>);
 pub fn read_grid_heights(
     path: &Path,
     cache_bytes: u64,
+    hold_up_to: u64,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<Option<GridHeights>, ReadError> {
     if InputFormat::from_path(path) != Some(InputFormat::GeoTiff) {
         return Ok(None);
     }
-    if !geotiff::heights_on_demand(&GeoTiffGrid::open_with_cache(path, 0)?) {
+    let header = GeoTiffGrid::open_with_cache(path, 0)?;
+    let cells = (header.layout().cols as u64).saturating_mul(header.layout().rows as u64);
+    if cells.saturating_mul(4) <= hold_up_to || !geotiff::heights_on_demand(&header) {
         return Ok(None);
     }
     let heights = std::sync::Arc::new(GeoTiffHeights::open(path, cache_bytes, progress)?);

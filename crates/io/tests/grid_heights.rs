@@ -53,7 +53,7 @@ fn heights_read_on_demand_are_the_points_of_the_whole_file_reader() {
         let list = read_points(&path, &ReadOptions::default()).unwrap();
         // No cache, about one 16² chunk, everything.
         for cache in [0, 1 << 10, 64 << 20] {
-            let (cloud, reader) = read_grid_heights(&path, cache, &mut |_, _| {})
+            let (cloud, reader) = read_grid_heights(&path, cache, 0, &mut |_, _| {})
                 .unwrap()
                 .expect("a float32 GeoTIFF without no-data");
             assert!(matches!(cloud.points, Points::Grid(_)));
@@ -84,18 +84,18 @@ fn other_rasters_are_left_to_the_whole_file_reader() {
     let z = heights(9, 7);
     let nodata = dir.path().join("nodata.tif");
     write_geotiff(&nodata, 9, 7, &z, GT, None, Some(-9999.0)).unwrap();
-    assert!(read_grid_heights(&nodata, 1 << 20, &mut |_, _| {})
+    assert!(read_grid_heights(&nodata, 1 << 20, 0, &mut |_, _| {})
         .unwrap()
         .is_none());
     // One row: its cells lie on a line.
     let row = dir.path().join("row.tif");
     write_geotiff(&row, 9, 1, &z[..9], GT, None, None).unwrap();
-    assert!(read_grid_heights(&row, 1 << 20, &mut |_, _| {})
+    assert!(read_grid_heights(&row, 1 << 20, 0, &mut |_, _| {})
         .unwrap()
         .is_none());
     // Not a GeoTIFF.
     assert!(
-        read_grid_heights(&dir.path().join("a.xyz"), 1 << 20, &mut |_, _| {})
+        read_grid_heights(&dir.path().join("a.xyz"), 1 << 20, 0, &mut |_, _| {})
             .unwrap()
             .is_none()
     );
@@ -109,7 +109,7 @@ fn other_rasters_are_left_to_the_whole_file_reader() {
         .output()
         .expect("gdal_translate runs (scripts/test.sh installs gdal-bin)");
     assert!(out.status.success());
-    assert!(read_grid_heights(&f64_tif, 1 << 20, &mut |_, _| {})
+    assert!(read_grid_heights(&f64_tif, 1 << 20, 0, &mut |_, _| {})
         .unwrap()
         .is_none());
 }
@@ -125,7 +125,7 @@ fn a_bad_height_is_the_whole_file_readers_error() {
     let path = dir.path().join("bad.tif");
     write_geotiff_tiled(&path, cols, rows, &z, GT, None, 16).unwrap();
     let whole = read_points(&path, &ReadOptions::default()).unwrap_err();
-    let on_demand = read_grid_heights(&path, 1 << 20, &mut |_, _| {}).unwrap_err();
+    let on_demand = read_grid_heights(&path, 1 << 20, 0, &mut |_, _| {}).unwrap_err();
     assert_eq!(on_demand.to_string(), whole.to_string());
     assert!(on_demand.to_string().contains("bad.tif"), "{on_demand}");
 }
@@ -135,7 +135,7 @@ fn a_read_that_fails_later_is_kept_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let path = file(dir.path(), "gone.tif", 45, 37, true);
     // No cache: every chunk is decoded from the file when it is read.
-    let (cloud, reader) = read_grid_heights(&path, 0, &mut |_, _| {})
+    let (cloud, reader) = read_grid_heights(&path, 0, 0, &mut |_, _| {})
         .unwrap()
         .unwrap();
     // The file cut short after it was opened.
@@ -171,7 +171,7 @@ fn a_tiled_build_over_heights_read_on_demand_is_the_build_over_heights_held() {
         };
         let want = build_tiled(held.points.clone(), &opts, tiling, &mut |_| {}).unwrap();
         for cache in [1 << 12, 64 << 20] {
-            let (cloud, reader) = read_grid_heights(&path, cache, &mut |_, _| {})
+            let (cloud, reader) = read_grid_heights(&path, cache, 0, &mut |_, _| {})
                 .unwrap()
                 .unwrap();
             let got = build_tiled(cloud.points, &opts, tiling, &mut |_| {}).unwrap();
@@ -180,4 +180,19 @@ fn a_tiled_build_over_heights_read_on_demand_is_the_build_over_heights_held() {
             assert_eq!(reader.failure(), None);
         }
     }
+}
+
+#[test]
+fn heights_that_fit_the_hold_limit_are_left_to_the_caller() {
+    let dir = tempfile::tempdir().unwrap();
+    let (cols, rows) = (45, 37);
+    let path = file(dir.path(), "held.tif", cols, rows, true);
+    let bytes = 4 * (cols * rows) as u64;
+    // Held when 4 B a cell fit the limit, read from the file when they do not.
+    assert!(read_grid_heights(&path, 1 << 20, bytes, &mut |_, _| {})
+        .unwrap()
+        .is_none());
+    assert!(read_grid_heights(&path, 1 << 20, bytes - 1, &mut |_, _| {})
+        .unwrap()
+        .is_some());
 }

@@ -25,11 +25,24 @@
 
 /// The bound of the cache of decoded chunks through which a tiled build of a float32
 /// GeoTIFF without no-data reads its heights from the file when it needs them, instead of
-/// holding 4 bytes a node for the whole build (`cdp_io::read_grid_heights`). Every tiled
-/// build of such a file reads them so, whatever its size or budget: a file smaller than
-/// the cache ends up in it whole, no more than the heights held. 32 MiB hold a chunk row
-/// of a 16,384-cell-wide file in 256² tiles eight times over.
+/// holding 4 bytes a node for the whole build (`cdp_io::read_grid_heights`), when holding
+/// them would take more than [`held_heights_limit`]. 32 MiB hold a chunk row of a
+/// 16,384-cell-wide file in 256² tiles eight times over.
 pub const HEIGHT_CACHE_BYTES: u64 = 32 << 20;
+
+/// A tiled build holds a float32 GeoTIFF's heights when they take at most this share of
+/// the memory budget (1 / N), and reads them from the file when it needs them otherwise.
+/// Reading them costs time (the coarse levels' raster scans through the cache took 1.55×
+/// as long on the 8193² fractal, BENCHMARKS.md), so a build holds them while the budget
+/// has room: at the default budget (half of the machine's memory) of a 24 GiB machine up to
+/// about 390M cells, at `--memory 1GiB` up to 33.5M (the 4097² fractal's 16.8M held, the
+/// 8193²'s 67M read).
+pub const HELD_HEIGHTS_SHARE: u64 = 8;
+
+/// The most bytes of heights a tiled build holds under a budget of `memory` bytes.
+pub fn held_heights_limit(memory: u64) -> u64 {
+    memory / HELD_HEIGHTS_SHARE
+}
 
 /// Inputs with fewer points are built whole.
 pub const MIN_TILED_POINTS: usize = 1 << 20;

@@ -430,6 +430,7 @@ fn run(
                 opts,
                 &flat_vertices,
                 outline,
+                part.stop.is_some(),
             )
         },
     )?;
@@ -585,6 +586,7 @@ impl Builder {
     /// replace areas' ring vertices) and the vertices of the first level's `outline` (with
     /// the hull's vertices on its rings), every other point in a bucket (or found by the
     /// raster scan), and the segments of L between those vertices and the outline's edges.
+    /// `few_vertices`: the build may stop at a coarse level (see `Points::kernel`).
     #[allow(clippy::too_many_arguments)]
     fn new(
         points: &Points,
@@ -594,6 +596,7 @@ impl Builder {
         opts: &BuildOptions,
         flat: &[u32],
         mut outline: Option<Outline>,
+        few_vertices: bool,
     ) -> Result<Builder, BuildError> {
         let hull = points.hull();
         if hull.len() < 3 {
@@ -616,9 +619,11 @@ impl Builder {
         let raster = opts.grid.and_then(|g| Raster::new(g, points));
         let n = points.len();
         let hull_ids: Vec<VertexId> = hull.iter().map(|&i| VertexId(i)).collect();
-        // The kernel's store is the points (a grid's nodes implicit, see `Points::kernel`).
+        // The kernel's store is the points (a grid's nodes implicit, see `Points::kernel`);
+        // a build that may stop at a coarse level (the coarse levels of a tiled build) holds
+        // few of them as vertices.
         let mut cdt = points
-            .kernel(&hull_ids)
+            .kernel(&hull_ids, few_vertices)
             .map_err(|e| BuildError::Degenerate(e.to_string()))?;
         // At most 2n triangles: address space only, and the arrays never move.
         cdt.reserve_triangles(2 * n);

@@ -256,11 +256,14 @@ impl Points {
 
     /// The kernel's triangulation of the convex polygon `polygon` over the points as its
     /// store (point `p` is vertex `p`): a grid's nodes (every cell a node) held implicitly,
-    /// as a [`Lattice`] sharing their heights, the other points listed.
+    /// as a [`Lattice`] sharing their heights, the other points listed. `few_vertices`: the
+    /// mesh will hold few of the points (a build that stops at a coarse level), and a
+    /// lattice's kernel keeps its vertices' half-edges in a map, not 4 B a node
+    /// ([`Cdt::from_lattice_polygon_few_vertices`]).
     ///
     /// # Errors
     /// Those of [`Cdt::from_convex_polygon`].
-    pub(crate) fn kernel(&self, polygon: &[VertexId]) -> Result<Cdt, CdtError> {
+    pub(crate) fn kernel(&self, polygon: &[VertexId], few_vertices: bool) -> Result<Cdt, CdtError> {
         let list = |v: &[[f64; 3]]| -> (Vec<Point>, Vec<f64>) {
             (
                 v.iter().map(|p| Point::new(p[0], p[1])).collect(),
@@ -274,7 +277,11 @@ impl Points {
                 let lattice =
                     Lattice::with_heights(l.cols, l.origin, offset, l.geotransform, g.z.clone());
                 let (xy, z) = list(&g.extra);
-                Cdt::from_lattice_polygon(lattice, xy, z, polygon)
+                if few_vertices {
+                    Cdt::from_lattice_polygon_few_vertices(lattice, xy, z, polygon)
+                } else {
+                    Cdt::from_lattice_polygon(lattice, xy, z, polygon)
+                }
             }
             Points::List(v) => {
                 let (xy, z) = list(v);

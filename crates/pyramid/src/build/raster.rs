@@ -71,6 +71,9 @@ pub(crate) struct Raster {
 /// (counting a node near an edge in both triangles is harmless for maximum errors).
 const RASTER_SLACK: f64 = 1e-4;
 
+/// The nodes of a run whose heights [`Raster::worst_in`] reads at once.
+const HEIGHT_BLOCK: usize = 256;
+
 impl Raster {
     /// The raster of `layout` if the points really start with its nodes (checked on a
     /// sample against the geotransform, bit for bit).
@@ -128,27 +131,33 @@ impl Raster {
             [pix[2].0, pix[2].1, zc[2]],
         );
         let (mut best, mut best_err, mut sse) = (NONE, -1.0f64, 0.0f64);
-        let mut heights = Vec::new();
+        // A run's heights are read a block at a time, into a buffer that stays in the
+        // first-level cache (a whole row's copy cost more than the scan of it).
+        let mut block = [0.0f64; HEIGHT_BLOCK];
         self.scan(pix, hull, |first, count, i0, j, (o0, o1)| {
-            let mut zp = p.at(i0 as f64, j as f64);
-            let gi = p.at(i0 as f64 + 1.0, j as f64) - zp;
-            heights.resize(count as usize, 0.0);
-            z(first, &mut heights);
-            let run = heights.iter().copied();
+            let zp0 = p.at(i0 as f64, j as f64);
+            let gi = p.at(i0 as f64 + 1.0, j as f64) - zp0;
+            let count = count as usize;
             let (mut k_best, mut e_best) = (usize::MAX, best_err);
             // Owned columns relative to the run (none when the range is empty).
             let (o0, o1) = if o0 <= o1 { (o0 - i0, o1 - i0) } else { (1, 0) };
-            for (k, zz) in run.enumerate() {
-                let raw = (zz - zp).abs();
-                let e = weigh(first + k as u32, raw);
-                if e > e_best {
-                    e_best = e;
-                    k_best = k;
+            let (mut zp, mut k) = (zp0, 0);
+            while k < count {
+                let n = HEIGHT_BLOCK.min(count - k);
+                z(first + k as u32, &mut block[..n]);
+                for &zz in &block[..n] {
+                    let raw = (zz - zp).abs();
+                    let e = weigh(first + k as u32, raw);
+                    if e > e_best {
+                        e_best = e;
+                        k_best = k;
+                    }
+                    if k >= o0 && k <= o1 {
+                        sse += raw * raw;
+                    }
+                    zp += gi;
+                    k += 1;
                 }
-                if k >= o0 && k <= o1 {
-                    sse += raw * raw;
-                }
-                zp += gi;
             }
             if k_best != usize::MAX {
                 let id = first + k_best as u32;
@@ -157,15 +166,20 @@ impl Raster {
                     best_err = e_best;
                 } else {
                     // A vertex won: look again without the vertices.
-                    let mut zp = p.at(i0 as f64, j as f64);
-                    for (k, &zz) in heights.iter().enumerate() {
-                        let id = first + k as u32;
-                        let e = weigh(id, (zz - zp).abs());
-                        if e > best_err && !excluded(id) {
-                            best_err = e;
-                            best = id;
+                    let (mut zp, mut k) = (zp0, 0);
+                    while k < count {
+                        let n = HEIGHT_BLOCK.min(count - k);
+                        z(first + k as u32, &mut block[..n]);
+                        for &zz in &block[..n] {
+                            let id = first + k as u32;
+                            let e = weigh(id, (zz - zp).abs());
+                            if e > best_err && !excluded(id) {
+                                best_err = e;
+                                best = id;
+                            }
+                            zp += gi;
+                            k += 1;
                         }
-                        zp += gi;
                     }
                 }
             }
