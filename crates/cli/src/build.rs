@@ -975,6 +975,14 @@ pub fn run(a: BuildArgs) -> Result<ExitCode> {
             a.input.display()
         )?;
         writeln!(w, "{}", tiling.describe(threads))?;
+        if heights.is_some() {
+            writeln!(
+                w,
+                "heights: read from the input as needed (more than an eighth of the budget \
+                 held; a cache of {} MiB)",
+                cdp_pyramid::budget::HEIGHT_CACHE_BYTES >> 20
+            )?;
+        }
         if let Some(f) = format::footprint_line(info) {
             writeln!(w, "footprint: {f}")?;
         }

@@ -237,6 +237,60 @@ fn a_million_points_are_tiled_by_default_and_the_summary_says_how_and_within_wha
 }
 
 #[test]
+fn heights_read_from_the_input_under_a_tight_budget_give_the_same_pyramid() {
+    let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
+    let (cols, rows) = (301usize, 257usize);
+    let data: Vec<f32> = (0..cols * rows)
+        .map(|i| {
+            let (x, y) = ((i % cols) as f32, (i / cols) as f32);
+            (x / 17.0).sin() * 20.0 + (y / 23.0).cos() * 15.0 + (x / 3.1).sin() * (y / 2.7).sin()
+        })
+        .collect();
+    let tif = dir.path().join("grid.tif");
+    let transform = [500_000.0, 2.0, 0.0, 4_000_000.0, 0.0, -2.0];
+    cdp_io::write_geotiff_tiled(&tif, cols, rows, &data, transform, Some(32633), 64).unwrap();
+    let mut levels = Vec::new();
+    // 309 KB of heights: held under 1 GiB, read from the file under 64 KiB.
+    for (memory, read) in [("1GiB", false), ("64KiB", true)] {
+        let file = dir.path().join(format!("g{memory}.cdp"));
+        let args = [
+            "build",
+            s(&tif),
+            "-o",
+            s(&file),
+            "--tile-size",
+            "100",
+            "--memory",
+            memory,
+            "--levels",
+            "5%,1%,0.3%",
+        ];
+        let out = ok(&cdp(&args));
+        assert_eq!(
+            out.contains("heights: read from the input as needed"),
+            read,
+            "{out}"
+        );
+        ok(&cdp(&["validate", s(&file)]));
+        let every_level: Vec<String> = (0..3)
+            .map(|k| {
+                let k = k.to_string();
+                ok(&cdp(&[
+                    "extract",
+                    s(&file),
+                    "--level",
+                    &k,
+                    "--format",
+                    "json",
+                ]))
+            })
+            .collect();
+        levels.push(every_level);
+    }
+    assert!(levels[0] == levels[1], "the same levels either way");
+}
+
+#[test]
 fn a_step_needs_a_tile_size_and_a_bad_one_is_named() {
     let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let input = data("jacksboro.tif");
