@@ -4,6 +4,23 @@ mod common;
 use common::*;
 use std::path::Path;
 
+/// Every level of `file` as `cdp extract --format json` gives it.
+fn every_level(file: &Path, levels: usize) -> Vec<String> {
+    (0..levels)
+        .map(|k| {
+            let k = k.to_string();
+            ok(&cdp(&[
+                "extract",
+                s(file),
+                "--level",
+                &k,
+                "--format",
+                "json",
+            ]))
+        })
+        .collect()
+}
+
 #[test]
 fn a_tiled_build_with_breaklines_validates_and_does_not_depend_on_the_threads() {
     let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
@@ -35,20 +52,7 @@ fn a_tiled_build_with_breaklines_validates_and_does_not_depend_on_the_threads() 
             text.contains("tiling    16 tile(s) of at most 100 × 100 points"),
             "{text}"
         );
-        let every_level: Vec<String> = (0..6)
-            .map(|k| {
-                let k = k.to_string();
-                ok(&cdp(&[
-                    "extract",
-                    s(&file),
-                    "--level",
-                    &k,
-                    "--format",
-                    "json",
-                ]))
-            })
-            .collect();
-        levels.push(every_level);
+        levels.push(every_level(&file, 6));
     }
     assert!(
         levels[0] == levels[1],
@@ -272,20 +276,7 @@ fn heights_read_from_the_input_under_a_tight_budget_give_the_same_pyramid() {
             "{out}"
         );
         ok(&cdp(&["validate", s(&file)]));
-        let every_level: Vec<String> = (0..3)
-            .map(|k| {
-                let k = k.to_string();
-                ok(&cdp(&[
-                    "extract",
-                    s(&file),
-                    "--level",
-                    &k,
-                    "--format",
-                    "json",
-                ]))
-            })
-            .collect();
-        levels.push(every_level);
+        levels.push(every_level(&file, 3));
     }
     assert!(levels[0] == levels[1], "the same levels either way");
 }
