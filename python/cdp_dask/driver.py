@@ -18,6 +18,14 @@ TOPIC = "cdp-dask"
 OWN_FLAGS = {"-q", "--quiet", "--force", "--json"}
 OWN_VALUES = {"-o", "--output", "--threads"}
 
+#: Variables of the worker's environment a step's `cdp` process does not inherit. Dask's nanny
+#: sets `MALLOC_TRIM_THRESHOLD_=65536` for its worker's Python heap
+#: (`distributed.nanny.pre-spawn-environ`); in `cdp` it makes glibc's malloc hand freed memory
+#: back at once and fixes its mmap threshold at 128 KiB, so that every large vector's pages are
+#: mapped and faulted in again: the 4097² fractal's merge step took 7× the page faults
+#: (161k -> 1.2M), 6× the system time and 1.7× the wall time (BENCHMARKS.md, issue 17).
+STEP_ENV_DROPPED = ("MALLOC_TRIM_THRESHOLD_",)
+
 
 class StepFailed(RuntimeError):
     """A step of the build failed: its name and cdp's error."""
@@ -62,8 +70,13 @@ def worker_threads() -> int:
         return os.cpu_count() or 1
 
 
+def step_env() -> dict[str, str]:
+    """The environment of a step's `cdp` process: this process's without `STEP_ENV_DROPPED`."""
+    return {k: v for k, v in os.environ.items() if k not in STEP_ENV_DROPPED}
+
+
 def run_step(cdp: str, args: list[str], cwd: str, step: str, threads: int | None = None) -> dict:
-    """Runs one step: `cdp ARGS --step STEP --threads N --quiet` in `cwd`.
+    """Runs one step: `cdp ARGS --step STEP --threads N --quiet` in `cwd`, in `step_env()`.
 
     `threads` is the step's `--threads` (default: the threads of the worker it runs on, so
     that the steps of a worker together use the cores the worker was given). Returns cdp's
@@ -75,7 +88,7 @@ def run_step(cdp: str, args: list[str], cwd: str, step: str, threads: int | None
     t = time.perf_counter()
     done = subprocess.run(
         [cdp, *args, "--step", step, "--threads", str(threads), "--quiet"],
-        cwd=cwd, capture_output=True, text=True
+        cwd=cwd, env=step_env(), capture_output=True, text=True
     )
     seconds = time.perf_counter() - t
     if done.returncode != 0:

@@ -11,7 +11,9 @@ use std::time::{Duration, Instant};
 
 /// A test-only stand-in for `cdp` on the workers (the driver's `--cdp`): it appends
 /// `STEP WORKER_PID` to $HOOK_DIR/log and `STEP THREADS` (its `--threads`) to
-/// $HOOK_DIR/threads for every step (the worker process is the script's parent), then runs
+/// $HOOK_DIR/threads for every step (the worker process is the script's parent), and
+/// `STEP OWN WORKER'S` to $HOOK_DIR/malloc: the MALLOC_TRIM_THRESHOLD_ of its own environment
+/// and of its worker's (`-` where unset), then runs
 /// the real cdp ($CDP_REAL), except for the step $HOOK_STEP, where
 /// $HOOK_ACTION is
 /// - `hold`: on the first attempt, run the real cdp in the background, write the worker's pid
@@ -27,6 +29,8 @@ for a in "$@"; do
 done
 echo "$step $PPID" >> "$HOOK_DIR/log"
 echo "$step $threads" >> "$HOOK_DIR/threads"
+worker=$(tr '\0' '\n' < "/proc/$PPID/environ" | sed -n 's/^MALLOC_TRIM_THRESHOLD_=//p')
+echo "$step ${MALLOC_TRIM_THRESHOLD_:--} ${worker:--}" >> "$HOOK_DIR/malloc"
 if [ "$step" = "$HOOK_STEP" ]; then
   case "$HOOK_ACTION" in
     hold) if mkdir "$HOOK_DIR/first" 2>/dev/null; then
@@ -232,6 +236,13 @@ fn a_tiled_build_on_a_dask_local_cluster_gives_the_file_of_cdp_build() {
     expected.extend((0..16).map(|k| format!("tile:{k} 1")));
     expected.sort_unstable();
     assert_eq!(steps, expected);
+    // The workers have the malloc setting Dask's nanny gives them; the steps' cdp processes
+    // do not (it costs the merge 7× its page faults).
+    let malloc = std::fs::read_to_string(hook.dir.join("malloc")).unwrap();
+    assert_eq!(malloc.lines().count(), 18, "{malloc}");
+    for line in malloc.lines() {
+        assert!(line.ends_with(" - 65536"), "{malloc}");
+    }
     // The progress on the terminal: the dashboard, every task running and done by name.
     assert!(err.contains("dashboard: http://"), "{err}");
     assert!(err.contains("18 tasks (coarse, 16 tiles, merge)"), "{err}");
