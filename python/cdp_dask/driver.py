@@ -27,6 +27,20 @@ OWN_VALUES = {"-o", "--output", "--threads"}
 STEP_ENV_DROPPED = ("MALLOC_TRIM_THRESHOLD_",)
 
 
+#: Dask settings of the local cluster the driver starts (`--workers N`): its background work
+#: (the workers' statistical profiler of their Python threads, which here only wait for `cdp`;
+#: the event loops' health ticks; the memory and system monitors) took 0.14 of a core with
+#: the cluster idle, 0.02 with these (BENCHMARKS.md, issue 17): time the `cdp` processes
+#: beside it lose on a machine whose cores all run steps. A running scheduler's workers keep
+#: their own settings (docs/DASK.md).
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
+
+
 class StepFailed(RuntimeError):
     """A step of the build failed: its name and cdp's error."""
 
@@ -251,15 +265,18 @@ def main(argv: list[str] | None = None) -> int:
                    help="without a scheduler: the local cluster's dashboard address "
                         "(default :0, a free port)")
     a = p.parse_args(argv)
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if a.scheduler or a.scheduler_file:
         client = Client(a.scheduler, scheduler_file=a.scheduler_file)
         cluster = None
     else:
-        cluster = LocalCluster(n_workers=a.workers, threads_per_worker=1, processes=True,
-                               dashboard_address=a.dashboard)
-        client = Client(cluster)
+        # The scheduler, the nannies and the workers take the settings as they start.
+        with dask.config.set(LOCAL_CLUSTER_CONFIG):
+            cluster = LocalCluster(n_workers=a.workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=a.dashboard)
+            client = Client(cluster)
     try:
         if cluster is None:
             client.wait_for_workers(1)
