@@ -20,9 +20,15 @@ impl Profile {
         if !self.on {
             return f();
         }
-        let t = Instant::now();
+        let (t, cpu) = (Instant::now(), process_cpu_seconds());
         let out = f();
-        eprintln!("{} {:?} ({})", what(), t.elapsed(), memory());
+        let cpu = process_cpu_seconds() - cpu;
+        eprintln!(
+            "{} {:?} (process CPU {cpu:.2} s; {})",
+            what(),
+            t.elapsed(),
+            memory()
+        );
         out
     }
 
@@ -32,6 +38,24 @@ impl Profile {
             eprintln!("{}", what());
         }
     }
+}
+
+/// The CPU time of the whole process so far, user and system, in seconds (Linux's
+/// /proc/self/stat, in clock ticks of 1/100 s; 0 elsewhere). A phase's CPU over its wall
+/// time says how many threads it kept busy (of all the process's threads: the notes of
+/// phases that run at once on several threads count each other's time too).
+fn process_cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // The fields after the command name, which is in parentheses and may hold spaces:
+    // utime and stime are the 14th and 15th fields of the line, the 12th and 13th after it.
+    let after = stat.rsplit_once(')').map_or("", |(_, rest)| rest);
+    let ticks: u64 = after
+        .split_whitespace()
+        .skip(11)
+        .take(2)
+        .filter_map(|f| f.parse::<u64>().ok())
+        .sum();
+    ticks as f64 / 100.0
 }
 
 /// The current and peak resident memory (`VmRSS`, `VmHWM` of Linux's /proc/self/status;
