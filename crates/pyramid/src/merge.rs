@@ -77,6 +77,11 @@ const NONE: u32 = u32::MAX;
 /// The seam region's data points are measured on the rayon pool in chunks of this many.
 const CHUNK: usize = 1024;
 
+/// The seam region's data points are measured this many at a time (a multiple of
+/// [`CHUNK`]), and the points of this many dropped triangles are found at a time.
+const MEASURE_BATCH: usize = 64 * CHUNK;
+const FOUND_BATCH: usize = 4096;
+
 /// The pyramid of one tile of a tiled build, over the tile's own points (the output of
 /// [`crate::tiled::TiledBuild::tile`], the input of its merge; serializable, to go through a
 /// file).
@@ -104,13 +109,30 @@ impl TilePyramid {
     /// holding its points' first levels as a vertex list.
     pub(crate) fn new(
         key: u64,
-        ids: TilePoints,
+        mut ids: TilePoints,
         rect: [f64; 4],
         mut pyramid: Pyramid,
-        figures: RecordFigures,
+        mut figures: RecordFigures,
     ) -> Self {
         let first = std::mem::take(&mut pyramid.point_first_level);
         pyramid.points = Vec::new();
+        // The builder's vectors grew by doubling (and its ids list may hold a window's
+        // reserve): kept until the merge, only their lengths are held.
+        pyramid.triangles.shrink_to_fit();
+        pyramid.links.shrink_to_fit();
+        pyramid.edges.shrink_to_fit();
+        for e in &mut pyramid.edges {
+            e.path.shrink_to_fit();
+            e.line_ids.shrink_to_fit();
+        }
+        pyramid.segments.shrink_to_fit();
+        figures.of.shrink_to_fit();
+        for t in &mut figures.top {
+            t.shrink_to_fit();
+        }
+        if let TilePoints::List(v) = &mut ids {
+            v.shrink_to_fit();
+        }
         let levels = pyramid.levels.len();
         let mut vertices: Vec<u32> = (0..first.len() as u32)
             .filter(|&i| first[i as usize].is_some())
@@ -486,9 +508,13 @@ struct Round {
     global: Vec<u32>,
     /// Per local triangle slot: whether it lies in a kept part (not the region's).
     outside: Vec<bool>,
-    /// The data points of the region (in the closed tile triangles not kept), each once:
-    /// its error in the region (0 for a vertex) and in its tile (0 for a tile vertex).
-    measured: Vec<(f64, f64)>,
+    /// The number of data points of the region (in the closed tile triangles not kept, each
+    /// once), their largest error in the region (0 for a vertex), and the level's sum of
+    /// squared errors: the tiles' (in tile order), then per point of the region (in its
+    /// order) its square in the region less its square in its tile (0 for a tile vertex).
+    measured: usize,
+    max_error: f64,
+    sum_sq: f64,
     /// The worst data point of each region triangle above ε (its error weighted), by point id.
     over: Vec<u32>,
     /// The tiles' generalized edges in the region that are not one edge of its mesh (a
@@ -499,15 +525,17 @@ struct Round {
 /// What one round of a level hands the next (the list of dropped tile triangles only grows
 /// within a level, and so does the list of the region's data points, in its order): the tile
 /// neighbors of each dropped tile triangle (across its edges, at the level), the data points
-/// found in each, and per data point of the region the
-/// region triangle it was strictly inside, if it was (its slot in the round's mesh, and per
-/// slot the triangle's vertices, canonical: 4 bytes a point, not 12). A point still strictly
-/// inside a triangle of the same vertices is there in the next round's mesh too, and needs
-/// no walk.
+/// of the region, each once, by the first dropped triangle found to hold it (those of
+/// dropped triangle `j` are `found[found_start[j]..found_start[j + 1]]`), and per data point
+/// of the region the region triangle it was strictly inside, if it was (its slot in the
+/// round's mesh, and per slot the triangle's vertices, canonical: 4 bytes a point, not 12).
+/// A point still strictly inside a triangle of the same vertices is there in the next
+/// round's mesh too, and needs no walk.
 #[derive(Default)]
 struct Known {
     neighbors: Vec<[Option<u32>; 3]>,
-    found: Vec<Vec<u32>>,
+    found: Vec<u32>,
+    found_start: Vec<u32>,
     within: Vec<u32>,
     triangles: Vec<[u32; 3]>,
 }
@@ -833,7 +861,7 @@ impl Merger {
                     "  round: {} tile triangles dropped, region {} vertices, {} points measured, {} over ε",
                     dropped.len(),
                     round.global.len(),
-                    round.measured.len(),
+                    round.measured,
                     round.over.len()
                 )
             });
@@ -1430,24 +1458,34 @@ impl Merger {
         // point on an edge of the region's mesh belongs to the edge's triangle of lower id,
         // so the walk's hint changes nothing; a point strictly inside a triangle of the
         // round before whose vertices make a triangle of this mesh is in it, without a walk).
-        let new_found: Vec<Vec<u32>> = dropped[known.found.len()..]
-            .par_iter()
-            .map(|&(k, t)| {
-                let c = self.corners(self.tiles[k as usize].tris[t as usize]);
-                self.grid
-                    .in_box(bbox(c))
-                    .filter(|&p| in_closed_triangle(c, self.points.xy(p)))
-                    .collect()
-            })
-            .collect();
-        known.found.extend(new_found);
+        // The points of the triangles dropped since, found on the rayon pool a batch of
+        // triangles at a time, each kept at its first triangle.
+        if known.found_start.is_empty() {
+            known.found_start.push(0);
+        }
         self.unmark();
-        let mut inside: Vec<(u32, u32)> = Vec::new();
-        for (j, ps) in known.found.iter().enumerate() {
-            for &p in ps {
-                if self.marks.mark(p) {
-                    inside.push((p, j as u32));
+        for &p in &known.found {
+            self.marks.mark(p);
+        }
+        let before = known.found_start.len() - 1;
+        for batch in dropped[before..].chunks(FOUND_BATCH) {
+            let new_found: Vec<Vec<u32>> = batch
+                .par_iter()
+                .map(|&(k, t)| {
+                    let c = self.corners(self.tiles[k as usize].tris[t as usize]);
+                    self.grid
+                        .in_box(bbox(c))
+                        .filter(|&p| in_closed_triangle(c, self.points.xy(p)))
+                        .collect()
+                })
+                .collect();
+            for ps in new_found {
+                for p in ps {
+                    if self.marks.mark(p) {
+                        known.found.push(p);
+                    }
                 }
+                known.found_start.push(known.found.len() as u32);
             }
         }
         // Per slot of the mesh, its triangle's vertices (data point ids, canonical).
@@ -1462,89 +1500,110 @@ impl Merger {
                 .map(|(t, _)| (vertices_of[t.index()], t))
                 .collect()
         };
-        // Written in place, a chunk at a time: per point its error in the region and in its
-        // tile, the region triangle it is in (`NONE` for a vertex) and the one it is strictly
-        // inside ([`Known::within`]).
-        let n = inside.len();
-        let mut measured: Vec<(f64, f64)> = vec![(0.0, 0.0); n];
-        let mut located: Vec<u32> = vec![NONE; n];
+        // A batch of points at a time: measured in place on the rayon pool, a chunk at a
+        // time (per point its error in the region and in its tile, and the region triangle
+        // it is in, `NONE` for a vertex; the one it is strictly inside is kept for the next
+        // round, [`Known::within`]), then summed in order.
+        let n = known.found.len();
         let mut strictly_in: Vec<u32> = vec![NONE; n];
-        let (within, triangles_before) = (&known.within, &known.triangles);
-        let this = &*self;
-        inside
-            .par_chunks(CHUNK)
-            .zip(measured.par_chunks_mut(CHUNK))
-            .zip(located.par_chunks_mut(CHUNK))
-            .zip(strictly_in.par_chunks_mut(CHUNK))
-            .enumerate()
-            .try_for_each(|(c, (((chunk, measured), located), strictly_in))| {
-                let mut hint: Option<TriangleId> = None;
-                for (i, &(p, j)) in chunk.iter().enumerate() {
-                    let (k, t) = dropped[j as usize];
-                    let q = this.points.xy(p);
-                    let in_tile = if this.tile_first.get(p) <= l {
-                        0.0
-                    } else {
-                        let cz = this.with_z(this.tiles[k as usize].tris[t as usize]);
-                        (this.points.z(p) - interpolate(cz, q)).abs()
-                    };
-                    if this.taken.is_marked(p) {
-                        measured[i] = (0.0, in_tile);
-                        continue;
-                    }
-                    let before = within
-                        .get(c * CHUNK + i)
-                        .filter(|&&s| s != NONE)
-                        .and_then(|&s| by_vertices.get(&triangles_before[s as usize]));
-                    let (lt, strictly) = match before {
-                        Some(&lt) => (lt, true),
-                        None => match cdt.locate(q, hint) {
-                            Location::InTriangle(lt) => (lt, true),
-                            Location::OnEdge(e) => {
-                                let t = e.triangle();
-                                match cdt.neighbor(t, e.0 as usize % 3) {
-                                    Some(u) if u.0 < t.0 => (u, false),
-                                    _ => (t, false),
-                                }
+        let mut measured: Vec<(f64, f64, u32)> = vec![(0.0, 0.0, NONE); n.min(MEASURE_BATCH)];
+        let (max_error, sum_sq, worst) = {
+            let (found, found_start) = (&known.found, &known.found_start);
+            let (within, triangles_before) = (&known.within, &known.triangles);
+            let this = &*self;
+            let mut sum_sq = self.tiles_sum_sq(l);
+            let mut max_error = 0.0f64;
+            let mut worst: HashMap<u32, (f64, u32)> = HashMap::default();
+            for (b, (batch, strictly_in)) in found
+                .chunks(MEASURE_BATCH)
+                .zip(strictly_in.chunks_mut(MEASURE_BATCH))
+                .enumerate()
+            {
+                let measured = &mut measured[..batch.len()];
+                batch
+                    .par_chunks(CHUNK)
+                    .zip(measured.par_chunks_mut(CHUNK))
+                    .zip(strictly_in.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .try_for_each(|(c, ((chunk, measured), strictly_in))| {
+                        let first = b * MEASURE_BATCH + c * CHUNK;
+                        // The dropped triangle the chunk's first point was found in.
+                        let mut j = found_start.partition_point(|&s| s as usize <= first) - 1;
+                        let mut hint: Option<TriangleId> = None;
+                        for (i, &p) in chunk.iter().enumerate() {
+                            while found_start[j + 1] as usize <= first + i {
+                                j += 1;
                             }
-                            other => {
-                                return Err(BuildError::Degenerate(format!(
-                                    "data point {p} of a seam region of level {l} is not in its mesh ({other:?})"
-                                )))
+                            let (k, t) = dropped[j];
+                            let q = this.points.xy(p);
+                            let in_tile = if this.tile_first.get(p) <= l {
+                                0.0
+                            } else {
+                                let cz = this.with_z(this.tiles[k as usize].tris[t as usize]);
+                                (this.points.z(p) - interpolate(cz, q)).abs()
+                            };
+                            if this.taken.is_marked(p) {
+                                measured[i] = (0.0, in_tile, NONE);
+                                continue;
                             }
-                        },
-                    };
-                    hint = Some(lt);
-                    let lv = cdt.triangle(lt).map(|w| global[w.index()]);
-                    let e = (this.points.z(p) - interpolate(this.with_z(lv), q)).abs();
-                    measured[i] = (e, in_tile);
-                    located[i] = lt.index() as u32;
-                    if strictly {
-                        strictly_in[i] = lt.index() as u32;
+                            let before = within
+                                .get(first + i)
+                                .filter(|&&s| s != NONE)
+                                .and_then(|&s| by_vertices.get(&triangles_before[s as usize]));
+                            let (lt, strictly) = match before {
+                                Some(&lt) => (lt, true),
+                                None => match cdt.locate(q, hint) {
+                                    Location::InTriangle(lt) => (lt, true),
+                                    Location::OnEdge(e) => {
+                                        let t = e.triangle();
+                                        match cdt.neighbor(t, e.0 as usize % 3) {
+                                            Some(u) if u.0 < t.0 => (u, false),
+                                            _ => (t, false),
+                                        }
+                                    }
+                                    other => {
+                                        return Err(BuildError::Degenerate(format!(
+                                            "data point {p} of a seam region of level {l} is not in its mesh ({other:?})"
+                                        )))
+                                    }
+                                },
+                            };
+                            hint = Some(lt);
+                            let lv = cdt.triangle(lt).map(|w| global[w.index()]);
+                            let e = (this.points.z(p) - interpolate(this.with_z(lv), q)).abs();
+                            measured[i] = (e, in_tile, lt.index() as u32);
+                            if strictly {
+                                strictly_in[i] = lt.index() as u32;
+                            }
+                        }
+                        Ok(())
+                    })?;
+                for (&p, &(e, in_tile, lt)) in batch.iter().zip(measured.iter()) {
+                    max_error = max_error.max(e);
+                    sum_sq += e * e - in_tile * in_tile;
+                    // Breakline vertices are held to their line (or river) tolerance.
+                    let e = e * self.weights.of(p);
+                    if lt != NONE && e > eps {
+                        let w = worst.entry(lt).or_insert((e, p));
+                        if e > w.0 || (e == w.0 && p < w.1) {
+                            *w = (e, p);
+                        }
                     }
-                }
-                Ok(())
-            })?;
-        known.within = strictly_in;
-        known.triangles = vertices_of;
-        let mut worst: HashMap<u32, (f64, u32)> = HashMap::default();
-        for ((&(p, _), &(e, _)), &lt) in inside.iter().zip(&measured).zip(&located) {
-            // Breakline vertices are held to their line (or river) tolerance.
-            let e = e * self.weights.of(p);
-            if lt != NONE && e > eps {
-                let w = worst.entry(lt).or_insert((e, p));
-                if e > w.0 || (e == w.0 && p < w.1) {
-                    *w = (e, p);
                 }
             }
-        }
+            (max_error, sum_sq, worst)
+        };
+        known.within = strictly_in;
+        known.triangles = vertices_of;
         let mut over: Vec<u32> = worst.into_values().map(|(_, p)| p).collect();
         over.sort_unstable();
         Ok(Round {
             cdt,
             global,
             outside,
-            measured,
+            measured: n,
+            max_error,
+            sum_sq,
             over,
             split,
         })
@@ -1577,9 +1636,19 @@ impl Merger {
     }
 
     /// Level `l`'s figures: the tiles' less their dropped triangles, plus the region's.
+    /// The sum of the squared errors of the tiles' points at level `l`, in tile order.
+    fn tiles_sum_sq(&self, l: u32) -> f64 {
+        let mut sum_sq = 0.0f64;
+        for tile in &self.tiles {
+            let info = &tile.src.pyramid.levels[l as usize];
+            sum_sq += info.rmse * info.rmse * tile.points as f64;
+        }
+        sum_sq
+    }
+
     fn figures(&self, l: u32, eps: f64, dropped: usize, round: &Round) -> LevelInfo {
         let n = self.points.len().max(1) as f64;
-        let (mut max_error, mut sum_sq) = (0.0f64, 0.0f64);
+        let mut max_error = 0.0f64;
         let mut triangles = 0u64;
         // The largest error of each tile's kept triangles, on the rayon pool; the sums in
         // tile order.
@@ -1600,16 +1669,10 @@ impl Merger {
             })
             .collect();
         for (tile, kept_max) in self.tiles.iter().zip(kept_max) {
-            let info = &tile.src.pyramid.levels[l as usize];
-            let tile_n = tile.points as f64;
-            sum_sq += info.rmse * info.rmse * tile_n;
-            triangles += info.triangles;
+            triangles += tile.src.pyramid.levels[l as usize].triangles;
             max_error = max_error.max(kept_max);
         }
-        for &(e, in_tile) in &round.measured {
-            max_error = max_error.max(e);
-            sum_sq += e * e - in_tile * in_tile;
-        }
+        let (max_error, sum_sq) = (max_error.max(round.max_error), round.sum_sq);
         let region = round
             .cdt
             .triangles()
