@@ -823,6 +823,8 @@ impl Merger {
             triangles: seam,
             grid: seam_grid,
         };
+        let profile = Profile::from_env();
+        profile.note(|| format!("  seam found ({})", crate::build::profile::memory()));
         let mut round = self.rounds(l, eps, &mut dropped, &seam)?;
         self.take_kept_vertices(l, &dropped);
         let (mut radius, mut gamma) = (0.0f64, 0.0f64);
@@ -835,10 +837,19 @@ impl Merger {
             round = self.rounds(l, eps, &mut dropped, &seam)?;
             self.take_kept_vertices(l, &dropped);
         }
+        // What the rounds freed (their meshes, their batches of points found, much of it in
+        // the rayon threads' arenas) goes back before the level's records grow.
+        profile.time(
+            || "  rounds' freed memory released".into(),
+            crate::allocator::release_freed,
+        );
         let mut info = self.figures(l, eps, dropped.len(), &round);
         (info.real_constraints, info.generalized_constraints) = self.edges_of_level(l);
         (info.radius, info.gamma) = (radius, gamma);
-        self.records_of_level(l, &dropped, &round);
+        profile.time(
+            || "  records of the level".into(),
+            || self.records_of_level(l, &dropped, &round),
+        );
         self.dropped_before = dropped;
         Ok(info)
     }
@@ -858,11 +869,12 @@ impl Merger {
             let round = self.round(l, eps, dropped, &mut known)?;
             profile.note(|| {
                 format!(
-                    "  round: {} tile triangles dropped, region {} vertices, {} points measured, {} over ε",
+                    "  round: {} tile triangles dropped, region {} vertices, {} points measured, {} over ε ({})",
                     dropped.len(),
                     round.global.len(),
                     round.measured,
-                    round.over.len()
+                    round.over.len(),
+                    crate::build::profile::memory()
                 )
             });
             if !round.split.is_empty() {
@@ -1503,29 +1515,29 @@ impl Merger {
         // A batch of points at a time: measured in place on the rayon pool, a chunk at a
         // time (per point its error in the region and in its tile, and the region triangle
         // it is in, `NONE` for a vertex; the one it is strictly inside is kept for the next
-        // round, [`Known::within`]), then summed in order.
+        // round, [`Known::within`], in place of the round before's), then summed in order.
         let n = known.found.len();
-        let mut strictly_in: Vec<u32> = vec![NONE; n];
+        known.within.resize(n, NONE);
         let mut measured: Vec<(f64, f64, u32)> = vec![(0.0, 0.0, NONE); n.min(MEASURE_BATCH)];
         let (max_error, sum_sq, worst) = {
             let (found, found_start) = (&known.found, &known.found_start);
-            let (within, triangles_before) = (&known.within, &known.triangles);
+            let (within, triangles_before) = (&mut known.within, &known.triangles);
             let this = &*self;
             let mut sum_sq = self.tiles_sum_sq(l);
             let mut max_error = 0.0f64;
             let mut worst: HashMap<u32, (f64, u32)> = HashMap::default();
-            for (b, (batch, strictly_in)) in found
+            for (b, (batch, within)) in found
                 .chunks(MEASURE_BATCH)
-                .zip(strictly_in.chunks_mut(MEASURE_BATCH))
+                .zip(within.chunks_mut(MEASURE_BATCH))
                 .enumerate()
             {
                 let measured = &mut measured[..batch.len()];
                 batch
                     .par_chunks(CHUNK)
                     .zip(measured.par_chunks_mut(CHUNK))
-                    .zip(strictly_in.par_chunks_mut(CHUNK))
+                    .zip(within.par_chunks_mut(CHUNK))
                     .enumerate()
-                    .try_for_each(|(c, ((chunk, measured), strictly_in))| {
+                    .try_for_each(|(c, ((chunk, measured), within))| {
                         let first = b * MEASURE_BATCH + c * CHUNK;
                         // The dropped triangle the chunk's first point was found in.
                         let mut j = found_start.partition_point(|&s| s as usize <= first) - 1;
@@ -1542,14 +1554,14 @@ impl Merger {
                                 let cz = this.with_z(this.tiles[k as usize].tris[t as usize]);
                                 (this.points.z(p) - interpolate(cz, q)).abs()
                             };
+                            let s = std::mem::replace(&mut within[i], NONE);
                             if this.taken.is_marked(p) {
                                 measured[i] = (0.0, in_tile, NONE);
                                 continue;
                             }
-                            let before = within
-                                .get(first + i)
-                                .filter(|&&s| s != NONE)
-                                .and_then(|&s| by_vertices.get(&triangles_before[s as usize]));
+                            let before = (s != NONE)
+                                .then(|| by_vertices.get(&triangles_before[s as usize]))
+                                .flatten();
                             let (lt, strictly) = match before {
                                 Some(&lt) => (lt, true),
                                 None => match cdt.locate(q, hint) {
@@ -1573,7 +1585,7 @@ impl Merger {
                             let e = (this.points.z(p) - interpolate(this.with_z(lv), q)).abs();
                             measured[i] = (e, in_tile, lt.index() as u32);
                             if strictly {
-                                strictly_in[i] = lt.index() as u32;
+                                within[i] = lt.index() as u32;
                             }
                         }
                         Ok(())
@@ -1593,7 +1605,6 @@ impl Merger {
             }
             (max_error, sum_sq, worst)
         };
-        known.within = strictly_in;
         known.triangles = vertices_of;
         let mut over: Vec<u32> = worst.into_values().map(|(_, p)| p).collect();
         over.sort_unstable();
@@ -1804,6 +1815,12 @@ impl Merger {
         let mut replaced: Vec<(u32, Option<(u32, u32)>)> = ending.into_values().collect();
         replaced.par_sort_unstable();
         if l > 0 {
+            Profile::from_env().note(|| {
+                format!(
+                    "  records: before the links ({})",
+                    crate::build::profile::memory()
+                )
+            });
             self.link(l, &born_in_region, &born_in_tiles, &replaced);
         }
     }
