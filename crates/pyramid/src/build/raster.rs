@@ -72,7 +72,38 @@ pub(crate) struct Raster {
 const RASTER_SLACK: f64 = 1e-4;
 
 /// The nodes of a run whose heights [`Raster::worst_in`] reads at once.
-const HEIGHT_BLOCK: usize = 256;
+pub(crate) const HEIGHT_BLOCK: usize = 256;
+
+/// The buffer a run's heights are read into, a block at a time: it stays in the first-level
+/// cache (a whole row's copy cost more than the scan of it). Kept by the caller, so that a
+/// scan does not zero it first.
+pub(crate) type HeightBlock = [f64; HEIGHT_BLOCK];
+
+/// Calls `f(k, |z_k - (zp0 + k gi)|)` for the nodes `k` of the run `first..first + count`
+/// (the plane's height stepped by `gi` from `zp0`, as the scan and its rescan both see it),
+/// reading their heights with `z` a block at a time into `block`.
+#[inline]
+fn run_errors(
+    first: u32,
+    count: u32,
+    zp0: f64,
+    gi: f64,
+    z: &impl Fn(u32, &mut [f64]),
+    block: &mut HeightBlock,
+    mut f: impl FnMut(usize, f64),
+) {
+    let count = count as usize;
+    let (mut zp, mut k) = (zp0, 0);
+    while k < count {
+        let n = HEIGHT_BLOCK.min(count - k);
+        z(first + k as u32, &mut block[..n]);
+        for &zz in &block[..n] {
+            f(k, (zz - zp).abs());
+            zp += gi;
+            k += 1;
+        }
+    }
+}
 
 impl Raster {
     /// The raster of `layout` if the points really start with its nodes (checked on a
@@ -110,7 +141,7 @@ impl Raster {
     /// the sum of the squared errors of the nodes the triangle owns (see [`Raster::scan`]).
     /// `weigh(id, error)` is the error the greedy insertion sees (the sum of squares takes
     /// the plain one). `z(first, out)` gives the heights of the run of nodes `first..first
-    /// + out.len()` (one row's, read at once).
+    /// + out.len()`, read a block at a time into `block` (scratch).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn worst_in(
         &self,
@@ -121,6 +152,7 @@ impl Raster {
         z: impl Fn(u32, &mut [f64]),
         vertex_bits: &[u64],
         weigh: impl Fn(u32, f64) -> f64,
+        block: &mut HeightBlock,
     ) -> (u32, f64, f64) {
         let excluded = |id: u32| {
             corners.contains(&id) || vertex_bits[id as usize / 64] & (1 << (id % 64)) != 0
@@ -131,34 +163,22 @@ impl Raster {
             [pix[2].0, pix[2].1, zc[2]],
         );
         let (mut best, mut best_err, mut sse) = (NONE, -1.0f64, 0.0f64);
-        // A run's heights are read a block at a time, into a buffer that stays in the
-        // first-level cache (a whole row's copy cost more than the scan of it).
-        let mut block = [0.0f64; HEIGHT_BLOCK];
         self.scan(pix, hull, |first, count, i0, j, (o0, o1)| {
             let zp0 = p.at(i0 as f64, j as f64);
             let gi = p.at(i0 as f64 + 1.0, j as f64) - zp0;
-            let count = count as usize;
             let (mut k_best, mut e_best) = (usize::MAX, best_err);
             // Owned columns relative to the run (none when the range is empty).
             let (o0, o1) = if o0 <= o1 { (o0 - i0, o1 - i0) } else { (1, 0) };
-            let (mut zp, mut k) = (zp0, 0);
-            while k < count {
-                let n = HEIGHT_BLOCK.min(count - k);
-                z(first + k as u32, &mut block[..n]);
-                for &zz in &block[..n] {
-                    let raw = (zz - zp).abs();
-                    let e = weigh(first + k as u32, raw);
-                    if e > e_best {
-                        e_best = e;
-                        k_best = k;
-                    }
-                    if k >= o0 && k <= o1 {
-                        sse += raw * raw;
-                    }
-                    zp += gi;
-                    k += 1;
+            run_errors(first, count, zp0, gi, &z, block, |k, raw| {
+                let e = weigh(first + k as u32, raw);
+                if e > e_best {
+                    e_best = e;
+                    k_best = k;
                 }
-            }
+                if k >= o0 && k <= o1 {
+                    sse += raw * raw;
+                }
+            });
             if k_best != usize::MAX {
                 let id = first + k_best as u32;
                 if !excluded(id) {
@@ -166,21 +186,14 @@ impl Raster {
                     best_err = e_best;
                 } else {
                     // A vertex won: look again without the vertices.
-                    let (mut zp, mut k) = (zp0, 0);
-                    while k < count {
-                        let n = HEIGHT_BLOCK.min(count - k);
-                        z(first + k as u32, &mut block[..n]);
-                        for &zz in &block[..n] {
-                            let id = first + k as u32;
-                            let e = weigh(id, (zz - zp).abs());
-                            if e > best_err && !excluded(id) {
-                                best_err = e;
-                                best = id;
-                            }
-                            zp += gi;
-                            k += 1;
+                    run_errors(first, count, zp0, gi, &z, block, |k, raw| {
+                        let id = first + k as u32;
+                        let e = weigh(id, raw);
+                        if e > best_err && !excluded(id) {
+                            best_err = e;
+                            best = id;
                         }
-                    }
+                    });
                 }
             }
         });
@@ -228,17 +241,22 @@ impl Raster {
         if j1 < j0 as i64 {
             return;
         }
+        // Per edge k (from corner k to k + 1), the row's test is s * E(x) >= -slack with
+        // E(x) = (b.x - a.x)(y - a.y) - (b.y - a.y)(x - a.x), that is aa x + bb >= -slack
+        // with aa = -s (b.y - a.y), bb = s ((b.x - a.x)(y - a.y) + (b.y - a.y) a.x) and
+        // cc = s (b.x - a.x): what does not depend on the row is worked out once.
+        let fixed = [0, 1, 2].map(|k| {
+            let (a, b) = (pix[k], pix[(k + 1) % 3]);
+            let (ex, ey) = (b.0 - a.0, b.1 - a.1);
+            (-s * ey, s * ex, ex, a.1, ey * a.0)
+        });
         let mut edges = [(0.0f64, 0.0f64, 0.0f64); 3];
         for j in j0..=j1 as usize {
             let y = j as f64;
             let (mut lo, mut hi) = (xmin - 1e-6, xmax + 1e-6);
             let mut owns_row = true;
-            for k in 0..3 {
-                let (a, b) = (pix[k], pix[(k + 1) % 3]);
-                // s * E(x) >= -slack with E(x) = (b.x - a.x)(y - a.y) - (b.y - a.y)(x - a.x).
-                let aa = -s * (b.1 - a.1);
-                let bb = s * ((b.0 - a.0) * (y - a.1) + (b.1 - a.1) * a.0);
-                let cc = s * (b.0 - a.0);
+            for (k, &(aa, cc, ex, ay, eyax)) in fixed.iter().enumerate() {
+                let bb = s * (ex * (y - ay) + eyax);
                 edges[k] = (aa, bb, cc);
                 if aa > 0.0 {
                     lo = lo.max((-RASTER_SLACK - bb) / aa);

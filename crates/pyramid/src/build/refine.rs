@@ -10,7 +10,7 @@ use std::cmp::Ordering;
 
 use cdp_cdt::{Cdt, Location, Point, TriangleId, VertexId};
 
-use super::raster::Raster;
+use super::raster::{HeightBlock, Raster, HEIGHT_BLOCK};
 use super::records::Vertices;
 use super::rivers::ErrorWeights;
 use super::{BuildError, Builder, Progress, NONE};
@@ -144,6 +144,8 @@ pub(crate) struct Candidates {
     heap: BinaryHeap<Entry>,
     /// The finest level's tolerance: a candidate within it is never inserted.
     floor: f64,
+    /// The raster scan's buffer of heights.
+    block: Box<HeightBlock>,
 }
 
 impl Candidates {
@@ -165,6 +167,7 @@ impl Candidates {
             },
             heap: BinaryHeap::new(),
             floor,
+            block: Box::new([0.0; HEIGHT_BLOCK]),
         }
     }
 
@@ -231,9 +234,10 @@ impl Candidates {
                 let z = |first: u32, out: &mut [f64]| cdt.heights(first as usize, out);
                 let bits = vertices.bits();
                 let (best, best_err, sse) = if weights.uniform() {
-                    r.worst_in(pix, hull, zc, corners, z, bits, |_, e| e)
+                    r.worst_in(pix, hull, zc, corners, z, bits, |_, e| e, &mut self.block)
                 } else {
-                    r.worst_in(pix, hull, zc, corners, z, bits, |id, e| e * weights.of(id))
+                    let weigh = |id, e| e * weights.of(id);
+                    r.worst_in(pix, hull, zc, corners, z, bits, weigh, &mut self.block)
                 };
                 self.cand[i] = best;
                 self.cand_err[i] = best_err;
