@@ -79,6 +79,39 @@ pub(crate) const HEIGHT_BLOCK: usize = 256;
 /// scan does not zero it first.
 pub(crate) type HeightBlock = [f64; HEIGHT_BLOCK];
 
+/// `x.ceil()` (the same value; maybe `0.0` where that gives `-0.0`), without the library call
+/// that `f64::ceil` is on targets without a rounding instruction (x86-64's baseline): the
+/// scan rounds twice a row.
+#[inline]
+fn ceil(x: f64) -> f64 {
+    // Below 2^52 in magnitude the conversions are exact; NaN and beyond take `f64::ceil`.
+    if x.abs() < 4503599627370496.0 {
+        let t = x as i64 as f64;
+        if t < x {
+            t + 1.0
+        } else {
+            t
+        }
+    } else {
+        x.ceil()
+    }
+}
+
+/// `x.floor()` (the same value; maybe `0.0` where that gives `-0.0`), as [`ceil`].
+#[inline]
+fn floor(x: f64) -> f64 {
+    if x.abs() < 4503599627370496.0 {
+        let t = x as i64 as f64;
+        if t > x {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        x.floor()
+    }
+}
+
 /// Calls `f(k, |z_k - (zp0 + k gi)|)` for the nodes `k` of the run `first..first + count`
 /// (the plane's height stepped by `gi` from `zp0`, as the scan and its rescan both see it),
 /// reading their heights with `z` a block at a time into `block`.
@@ -236,8 +269,8 @@ impl Raster {
         let ymax = pix[0].1.max(pix[1].1).max(pix[2].1);
         let xmin = pix[0].0.min(pix[1].0).min(pix[2].0);
         let xmax = pix[0].0.max(pix[1].0).max(pix[2].0);
-        let j0 = (ymin - 1e-6).ceil().max(0.0) as usize;
-        let j1 = ((ymax + 1e-6).floor() as i64).min(self.rows as i64 - 1);
+        let j0 = ceil(ymin - 1e-6).max(0.0) as usize;
+        let j1 = (floor(ymax + 1e-6) as i64).min(self.rows as i64 - 1);
         if j1 < j0 as i64 {
             return;
         }
@@ -268,8 +301,8 @@ impl Raster {
                     owns_row = false;
                 }
             }
-            let i0 = lo.ceil().max(0.0);
-            let i1 = hi.floor().min(self.cols as f64 - 1.0);
+            let i0 = ceil(lo).max(0.0);
+            let i1 = floor(hi).min(self.cols as f64 - 1.0);
             if i1 < i0 {
                 continue;
             }
@@ -308,5 +341,28 @@ impl Raster {
                 owned,
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{ceil, floor};
+
+    #[test]
+    fn ceil_and_floor_give_the_values_of_f64s() {
+        let mut xs = vec![0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 1e-300, -1e-300, 2.5e15, -2.5e15];
+        xs.extend([4503599627370495.5, -4503599627370495.5, 9.1e15, -9.1e15, 1e300, -1e300]);
+        xs.extend([f64::INFINITY, f64::NEG_INFINITY, f64::MAX, f64::MIN]);
+        // Pixel coordinates near integers, as the scan meets them.
+        for k in -300..300 {
+            let x = k as f64 * 0.37;
+            xs.extend([x, x.next_up(), x.next_down(), k as f64, (k as f64).next_up()]);
+            xs.extend([(k as f64).next_down(), k as f64 - 1e-6, k as f64 + 1e-6]);
+        }
+        for x in xs {
+            assert_eq!(ceil(x), x.ceil(), "ceil({x:e})");
+            assert_eq!(floor(x), x.floor(), "floor({x:e})");
+        }
+        assert!(ceil(f64::NAN).is_nan() && floor(f64::NAN).is_nan());
     }
 }
