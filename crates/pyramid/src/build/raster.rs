@@ -350,13 +350,28 @@ mod tests {
 
     #[test]
     fn ceil_and_floor_give_the_values_of_f64s() {
-        let mut xs = vec![0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 1e-300, -1e-300, 2.5e15, -2.5e15];
-        xs.extend([4503599627370495.5, -4503599627370495.5, 9.1e15, -9.1e15, 1e300, -1e300]);
+        let mut xs = vec![
+            0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 1e-300, -1e-300, 2.5e15, -2.5e15,
+        ];
+        xs.extend([
+            4503599627370495.5,
+            -4503599627370495.5,
+            9.1e15,
+            -9.1e15,
+            1e300,
+            -1e300,
+        ]);
         xs.extend([f64::INFINITY, f64::NEG_INFINITY, f64::MAX, f64::MIN]);
         // Pixel coordinates near integers, as the scan meets them.
         for k in -300..300 {
             let x = k as f64 * 0.37;
-            xs.extend([x, x.next_up(), x.next_down(), k as f64, (k as f64).next_up()]);
+            xs.extend([
+                x,
+                x.next_up(),
+                x.next_down(),
+                k as f64,
+                (k as f64).next_up(),
+            ]);
             xs.extend([(k as f64).next_down(), k as f64 - 1e-6, k as f64 + 1e-6]);
         }
         for x in xs {

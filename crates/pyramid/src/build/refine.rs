@@ -6,7 +6,6 @@
 //! which buckets to redistribute. No pass over all points happens inside a level.
 
 use dary_heap::QuaternaryHeap as BinaryHeap;
-use std::cmp::Ordering;
 
 use cdp_cdt::{Cdt, Location, Point, TriangleId, VertexId};
 
@@ -25,26 +24,26 @@ const FIGURE_CHUNK: usize = 2048;
 /// current while the slot is live with that same candidate error; if a later triangle in
 /// the slot happens to have exactly the same error, taking the entry for it is still a
 /// correct greedy choice.
-#[derive(Clone, Copy, Debug)]
-struct Entry {
-    err: f64,
-    t: u32,
-}
-impl PartialEq for Entry {
-    fn eq(&self, o: &Self) -> bool {
-        self.cmp(o) == Ordering::Equal
+///
+/// Ordered by one integer: the error's bits above the slot's complement. Errors are never
+/// negative (nor `-0.0`), and there the order of the bits is the order of the values, so the
+/// largest error comes first, ties to the smaller triangle id (for determinism).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Entry(u128);
+
+impl Entry {
+    fn new(err: f64, t: u32) -> Self {
+        debug_assert!(
+            err.is_sign_positive() && !err.is_nan(),
+            "an error is positive"
+        );
+        Entry(((err.to_bits() as u128) << 32) | !t as u128)
     }
-}
-impl Eq for Entry {}
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
+    fn err(self) -> f64 {
+        f64::from_bits((self.0 >> 32) as u64)
     }
-}
-impl Ord for Entry {
-    fn cmp(&self, o: &Self) -> Ordering {
-        // Largest error first; ties to the smaller triangle id, for determinism.
-        self.err.total_cmp(&o.err).then(o.t.cmp(&self.t))
+    fn t(self) -> u32 {
+        !(self.0 as u32)
     }
 }
 
@@ -141,7 +140,11 @@ pub(crate) struct Candidates {
     cand_err: Vec<f64>,
     /// Per slot, on a grid: the sum of the squared errors of the grid nodes the triangle owns.
     sse: Vec<f64>,
+    /// The entries of error above `bound`; the others wait in `later` (see
+    /// [`Candidates::admit`]), so that the heap holds what the level can take.
     heap: BinaryHeap<Entry>,
+    later: Vec<Entry>,
+    bound: f64,
     /// The finest level's tolerance: a candidate within it is never inserted.
     floor: f64,
     /// The raster scan's buffer of heights.
@@ -166,6 +169,8 @@ impl Candidates {
                 Vec::new()
             },
             heap: BinaryHeap::new(),
+            later: Vec::new(),
+            bound: f64::INFINITY,
             floor,
             block: Box::new([0.0; HEIGHT_BLOCK]),
         }
@@ -302,34 +307,67 @@ impl Candidates {
         for &t in created.iter().chain(&located) {
             let i = t.index();
             if self.cand[i] != NONE && self.cand_err[i] > self.floor {
-                self.heap.push(Entry {
-                    err: self.cand_err[i],
-                    t: t.0,
-                });
+                let e = Entry::new(self.cand_err[i], t.0);
+                if e.err() > self.bound {
+                    self.heap.push(e);
+                } else {
+                    self.later.push(e);
+                }
             }
         }
         moving.clear();
         Ok(())
     }
 
-    /// The worst candidate error now (0 when every point is a vertex).
+    /// Before refining to `eps`: the waiting entries of error above it go on the heap. The
+    /// heap then holds every entry above `eps` and a refinement to `eps` takes from it
+    /// alone, in the order of one heap of every entry (the levels' tolerances only go down).
+    pub(crate) fn admit(&mut self, eps: f64) {
+        self.bound = self.bound.min(eps);
+        let bound = self.bound;
+        let heap = &mut self.heap;
+        self.later.retain(|&e| {
+            let waits = e.err() <= bound;
+            if !waits {
+                heap.push(e);
+            }
+            waits
+        });
+    }
+
+    /// Whether heap entry `e` is current (see [`Entry`]).
+    fn is_current(&self, cdt: &Cdt, e: Entry) -> bool {
+        cdt.is_live(TriangleId(e.t()))
+            && self.cand_err[e.t() as usize].to_bits() == e.err().to_bits()
+    }
+
+    /// The worst candidate error now (0 when every point is a vertex). Entries that are not
+    /// current are dropped on the way, those above the worst current one, as one heap of
+    /// every entry would drop them: with the heap empty the waiting ones are looked at.
     pub(crate) fn worst(&mut self, cdt: &Cdt) -> f64 {
-        while let Some(top) = self.heap.peek() {
-            if cdt.is_live(TriangleId(top.t))
-                && self.cand_err[top.t as usize].to_bits() == top.err.to_bits()
-            {
-                return top.err;
+        while let Some(&top) = self.heap.peek() {
+            if self.is_current(cdt, top) {
+                return top.err();
             }
             self.heap.pop();
         }
-        0.0
+        let worst = self
+            .later
+            .iter()
+            .copied()
+            .filter(|&e| self.is_current(cdt, e))
+            .max();
+        let keep = |e: &Entry| Some(*e) <= worst || self.is_current(cdt, *e);
+        let later: Vec<Entry> = self.later.iter().copied().filter(keep).collect();
+        self.later = later;
+        worst.map_or(0.0, Entry::err)
     }
 
     /// Takes the worst candidate off the heap: its triangle, point and error. Call after
     /// [`Candidates::worst`] said it is current.
     fn pop(&mut self) -> (TriangleId, u32, f64) {
         let top = self.heap.pop().expect("worst() left a valid top");
-        (TriangleId(top.t), self.cand[top.t as usize], top.err)
+        (TriangleId(top.t()), self.cand[top.t() as usize], top.err())
     }
 
     /// The level's figures over all data points (vertices have no error): the largest
@@ -449,6 +487,7 @@ impl Candidates {
     /// Frees everything: after the finest level nothing is refined any more.
     pub(crate) fn free(&mut self) {
         self.heap = BinaryHeap::new();
+        self.later = Vec::new();
         self.buckets = Buckets::new(0, 0);
         self.cand = Vec::new();
         self.cand_err = Vec::new();
@@ -608,6 +647,7 @@ impl Builder {
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<(), BuildError> {
         let mut since_report = 0u32;
+        self.candidates.admit(eps);
         while self.candidates.worst(&self.cdt) > eps {
             let (t, p, err) = self.candidates.pop();
             if self.vertices.is_vertex(p) {
