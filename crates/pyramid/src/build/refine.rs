@@ -140,11 +140,7 @@ pub(crate) struct Candidates {
     cand_err: Vec<f64>,
     /// Per slot, on a grid: the sum of the squared errors of the grid nodes the triangle owns.
     sse: Vec<f64>,
-    /// The entries of error above `bound`; the others wait in `later` (see
-    /// [`Candidates::admit`]), so that the heap holds what the level can take.
     heap: BinaryHeap<Entry>,
-    later: Vec<Entry>,
-    bound: f64,
     /// The finest level's tolerance: a candidate within it is never inserted.
     floor: f64,
     /// The raster scan's buffer of heights.
@@ -169,8 +165,6 @@ impl Candidates {
                 Vec::new()
             },
             heap: BinaryHeap::new(),
-            later: Vec::new(),
-            bound: f64::INFINITY,
             floor,
             block: Box::new([0.0; HEIGHT_BLOCK]),
         }
@@ -307,60 +301,24 @@ impl Candidates {
         for &t in created.iter().chain(&located) {
             let i = t.index();
             if self.cand[i] != NONE && self.cand_err[i] > self.floor {
-                let e = Entry::new(self.cand_err[i], t.0);
-                if e.err() > self.bound {
-                    self.heap.push(e);
-                } else {
-                    self.later.push(e);
-                }
+                self.heap.push(Entry::new(self.cand_err[i], t.0));
             }
         }
         moving.clear();
         Ok(())
     }
 
-    /// Before refining to `eps`: the waiting entries of error above it go on the heap. The
-    /// heap then holds every entry above `eps` and a refinement to `eps` takes from it
-    /// alone, in the order of one heap of every entry (the levels' tolerances only go down).
-    pub(crate) fn admit(&mut self, eps: f64) {
-        self.bound = self.bound.min(eps);
-        let bound = self.bound;
-        let heap = &mut self.heap;
-        self.later.retain(|&e| {
-            let waits = e.err() <= bound;
-            if !waits {
-                heap.push(e);
-            }
-            waits
-        });
-    }
-
-    /// Whether heap entry `e` is current (see [`Entry`]).
-    fn is_current(&self, cdt: &Cdt, e: Entry) -> bool {
-        cdt.is_live(TriangleId(e.t()))
-            && self.cand_err[e.t() as usize].to_bits() == e.err().to_bits()
-    }
-
-    /// The worst candidate error now (0 when every point is a vertex). Entries that are not
-    /// current are dropped on the way, those above the worst current one, as one heap of
-    /// every entry would drop them: with the heap empty the waiting ones are looked at.
+    /// The worst candidate error now (0 when every point is a vertex).
     pub(crate) fn worst(&mut self, cdt: &Cdt) -> f64 {
         while let Some(&top) = self.heap.peek() {
-            if self.is_current(cdt, top) {
+            if cdt.is_live(TriangleId(top.t()))
+                && self.cand_err[top.t() as usize].to_bits() == top.err().to_bits()
+            {
                 return top.err();
             }
             self.heap.pop();
         }
-        let worst = self
-            .later
-            .iter()
-            .copied()
-            .filter(|&e| self.is_current(cdt, e))
-            .max();
-        let keep = |e: &Entry| Some(*e) <= worst || self.is_current(cdt, *e);
-        let later: Vec<Entry> = self.later.iter().copied().filter(keep).collect();
-        self.later = later;
-        worst.map_or(0.0, Entry::err)
+        0.0
     }
 
     /// Takes the worst candidate off the heap: its triangle, point and error. Call after
@@ -487,7 +445,6 @@ impl Candidates {
     /// Frees everything: after the finest level nothing is refined any more.
     pub(crate) fn free(&mut self) {
         self.heap = BinaryHeap::new();
-        self.later = Vec::new();
         self.buckets = Buckets::new(0, 0);
         self.cand = Vec::new();
         self.cand_err = Vec::new();
@@ -647,7 +604,6 @@ impl Builder {
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<(), BuildError> {
         let mut since_report = 0u32;
-        self.candidates.admit(eps);
         while self.candidates.worst(&self.cdt) > eps {
             let (t, p, err) = self.candidates.pop();
             if self.vertices.is_vertex(p) {
