@@ -72,7 +72,71 @@ pub(crate) struct Raster {
 const RASTER_SLACK: f64 = 1e-4;
 
 /// The nodes of a run whose heights [`Raster::worst_in`] reads at once.
-const HEIGHT_BLOCK: usize = 256;
+pub(crate) const HEIGHT_BLOCK: usize = 256;
+
+/// The buffer a run's heights are read into, a block at a time: it stays in the first-level
+/// cache (a whole row's copy cost more than the scan of it). Kept by the caller, so that a
+/// scan does not zero it first.
+pub(crate) type HeightBlock = [f64; HEIGHT_BLOCK];
+
+/// `x.ceil()` (the same value; maybe `0.0` where that gives `-0.0`), without the library call
+/// that `f64::ceil` is on targets without a rounding instruction (x86-64's baseline): the
+/// scan rounds twice a row.
+#[inline]
+fn ceil(x: f64) -> f64 {
+    // Below 2^52 in magnitude the conversions are exact; NaN and beyond take `f64::ceil`.
+    if x.abs() < 4503599627370496.0 {
+        let t = x as i64 as f64;
+        if t < x {
+            t + 1.0
+        } else {
+            t
+        }
+    } else {
+        x.ceil()
+    }
+}
+
+/// `x.floor()` (the same value; maybe `0.0` where that gives `-0.0`), as [`ceil`].
+#[inline]
+fn floor(x: f64) -> f64 {
+    if x.abs() < 4503599627370496.0 {
+        let t = x as i64 as f64;
+        if t > x {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        x.floor()
+    }
+}
+
+/// Calls `f(k, |z_k - (zp0 + k gi)|)` for the nodes `k` of the run `first..first + count`
+/// (the plane's height stepped by `gi` from `zp0`, as the scan and its rescan both see it),
+/// reading their heights with `z` a block at a time into `block`.
+#[inline]
+fn run_errors(
+    first: u32,
+    count: u32,
+    zp0: f64,
+    gi: f64,
+    z: &impl Fn(u32, &mut [f64]),
+    block: &mut HeightBlock,
+    mut f: impl FnMut(usize, f64),
+) {
+    let count = count as usize;
+    let (mut zp, mut k) = (zp0, 0);
+    while k < count {
+        let n = HEIGHT_BLOCK.min(count - k);
+        z(first + k as u32, &mut block[..n]);
+        for &zz in &block[..n] {
+            f(k, (zz - zp).abs());
+            zp += gi;
+            k += 1;
+        }
+    }
+}
 
 impl Raster {
     /// The raster of `layout` if the points really start with its nodes (checked on a
@@ -110,7 +174,7 @@ impl Raster {
     /// the sum of the squared errors of the nodes the triangle owns (see [`Raster::scan`]).
     /// `weigh(id, error)` is the error the greedy insertion sees (the sum of squares takes
     /// the plain one). `z(first, out)` gives the heights of the run of nodes `first..first
-    /// + out.len()` (one row's, read at once).
+    /// + out.len()`, read a block at a time into `block` (scratch).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn worst_in(
         &self,
@@ -121,6 +185,7 @@ impl Raster {
         z: impl Fn(u32, &mut [f64]),
         vertex_bits: &[u64],
         weigh: impl Fn(u32, f64) -> f64,
+        block: &mut HeightBlock,
     ) -> (u32, f64, f64) {
         let excluded = |id: u32| {
             corners.contains(&id) || vertex_bits[id as usize / 64] & (1 << (id % 64)) != 0
@@ -131,34 +196,22 @@ impl Raster {
             [pix[2].0, pix[2].1, zc[2]],
         );
         let (mut best, mut best_err, mut sse) = (NONE, -1.0f64, 0.0f64);
-        // A run's heights are read a block at a time, into a buffer that stays in the
-        // first-level cache (a whole row's copy cost more than the scan of it).
-        let mut block = [0.0f64; HEIGHT_BLOCK];
         self.scan(pix, hull, |first, count, i0, j, (o0, o1)| {
             let zp0 = p.at(i0 as f64, j as f64);
             let gi = p.at(i0 as f64 + 1.0, j as f64) - zp0;
-            let count = count as usize;
             let (mut k_best, mut e_best) = (usize::MAX, best_err);
             // Owned columns relative to the run (none when the range is empty).
             let (o0, o1) = if o0 <= o1 { (o0 - i0, o1 - i0) } else { (1, 0) };
-            let (mut zp, mut k) = (zp0, 0);
-            while k < count {
-                let n = HEIGHT_BLOCK.min(count - k);
-                z(first + k as u32, &mut block[..n]);
-                for &zz in &block[..n] {
-                    let raw = (zz - zp).abs();
-                    let e = weigh(first + k as u32, raw);
-                    if e > e_best {
-                        e_best = e;
-                        k_best = k;
-                    }
-                    if k >= o0 && k <= o1 {
-                        sse += raw * raw;
-                    }
-                    zp += gi;
-                    k += 1;
+            run_errors(first, count, zp0, gi, &z, block, |k, raw| {
+                let e = weigh(first + k as u32, raw);
+                if e > e_best {
+                    e_best = e;
+                    k_best = k;
                 }
-            }
+                if k >= o0 && k <= o1 {
+                    sse += raw * raw;
+                }
+            });
             if k_best != usize::MAX {
                 let id = first + k_best as u32;
                 if !excluded(id) {
@@ -166,21 +219,14 @@ impl Raster {
                     best_err = e_best;
                 } else {
                     // A vertex won: look again without the vertices.
-                    let (mut zp, mut k) = (zp0, 0);
-                    while k < count {
-                        let n = HEIGHT_BLOCK.min(count - k);
-                        z(first + k as u32, &mut block[..n]);
-                        for &zz in &block[..n] {
-                            let id = first + k as u32;
-                            let e = weigh(id, (zz - zp).abs());
-                            if e > best_err && !excluded(id) {
-                                best_err = e;
-                                best = id;
-                            }
-                            zp += gi;
-                            k += 1;
+                    run_errors(first, count, zp0, gi, &z, block, |k, raw| {
+                        let id = first + k as u32;
+                        let e = weigh(id, raw);
+                        if e > best_err && !excluded(id) {
+                            best_err = e;
+                            best = id;
                         }
-                    }
+                    });
                 }
             }
         });
@@ -223,22 +269,27 @@ impl Raster {
         let ymax = pix[0].1.max(pix[1].1).max(pix[2].1);
         let xmin = pix[0].0.min(pix[1].0).min(pix[2].0);
         let xmax = pix[0].0.max(pix[1].0).max(pix[2].0);
-        let j0 = (ymin - 1e-6).ceil().max(0.0) as usize;
-        let j1 = ((ymax + 1e-6).floor() as i64).min(self.rows as i64 - 1);
+        let j0 = ceil(ymin - 1e-6).max(0.0) as usize;
+        let j1 = (floor(ymax + 1e-6) as i64).min(self.rows as i64 - 1);
         if j1 < j0 as i64 {
             return;
         }
+        // Per edge k (from corner k to k + 1), the row's test is s * E(x) >= -slack with
+        // E(x) = (b.x - a.x)(y - a.y) - (b.y - a.y)(x - a.x), that is aa x + bb >= -slack
+        // with aa = -s (b.y - a.y), bb = s ((b.x - a.x)(y - a.y) + (b.y - a.y) a.x) and
+        // cc = s (b.x - a.x): what does not depend on the row is worked out once.
+        let fixed = [0, 1, 2].map(|k| {
+            let (a, b) = (pix[k], pix[(k + 1) % 3]);
+            let (ex, ey) = (b.0 - a.0, b.1 - a.1);
+            (-s * ey, s * ex, ex, a.1, ey * a.0)
+        });
         let mut edges = [(0.0f64, 0.0f64, 0.0f64); 3];
         for j in j0..=j1 as usize {
             let y = j as f64;
             let (mut lo, mut hi) = (xmin - 1e-6, xmax + 1e-6);
             let mut owns_row = true;
-            for k in 0..3 {
-                let (a, b) = (pix[k], pix[(k + 1) % 3]);
-                // s * E(x) >= -slack with E(x) = (b.x - a.x)(y - a.y) - (b.y - a.y)(x - a.x).
-                let aa = -s * (b.1 - a.1);
-                let bb = s * ((b.0 - a.0) * (y - a.1) + (b.1 - a.1) * a.0);
-                let cc = s * (b.0 - a.0);
+            for (k, &(aa, cc, ex, ay, eyax)) in fixed.iter().enumerate() {
+                let bb = s * (ex * (y - ay) + eyax);
                 edges[k] = (aa, bb, cc);
                 if aa > 0.0 {
                     lo = lo.max((-RASTER_SLACK - bb) / aa);
@@ -250,8 +301,8 @@ impl Raster {
                     owns_row = false;
                 }
             }
-            let i0 = lo.ceil().max(0.0);
-            let i1 = hi.floor().min(self.cols as f64 - 1.0);
+            let i0 = ceil(lo).max(0.0);
+            let i1 = floor(hi).min(self.cols as f64 - 1.0);
             if i1 < i0 {
                 continue;
             }
@@ -290,5 +341,43 @@ impl Raster {
                 owned,
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{ceil, floor};
+
+    #[test]
+    fn ceil_and_floor_give_the_values_of_f64s() {
+        let mut xs = vec![
+            0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 1e-300, -1e-300, 2.5e15, -2.5e15,
+        ];
+        xs.extend([
+            4503599627370495.5,
+            -4503599627370495.5,
+            9.1e15,
+            -9.1e15,
+            1e300,
+            -1e300,
+        ]);
+        xs.extend([f64::INFINITY, f64::NEG_INFINITY, f64::MAX, f64::MIN]);
+        // Pixel coordinates near integers, as the scan meets them.
+        for k in -300..300 {
+            let x = k as f64 * 0.37;
+            xs.extend([
+                x,
+                x.next_up(),
+                x.next_down(),
+                k as f64,
+                (k as f64).next_up(),
+            ]);
+            xs.extend([(k as f64).next_down(), k as f64 - 1e-6, k as f64 + 1e-6]);
+        }
+        for x in xs {
+            assert_eq!(ceil(x), x.ceil(), "ceil({x:e})");
+            assert_eq!(floor(x), x.floor(), "floor({x:e})");
+        }
+        assert!(ceil(f64::NAN).is_nan() && floor(f64::NAN).is_nan());
     }
 }

@@ -6,11 +6,10 @@
 //! which buckets to redistribute. No pass over all points happens inside a level.
 
 use dary_heap::QuaternaryHeap as BinaryHeap;
-use std::cmp::Ordering;
 
 use cdp_cdt::{Cdt, Location, Point, TriangleId, VertexId};
 
-use super::raster::Raster;
+use super::raster::{HeightBlock, Raster, HEIGHT_BLOCK};
 use super::records::Vertices;
 use super::rivers::ErrorWeights;
 use super::{BuildError, Builder, Progress, NONE};
@@ -25,26 +24,26 @@ const FIGURE_CHUNK: usize = 2048;
 /// current while the slot is live with that same candidate error; if a later triangle in
 /// the slot happens to have exactly the same error, taking the entry for it is still a
 /// correct greedy choice.
-#[derive(Clone, Copy, Debug)]
-struct Entry {
-    err: f64,
-    t: u32,
-}
-impl PartialEq for Entry {
-    fn eq(&self, o: &Self) -> bool {
-        self.cmp(o) == Ordering::Equal
+///
+/// Ordered by one integer: the error's bits above the slot's complement. Errors are never
+/// negative (nor `-0.0`), and there the order of the bits is the order of the values, so the
+/// largest error comes first, ties to the smaller triangle id (for determinism).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Entry(u128);
+
+impl Entry {
+    fn new(err: f64, t: u32) -> Self {
+        debug_assert!(
+            err.is_sign_positive() && !err.is_nan(),
+            "an error is positive"
+        );
+        Entry(((err.to_bits() as u128) << 32) | !t as u128)
     }
-}
-impl Eq for Entry {}
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
+    fn err(self) -> f64 {
+        f64::from_bits((self.0 >> 32) as u64)
     }
-}
-impl Ord for Entry {
-    fn cmp(&self, o: &Self) -> Ordering {
-        // Largest error first; ties to the smaller triangle id, for determinism.
-        self.err.total_cmp(&o.err).then(o.t.cmp(&self.t))
+    fn t(self) -> u32 {
+        !(self.0 as u32)
     }
 }
 
@@ -144,6 +143,8 @@ pub(crate) struct Candidates {
     heap: BinaryHeap<Entry>,
     /// The finest level's tolerance: a candidate within it is never inserted.
     floor: f64,
+    /// The raster scan's buffer of heights.
+    block: Box<HeightBlock>,
 }
 
 impl Candidates {
@@ -165,6 +166,7 @@ impl Candidates {
             },
             heap: BinaryHeap::new(),
             floor,
+            block: Box::new([0.0; HEIGHT_BLOCK]),
         }
     }
 
@@ -231,9 +233,10 @@ impl Candidates {
                 let z = |first: u32, out: &mut [f64]| cdt.heights(first as usize, out);
                 let bits = vertices.bits();
                 let (best, best_err, sse) = if weights.uniform() {
-                    r.worst_in(pix, hull, zc, corners, z, bits, |_, e| e)
+                    r.worst_in(pix, hull, zc, corners, z, bits, |_, e| e, &mut self.block)
                 } else {
-                    r.worst_in(pix, hull, zc, corners, z, bits, |id, e| e * weights.of(id))
+                    let weigh = |id, e| e * weights.of(id);
+                    r.worst_in(pix, hull, zc, corners, z, bits, weigh, &mut self.block)
                 };
                 self.cand[i] = best;
                 self.cand_err[i] = best_err;
@@ -298,10 +301,7 @@ impl Candidates {
         for &t in created.iter().chain(&located) {
             let i = t.index();
             if self.cand[i] != NONE && self.cand_err[i] > self.floor {
-                self.heap.push(Entry {
-                    err: self.cand_err[i],
-                    t: t.0,
-                });
+                self.heap.push(Entry::new(self.cand_err[i], t.0));
             }
         }
         moving.clear();
@@ -310,11 +310,11 @@ impl Candidates {
 
     /// The worst candidate error now (0 when every point is a vertex).
     pub(crate) fn worst(&mut self, cdt: &Cdt) -> f64 {
-        while let Some(top) = self.heap.peek() {
-            if cdt.is_live(TriangleId(top.t))
-                && self.cand_err[top.t as usize].to_bits() == top.err.to_bits()
+        while let Some(&top) = self.heap.peek() {
+            if cdt.is_live(TriangleId(top.t()))
+                && self.cand_err[top.t() as usize].to_bits() == top.err().to_bits()
             {
-                return top.err;
+                return top.err();
             }
             self.heap.pop();
         }
@@ -325,7 +325,7 @@ impl Candidates {
     /// [`Candidates::worst`] said it is current.
     fn pop(&mut self) -> (TriangleId, u32, f64) {
         let top = self.heap.pop().expect("worst() left a valid top");
-        (TriangleId(top.t), self.cand[top.t as usize], top.err)
+        (TriangleId(top.t()), self.cand[top.t() as usize], top.err())
     }
 
     /// The level's figures over all data points (vertices have no error): the largest
