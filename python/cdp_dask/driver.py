@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -123,9 +124,15 @@ class Progress:
         self.total, self.done, self.out = total, 0, out
         self.attempts: dict[str, int] = {}
         self.cdp_seconds = 0.0
+        # The tasks' events arrive on the client's event loop thread, the results on the
+        # driver's: one line at a time (print writes a line and its end apart, and two
+        # threads' lines ran together: "… done (cdp 0.38 s)cdp_dask: running …").
+        self.lock = threading.Lock()
 
     def say(self, msg: str) -> None:
-        print(f"cdp_dask: {msg}", file=self.out, flush=True)
+        with self.lock:
+            self.out.write(f"cdp_dask: {msg}\n")
+            self.out.flush()
 
     def event(self, event) -> None:
         """A `log_event` of a task: (time, {"step", "state", "pid"[, "error"]})."""

@@ -550,3 +550,39 @@ fn the_driver_uses_a_running_scheduler_through_its_scheduler_file() {
     assert_same_levels(&merged, &direct, 6);
     drop(started);
 }
+
+/// The driver's progress lines come from two threads (the tasks' events on the client's
+/// event loop, the results on the driver's own): each is written whole, never run into
+/// another (`cdp-bench dask` reads them line by line).
+#[test]
+fn the_progress_lines_of_several_threads_never_run_together() {
+    let script = "import threading\n\
+                  from cdp_dask import Progress\n\
+                  p = Progress(1)\n\
+                  ts = [threading.Thread(target=lambda i=i: [p.say(f'{i} {k}') for k in range(2000)])\n\
+                        for i in range(4)]\n\
+                  [t.start() for t in ts]\n\
+                  [t.join() for t in ts]\n";
+    let out = Command::new(venv_python())
+        .args(["-c", script])
+        .env(
+            "PYTHONPATH",
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../python"),
+        )
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 8000);
+    for line in lines {
+        assert!(
+            line.starts_with("cdp_dask: ") && line.matches("cdp_dask:").count() == 1,
+            "a line run into another: {line:?}"
+        );
+    }
+}
