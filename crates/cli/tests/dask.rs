@@ -121,6 +121,11 @@ fn finish(child: std::process::Child) -> (std::process::Output, String) {
     (out, err)
 }
 
+/// The repo's Python packages (`cdp_dask`), for `PYTHONPATH`.
+fn python_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../python")
+}
+
 /// Starts `python -m cdp_dask PLAN --workers N -o OUT [extra]` (through `hook` if given).
 fn spawn_driver(
     plan: &Path,
@@ -133,10 +138,7 @@ fn spawn_driver(
     c.args(["-m", "cdp_dask", s(plan), "--workers", workers])
         .args(["-o", s(out)])
         .args(extra)
-        .env(
-            "PYTHONPATH",
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../python"),
-        )
+        .env("PYTHONPATH", python_dir())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped());
     match hook {
@@ -514,7 +516,7 @@ fn the_driver_uses_a_running_scheduler_through_its_scheduler_file() {
     let (plan, direct) = planned(dir.path());
     let file = dir.path().join("scheduler.json");
     let dask = venv_python().with_file_name("dask");
-    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../python");
+    let python = python_dir();
     let start = |args: &[&str]| {
         Command::new(&dask)
             .args(args)
@@ -565,10 +567,7 @@ fn the_progress_lines_of_several_threads_never_run_together() {
                   [t.join() for t in ts]\n";
     let out = Command::new(venv_python())
         .args(["-c", script])
-        .env(
-            "PYTHONPATH",
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../python"),
-        )
+        .env("PYTHONPATH", python_dir())
         .output()
         .unwrap();
     assert!(
